@@ -1,0 +1,1 @@
+"""Bundled problem files (read with importlib.resources)."""

@@ -1,0 +1,159 @@
+"""Exact polynomial sign questions in rational arithmetic (python-flint).
+
+Floats convert to rationals exactly, so a verdict here is about the very numbers the
+user gave. Real roots are isolated by FLINT/Arb (``fmpz_poly.complex_roots``, which
+returns real roots with an exactly zero imaginary part and certified enclosures).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from fractions import Fraction
+
+import flint
+
+
+def to_rational(coefficients: Sequence[float]) -> list[flint.fmpq]:
+    """Exact rationals of float coefficients (highest power first)."""
+    result = []
+    for value in coefficients:
+        fraction = Fraction(value)  # exact for a float
+        result.append(flint.fmpq(fraction.numerator, fraction.denominator))
+    return result
+
+
+def rational_poly(coefficients: Sequence) -> flint.fmpq_poly:
+    """An ``fmpq_poly`` from coefficients, highest power first (floats or rationals)."""
+    values = [c if isinstance(c, flint.fmpq) else to_rational([c])[0] for c in coefficients]
+    return flint.fmpq_poly(list(reversed(values)))
+
+
+@dataclass(frozen=True)
+class RouthResult:
+    """Routh array first column and the verdict it gives."""
+
+    first_column: tuple[flint.fmpq, ...]
+    hurwitz: bool
+    rhp_roots: int | None  # None when a zero in the first column leaves the count open
+
+    @property
+    def first_column_float(self) -> list[float]:
+        return [float(Fraction(int(c.p), int(c.q))) for c in self.first_column]
+
+
+def routh_hurwitz(coefficients: Sequence[float]) -> RouthResult:
+    """Exact Routh–Hurwitz test of a real polynomial (highest power first).
+
+    Hurwitz (all roots in the open left half-plane) iff every first-column entry has
+    the sign of the leading coefficient. A zero entry means a root on or right of the
+    imaginary axis; the right-half-plane count is then left open (``None``).
+    """
+    coeffs = to_rational(coefficients)
+    while coeffs and coeffs[0] == 0:
+        coeffs.pop(0)
+    if len(coeffs) < 2:
+        raise ValueError("Routh test needs a polynomial of degree at least one")
+    rows = [coeffs[0::2], coeffs[1::2]]
+    width = len(rows[0])
+    rows[1] = rows[1] + [flint.fmpq(0)] * (width - len(rows[1]))
+    first = [rows[0][0], rows[1][0]]
+    degree = len(coeffs) - 1
+    zero_found = first[1] == 0
+    while len(first) < degree + 1 and not zero_found:
+        above, current = rows[-2], rows[-1]
+        nxt = [(current[0] * above[i + 1] - above[0] * current[i + 1]) / current[0]
+               for i in range(width - 1)] + [flint.fmpq(0)]
+        rows.append(nxt)
+        first.append(nxt[0])
+        zero_found = nxt[0] == 0
+    if zero_found:
+        return RouthResult(tuple(first), False, None)
+    signs = [1 if c > 0 else -1 for c in first]
+    changes = sum(1 for a, b in zip(signs, signs[1:], strict=False) if a != b)
+    return RouthResult(tuple(first), changes == 0, changes)
+
+
+def positive_real_roots(poly: flint.fmpq_poly) -> list[flint.arb]:
+    """Certified enclosures of the distinct real roots > 0, ascending."""
+    if poly.degree() < 1:
+        return []
+    integer = flint.fmpz_poly([int(c * poly.denom()) for c in poly.coeffs()])
+    roots = []
+    for root, _multiplicity in integer.complex_roots():
+        if not root.imag == 0 or root.real < 0 or root.real == 0:
+            continue  # non-real (Arb returns real roots with an exact zero imaginary part)
+        if not root.real > 0:
+            raise ArithmeticError("a real root could not be separated from zero")
+        roots.append(root.real)
+    return sorted(roots, key=lambda r: float(r.mid()))
+
+
+def sample_points_between(roots: list[flint.arb]) -> list[flint.fmpq]:
+    """One rational point in each open interval cut out of ``(0, inf)`` by ``roots``."""
+    edges = [flint.arb(0)] + roots
+    points = []
+    for left, right in zip(edges, edges[1:], strict=False):
+        mid = _rational_between(left, right)
+        points.append(mid)
+    last = roots[-1] if roots else flint.arb(0)
+    points.append(_rational_of(float((last + 1).mid()) * 2 + 1))
+    return points
+
+
+def _rational_of(value: float) -> flint.fmpq:
+    return to_rational([value])[0]
+
+
+def _rational_between(left: flint.arb, right: flint.arb) -> flint.fmpq:
+    candidate = _rational_of((float(left.mid()) + float(right.mid())) / 2)
+    arb_candidate = flint.arb(candidate)
+    if not (arb_candidate > left and arb_candidate < right):
+        raise ArithmeticError("two real roots are too close to separate in double precision")
+    return candidate
+
+
+def witness_where_both_positive(
+    first: flint.fmpq_poly, second: flint.fmpq_poly
+) -> flint.fmpq | None:
+    """A rational ``w > 0`` with ``first(w) > 0`` and ``second(w) > 0``, or None if none exists.
+
+    Exact: the real roots of ``first * second`` cut ``(0, inf)`` into intervals of constant
+    signs; one sample point per interval decides.
+    """
+    product = first * second
+    if product.is_zero():
+        return None
+    for point in sample_points_between(positive_real_roots(product)):
+        if first(point) > 0 and second(point) > 0:
+            return point
+    return None
+
+
+def nonnegative_beyond(poly: flint.fmpq_poly, start: flint.fmpq) -> bool:
+    """Exactly: ``poly(u) >= 0`` for every ``u >= start``."""
+    if poly.is_zero():
+        return True
+    if poly(start) < 0:
+        return False
+    roots = [r for r in positive_real_roots(poly) if not r < flint.arb(start)]
+    edges = [flint.arb(start)] + roots
+    for left, right in zip(edges, edges[1:], strict=False):
+        if left.overlaps(right):
+            continue
+        if poly(_rational_between(left, right)) < 0:
+            return False
+    beyond = _rational_of(float((edges[-1] + 1).mid()) * 2 + 1)
+    return bool(poly(beyond) >= 0)
+
+
+def on_imaginary_axis(coefficients: Sequence) -> tuple[flint.fmpq_poly, flint.fmpq_poly]:
+    """Real polynomials ``(R, I)`` in ``w`` with ``a(jw) = R(w) + j I(w)``, exactly."""
+    values = [c if isinstance(c, flint.fmpq) else to_rational([c])[0] for c in coefficients]
+    lowest_first = list(reversed(values))
+    real = [flint.fmpq(0)] * len(lowest_first)
+    imag = [flint.fmpq(0)] * len(lowest_first)
+    for power, c in enumerate(lowest_first):
+        sign = -1 if (power // 2) % 2 else 1  # j^power = sign * (1 or j)
+        (imag if power % 2 else real)[power] = sign * c
+    return flint.fmpq_poly(real), flint.fmpq_poly(imag)

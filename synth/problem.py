@@ -1,0 +1,186 @@
+"""Problem files: plant, gains, design model and requirements from TOML (stdlib ``tomllib``).
+
+Keys carry their units. The bundled ``valkyrie`` problem (paper Table I) ships with
+the package and is read through ``importlib.resources``.
+"""
+
+from __future__ import annotations
+
+import difflib
+import math
+import tomllib
+from dataclasses import dataclass, replace
+from importlib import resources
+from pathlib import Path
+
+from .errors import InputError
+from .model import DesignModel, Gains, Plant
+
+CERTIFICATES = ("design", "theorem3", "passive")
+
+SCHEMA: dict[str, dict[str, str]] = {
+    "plant": {"Jm_kg_m2": "motor inertia", "Bm_nm_s_per_rad": "motor damping",
+              "Ks_nm_per_rad": "spring stiffness", "Jj_kg_m2": "joint inertia"},
+    "gains": {"K1_nm_per_rad": "K1", "B1_nm_s_per_rad": "B1", "K2_nm_per_rad": "K2",
+              "B2_nm_s_per_rad": "B2"},
+    "design": {"delay_s": "delay", "filter_cutoff_hz": "derivative-filter cutoff"},
+    "requirements": {"psi_rad": "phase allowance psi", "phase_margin_deg": "phase margin",
+                     "certificate": "certificate"},
+}
+OPTIONAL = {("design", "filter_cutoff_hz"), ("requirements", "certificate"), ("gains", None)}
+TOP_LEVEL = {"name", "description", *SCHEMA}
+
+
+@dataclass(frozen=True)
+class Requirements:
+    """What a design must meet.
+
+    psi_rad : phase allowance ψ of Prop. 4, in ``[0, pi/2]`` [rad].
+    phase_margin_deg : phase margin enforced as the disk ``|1 + L| >= 2 sin(PM/2)`` [deg].
+    certificate : which ψ certificate is required: ``design`` (design-model joint port),
+        ``theorem3`` (corrected Theorem 3, nominal) or ``passive`` (Theorem 1).
+    """
+
+    psi_rad: float = 0.3
+    phase_margin_deg: float = 30.0
+    certificate: str = "design"
+
+    def __post_init__(self):
+        if not (0.0 <= self.psi_rad <= math.pi / 2):
+            raise InputError(f"psi = {self.psi_rad!r} rad must lie in [0, pi/2]")
+        if not (0.0 < self.phase_margin_deg < 180.0):
+            raise InputError(f"phase margin {self.phase_margin_deg!r} deg must lie in (0, 180)")
+        if self.certificate not in CERTIFICATES:
+            raise InputError(f"certificate {self.certificate!r} is not one of "
+                             f"{', '.join(CERTIFICATES)}")
+
+
+@dataclass(frozen=True)
+class Problem:
+    """A problem file's content. ``gains`` is None when the file gives none."""
+
+    name: str
+    plant: Plant
+    gains: Gains | None
+    design: DesignModel
+    requirements: Requirements
+    source: str
+    text: str  # the file's bytes as text, for provenance hashes
+
+    def with_settings(self, **changes) -> Problem:
+        return replace(self, **changes)
+
+
+def bundled_problem_path(name: str = "valkyrie"):
+    """The bundled problem file ``name`` (a Traversable usable as a path)."""
+    return resources.files("synth.problems") / f"{name}.toml"
+
+
+def load_problem(path: str | Path | None = None) -> Problem:
+    """Read and validate a problem file; None gives the bundled valkyrie problem.
+
+    Raises :class:`~synth.errors.InputError` with a one-line message naming file, key
+    and value on any unknown key (with a did-you-mean), missing key or bad value.
+    """
+    if path is None:
+        source = bundled_problem_path()
+        label = "valkyrie.toml (bundled)"
+    else:
+        source = Path(path)
+        label = str(path)
+        if not source.is_file():
+            bundled = bundled_problem_path(str(path))
+            if bundled.is_file():
+                source, label = bundled, f"{path}.toml (bundled)"
+            else:
+                raise InputError(f"{label}: no such problem file")
+    try:
+        text = source.read_text(encoding="utf-8")
+        data = tomllib.loads(text)
+    except UnicodeDecodeError as err:
+        raise InputError(f"{label}: not a UTF-8 text file ({err.reason})") from err
+    except tomllib.TOMLDecodeError as err:
+        raise InputError(f"{label}: not valid TOML: {err}") from err
+    return parse_problem(data, label, text)
+
+
+def _unknown(label: str, where: str, key: str, known) -> InputError:
+    hint = difflib.get_close_matches(key, list(known), n=1)
+    suggestion = f"; did you mean {hint[0]!r}?" if hint else f"; expected one of {sorted(known)}"
+    return InputError(f"{label}: unknown key {where}{key!r}{suggestion}")
+
+
+def _number(label: str, table: str, key: str, value) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise InputError(f"{label}: [{table}] {key} = {value!r} must be a number")
+    if not math.isfinite(value):
+        raise InputError(f"{label}: [{table}] {key} = {value!r} must be finite")
+    return float(value)
+
+
+def parse_problem(data: dict, label: str = "<problem>", text: str = "") -> Problem:
+    """Validate a problem already parsed from TOML (see :func:`load_problem`)."""
+    for key in data:
+        if key not in TOP_LEVEL:
+            raise _unknown(label, "", key, TOP_LEVEL)
+    tables: dict[str, dict[str, object]] = {}
+    for table, keys in SCHEMA.items():
+        content = data.get(table)
+        if content is None:
+            if (table, None) in OPTIONAL:
+                continue
+            raise InputError(f"{label}: missing table [{table}]")
+        if not isinstance(content, dict):
+            raise InputError(f"{label}: {table} must be a table [{table}]")
+        for key in content:
+            if key not in keys:
+                raise _unknown(label, f"in [{table}] ", key, keys)
+        for key in keys:
+            if key not in content and (table, key) not in OPTIONAL:
+                raise InputError(f"{label}: missing key [{table}] {key} ({keys[key]})")
+        tables[table] = content
+
+    def value(table: str, key: str) -> float:
+        return _number(label, table, key, tables[table][key])
+
+    def checked(table: str, key: str, build):
+        try:
+            return build()
+        except InputError as err:
+            raise InputError(f"{label}: [{table}] {key} = {tables[table][key]!r}: {err}") from err
+
+    plant_keys = SCHEMA["plant"]
+    numbers = {k: value("plant", k) for k in plant_keys}
+    for key, what in (("Jm_kg_m2", "inertia"), ("Ks_nm_per_rad", "stiffness"),
+                      ("Jj_kg_m2", "inertia")):
+        if numbers[key] <= 0:
+            raise InputError(f"{label}: [plant] {key} = {numbers[key]!r}: {what} must be positive")
+    if numbers["Bm_nm_s_per_rad"] < 0:
+        raise InputError(f"{label}: [plant] Bm_nm_s_per_rad = {numbers['Bm_nm_s_per_rad']!r}: "
+                         "damping must be non-negative")
+    plant = Plant(numbers["Jm_kg_m2"], numbers["Bm_nm_s_per_rad"], numbers["Ks_nm_per_rad"],
+                  numbers["Jj_kg_m2"])
+    gains = None
+    if "gains" in tables:
+        gains = Gains(*(value("gains", k) for k in SCHEMA["gains"]))
+    delay = value("design", "delay_s")
+    if delay < 0:
+        raise InputError(f"{label}: [design] delay_s = {delay!r}: delay must be non-negative")
+    cutoff = None
+    if "filter_cutoff_hz" in tables["design"]:
+        cutoff_hz = value("design", "filter_cutoff_hz")
+        if cutoff_hz <= 0:
+            raise InputError(f"{label}: [design] filter_cutoff_hz = {cutoff_hz!r}: cutoff must "
+                             "be positive (leave the key out for no filter)")
+        cutoff = 2 * math.pi * cutoff_hz
+    design = DesignModel(delay, cutoff)
+    psi = checked("requirements", "psi_rad",
+                  lambda: Requirements(psi_rad=value("requirements", "psi_rad")))
+    margin = checked("requirements", "phase_margin_deg",
+                     lambda: Requirements(phase_margin_deg=value("requirements",
+                                                                 "phase_margin_deg")))
+    certificate = tables["requirements"].get("certificate", "design")
+    requirements = checked("requirements", "certificate", lambda: Requirements(
+        psi.psi_rad, margin.phase_margin_deg, str(certificate)))
+    name = str(data.get("name", Path(label.split(" ")[0]).stem))
+    return Problem(name, plant, gains, design, requirements, label, text)

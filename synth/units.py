@@ -1,0 +1,58 @@
+"""Parse values with units once, at the edge. A bare number is SI (s, rad/s, rad)."""
+
+from __future__ import annotations
+
+import math
+import re
+
+from .errors import InputError
+
+_NUMBER = r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?"
+_PATTERN = re.compile(rf"^\s*({_NUMBER})\s*([A-Za-z/%]*)\s*$")
+
+TIME = {"": 1.0, "s": 1.0, "ms": 1e-3, "us": 1e-6}
+FREQUENCY = {"": 1.0, "rad/s": 1.0, "hz": 2 * math.pi, "khz": 2e3 * math.pi}
+ANGLE = {"": 1.0, "rad": 1.0, "deg": math.pi / 180}
+
+
+def _split(text: str, what: str) -> tuple[float, str]:
+    match = _PATTERN.match(str(text))
+    if not match:
+        raise InputError(f"cannot read {what} {text!r}: expected a number with an optional unit")
+    value = float(match.group(1))
+    if not math.isfinite(value):
+        raise InputError(f"{what} {text!r} is not finite")
+    return value, match.group(2)
+
+
+def _scaled(text: str, what: str, table: dict[str, float], shown: str) -> float:
+    value, unit = _split(text, what)
+    key = unit.lower() if unit.lower() in ("hz", "khz") else unit
+    if key not in table:
+        raise InputError(f"unknown unit {unit!r} in {what} {text!r}: use one of {shown}")
+    return value * table[key]
+
+
+def parse_time(text: str, what: str = "time") -> float:
+    """Seconds from ``'1ms'``, ``'100us'``, ``'0.001s'`` or ``'0.001'``."""
+    return _scaled(text, what, TIME, "s, ms, us")
+
+
+def parse_frequency(text: str, what: str = "frequency") -> float:
+    """Angular frequency in rad/s from ``'200Hz'``, ``'1kHz'``, ``'1250rad/s'`` or ``'1250'``."""
+    return _scaled(text, what, FREQUENCY, "Hz, kHz, rad/s")
+
+
+def parse_angle(text: str, what: str = "angle") -> float:
+    """Radians from ``'30deg'``, ``'0.3rad'`` or ``'0.3'``."""
+    return _scaled(text, what, ANGLE, "deg, rad")
+
+
+def parse_gain(text: str, what: str = "gain") -> float:
+    """Linear factor from ``'6dB'`` or a bare factor ``'2'``."""
+    value, unit = _split(text, what)
+    if unit.lower() == "db":
+        return 10 ** (value / 20)
+    if unit == "":
+        return value
+    raise InputError(f"unknown unit {unit!r} in {what} {text!r}: use dB or a bare factor")

@@ -1,0 +1,252 @@
+"""The verifier: every claim about a gain set, checked independently of the optimiser.
+
+Exact (rational arithmetic) where the mathematics allows: Routh–Hurwitz of the
+nominal polynomials, the nominal ψ-relaxed-phase test, Theorems 1 and 3. Certified
+grids with proven tails where the delay makes a grid unavoidable: the argument
+principle, cross-checked by rightmost roots (disagreement is "inconclusive"), the
+margins of L1 and L2, the design-model joint-port phase. ``verified`` is true only
+when every required check passes. This module never imports the optimiser.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import exact, theory
+from .delay import nyquist_rhp_count, rightmost_roots
+from .margins import LoopMargins, loop_margins, required_disk_radius
+from .model import (
+    DesignModel,
+    Gains,
+    Plant,
+    characteristic_quasipolynomials,
+    denominator,
+    joint_characteristic,
+    margin_loops,
+    numerator,
+    stiffness,
+    stiffness_ratio,
+)
+from .problem import Requirements
+from .relaxed_phase import design_psi_required, nominal_relaxed_phase
+
+PASS, FAIL, INCONCLUSIVE = "pass", "fail", "inconclusive"
+
+
+@dataclass(frozen=True)
+class Check:
+    """One named check: what was measured, against what limit, and the outcome."""
+
+    name: str
+    status: str  # pass | fail | inconclusive
+    required: bool
+    method: str  # exact | certified grid | grid
+    measured: str
+    limit: str
+    details: dict = field(default_factory=dict)
+
+
+@dataclass
+class Verdict:
+    """The verifier's structured answer (see :func:`verify`)."""
+
+    plant: Plant
+    gains: Gains
+    design: DesignModel
+    requirements: Requirements
+    checks: list[Check]
+    data: dict
+    seconds: float
+
+    @property
+    def verified(self) -> bool:
+        return all(c.status == PASS for c in self.checks if c.required)
+
+    @property
+    def status(self) -> str:
+        required = [c.status for c in self.checks if c.required]
+        if all(s == PASS for s in required):
+            return "verified"
+        return "not verified" if FAIL in required else "inconclusive"
+
+    def failed(self) -> list[Check]:
+        return [c for c in self.checks if c.required and c.status != PASS]
+
+    def to_dict(self) -> dict:
+        """JSON-ready: plain floats, ``None`` where a value is infinite or undefined."""
+        result = {
+            "gains": self.gains.as_dict(),
+            "stiffness_nm_per_rad": stiffness(self.plant, self.gains),
+            "stiffness_ratio": stiffness_ratio(self.plant, self.gains),
+            "verified": self.verified,
+            "status": self.status,
+            "plant": {"Jm_kg_m2": self.plant.Jm, "Bm_nm_s_per_rad": self.plant.Bm,
+                      "Ks_nm_per_rad": self.plant.Ks, "Jj_kg_m2": self.plant.Jj},
+            "design_model": {"delay_s": self.design.delay_s,
+                             "filter_cutoff_rad_s": self.design.filter_cutoff_rad_s},
+            "requirements": {"psi_rad": self.requirements.psi_rad,
+                             "phase_margin_deg": self.requirements.phase_margin_deg,
+                             "certificate": self.requirements.certificate},
+            **self.data,
+            "checks": [{"name": c.name, "status": c.status, "required": c.required,
+                        "method": c.method, "measured": c.measured, "limit": c.limit,
+                        **c.details} for c in self.checks],
+            "verify_seconds": self.seconds,
+        }
+        return json_safe(result)
+
+
+def json_safe(value):
+    """Replace inf/nan by None and numpy scalars by Python ones, recursively."""
+    if isinstance(value, dict):
+        return {k: json_safe(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [json_safe(v) for v in value]
+    if isinstance(value, np.generic):
+        value = value.item()
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+def _status(ok: bool | None) -> str:
+    return INCONCLUSIVE if ok is None else (PASS if ok else FAIL)
+
+
+def _fmt(value: float, unit: str = "", digits: int = 4) -> str:
+    if value is None or (isinstance(value, float) and math.isnan(value)):
+        return "n/a"
+    if math.isinf(value):
+        return "inf"
+    return f"{value:.{digits}g}{(' ' + unit) if unit else ''}"
+
+
+def verify(plant: Plant, gains: Gains, design: DesignModel | None = None,
+           requirements: Requirements | None = None, certificate_frequency: float | None = None
+           ) -> Verdict:
+    """Verify a gain set on the nominal and the design model.
+
+    Parameters
+    ----------
+    plant, gains : the SEA and the FSF gains of eq. (2).
+    design : delay and derivative filter (default: none).
+    requirements : ψ, phase margin and the certificate that must hold.
+    certificate_frequency : ``wc`` [rad/s] for Theorem 3 (default: the passive-band edge).
+    """
+    design = design or DesignModel()
+    requirements = requirements or Requirements()
+    start = time.perf_counter()
+    psi = requirements.psi_rad
+    certificate = requirements.certificate
+    checks: list[Check] = []
+    data: dict = {}
+
+    # (a) exact Routh–Hurwitz of the nominal polynomials
+    nominal_polynomials = {"numerator": numerator(plant, gains),
+                           "denominator": denominator(plant, gains),
+                           "joint": joint_characteristic(plant, gains)}
+    nominal = {}
+    for name, coefficients in nominal_polynomials.items():
+        routh = exact.routh_hurwitz(coefficients)
+        roots = np.roots(coefficients)
+        nominal[name] = {"hurwitz": routh.hurwitz, "rhp_roots": routh.rhp_roots,
+                         "roots": [[r.real, r.imag] for r in roots]}
+        checks.append(Check(
+            f"nominal {name} Hurwitz", _status(routh.hurwitz), True, "exact (Routh)",
+            f"{routh.rhp_roots if routh.rhp_roots is not None else 'some'} RHP roots",
+            "0 RHP roots", {"routh_first_column": routh.first_column_float}))
+
+    # Theorem 1 and the passive band (eq. 10)
+    passive = theory.theorem1_passive(plant, gains)
+    band = theory.passive_band(plant, gains)
+    nominal["actuator_passive_band_rad_s"] = [list(b) for b in band]
+    checks.append(Check("Theorem 1: nominal actuator port passive", _status(passive),
+                        certificate == "passive", "exact",
+                        "passive band " + (", ".join(f"[{_fmt(lo)}, {_fmt(hi)}]"
+                                                     for lo, hi in band) or "empty") + " rad/s",
+                        "K1>=0, B1>=-Bm, B2>=0, K2>=-Ks+B2 K1/(Bm+B1)"))
+
+    # (b) exact nominal ψ-relaxed phase at the joint port
+    phase = nominal_relaxed_phase(plant, gains, psi)
+    nominal["psi_required"] = phase.psi_required
+    nominal["psi_witness_rad_s"] = phase.witness_rad_s
+    checks.append(Check("nominal joint port ψ-relaxed phase", _status(phase.passed), True,
+                        "exact (root isolation)", f"needs ψ >= {_fmt(phase.psi_required, 'rad')}",
+                        f"ψ = {_fmt(psi, 'rad')}",
+                        {"witness_rad_s": phase.witness_rad_s}))
+
+    # Theorem 3, corrected
+    t3 = theory.theorem3(plant, gains, psi, certificate_frequency)
+    data["theorem3"] = {"passed": t3.passed, "wc_rad_s": t3.wc, "psi_required": t3.psi_required,
+                        "conditions": t3.conditions}
+    failing = [k for k, ok in t3.conditions.items() if not ok]
+    checks.append(Check("Theorem 3 (corrected) certificate", _status(t3.passed),
+                        certificate == "theorem3", "exact",
+                        f"at wc = {_fmt(t3.wc, 'rad/s')} needs ψ >= {_fmt(t3.psi_required, 'rad')}"
+                        + (f"; fails: {', '.join(failing)}" if failing else ""),
+                        f"ψ = {_fmt(psi, 'rad')}"))
+
+    # (c), (d) design-model stability: argument principle vs rightmost roots
+    stability = {}
+    for name, quasi in characteristic_quasipolynomials(plant, gains, design).items():
+        count = nyquist_rhp_count(quasi)
+        roots = rightmost_roots(quasi)
+        if count.rhp_roots is None or count.rhp_roots != roots.rhp_roots:
+            status = INCONCLUSIVE
+        else:
+            status = _status(count.rhp_roots == 0)
+        stability[name] = {"rhp_roots": count.rhp_roots, "rhp_roots_by_root_finder":
+                           roots.rhp_roots, "rightmost_real": roots.rightmost_real,
+                           "rightmost_roots": [[r.real, r.imag] for r in roots.roots[:4]],
+                           "nyquist_grid_points": count.grid_points,
+                           "nyquist_tail_from_rad_s": count.tail_from_rad_s}
+        measured = (f"{count.rhp_roots if count.rhp_roots is not None else '?'} RHP (Nyquist), "
+                    f"{roots.rhp_roots} (roots); rightmost Re {_fmt(roots.rightmost_real, '1/s')}")
+        checks.append(Check(f"design {name} stable", status, True,
+                            "certified grid + proven tail; roots cross-check", measured,
+                            "0 RHP roots, methods agree", {"reason": count.reason}))
+    data["stability"] = stability
+
+    # (e) margins of L1 and L2
+    alpha = required_disk_radius(math.radians(requirements.phase_margin_deg))
+    margins = {}
+    for name, loop in margin_loops(plant, gains, design).items():
+        m: LoopMargins = loop_margins(loop)
+        margins[name] = {"disk": m.disk, "disk_at_rad_s": m.disk_at_rad_s,
+                         "phase_deg": m.phase_deg, "gain_db": m.gain_db,
+                         "crossover_rad_s": m.crossover_rad_s,
+                         "phase_crossover_rad_s": m.phase_crossover_rad_s,
+                         "delay_margin_s": m.delay_margin_s}
+        checks.append(Check(
+            f"margin {name}: min |1 + {name}|", _status(m.disk >= alpha), True, "grid, refined",
+            f"{m.disk:.4f} at {_fmt(m.disk_at_rad_s, 'rad/s')} (PM {_fmt(m.phase_deg, 'deg')}, "
+            f"GM {_fmt(m.gain_db, 'dB')}, delay margin {_fmt(m.delay_margin_s * 1e3, 'ms')})",
+            f">= {alpha:.4f} (PM {requirements.phase_margin_deg:g} deg)"))
+    data["margins"] = margins
+
+    # (f) design-model ψ-relaxed phase at the joint port
+    dphase = design_psi_required(plant, gains, design)
+    data["design"] = {"psi_required": dphase.psi_required, "worst_rad_s": dphase.worst_rad_s,
+                      "tail_from_rad_s": dphase.tail_from_rad_s,
+                      "tail_psi_bound": dphase.tail_psi_bound, "grid_points": dphase.grid_points}
+    tolerance = 1e-9
+    if dphase.psi_required <= psi - tolerance:
+        design_ok: bool | None = True
+    elif dphase.psi_required > psi + tolerance:
+        design_ok = False
+    else:
+        design_ok = None
+    checks.append(Check("design joint port ψ-relaxed phase", _status(design_ok),
+                        certificate == "design", "grid, refined + proven tail",
+                        f"needs ψ >= {_fmt(dphase.psi_required, 'rad')} "
+                        f"(worst at {_fmt(dphase.worst_rad_s, 'rad/s')})",
+                        f"ψ = {_fmt(psi, 'rad')}"))
+
+    data["theorem1_passive"] = passive
+    data["nominal"] = nominal
+    return Verdict(plant, gains, design, requirements, checks, data,
+                   time.perf_counter() - start)
