@@ -7,6 +7,7 @@ returns real roots with an exactly zero imaginary part and certified enclosures)
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Sequence
 from dataclasses import dataclass
 from fractions import Fraction
@@ -21,6 +22,11 @@ def to_rational(coefficients: Sequence[float]) -> list[flint.fmpq]:
         fraction = Fraction(value)  # exact for a float
         result.append(flint.fmpq(fraction.numerator, fraction.denominator))
     return result
+
+
+def to_float(value: flint.fmpq) -> float:
+    """Nearest float of a rational of any size."""
+    return float(Fraction(int(value.p), int(value.q)))
 
 
 def rational_poly(coefficients: Sequence) -> flint.fmpq_poly:
@@ -39,7 +45,7 @@ class RouthResult:
 
     @property
     def first_column_float(self) -> list[float]:
-        return [float(Fraction(int(c.p), int(c.q))) for c in self.first_column]
+        return [to_float(c) for c in self.first_column]
 
 
 def routh_hurwitz(coefficients: Sequence[float]) -> RouthResult:
@@ -86,7 +92,20 @@ def positive_real_roots(poly: flint.fmpq_poly) -> list[flint.arb]:
         if not root.real > 0:
             raise ArithmeticError("a real root could not be separated from zero")
         roots.append(root.real)
-    return sorted(roots, key=lambda r: float(r.mid()))
+    return sorted_disjoint(roots)
+
+
+def _compare(left: flint.arb, right: flint.arb) -> int:
+    if left < right:
+        return -1
+    if right < left:
+        return 1
+    raise ArithmeticError("root enclosures overlap at this precision")
+
+
+def sorted_disjoint(roots: list[flint.arb]) -> list[flint.arb]:
+    """Enclosures sorted by certified comparison; overlap raises ``ArithmeticError``."""
+    return sorted(roots, key=functools.cmp_to_key(_compare))
 
 
 def sample_points_between(roots: list[flint.arb]) -> list[flint.fmpq]:
@@ -105,12 +124,42 @@ def _rational_of(value: float) -> flint.fmpq:
     return to_rational([value])[0]
 
 
+def rational_enclosure(value: flint.arb) -> tuple[flint.fmpq, flint.fmpq]:
+    """Rationals ``lo <= value <= hi`` from an Arb ball (its exact dyadic end points)."""
+    def to_fmpq(ball: flint.arb) -> flint.fmpq:
+        mantissa, exponent = ball.man_exp()
+        return flint.fmpq(mantissa) * flint.fmpq(2) ** int(exponent)
+
+    return to_fmpq(value.lower()), to_fmpq(value.upper())
+
+
 def _rational_between(left: flint.arb, right: flint.arb) -> flint.fmpq:
-    candidate = _rational_of((float(left.mid()) + float(right.mid())) / 2)
-    arb_candidate = flint.arb(candidate)
-    if not (arb_candidate > left and arb_candidate < right):
-        raise ArithmeticError("two real roots are too close to separate in double precision")
-    return candidate
+    """A rational strictly between two disjoint balls (exact end points, any closeness)."""
+    _, left_top = rational_enclosure(left)
+    right_bottom, _ = rational_enclosure(right)
+    if not left_top < right_bottom:
+        raise ArithmeticError("two real-root enclosures overlap")
+    return (left_top + right_bottom) / 2
+
+
+def with_rising_precision(decide):
+    """Run ``decide()`` at 53, 212, 848 and then 3392 bits until root enclosures separate.
+
+    The answer never depends on the precision, only whether it can be reached; at the
+    last one an ``ArithmeticError`` propagates (the caller reports "inconclusive").
+    """
+    saved = flint.ctx.prec
+    try:
+        for bits in (53, 212, 848):
+            flint.ctx.prec = bits
+            try:
+                return decide()
+            except ArithmeticError:
+                pass
+        flint.ctx.prec = 3392
+        return decide()
+    finally:
+        flint.ctx.prec = saved
 
 
 def witness_where_both_positive(
@@ -118,13 +167,35 @@ def witness_where_both_positive(
 ) -> flint.fmpq | None:
     """A rational ``w > 0`` with ``first(w) > 0`` and ``second(w) > 0``, or None if none exists.
 
-    Exact: the real roots of ``first * second`` cut ``(0, inf)`` into intervals of constant
-    signs; one sample point per interval decides.
+    Exact: the real roots of ``first`` and ``second`` cut ``(0, inf)`` into intervals of
+    constant signs; one sample point per interval decides.
     """
-    product = first * second
-    if product.is_zero():
+    return with_rising_precision(lambda: _witness(first, second))
+
+
+def _squarefree(poly: flint.fmpq_poly) -> flint.fmpq_poly:
+    return poly if poly.degree() < 1 else poly / poly.gcd(poly.derivative())
+
+
+def joint_positive_roots(first: flint.fmpq_poly, second: flint.fmpq_poly) -> list[flint.arb]:
+    """Disjoint enclosures of the distinct roots > 0 of ``first * second``, ascending.
+
+    The product's roots are those of three pairwise coprime factors (the squarefree
+    parts' gcd and cofactors), isolated one factor at a time: nearly shared roots of
+    ``first`` and ``second`` then cost precision, never a badly clustered product.
+    """
+    sf1, sf2 = _squarefree(first), _squarefree(second)
+    common = sf1.gcd(sf2)
+    roots = []
+    for factor in (common, sf1 / common, sf2 / common):
+        roots.extend(positive_real_roots(factor))
+    return sorted_disjoint(roots)
+
+
+def _witness(first: flint.fmpq_poly, second: flint.fmpq_poly) -> flint.fmpq | None:
+    if first.is_zero() or second.is_zero():
         return None
-    for point in sample_points_between(positive_real_roots(product)):
+    for point in sample_points_between(joint_positive_roots(first, second)):
         if first(point) > 0 and second(point) > 0:
             return point
     return None
@@ -132,6 +203,10 @@ def witness_where_both_positive(
 
 def nonnegative_beyond(poly: flint.fmpq_poly, start: flint.fmpq) -> bool:
     """Exactly: ``poly(u) >= 0`` for every ``u >= start``."""
+    return with_rising_precision(lambda: _nonnegative_beyond(poly, start))
+
+
+def _nonnegative_beyond(poly: flint.fmpq_poly, start: flint.fmpq) -> bool:
     if poly.is_zero():
         return True
     if poly(start) < 0:

@@ -7,6 +7,7 @@ the package and is read through ``importlib.resources``.
 from __future__ import annotations
 
 import difflib
+import json
 import math
 import tomllib
 from dataclasses import dataclass, replace
@@ -79,6 +80,8 @@ def bundled_problem_path(name: str = "valkyrie"):
 def load_problem(path: str | Path | None = None) -> Problem:
     """Read and validate a problem file; None gives the bundled valkyrie problem.
 
+    A ``.json`` path is read as a result file of ``synth optimize --out`` instead.
+
     Raises :class:`~synth.errors.InputError` with a one-line message naming file, key
     and value on any unknown key (with a did-you-mean), missing key or bad value.
     """
@@ -96,9 +99,16 @@ def load_problem(path: str | Path | None = None) -> Problem:
                 raise InputError(f"{label}: no such problem file")
     try:
         text = source.read_text(encoding="utf-8")
+        if str(source).endswith(".json"):
+            data = json.loads(text)
+            if not isinstance(data, dict):
+                raise InputError(f"{label}: a result file holds one JSON object")
+            return problem_from_result(data, label, text)
         data = tomllib.loads(text)
     except UnicodeDecodeError as err:
         raise InputError(f"{label}: not a UTF-8 text file ({err.reason})") from err
+    except json.JSONDecodeError as err:
+        raise InputError(f"{label}: not valid JSON: {err}") from err
     except tomllib.TOMLDecodeError as err:
         raise InputError(f"{label}: not valid TOML: {err}") from err
     return parse_problem(data, label, text)
@@ -183,4 +193,24 @@ def parse_problem(data: dict, label: str = "<problem>", text: str = "") -> Probl
     requirements = checked("requirements", "certificate", lambda: Requirements(
         psi.psi_rad, margin.phase_margin_deg, str(certificate)))
     name = str(data.get("name", Path(label.split(" ")[0]).stem))
+    return Problem(name, plant, gains, design, requirements, label, text)
+
+
+def problem_from_result(data: dict, label: str, text: str = "") -> Problem:
+    """A Problem from a result JSON (``synth optimize --out``, ``synth verify --json``)."""
+    try:
+        plant_data, gains_data = data["plant"], data["gains"]
+        design_data, req = data["design_model"], data["requirements"]
+        plant = Plant(plant_data["Jm_kg_m2"], plant_data["Bm_nm_s_per_rad"],
+                      plant_data["Ks_nm_per_rad"], plant_data["Jj_kg_m2"])
+        gains = Gains(gains_data["K1"], gains_data["B1"], gains_data["K2"], gains_data["B2"])
+        design = DesignModel(design_data["delay_s"], design_data.get("filter_cutoff_rad_s"))
+        requirements = Requirements(req["psi_rad"], req["phase_margin_deg"], req["certificate"])
+    except KeyError as err:
+        raise InputError(f"{label}: result file lacks key {err.args[0]!r}") from err
+    except TypeError as err:
+        raise InputError(f"{label}: result file has a value of the wrong type ({err})") from err
+    except InputError as err:
+        raise InputError(f"{label}: {err}") from err
+    name = str(data.get("problem", Path(label).stem))
     return Problem(name, plant, gains, design, requirements, label, text)

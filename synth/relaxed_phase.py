@@ -19,7 +19,6 @@ from scipy.optimize import minimize_scalar
 from . import exact
 from .model import DesignModel, Gains, Plant, characteristic_quasipolynomials, joint_characteristic
 from .model import numerator as numerator_polynomial
-from .theory import rational_enclosure
 
 
 @dataclass(frozen=True)
@@ -59,7 +58,7 @@ def nominal_relaxed_phase(plant: Plant, gains: Gains, psi: float) -> NominalPhas
     elif psi == 0:
         enclosure = (flint.fmpq(0), flint.fmpq(0))
     else:
-        enclosure = rational_enclosure(flint.arb(exact.to_rational([psi])[0]).tan())
+        enclosure = exact.rational_enclosure(flint.arb(exact.to_rational([psi])[0]).tan())
     t_lo, t_hi = enclosure
     witness_lo = _cone_witness(re_w, im_w, t_lo)
     if witness_lo is None:
@@ -72,7 +71,7 @@ def nominal_relaxed_phase(plant: Plant, gains: Gains, psi: float) -> NominalPhas
         psi=psi,
         passed=passed,
         psi_required=nominal_psi_required(plant, gains),
-        witness_rad_s=None if witness is None else float(witness.p) / float(witness.q),
+        witness_rad_s=None if witness is None else exact.to_float(witness),
     )
 
 

@@ -85,15 +85,6 @@ def _q_polynomial(plant: Plant, gains: Gains, sin_psi: flint.fmpq) -> flint.fmpq
     return (jj * sin_psi) ** 2 * u2 * n2 - ks**2 * d2
 
 
-def rational_enclosure(value: flint.arb) -> tuple[flint.fmpq, flint.fmpq]:
-    """Rationals ``lo <= value <= hi`` from an Arb ball."""
-    def to_fmpq(ball: flint.arb) -> flint.fmpq:
-        mantissa, exponent = ball.man_exp()
-        return flint.fmpq(mantissa) * flint.fmpq(2) ** int(exponent)
-
-    return to_fmpq(value.lower()), to_fmpq(value.upper())
-
-
 def theorem3_psi_required(plant: Plant, gains: Gains, wc: float) -> float:
     """Smallest ψ [rad] for which condition (19), corrected, holds on all ``w >= wc``.
 
@@ -152,7 +143,7 @@ def theorem3(plant: Plant, gains: Gains, psi: float, wc: float | None = None) ->
         wc_exact = exact.to_rational([wc])[0]
         g = exact.rational_poly(_g_coefficients(plant, gains))
         result.conditions["g(wc) >= 0"] = bool(g(wc_exact * wc_exact) >= 0)
-        sin_lo, _ = rational_enclosure(flint.arb(exact.to_rational([psi])[0]).sin())
+        sin_lo, _ = exact.rational_enclosure(flint.arb(exact.to_rational([psi])[0]).sin())
         q = _q_polynomial(plant, gains, sin_lo)
         result.conditions["q(w) >= 0 for w >= wc (19, corrected)"] = exact.nonnegative_beyond(
             q, wc_exact * wc_exact)

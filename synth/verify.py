@@ -156,26 +156,26 @@ def verify(plant: Plant, gains: Gains, design: DesignModel | None = None,
         nominal[name] = {"hurwitz": routh.hurwitz, "rhp_roots": routh.rhp_roots,
                          "roots": [[r.real, r.imag] for r in roots]}
         checks.append(Check(
-            f"nominal {name} Hurwitz", _status(routh.hurwitz), True, "exact (Routh)",
-            f"{routh.rhp_roots if routh.rhp_roots is not None else 'some'} RHP roots",
-            "0 RHP roots", {"routh_first_column": routh.first_column_float}))
+            f"nominal {name} Hurwitz", _status(routh.hurwitz), True, "exact Routh",
+            f"{routh.rhp_roots if routh.rhp_roots is not None else 'some'} RHP",
+            "0", {"routh_first_column": routh.first_column_float}))
 
     # Theorem 1 and the passive band (eq. 10)
     passive = theory.theorem1_passive(plant, gains)
     band = theory.passive_band(plant, gains)
     nominal["actuator_passive_band_rad_s"] = [list(b) for b in band]
-    checks.append(Check("Theorem 1: nominal actuator port passive", _status(passive),
+    checks.append(Check("Theorem 1: actuator port passive", _status(passive),
                         certificate == "passive", "exact",
                         "passive band " + (", ".join(f"[{_fmt(lo)}, {_fmt(hi)}]"
                                                      for lo, hi in band) or "empty") + " rad/s",
-                        "K1>=0, B1>=-Bm, B2>=0, K2>=-Ks+B2 K1/(Bm+B1)"))
+                        "eq. (10)"))
 
     # (b) exact nominal ψ-relaxed phase at the joint port
     phase = nominal_relaxed_phase(plant, gains, psi)
     nominal["psi_required"] = phase.psi_required
     nominal["psi_witness_rad_s"] = phase.witness_rad_s
     checks.append(Check("nominal joint port ψ-relaxed phase", _status(phase.passed), True,
-                        "exact (root isolation)", f"needs ψ >= {_fmt(phase.psi_required, 'rad')}",
+                        "exact roots", f"needs ψ >= {_fmt(phase.psi_required, 'rad')}",
                         f"ψ = {_fmt(psi, 'rad')}",
                         {"witness_rad_s": phase.witness_rad_s}))
 
@@ -183,11 +183,9 @@ def verify(plant: Plant, gains: Gains, design: DesignModel | None = None,
     t3 = theory.theorem3(plant, gains, psi, certificate_frequency)
     data["theorem3"] = {"passed": t3.passed, "wc_rad_s": t3.wc, "psi_required": t3.psi_required,
                         "conditions": t3.conditions}
-    failing = [k for k, ok in t3.conditions.items() if not ok]
     checks.append(Check("Theorem 3 (corrected) certificate", _status(t3.passed),
                         certificate == "theorem3", "exact",
-                        f"at wc = {_fmt(t3.wc, 'rad/s')} needs ψ >= {_fmt(t3.psi_required, 'rad')}"
-                        + (f"; fails: {', '.join(failing)}" if failing else ""),
+                        f"needs ψ >= {_fmt(t3.psi_required, 'rad')} at wc {_fmt(t3.wc, 'rad/s')}",
                         f"ψ = {_fmt(psi, 'rad')}"))
 
     # (c), (d) design-model stability: argument principle vs rightmost roots
@@ -205,10 +203,10 @@ def verify(plant: Plant, gains: Gains, design: DesignModel | None = None,
                            "nyquist_grid_points": count.grid_points,
                            "nyquist_tail_from_rad_s": count.tail_from_rad_s}
         measured = (f"{count.rhp_roots if count.rhp_roots is not None else '?'} RHP (Nyquist), "
-                    f"{roots.rhp_roots} (roots); rightmost Re {_fmt(roots.rightmost_real, '1/s')}")
+                    f"{roots.rhp_roots} (roots), max Re {_fmt(roots.rightmost_real, '1/s')}")
         checks.append(Check(f"design {name} stable", status, True,
-                            "certified grid + proven tail; roots cross-check", measured,
-                            "0 RHP roots, methods agree", {"reason": count.reason}))
+                            "Nyquist+roots", measured,
+                            "0, methods agree", {"reason": count.reason}))
     data["stability"] = stability
 
     # (e) margins of L1 and L2
@@ -222,9 +220,8 @@ def verify(plant: Plant, gains: Gains, design: DesignModel | None = None,
                          "phase_crossover_rad_s": m.phase_crossover_rad_s,
                          "delay_margin_s": m.delay_margin_s}
         checks.append(Check(
-            f"margin {name}: min |1 + {name}|", _status(m.disk >= alpha), True, "grid, refined",
-            f"{m.disk:.4f} at {_fmt(m.disk_at_rad_s, 'rad/s')} (PM {_fmt(m.phase_deg, 'deg')}, "
-            f"GM {_fmt(m.gain_db, 'dB')}, delay margin {_fmt(m.delay_margin_s * 1e3, 'ms')})",
+            f"margin {name}: min |1 + {name}|", _status(m.disk >= alpha), True, "grid",
+            f"{m.disk:.4f} at {_fmt(m.disk_at_rad_s, 'rad/s')}",
             f">= {alpha:.4f} (PM {requirements.phase_margin_deg:g} deg)"))
     data["margins"] = margins
 
@@ -241,9 +238,9 @@ def verify(plant: Plant, gains: Gains, design: DesignModel | None = None,
     else:
         design_ok = None
     checks.append(Check("design joint port ψ-relaxed phase", _status(design_ok),
-                        certificate == "design", "grid, refined + proven tail",
-                        f"needs ψ >= {_fmt(dphase.psi_required, 'rad')} "
-                        f"(worst at {_fmt(dphase.worst_rad_s, 'rad/s')})",
+                        certificate == "design", "grid+tail",
+                        f"needs ψ >= {_fmt(dphase.psi_required, 'rad')} at "
+                        f"{_fmt(dphase.worst_rad_s, 'rad/s')}",
                         f"ψ = {_fmt(psi, 'rad')}"))
 
     data["theorem1_passive"] = passive

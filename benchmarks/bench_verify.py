@@ -1,0 +1,29 @@
+"""Time one full verification (all 12 checks) of the Table I gains; prints the figures.
+
+Run: python benchmarks/bench_verify.py
+"""
+
+import statistics
+import time
+
+from synth.problem import load_problem
+from synth.verify import verify
+
+
+def main(repeats: int = 20) -> None:
+    problem = load_problem()
+    verify(problem.plant, problem.gains, problem.design, problem.requirements)  # warm caches
+    for label, design in (("delay 0.1 ms", problem.design),
+                          ("delay 1 ms, filter 200 Hz",
+                           type(problem.design)(1e-3, 2 * 3.141592653589793 * 200))):
+        times = []
+        for _ in range(repeats):
+            start = time.perf_counter()
+            verify(problem.plant, problem.gains, design, problem.requirements)
+            times.append(time.perf_counter() - start)
+        print(f"verify Table I, {label}: median {statistics.median(times) * 1e3:.1f} ms, "
+              f"max {max(times) * 1e3:.1f} ms over {repeats} runs")
+
+
+if __name__ == "__main__":
+    main()

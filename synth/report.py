@@ -1,0 +1,71 @@
+"""Plain-text tables for the terminal: gains with units, the checks one row each."""
+
+from __future__ import annotations
+
+import math
+
+from .model import stiffness, stiffness_ratio
+from .theory import efficiency
+
+
+def _column_table(rows: list[list[str]]) -> str:
+    widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
+    lines = ["  ".join(cell.ljust(w) for cell, w in zip(row, widths, strict=True)).rstrip()
+             for row in rows]
+    lines.insert(1, "  ".join("-" * w for w in widths))
+    return "\n".join(lines)
+
+
+def format_setup(verdict) -> str:
+    """Plant, gains, design model, requirements and the stiffness, with units."""
+    p, g, d, r = verdict.plant, verdict.gains, verdict.design, verdict.requirements
+    delay = f"delay {d.delay_s * 1e3:g} ms" if d.delay_s else "no delay"
+    wf = d.filter_cutoff_rad_s
+    filt = (f"derivative filter {wf:.6g} rad/s ({wf / (2 * math.pi):.6g} Hz)"
+            if wf else "no derivative filter")
+    gains = _column_table([
+        ["gain", "value", "unit"],
+        ["K1", f"{g.K1:.6g}", "Nm/rad"], ["B1", f"{g.B1:.6g}", "Nm s/rad"],
+        ["K2", f"{g.K2:.6g}", "Nm/rad"], ["B2", f"{g.B2:.6g}", "Nm s/rad"],
+    ])
+    return "\n".join([
+        f"plant    Jm {p.Jm:g} kg m^2, Bm {p.Bm:g} Nm s/rad, Ks {p.Ks:g} Nm/rad, "
+        f"Jj {p.Jj:g} kg m^2",
+        f"design   {delay}, {filt}",
+        f"require  psi {r.psi_rad:g} rad (efficiency <= {efficiency(r.psi_rad):.3f}), "
+        f"phase margin {r.phase_margin_deg:g} deg, certificate {r.certificate}",
+        "",
+        gains,
+        "",
+        f"stiffness {stiffness(p, g):.6g} Nm/rad = {stiffness_ratio(p, g):.4f} x Ks",
+    ])
+
+
+def format_checks(verdict) -> str:
+    """One row per check, then the summary line."""
+    rows = [["status", "req", "check", "measured", "limit", "method"]]
+    for c in verdict.checks:
+        rows.append([c.status.upper() if c.required and c.status != "pass" else c.status,
+                     "yes" if c.required else "-", c.name, c.measured, c.limit, c.method])
+    margins = [["loop", "min|1+L|", "PM [deg]", "at [rad/s]", "GM [dB]", "at [rad/s]",
+                "delay margin [ms]"]]
+    for name, m in verdict.data["margins"].items():
+        margins.append([name, f"{m['disk']:.4f}", _num(m["phase_deg"], ".1f"),
+                        _num(m["crossover_rad_s"], ".5g"), _num(m["gain_db"], ".1f"),
+                        _num(m["phase_crossover_rad_s"], ".5g"),
+                        _num(m["delay_margin_s"] * 1e3, ".4g")])
+    required = [c for c in verdict.checks if c.required]
+    passed = sum(c.status == "pass" for c in required)
+    summary = (f"{verdict.status.upper()}: {passed} of {len(required)} required checks pass "
+               f"({len(verdict.checks)} checks, {verdict.seconds:.2f} s)")
+    return _column_table(rows) + "\n\n" + _column_table(margins) + "\n\n" + summary
+
+
+def _num(value: float, spec: str) -> str:
+    if value is None or math.isnan(value):
+        return "-"
+    return "inf" if math.isinf(value) else format(value, spec)
+
+
+def format_verdict(verdict, title: str) -> str:
+    return f"{title}\n\n{format_setup(verdict)}\n\n{format_checks(verdict)}"
