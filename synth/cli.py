@@ -115,6 +115,41 @@ def cmd_verify(args) -> int:
     return 0 if verdict.verified else 1
 
 
+def cmd_optimize(args) -> int:
+    problem, design, requirements = resolve(args)
+    if args.out:
+        from .files import check_writable
+
+        if not args.out.endswith(".json"):
+            raise InputError(f"--out {args.out}: result files are JSON; use a .json name")
+        check_writable(args.out, args.force)
+    from .optimize import optimize
+    from .report import format_verdict
+
+    result = optimize(problem.plant, design, requirements, verbose=args.verbose)
+    data = {"problem": problem.name, **result.to_dict()}
+    if args.out and result.verdict is not None:
+        from .files import json_text, write_atomic
+        from .verify import json_safe
+
+        write_atomic(args.out, json_text(json_safe({k: v for k, v in data.items()
+                                                    if k != "verify_seconds"})), args.force)
+    if args.json:
+        _print_json(data)
+    elif result.success:
+        s = result.stats
+        print(format_verdict(result.verdict, f"synth optimize: {problem.source}"))
+        print(f"solver: IPOPT {s.status}, {s.iterations} iterations over {s.solves} solves "
+              f"({s.starts} starts available), grid {s.grid_points} frequencies, "
+              f"{s.exchange_rounds} exchange rounds, {s.seconds:.2f} s")
+        if result.certificate_frequency is not None:
+            print(f"Theorem 3 certificate frequency wc = {result.certificate_frequency:.6g} rad/s")
+    if not result.success:
+        print(f"synth: no verified result: {result.diagnosis}", file=sys.stderr)
+        return 1
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="synth", description="Verified FSF gain synthesis for series "
                      "elastic actuators (phase-relaxed passivity, Thomas et al.).")
@@ -124,6 +159,15 @@ def build_parser() -> argparse.ArgumentParser:
     verify.add_argument("--gains", help="K1=...,B1=...,K2=...,B2=... in Nm/rad and Nm s/rad "
                                         "(default: the problem file's)")
     verify.set_defaults(handler=cmd_verify)
+
+    optimize = commands.add_parser("optimize", help="maximise the stiffness, verified")
+    _add_common(optimize)
+    optimize.add_argument("--efficiency", help="set ψ from Prop. 3's efficiency bound eta, "
+                                               "e.g. 0.35 (instead of --psi)")
+    optimize.add_argument("--out", help="write the result (JSON; synth verify reads it back)")
+    optimize.add_argument("--force", action="store_true", help="replace an existing --out file")
+    optimize.add_argument("--verbose", action="store_true", help="show IPOPT's iterations")
+    optimize.set_defaults(handler=cmd_optimize)
     return parser
 
 

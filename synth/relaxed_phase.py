@@ -199,4 +199,6 @@ def design_psi_required(
                                 method="bounded", options={"xatol": 1e-10 * hi})
         if -found.fun > best:
             best, where = float(-found.fun), float(found.x)
-    return DesignPhaseResult(max(best, tail_psi), where, tail_from, tail_psi, len(grid))
+    if best < tail_psi:  # the proven tail bound is the larger term
+        best, where = tail_psi, tail_from
+    return DesignPhaseResult(best, where, tail_from, tail_psi, len(grid))

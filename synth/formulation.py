@@ -1,0 +1,257 @@
+"""The gridded optimisation problem in CasADi (issue: optimiser; THEORY.md §3, §5, §6).
+
+Decision variables are the gains scaled to order one. Every frequency-domain
+quantity is affine in the gains at a fixed frequency, ``a0 + A @ gains`` with complex
+constants, written as real and imaginary parts (CasADi has no complex type); the delay
+enters as the constant ``exp(-j w T)``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from .model import DesignModel, Plant
+from .problem import Requirements
+
+SMOOTHING = 1e-4  # |Im V| is replaced by sqrt(Im V^2 + d^2) - d <= |Im V| (conservative)
+
+
+@dataclass(frozen=True)
+class Scaling:
+    """Gains = scale * z, with z of order one. K in Nm/rad, B in Nm s/rad."""
+
+    K: float
+    B: float
+
+    def to_gains(self, z) -> np.ndarray:
+        return np.asarray(z, dtype=float) * np.array([self.K, self.B, self.K, self.B])
+
+    def to_z(self, gains) -> np.ndarray:
+        return np.asarray(gains, dtype=float) / np.array([self.K, self.B, self.K, self.B])
+
+
+def bandwidth(plant: Plant, design: DesignModel) -> float:
+    """A frequency scale [rad/s] the delay and filter allow for the motor loop."""
+    limits = [30 * math.sqrt(plant.Ks / plant.Jm)]
+    if design.delay_s > 0:
+        limits.append(0.25 / design.delay_s)
+    if design.filter_cutoff_rad_s:
+        limits.append(0.5 * design.filter_cutoff_rad_s)
+    return min(limits)
+
+
+def scaling_for(plant: Plant, design: DesignModel) -> Scaling:
+    w = bandwidth(plant, design)
+    return Scaling(K=plant.Jm * w**2 / 10, B=plant.Jm * w)
+
+
+def initial_grid(plant: Plant, design: DesignModel, points: int = 60) -> np.ndarray:
+    """Log-spaced frequencies [rad/s] plus linear steps of 0.2/T that resolve the delay."""
+    w_top = 10 / design.delay_s if design.delay_s > 0 else 100 * bandwidth(plant, design)
+    grid = np.geomspace(0.05 * math.sqrt(plant.Ks / (plant.Jm + plant.Jj)), w_top, points)
+    if design.delay_s > 0:
+        grid = np.union1d(grid, np.arange(0.2, 10.0, 0.2) / design.delay_s)
+    return grid
+
+
+def _affine_forms(plant: Plant, design: DesignModel, w: np.ndarray) -> dict[str, tuple]:
+    """Complex (a0, A) with value ``a0 + A @ [K1, B1, K2, B2]`` at each frequency."""
+    s = 1j * w
+    delay = np.exp(-s * design.delay_s)
+    wf = design.filter_cutoff_rad_s
+    factor = np.ones_like(s) if wf is None else s + wf
+    c_K = factor  # (s + wf) K
+    c_B = s if wf is None else wf * s  # (s + wf) B F s = B wf s
+    zero = np.zeros_like(s)
+    C_den = np.stack([c_K, c_B, zero, zero], axis=1)
+    C_num = np.stack([c_K, c_B, c_K, c_B], axis=1)
+    P_den = factor * (plant.Jm * s**2 + plant.Bm * s)
+    P_num = factor * (plant.Jm * s**2 + plant.Bm * s + plant.Ks)
+    P_joint = plant.Ks * P_den + plant.Jj * s**2 * P_num
+    C_joint = plant.Ks * C_den + plant.Jj * (s**2)[:, None] * C_num
+    e = delay[:, None]
+    return {
+        "L1": (np.ones_like(s), e * C_den / P_den[:, None]),
+        "L2": (np.ones_like(s), e * C_num / P_num[:, None]),
+        "num": (P_num, e * C_num),
+        "joint": (P_joint, e * C_joint),
+        "den": (plant.Ks * P_den, plant.Ks * e * C_den),
+    }
+
+
+FAMILIES = ("L1", "L2", "num", "joint", "den", "nominal_num", "nominal_joint")
+
+
+def grid_data(plant: Plant, design: DesignModel, grid: np.ndarray, slots: int) -> np.ndarray:
+    """Numeric parameter vector of the affine forms at ``grid``, padded to ``slots``."""
+    if grid.size > slots:
+        raise ValueError(f"grid of {grid.size} points exceeds the {slots} slots")
+    padded = np.concatenate([grid, np.full(slots - grid.size, grid[-1])])
+    forms = _affine_forms(plant, design, padded)
+    nominal = _affine_forms(plant, DesignModel(), padded)
+    forms["nominal_num"], forms["nominal_joint"] = nominal["num"], nominal["joint"]
+    parts = []
+    for name in FAMILIES:
+        a0, A = forms[name]
+        if name in ("joint", "den"):  # one scale for both: |1 + L3| = |joint| / |den|
+            scale = np.maximum(np.abs(forms["den"][0]), np.abs(forms["den"][1]).max(axis=1))
+        elif name.startswith("L"):
+            scale = np.ones(slots)
+        else:  # rows to order one; a positive factor leaves the phase unchanged
+            scale = np.maximum(np.abs(a0), np.abs(A).max(axis=1))
+        a0, A = a0 / scale, A / scale[:, None]
+        parts += [a0.real, a0.imag, A.real.ravel(), A.imag.ravel()]
+    return np.concatenate(parts)
+
+
+def _symbolic_forms(parameters, slots: int, gains) -> dict[str, tuple]:
+    forms, offset = {}, 0
+    for name in FAMILIES:
+        a0_re = parameters[offset:offset + slots]
+        a0_im = parameters[offset + slots:offset + 2 * slots]
+        offset += 2 * slots
+        A_re = ca.reshape(parameters[offset:offset + 4 * slots], 4, slots).T
+        A_im = ca.reshape(parameters[offset + 4 * slots:offset + 8 * slots], 4, slots).T
+        offset += 8 * slots
+        forms[name] = (a0_re + ca.mtimes(A_re, gains), a0_im + ca.mtimes(A_im, gains))
+    return forms
+
+
+def cone_constraint(num: tuple, den: tuple, rotation_cos, rotation_sin, gamma_cos, gamma_sin):
+    """``sin(|phi| + gamma) >= 0`` with ``phi = angle(W e^{j(pi+psi)/2})``, ``W = num conj(den)``
+    (THEORY.md §6), normalised by ``|W|``; ``>= 0`` iff the phase of num/den lies in
+    ``[-pi - psi, 0]``. Rotation ``(pi + psi)/2`` and ``gamma = (pi - psi)/2`` come in as
+    cosines and sines so that ψ can be a parameter."""
+    nr, ni = num
+    dr, di = den
+    re_w = nr * dr + ni * di
+    im_w = ni * dr - nr * di
+    re_v = re_w * rotation_cos - im_w * rotation_sin
+    im_v = re_w * rotation_sin + im_w * rotation_cos
+    size = ca.sqrt(re_w**2 + im_w**2)
+    smooth = ca.sqrt(im_v**2 + (SMOOTHING * size) ** 2) - SMOOTHING * size
+    return (smooth * gamma_cos + re_v * gamma_sin) / size
+
+
+def psi_parameters(psi: float) -> list[float]:
+    rotation, gamma = (math.pi + psi) / 2, (math.pi - psi) / 2
+    return [math.cos(rotation), math.sin(rotation), math.cos(gamma), math.sin(gamma),
+            math.sin(psi)]
+
+
+@dataclass
+class Formulation:
+    """A CasADi NLP over scaled gains ``z`` (and ``log wc`` for ``theorem3``).
+
+    The frequency grid, ψ and the disk radius are parameters: one build serves every
+    start, every exchange round and every point of a ψ sweep (up to ``slots`` frequencies).
+    """
+
+    plant: Plant
+    design: DesignModel
+    certificate: str
+    solver: object
+    lbg: np.ndarray
+    lbx: np.ndarray
+    ubx: np.ndarray
+    scaling: Scaling
+    slots: int
+    constraint_function: ca.Function  # g(x, p), for diagnostics and baselines
+    objective_function: ca.Function
+
+    def parameters(self, grid: np.ndarray, psi: float, alpha: float,
+                   joint_disk: float = 0.0) -> np.ndarray:
+        return np.concatenate([grid_data(self.plant, self.design, grid, self.slots),
+                               psi_parameters(psi), [alpha**2, joint_disk**2]])
+
+    def solve(self, x0: np.ndarray, parameters: np.ndarray):
+        """IPOPT from ``x0``; returns (x, raw return_status, iterations)."""
+        solution = self.solver(x0=x0, p=parameters, lbx=self.lbx, ubx=self.ubx, lbg=self.lbg,
+                               ubg=np.inf)
+        stats = self.solver.stats()
+        return (np.array(solution["x"]).ravel(), stats.get("return_status", ""),
+                int(stats.get("iter_count", 0)))
+
+
+def build(plant: Plant, design: DesignModel, certificate: str, slots: int = 160,
+          verbose: bool = False, gain_bound: float = 1e3) -> Formulation:
+    """Build the NLP: minimise ``(Ks + K1 + K2) / K1`` (the inverse stiffness ratio).
+
+    Constraints: (11), (12) strictly with margin; the joint quartic Hurwitz (Routh);
+    ``|1 + L|^2 >= alpha^2`` for L1, L2 at every grid frequency (THEORY.md §3); the ψ
+    certificate: ``design`` the cone form on ``Y_d`` (and on the nominal ``Y``),
+    ``theorem3`` corrected Theorem 3 with ``wc`` a variable (THEORY.md §5), ``passive``
+    Theorem 1 (eq. 10); on demand ``|1 + L3| >= r`` for the joint loop ``L3 = Jj s^2 A_d``.
+    """
+    scaling = scaling_for(plant, design)
+    with_wc = certificate == "theorem3"
+    x = ca.MX.sym("x", 5 if with_wc else 4)
+    size = len(FAMILIES) * 10 * slots
+    p = ca.MX.sym("p", size + 7)
+    rot_c, rot_s, gam_c, gam_s, sin_psi, alpha2, joint_disk2 = (p[size + i] for i in range(7))
+    gains = x[:4] * ca.DM([scaling.K, scaling.B, scaling.K, scaling.B])
+    K1, B1, K2, B2 = gains[0], gains[1], gains[2], gains[3]
+    Jm, Bm, Ks, Jj = plant.Jm, plant.Bm, plant.Ks, plant.Jj
+    g_list, lb_list = [], []
+
+    def add(expression, lower=0.0):
+        g_list.append(expression)
+        lb_list.append(np.full(expression.shape[0], lower))
+
+    # (11), (12) strictly, with a margin
+    eps_K, eps_B = 1e-3 * Ks, 1e-3 * max(Bm, math.sqrt(Ks * Jm))
+    add(ca.vertcat((Bm + B1) / eps_B, K1 / eps_K, (Bm + B1 + B2) / eps_B,
+                   (Ks + K1 + K2) / eps_K), 1.0)
+    # nominal joint characteristic Ks D + Jj s^2 N = a4 s^4 + ... + a0 Hurwitz (Routh)
+    a4, a3 = Jj * Jm, Jj * (Bm + B1 + B2)
+    a2, a1, a0 = Ks * Jm + Jj * (Ks + K1 + K2), Ks * (Bm + B1), Ks * K1
+    routh_1 = (a3 * a2 - a4 * a1) / (a3 * a2)
+    routh_2 = routh_1 - a3 * a0 / (a2 * a1)
+    add(ca.vertcat(routh_1, routh_2), 1e-3)
+
+    forms = _symbolic_forms(p, slots, gains)
+    for loop in ("L1", "L2"):
+        re, im = forms[loop]
+        add(re**2 + im**2 - alpha2)
+
+    cone = (rot_c, rot_s, gam_c, gam_s)
+    if certificate == "design":
+        add(cone_constraint(forms["num"], forms["joint"], *cone))
+    if certificate in ("design", "theorem3"):
+        add(cone_constraint(forms["nominal_num"], forms["nominal_joint"], *cone))
+    # joint-port loop L3 = Jj s^2 N_d / (Ks D_d): keeping |1 + L3| = |joint| / |Ks D_d| off a
+    # disk around -1 preserves the design-model joint stability of a stable start (radius
+    # 0 leaves it inactive; the optimiser turns it on when the verifier finds RHP roots)
+    (jr, ji), (dr, di) = forms["joint"], forms["den"]
+    add(jr**2 + ji**2 - joint_disk2 * (dr**2 + di**2))
+    if certificate == "passive":
+        add(ca.vertcat(K1 / eps_K, B2 / eps_B,
+                       ((Bm + B1) * (Ks + K2) - B2 * K1) / (eps_B * Ks)))
+    if with_wc:
+        wc = ca.exp(x[4])
+        g_wc = ((Bm + B1) * (Ks + K2) - B2 * K1 + B2 * Jm * wc**2) / (eps_B * Ks)
+        add(ca.vertcat(((Bm + B1) * (Ks + K2) - B2 * K1) / (eps_B * Ks), g_wc))
+        w = wc * ca.DM(np.geomspace(1.0, 1e3, 80))  # condition (19), corrected, on w >= wc
+        n2 = (Ks + K1 + K2 - Jm * w**2) ** 2 + ((Bm + B1 + B2) * w) ** 2
+        d2 = (K1 - Jm * w**2) ** 2 + ((Bm + B1) * w) ** 2
+        add((Jj * sin_psi * w**2) ** 2 * n2 / (Ks**2 * d2) - 1.0)
+
+    g = ca.vertcat(*g_list)
+    objective = (Ks + K1 + K2) / K1
+    nlp = {"x": x, "p": p, "f": objective, "g": g}
+    options = {"ipopt.print_level": 5 if verbose else 0, "print_time": verbose,
+               "ipopt.sb": "yes", "ipopt.max_iter": 400, "ipopt.tol": 1e-9,
+               "ipopt.mu_strategy": "adaptive",
+               "ipopt.acceptable_tol": 1e-6}
+    solver = ca.nlpsol("synth", "ipopt", nlp, options)
+    lbx = np.full(x.shape[0], -gain_bound)
+    ubx = np.full(x.shape[0], gain_bound)
+    if with_wc:
+        lbx[4], ubx[4] = math.log(1e-2), math.log(1e6)
+    lbg = np.concatenate(lb_list)
+    return Formulation(plant, design, certificate, solver, lbg, lbx, ubx, scaling, slots,
+                       ca.Function("g", [x, p], [g]), ca.Function("f", [x], [objective]))

@@ -1,0 +1,227 @@
+"""Maximise the low-frequency stiffness subject to the ψ certificate and margins.
+
+Pipeline: starting points (pole placement, well spread) -> IPOPT on a frequency grid
+-> the verifier on the continuum -> add the frequencies where it found a violation
+(an exchange method) -> solve again, until the result verifies or the failure is
+clear. Only a verified result is reported as a success.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import formulation
+from .errors import InputError, SolverError
+from .model import DesignModel, Gains, Plant, stiffness_ratio
+from .problem import Requirements
+from .margins import required_disk_radius
+from .verify import Verdict, verify
+
+# IPOPT return_status -> synth's own status values
+STATUS_MAP = {
+    "Solve_Succeeded": "optimal",
+    "Solved_To_Acceptable_Level": "acceptable",
+    "Infeasible_Problem_Detected": "infeasible",
+    "Maximum_Iterations_Exceeded": "iteration_limit",
+    "Restoration_Failed": "restoration_failed",
+    "Search_Direction_Becomes_Too_Small": "stalled",
+    "Error_In_Step_Computation": "numerical_error",
+    "Diverging_Iterates": "unbounded",
+    "Invalid_Number_Detected": "numerical_error",
+    "Maximum_CpuTime_Exceeded": "time_limit",
+}
+USABLE = {"optimal", "acceptable", "stalled"}
+
+
+@dataclass
+class SolverStats:
+    status: str
+    iterations: int
+    seconds: float
+    grid_points: int
+    exchange_rounds: int
+    starts: int
+    solves: int
+
+    def as_dict(self) -> dict:
+        return {"status": self.status, "iterations": self.iterations, "seconds": self.seconds,
+                "grid_points": self.grid_points, "exchange_rounds": self.exchange_rounds,
+                "starts": self.starts, "solves": self.solves, "backend": "casadi/ipopt"}
+
+
+@dataclass
+class OptimizationResult:
+    """The optimiser's answer. ``success`` only when the verifier verified ``gains``."""
+
+    success: bool
+    gains: Gains | None
+    verdict: Verdict | None
+    stats: SolverStats
+    diagnosis: str = ""
+    certificate_frequency: float | None = None
+    history: list = field(default_factory=list)
+
+    @property
+    def stiffness_ratio(self) -> float:
+        return stiffness_ratio(self.verdict.plant, self.gains) if self.gains else math.nan
+
+    def to_dict(self) -> dict:
+        data = self.verdict.to_dict() if self.verdict else {}
+        data["solver"] = self.stats.as_dict()
+        data["success"] = self.success
+        data["diagnosis"] = self.diagnosis
+        if self.certificate_frequency is not None:
+            data["certificate_frequency_rad_s"] = self.certificate_frequency
+        return data
+
+
+def pole_placement_gains(plant: Plant, motor_frequency: float, ratio: float,
+                         damping: float = 0.7) -> Gains:
+    """Gains that place ``D = Jm (s^2 + 2 z wd s + wd^2)`` and ``N = Jm (s^2 + 2 z wn s + wn^2)``
+    with ``wn = wd / sqrt(ratio)``, so the stiffness ratio is ``ratio`` (eq. 3)."""
+    wd = motor_frequency
+    wn = wd / math.sqrt(ratio)
+    K1 = plant.Jm * wd**2
+    B1 = 2 * damping * wd * plant.Jm - plant.Bm
+    K2 = plant.Jm * wn**2 - plant.Ks - K1
+    B2 = 2 * damping * wn * plant.Jm - plant.Bm - B1
+    return Gains(K1, B1, K2, B2)
+
+
+def starting_points(plant: Plant, design: DesignModel) -> list[Gains]:
+    """Well-spread starts: motor-loop bandwidths and target ratios, far apart first."""
+    w = formulation.bandwidth(plant, design)
+    spread = ((0.15, 1.0), (0.4, 4.0), (0.4, 1.0), (0.15, 4.0), (0.25, 2.0), (0.6, 2.0))
+    return [pole_placement_gains(plant, f * w, r) for f, r in spread]
+
+
+TIGHTEN = 2e-3  # relative back-off of alpha and psi on the grid, so the continuum passes
+JOINT_DISK = 0.1  # radius kept around -1 by the joint loop L3 once the joint went unstable
+MAX_CANDIDATES = 3  # distinct local optima taken through the exchange method
+MIN_STARTS = 3  # starts solved before two agreeing on the best optimum may end the search
+
+
+def _agree(candidates: list) -> bool:
+    return len(candidates) >= 2 and _same(candidates[0][0], candidates[1][0])
+
+
+def _same(a: float, b: float) -> bool:
+    return abs(a - b) <= 1e-6 * max(abs(a), abs(b))
+
+
+@functools.lru_cache(maxsize=8)
+def formulation_for(plant: Plant, design: DesignModel, certificate: str,
+                    verbose: bool = False) -> formulation.Formulation:
+    """One CasADi build per plant, design model and certificate (grid and ψ are parameters)."""
+    return formulation.build(plant, design, certificate, verbose=verbose)
+
+
+def _violation_frequencies(verdict: Verdict) -> list[float]:
+    """Where the verifier saw the worst point of each failing check."""
+    found = []
+    for check in verdict.failed():
+        if check.name.startswith("margin"):
+            found.append(verdict.data["margins"][check.name.split()[1].rstrip(":")]
+                         ["disk_at_rad_s"])
+        elif check.name == "design joint port ψ-relaxed phase":
+            found.append(verdict.data["design"]["worst_rad_s"])
+        elif check.name == "nominal joint port ψ-relaxed phase":
+            found.append(verdict.data["nominal"].get("psi_witness_rad_s"))
+    return [w for w in found if w is not None and math.isfinite(w) and w > 0]
+
+
+def optimize(plant: Plant, design: DesignModel, requirements: Requirements,
+             initial: list[Gains] | None = None, max_rounds: int = 8,
+             verbose: bool = False) -> OptimizationResult:
+    """Maximise ``K1 Ks / (Ks + K1 + K2)`` with a verified certificate (see module doc).
+
+    ``initial`` adds starting points (a sweep passes its neighbour's gains).
+    """
+    if design.is_nominal:
+        raise InputError("synth optimize needs a delay or a derivative filter: the nominal "
+                         "model alone puts no upper bound on the gains (paper, Sec. III-A); "
+                         "give --delay or --filter")
+    start = time.perf_counter()
+    form = formulation_for(plant, design, requirements.certificate, verbose)
+    alpha = required_disk_radius(math.radians(requirements.phase_margin_deg)) * (1 + TIGHTEN)
+    psi = requirements.psi_rad * (1 - TIGHTEN)
+    grid = formulation.initial_grid(plant, design)
+    parameters = form.parameters(grid, psi, alpha)
+    with_wc = requirements.certificate == "theorem3"
+    wc0 = [math.log(formulation.bandwidth(plant, design) / 3)] if with_wc else []
+    starts = [*(initial or []), *starting_points(plant, design)]
+    candidates, iterations, solves = [], 0, 0
+    for gains in starts:
+        x0 = np.concatenate([form.scaling.to_z(list(gains.as_dict().values())), wc0])
+        x, raw, its = _solve(form, x0, parameters)
+        iterations, solves = iterations + its, solves + 1
+        status = STATUS_MAP.get(raw, "failed")
+        if status in USABLE:
+            candidates.append((float(form.objective_function(x)), x, status, x0))
+            candidates.sort(key=lambda c: c[0])
+            if solves >= MIN_STARTS and _agree(candidates):
+                break  # the best optimum was reached from two different starts
+    best_failure: Verdict | None = None
+    rounds, seen = 0, []
+    for objective, x, status, x_start in candidates[:MAX_CANDIDATES]:
+        if any(_same(objective, other) for other in seen):
+            continue  # the same optimum, reached from another start
+        seen.append(objective)
+        round_grid, joint_disk = grid, 0.0
+        for _ in range(max_rounds):
+            gains = Gains(*form.scaling.to_gains(x[:4]))
+            wc = math.exp(x[4]) if with_wc else None
+            verdict = verify(plant, gains, design, requirements, certificate_frequency=wc)
+            if verdict.verified:
+                stats = SolverStats(status, iterations, time.perf_counter() - start,
+                                    len(round_grid), rounds, len(starts), solves)
+                return OptimizationResult(True, gains, verdict, stats, certificate_frequency=wc)
+            if best_failure is None:
+                best_failure = verdict
+            new = _violation_frequencies(verdict)
+            x_from = x
+            if any(c.name == "design joint stable" for c in verdict.failed()) and not joint_disk:
+                joint_disk, x_from = JOINT_DISK, x_start  # keep L3 off -1, from a stable start
+                new.append(round_grid[-1])
+            spread = np.concatenate([np.asarray(new) * f for f in (0.99, 0.997, 1, 1.003, 1.01)])
+            round_grid = np.union1d(round_grid, spread)
+            if not new or round_grid.size > form.slots:
+                break
+            rounds += 1
+            x, raw, its = _solve(form, x_from, form.parameters(round_grid, psi, alpha,
+                                                               joint_disk))
+            iterations, solves = iterations + its, solves + 1
+            status = STATUS_MAP.get(raw, "failed")
+            if status not in USABLE:
+                break
+    stats = SolverStats("not_verified" if candidates else "no_feasible_start", iterations,
+                        time.perf_counter() - start, len(grid), rounds, len(starts), solves)
+    return OptimizationResult(False, None, best_failure, stats,
+                              diagnosis=diagnose(design, requirements, best_failure))
+
+
+def _solve(form: formulation.Formulation, x0: np.ndarray, parameters: np.ndarray):
+    try:
+        return form.solve(x0, parameters)
+    except RuntimeError as err:
+        raise SolverError(f"IPOPT failed: {err}") from err
+
+
+def diagnose(design: DesignModel, requirements: Requirements, verdict: Verdict | None) -> str:
+    """One line on what blocks a verified result."""
+    setting = (f"psi = {requirements.psi_rad:g} rad, delay {design.delay_s * 1e3:g} ms, "
+               f"PM {requirements.phase_margin_deg:g} deg, certificate "
+               f"{requirements.certificate}")
+    if verdict is None:
+        return (f"no starting point led IPOPT to a feasible point ({setting}): the "
+                "constraints cannot all hold; try a larger psi or a smaller phase margin")
+    failed = "; ".join(f"{c.name}: {c.measured} (limit {c.limit})" for c in verdict.failed())
+    hint = ""
+    if requirements.psi_rad == 0 and design.delay_s > 0:
+        hint = " (Theorem 2: with delay, passivity needs B2 = K2 = 0 and |B1| <= Bm)"
+    return f"no gains verify with {setting}{hint}; at the best candidate: {failed}"
