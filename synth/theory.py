@@ -92,6 +92,8 @@ def theorem3_psi_required(plant: Plant, gains: Gains, wc: float) -> float:
     """
     if math.isinf(wc):
         return 0.0
+    if wc <= 0:
+        return math.inf  # at w = 0 the inertia term vanishes: (19) cannot hold
     n2 = np.poly1d([float(c) for c in _squared_magnitude_in_u(numerator(plant, gains))])
     d2 = np.poly1d([float(c) for c in _squared_magnitude_in_u(denominator(plant, gains))])
     u2n2 = np.poly1d([1.0, 0.0, 0.0]) * n2
