@@ -127,7 +127,8 @@ def cmd_optimize(args) -> int:
     from .report import format_verdict
 
     result = optimize(problem.plant, design, requirements, verbose=args.verbose)
-    data = {"problem": problem.name, **result.to_dict()}
+    data = {"problem": problem.name, "problem_sha256": _sha256(problem.text),
+            **result.to_dict()}
     if args.out and result.verdict is not None:
         from .files import json_text, write_atomic
         from .verify import json_safe
@@ -150,6 +151,122 @@ def cmd_optimize(args) -> int:
     return 0
 
 
+def _sha256(text: str) -> str:
+    import hashlib
+
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()
+
+
+def _check_out(path: str | None, force: bool, suffixes: tuple[str, ...], what: str) -> None:
+    if path is None:
+        return
+    from .files import check_writable
+
+    if not path.endswith(suffixes):
+        raise InputError(f"{what} {path}: use a name ending in {' or '.join(suffixes)}")
+    check_writable(path, force)
+
+
+def cmd_sweep(args) -> int:
+    import os
+
+    from .sweep import UNITS, sweep, to_rows
+    from .units import parse_angle, parse_frequency, parse_time
+
+    problem, design, requirements = resolve(args)
+    parse = {"psi": parse_angle, "delay": parse_time, "filter": parse_frequency}[args.parameter]
+    low, high = parse(args.start, "--from"), parse(args.stop, "--to")
+    if args.steps < 2:
+        raise InputError(f"--steps {args.steps}: a sweep needs at least 2 points")
+    if args.parameter == "filter" and min(low, high) <= 0:
+        raise InputError("filter sweep: cutoffs must be positive")
+    _check_out(args.out, args.force, (".csv", ".json"), "--out")
+    _check_out(args.plot, args.force, (".png", ".svg", ".pdf"), "--plot")
+    import numpy as np
+
+    values = np.linspace(low, high, args.steps)
+    workers = args.workers or os.cpu_count() or 1
+    points = sweep(problem.plant, design, requirements, args.parameter, values, workers,
+                   args.scheduler, progress=sys.stderr.isatty())
+    from .files import json_text, write_atomic
+    from .verify import json_safe
+
+    rows = to_rows(args.parameter, points)
+    if args.out and args.out.endswith(".json"):
+        key = args.parameter
+        document = {"problem": problem.name, "problem_sha256": _sha256(problem.text),
+                    "parameter": key, "unit": UNITS[key],
+                    "points": [{key: p.value, **p.result} for p in points]}
+        write_atomic(args.out, json_text(json_safe(document)), args.force)
+    elif args.out:
+        import csv
+        import io
+
+        buffer = io.StringIO()
+        writer = csv.DictWriter(buffer, fieldnames=list(rows[0]), lineterminator="\n")
+        writer.writeheader()
+        writer.writerows(rows)
+        write_atomic(args.out, buffer.getvalue(), args.force)
+    if args.plot:
+        from .plots import sweep_plot
+
+        sweep_plot(args.parameter, points, problem, design, requirements, args.plot, args.force)
+    if args.json:
+        _print_json({"points": rows})
+    else:
+        unit = UNITS[args.parameter]
+        print(f"{args.parameter} [{unit}]  stiffness ratio  stiffness [Nm/rad]  verified")
+        for row in rows:
+            ratio = row["stiffness_ratio"] if row["verified"] else math.nan
+            stiff = row["stiffness_nm_per_rad"] if row["verified"] else math.nan
+            print(f"{next(iter(row.values())):<12.6g}  {ratio:15.4f}  {stiff:18.1f}  "
+                  f"{'yes' if row['verified'] else 'no'}")
+    return 0 if all(r["verified"] for r in rows) else 1
+
+
+def cmd_export(args) -> int:
+    from .export import render, table_from_result
+    from .files import write_atomic
+    from .units import parse_frequency
+
+    _check_out(args.out, args.force, ("",), "--out")
+    try:
+        with open(args.result, encoding="utf-8") as stream:
+            data = json.load(stream)
+    except FileNotFoundError:
+        raise InputError(f"{args.result}: no such result file") from None
+    except (json.JSONDecodeError, UnicodeDecodeError) as err:
+        raise InputError(f"{args.result}: not a JSON result file ({err})") from None
+    if not isinstance(data, dict):
+        raise InputError(f"{args.result}: not a synth result file")
+    metadata, rows = table_from_result(data, args.result)
+    rate = None
+    if args.sample_rate is not None:
+        rate = parse_frequency(args.sample_rate, "--sample-rate") / (2 * math.pi)
+        if rate <= 0:
+            raise InputError("--sample-rate must be positive, e.g. 1kHz")
+    write_atomic(args.out, render(args.format, metadata, rows, rate), args.force)
+    return 0
+
+
+def cmd_plot(args) -> int:
+    problem, design, requirements = resolve(args)
+    if args.gains is None and problem.gains is None:
+        raise InputError(f"{problem.source}: has no [gains]; give --gains")
+    gains = problem.gains if args.gains is None else _parse_gains(args.gains, problem.gains)
+    _check_out(args.out, args.force, (".png", ".svg", ".pdf"), "--out")
+    from . import plots
+
+    if args.kind == "bode":
+        plots.bode_plot(problem.plant, gains, design, requirements.psi_rad, args.out, args.force)
+    else:
+        from .margins import required_disk_radius
+
+        alpha = required_disk_radius(math.radians(requirements.phase_margin_deg))
+        plots.nyquist_plot(problem.plant, gains, design, alpha, args.out, args.force)
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="synth", description="Verified FSF gain synthesis for series "
                      "elastic actuators (phase-relaxed passivity, Thomas et al.).")
@@ -168,6 +285,38 @@ def build_parser() -> argparse.ArgumentParser:
     optimize.add_argument("--force", action="store_true", help="replace an existing --out file")
     optimize.add_argument("--verbose", action="store_true", help="show IPOPT's iterations")
     optimize.set_defaults(handler=cmd_optimize)
+
+    sweep = commands.add_parser("sweep", help="stiffness frontier against psi, delay or filter")
+    sweep.add_argument("parameter", choices=("psi", "delay", "filter"))
+    _add_common(sweep)
+    sweep.add_argument("--from", dest="start", required=True, help="first value (with units)")
+    sweep.add_argument("--to", dest="stop", required=True, help="last value (with units)")
+    sweep.add_argument("--steps", type=int, default=30, help="number of points (default 30)")
+    sweep.add_argument("--workers", type=int, default=0,
+                       help="processes (default: the number of cores)")
+    sweep.add_argument("--scheduler", help="Dask distributed scheduler address")
+    sweep.add_argument("--out", help="write the table (.csv or .json)")
+    sweep.add_argument("--plot", help="plot the frontier (.png, .svg or .pdf)")
+    sweep.add_argument("--force", action="store_true", help="replace existing files")
+    sweep.set_defaults(handler=cmd_sweep)
+
+    export = commands.add_parser("export", help="gain table for hardware from a result file")
+    export.add_argument("result", help="a .json from synth optimize --out or synth sweep --out")
+    export.add_argument("--format", required=True,
+                        choices=("csv", "json", "yaml", "c-header", "ros2"))
+    export.add_argument("--out", required=True, help="file to write")
+    export.add_argument("--sample-rate", help="add Tustin derivative-filter coefficients, "
+                                              "e.g. 1kHz")
+    export.add_argument("--force", action="store_true", help="replace an existing file")
+    export.set_defaults(handler=cmd_export)
+
+    plot = commands.add_parser("plot", help="Bode (Fig. 3 style) or Nyquist plot of a design")
+    plot.add_argument("kind", choices=("bode", "nyquist"))
+    _add_common(plot)
+    plot.add_argument("--gains", help="K1=...,B1=...,K2=...,B2=... (default: the file's)")
+    plot.add_argument("--out", required=True, help="figure file (.png, .svg or .pdf)")
+    plot.add_argument("--force", action="store_true", help="replace an existing file")
+    plot.set_defaults(handler=cmd_plot)
     return parser
 
 

@@ -1,0 +1,142 @@
+"""Figures (matplotlib, headless): the sweep frontier, Fig. 3-style Bode plot, Nyquist.
+
+matplotlib is imported only here. Each function returns the plotted data so that
+tests can compare it with the verifier's numbers.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+from .files import write_atomic
+from .model import (
+    DesignModel,
+    Gains,
+    Plant,
+    actuator_response,
+    denominator,
+    joint_response,
+    loop_response,
+    margin_loops,
+    numerator,
+    stiffness_ratio,
+)
+
+
+def _figure(rows: int = 1):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    figure, axes = plt.subplots(rows, 1, figsize=(7, 3.2 * rows), sharex=rows > 1)
+    return plt, figure, axes
+
+
+def _save(plt, figure, path: str, force: bool) -> None:
+    import io
+
+    suffix = Path(path).suffix.lower().lstrip(".")
+    buffer = io.BytesIO()
+    metadata = {"Software": None} if suffix == "png" else {"Creator": None, "Date": None}
+    if suffix == "svg":
+        metadata = {"Date": None}
+    figure.savefig(buffer, format=suffix, metadata=metadata, bbox_inches="tight")
+    plt.close(figure)
+    write_atomic(path, buffer.getvalue(), force)
+
+
+def sweep_plot(parameter: str, points, problem, design, requirements, path: str,
+               force: bool = False) -> dict:
+    """Verified stiffness ratio against the swept value, passive limit and Table I marked."""
+    plt, figure, axes = _figure()
+    scale, unit = {"psi": (1.0, "rad"), "delay": (1e3, "ms"), "filter": (1 / (2 * math.pi),
+                                                                          "Hz")}[parameter]
+    x = np.array([p.value * scale for p in points])
+    y = np.array([p.result["stiffness_ratio"] if p.result.get("success") else np.nan
+                  for p in points])
+    axes.plot(x, y, "o-", label="synth, verified optimum")
+    axes.axhline(1.0, color="k", linestyle="--", label="passive limit (k = Ks)")
+    if problem.gains is not None:
+        axes.axhline(stiffness_ratio(problem.plant, problem.gains), color="tab:red",
+                     linestyle=":", label="paper Table I design")
+    names = {"psi": "phase allowance ψ", "delay": "delay T", "filter": "filter cutoff"}
+    axes.set_xlabel(f"{names[parameter]} [{unit}]")
+    axes.set_ylabel("stiffness k / Ks [-]")
+    axes.grid(True, which="both", alpha=0.3)
+    axes.legend()
+    _save(plt, figure, path, force)
+    return {"x": x, "ratio": y}
+
+
+def bode_data(plant: Plant, gains: Gains, design: DesignModel, omega=None) -> dict:
+    """Design-model actuator- and joint-port integral admittance [rad/Nm] with the exact delay."""
+    w = np.geomspace(1.0, 1e4, 2000) if omega is None else np.asarray(omega)
+    A = actuator_response(plant, gains, design, w)
+    Y = joint_response(plant, gains, design, w)
+    return {"omega_rad_s": w, "actuator": A, "joint": Y,
+            "actuator_phase_rad": np.unwrap(np.angle(A)), "joint_phase_rad": np.unwrap(np.angle(Y)),
+            "poles": np.roots(denominator(plant, gains)), "zeros": np.roots(numerator(plant, gains))}
+
+
+def bode_plot(plant: Plant, gains: Gains, design: DesignModel, psi: float, path: str,
+              force: bool = False) -> dict:
+    """Fig. 3 style: magnitude and phase of A_d and Y_d, spring compliance 1/Ks, nominal
+    poles (x) and zeros (o) of A, the allowed band [-pi - psi, 0] shaded on the phase."""
+    data = bode_data(plant, gains, design)
+    plt, figure, (magnitude, phase) = _figure(2)
+    w = data["omega_rad_s"]
+    magnitude.loglog(w, np.abs(data["actuator"]), label="actuator port A_d")
+    magnitude.loglog(w, np.abs(data["joint"]), "--", label="joint port Y_d")
+    magnitude.axhline(1 / plant.Ks, color="k", linestyle=":", label="spring 1/Ks")
+    for roots, marker, name in ((data["poles"], "x", "nominal poles"),
+                                (data["zeros"], "o", "nominal zeros")):
+        at = np.abs(roots)
+        magnitude.plot(at, np.abs(actuator_response(plant, gains, design, at)), marker,
+                       color="k", fillstyle="none", linestyle="none", label=name)
+    magnitude.set_ylabel("|integral admittance| [rad/Nm]")
+    magnitude.legend(fontsize=8)
+    magnitude.grid(True, which="both", alpha=0.3)
+    phase.semilogx(w, np.degrees(data["actuator_phase_rad"]), label="actuator port A_d")
+    phase.semilogx(w, np.degrees(data["joint_phase_rad"]), "--", label="joint port Y_d")
+    phase.axhspan(-180 - math.degrees(psi), 0, color="tab:green", alpha=0.12,
+                  label=f"allowed [-180° - ψ, 0°], ψ = {psi:g} rad")
+    phase.set_ylabel("phase [deg]")
+    phase.set_xlabel("frequency ω [rad/s]")
+    phase.legend(fontsize=8)
+    phase.grid(True, which="both", alpha=0.3)
+    _save(plt, figure, path, force)
+    return data
+
+
+def nyquist_plot(plant: Plant, gains: Gains, design: DesignModel, alpha: float, path: str,
+                 force: bool = False) -> dict:
+    """Both test loops L1, L2 (eq. 17, exact delay) with the margin disk |1 + L| < alpha."""
+    from .margins import loop_grid
+
+    plt, figure, axes = _figure()
+    data = {}
+    for name, loop in margin_loops(plant, gains, design).items():
+        w = loop_grid(loop)
+        L = loop_response(loop, w)
+        data[name] = {"omega_rad_s": w, "L": L}
+        visible = np.abs(L) < 5
+        axes.plot(L.real[visible], L.imag[visible], label=name)
+        axes.plot(L.real[visible], -L.imag[visible], color=axes.lines[-1].get_color(),
+                  alpha=0.3)
+    circle = np.exp(1j * np.linspace(0, 2 * math.pi, 200))
+    axes.fill(-1 + alpha * circle.real, alpha * circle.imag, color="tab:red", alpha=0.2,
+              label=f"margin disk |1 + L| < {alpha:.3f}")
+    axes.plot([-1], [0], "k+", markersize=12)
+    axes.set_xlabel("Re L(jω) [-]")
+    axes.set_ylabel("Im L(jω) [-]")
+    axes.set_xlim(-3.0, 1.5)
+    axes.set_ylim(-2.5, 2.5)
+    axes.set_aspect("equal")
+    axes.grid(True, alpha=0.3)
+    axes.legend(fontsize=8)
+    _save(plt, figure, path, force)
+    return data

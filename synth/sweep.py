@@ -1,0 +1,132 @@
+"""Pareto sweeps of the verified stiffness against ψ, delay or filter cutoff.
+
+Each point is optimised (warm-started from its neighbour's gains) and verified. A
+larger ψ, a smaller delay or a higher filter cutoff never lowers the verified optimum:
+when a point comes out below its easier neighbour, it is solved again from that
+neighbour's gains (which are feasible for it).
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass
+
+import numpy as np
+
+from .model import DesignModel, Gains, Plant
+from .problem import Requirements
+
+PARAMETERS = ("psi", "delay", "filter")
+UNITS = {"psi": "rad", "delay": "s", "filter": "rad/s"}
+
+
+@dataclass(frozen=True)
+class SweepPoint:
+    value: float
+    result: dict  # the keys of `synth optimize --json`
+
+
+def settings_at(parameter: str, value: float, design: DesignModel, requirements: Requirements):
+    if parameter == "psi":
+        return design, Requirements(value, requirements.phase_margin_deg, requirements.certificate)
+    if parameter == "delay":
+        return DesignModel(value, design.filter_cutoff_rad_s), requirements
+    return DesignModel(design.delay_s, value), requirements
+
+
+def _solve_point(task):
+    plant, design, requirements, initial = task
+    from .optimize import optimize
+
+    result = optimize(plant, design, requirements, initial=initial)
+    data = result.to_dict()
+    data.pop("verify_seconds", None)
+    data.get("solver", {}).pop("seconds", None)  # same inputs, same bytes
+    return data
+
+
+def _ratio(data: dict) -> float:
+    return data["stiffness_ratio"] if data.get("success") else -math.inf
+
+
+def _gains(data: dict) -> list[Gains]:
+    return [Gains(**data["gains"])] if data.get("success") else []
+
+
+def easier_first(parameter: str) -> bool:
+    """Whether a larger value is easier (ψ, filter cutoff) — else smaller is (delay)."""
+    return parameter != "delay"
+
+
+def sweep(plant: Plant, design: DesignModel, requirements: Requirements, parameter: str,
+          values, workers: int = 1, scheduler: str | None = None,
+          progress: bool = False) -> list[SweepPoint]:
+    """Optimise and verify at each value, in parallel over ``workers`` processes or on the
+    Dask cluster at ``scheduler``; then repair monotonicity from the harder neighbour."""
+    values = [float(v) for v in values]
+    settings = [settings_at(parameter, v, design, requirements) for v in values]
+    tasks = [(plant, d, r, None) for d, r in settings]
+    results = _map(tasks, workers, scheduler, progress)
+    # easiest first; walk from the hardest so that better gains flow towards easier points
+    order = sorted(range(len(values)), key=lambda i: values[i], reverse=easier_first(parameter))
+    for easy, hard in reversed(list(zip(order, order[1:], strict=False))):
+        if _ratio(results[hard]) > _ratio(results[easy]) * (1 + 1e-9):
+            again = _solve_point((plant, *settings[easy], _gains(results[hard])))
+            if _ratio(again) > _ratio(results[easy]):
+                results[easy] = again
+    return [SweepPoint(v, r) for v, r in zip(values, results, strict=True)]
+
+
+def _map(tasks, workers: int, scheduler: str | None, progress: bool) -> list[dict]:
+    if scheduler:
+        from dask.distributed import Client
+
+        with Client(scheduler) as client:
+            return client.gather(client.map(_solve_point, tasks, pure=False))
+    results: list = [None] * len(tasks)
+    if workers <= 1:
+        previous = None
+        for index, (plant, design, requirements, _) in enumerate(tasks):
+            results[index] = _solve_point((plant, design, requirements, previous))
+            previous = _gains(results[index]) or previous  # warm start from the neighbour
+            _report(index + 1, len(tasks), progress)
+        return results
+    with ProcessPoolExecutor(max_workers=workers) as pool:
+        futures = {pool.submit(_solve_point, t): i for i, t in enumerate(tasks)}
+        for done, future in enumerate(as_completed(futures)):
+            results[futures[future]] = future.result()
+            _report(done + 1, len(tasks), progress)
+    return results
+
+
+def _report(done: int, total: int, progress: bool) -> None:
+    """A progress bar on stderr when it is a terminal; silence otherwise."""
+    if progress:
+        bar = "#" * int(30 * done / total)
+        sys.stderr.write(f"\r[{bar:30}] {done}/{total} points")
+        if done == total:
+            sys.stderr.write("\n")
+        sys.stderr.flush()
+
+
+def to_rows(parameter: str, points: list[SweepPoint]) -> list[dict]:
+    """Flat rows for CSV: swept value, gains [SI], stiffness, margins, verified flag."""
+    rows = []
+    for point in points:
+        r = point.result
+        gains = r.get("gains") or {}
+        margins = r.get("margins") or {}
+        rows.append({
+            f"{parameter}_{UNITS[parameter].replace('/', '_per_')}": point.value,
+            "verified": bool(r.get("success")),
+            "K1_nm_per_rad": gains.get("K1"), "B1_nm_s_per_rad": gains.get("B1"),
+            "K2_nm_per_rad": gains.get("K2"), "B2_nm_s_per_rad": gains.get("B2"),
+            "stiffness_nm_per_rad": r.get("stiffness_nm_per_rad"),
+            "stiffness_ratio": r.get("stiffness_ratio"),
+            "L1_disk": (margins.get("L1") or {}).get("disk"),
+            "L2_disk": (margins.get("L2") or {}).get("disk"),
+            "L1_delay_margin_s": (margins.get("L1") or {}).get("delay_margin_s"),
+        })
+    return rows

@@ -1,0 +1,149 @@
+"""Sweeps, exports for hardware and plots: round trips and data checked against the verifier."""
+
+import json
+import math
+import shutil
+import subprocess
+
+import numpy as np
+import pytest
+import yaml
+from numpy.testing import assert_allclose
+
+from synth import plots
+from synth.cli import main
+from synth.margins import loop_margins
+from synth.model import DesignModel, margin_loops
+from synth.problem import Requirements, load_problem
+from synth.sweep import sweep
+from synth.verify import verify
+
+PROBLEM = load_problem()
+DESIGN = DesignModel(1e-3)
+REQUIREMENTS = Requirements(0.3, 30.0, "design")
+
+
+def _ratios(points):
+    return [p.result["stiffness_ratio"] if p.result["success"] else -math.inf for p in points]
+
+
+def test_psi_sweep_is_monotone_and_verified():
+    points = sweep(PROBLEM.plant, DESIGN, REQUIREMENTS, "psi", [0.15, 0.3, 0.45], workers=2)
+    ratios = _ratios(points)
+    assert all(p.result["verified"] for p in points)
+    assert ratios == sorted(ratios)
+
+
+def test_delay_sweep_is_monotone():
+    points = sweep(PROBLEM.plant, DESIGN, REQUIREMENTS, "delay", [5e-4, 1e-3, 2e-3])
+    ratios = _ratios(points)
+    assert ratios == sorted(ratios, reverse=True)
+
+
+def test_dask_local_cluster_equals_process_pool():
+    distributed = pytest.importorskip("dask.distributed")
+    values = [0.2, 0.4]
+    pool = sweep(PROBLEM.plant, DESIGN, REQUIREMENTS, "psi", values, workers=2)
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  dashboard_address=None) as cluster:
+        dask = sweep(PROBLEM.plant, DESIGN, REQUIREMENTS, "psi", values,
+                     scheduler=cluster.scheduler_address)
+    for a, b in zip(pool, dask, strict=True):
+        assert a.result["gains"] == b.result["gains"]
+        assert a.result["verified"] == b.result["verified"]
+
+
+@pytest.fixture(scope="module")
+def result_file(tmp_path_factory):
+    path = tmp_path_factory.mktemp("result") / "result.json"
+    assert main(["optimize", "--delay", "1ms", "--filter", "200Hz", "--out", str(path)]) == 0
+    return path
+
+
+@pytest.mark.parametrize("fmt", ["csv", "json", "yaml", "c-header", "ros2"])
+def test_export_formats(fmt, result_file, tmp_path):
+    out = tmp_path / f"gains.{fmt}"
+    assert main(["export", str(result_file), "--format", fmt, "--out", str(out),
+                 "--sample-rate", "1kHz"]) == 0
+    gains = json.loads(result_file.read_text())["gains"]
+    text = out.read_text()
+    if fmt == "json":
+        row = json.loads(text)["designs"][0]
+    elif fmt == "yaml":
+        row = yaml.safe_load(text)["designs"][0]
+    elif fmt == "ros2":
+        params = yaml.safe_load(text)["sea_joint_controller"]["ros__parameters"]
+        row = {k: v[0] for k, v in params.items() if isinstance(v, list)}
+    elif fmt == "csv":
+        import csv
+
+        row = next(csv.DictReader(line for line in text.splitlines() if not line.startswith("#")))
+        row = {k: float(v) for k, v in row.items() if k != "verified"}
+    else:
+        if shutil.which("gcc") is None:
+            pytest.skip("no C compiler")
+        check = subprocess.run(["gcc", "-std=c99", "-Wall", "-Werror", "-fsyntax-only", "-x",
+                                "c", str(out)], capture_output=True, text=True, check=False)
+        assert check.returncode == 0, check.stderr
+        assert repr(gains["K1"]) in text
+        return
+    for name, key in (("K1", "K1_nm_per_rad"), ("B1", "B1_nm_s_per_rad"),
+                      ("K2", "K2_nm_per_rad"), ("B2", "B2_nm_s_per_rad")):
+        assert row[key] == gains[name]  # same gains, exactly
+
+
+def test_export_is_deterministic_and_refuses_overwrite(result_file, tmp_path, capsys):
+    first, second = tmp_path / "a.yaml", tmp_path / "b.yaml"
+    for out in (first, second):
+        assert main(["export", str(result_file), "--format", "yaml", "--out", str(out)]) == 0
+    assert first.read_bytes() == second.read_bytes()
+    assert main(["export", str(result_file), "--format", "yaml", "--out", str(first)]) == 2
+    assert "exists" in capsys.readouterr().err
+
+
+def test_tustin_coefficients_match_the_filter():
+    from synth.export import tustin_filter
+
+    wf, fs = 2 * math.pi * 200, 1000.0
+    c = tustin_filter(wf, fs)
+    z = np.exp(1j * 2 * math.pi * 10 / fs)  # 10 Hz: Tustin is accurate well below fs/2
+    discrete = (c["b0"] + c["b1"] / z) / (1 + c["a1"] / z)
+    s = 1j * 2 * math.pi * 10
+    assert_allclose(discrete, wf * s / (s + wf), rtol=2e-3)
+
+
+@pytest.mark.parametrize("suffix", ["png", "svg", "pdf"])
+def test_bode_plot_data_equals_the_verifier(suffix, tmp_path):
+    out = tmp_path / f"bode.{suffix}"
+    data = plots.bode_plot(PROBLEM.plant, PROBLEM.gains, PROBLEM.design, 0.3, str(out))
+    assert out.stat().st_size > 1000
+    verdict = verify(PROBLEM.plant, PROBLEM.gains, PROBLEM.design, PROBLEM.requirements)
+    w = data["omega_rad_s"]
+    deviation = np.where(np.angle(data["joint"]) > 0, math.pi - np.angle(data["joint"]), 0)
+    assert deviation.max() <= verdict.data["design"]["psi_required"] + 1e-9
+    assert_allclose(deviation.max(), verdict.data["design"]["psi_required"], atol=2e-3)
+    assert_allclose(np.abs(data["joint"][0]), 1 / 2830.04, rtol=1e-3)  # low-freq stiffness
+    assert w[0] < 220.389 < w[-1]
+
+
+def test_nyquist_plot_data_equals_the_verifier(tmp_path):
+    out = tmp_path / "nyquist.png"
+    data = plots.nyquist_plot(PROBLEM.plant, PROBLEM.gains, PROBLEM.design, 0.5176, str(out))
+    for name, loop in margin_loops(PROBLEM.plant, PROBLEM.gains, PROBLEM.design).items():
+        plotted = np.abs(1 + data[name]["L"]).min()
+        assert_allclose(plotted, loop_margins(loop).disk, rtol=1e-3)
+
+
+def test_cli_sweep_writes_json_csv_and_plot(tmp_path, capsys):
+    out, table, figure = tmp_path / "s.json", tmp_path / "s.csv", tmp_path / "s.png"
+    argv = ["sweep", "psi", "--from", "0.2", "--to", "0.4", "--steps", "2", "--delay", "1ms",
+            "--workers", "1"]
+    assert main([*argv, "--out", str(out), "--plot", str(figure)]) == 0
+    document = json.loads(out.read_text())
+    assert [p["psi"] for p in document["points"]] == [0.2, 0.4]
+    assert all(p["verified"] for p in document["points"])
+    assert figure.stat().st_size > 1000
+    assert main([*argv, "--out", str(table)]) == 0
+    assert table.read_text().splitlines()[0].startswith("psi_rad,verified")
+    assert main(["export", str(out), "--format", "csv", "--out", str(tmp_path / "g.csv")]) == 0
+    capsys.readouterr()
