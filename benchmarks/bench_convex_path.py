@@ -43,8 +43,8 @@ def cone_value_and_gradient(form, grid, gains, psi):
 
 
 def convex_path(plant, design, requirements, gains: Gains, rounds: int = 15):
-    form = formulation.build(plant, design, requirements.certificate)
     grid = formulation.initial_grid(plant, design)
+    form = formulation.build(plant, design, requirements.certificate, slots=grid.size)
     alpha = required_disk_radius(math.radians(requirements.phase_margin_deg)) * (1 + TIGHTEN)
     psi = requirements.psi_rad * (1 - TIGHTEN)
     s = 1j * grid

@@ -29,9 +29,9 @@ CASES = [
 
 def differential_evolution_baseline(plant, design, requirements, maxiter: int, seed: int = 0):
     """DE over the same scaled variables, objective and constraints (the first grid)."""
-    form = formulation.build(plant, design, requirements.certificate)
-    alpha = required_disk_radius(math.radians(requirements.phase_margin_deg)) * (1 + TIGHTEN)
     grid = formulation.initial_grid(plant, design)
+    form = formulation.build(plant, design, requirements.certificate, slots=grid.size)
+    alpha = required_disk_radius(math.radians(requirements.phase_margin_deg)) * (1 + TIGHTEN)
     parameters = form.parameters(grid, requirements.psi_rad * (1 - TIGHTEN), alpha)
 
     import casadi as ca

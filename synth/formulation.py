@@ -177,12 +177,13 @@ class Formulation:
                 int(stats.get("iter_count", 0)))
 
 
-def build(plant: Plant, design: DesignModel, certificate: str, slots: int = 160,
+def build(plant: Plant, design: DesignModel, certificate: str, slots: int,
           verbose: bool = False, gain_bound: float = 1e3) -> Formulation:
     """Build the NLP: minimise ``(Ks + K1 + K2) / K1`` (the inverse stiffness ratio).
 
     Constraints: (11), (12) strictly with margin; the joint quartic Hurwitz (Routh);
-    ``|1 + L|^2 >= alpha^2`` for L1, L2 at every grid frequency (THEORY.md §3); the ψ
+    ``|1 + L|^2 >= alpha^2`` for L1, L2 at every grid frequency (THEORY.md §3) and
+    ``|L| <= 1 - alpha`` at the highest; the ψ
     certificate: ``design`` the cone form on ``Y_d`` (and on the nominal ``Y``),
     ``theorem3`` corrected Theorem 3 with ``wc`` a variable (THEORY.md §5), ``passive``
     Theorem 1 (eq. 10); on demand ``|1 + L3| >= r`` for the joint loop ``L3 = Jj s^2 A_d``.
@@ -217,6 +218,9 @@ def build(plant: Plant, design: DesignModel, certificate: str, slots: int = 160,
     for loop in ("L1", "L2"):
         re, im = forms[loop]
         add(re**2 + im**2 - alpha2)
+        # roll-off at the top of the grid, |L| <= 1 - alpha there, so that the loop cannot
+        # reach -1 out of the grid's sight
+        add((1 - ca.sqrt(alpha2)) ** 2 - (re[slots - 1] - 1) ** 2 - im[slots - 1] ** 2)
 
     cone = (rot_c, rot_s, gam_c, gam_s)
     if certificate == "design":

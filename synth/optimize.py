@@ -102,6 +102,8 @@ def starting_points(plant: Plant, design: DesignModel) -> list[Gains]:
 
 TIGHTEN = 2e-3  # relative back-off of alpha and psi on the grid, so the continuum passes
 JOINT_DISK = 0.1  # radius kept around -1 by the joint loop L3 once the joint went unstable
+MAX_GRID = 400  # frequencies at most, after exchange rounds
+SPREAD = (0.9, 0.96, 0.99, 1.0, 1.01, 1.04, 1.1)  # points added around each violation
 MAX_CANDIDATES = 3  # distinct local optima taken through the exchange method
 MIN_STARTS = 3  # starts solved before two agreeing on the best optimum may end the search
 
@@ -114,11 +116,16 @@ def _same(a: float, b: float) -> bool:
     return abs(a - b) <= 1e-6 * max(abs(a), abs(b))
 
 
-@functools.lru_cache(maxsize=8)
-def formulation_for(plant: Plant, design: DesignModel, certificate: str,
+def formulation_for(plant: Plant, design: DesignModel, certificate: str, grid_size: int,
                     verbose: bool = False) -> formulation.Formulation:
-    """One CasADi build per plant, design model and certificate (grid and ψ are parameters)."""
-    return formulation.build(plant, design, certificate, verbose=verbose)
+    """A CasADi build with room for ``grid_size`` frequencies (rounded up to a multiple of
+    16, so exchange rounds rarely rebuild); grid and ψ are parameters."""
+    return _cached_build(plant, design, certificate, 16 * math.ceil(grid_size / 16), verbose)
+
+
+@functools.lru_cache(maxsize=16)
+def _cached_build(plant, design, certificate, slots, verbose) -> formulation.Formulation:
+    return formulation.build(plant, design, certificate, slots=slots, verbose=verbose)
 
 
 def _violation_frequencies(verdict: Verdict) -> list[float]:
@@ -147,10 +154,10 @@ def optimize(plant: Plant, design: DesignModel, requirements: Requirements,
                          "model alone puts no upper bound on the gains (paper, Sec. III-A); "
                          "give --delay or --filter")
     start = time.perf_counter()
-    form = formulation_for(plant, design, requirements.certificate, verbose)
     alpha = required_disk_radius(math.radians(requirements.phase_margin_deg)) * (1 + TIGHTEN)
     psi = requirements.psi_rad * (1 - TIGHTEN)
     grid = formulation.initial_grid(plant, design)
+    form = formulation_for(plant, design, requirements.certificate, grid.size, verbose)
     parameters = form.parameters(grid, psi, alpha)
     with_wc = requirements.certificate == "theorem3"
     wc0 = [math.log(formulation.bandwidth(plant, design) / 3)] if with_wc else []
@@ -183,20 +190,28 @@ def optimize(plant: Plant, design: DesignModel, requirements: Requirements,
                 return OptimizationResult(True, gains, verdict, stats, certificate_frequency=wc)
             if best_failure is None:
                 best_failure = verdict
+            failed = {c.name for c in verdict.failed()}
+            if failed & {"design denominator stable", "design numerator stable"}:
+                break  # wrong winding of L1 or L2: no grid point repairs it; next candidate
             new = _violation_frequencies(verdict)
             x_from = x
-            if any(c.name == "design joint stable" for c in verdict.failed()) and not joint_disk:
+            if "design joint stable" in failed and not joint_disk:
                 joint_disk, x_from = JOINT_DISK, x_start  # keep L3 off -1, from a stable start
                 new.append(round_grid[-1])
-            spread = np.concatenate([np.asarray(new) * f for f in (0.99, 0.997, 1, 1.003, 1.01)])
+            spread = np.concatenate([np.asarray(new) * f for f in SPREAD])
             round_grid = np.union1d(round_grid, spread)
-            if not new or round_grid.size > form.slots:
+            if not new or round_grid.size > MAX_GRID:
                 break
             rounds += 1
-            x, raw, its = _solve(form, x_from, form.parameters(round_grid, psi, alpha,
-                                                               joint_disk))
-            iterations, solves = iterations + its, solves + 1
-            status = STATUS_MAP.get(raw, "failed")
+            round_form = formulation_for(plant, design, requirements.certificate,
+                                         round_grid.size, verbose)
+            round_parameters = round_form.parameters(round_grid, psi, alpha, joint_disk)
+            for x_try in (x_from, x_start):  # warm start first; its own start if that fails
+                x, raw, its = _solve(round_form, x_try, round_parameters)
+                iterations, solves = iterations + its, solves + 1
+                status = STATUS_MAP.get(raw, "failed")
+                if status in USABLE:
+                    break
             if status not in USABLE:
                 break
     stats = SolverStats("not_verified" if candidates else "no_feasible_start", iterations,
