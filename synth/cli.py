@@ -249,6 +249,60 @@ def cmd_export(args) -> int:
     return 0
 
 
+def cmd_schedule(args) -> int:
+    import os
+
+    import numpy as np
+
+    from .schedule import schedule
+
+    problem, design, requirements = resolve(args)
+    low, sep, high = args.stiffness.partition(":")
+    try:
+        low_value, high_value = float(low), float(high if sep else low)
+    except ValueError:
+        raise InputError(f"--stiffness {args.stiffness!r}: expected LOW:HIGH in Nm/rad, "
+                         "e.g. 1200:2800") from None
+    if not 0 < low_value <= high_value:
+        raise InputError(f"--stiffness {args.stiffness!r}: need 0 < LOW <= HIGH (Nm/rad)")
+    if args.steps < 1:
+        raise InputError(f"--steps {args.steps}: at least 1")
+    _check_out(args.out, args.force, (".json",), "--out")
+    targets = list(np.linspace(low_value, high_value, args.steps)) if sep else [low_value]
+    best, results = schedule(problem.plant, design, requirements, targets,
+                             args.workers or os.cpu_count() or 1)
+    if not results:
+        print(f"synth: no verified result: {best.get('diagnosis')}", file=sys.stderr)
+        return 1
+    points = [{"target_stiffness_nm_per_rad": t, **r} for t, r in zip(targets, results,
+                                                                        strict=True)]
+    if args.out:
+        from .files import json_text, write_atomic
+        from .verify import json_safe
+
+        document = {"problem": problem.name, "problem_sha256": _sha256(problem.text),
+                    "parameter": "stiffness", "unit": "Nm/rad",
+                    "maximum_stiffness_nm_per_rad": best["stiffness_nm_per_rad"],
+                    "points": points}
+        write_atomic(args.out, json_text(json_safe(document)), args.force)
+    if args.json:
+        _print_json({"maximum_stiffness_nm_per_rad": best["stiffness_nm_per_rad"],
+                     "points": points})
+    else:
+        print(f"maximum verified stiffness {best['stiffness_nm_per_rad']:.6g} Nm/rad "
+              f"({best['stiffness_ratio']:.4f} x Ks)")
+        print("target [Nm/rad]  guaranteed PM [deg]  min|1+L1|  min|1+L2|  verified")
+        for point in points:
+            ok = point.get("verified")
+            pm = point["requirements"]["phase_margin_deg"] if ok else math.nan
+            m = point.get("margins") or {}
+            d1 = m.get("L1", {}).get("disk", math.nan) if ok else math.nan
+            d2 = m.get("L2", {}).get("disk", math.nan) if ok else math.nan
+            print(f"{point['target_stiffness_nm_per_rad']:15.6g}  {pm:19.1f}  {d1:9.4f}  "
+                  f"{d2:9.4f}  {'yes' if ok else 'no: ' + point.get('diagnosis', '')}")
+    return 0 if all(p.get("verified") for p in points) else 1
+
+
 def cmd_plot(args) -> int:
     problem, design, requirements = resolve(args)
     if args.gains is None and problem.gains is None:
@@ -309,6 +363,16 @@ def build_parser() -> argparse.ArgumentParser:
                                               "e.g. 1kHz")
     export.add_argument("--force", action="store_true", help="replace an existing file")
     export.set_defaults(handler=cmd_export)
+
+    sched = commands.add_parser("schedule", help="gain schedule: largest margin per stiffness")
+    _add_common(sched)
+    sched.add_argument("--stiffness", required=True, help="LOW:HIGH target stiffness in Nm/rad")
+    sched.add_argument("--steps", type=int, default=9, help="number of targets (default 9)")
+    sched.add_argument("--workers", type=int, default=0,
+                       help="processes (default: the number of cores)")
+    sched.add_argument("--out", help="write the schedule (JSON; synth export reads it)")
+    sched.add_argument("--force", action="store_true", help="replace an existing file")
+    sched.set_defaults(handler=cmd_schedule)
 
     plot = commands.add_parser("plot", help="Bode (Fig. 3 style) or Nyquist plot of a design")
     plot.add_argument("kind", choices=("bode", "nyquist"))

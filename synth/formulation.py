@@ -156,6 +156,7 @@ class Formulation:
     certificate: str
     solver: object
     lbg: np.ndarray
+    ubg: np.ndarray
     lbx: np.ndarray
     ubx: np.ndarray
     scaling: Scaling
@@ -164,22 +165,28 @@ class Formulation:
     objective_function: ca.Function
 
     def parameters(self, grid: np.ndarray, psi: float, alpha: float,
-                   joint_disk: float = 0.0) -> np.ndarray:
+                   joint_disk: float = 0.0, target_stiffness: float = 0.0) -> np.ndarray:
         return np.concatenate([grid_data(self.plant, self.design, grid, self.slots),
-                               psi_parameters(psi), [alpha**2, joint_disk**2]])
+                               psi_parameters(psi),
+                               [alpha**2, joint_disk**2, target_stiffness]])
 
     def solve(self, x0: np.ndarray, parameters: np.ndarray):
         """IPOPT from ``x0``; returns (x, raw return_status, iterations)."""
         solution = self.solver(x0=x0, p=parameters, lbx=self.lbx, ubx=self.ubx, lbg=self.lbg,
-                               ubg=np.inf)
+                               ubg=self.ubg)
         stats = self.solver.stats()
         return (np.array(solution["x"]).ravel(), stats.get("return_status", ""),
                 int(stats.get("iter_count", 0)))
 
 
 def build(plant: Plant, design: DesignModel, certificate: str, slots: int,
-          verbose: bool = False, gain_bound: float = 1e3) -> Formulation:
+          verbose: bool = False, gain_bound: float = 1e3,
+          target_stiffness: bool = False) -> Formulation:
     """Build the NLP: minimise ``(Ks + K1 + K2) / K1`` (the inverse stiffness ratio).
+
+    With ``target_stiffness`` (gain schedules) instead: maximise the disk radius ``a``
+    (a last variable, at least the required one) with ``K1 Ks / (Ks + K1 + K2)`` fixed
+    to a parameter.
 
     Constraints: (11), (12) strictly with margin; the joint quartic Hurwitz (Routh);
     ``|1 + L|^2 >= alpha^2`` for L1, L2 at every grid frequency (THEORY.md §3) and
@@ -190,18 +197,21 @@ def build(plant: Plant, design: DesignModel, certificate: str, slots: int,
     """
     scaling = scaling_for(plant, design)
     with_wc = certificate == "theorem3"
-    x = ca.MX.sym("x", 5 if with_wc else 4)
+    x = ca.MX.sym("x", 4 + with_wc + target_stiffness)
     size = len(FAMILIES) * 10 * slots
-    p = ca.MX.sym("p", size + 7)
-    rot_c, rot_s, gam_c, gam_s, sin_psi, alpha2, joint_disk2 = (p[size + i] for i in range(7))
+    p = ca.MX.sym("p", size + 8)
+    rot_c, rot_s, gam_c, gam_s, sin_psi, alpha2, joint_disk2, k_target = (
+        p[size + i] for i in range(8))
+    disk2 = x[-1] ** 2 if target_stiffness else alpha2
     gains = x[:4] * ca.DM([scaling.K, scaling.B, scaling.K, scaling.B])
     K1, B1, K2, B2 = gains[0], gains[1], gains[2], gains[3]
     Jm, Bm, Ks, Jj = plant.Jm, plant.Bm, plant.Ks, plant.Jj
-    g_list, lb_list = [], []
+    g_list, lb_list, ub_list = [], [], []
 
-    def add(expression, lower=0.0):
+    def add(expression, lower=0.0, upper=np.inf):
         g_list.append(expression)
         lb_list.append(np.full(expression.shape[0], lower))
+        ub_list.append(np.full(expression.shape[0], upper))
 
     # (11), (12) strictly, with a margin
     eps_K, eps_B = 1e-3 * Ks, 1e-3 * max(Bm, math.sqrt(Ks * Jm))
@@ -217,7 +227,7 @@ def build(plant: Plant, design: DesignModel, certificate: str, slots: int,
     forms = _symbolic_forms(p, slots, gains)
     for loop in ("L1", "L2"):
         re, im = forms[loop]
-        add(re**2 + im**2 - alpha2)
+        add(re**2 + im**2 - disk2)
         # roll-off at the top of the grid, |L| <= 1 - alpha there, so that the loop cannot
         # reach -1 out of the grid's sight
         add((1 - ca.sqrt(alpha2)) ** 2 - (re[slots - 1] - 1) ** 2 - im[slots - 1] ** 2)
@@ -244,8 +254,11 @@ def build(plant: Plant, design: DesignModel, certificate: str, slots: int,
         d2 = (K1 - Jm * w**2) ** 2 + ((Bm + B1) * w) ** 2
         add((Jj * sin_psi * w**2) ** 2 * n2 / (Ks**2 * d2) - 1.0)
 
+    if target_stiffness:
+        add(x[-1] ** 2 - alpha2)  # at least the required disk
+        add((K1 * Ks - k_target * (Ks + K1 + K2)) / Ks**2, 0.0, 0.0)
     g = ca.vertcat(*g_list)
-    objective = (Ks + K1 + K2) / K1
+    objective = -x[-1] if target_stiffness else (Ks + K1 + K2) / K1
     nlp = {"x": x, "p": p, "f": objective, "g": g}
     options = {"ipopt.print_level": 5 if verbose else 0, "print_time": verbose,
                "ipopt.sb": "yes", "ipopt.max_iter": 400, "ipopt.tol": 1e-9,
@@ -256,6 +269,8 @@ def build(plant: Plant, design: DesignModel, certificate: str, slots: int,
     ubx = np.full(x.shape[0], gain_bound)
     if with_wc:
         lbx[4], ubx[4] = math.log(1e-2), math.log(1e6)
-    lbg = np.concatenate(lb_list)
-    return Formulation(plant, design, certificate, solver, lbg, lbx, ubx, scaling, slots,
+    if target_stiffness:
+        lbx[-1], ubx[-1] = 0.0, 1.9
+    lbg, ubg = np.concatenate(lb_list), np.concatenate(ub_list)
+    return Formulation(plant, design, certificate, solver, lbg, ubg, lbx, ubx, scaling, slots,
                        ca.Function("g", [x, p], [g]), ca.Function("f", [x], [objective]))

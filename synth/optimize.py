@@ -93,10 +93,13 @@ def pole_placement_gains(plant: Plant, motor_frequency: float, ratio: float,
     return Gains(K1, B1, K2, B2)
 
 
-def starting_points(plant: Plant, design: DesignModel) -> list[Gains]:
-    """Well-spread starts: motor-loop bandwidths and target ratios, far apart first."""
+def starting_points(plant: Plant, design: DesignModel,
+                    ratios: tuple[float, ...] = (1.0, 4.0)) -> list[Gains]:
+    """Well-spread starts: motor-loop bandwidths and stiffness ratios, far apart first."""
     w = formulation.bandwidth(plant, design)
-    spread = ((0.15, 1.0), (0.4, 4.0), (0.4, 1.0), (0.15, 4.0), (0.25, 2.0), (0.6, 2.0))
+    low, high = min(ratios), max(ratios)
+    spread = ((0.15, low), (0.4, high), (0.4, low), (0.15, high),
+              (0.25, math.sqrt(low * high)), (0.6, math.sqrt(low * high)))
     return [pole_placement_gains(plant, f * w, r) for f, r in spread]
 
 
@@ -117,15 +120,18 @@ def _same(a: float, b: float) -> bool:
 
 
 def formulation_for(plant: Plant, design: DesignModel, certificate: str, grid_size: int,
-                    verbose: bool = False) -> formulation.Formulation:
+                    verbose: bool = False, schedule: bool = False) -> formulation.Formulation:
     """A CasADi build with room for ``grid_size`` frequencies (rounded up to a multiple of
     16, so exchange rounds rarely rebuild); grid and ψ are parameters."""
-    return _cached_build(plant, design, certificate, 16 * math.ceil(grid_size / 16), verbose)
+    return _cached_build(plant, design, certificate, 16 * math.ceil(grid_size / 16), verbose,
+                         schedule)
 
 
 @functools.lru_cache(maxsize=16)
-def _cached_build(plant, design, certificate, slots, verbose) -> formulation.Formulation:
-    return formulation.build(plant, design, certificate, slots=slots, verbose=verbose)
+def _cached_build(plant, design, certificate, slots, verbose, schedule
+                  ) -> formulation.Formulation:
+    return formulation.build(plant, design, certificate, slots=slots, verbose=verbose,
+                             target_stiffness=schedule)
 
 
 def _violation_frequencies(verdict: Verdict) -> list[float]:
@@ -144,10 +150,13 @@ def _violation_frequencies(verdict: Verdict) -> list[float]:
 
 def optimize(plant: Plant, design: DesignModel, requirements: Requirements,
              initial: list[Gains] | None = None, max_rounds: int = 8,
-             verbose: bool = False) -> OptimizationResult:
+             verbose: bool = False, target_stiffness: float | None = None
+             ) -> OptimizationResult:
     """Maximise ``K1 Ks / (Ks + K1 + K2)`` with a verified certificate (see module doc).
 
-    ``initial`` adds starting points (a sweep passes its neighbour's gains).
+    ``initial`` adds starting points (a sweep passes its neighbour's gains). With
+    ``target_stiffness`` [Nm/rad] the stiffness is fixed and the disk margin of L1, L2
+    maximised instead; the result verifies at the phase margin that disk guarantees.
     """
     if design.is_nominal:
         raise InputError("synth optimize needs a delay or a derivative filter: the nominal "
@@ -157,11 +166,15 @@ def optimize(plant: Plant, design: DesignModel, requirements: Requirements,
     alpha = required_disk_radius(math.radians(requirements.phase_margin_deg)) * (1 + TIGHTEN)
     psi = requirements.psi_rad * (1 - TIGHTEN)
     grid = formulation.initial_grid(plant, design)
-    form = formulation_for(plant, design, requirements.certificate, grid.size, verbose)
-    parameters = form.parameters(grid, psi, alpha)
+    schedule = target_stiffness is not None
+    target = target_stiffness or 0.0
+    form = formulation_for(plant, design, requirements.certificate, grid.size, verbose, schedule)
+    parameters = form.parameters(grid, psi, alpha, target_stiffness=target)
     with_wc = requirements.certificate == "theorem3"
     wc0 = [math.log(formulation.bandwidth(plant, design) / 3)] if with_wc else []
-    starts = [*(initial or []), *starting_points(plant, design)]
+    wc0 += [alpha] if schedule else []
+    ratios = (target / plant.Ks,) if schedule else (1.0, 4.0)
+    starts = [*(initial or []), *starting_points(plant, design, ratios)]
     candidates, iterations, solves = [], 0, 0
     for gains in starts:
         x0 = np.concatenate([form.scaling.to_z(list(gains.as_dict().values())), wc0])
@@ -183,7 +196,13 @@ def optimize(plant: Plant, design: DesignModel, requirements: Requirements,
         for _ in range(max_rounds):
             gains = Gains(*form.scaling.to_gains(x[:4]))
             wc = math.exp(x[4]) if with_wc else None
-            verdict = verify(plant, gains, design, requirements, certificate_frequency=wc)
+            checked = requirements
+            if schedule:  # verify at the phase margin the achieved disk guarantees
+                disk = float(x[-1]) / (1 + TIGHTEN)
+                checked = Requirements(requirements.psi_rad,
+                                       math.degrees(2 * math.asin(min(disk, 1.99) / 2)),
+                                       requirements.certificate)
+            verdict = verify(plant, gains, design, checked, certificate_frequency=wc)
             if verdict.verified:
                 stats = SolverStats(status, iterations, time.perf_counter() - start,
                                     len(round_grid), rounds, len(starts), solves)
@@ -204,8 +223,8 @@ def optimize(plant: Plant, design: DesignModel, requirements: Requirements,
                 break
             rounds += 1
             round_form = formulation_for(plant, design, requirements.certificate,
-                                         round_grid.size, verbose)
-            round_parameters = round_form.parameters(round_grid, psi, alpha, joint_disk)
+                                         round_grid.size, verbose, schedule)
+            round_parameters = round_form.parameters(round_grid, psi, alpha, joint_disk, target)
             for x_try in (x_from, x_start):  # warm start first; its own start if that fails
                 x, raw, its = _solve(round_form, x_try, round_parameters)
                 iterations, solves = iterations + its, solves + 1
