@@ -147,3 +147,21 @@ def test_cli_sweep_writes_json_csv_and_plot(tmp_path, capsys):
     assert table.read_text().splitlines()[0].startswith("psi_rad,verified")
     assert main(["export", str(out), "--format", "csv", "--out", str(tmp_path / "g.csv")]) == 0
     capsys.readouterr()
+
+
+def test_schedule_reaches_each_target_with_a_verified_margin(tmp_path, capsys):
+    out = tmp_path / "schedule.json"
+    code = main(["schedule", "--stiffness", "1500:2500", "--steps", "2", "--delay", "1ms",
+                 "--workers", "1", "--out", str(out)])
+    assert code == 0
+    document = json.loads(out.read_text())
+    margins = []
+    for point in document["points"]:
+        assert point["verified"] is True
+        assert_allclose(point["stiffness_nm_per_rad"], point["target_stiffness_nm_per_rad"],
+                        rtol=1e-6)
+        margins.append(point["requirements"]["phase_margin_deg"])
+    assert margins[0] >= margins[1] >= 30.0  # softer targets afford more margin
+    assert main(["export", str(out), "--format", "json", "--out", str(tmp_path / "s.json")]) == 0
+    assert len(json.loads((tmp_path / "s.json").read_text())["designs"]) == 2
+    capsys.readouterr()
