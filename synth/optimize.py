@@ -109,6 +109,7 @@ MAX_GRID = 400  # frequencies at most, after exchange rounds
 SPREAD = (0.9, 0.96, 0.99, 1.0, 1.01, 1.04, 1.1)  # points added around each violation
 MAX_CANDIDATES = 3  # distinct local optima taken through the exchange method
 MIN_STARTS = 3  # starts solved before two agreeing on the best optimum may end the search
+# (2 when a warm start from a neighbour is given)
 
 
 def _agree(candidates: list) -> bool:
@@ -184,7 +185,7 @@ def optimize(plant: Plant, design: DesignModel, requirements: Requirements,
         if status in USABLE:
             candidates.append((float(form.objective_function(x)), x, status, x0))
             candidates.sort(key=lambda c: c[0])
-            if solves >= MIN_STARTS and _agree(candidates):
+            if solves >= (2 if initial else MIN_STARTS) and _agree(candidates):
                 break  # the best optimum was reached from two different starts
     best_failure: Verdict | None = None
     rounds, seen = 0, []

@@ -79,26 +79,40 @@ def sweep(plant: Plant, design: DesignModel, requirements: Requirements, paramet
     return [SweepPoint(v, r) for v, r in zip(values, results, strict=True)]
 
 
+def _solve_chain(tasks, on_point=None) -> list[dict]:
+    """Solve neighbouring points in order, each warm-started from the previous gains."""
+    results, previous = [], None
+    for plant, design, requirements, _ in tasks:
+        results.append(_solve_point((plant, design, requirements, previous)))
+        previous = _gains(results[-1]) or previous
+        if on_point:
+            on_point(len(results))
+    return results
+
+
 def _map(tasks, workers: int, scheduler: str | None, progress: bool) -> list[dict]:
+    """Contiguous chains of neighbouring points, one per worker (Dask: one task per chain,
+    the same chains as the process pool, so both give the same result)."""
+    count = max(1, workers)
+    bounds = np.linspace(0, len(tasks), min(count, len(tasks)) + 1).round().astype(int)
+    chains = [tasks[a:b] for a, b in zip(bounds, bounds[1:], strict=False)]
     if scheduler:
         from dask.distributed import Client
 
         with Client(scheduler) as client:
-            return client.gather(client.map(_solve_point, tasks, pure=False))
-    results: list = [None] * len(tasks)
-    if workers <= 1:
-        previous = None
-        for index, (plant, design, requirements, _) in enumerate(tasks):
-            results[index] = _solve_point((plant, design, requirements, previous))
-            previous = _gains(results[index]) or previous  # warm start from the neighbour
-            _report(index + 1, len(tasks), progress)
-        return results
-    with ProcessPoolExecutor(max_workers=workers) as pool:
-        futures = {pool.submit(_solve_point, t): i for i, t in enumerate(tasks)}
-        for done, future in enumerate(as_completed(futures)):
-            results[futures[future]] = future.result()
-            _report(done + 1, len(tasks), progress)
-    return results
+            solved = client.gather(client.map(_solve_chain, chains, pure=False))
+    elif count == 1 or len(chains) == 1:
+        solved = [_solve_chain(tasks, lambda done: _report(done, len(tasks), progress))]
+    else:
+        solved = [None] * len(chains)
+        with ProcessPoolExecutor(max_workers=workers) as pool:
+            futures = {pool.submit(_solve_chain, chain): i for i, chain in enumerate(chains)}
+            done = 0
+            for future in as_completed(futures):
+                solved[futures[future]] = future.result()
+                done += len(chains[futures[future]])
+                _report(done, len(tasks), progress)
+    return [result for chain in solved for result in chain]
 
 
 def _report(done: int, total: int, progress: bool) -> None:
