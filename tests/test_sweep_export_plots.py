@@ -46,7 +46,7 @@ def test_dask_local_cluster_equals_process_pool():
     pool = sweep(PROBLEM.plant, DESIGN, REQUIREMENTS, "psi", values, workers=2)
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
                                   dashboard_address=None) as cluster:
-        dask = sweep(PROBLEM.plant, DESIGN, REQUIREMENTS, "psi", values,
+        dask = sweep(PROBLEM.plant, DESIGN, REQUIREMENTS, "psi", values, workers=2,
                      scheduler=cluster.scheduler_address)
     for a, b in zip(pool, dask, strict=True):
         assert a.result["gains"] == b.result["gains"]
