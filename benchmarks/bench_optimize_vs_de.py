@@ -2,7 +2,7 @@
 gridded constraints, side by side in one run. Prints, for each problem, the best
 verified stiffness ratio, the wall time and the time ratio.
 
-Run: python benchmarks/bench_optimize_vs_de.py [--maxiter 600]
+Run: python benchmarks/bench_optimize_vs_de.py [--maxiter 300] [--tol 0]
 """
 
 import argparse
@@ -27,7 +27,8 @@ CASES = [
 ]
 
 
-def differential_evolution_baseline(plant, design, requirements, maxiter: int, seed: int = 0):
+def differential_evolution_baseline(plant, design, requirements, maxiter: int, tol: float,
+                                    seed: int = 0):
     """DE over the same scaled variables, objective and constraints (the first grid)."""
     grid = formulation.initial_grid(plant, design)
     form = formulation.build(plant, design, requirements.certificate, slots=grid.size)
@@ -46,7 +47,7 @@ def differential_evolution_baseline(plant, design, requirements, maxiter: int, s
                                      np.inf)
     bounds = [(-30.0, 30.0)] * 4  # the box of order-one scaled gains around every optimum here
     result = differential_evolution(objective, bounds, constraints=[constraint], seed=seed,
-                                    maxiter=maxiter, polish=False, tol=1e-8)
+                                    maxiter=maxiter, polish=False, tol=tol)
     gains = Gains(*form.scaling.to_gains(result.x))
     verdict = verify(plant, gains, design, requirements)
     return verdict, result
@@ -54,7 +55,9 @@ def differential_evolution_baseline(plant, design, requirements, maxiter: int, s
 
 def main() -> None:
     parser = argparse.ArgumentParser()
-    parser.add_argument("--maxiter", type=int, default=600)
+    parser.add_argument("--maxiter", type=int, default=300, help="DE generations")
+    parser.add_argument("--tol", type=float, default=0.0,
+                        help="DE convergence tolerance (0: spend every generation)")
     args = parser.parse_args()
     plant = load_problem().plant
     print(f"{'problem':32} {'synth ratio':>12} {'synth s':>8} {'DE ratio':>10} {'DE s':>8} "
@@ -66,7 +69,8 @@ def main() -> None:
         synth_seconds = time.perf_counter() - formulation_cache_free
         synth_ratio = result.stiffness_ratio if result.success else float("nan")
         start = time.perf_counter()
-        verdict, de = differential_evolution_baseline(plant, design, requirements, args.maxiter)
+        verdict, de = differential_evolution_baseline(plant, design, requirements, args.maxiter,
+                                                      args.tol)
         de_seconds = time.perf_counter() - start
         de_ratio = verdict.to_dict()["stiffness_ratio"] if verdict.verified else float("nan")
         print(f"{label:32} {synth_ratio:12.4f} {synth_seconds:8.2f} "
