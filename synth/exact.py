@@ -8,6 +8,7 @@ returns real roots with an exactly zero imaginary part and certified enclosures)
 from __future__ import annotations
 
 import functools
+import itertools
 from collections.abc import Sequence
 from dataclasses import dataclass
 from fractions import Fraction
@@ -76,7 +77,7 @@ def routh_hurwitz(coefficients: Sequence[float]) -> RouthResult:
     if zero_found:
         return RouthResult(tuple(first), False, None)
     signs = [1 if c > 0 else -1 for c in first]
-    changes = sum(1 for a, b in zip(signs, signs[1:], strict=False) if a != b)
+    changes = sum(1 for a, b in itertools.pairwise(signs) if a != b)
     return RouthResult(tuple(first), changes == 0, changes)
 
 
@@ -110,9 +111,9 @@ def sorted_disjoint(roots: list[flint.arb]) -> list[flint.arb]:
 
 def sample_points_between(roots: list[flint.arb]) -> list[flint.fmpq]:
     """One rational point in each open interval cut out of ``(0, inf)`` by ``roots``."""
-    edges = [flint.arb(0)] + roots
+    edges = [flint.arb(0), *roots]
     points = []
-    for left, right in zip(edges, edges[1:], strict=False):
+    for left, right in itertools.pairwise(edges):
         mid = _rational_between(left, right)
         points.append(mid)
     last = roots[-1] if roots else flint.arb(0)
@@ -212,8 +213,8 @@ def _nonnegative_beyond(poly: flint.fmpq_poly, start: flint.fmpq) -> bool:
     if poly(start) < 0:
         return False
     roots = [r for r in positive_real_roots(poly) if not r < flint.arb(start)]
-    edges = [flint.arb(start)] + roots
-    for left, right in zip(edges, edges[1:], strict=False):
+    edges = [flint.arb(start), *roots]
+    for left, right in itertools.pairwise(edges):
         if left.overlaps(right):
             continue
         if poly(_rational_between(left, right)) < 0:

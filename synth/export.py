@@ -141,7 +141,8 @@ def _c_header(metadata: dict, rows: list[dict]) -> str:
         lines.append("/* Derivative filter wf s/(s + wf), Tustin: "
                      "y[k] = b[0] u[k] + b[1] u[k-1] - a1 y[k-1] */")
         lines.append("static const double synth_filter_b[SYNTH_DESIGN_COUNT][2] = {")
-        lines += [f"    {{{_c_double(t and t['b0'])}, {_c_double(t and t['b1'])}}}," for t in tustin]
+        lines += [f"    {{{_c_double(t and t['b0'])}, {_c_double(t and t['b1'])}}},"
+                  for t in tustin]
         lines.append("};")
         lines.append("static const double synth_filter_a1[SYNTH_DESIGN_COUNT] = {")
         lines += [f"    {_c_double(t and t['a1'])}," for t in tustin]

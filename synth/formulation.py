@@ -15,7 +15,6 @@ import casadi as ca
 import numpy as np
 
 from .model import DesignModel, Plant
-from .problem import Requirements
 
 SMOOTHING = 1e-4  # |Im V| is replaced by sqrt(Im V^2 + d^2) - d <= |Im V| (conservative)
 

@@ -17,9 +17,9 @@ import numpy as np
 
 from . import formulation
 from .errors import InputError, SolverError
+from .margins import required_disk_radius
 from .model import DesignModel, Gains, Plant, stiffness_ratio
 from .problem import Requirements
-from .margins import required_disk_radius
 from .verify import Verdict, verify
 
 # IPOPT return_status -> synth's own status values

@@ -79,7 +79,8 @@ def bode_data(plant: Plant, gains: Gains, design: DesignModel, omega=None) -> di
     Y = joint_response(plant, gains, design, w)
     return {"omega_rad_s": w, "actuator": A, "joint": Y,
             "actuator_phase_rad": np.unwrap(np.angle(A)), "joint_phase_rad": np.unwrap(np.angle(Y)),
-            "poles": np.roots(denominator(plant, gains)), "zeros": np.roots(numerator(plant, gains))}
+            "poles": np.roots(denominator(plant, gains)),
+            "zeros": np.roots(numerator(plant, gains))}
 
 
 def bode_plot(plant: Plant, gains: Gains, design: DesignModel, psi: float, path: str,

@@ -9,6 +9,7 @@ a value above pi/2 means no admissible ψ, e.g. when the phase turns positive).
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass
 
@@ -92,7 +93,7 @@ def nominal_psi_required(plant: Plant, gains: Gains) -> float:
     crit_roots = [float(r.mid()) for r in exact.positive_real_roots(critical)]
     edges = [0.0, *im_roots, math.inf]
     needed = 0.0
-    for left, right in zip(edges, edges[1:], strict=False):
+    for left, right in itertools.pairwise(edges):
         probe = (left + right) / 2 if math.isfinite(right) else 2 * left + 1
         if not _eval(im_w, probe) > 0:
             continue
@@ -131,11 +132,6 @@ class DesignPhaseResult:
     tail_from_rad_s: float
     tail_psi_bound: float
     grid_points: int
-
-
-def _upper_magnitude(coefficients: np.ndarray, w: np.ndarray) -> np.ndarray:
-    """``sum |c_k| w^k >= |c(jw)|``, increasing in w."""
-    return np.polyval(np.abs(coefficients), w)
 
 
 def design_tail_frequency(quasi, plant: Plant, tail_psi: float) -> float:

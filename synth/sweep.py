@@ -8,6 +8,7 @@ neighbour's gains (which are feasible for it).
 
 from __future__ import annotations
 
+import itertools
 import math
 import sys
 from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -18,7 +19,6 @@ import numpy as np
 from .model import DesignModel, Gains, Plant
 from .problem import Requirements
 
-PARAMETERS = ("psi", "delay", "filter")
 UNITS = {"psi": "rad", "delay": "s", "filter": "rad/s"}
 
 
@@ -71,7 +71,7 @@ def sweep(plant: Plant, design: DesignModel, requirements: Requirements, paramet
     results = _map(tasks, workers, scheduler, progress)
     # easiest first; walk from the hardest so that better gains flow towards easier points
     order = sorted(range(len(values)), key=lambda i: values[i], reverse=easier_first(parameter))
-    for easy, hard in reversed(list(zip(order, order[1:], strict=False))):
+    for easy, hard in reversed(list(itertools.pairwise(order))):
         if _ratio(results[hard]) > _ratio(results[easy]) * (1 + 1e-9):
             again = _solve_point((plant, *settings[easy], _gains(results[hard])))
             if _ratio(again) > _ratio(results[easy]):
@@ -95,7 +95,7 @@ def _map(tasks, workers: int, scheduler: str | None, progress: bool) -> list[dic
     the same chains as the process pool, so both give the same result)."""
     count = max(1, workers)
     bounds = np.linspace(0, len(tasks), min(count, len(tasks)) + 1).round().astype(int)
-    chains = [tasks[a:b] for a, b in zip(bounds, bounds[1:], strict=False)]
+    chains = [tasks[a:b] for a, b in itertools.pairwise(bounds)]
     if scheduler:
         from dask.distributed import Client
 

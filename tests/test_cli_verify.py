@@ -66,7 +66,7 @@ def test_psi_below_need_fails_exactly(capsys):
 
 
 def test_units_on_the_command_line(capsys):
-    code, out, _ = run(capsys, "verify", "--delay", "100us", "--psi", "17.1887deg",
+    _code, out, _ = run(capsys, "verify", "--delay", "100us", "--psi", "17.1887deg",
                        "--phase-margin", "0.5236rad", "--filter", "2kHz", "--json")
     data = json.loads(out)
     assert_allclose(data["design_model"]["delay_s"], 1e-4)
@@ -133,7 +133,7 @@ BAD_ARGS = {
 @pytest.mark.parametrize("case", sorted(BAD_ARGS))
 def test_bad_arguments_exit_2_with_one_line(case, capsys):
     argv, expected = BAD_ARGS[case]
-    code, out, err = run(capsys, "verify", *argv)
+    code, _out, err = run(capsys, "verify", *argv)
     assert code == 2
     assert err.count("\n") == 1 and expected in err, err
 

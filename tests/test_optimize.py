@@ -1,5 +1,6 @@
 """The optimiser: every result is judged by the verifier (certificates, not stored numbers)."""
 
+import itertools
 import json
 
 import pytest
@@ -40,7 +41,7 @@ def test_passive_never_exceeds_the_spring(delay_s):
 
 def test_larger_psi_never_gives_a_lower_optimum():
     ratios = [optimized(1e-3, psi).stiffness_ratio for psi in (0.1, 0.2, 0.3, 0.45)]
-    for lower, higher in zip(ratios, ratios[1:], strict=False):
+    for lower, higher in itertools.pairwise(ratios):
         assert higher >= lower * (1 - 1e-3), ratios
 
 
