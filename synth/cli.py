@@ -133,8 +133,10 @@ def cmd_optimize(args) -> int:
         from .files import json_text, write_atomic
         from .verify import json_safe
 
-        write_atomic(args.out, json_text(json_safe({k: v for k, v in data.items()
-                                                    if k != "verify_seconds"})), args.force)
+        # wall times stay out of the file: the same inputs give the same bytes
+        stored = {k: v for k, v in data.items() if k != "verify_seconds"}
+        stored["solver"] = {k: v for k, v in data["solver"].items() if k != "seconds"}
+        write_atomic(args.out, json_text(json_safe(stored)), args.force)
     if args.json:
         _print_json(data)
     elif result.success:

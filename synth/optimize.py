@@ -11,7 +11,7 @@ from __future__ import annotations
 import functools
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -64,7 +64,6 @@ class OptimizationResult:
     stats: SolverStats
     diagnosis: str = ""
     certificate_frequency: float | None = None
-    history: list = field(default_factory=list)
 
     @property
     def stiffness_ratio(self) -> float:

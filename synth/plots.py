@@ -30,6 +30,7 @@ def _figure(rows: int = 1):
     import matplotlib
 
     matplotlib.use("Agg")
+    matplotlib.rcParams["svg.hashsalt"] = "synth"  # reproducible SVG ids: same inputs, same bytes
     import matplotlib.pyplot as plt
 
     figure, axes = plt.subplots(rows, 1, figsize=(7, 3.2 * rows), sharex=rows > 1)
@@ -41,9 +42,8 @@ def _save(plt, figure, path: str, force: bool) -> None:
 
     suffix = Path(path).suffix.lower().lstrip(".")
     buffer = io.BytesIO()
-    metadata = {"Software": None} if suffix == "png" else {"Creator": None, "Date": None}
-    if suffix == "svg":
-        metadata = {"Date": None}
+    metadata = {"png": {"Software": None}, "svg": {"Date": None},
+                "pdf": {"Creator": None, "Producer": None, "CreationDate": None}}[suffix]
     figure.savefig(buffer, format=suffix, metadata=metadata, bbox_inches="tight")
     plt.close(figure)
     write_atomic(path, buffer.getvalue(), force)

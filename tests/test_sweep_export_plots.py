@@ -165,3 +165,19 @@ def test_schedule_reaches_each_target_with_a_verified_margin(tmp_path, capsys):
     assert main(["export", str(out), "--format", "json", "--out", str(tmp_path / "s.json")]) == 0
     assert len(json.loads((tmp_path / "s.json").read_text())["designs"]) == 2
     capsys.readouterr()
+
+
+@pytest.mark.parametrize("suffix", ["png", "svg", "pdf"])
+def test_plots_are_byte_reproducible(suffix, tmp_path):
+    first, second = tmp_path / f"a.{suffix}", tmp_path / f"b.{suffix}"
+    for out in (first, second):
+        plots.bode_plot(PROBLEM.plant, PROBLEM.gains, PROBLEM.design, 0.3, str(out))
+    assert first.read_bytes() == second.read_bytes()
+
+
+def test_optimize_out_is_byte_reproducible(tmp_path, capsys):
+    first, second = tmp_path / "a.json", tmp_path / "b.json"
+    for out in (first, second):
+        assert main(["optimize", "--delay", "1ms", "--out", str(out)]) == 0
+    assert first.read_bytes() == second.read_bytes()
+    capsys.readouterr()
