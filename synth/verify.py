@@ -125,6 +125,12 @@ def _fmt(value: float, unit: str = "", digits: int = 4) -> str:
     return f"{value:.{digits}g}{(' ' + unit) if unit else ''}"
 
 
+def _least_damping(roots: np.ndarray) -> float:
+    """Smallest damping ratio ``-Re s / |s|`` among the found roots (hardware ringing)."""
+    nonzero = roots[np.abs(roots) > 0]
+    return float(np.min(-nonzero.real / np.abs(nonzero))) if nonzero.size else math.nan
+
+
 def verify(plant: Plant, gains: Gains, design: DesignModel | None = None,
            requirements: Requirements | None = None, certificate_frequency: float | None = None
            ) -> Verdict:
@@ -200,10 +206,12 @@ def verify(plant: Plant, gains: Gains, design: DesignModel | None = None,
         stability[name] = {"rhp_roots": count.rhp_roots, "rhp_roots_by_root_finder":
                            roots.rhp_roots, "rightmost_real": roots.rightmost_real,
                            "rightmost_roots": [[r.real, r.imag] for r in roots.roots[:4]],
+                           "least_damping_ratio": _least_damping(roots.roots),
                            "nyquist_grid_points": count.grid_points,
                            "nyquist_tail_from_rad_s": count.tail_from_rad_s}
         measured = (f"{count.rhp_roots if count.rhp_roots is not None else '?'} RHP (Nyquist), "
-                    f"{roots.rhp_roots} (roots), max Re {_fmt(roots.rightmost_real, '1/s')}")
+                    f"{roots.rhp_roots} (roots), max Re {_fmt(roots.rightmost_real, '1/s')}, "
+                    f"min zeta {_fmt(_least_damping(roots.roots), digits=3)}")
         checks.append(Check(f"design {name} stable", status, True,
                             "Nyquist+roots", measured,
                             "0, methods agree", {"reason": count.reason}))
