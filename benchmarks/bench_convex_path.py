@@ -70,7 +70,10 @@ def convex_path(plant, design, requirements, gains: Gains, rounds: int = 15):
         radius = 0.05 * np.array([abs(K2) + plant.Ks, abs(B2) + plant.Bm])
         region = cp.abs(x - np.array([K2, B2])) <= radius
         problem = cp.Problem(cp.Minimize(x[0] / plant.Ks), [margin, linear, region])
-        problem.solve(solver=cp.CLARABEL)
+        try:
+            problem.solve(solver=cp.CLARABEL)
+        except cp.error.SolverError:
+            break  # clarabel gave up on this linearisation: keep the last point
         if problem.status not in ("optimal", "optimal_inaccurate"):
             break
         if abs(x.value[0] - K2) <= 1e-6 * abs(K2):
