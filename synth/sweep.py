@@ -2,8 +2,8 @@
 
 Each point is optimised (warm-started from its neighbour's gains) and verified. A
 larger ψ, a smaller delay or a higher filter cutoff never lowers the verified optimum:
-when a point comes out below its easier neighbour, it is solved again from that
-neighbour's gains (which are feasible for it).
+when an easier point comes out below its harder neighbour, it is solved again from that
+neighbour's gains.
 """
 
 from __future__ import annotations
