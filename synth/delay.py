@@ -74,6 +74,9 @@ def nyquist_rhp_count(quasi: QuasiPolynomial, max_points: int = 400_000) -> Nyqu
     dP, dC = np.polyder(P), np.polyder(C) if len(C) > 1 else np.array([0.0])
     while True:
         values = quasi(1j * grid)
+        if np.any(values == 0):
+            return NyquistCount(None, len(grid), w_max, math.nan,
+                                "a root on or very near the imaginary axis")
         right = grid[1:]
         bound = (_magnitude_bound(dP, right) + _magnitude_bound(dC, right)
                  + T * _magnitude_bound(C, right))
@@ -83,7 +86,7 @@ def nyquist_rhp_count(quasi: QuasiPolynomial, max_points: int = 400_000) -> Nyqu
         certified = (bound * steps < 0.9 * magnitude) & (np.abs(phase_steps) < math.pi / 8)
         if certified.all():
             break
-        if len(grid) > max_points or np.any(magnitude == 0):
+        if len(grid) > max_points:
             return NyquistCount(None, len(grid), w_max, math.nan,
                                 "a root on or very near the imaginary axis")
         grid = np.union1d(grid, 0.5 * (grid[:-1] + grid[1:])[~certified])

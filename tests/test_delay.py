@@ -64,3 +64,10 @@ def test_high_frequency_delay_winding_is_counted():
         quasi = QuasiPolynomial(np.array([1.0, 0.02, 1e4]), np.array([0.05, 0.0]), T)
         assert nyquist_rhp_count(quasi).rhp_roots == expected
         assert rightmost_roots(quasi).rhp_roots == expected
+
+
+def test_root_on_the_axis_is_inconclusive_not_a_guess():
+    """s^2 + 4 + 0 exp(-s): roots at +-2j. No certified grid step can pass over them."""
+    quasi = QuasiPolynomial(np.array([1.0, 0.0, 4.0]), np.array([0.0]), 0.1)
+    count = nyquist_rhp_count(quasi, max_points=20_000)
+    assert count.rhp_roots is None and "imaginary axis" in count.reason
