@@ -21,7 +21,8 @@ COLUMNS = ("K1_nm_per_rad", "B1_nm_s_per_rad", "K2_nm_per_rad", "B2_nm_s_per_rad
            "L2_phase_margin_deg", "L1_delay_margin_s", "verified")
 
 
-def _row(result: dict) -> dict:
+def design_row(result: dict) -> dict:
+    """One table row of a result: gains [SI], stiffness, settings, margins, verified."""
     gains, margins = result.get("gains") or {}, result.get("margins") or {}
     design, req = result.get("design_model", {}), result.get("requirements", {})
     return {
@@ -42,7 +43,7 @@ def _row(result: dict) -> dict:
 def table_from_result(data: dict, label: str) -> tuple[dict, list[dict]]:
     """(metadata, rows) from a result of `synth optimize --out` or `synth sweep --out`."""
     results = [p for p in data["points"]] if "points" in data else [data]
-    rows = [_row(r) for r in results if r.get("gains")]
+    rows = [design_row(r) for r in results if r.get("gains")]
     if not rows:
         raise InputError(f"{label}: holds no design with gains to export")
     first = next(r for r in results if r.get("gains"))

@@ -32,10 +32,6 @@ class LoopMargins:
     phase_crossover_rad_s: float
     delay_margin_s: float
 
-    def phase_margin_guaranteed_deg(self) -> float:
-        """Phase margin implied by the disk margin alone: ``2 asin(alpha / 2)``."""
-        return math.degrees(2 * math.asin(min(self.disk, 2.0) / 2))
-
 
 def required_disk_radius(phase_margin_rad: float) -> float:
     """Disk radius ``alpha = 2 sin(PM / 2)`` around -1 that guarantees the phase margin."""

@@ -10,7 +10,7 @@ import difflib
 import json
 import math
 import tomllib
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 
@@ -67,9 +67,6 @@ class Problem:
     requirements: Requirements
     source: str
     text: str  # the file's bytes as text, for provenance hashes
-
-    def with_settings(self, **changes) -> Problem:
-        return replace(self, **changes)
 
 
 def bundled_problem_path(name: str = "valkyrie"):

@@ -71,7 +71,7 @@ def nominal_relaxed_phase(plant: Plant, gains: Gains, psi: float) -> NominalPhas
     return NominalPhaseResult(
         psi=psi,
         passed=passed,
-        psi_required=nominal_psi_required(plant, gains),
+        psi_required=_psi_required(re_w, im_w),
         witness_rad_s=None if witness is None else exact.to_float(witness),
     )
 
@@ -83,7 +83,10 @@ def nominal_psi_required(plant: Plant, gains: Gains) -> float:
     the minimum lies at an end (angle 0 or pi, or the limit at infinity) or where
     ``Re W Im W' - Im W Re W' = 0``. All roots are isolated exactly; angles in floats.
     """
-    re_w, im_w = _w_polynomials(plant, gains)
+    return _psi_required(*_w_polynomials(plant, gains))
+
+
+def _psi_required(re_w: flint.fmpq_poly, im_w: flint.fmpq_poly) -> float:
     critical = re_w * im_w.derivative() - im_w * re_w.derivative()
 
     def angle(w: float) -> float:

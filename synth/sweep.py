@@ -126,21 +126,12 @@ def _report(done: int, total: int, progress: bool) -> None:
 
 
 def to_rows(parameter: str, points: list[SweepPoint]) -> list[dict]:
-    """Flat rows for CSV: swept value, gains [SI], stiffness, margins, verified flag."""
+    """Flat rows for CSV: the swept value, the verified flag, then the export columns."""
+    from .export import design_row
+
+    key = f"{parameter}_{UNITS[parameter].replace('/', '_per_')}"
     rows = []
     for point in points:
-        r = point.result
-        gains = r.get("gains") or {}
-        margins = r.get("margins") or {}
-        rows.append({
-            f"{parameter}_{UNITS[parameter].replace('/', '_per_')}": point.value,
-            "verified": bool(r.get("success")),
-            "K1_nm_per_rad": gains.get("K1"), "B1_nm_s_per_rad": gains.get("B1"),
-            "K2_nm_per_rad": gains.get("K2"), "B2_nm_s_per_rad": gains.get("B2"),
-            "stiffness_nm_per_rad": r.get("stiffness_nm_per_rad"),
-            "stiffness_ratio": r.get("stiffness_ratio"),
-            "L1_disk": (margins.get("L1") or {}).get("disk"),
-            "L2_disk": (margins.get("L2") or {}).get("disk"),
-            "L1_delay_margin_s": (margins.get("L1") or {}).get("delay_margin_s"),
-        })
+        row = design_row(point.result)
+        rows.append({key: point.value, "verified": row["verified"], **row})
     return rows
