@@ -162,15 +162,23 @@ def _collocation_eigenvalues(quasi: QuasiPolynomial, n: int) -> np.ndarray:
     return np.linalg.eigvals(generator)
 
 
-def _newton(quasi: QuasiPolynomial, s: complex) -> tuple[complex, float]:
-    for _ in range(60):
-        step = complex(quasi(s) / quasi.derivative(s))
-        s -= step
-        if abs(step) <= 1e-14 * max(1.0, abs(s)):
-            break
-    terms = (np.polyval(np.abs(quasi.P), abs(s))
-             + abs(np.exp(-s * quasi.delay_s)) * np.polyval(np.abs(quasi.C), abs(s)))
-    return s, float(abs(quasi(s)) / terms)
+def _newton(quasi: QuasiPolynomial, guesses: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Newton on ``p(s)`` from every guess at once; returns the roots and their relative
+    residuals ``|p(s)| / (|P|(|s|) + |e^{-sT}| |C|(|s|))`` (non-finite where it diverged)."""
+    s = np.asarray(guesses, dtype=complex).copy()
+    active = np.ones(s.shape, dtype=bool)
+    with np.errstate(all="ignore"):
+        for _ in range(60):
+            step = quasi(s[active]) / quasi.derivative(s[active])
+            s[active] -= step
+            done = ~(np.abs(step) > 1e-14 * np.maximum(1.0, np.abs(s[active])))
+            active[np.flatnonzero(active)[done]] = False
+            if not active.any():
+                break
+        terms = (np.polyval(np.abs(quasi.P), np.abs(s))
+                 + np.abs(np.exp(-s * quasi.delay_s)) * np.polyval(np.abs(quasi.C), np.abs(s)))
+        residuals = np.abs(quasi(s)) / terms
+    return s, np.where(np.isfinite(residuals), residuals, np.inf)
 
 
 def rightmost_roots(quasi: QuasiPolynomial, how_many: int = 12,
@@ -195,8 +203,7 @@ def rightmost_roots(quasi: QuasiPolynomial, how_many: int = 12,
         eig = _collocation_eigenvalues(quasi, n)
         eig = eig[np.argsort(-eig.real)][: how_many * 2]
         found = []
-        for guess in eig:
-            root, residual = _newton(quasi, complex(guess))
+        for root, residual in zip(*_newton(quasi, eig)):
             if residual < tolerance and not any(abs(root - r) < 1e-7 * max(1, abs(r))
                                                 for r in found):
                 found.append(root)
