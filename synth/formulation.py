@@ -17,6 +17,7 @@ import numpy as np
 from .model import DesignModel, Plant
 
 SMOOTHING = 1e-4  # |Im V| is replaced by sqrt(Im V^2 + d^2) - d <= |Im V| (conservative)
+WARM_MU = 1e-5  # IPOPT mu_init (monotone) for a start already near the optimum (default 0.1)
 
 
 @dataclass(frozen=True)
@@ -154,6 +155,7 @@ class Formulation:
     design: DesignModel
     certificate: str
     solver: object
+    warm_solver: object  # the same NLP, barrier started small: for a start near the optimum
     lbg: np.ndarray
     ubg: np.ndarray
     lbx: np.ndarray
@@ -169,11 +171,13 @@ class Formulation:
                                psi_parameters(psi),
                                [alpha**2, joint_disk**2, target_stiffness]])
 
-    def solve(self, x0: np.ndarray, parameters: np.ndarray):
-        """IPOPT from ``x0``; returns (x, raw return_status, iterations)."""
-        solution = self.solver(x0=x0, p=parameters, lbx=self.lbx, ubx=self.ubx, lbg=self.lbg,
-                               ubg=self.ubg)
-        stats = self.solver.stats()
+    def solve(self, x0: np.ndarray, parameters: np.ndarray, warm: bool = False):
+        """IPOPT from ``x0`` (``warm``: ``x0`` is a neighbouring problem's optimum);
+        returns (x, raw return_status, iterations)."""
+        solver = self.warm_solver if warm else self.solver
+        solution = solver(x0=x0, p=parameters, lbx=self.lbx, ubx=self.ubx, lbg=self.lbg,
+                          ubg=self.ubg)
+        stats = solver.stats()
         return (np.array(solution["x"]).ravel(), stats.get("return_status", ""),
                 int(stats.get("iter_count", 0)))
 
@@ -264,6 +268,8 @@ def build(plant: Plant, design: DesignModel, certificate: str, slots: int,
                "ipopt.mu_strategy": "adaptive",
                "ipopt.acceptable_tol": 1e-6}
     solver = ca.nlpsol("synth", "ipopt", nlp, options)
+    warm_solver = ca.nlpsol("synth_warm", "ipopt", nlp, {**options, "ipopt.mu_init": WARM_MU,
+                                                          "ipopt.mu_strategy": "monotone"})
     lbx = np.full(x.shape[0], -gain_bound)
     ubx = np.full(x.shape[0], gain_bound)
     if with_wc:
@@ -271,5 +277,5 @@ def build(plant: Plant, design: DesignModel, certificate: str, slots: int,
     if target_stiffness:
         lbx[-1], ubx[-1] = 0.0, 1.9
     lbg, ubg = np.concatenate(lb_list), np.concatenate(ub_list)
-    return Formulation(plant, design, certificate, solver, lbg, ubg, lbx, ubx, scaling, slots,
-                       ca.Function("g", [x, p], [g]), ca.Function("f", [x], [objective]))
+    return Formulation(plant, design, certificate, solver, warm_solver, lbg, ubg, lbx, ubx,
+                       scaling, slots, ca.Function("g", [x, p], [g]), ca.Function("f", [x], [objective]))

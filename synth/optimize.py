@@ -108,7 +108,7 @@ MAX_GRID = 400  # frequencies at most, after exchange rounds
 SPREAD = (0.9, 0.96, 0.99, 1.0, 1.01, 1.04, 1.1)  # points added around each violation
 MAX_CANDIDATES = 3  # distinct local optima taken through the exchange method
 MIN_STARTS = 3  # starts solved before two agreeing on the best optimum may end the search
-# (2 when a warm start from a neighbour is given)
+# (2 when a start is given)
 
 
 def _agree(candidates: list) -> bool:
@@ -134,7 +134,7 @@ def _cached_build(plant, design, certificate, slots, verbose, schedule
                              target_stiffness=schedule)
 
 
-def _violation_frequencies(verdict: Verdict) -> list[float]:
+def violation_frequencies(verdict: Verdict) -> list[float]:
     """Where the verifier saw the worst point of each failing check."""
     found = []
     for check in verdict.failed():
@@ -148,13 +148,22 @@ def _violation_frequencies(verdict: Verdict) -> list[float]:
     return [w for w in found if w is not None and math.isfinite(w) and w > 0]
 
 
+def refined_grid(grid: np.ndarray, frequencies: list[float]) -> np.ndarray:
+    """``grid`` with points added around each of ``frequencies`` [rad/s] (exchange step)."""
+    if not frequencies:
+        return grid
+    return np.union1d(grid, np.concatenate([np.asarray(frequencies) * f for f in SPREAD]))
+
+
 def optimize(plant: Plant, design: DesignModel, requirements: Requirements,
-             initial: list[Gains] | None = None, max_rounds: int = 8,
+             initial: list[Gains] | None = None, warm_start: Gains | None = None,
+             max_rounds: int = 8,
              verbose: bool = False, target_stiffness: float | None = None
              ) -> OptimizationResult:
     """Maximise ``K1 Ks / (Ks + K1 + K2)`` with a verified certificate (see module doc).
 
-    ``initial`` adds starting points (a sweep passes its neighbour's gains). With
+    ``initial`` adds starting points; ``warm_start`` is a neighbouring problem's optimum
+    (a sweep's previous point), solved first with a small initial barrier. With
     ``target_stiffness`` [Nm/rad] the stiffness is fixed and the disk margin of L1, L2
     maximised instead; the result verifies at the phase margin that disk guarantees.
     """
@@ -163,6 +172,12 @@ def optimize(plant: Plant, design: DesignModel, requirements: Requirements,
                          "model alone puts no upper bound on the gains (paper, Sec. III-A); "
                          "give --delay or --filter")
     start = time.perf_counter()
+    if design.delay_s > 0 and requirements.phase_margin_deg >= 60 - 1e-9:  # alpha >= 1
+        stats = SolverStats("infeasible", 0, time.perf_counter() - start, 0, 0, 0, 0)
+        return OptimizationResult(False, None, None, stats, diagnosis=(
+            f"a phase margin of {requirements.phase_margin_deg:g} deg asks |1 + L| >= "
+            f"2 sin(PM/2) >= 1 at every frequency, but with delay L(jw) spirals into 0 through "
+            "every phase, so |1 + L| < 1 somewhere for any gains; ask for less than 60 deg"))
     alpha = required_disk_radius(math.radians(requirements.phase_margin_deg)) * (1 + TIGHTEN)
     psi = requirements.psi_rad * (1 - TIGHTEN)
     grid = formulation.initial_grid(plant, design)
@@ -174,17 +189,19 @@ def optimize(plant: Plant, design: DesignModel, requirements: Requirements,
     wc0 = [math.log(formulation.bandwidth(plant, design) / 3)] if with_wc else []
     wc0 += [alpha] if schedule else []
     ratios = (target / plant.Ks,) if schedule else (1.0, 4.0)
-    starts = [*(initial or []), *starting_points(plant, design, ratios)]
+    given = [warm_start] if warm_start else []
+    given += initial or []
+    starts = [*given, *starting_points(plant, design, ratios)]
     candidates, iterations, solves = [], 0, 0
-    for gains in starts:
+    for index, gains in enumerate(starts):
         x0 = np.concatenate([form.scaling.to_z(list(gains.as_dict().values())), wc0])
-        x, raw, its = _solve(form, x0, parameters)
+        x, raw, its = _solve(form, x0, parameters, warm=index == 0 and warm_start is not None)
         iterations, solves = iterations + its, solves + 1
         status = STATUS_MAP.get(raw, "failed")
         if status in USABLE:
             candidates.append((float(form.objective_function(x)), x, status, x0))
             candidates.sort(key=lambda c: c[0])
-            if solves >= (2 if initial else MIN_STARTS) and _agree(candidates):
+            if solves >= (2 if given else MIN_STARTS) and _agree(candidates):
                 break  # the best optimum was reached from two different starts
     best_failure: Verdict | None = None
     rounds, seen = 0, []
@@ -212,13 +229,12 @@ def optimize(plant: Plant, design: DesignModel, requirements: Requirements,
             failed = {c.name for c in verdict.failed()}
             if failed & {"design denominator stable", "design numerator stable"}:
                 break  # wrong winding of L1 or L2: no grid point repairs it; next candidate
-            new = _violation_frequencies(verdict)
+            new = violation_frequencies(verdict)
             x_from = x
             if "design joint stable" in failed and not joint_disk:
                 joint_disk, x_from = JOINT_DISK, x_start  # keep L3 off -1, from a stable start
                 new.append(round_grid[-1])
-            spread = np.concatenate([np.asarray(new) * f for f in SPREAD])
-            round_grid = np.union1d(round_grid, spread)
+            round_grid = refined_grid(round_grid, new)
             if not new or round_grid.size > MAX_GRID:
                 break
             rounds += 1
@@ -226,7 +242,8 @@ def optimize(plant: Plant, design: DesignModel, requirements: Requirements,
                                          round_grid.size, verbose, schedule)
             round_parameters = round_form.parameters(round_grid, psi, alpha, joint_disk, target)
             for x_try in (x_from, x_start):  # warm start first; its own start if that fails
-                x, raw, its = _solve(round_form, x_try, round_parameters)
+                x, raw, its = _solve(round_form, x_try, round_parameters,
+                                     warm=x_try is not x_start)
                 iterations, solves = iterations + its, solves + 1
                 status = STATUS_MAP.get(raw, "failed")
                 if status in USABLE:
@@ -239,9 +256,10 @@ def optimize(plant: Plant, design: DesignModel, requirements: Requirements,
                               diagnosis=diagnose(design, requirements, best_failure))
 
 
-def _solve(form: formulation.Formulation, x0: np.ndarray, parameters: np.ndarray):
+def _solve(form: formulation.Formulation, x0: np.ndarray, parameters: np.ndarray,
+           warm: bool = False):
     try:
-        return form.solve(x0, parameters)
+        return form.solve(x0, parameters, warm)
     except RuntimeError as err:
         raise SolverError(f"IPOPT failed: {err}") from err
 

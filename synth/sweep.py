@@ -37,10 +37,10 @@ def settings_at(parameter: str, value: float, design: DesignModel, requirements:
 
 
 def _solve_point(task):
-    plant, design, requirements, initial = task
+    plant, design, requirements, warm_start = task
     from .optimize import optimize
 
-    result = optimize(plant, design, requirements, initial=initial)
+    result = optimize(plant, design, requirements, warm_start=warm_start)
     data = result.to_dict()
     data.pop("verify_seconds", None)
     data.get("solver", {}).pop("seconds", None)  # same inputs, same bytes
@@ -51,8 +51,8 @@ def _ratio(data: dict) -> float:
     return data["stiffness_ratio"] if data.get("success") else -math.inf
 
 
-def _gains(data: dict) -> list[Gains]:
-    return [Gains(**data["gains"])] if data.get("success") else []
+def _gains(data: dict) -> Gains | None:
+    return Gains(**data["gains"]) if data.get("success") else None
 
 
 def easier_first(parameter: str) -> bool:

@@ -92,3 +92,12 @@ def test_efficiency_sets_psi(capsys):
     assert code == 0
     assert abs(data["requirements"]["psi_rad"] - 0.2974) < 1e-3
     assert main(["optimize", "--efficiency", "0.35", "--psi", "0.3"]) == 2
+
+
+def test_phase_margin_of_60_degrees_or_more_is_diagnosed_without_solving(capsys):
+    code = main(["optimize", "--psi", "0.3", "--delay", "1ms", "--phase-margin", "60deg",
+                 "--json"])
+    captured = capsys.readouterr()
+    data = json.loads(captured.out)
+    assert code == 1 and data["success"] is False and data["solver"]["solves"] == 0
+    assert "less than 60 deg" in data["diagnosis"] and captured.err.count("\n") == 1
