@@ -1,21 +1,36 @@
-"""synth (IPOPT + exchange method) against scipy's differential_evolution on the same
-gridded constraints, side by side in one run. Prints, for each problem, the best
-verified stiffness ratio, the wall time and the time ratio.
+"""synth (IPOPT + exchange method) against scipy's differential_evolution, side by side
+in one run. Prints, for each problem, the best verified stiffness ratio, the wall time
+and the time ratio.
 
-Run: python benchmarks/bench_optimize_vs_de.py [--maxiter 300] [--tol 0]
+Two baselines, both on synth's gridded constraints (the same scaled variables,
+objective, tightening and first frequency grid):
+
+* ``DE grid``: differential_evolution on the gridded constraints alone, as the issue
+  states it. The grid cannot see the winding of the Nyquist curve, so its optimum is
+  typically unstable and never verifies; its time is the time to an unverified point.
+* ``DE verified``: what DE needs to return a verified design: the exact right-half-plane
+  root counts of the denominator, numerator and joint quasi-polynomials (the verifier's
+  certified Nyquist count) as a further constraint, and the same exchange method as synth
+  (verify, add the violating frequencies, solve again from the previous best) until the
+  result verifies. This is the baseline the time ratio is meaningful against.
+
+Defaults are scipy's (``maxiter=1000, popsize=15, tol=0.01``), no polishing.
+Run: python -W ignore benchmarks/bench_optimize_vs_de.py [--maxiter N] [--tol T]
 """
 
 import argparse
 import math
 import time
 
+import casadi as ca
 import numpy as np
 from scipy.optimize import NonlinearConstraint, differential_evolution
 
 from synth import formulation
+from synth.delay import nyquist_rhp_count
 from synth.margins import required_disk_radius
-from synth.model import DesignModel, Gains
-from synth.optimize import TIGHTEN, optimize
+from synth.model import DesignModel, Gains, characteristic_quasipolynomials
+from synth.optimize import TIGHTEN, optimize, refined_grid, violation_frequencies
 from synth.problem import Requirements, load_problem
 from synth.verify import verify
 
@@ -25,18 +40,14 @@ CASES = [
     ("1 ms + 200 Hz filter, psi 0.3", DesignModel(1e-3, 2 * math.pi * 200),
      Requirements(0.3, 30.0, "design")),
 ]
+BOUNDS = [(-30.0, 30.0)] * 4  # the box of order-one scaled gains around every optimum here
 
 
-def differential_evolution_baseline(plant, design, requirements, maxiter: int, tol: float,
-                                    seed: int = 0):
-    """DE over the same scaled variables, objective and constraints (the first grid)."""
-    grid = formulation.initial_grid(plant, design)
+def gridded_problem(plant, design, requirements, grid):
+    """Objective and constraint of synth's NLP on ``grid``, as plain callables of z."""
     form = formulation.build(plant, design, requirements.certificate, slots=grid.size)
     alpha = required_disk_radius(math.radians(requirements.phase_margin_deg)) * (1 + TIGHTEN)
     parameters = form.parameters(grid, requirements.psi_rad * (1 - TIGHTEN), alpha)
-
-    import casadi as ca
-
     z = ca.MX.sym("z", 4)  # the grid data baked in: a cheap call per evaluation
     constraints = ca.Function("g", [z], [form.constraint_function(z, ca.DM(parameters))])
 
@@ -45,38 +56,74 @@ def differential_evolution_baseline(plant, design, requirements, maxiter: int, t
 
     constraint = NonlinearConstraint(lambda z: np.array(constraints(z)).ravel(), form.lbg,
                                      np.inf)
-    bounds = [(-30.0, 30.0)] * 4  # the box of order-one scaled gains around every optimum here
-    result = differential_evolution(objective, bounds, constraints=[constraint], seed=seed,
-                                    maxiter=maxiter, polish=False, tol=tol)
+    return form, objective, constraint
+
+
+def rhp_root_counts(plant, design, form):
+    """The certified right-half-plane root counts (an inconclusive count counts as unstable)."""
+    def counts(z):
+        quasi = characteristic_quasipolynomials(plant, Gains(*form.scaling.to_gains(z)), design)
+        found = [nyquist_rhp_count(q).rhp_roots for q in quasi.values()]
+        return np.array([q.degree if c is None else c for c, q in zip(found, quasi.values())],
+                        dtype=float)
+    return NonlinearConstraint(counts, -np.inf, 0.0)
+
+
+def de_grid(plant, design, requirements, options):
+    """DE on the gridded constraints alone: (verdict, grid ratio)."""
+    form, objective, constraint = gridded_problem(plant, design, requirements,
+                                                  formulation.initial_grid(plant, design))
+    result = differential_evolution(objective, BOUNDS, constraints=[constraint], **options)
     gains = Gains(*form.scaling.to_gains(result.x))
-    verdict = verify(plant, gains, design, requirements)
-    return verdict, result
+    return verify(plant, gains, design, requirements), 1 / result.fun
+
+
+def de_verified(plant, design, requirements, options, max_runs: int = 6):
+    """DE with the exact stability counts and synth's exchange method: (verdict, DE runs)."""
+    grid, x0, verdict = formulation.initial_grid(plant, design), None, None
+    for runs in range(1, max_runs + 1):
+        form, objective, constraint = gridded_problem(plant, design, requirements, grid)
+        stability = rhp_root_counts(plant, design, form)
+        result = differential_evolution(objective, BOUNDS, constraints=[constraint, stability],
+                                        x0=x0, **options)
+        verdict = verify(plant, Gains(*form.scaling.to_gains(result.x)), design, requirements)
+        new = violation_frequencies(verdict)
+        if verdict.verified or not new:
+            break
+        grid, x0 = refined_grid(grid, new), result.x
+    return verdict, runs
 
 
 def main() -> None:
     parser = argparse.ArgumentParser()
-    parser.add_argument("--maxiter", type=int, default=300, help="DE generations")
-    parser.add_argument("--tol", type=float, default=0.0,
-                        help="DE convergence tolerance (0: spend every generation)")
+    parser.add_argument("--maxiter", type=int, default=1000, help="DE generations at most")
+    parser.add_argument("--tol", type=float, default=0.01, help="DE relative tolerance")
     args = parser.parse_args()
+    options = {"maxiter": args.maxiter, "tol": args.tol, "seed": 0, "polish": False}
     plant = load_problem().plant
-    print(f"{'problem':32} {'synth ratio':>12} {'synth s':>8} {'DE ratio':>10} {'DE s':>8} "
-          f"{'DE/synth time':>14}")
+    print(f"{'problem':30} {'synth':>8} {'s':>6} | {'DE grid':>8} {'verified':>8} {'s':>6} | "
+          f"{'DE verified':>11} {'s':>6} {'runs':>6} | {'time ratio':>10}")
     for label, design, requirements in CASES:
         optimize(plant, design, requirements)  # warm: formulation cache, imports
-        formulation_cache_free = time.perf_counter()
-        result = optimize(plant, design, requirements)
-        synth_seconds = time.perf_counter() - formulation_cache_free
-        synth_ratio = result.stiffness_ratio if result.success else float("nan")
         start = time.perf_counter()
-        verdict, de = differential_evolution_baseline(plant, design, requirements, args.maxiter,
-                                                      args.tol)
+        result = optimize(plant, design, requirements)
+        synth_seconds = time.perf_counter() - start
+        synth_ratio = result.stiffness_ratio if result.success else math.nan
+
+        start = time.perf_counter()
+        grid_verdict, grid_ratio = de_grid(plant, design, requirements, options)
+        grid_seconds = time.perf_counter() - start
+
+        start = time.perf_counter()
+        verdict, runs = de_verified(plant, design, requirements, options)
         de_seconds = time.perf_counter() - start
-        de_ratio = verdict.to_dict()["stiffness_ratio"] if verdict.verified else float("nan")
-        print(f"{label:32} {synth_ratio:12.4f} {synth_seconds:8.2f} "
-              f"{de_ratio:10.4f} {de_seconds:8.2f} {de_seconds / synth_seconds:14.1f}"
-              + ("" if verdict.verified else f"   (DE result not verified: "
-                 f"{', '.join(c.name for c in verdict.failed())}; nfev {de.nfev})"))
+        de_ratio = verdict.to_dict()["stiffness_ratio"] if verdict.verified else math.nan
+        print(f"{label:30} {synth_ratio:8.4f} {synth_seconds:6.2f} | {grid_ratio:8.4f} "
+              f"{'yes' if grid_verdict.verified else 'no':>8} {grid_seconds:6.2f} | "
+              f"{de_ratio:11.4f} {de_seconds:6.1f} {runs:6d} | "
+              f"{de_seconds / synth_seconds:10.1f}", flush=True)
+    print("time ratio = DE verified wall time / synth wall time; ratios are k / Ks, "
+          "nan = no verified result")
 
 
 if __name__ == "__main__":
