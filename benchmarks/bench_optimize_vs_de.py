@@ -14,6 +14,10 @@ objective, tightening and first frequency grid):
   (verify, add the violating frequencies, solve again from the previous best) until the
   result verifies. This is the baseline the time ratio is meaningful against.
 
+Each verified result also shows the least damping ratio of its joint mode (``zeta j``):
+the requirements put margins on L1 and L2 only, so a verified design may leave the
+joint nearly undamped; synth keeps ``|1 + L3| >= 0.1`` once it meets joint instability.
+
 Defaults are scipy's (``maxiter=1000, popsize=15, tol=0.01``), no polishing.
 Run: python -W ignore benchmarks/bench_optimize_vs_de.py [--maxiter N] [--tol T]
 """
@@ -63,8 +67,8 @@ def rhp_root_counts(plant, design, form):
     """The certified right-half-plane root counts (an inconclusive count counts as unstable)."""
     def counts(z):
         quasi = characteristic_quasipolynomials(plant, Gains(*form.scaling.to_gains(z)), design)
-        found = [nyquist_rhp_count(q).rhp_roots for q in quasi.values()]
-        return np.array([q.degree if c is None else c for c, q in zip(found, quasi.values())],
+        found = [(nyquist_rhp_count(q).rhp_roots, q.degree) for q in quasi.values()]
+        return np.array([degree if count is None else count for count, degree in found],
                         dtype=float)
     return NonlinearConstraint(counts, -np.inf, 0.0)
 
@@ -80,8 +84,9 @@ def de_grid(plant, design, requirements, options):
 
 def de_verified(plant, design, requirements, options, max_runs: int = 6):
     """DE with the exact stability counts and synth's exchange method: (verdict, DE runs)."""
-    grid, x0, verdict = formulation.initial_grid(plant, design), None, None
-    for runs in range(1, max_runs + 1):
+    grid, x0, verdict, runs = formulation.initial_grid(plant, design), None, None, 0
+    while runs < max_runs:
+        runs += 1
         form, objective, constraint = gridded_problem(plant, design, requirements, grid)
         stability = rhp_root_counts(plant, design, form)
         result = differential_evolution(objective, BOUNDS, constraints=[constraint, stability],
@@ -94,6 +99,10 @@ def de_verified(plant, design, requirements, options, max_runs: int = 6):
     return verdict, runs
 
 
+def joint_damping(verdict) -> float:
+    return verdict.to_dict()["stability"]["joint"]["least_damping_ratio"]
+
+
 def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--maxiter", type=int, default=1000, help="DE generations at most")
@@ -101,14 +110,16 @@ def main() -> None:
     args = parser.parse_args()
     options = {"maxiter": args.maxiter, "tol": args.tol, "seed": 0, "polish": False}
     plant = load_problem().plant
-    print(f"{'problem':30} {'synth':>8} {'s':>6} | {'DE grid':>8} {'verified':>8} {'s':>6} | "
-          f"{'DE verified':>11} {'s':>6} {'runs':>6} | {'time ratio':>10}")
+    print(f"{'problem':30} {'synth':>8} {'zeta j':>8} {'s':>6} | {'DE grid':>8} {'verified':>8} "
+          f"{'s':>6} | {'DE verified':>11} {'zeta j':>8} {'s':>6} {'runs':>4} | "
+          f"{'time ratio':>10}")
     for label, design, requirements in CASES:
         optimize(plant, design, requirements)  # warm: formulation cache, imports
         start = time.perf_counter()
         result = optimize(plant, design, requirements)
         synth_seconds = time.perf_counter() - start
         synth_ratio = result.stiffness_ratio if result.success else math.nan
+        synth_zeta = joint_damping(result.verdict) if result.success else math.nan
 
         start = time.perf_counter()
         grid_verdict, grid_ratio = de_grid(plant, design, requirements, options)
@@ -118,10 +129,11 @@ def main() -> None:
         verdict, runs = de_verified(plant, design, requirements, options)
         de_seconds = time.perf_counter() - start
         de_ratio = verdict.to_dict()["stiffness_ratio"] if verdict.verified else math.nan
-        print(f"{label:30} {synth_ratio:8.4f} {synth_seconds:6.2f} | {grid_ratio:8.4f} "
-              f"{'yes' if grid_verdict.verified else 'no':>8} {grid_seconds:6.2f} | "
-              f"{de_ratio:11.4f} {de_seconds:6.1f} {runs:6d} | "
-              f"{de_seconds / synth_seconds:10.1f}", flush=True)
+        de_zeta = joint_damping(verdict) if verdict.verified else math.nan
+        print(f"{label:30} {synth_ratio:8.4f} {synth_zeta:8.1e} {synth_seconds:6.2f} | "
+              f"{grid_ratio:8.4f} {'yes' if grid_verdict.verified else 'no':>8} "
+              f"{grid_seconds:6.2f} | {de_ratio:11.4f} {de_zeta:8.1e} {de_seconds:6.1f} "
+              f"{runs:4d} | {de_seconds / synth_seconds:10.1f}", flush=True)
     print("time ratio = DE verified wall time / synth wall time; ratios are k / Ks, "
           "nan = no verified result")
 

@@ -5,6 +5,8 @@
 #     text_representation:
 #       extension: .py
 #       format_name: percent
+#       format_version: '1.3'
+#       jupytext_version: 1.19.7
 #   kernelspec:
 #     display_name: Python 3
 #     language: python
@@ -18,7 +20,7 @@
 # below comes from the library the CLI uses; THEORY.md §10 lists the expected values.
 
 # %%
-import math
+import itertools
 import tempfile
 from pathlib import Path
 
@@ -89,5 +91,6 @@ for point in points:
     r = point.result
     print(f"psi {point.value:.2f} rad: {r['stiffness_ratio']:.3f} x Ks, verified {r['verified']}")
 ratios = [p.result["stiffness_ratio"] for p in points]
-assert all(b >= a * (1 - 1e-3) for a, b in zip(ratios, ratios[1:]))
+if not all(b >= a * (1 - 1e-3) for a, b in itertools.pairwise(ratios)):
+    raise AssertionError(f"the ψ frontier is not monotone: {ratios}")
 print(f"Table I ratio for comparison: {stiffness_ratio(plant, gains):.3f} (hand-chosen gains)")

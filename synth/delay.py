@@ -203,7 +203,7 @@ def rightmost_roots(quasi: QuasiPolynomial, how_many: int = 12,
         eig = _collocation_eigenvalues(quasi, n)
         eig = eig[np.argsort(-eig.real)][: how_many * 2]
         found = []
-        for root, residual in zip(*_newton(quasi, eig)):
+        for root, residual in zip(*_newton(quasi, eig), strict=True):
             if residual < tolerance and not any(abs(root - r) < 1e-7 * max(1, abs(r))
                                                 for r in found):
                 found.append(root)

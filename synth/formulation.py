@@ -278,4 +278,5 @@ def build(plant: Plant, design: DesignModel, certificate: str, slots: int,
         lbx[-1], ubx[-1] = 0.0, 1.9
     lbg, ubg = np.concatenate(lb_list), np.concatenate(ub_list)
     return Formulation(plant, design, certificate, solver, warm_solver, lbg, ubg, lbx, ubx,
-                       scaling, slots, ca.Function("g", [x, p], [g]), ca.Function("f", [x], [objective]))
+                       scaling, slots, ca.Function("g", [x, p], [g]),
+                       ca.Function("f", [x], [objective]))
