@@ -17,6 +17,7 @@ objective, tightening and first frequency grid):
 Each verified result also shows the least damping ratio of its joint mode (``zeta j``):
 the requirements put margins on L1 and L2 only, so a verified design may leave the
 joint nearly undamped; synth keeps ``|1 + L3| >= 0.1`` once it meets joint instability.
+The last problem requires a joint-loop margin of both (``--joint-margin 0.05``).
 
 Defaults are scipy's (``maxiter=1000, popsize=15, tol=0.01``), no polishing.
 Run: python -W ignore benchmarks/bench_optimize_vs_de.py [--maxiter N] [--tol T]
@@ -43,6 +44,8 @@ CASES = [
     ("1 ms, psi 0.3", DesignModel(1e-3), Requirements(0.3, 30.0, "design")),
     ("1 ms + 200 Hz filter, psi 0.3", DesignModel(1e-3, 2 * math.pi * 200),
      Requirements(0.3, 30.0, "design")),
+    ("the same, joint margin 0.05", DesignModel(1e-3, 2 * math.pi * 200),
+     Requirements(0.3, 30.0, "design", joint_margin=0.05)),
 ]
 BOUNDS = [(-30.0, 30.0)] * 4  # the box of order-one scaled gains around every optimum here
 
@@ -51,7 +54,8 @@ def gridded_problem(plant, design, requirements, grid):
     """Objective and constraint of synth's NLP on ``grid``, as plain callables of z."""
     form = formulation.build(plant, design, requirements.certificate, slots=grid.size)
     alpha = required_disk_radius(math.radians(requirements.phase_margin_deg)) * (1 + TIGHTEN)
-    parameters = form.parameters(grid, requirements.psi_rad * (1 - TIGHTEN), alpha)
+    parameters = form.parameters(grid, requirements.psi_rad * (1 - TIGHTEN), alpha,
+                                 requirements.joint_margin * (1 + TIGHTEN))
     z = ca.MX.sym("z", 4)  # the grid data baked in: a cheap call per evaluation
     constraints = ca.Function("g", [z], [form.constraint_function(z, ca.DM(parameters))])
 

@@ -76,7 +76,14 @@ def resolve(args):
     margin = (req.phase_margin_deg if args.phase_margin is None
               else math.degrees(parse_angle(args.phase_margin, "--phase-margin")))
     certificate = args.certificate or req.certificate
-    requirements = Requirements(psi, margin, certificate)
+    joint = req.joint_margin
+    if args.joint_margin is not None:
+        try:
+            joint = float(args.joint_margin)
+        except ValueError:
+            raise InputError(f"--joint-margin {args.joint_margin!r}: not a number (a disk "
+                             "radius around -1, e.g. 0.1)") from None
+    requirements = Requirements(psi, margin, certificate, joint)
     return problem, design, requirements
 
 
@@ -90,6 +97,9 @@ def _add_common(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--phase-margin", help="phase margin of L1 and L2, e.g. 30deg")
     parser.add_argument("--certificate", choices=("design", "theorem3", "passive"),
                         help="which ψ certificate must hold (default: the problem file's)")
+    parser.add_argument("--joint-margin",
+                        help="required min |1 + L3| of the joint loop, e.g. 0.1 (default: "
+                             "the problem file's, else not required); keeps the joint damped")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
 
 

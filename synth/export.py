@@ -36,6 +36,9 @@ def design_row(result: dict) -> dict:
         "L1_phase_margin_deg": margins.get("L1", {}).get("phase_deg"),
         "L2_phase_margin_deg": margins.get("L2", {}).get("phase_deg"),
         "L1_delay_margin_s": margins.get("L1", {}).get("delay_margin_s"),
+        "L3_disk": (result.get("joint_loop") or {}).get("disk"),
+        "joint_least_damping_ratio": (result.get("stability") or {}).get("joint", {}).get(
+            "least_damping_ratio"),
         "verified": bool(result.get("verified")),
     }
 

@@ -3,7 +3,9 @@
 Reported the usual way: disk margin ``alpha = min_w |1 + L(jw)|`` (which guarantees
 ``PM >= 2 asin(alpha/2)`` and ``GM >= 1/(1 - alpha)``), phase margin at the worst gain
 crossover [deg], gain margin at the worst phase crossover [dB], the crossover
-frequency [rad/s] and the delay margin ``min_c PM(w_c) / w_c`` [s].
+frequency [rad/s] and the delay margin ``min_c PM(w_c) / w_c`` [s]. The joint loop
+``L3`` (the modelled joint inertia closing through the actuator port) has a disk margin
+of its own, a requirement only when one is asked for.
 """
 
 from __future__ import annotations
@@ -15,7 +17,15 @@ import numpy as np
 from scipy.optimize import brentq, minimize_scalar
 
 from .delay import tail_frequency
-from .model import QuasiPolynomial, loop_response
+from .model import (
+    DesignModel,
+    Gains,
+    Plant,
+    QuasiPolynomial,
+    characteristic_quasipolynomials,
+    loop_response,
+)
+from .relaxed_phase import joint_inertia_dominates_beyond
 
 GAIN_TAIL_RATIO = 0.01  # beyond the grid |L| < 0.01: no crossover, |1 + L| > 0.99, GM > 40 dB
 
@@ -41,17 +51,38 @@ def required_disk_radius(phase_margin_rad: float) -> float:
 def loop_grid(loop: QuasiPolynomial, points: int = 800) -> np.ndarray:
     """Frequencies [rad/s] covering every place the loop can reach -1, delay resolved."""
     w_high = max(tail_frequency(loop.P, loop.C, GAIN_TAIL_RATIO), 1.0)
-    grid = np.geomspace(1e-6 * w_high, w_high, points)
-    if loop.delay_s > 0:
-        grid = np.union1d(grid, np.arange(0.0, w_high, 0.1 / loop.delay_s)[1:])
+    return _resolved_grid(lambda w: 1 + loop_response(loop, w), 1e-6 * w_high, w_high,
+                          loop.delay_s, points)
+
+
+def _resolved_grid(one_plus_loop, w_low: float, w_high: float, delay_s: float,
+                   points: int = 800) -> np.ndarray:
+    """Log-spaced points, linear steps of 0.1/T, then halving wherever ``1 + L`` turns or
+    changes size by more than 0.1 between neighbours."""
+    grid = np.geomspace(w_low, w_high, points)
+    if delay_s > 0:
+        grid = np.union1d(grid, np.arange(0.0, w_high, 0.1 / delay_s)[1:])
+        grid = grid[grid >= w_low]
     for _ in range(10):
-        values = 1 + loop_response(loop, grid)
+        values = one_plus_loop(grid)
         jumps = (np.abs(np.angle(values[1:] / values[:-1])) > 0.1) | (
             np.abs(np.diff(np.log(np.abs(values)))) > 0.1)
         if not jumps.any():
             break
         grid = np.union1d(grid, 0.5 * (grid[:-1] + grid[1:])[jumps])
     return grid
+
+
+def _smallest(distance, grid: np.ndarray, distances: np.ndarray) -> tuple[float, float]:
+    """``min distance`` over the grid, its five smallest points polished: (min, where)."""
+    smallest, where = float(distances.min()), float(grid[int(distances.argmin())])
+    for index in np.argsort(distances)[:5]:
+        lo, hi = grid[max(index - 1, 0)], grid[min(index + 1, len(grid) - 1)]
+        found = minimize_scalar(distance, bounds=(lo, hi), method="bounded",
+                                options={"xatol": 1e-10 * hi})
+        if found.fun < smallest:
+            smallest, where = float(found.fun), float(found.x)
+    return smallest, where
 
 
 def loop_margins(loop: QuasiPolynomial) -> LoopMargins:
@@ -62,14 +93,7 @@ def loop_margins(loop: QuasiPolynomial) -> LoopMargins:
     def distance(w: float) -> float:
         return float(abs(1 + loop_response(loop, w)))
 
-    distances = np.abs(1 + L)
-    disk, disk_at = float(distances.min()), float(grid[int(distances.argmin())])
-    for index in np.argsort(distances)[:5]:
-        lo, hi = grid[max(index - 1, 0)], grid[min(index + 1, len(grid) - 1)]
-        found = minimize_scalar(distance, bounds=(lo, hi), method="bounded",
-                                options={"xatol": 1e-10 * hi})
-        if found.fun < disk:
-            disk, disk_at = float(found.fun), float(found.x)
+    disk, disk_at = _smallest(distance, grid, np.abs(1 + L))
 
     def log_gain(w: float) -> float:
         return float(np.log(np.abs(loop_response(loop, w))))
@@ -99,3 +123,58 @@ def loop_margins(loop: QuasiPolynomial) -> LoopMargins:
             gain_margins.append((-20 * math.log10(abs(value)), w_p))
     gm, w_p = min(gain_margins) if gain_margins else (math.inf, math.nan)
     return LoopMargins(disk, disk_at, math.degrees(pm), w_c, gm, w_p, delay_margin)
+
+
+JOINT_TAIL_BOUND = 0.99  # outside the joint loop's grid |1 + L3| >= 0.99 (proven)
+
+
+@dataclass(frozen=True)
+class JointLoopMargin:
+    """Disk margin of the joint loop ``L3 = Jj s^2 N_d / (Ks D_d)``, ``1 + L3 = J_d / (Ks D_d)``.
+
+    ``disk`` is the grid minimum over ``[w_low, w_high]``; outside, ``|1 + L3| >= 0.99``.
+    """
+
+    disk: float
+    disk_at_rad_s: float
+    w_low: float
+    w_high: float
+
+
+def joint_loop_margin(plant: Plant, gains: Gains, design: DesignModel) -> JointLoopMargin | None:
+    """``min_w |1 + L3(jw)|``, with the exact delay; None when ``D_d(0) = 0`` (no low tail).
+
+    ``L3`` is the loop the modelled joint inertia closes through the actuator-port
+    admittance; a disk around -1 keeps the joint mode stable and damped when the
+    inertia's effect changes by a complex factor within the disk.
+    Low tail: ``|D_d| >= |D_d(0)| - wT|C(0)| - sum_{k>=1} (|p_k| + |c_k|) w^k`` and
+    ``|N_d| <= sum (|p_k| + |c_k|) w^k``, so ``|L3| <= 0.01`` below the one positive root
+    (Descartes) of ``0.01 Ks |D_d|_lower - Jj w^2 |N_d|_upper``. High tail: ``|L3| >= 2``
+    beyond :func:`joint_inertia_dominates_beyond` with ratio 2.
+    """
+    quasi = characteristic_quasipolynomials(plant, gains, design)
+    den, num, joint = quasi["denominator"], quasi["numerator"], quasi["joint"]
+    c0, p0 = float(den.C[-1]), float(den.P[-1])
+    if c0 + p0 == 0:
+        return None
+    lower_den = -np.polyadd(np.abs(den.P), np.abs(den.C))
+    lower_den[-1] = abs(c0 + p0)
+    lower_den = np.polysub(lower_den, [design.delay_s * abs(c0), 0.0])
+    upper_num = np.polyadd(np.abs(num.P), np.abs(num.C))
+    difference = np.polysub(0.01 * plant.Ks * lower_den,
+                            np.polymul(plant.Jj * np.array([1.0, 0.0, 0.0]), upper_num))
+    roots = [r.real for r in np.roots(difference) if abs(r.imag) < 1e-9 * abs(r) and r.real > 0]
+    w_low = min(roots) * (1 - 1e-9)
+    if np.polyval(difference, w_low) <= 0:
+        w_low *= 0.99  # guard the float root from above
+    w_high = joint_inertia_dominates_beyond(quasi, plant, 2.0)
+
+    def one_plus_loop(w):
+        s = 1j * np.asarray(w, dtype=float)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return joint(s) / (plant.Ks * den(s))
+
+    grid = _resolved_grid(one_plus_loop, w_low, w_high, design.delay_s)
+    distances = np.abs(one_plus_loop(grid))
+    disk, disk_at = _smallest(lambda w: float(np.abs(one_plus_loop(w))), grid, distances)
+    return JointLoopMargin(disk, disk_at, w_low, w_high)

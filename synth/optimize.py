@@ -11,7 +11,7 @@ from __future__ import annotations
 import functools
 import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -141,6 +141,8 @@ def violation_frequencies(verdict: Verdict) -> list[float]:
         if check.name.startswith("margin"):
             found.append(verdict.data["margins"][check.name.split()[1].rstrip(":")]
                          ["disk_at_rad_s"])
+        elif check.name.startswith("joint loop margin"):
+            found.append(verdict.data["joint_loop"].get("disk_at_rad_s"))
         elif check.name == "design joint port ψ-relaxed phase":
             found.append(verdict.data["design"]["worst_rad_s"])
         elif check.name == "nominal joint port ψ-relaxed phase":
@@ -184,7 +186,8 @@ def optimize(plant: Plant, design: DesignModel, requirements: Requirements,
     schedule = target_stiffness is not None
     target = target_stiffness or 0.0
     form = formulation_for(plant, design, requirements.certificate, grid.size, verbose, schedule)
-    parameters = form.parameters(grid, psi, alpha, target_stiffness=target)
+    required_joint_disk = requirements.joint_margin * (1 + TIGHTEN)
+    parameters = form.parameters(grid, psi, alpha, required_joint_disk, target)
     with_wc = requirements.certificate == "theorem3"
     wc0 = [math.log(formulation.bandwidth(plant, design) / 3)] if with_wc else []
     wc0 += [alpha] if schedule else []
@@ -209,16 +212,16 @@ def optimize(plant: Plant, design: DesignModel, requirements: Requirements,
         if any(_same(objective, other) for other in seen):
             continue  # the same optimum, reached from another start
         seen.append(objective)
-        round_grid, joint_disk = grid, 0.0
+        round_grid, joint_disk = grid, required_joint_disk
         for _ in range(max_rounds):
             gains = Gains(*form.scaling.to_gains(x[:4]))
             wc = math.exp(x[4]) if with_wc else None
             checked = requirements
             if schedule:  # verify at the phase margin the achieved disk guarantees
                 disk = float(x[-1]) / (1 + TIGHTEN)
-                checked = Requirements(requirements.psi_rad,
-                                       math.degrees(2 * math.asin(min(disk, 1.99) / 2)),
-                                       requirements.certificate)
+                checked = replace(
+                    requirements,
+                    phase_margin_deg=math.degrees(2 * math.asin(min(disk, 1.99) / 2)))
             verdict = verify(plant, gains, design, checked, certificate_frequency=wc)
             if verdict.verified:
                 stats = SolverStats(status, iterations, time.perf_counter() - start,
@@ -269,6 +272,8 @@ def diagnose(design: DesignModel, requirements: Requirements, verdict: Verdict |
     setting = (f"psi = {requirements.psi_rad:g} rad, delay {design.delay_s * 1e3:g} ms, "
                f"PM {requirements.phase_margin_deg:g} deg, certificate "
                f"{requirements.certificate}")
+    if requirements.joint_margin:
+        setting += f", joint margin {requirements.joint_margin:g}"
     if verdict is None:
         return (f"no starting point led IPOPT to a feasible point ({setting}): the "
                 "constraints cannot all hold; try a larger psi or a smaller phase margin")

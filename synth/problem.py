@@ -26,9 +26,11 @@ SCHEMA: dict[str, dict[str, str]] = {
               "B2_nm_s_per_rad": "B2"},
     "design": {"delay_s": "delay", "filter_cutoff_hz": "derivative-filter cutoff"},
     "requirements": {"psi_rad": "phase allowance psi", "phase_margin_deg": "phase margin",
-                     "certificate": "certificate"},
+                     "certificate": "certificate", "joint_margin": "joint-loop disk margin"},
 }
-OPTIONAL = {("design", "filter_cutoff_hz"), ("requirements", "certificate"), ("gains", None)}
+OPTIONAL = {("design", "filter_cutoff_hz"), ("requirements", "certificate"),
+            ("requirements", "joint_margin"), ("gains", None)}
+MAX_JOINT_MARGIN = 0.9  # below the proven 0.99 bound outside the joint loop's grid
 TOP_LEVEL = {"name", "description", *SCHEMA}
 
 
@@ -40,11 +42,14 @@ class Requirements:
     phase_margin_deg : phase margin enforced as the disk ``|1 + L| >= 2 sin(PM/2)`` [deg].
     certificate : which ψ certificate is required: ``design`` (design-model joint port),
         ``theorem3`` (corrected Theorem 3, nominal) or ``passive`` (Theorem 1).
+    joint_margin : required ``min |1 + L3|`` of the joint loop ``L3 = Jj s^2 A_d``, in
+        ``[0, 0.9]`` (0: not required); it keeps the joint mode damped.
     """
 
     psi_rad: float = 0.3
     phase_margin_deg: float = 30.0
     certificate: str = "design"
+    joint_margin: float = 0.0
 
     def __post_init__(self):
         if not (0.0 <= self.psi_rad <= math.pi / 2):
@@ -54,6 +59,9 @@ class Requirements:
         if self.certificate not in CERTIFICATES:
             raise InputError(f"certificate {self.certificate!r} is not one of "
                              f"{', '.join(CERTIFICATES)}")
+        if not (0.0 <= self.joint_margin <= MAX_JOINT_MARGIN):
+            raise InputError(f"joint margin {self.joint_margin!r} must lie in "
+                             f"[0, {MAX_JOINT_MARGIN}] (a disk radius around -1; 0: none)")
 
 
 @dataclass(frozen=True)
@@ -187,8 +195,12 @@ def parse_problem(data: dict, label: str = "<problem>", text: str = "") -> Probl
                      lambda: Requirements(phase_margin_deg=value("requirements",
                                                                  "phase_margin_deg")))
     certificate = tables["requirements"].get("certificate", "design")
-    requirements = checked("requirements", "certificate", lambda: Requirements(
-        psi.psi_rad, margin.phase_margin_deg, str(certificate)))
+    checked("requirements", "certificate", lambda: Requirements(certificate=str(certificate)))
+    joint = 0.0
+    if "joint_margin" in tables["requirements"]:
+        joint = checked("requirements", "joint_margin", lambda: Requirements(
+            joint_margin=value("requirements", "joint_margin"))).joint_margin
+    requirements = Requirements(psi.psi_rad, margin.phase_margin_deg, str(certificate), joint)
     name = str(data.get("name", Path(label.split(" ")[0]).stem))
     return Problem(name, plant, gains, design, requirements, label, text)
 
@@ -202,7 +214,8 @@ def problem_from_result(data: dict, label: str, text: str = "") -> Problem:
                       plant_data["Ks_nm_per_rad"], plant_data["Jj_kg_m2"])
         gains = Gains(gains_data["K1"], gains_data["B1"], gains_data["K2"], gains_data["B2"])
         design = DesignModel(design_data["delay_s"], design_data.get("filter_cutoff_rad_s"))
-        requirements = Requirements(req["psi_rad"], req["phase_margin_deg"], req["certificate"])
+        requirements = Requirements(req["psi_rad"], req["phase_margin_deg"], req["certificate"],
+                                    req.get("joint_margin", 0.0))
     except KeyError as err:
         raise InputError(f"{label}: result file lacks key {err.args[0]!r}") from err
     except TypeError as err:

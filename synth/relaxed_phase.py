@@ -137,11 +137,10 @@ class DesignPhaseResult:
     grid_points: int
 
 
-def design_tail_frequency(quasi, plant: Plant, tail_psi: float) -> float:
-    """A frequency beyond which the joint-port phase is within ``tail_psi`` of ``-pi``.
+def joint_inertia_dominates_beyond(quasi, plant: Plant, ratio: float) -> float:
+    """A frequency [rad/s] beyond which ``Jj w^2 |N_d| >= ratio Ks |D_d|``.
 
-    There ``Ks |D_d| <= sin(tail_psi) Jj w^2 |N_d|``, so the joint inertia dominates
-    (THEORY.md §5c). With ``|D_d| <= sum|coefficients| w^k`` and
+    With ``|D_d| <= sum|coefficients| w^k`` and
     ``|N_d| >= |lead| w^m - sum_{k<m} |coefficients| w^k``, the difference is a polynomial
     whose coefficients change sign once; by Descartes' rule it has one positive root.
     """
@@ -149,14 +148,21 @@ def design_tail_frequency(quasi, plant: Plant, tail_psi: float) -> float:
     lower_num = -np.abs(num.P).astype(float)
     lower_num[0] = abs(num.P[0])
     lower_num = np.polysub(lower_num, np.abs(num.C))
-    right = np.polymul(math.sin(tail_psi) * plant.Jj * np.array([1.0, 0.0, 0.0]), lower_num)
-    left = plant.Ks * np.polyadd(np.abs(den.P), np.abs(den.C))
+    right = np.polymul(plant.Jj * np.array([1.0, 0.0, 0.0]), lower_num)
+    left = ratio * plant.Ks * np.polyadd(np.abs(den.P), np.abs(den.C))
     difference = np.polysub(right, left)
     roots = [r.real for r in np.roots(difference) if abs(r.imag) < 1e-9 * abs(r) and r.real > 0]
     start = max(roots) * (1 + 1e-9)
     if np.polyval(difference, start) <= 0:
         start *= 1.01  # guard the float root from below
     return start
+
+
+def design_tail_frequency(quasi, plant: Plant, tail_psi: float) -> float:
+    """A frequency beyond which the joint-port phase is within ``tail_psi`` of ``-pi``:
+    there ``Ks |D_d| <= sin(tail_psi) Jj w^2 |N_d|``, the joint inertia dominates
+    (THEORY.md §5c)."""
+    return joint_inertia_dominates_beyond(quasi, plant, 1 / math.sin(tail_psi))
 
 
 def design_psi_required(

@@ -12,7 +12,7 @@ import itertools
 import math
 import sys
 from concurrent.futures import ProcessPoolExecutor, as_completed
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -30,7 +30,7 @@ class SweepPoint:
 
 def settings_at(parameter: str, value: float, design: DesignModel, requirements: Requirements):
     if parameter == "psi":
-        return design, Requirements(value, requirements.phase_margin_deg, requirements.certificate)
+        return design, replace(requirements, psi_rad=value)
     if parameter == "delay":
         return DesignModel(value, design.filter_cutoff_rad_s), requirements
     return DesignModel(design.delay_s, value), requirements

@@ -18,7 +18,13 @@ import numpy as np
 
 from . import exact, theory
 from .delay import nyquist_rhp_count, rightmost_roots
-from .margins import LoopMargins, loop_margins, required_disk_radius
+from .margins import (
+    JOINT_TAIL_BOUND,
+    LoopMargins,
+    joint_loop_margin,
+    loop_margins,
+    required_disk_radius,
+)
 from .model import (
     DesignModel,
     Gains,
@@ -90,7 +96,8 @@ class Verdict:
                              "filter_cutoff_rad_s": self.design.filter_cutoff_rad_s},
             "requirements": {"psi_rad": self.requirements.psi_rad,
                              "phase_margin_deg": self.requirements.phase_margin_deg,
-                             "certificate": self.requirements.certificate},
+                             "certificate": self.requirements.certificate,
+                             "joint_margin": self.requirements.joint_margin},
             **self.data,
             "checks": [{"name": c.name, "status": c.status, "required": c.required,
                         "method": c.method, "measured": c.measured, "limit": c.limit,
@@ -232,6 +239,23 @@ def verify(plant: Plant, gains: Gains, design: DesignModel | None = None,
             f"{m.disk:.4f} at {_fmt(m.disk_at_rad_s, 'rad/s')}",
             f">= {alpha:.4f} (PM {requirements.phase_margin_deg:g} deg)"))
     data["margins"] = margins
+
+    # joint loop L3 = Jj s^2 A_d: disk margin, a requirement only when one is given
+    required_joint = requirements.joint_margin
+    joint_loop = joint_loop_margin(plant, gains, design)
+    if joint_loop is None:
+        data["joint_loop"] = {"disk": None, "reason": "D_d(0) = 0 (K1 = 0): no low tail"}
+        joint_ok, measured = None, "n/a (D_d(0) = 0)"
+    else:
+        data["joint_loop"] = {"disk": joint_loop.disk, "disk_at_rad_s": joint_loop.disk_at_rad_s,
+                              "grid_from_rad_s": joint_loop.w_low,
+                              "grid_to_rad_s": joint_loop.w_high,
+                              "tail_bound": JOINT_TAIL_BOUND}
+        joint_ok = joint_loop.disk >= required_joint
+        measured = f"{joint_loop.disk:.4f} at {_fmt(joint_loop.disk_at_rad_s, 'rad/s')}"
+    checks.append(Check("joint loop margin: min |1 + L3|", _status(joint_ok), required_joint > 0,
+                        "grid+tail", measured,
+                        f">= {required_joint:.4f}" if required_joint > 0 else "not required"))
 
     # (f) design-model ψ-relaxed phase at the joint port
     dphase = design_psi_required(plant, gains, design)

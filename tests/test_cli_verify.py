@@ -80,7 +80,7 @@ def test_verdict_matches_library(plant, table1):
     verdict = verify(plant, table1, problem.design, problem.requirements)
     assert verdict.verified
     names = [c.name for c in verdict.checks]
-    assert len(names) == len(set(names)) == 12
+    assert len(names) == len(set(names)) == 13
 
 
 BAD_FILES = {
@@ -97,6 +97,9 @@ BAD_FILES = {
     "bad toml": (GOOD.replace("[plant]", "[plant"), "not valid TOML"),
     "bad certificate": (GOOD.replace('"design"    #', '"desing"    #'), "certificate"),
     "unknown table": (GOOD + "\n[extra]\nx = 1\n", "unknown key 'extra'"),
+    "joint margin range": (GOOD.replace('certificate = "design"',
+                                        'certificate = "design"\njoint_margin = 1.5'),
+                           "joint_margin = 1.5"),
     "zero filter": (GOOD.replace("delay_s = 1.0e-4", "delay_s = 1.0e-4\nfilter_cutoff_hz = 0"),
                     "filter_cutoff_hz"),
 }
@@ -127,6 +130,8 @@ BAD_ARGS = {
     "flag": (["--frobnicate"], "unrecognized arguments"),
     "missing file": (["/nonexistent/problem.toml"], "no such problem file"),
     "certificate": (["--certificate", "lyapunov"], "invalid choice"),
+    "joint margin number": (["--joint-margin", "big"], "--joint-margin 'big': not a number"),
+    "joint margin range": (["--joint-margin", "1"], "[0, 0.9]"),
 }
 
 

@@ -52,6 +52,18 @@ def test_theorem3_certificate_is_verified_and_conservative():
     assert t3.stiffness_ratio <= design.stiffness_ratio * (1 + 1e-3)
 
 
+def test_joint_margin_trades_stiffness_for_a_damped_joint():
+    design, free = DesignModel(1e-3), optimized(1e-3, 0.3)
+    requirements = Requirements(0.3, 30.0, "design", joint_margin=0.1)
+    result = optimize(PROBLEM.plant, design, requirements)
+    assert result.success, result.diagnosis
+    again = verify(PROBLEM.plant, result.gains, design, requirements)
+    assert again.verified and again.data["joint_loop"]["disk"] >= 0.1
+    assert result.stiffness_ratio <= free.stiffness_ratio * (1 + 1e-6)
+    damping = again.data["stability"]["joint"]["least_damping_ratio"]
+    assert damping > free.verdict.data["stability"]["joint"]["least_damping_ratio"]
+
+
 def test_with_a_derivative_filter():
     result = optimized(1e-3, 0.3, filter_rad_s=2 * 3.141592653589793 * 200)
     assert result.stiffness_ratio > 1.0
