@@ -104,6 +104,7 @@ def starting_points(plant: Plant, design: DesignModel,
 
 TIGHTEN = 2e-3  # relative back-off of alpha and psi on the grid, so the continuum passes
 JOINT_DISK = 0.1  # radius kept around -1 by the joint loop L3 once the joint went unstable
+# (unless a larger one is required)
 MAX_GRID = 400  # frequencies at most, after exchange rounds
 SPREAD = (0.9, 0.96, 0.99, 1.0, 1.01, 1.04, 1.1)  # points added around each violation
 MAX_CANDIDATES = 3  # distinct local optima taken through the exchange method
@@ -212,7 +213,7 @@ def optimize(plant: Plant, design: DesignModel, requirements: Requirements,
         if any(_same(objective, other) for other in seen):
             continue  # the same optimum, reached from another start
         seen.append(objective)
-        round_grid, joint_disk = grid, required_joint_disk
+        round_grid, joint_disk, joint_restarts = grid, required_joint_disk, 0
         for _ in range(max_rounds):
             gains = Gains(*form.scaling.to_gains(x[:4]))
             wc = math.exp(x[4]) if with_wc else None
@@ -234,9 +235,17 @@ def optimize(plant: Plant, design: DesignModel, requirements: Requirements,
                 break  # wrong winding of L1 or L2: no grid point repairs it; next candidate
             new = violation_frequencies(verdict)
             x_from = x
-            if "design joint stable" in failed and not joint_disk:
-                joint_disk, x_from = JOINT_DISK, x_start  # keep L3 off -1, from a stable start
-                new.append(round_grid[-1])
+            if "design joint stable" in failed and joint_disk < JOINT_DISK:
+                # L3 crossed -1 between grid points: again from the stable start, with L3's
+                # closest approach on the grid and the disk switched on (a required disk
+                # grows by sqrt(10) from the second restart on)
+                if not joint_disk:
+                    joint_disk = JOINT_DISK
+                elif joint_restarts:
+                    joint_disk = min(JOINT_DISK, joint_disk * math.sqrt(10))
+                joint_restarts += 1
+                x_from = x_start
+                new.append(verdict.data["joint_loop"].get("disk_at_rad_s") or round_grid[-1])
             round_grid = refined_grid(round_grid, new)
             if not new or round_grid.size > MAX_GRID:
                 break
