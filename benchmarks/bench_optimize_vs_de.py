@@ -25,6 +25,7 @@ Run: python -W ignore benchmarks/bench_optimize_vs_de.py [--maxiter N] [--tol T]
 
 import argparse
 import math
+import statistics
 import time
 
 import casadi as ca
@@ -119,9 +120,12 @@ def main() -> None:
           f"{'time ratio':>10}")
     for label, design, requirements in CASES:
         optimize(plant, design, requirements)  # warm: formulation cache, imports
-        start = time.perf_counter()
-        result = optimize(plant, design, requirements)
-        synth_seconds = time.perf_counter() - start
+        times = []
+        for _ in range(3):  # the median of three: one DE run takes far longer than noise
+            start = time.perf_counter()
+            result = optimize(plant, design, requirements)
+            times.append(time.perf_counter() - start)
+        synth_seconds = statistics.median(times)
         synth_ratio = result.stiffness_ratio if result.success else math.nan
         synth_zeta = joint_damping(result.verdict) if result.success else math.nan
 
@@ -138,8 +142,8 @@ def main() -> None:
               f"{grid_ratio:8.4f} {'yes' if grid_verdict.verified else 'no':>8} "
               f"{grid_seconds:6.2f} | {de_ratio:11.4f} {de_zeta:8.1e} {de_seconds:6.1f} "
               f"{runs:4d} | {de_seconds / synth_seconds:10.1f}", flush=True)
-    print("time ratio = DE verified wall time / synth wall time; ratios are k / Ks, "
-          "nan = no verified result")
+    print("time ratio = DE verified wall time / synth wall time (median of 3); ratios are "
+          "k / Ks, nan = no verified result")
 
 
 if __name__ == "__main__":
