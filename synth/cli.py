@@ -76,15 +76,21 @@ def resolve(args):
     margin = (req.phase_margin_deg if args.phase_margin is None
               else math.degrees(parse_angle(args.phase_margin, "--phase-margin")))
     certificate = args.certificate or req.certificate
-    joint = req.joint_margin
-    if args.joint_margin is not None:
-        try:
-            joint = float(args.joint_margin)
-        except ValueError:
-            raise InputError(f"--joint-margin {args.joint_margin!r}: not a number (a disk "
-                             "radius around -1, e.g. 0.1)") from None
+    joint = (req.joint_margin if args.joint_margin is None
+             else _parse_joint_margin(args.joint_margin, "--joint-margin"))
     requirements = Requirements(psi, margin, certificate, joint)
     return problem, design, requirements
+
+
+def _parse_joint_margin(text: str, flag: str) -> float:
+    from .problem import Requirements
+
+    try:
+        value = float(text)
+    except ValueError:
+        raise InputError(f"{flag} {text!r}: not a number (a disk radius around -1, e.g. "
+                         "0.1)") from None
+    return Requirements(joint_margin=value).joint_margin  # the range check
 
 
 def _add_common(parser: argparse.ArgumentParser) -> None:
@@ -187,11 +193,13 @@ def cmd_sweep(args) -> int:
     from .units import parse_angle, parse_frequency, parse_time
 
     problem, design, requirements = resolve(args)
-    parse = {"psi": parse_angle, "delay": parse_time, "filter": parse_frequency}[args.parameter]
+    parameter = args.parameter.replace("-", "_")
+    parse = {"psi": parse_angle, "delay": parse_time, "filter": parse_frequency,
+             "joint_margin": _parse_joint_margin}[parameter]
     low, high = parse(args.start, "--from"), parse(args.stop, "--to")
     if args.steps < 2:
         raise InputError(f"--steps {args.steps}: a sweep needs at least 2 points")
-    if args.parameter == "filter" and min(low, high) <= 0:
+    if parameter == "filter" and min(low, high) <= 0:
         raise InputError("filter sweep: cutoffs must be positive")
     _check_out(args.out, args.force, (".csv", ".json"), "--out")
     _check_out(args.plot, args.force, (".png", ".svg", ".pdf"), "--plot")
@@ -199,14 +207,14 @@ def cmd_sweep(args) -> int:
 
     values = np.linspace(low, high, args.steps)
     workers = args.workers or os.cpu_count() or 1
-    points = sweep(problem.plant, design, requirements, args.parameter, values, workers,
+    points = sweep(problem.plant, design, requirements, parameter, values, workers,
                    args.scheduler, progress=sys.stderr.isatty())
     from .files import json_text, write_atomic
     from .verify import json_safe
 
-    rows = to_rows(args.parameter, points)
+    rows = to_rows(parameter, points)
     if args.out and args.out.endswith(".json"):
-        key = args.parameter
+        key = parameter
         document = {"problem": problem.name, "problem_sha256": _sha256(problem.text),
                     "parameter": key, "unit": UNITS[key],
                     "points": [{key: p.value, **p.result} for p in points]}
@@ -223,16 +231,19 @@ def cmd_sweep(args) -> int:
     if args.plot:
         from .plots import sweep_plot
 
-        sweep_plot(args.parameter, points, problem, design, requirements, args.plot, args.force)
+        sweep_plot(parameter, points, problem, design, requirements, args.plot, args.force)
     if args.json:
         _print_json({"points": rows})
     else:
-        unit = UNITS[args.parameter]
-        print(f"{args.parameter} [{unit}]  stiffness ratio  stiffness [Nm/rad]  verified")
+        label = f"{parameter} [{UNITS[parameter] or '-'}]"
+        print(f"{label:<18}  stiffness ratio  stiffness [Nm/rad]  joint zeta  verified")
         for row in rows:
-            ratio = row["stiffness_ratio"] if row["verified"] else math.nan
-            stiff = row["stiffness_nm_per_rad"] if row["verified"] else math.nan
-            print(f"{next(iter(row.values())):<12.6g}  {ratio:15.4f}  {stiff:18.1f}  "
+            shown = {key: row[key] if row["verified"] else math.nan
+                     for key in ("stiffness_ratio", "stiffness_nm_per_rad",
+                                 "joint_least_damping_ratio")}
+            print(f"{next(iter(row.values())):<18.6g}  {shown['stiffness_ratio']:15.4f}  "
+                  f"{shown['stiffness_nm_per_rad']:18.1f}  "
+                  f"{shown['joint_least_damping_ratio'] or math.nan:10.4f}  "
                   f"{'yes' if row['verified'] else 'no'}")
     return 0 if all(r["verified"] for r in rows) else 1
 
@@ -353,8 +364,9 @@ def build_parser() -> argparse.ArgumentParser:
     optimize.add_argument("--verbose", action="store_true", help="show IPOPT's iterations")
     optimize.set_defaults(handler=cmd_optimize)
 
-    sweep = commands.add_parser("sweep", help="stiffness frontier against psi, delay or filter")
-    sweep.add_argument("parameter", choices=("psi", "delay", "filter"))
+    sweep = commands.add_parser("sweep", help="stiffness frontier against psi, delay, filter "
+                                "or the joint-loop margin")
+    sweep.add_argument("parameter", choices=("psi", "delay", "filter", "joint-margin"))
     _add_common(sweep)
     sweep.add_argument("--from", dest="start", required=True, help="first value (with units)")
     sweep.add_argument("--to", dest="stop", required=True, help="last value (with units)")

@@ -53,8 +53,8 @@ def sweep_plot(parameter: str, points, problem, design, requirements, path: str,
                force: bool = False) -> dict:
     """Verified stiffness ratio against the swept value, passive limit and Table I marked."""
     plt, figure, axes = _figure()
-    scale, unit = {"psi": (1.0, "rad"), "delay": (1e3, "ms"), "filter": (1 / (2 * math.pi),
-                                                                          "Hz")}[parameter]
+    scale, unit = {"psi": (1.0, "rad"), "delay": (1e3, "ms"),
+                   "filter": (1 / (2 * math.pi), "Hz"), "joint_margin": (1.0, "-")}[parameter]
     x = np.array([p.value * scale for p in points])
     y = np.array([p.result["stiffness_ratio"] if p.result.get("success") else np.nan
                   for p in points])
@@ -63,7 +63,8 @@ def sweep_plot(parameter: str, points, problem, design, requirements, path: str,
     if problem.gains is not None:
         axes.axhline(stiffness_ratio(problem.plant, problem.gains), color="tab:red",
                      linestyle=":", label="paper Table I design")
-    names = {"psi": "phase allowance ψ", "delay": "delay T", "filter": "filter cutoff"}
+    names = {"psi": "phase allowance ψ", "delay": "delay T", "filter": "filter cutoff",
+             "joint_margin": "joint-loop margin min|1 + L3|"}
     axes.set_xlabel(f"{names[parameter]} [{unit}]")
     axes.set_ylabel("stiffness k / Ks [-]")
     axes.grid(True, which="both", alpha=0.3)

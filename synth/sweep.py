@@ -1,7 +1,9 @@
-"""Pareto sweeps of the verified stiffness against ψ, delay or filter cutoff.
+"""Pareto sweeps of the verified stiffness against ψ, delay, filter cutoff or the required
+joint-loop margin.
 
 Each point is optimised (warm-started from its neighbour's gains) and verified. A
-larger ψ, a smaller delay or a higher filter cutoff never lowers the verified optimum:
+larger ψ, a smaller delay, a higher filter cutoff or a smaller joint-loop margin never
+lowers the verified optimum:
 when an easier point comes out below its harder neighbour, it is solved again from that
 neighbour's gains.
 """
@@ -19,7 +21,7 @@ import numpy as np
 from .model import DesignModel, Gains, Plant
 from .problem import Requirements
 
-UNITS = {"psi": "rad", "delay": "s", "filter": "rad/s"}
+UNITS = {"psi": "rad", "delay": "s", "filter": "rad/s", "joint_margin": ""}
 
 
 @dataclass(frozen=True)
@@ -33,6 +35,8 @@ def settings_at(parameter: str, value: float, design: DesignModel, requirements:
         return design, replace(requirements, psi_rad=value)
     if parameter == "delay":
         return DesignModel(value, design.filter_cutoff_rad_s), requirements
+    if parameter == "joint_margin":
+        return design, replace(requirements, joint_margin=value)
     return DesignModel(design.delay_s, value), requirements
 
 
@@ -56,8 +60,9 @@ def _gains(data: dict) -> Gains | None:
 
 
 def easier_first(parameter: str) -> bool:
-    """Whether a larger value is easier (ψ, filter cutoff) — else smaller is (delay)."""
-    return parameter != "delay"
+    """Whether a larger value is easier (ψ, filter cutoff) — else smaller is (delay, joint
+    margin)."""
+    return parameter not in ("delay", "joint_margin")
 
 
 def sweep(plant: Plant, design: DesignModel, requirements: Requirements, parameter: str,
@@ -129,7 +134,8 @@ def to_rows(parameter: str, points: list[SweepPoint]) -> list[dict]:
     """Flat rows for CSV: the swept value, the verified flag, then the export columns."""
     from .export import design_row
 
-    key = f"{parameter}_{UNITS[parameter].replace('/', '_per_')}"
+    unit = UNITS[parameter].replace("/", "_per_")
+    key = f"{parameter}_{unit}" if unit else parameter
     rows = []
     for point in points:
         row = design_row(point.result)

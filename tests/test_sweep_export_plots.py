@@ -40,6 +40,20 @@ def test_delay_sweep_is_monotone():
     assert ratios == sorted(ratios, reverse=True)
 
 
+def test_joint_margin_sweep_trades_stiffness_for_damping(capsys):
+    margins = [0.0, 0.1, 0.2]
+    points = sweep(PROBLEM.plant, DESIGN, REQUIREMENTS, "joint_margin", margins)
+    ratios = _ratios(points)
+    assert all(p.result["verified"] for p in points)
+    assert ratios == sorted(ratios, reverse=True)
+    for required, point in zip(margins, points, strict=True):
+        assert point.result["joint_loop"]["disk"] >= required
+    damping = [p.result["stability"]["joint"]["least_damping_ratio"] for p in points]
+    assert damping == sorted(damping)
+    assert main(["sweep", "joint-margin", "--from", "0", "--to", "2", "--steps", "2"]) == 2
+    assert "[0, 0.9]" in capsys.readouterr().err
+
+
 def test_dask_local_cluster_equals_process_pool():
     distributed = pytest.importorskip("dask.distributed")
     values = [0.2, 0.4]
