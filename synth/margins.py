@@ -145,8 +145,8 @@ def joint_loop_margin(plant: Plant, gains: Gains, design: DesignModel) -> JointL
     """``min_w |1 + L3(jw)|``, with the exact delay; None when ``D_d(0) = 0`` (no low tail).
 
     ``L3`` is the loop the modelled joint inertia closes through the actuator-port
-    admittance; a disk around -1 keeps the joint mode stable and damped when the
-    inertia's effect changes by a complex factor within the disk.
+    admittance; avoiding the disk of radius R around -1 gives it the margins R gives
+    L1 and L2 (gain ``1/(1 - R)``, phase ``2 asin(R/2)``), and keeps the joint mode damped.
     Low tail: ``|D_d| >= |D_d(0)| - wT|C(0)| - sum_{k>=1} (|p_k| + |c_k|) w^k`` and
     ``|N_d| <= sum (|p_k| + |c_k|) w^k``, so ``|L3| <= 0.01`` below the one positive root
     (Descartes) of ``0.01 Ks |D_d|_lower - Jj w^2 |N_d|_upper``. High tail: ``|L3| >= 2``
