@@ -132,7 +132,8 @@ JOINT_TAIL_BOUND = 0.99  # outside the joint loop's grid |1 + L3| >= 0.99 (prove
 class JointLoopMargin:
     """Disk margin of the joint loop ``L3 = Jj s^2 N_d / (Ks D_d)``, ``1 + L3 = J_d / (Ks D_d)``.
 
-    ``disk`` is the grid minimum over ``[w_low, w_high]``; outside, ``|1 + L3| >= 0.99``.
+    ``disk`` is the grid minimum over ``[w_low, w_high]``; outside, ``|1 + L3| >= 0.99``,
+    so a ``disk`` below 0.99 is the minimum over all frequencies.
     """
 
     disk: float

@@ -6,6 +6,8 @@ import warnings
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from numpy.testing import assert_allclose
 
 from synth.margins import JOINT_TAIL_BOUND, joint_loop_margin, loop_margins
@@ -54,6 +56,28 @@ def test_joint_loop_margin_against_dense_sampling(plant, table1, case):
                     rtol=1e-6)  # and the reported minimum is where it is said to be
     outside = (w < margin.w_low) | (w > margin.w_high)
     assert outside.any() and sampled[outside].min() >= JOINT_TAIL_BOUND  # the proven tails
+
+
+@settings(max_examples=40, deadline=None)
+@given(K1=st.floats(10.0, 1e5), B1=st.floats(-17.0, 2e3), K2=st.floats(-5e4, 5e4),
+       B2=st.floats(-2e3, 2e3), delay_s=st.sampled_from([0.0, 1e-4, 1e-3]),
+       cutoff=st.sampled_from([None, FILTER_200HZ]))
+def test_joint_loop_tails_hold_for_any_gains(K1, B1, K2, B2, delay_s, cutoff):
+    from synth.model import Plant
+
+    plant = Plant(Jm=0.44, Bm=17.9, Ks=1180.0, Jj=0.29)
+    gains, design = Gains(K1, B1, K2, B2), DesignModel(delay_s, cutoff)
+    margin = joint_loop_margin(plant, gains, design)
+    w = np.geomspace(1e-3, 1e7, 200_000)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        sampled = one_plus_joint_loop(plant, gains, design, w)
+    outside = (w < margin.w_low) | (w > margin.w_high)
+    assert np.all(sampled[outside] >= JOINT_TAIL_BOUND)
+    lowest = sampled[np.isfinite(sampled)].min()
+    if margin.disk < JOINT_TAIL_BOUND:  # then it is the minimum over all frequencies
+        assert margin.disk <= lowest * (1 + 1e-6)
+    else:  # the minimum may lie in a tail, where only the bound is claimed
+        assert lowest >= JOINT_TAIL_BOUND
 
 
 def test_joint_margin_is_required_only_when_asked(plant, table1):
