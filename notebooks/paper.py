@@ -94,3 +94,18 @@ ratios = [p.result["stiffness_ratio"] for p in points]
 if not all(b >= a * (1 - 1e-3) for a, b in itertools.pairwise(ratios)):
     raise AssertionError(f"the ψ frontier is not monotone: {ratios}")
 print(f"Table I ratio for comparison: {stiffness_ratio(plant, gains):.3f} (hand-chosen gains)")
+
+# %% [markdown]
+# ## Beyond the paper: a damped joint
+# The paper saw 15 Hz ringing on hardware. Maximum-stiffness optima leave the joint mode
+# lightly damped; a required joint-loop margin `min|1 + L3| >= R` trades stiffness for
+# damping (`synth sweep joint-margin`).
+
+# %%
+points = sweep(plant, DesignModel(1e-3), Requirements(0.3, 30.0, "design"), "joint_margin",
+               [0.0, 0.1, 0.2])
+for point in points:
+    r = point.result
+    zeta = r["stability"]["joint"]["least_damping_ratio"]
+    print(f"joint margin {point.value:.2f}: {r['stiffness_ratio']:.3f} x Ks, joint zeta "
+          f"{zeta:.3f}, min|1 + L3| {r['joint_loop']['disk']:.3f}, verified {r['verified']}")
