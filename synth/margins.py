@@ -13,9 +13,11 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import flint
 import numpy as np
 from scipy.optimize import brentq, minimize_scalar
 
+from . import exact
 from .delay import tail_frequency
 from .model import (
     DesignModel,
@@ -25,7 +27,7 @@ from .model import (
     characteristic_quasipolynomials,
     loop_response,
 )
-from .relaxed_phase import joint_inertia_dominates_beyond
+from .relaxed_phase import W_SQUARED, joint_inertia_dominates_beyond, magnitude_bound
 
 GAIN_TAIL_RATIO = 0.01  # beyond the grid |L| < 0.01: no crossover, |1 + L| > 0.99, GM > 40 dB
 
@@ -155,19 +157,16 @@ def joint_loop_margin(plant: Plant, gains: Gains, design: DesignModel) -> JointL
     """
     quasi = characteristic_quasipolynomials(plant, gains, design)
     den, num, joint = quasi["denominator"], quasi["numerator"], quasi["joint"]
-    c0, p0 = float(den.C[-1]), float(den.P[-1])
+    c0, p0 = exact.to_rational([den.C[-1], den.P[-1]])
     if c0 + p0 == 0:
         return None
-    lower_den = -np.polyadd(np.abs(den.P), np.abs(den.C))
-    lower_den[-1] = abs(c0 + p0)
-    lower_den = np.polysub(lower_den, [design.delay_s * abs(c0), 0.0])
-    upper_num = np.polyadd(np.abs(num.P), np.abs(num.C))
-    difference = np.polysub(0.01 * plant.Ks * lower_den,
-                            np.polymul(plant.Jj * np.array([1.0, 0.0, 0.0]), upper_num))
-    roots = [r.real for r in np.roots(difference) if abs(r.imag) < 1e-9 * abs(r) and r.real > 0]
-    w_low = min(roots) * (1 - 1e-9)
-    if np.polyval(difference, w_low) <= 0:
-        w_low *= 0.99  # guard the float root from above
+    rise = magnitude_bound(den.P) + magnitude_bound(den.C)  # |D_d(jw) - D_d(0)| <= rise - rise(0)
+    T = exact.to_rational([design.delay_s])[0]
+    lower_den = abs(c0 + p0) - (rise - rise[0]) - T * abs(c0) * flint.fmpq_poly([0, 1])
+    upper_num = magnitude_bound(num.P) + magnitude_bound(num.C)
+    Jj, Ks = exact.to_rational([plant.Jj, plant.Ks])
+    difference = flint.fmpq(1, 100) * Ks * lower_den - Jj * W_SQUARED * upper_num
+    w_low = float(exact.positive_real_roots(difference)[0].lower().mid()) * (1 - 1e-12)
     w_high = joint_inertia_dominates_beyond(quasi, plant, 2.0)
 
     def one_plus_loop(w):

@@ -137,25 +137,29 @@ class DesignPhaseResult:
     grid_points: int
 
 
+W_SQUARED = flint.fmpq_poly([0, 0, 1])
+
+
+def magnitude_bound(coefficients) -> flint.fmpq_poly:
+    """``sum |c_k| w^k`` exactly: an upper bound of ``|c(jw)|`` for ``w >= 0``."""
+    return exact.rational_poly(np.abs(np.asarray(coefficients, dtype=float)))
+
+
 def joint_inertia_dominates_beyond(quasi, plant: Plant, ratio: float) -> float:
     """A frequency [rad/s] beyond which ``Jj w^2 |N_d| >= ratio Ks |D_d|``.
 
     With ``|D_d| <= sum|coefficients| w^k`` and
     ``|N_d| >= |lead| w^m - sum_{k<m} |coefficients| w^k``, the difference is a polynomial
-    whose coefficients change sign once; by Descartes' rule it has one positive root.
+    whose coefficients change sign once; by Descartes' rule it has one positive root,
+    isolated exactly.
     """
     den, num = quasi["denominator"], quasi["numerator"]
-    lower_num = -np.abs(num.P).astype(float)
-    lower_num[0] = abs(num.P[0])
-    lower_num = np.polysub(lower_num, np.abs(num.C))
-    right = np.polymul(plant.Jj * np.array([1.0, 0.0, 0.0]), lower_num)
-    left = ratio * plant.Ks * np.polyadd(np.abs(den.P), np.abs(den.C))
-    difference = np.polysub(right, left)
-    roots = [r.real for r in np.roots(difference) if abs(r.imag) < 1e-9 * abs(r) and r.real > 0]
-    start = max(roots) * (1 + 1e-9)
-    if np.polyval(difference, start) <= 0:
-        start *= 1.01  # guard the float root from below
-    return start
+    lead = magnitude_bound(num.P[:1]) * flint.fmpq_poly([0, 1]) ** (len(num.P) - 1)
+    lower_num = 2 * lead - magnitude_bound(num.P) - magnitude_bound(num.C)
+    Jj, Ks, q = exact.to_rational([plant.Jj, plant.Ks, ratio])
+    difference = Jj * W_SQUARED * lower_num - q * Ks * (magnitude_bound(den.P)
+                                                        + magnitude_bound(den.C))
+    return float(exact.positive_real_roots(difference)[-1].upper().mid()) * (1 + 1e-12)
 
 
 def design_tail_frequency(quasi, plant: Plant, tail_psi: float) -> float:
