@@ -82,6 +82,18 @@ def resolve(args):
     return problem, design, requirements
 
 
+def resolve_box(args, problem, design):
+    """The uncertainty box: the problem file's ``[uncertainty]`` plus ``--uncertain`` items,
+    around the nominal values in force (after ``--delay`` and ``--filter``)."""
+    from .uncertainty import UncertaintyBox, box_from_arguments, nominal_values
+
+    base = None
+    if problem.uncertainty:
+        base = UncertaintyBox(problem.uncertainty.ranges,
+                              nominal_values(problem.plant, design)).checked()
+    return box_from_arguments(getattr(args, "uncertain", []) or [], problem.plant, design, base)
+
+
 def _parse_joint_margin(text: str, flag: str) -> float:
     from .problem import Requirements
 
@@ -106,6 +118,10 @@ def _add_common(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--joint-margin",
                         help="required min |1 + L3| of the joint loop, e.g. 0.1 (default: "
                              "the problem file's, else not required); keeps the joint damped")
+    parser.add_argument("--uncertain", action="append", default=[], metavar="NAME=RANGE",
+                        help="an uncertain parameter, repeatable: NAME=LO:HI or NAME=±P%% with "
+                             "NAME one of Jm Bm Ks Jj delay filter, e.g. Jj=0.15:0.6, "
+                             "Ks=±10%%, delay=0.5ms:1.2ms (adds to the file's [uncertainty])")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
 
 
@@ -124,6 +140,7 @@ def cmd_verify(args) -> int:
         raise InputError(f"{problem.source}: has no [gains]; give --gains K1=...,B1=...,K2=...,"
                          "B2=...")
     gains = problem.gains if args.gains is None else _parse_gains(args.gains, problem.gains)
+    resolve_box(args, problem, design)  # validated before any work
     verdict = verify(problem.plant, gains, design, requirements)
     if args.json:
         _print_json({"problem": problem.name, **verdict.to_dict()})

@@ -16,6 +16,7 @@ from pathlib import Path
 
 from .errors import InputError
 from .model import DesignModel, Gains, Plant
+from .uncertainty import UncertaintyBox, box_from_json, box_from_table
 
 CERTIFICATES = ("design", "theorem3", "passive")
 
@@ -31,7 +32,7 @@ SCHEMA: dict[str, dict[str, str]] = {
 OPTIONAL = {("design", "filter_cutoff_hz"), ("requirements", "certificate"),
             ("requirements", "joint_margin"), ("gains", None)}
 MAX_JOINT_MARGIN = 0.9  # below the proven 0.99 bound outside the joint loop's grid
-TOP_LEVEL = {"name", "description", *SCHEMA}
+TOP_LEVEL = {"name", "description", "uncertainty", *SCHEMA}
 
 
 @dataclass(frozen=True)
@@ -75,6 +76,7 @@ class Problem:
     requirements: Requirements
     source: str
     text: str  # the file's bytes as text, for provenance hashes
+    uncertainty: UncertaintyBox | None = None  # the [uncertainty] box, if the file has one
 
 
 def bundled_problem_path(name: str = "valkyrie"):
@@ -202,7 +204,9 @@ def parse_problem(data: dict, label: str = "<problem>", text: str = "") -> Probl
             joint_margin=value("requirements", "joint_margin"))).joint_margin
     requirements = Requirements(psi.psi_rad, margin.phase_margin_deg, str(certificate), joint)
     name = str(data.get("name", Path(label.split(" ")[0]).stem))
-    return Problem(name, plant, gains, design, requirements, label, text)
+    box = (box_from_table(data["uncertainty"], label, plant, design)
+           if "uncertainty" in data else None)
+    return Problem(name, plant, gains, design, requirements, label, text, box)
 
 
 def problem_from_result(data: dict, label: str, text: str = "") -> Problem:
@@ -216,11 +220,15 @@ def problem_from_result(data: dict, label: str, text: str = "") -> Problem:
         design = DesignModel(design_data["delay_s"], design_data.get("filter_cutoff_rad_s"))
         requirements = Requirements(req["psi_rad"], req["phase_margin_deg"], req["certificate"],
                                     req.get("joint_margin", 0.0))
+        stored_box = (data.get("robust") or {}).get("uncertainty")
+        box = box_from_json(stored_box, plant, design) if stored_box else None
     except KeyError as err:
         raise InputError(f"{label}: result file lacks key {err.args[0]!r}") from err
     except TypeError as err:
         raise InputError(f"{label}: result file has a value of the wrong type ({err})") from err
     except InputError as err:
         raise InputError(f"{label}: {err}") from err
+    except (AttributeError, ValueError) as err:
+        raise InputError(f"{label}: result file has a malformed entry ({err})") from err
     name = str(data.get("problem", Path(label).stem))
-    return Problem(name, plant, gains, design, requirements, label, text)
+    return Problem(name, plant, gains, design, requirements, label, text, box)
