@@ -142,10 +142,17 @@ def cmd_verify(args) -> int:
     gains = problem.gains if args.gains is None else _parse_gains(args.gains, problem.gains)
     resolve_box(args, problem, design)  # validated before any work
     verdict = verify(problem.plant, gains, design, requirements)
+    from .parameter_margins import MARGIN_NAMES, of_verdict
+    from .report import format_parameter_margins
+
+    margins = of_verdict(verdict, search=MARGIN_NAMES if args.search_margins else ())
     if args.json:
-        _print_json({"problem": problem.name, **verdict.to_dict()})
+        _print_json({"problem": problem.name, **verdict.to_dict(),
+                     "parameter_margins": {k: m.to_dict() for k, m in margins.items()}})
     else:
         print(format_verdict(verdict, f"synth verify: {problem.source}"))
+        print()
+        print(format_parameter_margins(margins))
     return 0 if verdict.verified else 1
 
 
@@ -370,6 +377,9 @@ def build_parser() -> argparse.ArgumentParser:
     _add_common(verify)
     verify.add_argument("--gains", help="K1=...,B1=...,K2=...,B2=... in Nm/rad and Nm s/rad "
                                         "(default: the problem file's)")
+    verify.add_argument("--search-margins", action="store_true",
+                        help="also search each parameter's interval on which every required "
+                             "check passes (bisection on the verifier; about 1 s per parameter)")
     verify.set_defaults(handler=cmd_verify)
 
     optimize = commands.add_parser("optimize", help="maximise the stiffness, verified")

@@ -69,3 +69,36 @@ def _num(value: float, spec: str) -> str:
 
 def format_verdict(verdict, title: str) -> str:
     return f"{title}\n\n{format_setup(verdict)}\n\n{format_checks(verdict)}"
+
+
+def _relative(value: float, nominal: float) -> str:
+    if not nominal or not math.isfinite(value):
+        return ""
+    return f" ({100 * (value / nominal - 1):+.3g} %)"
+
+
+def format_parameter_margins(margins: dict) -> str:
+    """One row per parameter: the interval on which every stability check holds (exact
+    crossings), what limits each end and at which frequency, and the searched interval
+    on which every required check passes (when it was searched)."""
+    rows = [["parameter", "nominal", "stable from", "to", "limited by (low / high)",
+             "crossing [rad/s]", "all checks (searched)"]]
+    for name, m in margins.items():
+        unit = m.unit
+        shown = (lambda v: f"{v * 1e3:.5g} ms") if name == "delay" else (
+            lambda v: f"{v:.5g}")
+        low, high = m.stable
+        low_by, high_by = (by or "limit" for by in m.limited_by)
+        w_low, w_high = (_num(w, ".5g") if w is not None else "-" for w in m.crossing_rad_s)
+        searched = "-"
+        if m.searched_all:
+            a, b = m.searched_all
+            searched = f"{shown(a)}{_relative(a, m.nominal)} to {shown(b)}{_relative(b, m.nominal)}"
+        rows.append([name, f"{shown(m.nominal)} {'' if name == 'delay' else unit}".strip(),
+                     f"{shown(low)}{_relative(low, m.nominal)}",
+                     f"{shown(high)}{_relative(high, m.nominal)}",
+                     f"{low_by} / {high_by}", f"{w_low} / {w_high}", searched])
+    note = ("parameter margins, one parameter at a time (others at their values): stability "
+            "exact by D-decomposition (THEORY.md §11); 'limit' = no crossing up to the "
+            "physical or searched limit (x10)")
+    return note + "\n" + _column_table(rows)
