@@ -140,19 +140,30 @@ def cmd_verify(args) -> int:
         raise InputError(f"{problem.source}: has no [gains]; give --gains K1=...,B1=...,K2=...,"
                          "B2=...")
     gains = problem.gains if args.gains is None else _parse_gains(args.gains, problem.gains)
-    resolve_box(args, problem, design)  # validated before any work
+    box = resolve_box(args, problem, design)
     verdict = verify(problem.plant, gains, design, requirements)
     from .parameter_margins import MARGIN_NAMES, of_verdict
-    from .report import format_parameter_margins
+    from .report import format_parameter_margins, format_robust
 
     margins = of_verdict(verdict, search=MARGIN_NAMES if args.search_margins else ())
+    robust = None
+    if box:
+        from .robust import verify_robust
+
+        robust = verify_robust(problem.plant, gains, design, requirements, box)
     if args.json:
         _print_json({"problem": problem.name, **verdict.to_dict(),
-                     "parameter_margins": {k: m.to_dict() for k, m in margins.items()}})
+                     "parameter_margins": {k: m.to_dict() for k, m in margins.items()},
+                     **({"robust": robust.to_dict()} if robust else {})})
     else:
         print(format_verdict(verdict, f"synth verify: {problem.source}"))
         print()
         print(format_parameter_margins(margins))
+        if robust:
+            print()
+            print(format_robust(robust))
+    if robust:
+        return 0 if robust.verified else 1
     return 0 if verdict.verified else 1
 
 

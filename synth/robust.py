@@ -1,0 +1,545 @@
+"""Robust verification over an uncertainty box of plants and delays (THEORY.md §11).
+
+* **Stability, certified.** For each characteristic (nominal and design model: the
+  denominator, numerator and joint of THEORY.md §2) and every plant in the box and
+  every delay in its range: zero exclusion (Frazer–Duncan). The nominal member is
+  stable (the plain verifier), and ``0`` is outside the value set ``p(jw, Q)`` at every
+  ``w >= 0``. The value set is covered by the convex hull of the vertex values (mapping
+  theorem: ``p`` is multilinear in Jm, Bm, Ks, Jj and affine in ``wf`` after the filter
+  factor); an uncertain delay contributes the triangle that holds the arc
+  ``exp(-jwT)``, ``T`` in a piece of its range, with the range cut into pieces where
+  ``w dT > 0.5``. A certified step: the distance of the hull from 0 (a lower bound from a
+  separating direction) exceeds the bound on ``|dp/dw|`` over the box times the step;
+  beyond a proven tail ``|C| < |P|`` for every member. Where the hull reaches 0 the box
+  is split (widest relative range first); a vertex or centre of a failing piece with a
+  right-half-plane root is a counterexample, confirmed by the plain verifier. When the
+  splitting budget runs out the answer is "inconclusive".
+* **Margins and ψ, searched.** The disk margins of L1, L2 (and of the joint loop when
+  required) and the ψ needed by the nominal and design-model joint port: the worst case
+  over the box from the vertices, a scrambled Sobol sample and a bounded Nelder–Mead
+  refinement from the worst points. Reported with the point and frequency, labelled
+  "searched": no bound proves it.
+* **Robust stability margin** (``robstab``'s sense): the factor by which the box may be
+  scaled about the nominal point and stay certified stable — a certified lower bound,
+  an upper bound from a counterexample, and the destabilising parameters.
+
+This module never imports the optimiser.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .delay import nyquist_rhp_count
+from .margins import joint_loop_margin, loop_margins, required_disk_radius
+from .model import DesignModel, Gains, Plant, characteristic_quasipolynomials, margin_loops
+from .parameter_margins import family_tail_frequency
+from .problem import Requirements
+from .relaxed_phase import design_psi_required, nominal_psi_required
+from .uncertainty import UncertaintyBox
+
+CERTIFIED, COUNTEREXAMPLE, INCONCLUSIVE = "certified", "counterexample", "inconclusive"
+ARC_PIECE = 0.5  # rad: largest w dT of one delay piece (its triangle then hugs the arc)
+MAX_BOXES = 400  # sub-boxes per characteristic before "inconclusive (budget)"
+MAX_GRID = 60_000  # frequencies per sub-box check
+DEPENDS = {"denominator": ("Jm", "Bm", "delay", "filter"),
+           "numerator": ("Jm", "Bm", "Ks", "delay", "filter"),
+           "joint": ("Jm", "Bm", "Ks", "Jj", "delay", "filter")}
+
+
+@dataclass(frozen=True)
+class Family:
+    """One characteristic over a box: coefficient arrays at the box's plant vertices."""
+
+    name: str
+    nominal: bool  # the delay-free, filter-free polynomial of THEORY.md §1
+    P: np.ndarray  # (vertices, m + 1), highest power first
+    C: np.ndarray  # (vertices, m + 1), padded
+    delay_range: tuple[float, float]
+
+
+def _family(name: str, nominal: bool, box: UncertaintyBox, gains: Gains, plant: Plant,
+            design: DesignModel) -> Family:
+    names = [n for n in box.names if n in DEPENDS[name] and n != "delay"
+             and not (nominal and n == "filter")]
+    sub = UncertaintyBox({n: box.ranges[n] for n in names}, box.nominal)
+    P_rows, C_rows = [], []
+    for vertex in sub.vertices():
+        at_plant, at_design = box.model_at(vertex, plant, design)
+        if nominal:
+            at_design = DesignModel()
+        quasi = characteristic_quasipolynomials(at_plant, gains, at_design)[name]
+        P_rows.append(quasi.P)
+        C_rows.append(np.pad(quasi.C, (len(quasi.P) - len(quasi.C), 0)))
+    if nominal:
+        delays = (0.0, 0.0)
+    else:
+        delays = box.ranges.get("delay", (design.delay_s, design.delay_s))
+    P, C = np.array(P_rows), np.array(C_rows)
+    if nominal:  # a polynomial: P + C with no delay
+        P, C = P + C, np.zeros_like(C)
+    return Family(name, nominal, P, C, delays)
+
+
+def _values(family: Family, w: np.ndarray) -> np.ndarray:
+    """Hull points ``(len(w), pieces, vertices * 3)`` of the value set at each ``w``."""
+    s = 1j * w
+    powers = s[:, None] ** np.arange(family.P.shape[1] - 1, -1, -1)[None, :]
+    P = powers @ family.P.T  # (n, V)
+    C = powers @ family.C.T
+    T0, T1 = family.delay_range
+    if T1 == T0:
+        z = np.exp(-s * T0)[:, None, None]  # one piece, one point
+    else:
+        pieces = int(max(1, math.ceil(float(w.max()) * (T1 - T0) / ARC_PIECE)))
+        edges = T0 + (T1 - T0) * np.arange(pieces + 1) / pieces
+        a, b = edges[:-1][None, :], edges[1:][None, :]
+        ww = w[:, None]
+        half = ww * (b - a) / 2
+        apex = np.exp(-1j * ww * (a + b) / 2) / np.cos(np.minimum(half, 1.5))
+        z = np.stack([np.exp(-1j * ww * a), np.exp(-1j * ww * b), apex], axis=2)  # (n, K, 3)
+    return (P[:, None, :, None] + z[:, :, None, :] * C[:, None, :, None]).reshape(
+        len(w), z.shape[1], -1)
+
+
+def hull_distance(points: np.ndarray) -> np.ndarray:
+    """A lower bound of the distance from 0 to the convex hull of each row of complex
+    ``points`` (last axis); ``<= 0`` when the hull may contain 0.
+
+    The points lie in an open half-plane iff their arguments leave a gap larger than pi;
+    the direction ``u`` opposite that gap's middle separates them, and
+    ``min Re(conj(u) p)`` bounds every hull point's modulus from below.
+    """
+    angles = np.sort(np.angle(points), axis=-1)
+    gaps = np.diff(angles, axis=-1, append=angles[..., :1] + 2 * np.pi)
+    widest = np.argmax(gaps, axis=-1)
+    gap = np.take_along_axis(gaps, widest[..., None], axis=-1)[..., 0]
+    start = np.take_along_axis(angles, widest[..., None], axis=-1)[..., 0]
+    centre = start + gap / 2 + np.pi  # opposite the gap's middle
+    u = np.exp(1j * centre)
+    bound = np.min(np.real(np.conj(u)[..., None] * points), axis=-1)
+    return np.where(gap > np.pi, bound, 0.0)
+
+
+def _derivative_bound(family: Family, w: np.ndarray) -> np.ndarray:
+    """``max |d p(jw)/dw|`` over the family on ``[0, w]`` (coefficient-wise maxima)."""
+    m = family.P.shape[1] - 1
+    P_abs, C_abs = np.abs(family.P).max(axis=0), np.abs(family.C).max(axis=0)
+    powers = np.arange(m, -1, -1)
+    dP = np.polyval((P_abs * powers)[:-1], w) if m else 0 * w
+    dC = np.polyval((C_abs * powers)[:-1], w) if m else 0 * w
+    return dP + dC + family.delay_range[1] * np.polyval(C_abs, w)
+
+
+@dataclass
+class Exclusion:
+    """Zero exclusion over a sub-box: failing frequency steps (empty: certified)."""
+
+    failing: list[tuple[float, float]]
+    grid_points: int
+    budget_hit: bool = False
+
+
+def _check(family: Family, intervals: list[tuple[float, float]], natural: float) -> Exclusion:
+    failing, points = [], 0
+    T1 = family.delay_range[1]
+    for lo, hi in intervals:
+        grid = np.geomspace(max(lo, 1e-6 * natural), hi, 128)
+        if T1 > 0:
+            grid = np.union1d(grid, np.arange(lo, hi, 0.5 / T1))
+        grid = np.union1d(grid, [lo, hi])
+        while True:
+            if grid.size > MAX_GRID:
+                return Exclusion([*failing, (lo, hi)], points + grid.size, True)
+            distance = hull_distance(_values(family, grid)).min(axis=-1)
+            bound = _derivative_bound(family, grid[1:])
+            steps = np.diff(grid)
+            certified = distance[:-1] > bound * steps
+            # the hull reaches 0, or the step is at the float resolution: split the box
+            touching = ((distance[:-1] <= 0) | (distance[1:] <= 0)
+                        | (steps <= 1e-9 * grid[1:]))
+            refine = ~certified & ~touching
+            if not refine.any():
+                break
+            grid = np.union1d(grid, 0.5 * (grid[:-1] + grid[1:])[refine])
+        points += grid.size
+        for index in np.nonzero(~certified)[0]:
+            failing.append((float(grid[index]), float(grid[index + 1])))
+    return Exclusion(_merge(failing), points)
+
+
+def _merge(intervals: list[tuple[float, float]]) -> list[tuple[float, float]]:
+    merged: list[tuple[float, float]] = []
+    for lo, hi in sorted(intervals):
+        if merged and lo <= merged[-1][1]:
+            merged[-1] = (merged[-1][0], max(hi, merged[-1][1]))
+        else:
+            merged.append((lo, hi))
+    return merged
+
+
+@dataclass
+class StabilityCertificate:
+    """Zero exclusion over the whole box for one characteristic."""
+
+    name: str
+    status: str  # certified | counterexample | inconclusive
+    boxes: int
+    grid_points: int
+    tail_from_rad_s: float
+    counterexample: dict | None = None  # parameter point
+    counterexample_rhp_roots: int | None = None
+    failing_rad_s: float | None = None
+    reason: str = ""
+
+    def to_dict(self) -> dict:
+        return {"status": self.status, "sub_boxes": self.boxes, "grid_points": self.grid_points,
+                "tail_from_rad_s": self.tail_from_rad_s, "counterexample": self.counterexample,
+                "counterexample_rhp_roots": self.counterexample_rhp_roots,
+                "failing_rad_s": self.failing_rad_s, "reason": self.reason}
+
+
+def _rhp_at(point: dict, name: str, nominal: bool, box: UncertaintyBox, plant: Plant,
+            gains: Gains, design: DesignModel) -> int | None:
+    at_plant, at_design = box.model_at(point, plant, design)
+    if nominal:
+        at_design = DesignModel()
+    return nyquist_rhp_count(characteristic_quasipolynomials(at_plant, gains, at_design)[name]
+                             ).rhp_roots
+
+
+def certify_stability(name: str, nominal: bool, box: UncertaintyBox, plant: Plant,
+                      gains: Gains, design: DesignModel, max_boxes: int = MAX_BOXES,
+                      deadline: float = math.inf) -> StabilityCertificate:
+    """Zero exclusion with box splitting (module docstring); assumes the nominal member
+    of ``box`` is stable (the plain verifier checks it)."""
+    label = f"{'nominal' if nominal else 'design'} {name}"
+    relevant = [n for n in box.names if n in DEPENDS[name] and not (nominal and n in
+                                                                    ("delay", "filter"))]
+    box = UncertaintyBox({n: box.ranges[n] for n in relevant}, box.nominal)
+    whole = _family(name, nominal, box, gains, plant, design)
+    tail = family_tail_frequency(list(whole.P), list(whole.C))
+    natural = math.sqrt(plant.Ks / plant.Jm)
+    if not relevant:
+        return StabilityCertificate(label, CERTIFIED, 0, 0, tail, reason="no uncertain "
+                                    "parameter enters it (the plain verifier decides)")
+    queue = [(box, [(0.0, tail)])]
+    boxes = points = 0
+    while queue:
+        piece, intervals = queue.pop(0)
+        boxes += 1
+        if boxes > max_boxes or time.perf_counter() > deadline:
+            return StabilityCertificate(label, INCONCLUSIVE, boxes, points, tail,
+                                        reason=f"splitting budget ({max_boxes} sub-boxes) "
+                                        "or time limit reached")
+        result = _check(_family(name, nominal, piece, gains, plant, design), intervals, natural)
+        points += result.grid_points
+        if not result.failing:
+            continue
+        for point in [*piece.vertices(), {n: 0.5 * sum(piece.ranges[n]) for n in piece.names}]:
+            count = _rhp_at(point, name, nominal, box, plant, gains, design)
+            if count:
+                return StabilityCertificate(label, COUNTEREXAMPLE, boxes, points, tail, point,
+                                            count, result.failing[0][0])
+        if result.budget_hit:
+            return StabilityCertificate(label, INCONCLUSIVE, boxes, points, tail,
+                                        failing_rad_s=result.failing[0][0],
+                                        reason="frequency budget reached")
+        widest = max(piece.names, key=lambda n: (piece.ranges[n][1] - piece.ranges[n][0])
+                     / max(abs(sum(piece.ranges[n])) / 2, 1e-300))
+        for half in piece.split(widest):
+            queue.append((half, result.failing))
+    return StabilityCertificate(label, CERTIFIED, boxes, points, tail)
+
+
+# ------------------------------------------------------------------ searched worst cases
+
+
+METRICS = ("L1 disk", "L2 disk", "joint loop disk", "nominal psi needed", "design psi needed")
+
+
+def _metrics(plant: Plant, gains: Gains, design: DesignModel, requirements: Requirements,
+             wanted: tuple[str, ...]) -> dict[str, tuple[float, float | None]]:
+    """Slack (>= 0 meets the requirement) and the frequency of each wanted metric."""
+    alpha = required_disk_radius(math.radians(requirements.phase_margin_deg))
+    out = {}
+    loops = margin_loops(plant, gains, design)
+    for loop in ("L1", "L2"):
+        if f"{loop} disk" in wanted:
+            m = loop_margins(loops[loop])
+            out[f"{loop} disk"] = (m.disk - alpha, m.disk_at_rad_s)
+    if "joint loop disk" in wanted:
+        j = joint_loop_margin(plant, gains, design)
+        out["joint loop disk"] = ((j.disk - requirements.joint_margin, j.disk_at_rad_s)
+                                  if j else (-math.inf, None))
+    if "nominal psi needed" in wanted:
+        out["nominal psi needed"] = (requirements.psi_rad - nominal_psi_required(plant, gains),
+                                     None)
+    if "design psi needed" in wanted:
+        d = design_psi_required(plant, gains, design)
+        out["design psi needed"] = (requirements.psi_rad - d.psi_required, d.worst_rad_s)
+    return out
+
+
+@dataclass
+class WorstCase:
+    """The worst value of one margin or ψ over the box, as searched."""
+
+    metric: str
+    slack: float  # measured - limit (disks) or psi - needed (ψ); >= 0 passes
+    value: float
+    limit: float
+    point: dict
+    at_rad_s: float | None
+    evaluations: int
+
+    @property
+    def passes(self) -> bool:
+        return self.slack >= 0
+
+    def to_dict(self) -> dict:
+        return {"worst": self.value, "limit": self.limit, "passes": self.passes,
+                "point": self.point, "at_rad_s": self.at_rad_s,
+                "evaluations": self.evaluations,
+                "method": "searched (vertices, Sobol sample, Nelder-Mead refinement)"}
+
+
+def _as_value(metric: str, slack: float, requirements: Requirements) -> tuple[float, float]:
+    if metric.endswith("psi needed"):
+        return requirements.psi_rad - slack, requirements.psi_rad
+    limit = (requirements.joint_margin if metric.startswith("joint")
+             else required_disk_radius(math.radians(requirements.phase_margin_deg)))
+    return slack + limit, limit
+
+
+def search_worst_cases(box: UncertaintyBox, plant: Plant, gains: Gains, design: DesignModel,
+                       requirements: Requirements, samples: int = 32, refine: int = 24
+                       ) -> dict[str, WorstCase]:
+    """Worst case of each required margin and ψ over ``box`` (searched; module docstring)."""
+    from scipy.optimize import minimize
+
+    wanted = ["L1 disk", "L2 disk", "nominal psi needed"]
+    if requirements.joint_margin > 0:
+        wanted.append("joint loop disk")
+    if requirements.certificate == "design":
+        wanted.append("design psi needed")
+    wanted = tuple(wanted)
+    seen: list[tuple[dict, dict]] = []
+
+    def evaluate(point, which=wanted):
+        at_plant, at_design = box.model_at(point, plant, design)
+        result = _metrics(at_plant, gains, at_design, requirements, which)
+        seen.append((point, result))
+        return result
+
+    for point in [box.nominal_point(), *box.vertices(), *box.sample(samples)]:
+        evaluate(point)
+    worst = {}
+    for metric in wanted:
+        start_point = min((r[metric][0], i) for i, (_, r) in enumerate(seen)
+                          if metric in r)[1]
+        start_point = seen[start_point][0]
+        if box.names and refine > 0:
+            def objective(u, metric=metric):
+                point = box.from_unit(np.clip(u, 0, 1))
+                return evaluate(point, (metric,))[metric][0]
+
+            minimize(objective, box.to_unit(start_point), method="Nelder-Mead",
+                     bounds=[(0, 1)] * len(box.names),
+                     options={"maxfev": refine, "xatol": 1e-3, "fatol": 1e-6})
+        best_slack, best_point, best_w = math.inf, None, None
+        count = 0
+        for point, result in seen:
+            if metric in result:
+                count += 1
+                if result[metric][0] < best_slack:
+                    best_slack, best_point, best_w = result[metric][0], point, result[metric][1]
+        value, limit = _as_value(metric, best_slack, requirements)
+        worst[metric] = WorstCase(metric, best_slack, value, limit, best_point, best_w, count)
+    return worst
+
+
+# ------------------------------------------------------------------ the verdict
+
+
+@dataclass
+class RobustMargin:
+    """``robstab``-style: the box scaled by ``k`` about the nominal point stays stable for
+    ``k <= lower`` (certified); at ``upper`` a counterexample exists (None: none found)."""
+
+    lower: float
+    upper: float | None
+    destabilising: dict | None
+    characteristic: str | None
+
+    def to_dict(self) -> dict:
+        return {"lower_bound": self.lower, "upper_bound": self.upper,
+                "destabilising_point": self.destabilising,
+                "destabilised_characteristic": self.characteristic,
+                "meaning": "the uncertainty box scaled by k about the nominal point is "
+                           "certified stable for k <= lower_bound; a plant at upper_bound "
+                           "is unstable"}
+
+
+@dataclass
+class RobustVerdict:
+    """The robust verifier's answer (see module docstring)."""
+
+    box: UncertaintyBox
+    nominal_verified: bool
+    stability: list[StabilityCertificate]
+    worst: dict[str, WorstCase]
+    margin: RobustMargin | None
+    confirmed: dict | None  # the plain verifier's verdict at a counterexample
+    seconds: float
+    requirements: Requirements = field(repr=False, default=None)
+
+    @property
+    def stability_status(self) -> str:
+        statuses = {c.status for c in self.stability}
+        if COUNTEREXAMPLE in statuses:
+            return COUNTEREXAMPLE
+        return INCONCLUSIVE if INCONCLUSIVE in statuses else CERTIFIED
+
+    @property
+    def verified(self) -> bool:
+        return (self.nominal_verified and self.stability_status == CERTIFIED
+                and all(w.passes for w in self.worst.values()))
+
+    @property
+    def status(self) -> str:
+        if self.verified:
+            return "verified"
+        if (not self.nominal_verified or self.stability_status == COUNTEREXAMPLE
+                or any(not w.passes for w in self.worst.values())):
+            return "not verified"
+        return "inconclusive"
+
+    @property
+    def worst_points(self) -> list[dict]:
+        """Box points where a check is violated or worst, most violated first."""
+        points = [c.counterexample for c in self.stability if c.counterexample]
+        ranked = sorted(self.worst.values(), key=lambda w: w.slack)
+        points += [w.point for w in ranked if w.point is not None]
+        unique: list[dict] = []
+        for p in points:
+            if p not in unique:
+                unique.append(p)
+        return unique
+
+    def failures(self) -> list[str]:
+        """One line per broken requirement: which parameter corner breaks what."""
+        lines = []
+        for c in self.stability:
+            if c.status == COUNTEREXAMPLE:
+                lines.append(f"{c.name} unstable ({c.counterexample_rhp_roots} RHP roots) at "
+                             f"{_describe(c.counterexample)}")
+            elif c.status == INCONCLUSIVE:
+                lines.append(f"{c.name}: stability inconclusive ({c.reason})")
+        for w in self.worst.values():
+            if not w.passes:
+                lines.append(f"{w.metric} {w.value:.4g} beyond its limit {w.limit:.4g} at "
+                             f"{_describe(w.point)}"
+                             + (f", {w.at_rad_s:.5g} rad/s" if w.at_rad_s else ""))
+        return lines
+
+    def to_dict(self) -> dict:
+        return {"uncertainty": self.box.to_dict(), "verified": self.verified,
+                "status": self.status, "nominal_verified": self.nominal_verified,
+                "stability_status": self.stability_status,
+                "stability": {c.name: c.to_dict() for c in self.stability},
+                "worst_case": {k: w.to_dict() for k, w in self.worst.items()},
+                "robust_stability_margin": self.margin.to_dict() if self.margin else None,
+                "counterexample_confirmed": self.confirmed,
+                "failures": self.failures(), "robust_seconds": self.seconds}
+
+
+def _describe(point: dict | None) -> str:
+    if not point:
+        return "the nominal point"
+    parts = []
+    for name, value in point.items():
+        if name == "delay":
+            parts.append(f"delay {value * 1e3:.4g} ms")
+        elif name == "filter":
+            parts.append(f"filter {value / (2 * math.pi):.4g} Hz")
+        else:
+            parts.append(f"{name} {value:.5g}")
+    return ", ".join(parts)
+
+
+FAMILY_NAMES = tuple((n, nominal) for nominal in (True, False)
+                     for n in ("denominator", "numerator", "joint"))
+
+
+def certify_box(box: UncertaintyBox, plant: Plant, gains: Gains, design: DesignModel,
+                max_boxes: int = MAX_BOXES) -> list[StabilityCertificate]:
+    """Zero exclusion of all six characteristics over ``box``; stops at a counterexample."""
+    found = []
+    for name, nominal in FAMILY_NAMES:
+        certificate = certify_stability(name, nominal, box, plant, gains, design, max_boxes)
+        found.append(certificate)
+        if certificate.status == COUNTEREXAMPLE:
+            break
+    return found
+
+
+def robust_margin(box: UncertaintyBox, plant: Plant, gains: Gains, design: DesignModel,
+                  first: list[StabilityCertificate], steps: int = 4,
+                  max_boxes: int = 120) -> RobustMargin:
+    """Bisection on the scale factor ``k`` of the box (``robstab``'s stability margin)."""
+    def status(certificates):
+        return next((c for c in certificates if c.status != CERTIFIED), None)
+
+    lower, upper, point, which = 0.0, None, None, None
+    failed = status(first)
+    if failed is None:
+        lower, k = 1.0, 2.0
+    else:
+        k = 0.5
+        if failed.status == COUNTEREXAMPLE:
+            upper, point, which = 1.0, failed.counterexample, failed.name
+    for _ in range(steps):
+        failed = status(certify_box(box.scaled(k), plant, gains, design, max_boxes))
+        if failed is None:
+            lower = k
+        elif failed.status == COUNTEREXAMPLE:
+            upper, point, which = k, failed.counterexample, failed.name
+        k = 0.5 * (lower + upper) if upper is not None else 2 * k
+        if upper is not None and upper - lower < 0.05 * upper:
+            break
+    return RobustMargin(lower, upper, point, which)
+
+
+def verify_robust(plant: Plant, gains: Gains, design: DesignModel,
+                  requirements: Requirements, box: UncertaintyBox,
+                  margin_steps: int = 4) -> RobustVerdict:
+    """Robust verification of ``gains`` over ``box`` (module docstring).
+
+    ``verified`` only when the nominal point verifies, stability is certified for the
+    whole box, and every searched worst case meets its requirement.
+    """
+    from .verify import verify
+
+    start = time.perf_counter()
+    nominal = verify(plant, gains, design, requirements)
+    stability = certify_box(box, plant, gains, design) if nominal.verified else []
+    confirmed = None
+    counterexample = next((c for c in stability if c.status == COUNTEREXAMPLE), None)
+    if counterexample is not None:
+        at_plant, at_design = box.model_at(counterexample.counterexample, plant, design)
+        check = verify(at_plant, gains, at_design, requirements)
+        failing = [c.name for c in check.failed()]
+        confirmed = {"point": counterexample.counterexample, "verified": check.verified,
+                     "failed_checks": failing,
+                     "confirms": any(counterexample.name.split()[1] in n and
+                                     ("Hurwitz" in n or "stable" in n) for n in failing)}
+    worst = search_worst_cases(box, plant, gains, design, requirements) if box.names else {}
+    margin = (robust_margin(box, plant, gains, design, stability, margin_steps)
+              if nominal.verified and margin_steps > 0 and box.names else None)
+    return RobustVerdict(box, nominal.verified, stability, worst, margin, confirmed,
+                         time.perf_counter() - start, requirements)
