@@ -6,7 +6,7 @@
 #       extension: .py
 #       format_name: percent
 #       format_version: '1.3'
-#       jupytext_version: 1.19.7
+#       jupytext_version: 1.19.8
 #   kernelspec:
 #     display_name: Python 3
 #     language: python
@@ -109,3 +109,37 @@ for point in points:
     zeta = r["stability"]["joint"]["least_damping_ratio"]
     print(f"joint margin {point.value:.2f}: {r['stiffness_ratio']:.3f} x Ks, joint zeta "
           f"{zeta:.3f}, min|1 + L3| {r['joint_loop']['disk']:.3f}, verified {r['verified']}")
+
+# %% [markdown]
+# ## Robustness: the headline optimum's parameter margins
+# The maximum-stiffness optimum sits on its constraints. How far may each plant parameter
+# move, one at a time, before a characteristic loses stability? D-decomposition
+# (THEORY.md §11) gives the exact crossings; `synth verify` prints this table every time.
+
+# %%
+from synth.optimize import optimize
+from synth.parameter_margins import of_verdict
+from synth.report import format_parameter_margins
+
+headline = optimize(plant, DesignModel(1e-3), Requirements(0.3, 30.0, "design"))
+margins = of_verdict(headline.verdict)
+print(f"headline optimum: {headline.stiffness_ratio:.3f} x Ks")
+print(format_parameter_margins(margins))
+
+# %% [markdown]
+# The nominal (delay-free) joint polynomial fails within 1 % of Jj, Ks and Jm; the
+# design-model joint at 8.8 % less joint inertia. A required joint-loop margin buys room;
+# over a box the robust verifier certifies stability and searches the worst margins:
+
+# %%
+from synth.robust import verify_robust
+from synth.uncertainty import box_from_arguments
+
+damped = optimize(plant, DesignModel(1e-3), Requirements(0.3, 30.0, "design", 0.1))
+box = box_from_arguments(["Jj=0.232:0.435"], plant, DesignModel(1e-3))
+robust = verify_robust(plant, damped.gains, DesignModel(1e-3),
+                       Requirements(0.3, 30.0, "design", 0.1), box, margin_steps=2)
+print(f"joint-margin 0.1 optimum: {damped.stiffness_ratio:.3f} x Ks over {box.describe()}")
+print(f"stability over the box: {robust.stability_status}")
+for line in robust.failures():
+    print("  fails:", line)
