@@ -107,7 +107,7 @@ def format_parameter_margins(margins: dict) -> str:
 def format_robust(robust) -> str:
     """The robust verdict: certified stability per characteristic, searched worst cases,
     the robust stability margin, and which parameter corner breaks what."""
-    from .robust import _describe
+    from .robust import describe_point
 
     lines = [f"robust verification over the box: {robust.box.describe()}"]
     rows = [["characteristic", "stability over the box", "sub-boxes", "frequencies",
@@ -115,7 +115,7 @@ def format_robust(robust) -> str:
     for c in robust.stability:
         note = c.reason
         if c.counterexample:
-            note = (f"{c.counterexample_rhp_roots} RHP roots at {_describe(c.counterexample)}"
+            note = (f"{c.counterexample_rhp_roots} RHP roots at {describe_point(c.counterexample)}"
                     + (" (confirmed by the plain verifier)" if robust.confirmed
                        and robust.confirmed.get("confirms") else ""))
         rows.append([c.name, c.status, str(c.boxes), str(c.grid_points),
@@ -128,14 +128,14 @@ def format_robust(robust) -> str:
     rows = [["requirement", "worst found", "limit", "passes", "at", "frequency [rad/s]"]]
     for w in robust.worst.values():
         rows.append([w.metric, f"{w.value:.4g}", f"{w.limit:.4g}", "yes" if w.passes else "NO",
-                     _describe(w.point), _num(w.at_rad_s, ".5g") if w.at_rad_s else "-"])
+                     describe_point(w.point), _num(w.at_rad_s, ".5g") if w.at_rad_s else "-"])
     if robust.worst:
         evaluations = max(w.evaluations for w in robust.worst.values())
         lines += [f"worst cases: searched, not proven (vertices, Sobol sample, Nelder-Mead; "
                   f"up to {evaluations} plants per requirement)", _column_table(rows)]
     m = robust.margin
     if m is not None:
-        upper = (f"at k = {m.upper:.4g} unstable: {_describe(m.destabilising)} "
+        upper = (f"at k = {m.upper:.4g} unstable: {describe_point(m.destabilising)} "
                  f"({m.characteristic})" if m.upper is not None
                  else "no counterexample found above it")
         lines.append(f"robust stability margin (box scaled by k about the nominal point): "

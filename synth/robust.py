@@ -437,13 +437,13 @@ class RobustVerdict:
         for c in self.stability:
             if c.status == COUNTEREXAMPLE:
                 lines.append(f"{c.name} unstable ({c.counterexample_rhp_roots} RHP roots) at "
-                             f"{_describe(c.counterexample)}")
+                             f"{describe_point(c.counterexample)}")
             elif c.status == INCONCLUSIVE:
                 lines.append(f"{c.name}: stability inconclusive ({c.reason})")
         for w in self.worst.values():
             if not w.passes:
                 lines.append(f"{w.metric} {w.value:.4g} beyond its limit {w.limit:.4g} at "
-                             f"{_describe(w.point)}"
+                             f"{describe_point(w.point)}"
                              + (f", {w.at_rad_s:.5g} rad/s" if w.at_rad_s else ""))
         return lines
 
@@ -458,7 +458,8 @@ class RobustVerdict:
                 "failures": self.failures(), "robust_seconds": self.seconds}
 
 
-def _describe(point: dict | None) -> str:
+def describe_point(point: dict | None) -> str:
+    """A parameter point in words with units, e.g. "Jj 0.232, delay 1.1 ms"."""
     if not point:
         return "the nominal point"
     parts = []
