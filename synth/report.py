@@ -110,19 +110,22 @@ def format_robust(robust) -> str:
     from .robust import describe_point
 
     lines = [f"robust verification over the box: {robust.box.describe()}"]
-    rows = [["characteristic", "stability over the box", "sub-boxes", "frequencies",
-             "tail [rad/s]", "note"]]
+    rows = [["characteristic", "stability over the box", "hull distance", "sub-boxes",
+             "frequencies", "tail [rad/s]", "note"]]
     for c in robust.stability:
         note = c.reason
         if c.counterexample:
             note = (f"{c.counterexample_rhp_roots} RHP roots at {describe_point(c.counterexample)}"
                     + (" (confirmed by the plain verifier)" if robust.confirmed
                        and robust.confirmed.get("confirms") else ""))
-        rows.append([c.name, c.status, str(c.boxes), str(c.grid_points),
+        distance = ("-" if c.hull_distance is None else
+                    f"{c.hull_distance:.3g} at {c.hull_distance_at_rad_s:.5g} rad/s")
+        rows.append([c.name, c.status, distance, str(c.boxes), str(c.grid_points),
                      _num(c.tail_from_rad_s, ".5g"), note])
     if robust.stability:
         lines += ["stability: zero exclusion (mapping theorem, box splitting, certified "
-                  "frequency steps, proven tail)", _column_table(rows)]
+                  "frequency steps, proven tail); hull distance = min over w of dist(0, hull "
+                  "of the whole box's vertex values) / largest vertex value", _column_table(rows)]
     elif not robust.nominal_verified:
         lines.append("stability over the box: not examined (the nominal point does not verify)")
     rows = [["requirement", "worst found", "limit", "passes", "at", "frequency [rad/s]"]]

@@ -125,6 +125,33 @@ def hull_distance(points: np.ndarray) -> np.ndarray:
     return np.where(gap > np.pi, bound, 0.0)
 
 
+def exact_hull_distance(points: np.ndarray) -> float:
+    """The distance from 0 to the convex hull of complex ``points`` (one row): 0 when the
+    hull holds 0, else the nearest of the segments between two points (the nearest hull
+    point lies on an edge, and every edge is such a segment)."""
+    if hull_distance(points[None, :])[0] <= 0:
+        return 0.0
+    a, b = points[:, None], points[None, :]
+    edge = b - a
+    length = np.maximum(np.abs(edge) ** 2, 1e-300)
+    t = np.clip(np.real(-a * np.conj(edge)) / length, 0.0, 1.0)
+    return float(np.abs(a + t * edge).min())
+
+
+def _closest_approach(family: Family, grid: np.ndarray, lower: np.ndarray
+                      ) -> tuple[float, float]:
+    """The smallest normalised hull distance ``dist(0, hull) / max |vertex value|`` at the
+    grid points where the lower bound is smallest: (distance, frequency)."""
+    best = (math.inf, math.nan)
+    candidates = np.argsort(lower)[:32]
+    values = _values(family, grid[candidates])
+    for row, index in enumerate(candidates):
+        scale = float(np.abs(values[row]).max())
+        distance = min(exact_hull_distance(piece) for piece in values[row]) / scale
+        best = min(best, (distance, float(grid[index])))
+    return best
+
+
 def _derivative_bound(family: Family, w: np.ndarray) -> np.ndarray:
     """``max |d p(jw)/dw|`` over the family on ``[0, w]`` (coefficient-wise maxima)."""
     m = family.P.shape[1] - 1
@@ -142,10 +169,11 @@ class Exclusion:
     failing: list[tuple[float, float]]
     grid_points: int
     budget_hit: bool = False
+    closest: tuple[float, float] = (math.inf, math.nan)  # normalised hull distance, rad/s
 
 
 def _check(family: Family, intervals: list[tuple[float, float]], natural: float) -> Exclusion:
-    failing, points = [], 0
+    failing, points, closest = [], 0, (math.inf, math.nan)
     T1 = family.delay_range[1]
     for lo, hi in intervals:
         grid = np.geomspace(max(lo, 1e-6 * natural), hi, 128)
@@ -169,7 +197,9 @@ def _check(family: Family, intervals: list[tuple[float, float]], natural: float)
         points += grid.size
         for index in np.nonzero(~certified)[0]:
             failing.append((float(grid[index]), float(grid[index + 1])))
-    return Exclusion(_merge(failing), points)
+        scale = np.abs(_values(family, grid)).max(axis=(1, 2))
+        closest = min(closest, _closest_approach(family, grid, distance / scale))
+    return Exclusion(_merge(failing), points, closest=closest)
 
 
 def _merge(intervals: list[tuple[float, float]]) -> list[tuple[float, float]]:
@@ -195,9 +225,13 @@ class StabilityCertificate:
     counterexample_rhp_roots: int | None = None
     failing_rad_s: float | None = None
     reason: str = ""
+    hull_distance: float | None = None  # normalised, of the whole box's hull (unsplit)
+    hull_distance_at_rad_s: float | None = None
 
     def to_dict(self) -> dict:
         return {"status": self.status, "sub_boxes": self.boxes, "grid_points": self.grid_points,
+                "normalised_hull_distance": self.hull_distance,
+                "hull_distance_at_rad_s": self.hull_distance_at_rad_s,
                 "tail_from_rad_s": self.tail_from_rad_s, "counterexample": self.counterexample,
                 "counterexample_rhp_roots": self.counterexample_rhp_roots,
                 "failing_rad_s": self.failing_rad_s, "reason": self.reason}
@@ -238,13 +272,17 @@ def certify_stability(name: str, nominal: bool, box: UncertaintyBox, plant: Plan
                                         "or time limit reached")
         result = _check(_family(name, nominal, piece, gains, plant, design), intervals, natural)
         points += result.grid_points
+        if boxes == 1:
+            closest = result.closest
         if not result.failing:
             continue
         for point in [*piece.vertices(), {n: 0.5 * sum(piece.ranges[n]) for n in piece.names}]:
             count = _rhp_at(point, name, nominal, box, plant, gains, design)
             if count:
                 return StabilityCertificate(label, COUNTEREXAMPLE, boxes, points, tail, point,
-                                            count, result.failing[0][0])
+                                            count, result.failing[0][0],
+                                            hull_distance=closest[0],
+                                            hull_distance_at_rad_s=closest[1])
         if result.budget_hit:
             return StabilityCertificate(label, INCONCLUSIVE, boxes, points, tail,
                                         failing_rad_s=result.failing[0][0],
@@ -253,7 +291,8 @@ def certify_stability(name: str, nominal: bool, box: UncertaintyBox, plant: Plan
                      / max(abs(sum(piece.ranges[n])) / 2, 1e-300))
         for half in piece.split(widest):
             queue.append((half, result.failing))
-    return StabilityCertificate(label, CERTIFIED, boxes, points, tail)
+    return StabilityCertificate(label, CERTIFIED, boxes, points, tail,
+                                hull_distance=closest[0], hull_distance_at_rad_s=closest[1])
 
 
 # ------------------------------------------------------------------ searched worst cases

@@ -17,6 +17,7 @@ from synth.robust import (
     COUNTEREXAMPLE,
     certify_box,
     certify_stability,
+    exact_hull_distance,
     hull_distance,
     verify_robust,
 )
@@ -117,8 +118,25 @@ def test_hull_distance_is_a_lower_bound():
     for _ in range(200):
         points = rng.normal(size=5) + 1j * rng.normal(size=5) + (rng.normal() + 1j)
         bound = hull_distance(points[None, :])[0]
+        exact_distance = exact_hull_distance(points)
         weights = rng.dirichlet(np.ones(5), size=2000)
-        hull = weights @ points
-        assert bound <= np.abs(hull).min() + 1e-12
+        hull = np.concatenate([weights @ points, points])
+        assert bound <= exact_distance + 1e-12
+        assert exact_distance <= np.abs(hull).min() + 1e-12
         if bound > 0:  # separated: every hull point lies beyond the bound
             assert np.all(np.abs(hull) >= bound - 1e-12)
+
+
+@pytest.mark.parametrize("gains, items, distance, at_rad_s", [
+    (HEADLINE, ("Jj=±5%",), 0.045, None),
+    (HEADLINE, ("Jj=±10%",), 0.0, 120.2),
+    (DAMPED, ("Jj=0.232:0.435",), 0.087, None),
+    (DAMPED, ("Jj=±10%", "Ks=±5%"), 0.26, None),
+])
+def test_hull_distance_check_values(gains, items, distance, at_rad_s):
+    """THEORY.md §11: the design-model joint's normalised hull distance over the box."""
+    certificate = certify_stability("joint", False, box(MS, *items), PLANT, gains, MS)
+    assert certificate.status == (CERTIFIED if distance else COUNTEREXAMPLE)
+    assert_allclose(certificate.hull_distance, distance, atol=5e-4 if distance < 0.1 else 5e-3)
+    if at_rad_s:
+        assert_allclose(certificate.hull_distance_at_rad_s, at_rad_s, atol=0.5)
