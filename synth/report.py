@@ -138,11 +138,12 @@ def format_robust(robust) -> str:
                   f"up to {evaluations} plants per requirement)", _column_table(rows)]
     m = robust.margin
     if m is not None:
-        upper = (f"at k = {m.upper:.4g} unstable: {describe_point(m.destabilising)} "
-                 f"({m.characteristic})" if m.upper is not None
+        upper = (f"unstable at k = {m.upper:.4g}: {describe_point(m.destabilising)} "
+                 f"({m.characteristic}, near {m.at_rad_s:.5g} rad/s)" if m.upper is not None
                  else "no counterexample found above it")
         lines.append(f"robust stability margin (box scaled by k about the nominal point): "
-                     f"certified stable for k <= {m.lower:.4g}; {upper}")
+                     f"certified stable for k <= {m.lower:.4g}, i.e. {100 * m.lower:.0f} % of "
+                     f"the modelled uncertainty; {upper}")
     status = robust.status.upper()
     failures = robust.failures()
     lines.append(f"ROBUST {status} ({robust.seconds:.2f} s)"

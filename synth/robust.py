@@ -30,7 +30,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -414,11 +414,13 @@ class RobustMargin:
     upper: float | None
     destabilising: dict | None
     characteristic: str | None
+    at_rad_s: float | None = None  # where the hull first reached 0 at the upper bound
 
     def to_dict(self) -> dict:
         return {"lower_bound": self.lower, "upper_bound": self.upper,
                 "destabilising_point": self.destabilising,
                 "destabilised_characteristic": self.characteristic,
+                "destabilising_rad_s": self.at_rad_s,
                 "meaning": "the uncertainty box scaled by k about the nominal point is "
                            "certified stable for k <= lower_bound; a plant at upper_bound "
                            "is unstable"}
@@ -435,7 +437,6 @@ class RobustVerdict:
     margin: RobustMargin | None
     confirmed: dict | None  # the plain verifier's verdict at a counterexample
     seconds: float
-    requirements: Requirements = field(repr=False, default=None)
 
     @property
     def stability_status(self) -> str:
@@ -535,24 +536,27 @@ def robust_margin(box: UncertaintyBox, plant: Plant, gains: Gains, design: Desig
     def status(certificates):
         return next((c for c in certificates if c.status != CERTIFIED), None)
 
-    lower, upper, point, which = 0.0, None, None, None
+    lower, upper, destabilised = 0.0, None, None
     failed = status(first)
     if failed is None:
         lower, k = 1.0, 2.0
     else:
         k = 0.5
         if failed.status == COUNTEREXAMPLE:
-            upper, point, which = 1.0, failed.counterexample, failed.name
+            upper, destabilised = 1.0, failed
     for _ in range(steps):
         failed = status(certify_box(box.scaled(k), plant, gains, design, max_boxes))
         if failed is None:
             lower = k
         elif failed.status == COUNTEREXAMPLE:
-            upper, point, which = k, failed.counterexample, failed.name
+            upper, destabilised = k, failed
         k = 0.5 * (lower + upper) if upper is not None else 2 * k
         if upper is not None and upper - lower < 0.05 * upper:
             break
-    return RobustMargin(lower, upper, point, which)
+    if destabilised is None:
+        return RobustMargin(lower, upper, None, None)
+    return RobustMargin(lower, upper, destabilised.counterexample, destabilised.name,
+                        destabilised.failing_rad_s)
 
 
 def verify_robust(plant: Plant, gains: Gains, design: DesignModel,
@@ -582,4 +586,4 @@ def verify_robust(plant: Plant, gains: Gains, design: DesignModel,
     margin = (robust_margin(box, plant, gains, design, stability, margin_steps)
               if nominal.verified and margin_steps > 0 and box.names else None)
     return RobustVerdict(box, nominal.verified, stability, worst, margin, confirmed,
-                         time.perf_counter() - start, requirements)
+                         time.perf_counter() - start)
