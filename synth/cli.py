@@ -124,7 +124,10 @@ def cmd_verify(args) -> int:
         raise InputError(f"{problem.source}: has no [gains]; give --gains K1=...,B1=...,K2=...,"
                          "B2=...")
     gains = problem.gains if args.gains is None else _parse_gains(args.gains, problem.gains)
-    verdict = verify(problem.plant, gains, design, requirements)
+    from .cli_contact import environment_from
+
+    verdict = verify(problem.plant, gains, design, requirements,
+                     environment=environment_from(args, problem))
     if args.json:
         _print_json({"problem": problem.name, **verdict.to_dict()})
     else:
@@ -353,6 +356,8 @@ def build_parser() -> argparse.ArgumentParser:
     _add_common(verify)
     verify.add_argument("--gains", help="K1=...,B1=...,K2=...,B2=... in Nm/rad and Nm s/rad "
                                         "(default: the problem file's)")
+    verify.add_argument("--environment", help="check coupled stability with stiffness=…,"
+                        "damping=…,mass=… (e.g. stiffness=5000Nm/rad,damping=2,mass=0.5)")
     verify.set_defaults(handler=cmd_verify)
 
     optimize = commands.add_parser("optimize", help="maximise the stiffness, verified")
@@ -406,6 +411,10 @@ def build_parser() -> argparse.ArgumentParser:
     plot.add_argument("--out", required=True, help="figure file (.png, .svg or .pdf)")
     plot.add_argument("--force", action="store_true", help="replace an existing file")
     plot.set_defaults(handler=cmd_plot)
+
+    from .cli_contact import add_commands
+
+    add_commands(commands, _add_common)
     return parser
 
 

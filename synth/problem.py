@@ -27,9 +27,13 @@ SCHEMA: dict[str, dict[str, str]] = {
     "design": {"delay_s": "delay", "filter_cutoff_hz": "derivative-filter cutoff"},
     "requirements": {"psi_rad": "phase allowance psi", "phase_margin_deg": "phase margin",
                      "certificate": "certificate", "joint_margin": "joint-loop disk margin"},
+    "environment": {"stiffness_nm_per_rad": "environment stiffness ke",
+                    "damping_nm_s_per_rad": "environment damping be",
+                    "mass_kg_m2": "environment inertia me"},
 }
 OPTIONAL = {("design", "filter_cutoff_hz"), ("requirements", "certificate"),
-            ("requirements", "joint_margin"), ("gains", None)}
+            ("requirements", "joint_margin"), ("gains", None), ("environment", None),
+            *(("environment", key) for key in SCHEMA["environment"])}
 MAX_JOINT_MARGIN = 0.9  # below the proven 0.99 bound outside the joint loop's grid
 TOP_LEVEL = {"name", "description", *SCHEMA}
 
@@ -75,6 +79,7 @@ class Problem:
     requirements: Requirements
     source: str
     text: str  # the file's bytes as text, for provenance hashes
+    environment: object = None  # contact.Environment from [environment], None when absent
 
 
 def bundled_problem_path(name: str = "valkyrie"):
@@ -202,7 +207,16 @@ def parse_problem(data: dict, label: str = "<problem>", text: str = "") -> Probl
             joint_margin=value("requirements", "joint_margin"))).joint_margin
     requirements = Requirements(psi.psi_rad, margin.phase_margin_deg, str(certificate), joint)
     name = str(data.get("name", Path(label.split(" ")[0]).stem))
-    return Problem(name, plant, gains, design, requirements, label, text)
+    environment = None
+    if "environment" in tables:
+        from .contact import Environment
+
+        numbers = {k: value("environment", k) for k in tables["environment"]}
+        try:
+            environment = Environment(**numbers)
+        except InputError as err:
+            raise InputError(f"{label}: [environment]: {err}") from err
+    return Problem(name, plant, gains, design, requirements, label, text, environment)
 
 
 def problem_from_result(data: dict, label: str, text: str = "") -> Problem:

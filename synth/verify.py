@@ -139,8 +139,8 @@ def _least_damping(roots: np.ndarray) -> float:
 
 
 def verify(plant: Plant, gains: Gains, design: DesignModel | None = None,
-           requirements: Requirements | None = None, certificate_frequency: float | None = None
-           ) -> Verdict:
+           requirements: Requirements | None = None, certificate_frequency: float | None = None,
+           environment=None) -> Verdict:
     """Verify a gain set on the nominal and the design model.
 
     Parameters
@@ -149,6 +149,8 @@ def verify(plant: Plant, gains: Gains, design: DesignModel | None = None,
     design : delay and derivative filter (default: none).
     requirements : ψ, phase margin and the certificate that must hold.
     certificate_frequency : ``wc`` [rad/s] for Theorem 3 (default: the passive-band edge).
+    environment : a :class:`synth.contact.Environment` the joint touches (default: none);
+        adds the required check "coupled with environment stable".
     """
     design = design or DesignModel()
     requirements = requirements or Requirements()
@@ -275,6 +277,10 @@ def verify(plant: Plant, gains: Gains, design: DesignModel | None = None,
                         f"{_fmt(dphase.worst_rad_s, 'rad/s')}",
                         f"ψ = {_fmt(psi, 'rad')}"))
 
+    if environment is not None:  # coupled stability with the given environment (contact.py)
+        from .contact import coupled_stability_check
+
+        checks.append(coupled_stability_check(plant, gains, design, environment))
     data["theorem1_passive"] = passive
     data["nominal"] = nominal
     return Verdict(plant, gains, design, requirements, checks, data,

@@ -1,0 +1,284 @@
+"""Command line for ``synth contact`` and ``synth simulate`` (parse, call the library, print)."""
+
+from __future__ import annotations
+
+import math
+import re
+import sys
+
+from .errors import InputError
+
+_NUMBER = re.compile(r"^\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*(.*?)\s*$")
+
+
+def parse_torque(text: str, what: str) -> float:
+    """Torque in Nm from ``'1.5Nm'`` or ``'1.5'``."""
+    return _with_unit(text, what, {"": 1.0, "nm": 1.0}, "Nm")
+
+
+def parse_velocity(text: str, what: str) -> float:
+    """Angular velocity in rad/s from ``'1rad/s'``, ``'30deg/s'`` or ``'1'``."""
+    return _with_unit(text, what, {"": 1.0, "rad/s": 1.0, "deg/s": math.pi / 180}, "rad/s, deg/s")
+
+
+def _with_unit(text: str, what: str, table: dict[str, float], shown: str) -> float:
+    match = _NUMBER.match(str(text))
+    if not match:
+        raise InputError(f"cannot read {what} {text!r}: expected a number with an optional "
+                         f"unit ({shown})")
+    unit = match.group(2).lower()
+    if unit not in table:
+        raise InputError(f"unknown unit {match.group(2)!r} in {what} {text!r}: use {shown}")
+    value = float(match.group(1)) * table[unit]
+    if not math.isfinite(value):
+        raise InputError(f"{what} {text!r} is not finite")
+    return value
+
+
+def _range(text: str, kind: str, what: str) -> tuple[float, float]:
+    from .contact import parse_quantity
+
+    low, sep, high = str(text).partition(":")
+    first = parse_quantity(low, kind, what)
+    return (first, parse_quantity(high, kind, what) if sep else first)
+
+
+def _gains(args, problem):
+    from .cli import _parse_gains
+
+    if args.gains is None and problem.gains is None:
+        raise InputError(f"{problem.source}: has no [gains]; give --gains K1=...,B1=...,K2=...,"
+                         "B2=...")
+    return problem.gains if args.gains is None else _parse_gains(args.gains, problem.gains)
+
+
+def environment_from(args, problem):
+    """``--environment`` if given, else the problem file's ``[environment]`` (or None)."""
+    from .contact import parse_environment
+
+    text = getattr(args, "environment", None)
+    return parse_environment(text) if text is not None else problem.environment
+
+
+# -------------------------------------------------------------------- synth contact
+
+
+def cmd_contact(args) -> int:
+    import numpy as np
+
+    from .cli import _check_out, _print_json, resolve
+    from .contact import PROPOSITION4_NOTE, contact_map, format_contact_map
+
+    problem, design, _ = resolve(args)
+    gains = _gains(args, problem)
+    low, high = _range(args.mass, "mass", "--mass")
+    if high < low:
+        raise InputError(f"--mass {args.mass!r}: need LOW <= HIGH (kg m^2)")
+    if not 1 <= args.masses <= 6:
+        raise InputError(f"--masses {args.masses}: between 1 and 6 panels")
+    masses = [low] if high == low else list(np.linspace(low, high, args.masses))
+    ks = problem.plant.Ks
+    stiffness_range = (_range(args.stiffness_range, "stiffness", "--stiffness-range")
+                       if args.stiffness_range else (ks / 100, ks * 100))
+    if not 0 < stiffness_range[0] < stiffness_range[1]:
+        raise InputError("--stiffness-range: need 0 < LOW < HIGH (Nm/rad), log axis")
+    damping_range = (_range(args.damping_range, "damping", "--damping-range")
+                     if args.damping_range else None)
+    if damping_range is not None and not damping_range[0] < damping_range[1]:
+        raise InputError("--damping-range: need 0 <= LOW < HIGH (Nm s/rad)")
+    queries = ([_range(q, "stiffness", "--at-stiffness")[0] for q in args.at_stiffness.split(",")]
+               if args.at_stiffness else [10 * ks])
+    outs = args.out or []
+    for out in outs:
+        _check_out(out, args.force, (".png", ".svg", ".pdf", ".json", ".csv"), "--out")
+    result = contact_map(problem.plant, gains, design, masses, stiffness_range, damping_range,
+                         queries)
+    for out in outs:
+        _write_map(result, out, args.force, problem)
+    summary = _map_summary(result)
+    if args.json:
+        _print_json({"problem": problem.name, **summary, "note": PROPOSITION4_NOTE})
+    else:
+        print(format_contact_map(result, f"synth contact: {problem.source}, delay "
+                                 f"{design.delay_s * 1e3:g} ms"))
+    return 0
+
+
+def _map_summary(result) -> dict:
+    from .contact import least_damping
+
+    return {
+        "joint_stiffness_nm_per_rad": result.joint_stiffness_nm_per_rad,
+        "lossless": [{"mass_kg_m2": m, "max_stiffness_nm_per_rad": lim.stiffness_nm_per_rad,
+                      "crossing_rad_s": lim.crossing_rad_s,
+                      "rhp_roots_beyond": lim.rhp_roots_beyond,
+                      "intervals": [vars(i) for i in lim.scan.intervals]}
+                     for m, lim in result.limits.items()],
+        "damping_needed": [{"mass_kg_m2": m, "stiffness_nm_per_rad": k,
+                            "least_damping_nm_s_per_rad": least_damping(scan),
+                            "intervals": [vars(i) for i in scan.intervals]}
+                           for m, queries in result.damping.items() for k, scan in queries],
+        "regions": [{"mass_kg_m2": m, **r} for m, regions in result.regions.items()
+                    for r in regions],
+    }
+
+
+def _write_map(result, out: str, force: bool, problem) -> None:
+    from .files import json_text, write_atomic
+    from .verify import json_safe
+
+    if out.endswith((".png", ".svg", ".pdf")):
+        from .contact_plots import contact_map_plot
+
+        contact_map_plot(result, out, force)
+    elif out.endswith(".json"):
+        write_atomic(out, json_text(json_safe({"problem": problem.name, **_map_summary(result),
+                                               "boundary": result.rows()})), force)
+    else:
+        write_atomic(out, _csv(result.rows()), force)
+
+
+def _csv(rows: list[dict]) -> str:
+    import csv
+    import io
+
+    buffer = io.StringIO()
+    writer = csv.DictWriter(buffer, fieldnames=list(rows[0]), lineterminator="\n")
+    writer.writeheader()
+    writer.writerows(rows)
+    return buffer.getvalue()
+
+
+# ------------------------------------------------------------------- synth simulate
+
+
+def cmd_simulate(args) -> int:
+    from .cli import _check_out, _print_json, resolve
+    from .model import stiffness
+    from .simulate import Hardware, Scenario, Wall, format_summary, simulate, summarise
+    from .units import parse_angle, parse_frequency, parse_time
+
+    problem, design, _ = resolve(args)
+    gains = _gains(args, problem)
+    _check_out(args.out, args.force, (".csv",), "--out")
+    _check_out(args.plot, args.force, (".png", ".svg", ".pdf"), "--plot")
+    environment = environment_from(args, problem)
+    wall = None
+    if args.wall is not None:
+        wall = _parse_wall(args.wall, parse_angle)
+    elif args.scenario == "contact":
+        wall = Wall(10 * problem.plant.Ks, 0.0, 0.0)
+    scenario_options = {"kind": args.scenario,
+                        "duration_s": parse_time(args.duration, "--duration"),
+                        "step_s": parse_time(args.step, "--step"),
+                        "load_torque_nm": parse_torque(args.load, "--load"),
+                        "on_s": parse_time(args.on, "--on"), "off_s": parse_time(args.off, "--off"),
+                        "ramp_s": parse_time(args.ramp, "--ramp"), "wall": wall,
+                        "initial_velocity_rad_s": parse_velocity(args.velocity, "--velocity")}
+    if environment is not None:
+        scenario_options["environment"] = environment
+    scenario = Scenario(**scenario_options)
+    rate = (None if args.sample_rate is None
+            else parse_frequency(args.sample_rate, "--sample-rate") / (2 * math.pi))
+    hardware = Hardware(
+        coulomb_friction_nm=parse_torque(args.friction, "--friction"),
+        viscous_friction_nm_s_per_rad=_with_unit(args.viscous_friction, "--viscous-friction",
+                                                 {"": 1.0, "nms/rad": 1.0}, "Nms/rad"),
+        torque_limit_nm=None if args.torque_limit is None
+        else parse_torque(args.torque_limit, "--torque-limit"),
+        encoder_resolution_rad=None if args.encoder is None
+        else parse_angle(args.encoder, "--encoder"),
+        sample_rate_hz=rate)
+    result = simulate(problem.plant, gains, design, scenario, hardware,
+                      progress=sys.stderr.isatty() and not args.json)
+    summary = summarise(result)
+    k = stiffness(problem.plant, gains)
+    summary["expected_stiffness_nm_per_rad"] = k
+    if args.out:
+        from .files import write_atomic
+
+        header = ",".join(result.signals)
+        body = "\n".join(",".join(f"{v:.10g}" for v in row) for row in result.rows())
+        write_atomic(args.out, header + "\n" + body + "\n", args.force)
+    if args.plot:
+        from .contact_plots import simulation_plot
+
+        simulation_plot(result, k, args.plot, args.force)
+    if args.json:
+        _print_json({"problem": problem.name, **summary, "energies_j": result.energies_j})
+    else:
+        print(format_summary(summary, f"synth simulate {args.scenario}: {problem.source}, "
+                             f"expected stiffness {k:.6g} Nm/rad"))
+    return 0
+
+
+def _parse_wall(text: str, parse_angle):
+    from .contact import parse_quantity
+    from .simulate import Wall
+
+    values = {}
+    for item in text.split(","):
+        name, sep, value = item.partition("=")
+        name = name.strip().lower()
+        if not sep or name not in ("stiffness", "damping", "position"):
+            raise InputError(f"--wall item {item.strip()!r}: expected stiffness=…, damping=…, "
+                             "position=… (e.g. stiffness=5000Nm/rad,damping=2,position=0.01rad)")
+        values[name] = (parse_angle(value, "--wall position") if name == "position"
+                        else parse_quantity(value, name, f"--wall {name}"))
+    if "stiffness" not in values:
+        raise InputError("--wall: give its stiffness, e.g. stiffness=5000Nm/rad")
+    return Wall(values["stiffness"], values.get("damping", 0.0), values.get("position", 0.0))
+
+
+# ------------------------------------------------------------------------ parsers
+
+
+def add_commands(commands, add_common) -> None:
+    """Register ``contact`` and ``simulate`` on the top-level subparsers."""
+    contact = commands.add_parser("contact", help="contact map: which environments (ke, be, me) "
+                                  "the joint can touch stably")
+    add_common(contact)
+    contact.add_argument("--gains", help="K1=...,B1=...,K2=...,B2=... (default: the file's)")
+    contact.add_argument("--mass", default="0", help="environment inertia me [kg m^2], one "
+                         "value or LOW:HIGH (default 0)")
+    contact.add_argument("--masses", type=int, default=3,
+                         help="panels for a LOW:HIGH mass range (default 3)")
+    contact.add_argument("--stiffness-range", help="ke axis LOW:HIGH [Nm/rad] (default "
+                         "Ks/100:100 Ks)")
+    contact.add_argument("--damping-range", help="be axis LOW:HIGH [Nm s/rad]")
+    contact.add_argument("--at-stiffness", help="report the damping needed at these ke "
+                         "[Nm/rad], comma-separated (default 10 Ks)")
+    contact.add_argument("--out", action="append", help="map figure (.png/.svg/.pdf) or the "
+                         "boundary (.json/.csv); may repeat")
+    contact.add_argument("--force", action="store_true", help="replace existing files")
+    contact.set_defaults(handler=cmd_contact)
+
+    simulate = commands.add_parser("simulate", help="the design model in time: weight, step, "
+                                   "contact with a wall")
+    add_common(simulate)
+    simulate.add_argument("--gains", help="K1=...,B1=...,K2=...,B2=... (default: the file's)")
+    simulate.add_argument("--scenario", default="weight",
+                          help="weight (placed and removed, Fig. 4), step or contact")
+    simulate.add_argument("--duration", default="2s", help="run length (default 2s)")
+    simulate.add_argument("--step", default="100us", help="fixed step (default 100us)")
+    simulate.add_argument("--load", default="10Nm", help="weight/step torque at the joint "
+                          "(default 10Nm)")
+    simulate.add_argument("--on", default="0.5s", help="load placed at (default 0.5s)")
+    simulate.add_argument("--off", default="1.5s", help="weight removed at (default 1.5s)")
+    simulate.add_argument("--ramp", default="0s", help="load ramp time (default 0s)")
+    simulate.add_argument("--wall", help="contact wall stiffness=…,damping=…,position=… "
+                          "(default stiffness 10 Ks at 0 rad)")
+    simulate.add_argument("--velocity", default="0", help="initial joint velocity (contact: "
+                          "e.g. 0.5rad/s)")
+    simulate.add_argument("--environment", help="bilateral environment stiffness=…,damping=…,"
+                          "mass=… attached throughout")
+    simulate.add_argument("--friction", default="0", help="Coulomb motor friction, e.g. 1.5Nm")
+    simulate.add_argument("--viscous-friction", default="0",
+                          help="extra viscous motor friction [Nm s/rad]")
+    simulate.add_argument("--torque-limit", help="motor torque limit, e.g. 50Nm")
+    simulate.add_argument("--encoder", help="encoder resolution, e.g. 0.0001rad or 0.01deg")
+    simulate.add_argument("--sample-rate", help="digital controller rate, e.g. 2kHz")
+    simulate.add_argument("--out", help="signals CSV")
+    simulate.add_argument("--plot", help="figure (.png/.svg/.pdf): angle, torques, port power")
+    simulate.add_argument("--force", action="store_true", help="replace existing files")
+    simulate.set_defaults(handler=cmd_simulate)

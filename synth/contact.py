@@ -1,0 +1,464 @@
+"""Coupled stability with an environment, and the contact map (THEORY.md §2, §8, §11).
+
+The joint port touches a derivative impedance ``S_e(s) = me s^2 + be s + ke`` (an
+environment inertia ``me`` [kg m^2], damper ``be`` [Nm s/rad] and spring ``ke``
+[Nm/rad]). From ``Y_d = N_d / (Ks D_d + Jj s^2 N_d)`` the coupled characteristic is
+
+    Ks D_d + (Jj s^2 + S_e) N_d,
+
+times the filter factor ``(s + wf)`` a retarded quasi-polynomial ``P + e^{-sT} C``
+like the joint one (its leading coefficient ``Jm (Jj + me)`` never vanishes). Its
+right-half-plane roots are counted by the certified argument principle
+(:func:`synth.delay.nyquist_rhp_count`) and cross-checked by the rightmost roots, as
+the verifier does for the free joint.
+
+The characteristic is affine in ``ke`` and ``be``: a root crosses the imaginary axis at
+``s = jw`` exactly when
+
+    ke + j be w = -(Ks D_d + (Jj + me) s^2 N_d) / N_d   at s = jw
+
+(D-decomposition, THEORY.md §11), so the boundary in the ``(ke, be)`` plane is the curve
+``ke(w) = Re(...)``, ``be(w) = Im(...) / w`` (and the line ``ke = -k`` from ``w = 0``).
+Between boundary crossings the root count is constant; each region's count is taken
+once, by the certified count.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+import re
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .delay import nyquist_rhp_count, rightmost_roots, tail_frequency
+from .errors import InputError
+from .model import (
+    DesignModel,
+    Gains,
+    Plant,
+    QuasiPolynomial,
+    characteristic_quasipolynomials,
+    stiffness,
+)
+
+PROPOSITION4_NOTE = ("a spring with viscous damping (be > 0) is never psi-restricted-phase "
+                     "near w = 0 (its phase tends to 0), so Proposition 4 does not cover it: "
+                     "this map is what answers for such environments")
+
+_ENVIRONMENT_UNITS = {
+    "stiffness": ("Nm/rad", {"": 1.0, "nm/rad": 1.0, "knm/rad": 1e3}),
+    "damping": ("Nm s/rad", {"": 1.0, "nms/rad": 1.0, "nm*s/rad": 1.0, "nm s/rad": 1.0}),
+    "mass": ("kg m^2", {"": 1.0, "kgm2": 1.0, "kgm^2": 1.0, "kg m^2": 1.0, "kg m2": 1.0}),
+}
+_VALUE = re.compile(r"^\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*(.*?)\s*$")
+
+
+@dataclass(frozen=True)
+class Environment:
+    """What the joint touches: ``S_e = me s^2 + be s + ke`` (a passive derivative impedance).
+
+    stiffness_nm_per_rad : ke [Nm/rad]; damping_nm_s_per_rad : be [Nm s/rad];
+    mass_kg_m2 : me, the environment's inertia about the joint axis [kg m^2].
+    """
+
+    stiffness_nm_per_rad: float = 0.0
+    damping_nm_s_per_rad: float = 0.0
+    mass_kg_m2: float = 0.0
+
+    def __post_init__(self):
+        for name, what in (("stiffness_nm_per_rad", "stiffness"),
+                           ("damping_nm_s_per_rad", "damping"), ("mass_kg_m2", "mass")):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0):
+                raise InputError(f"environment {what} = {value!r} must be non-negative and "
+                                 "finite (a passive environment)")
+
+    def describe(self) -> str:
+        return (f"ke {self.stiffness_nm_per_rad:g} Nm/rad, be {self.damping_nm_s_per_rad:g} "
+                f"Nm s/rad, me {self.mass_kg_m2:g} kg m^2")
+
+    def as_dict(self) -> dict[str, float]:
+        return {"stiffness_nm_per_rad": self.stiffness_nm_per_rad,
+                "damping_nm_s_per_rad": self.damping_nm_s_per_rad,
+                "mass_kg_m2": self.mass_kg_m2}
+
+
+def parse_environment(text: str, what: str = "--environment") -> Environment:
+    """``'stiffness=5000Nm/rad,damping=2,mass=0.5'`` (bare numbers are SI) to an Environment."""
+    values = {}
+    for item in str(text).split(","):
+        name, sep, value = item.partition("=")
+        name = name.strip().lower()
+        if not sep or name not in _ENVIRONMENT_UNITS:
+            raise InputError(f"{what} item {item.strip()!r}: expected stiffness=…, damping=…, "
+                             "mass=… (e.g. stiffness=5000Nm/rad,damping=2,mass=0.5)")
+        values[name] = parse_quantity(value, name, f"{what} {name}")
+    return Environment(values.get("stiffness", 0.0), values.get("damping", 0.0),
+                       values.get("mass", 0.0))
+
+
+def parse_quantity(text: str, kind: str, what: str) -> float:
+    """A stiffness, damping or mass with an optional unit (SI when bare)."""
+    shown, table = _ENVIRONMENT_UNITS[kind]
+    match = _VALUE.match(str(text))
+    if not match:
+        raise InputError(f"cannot read {what} {text!r}: expected a number with an optional "
+                         f"unit ({shown})")
+    unit = match.group(2).lower()
+    if unit not in table:
+        raise InputError(f"unknown unit {match.group(2)!r} in {what} {text!r}: use {shown}")
+    value = float(match.group(1)) * table[unit]
+    if not (math.isfinite(value) and value >= 0):
+        raise InputError(f"{what} {text!r} must be non-negative and finite")
+    return value
+
+
+# ------------------------------------------------------------- coupled characteristic
+
+
+def _pieces(plant: Plant, gains: Gains, design: DesignModel):
+    """``(P, C)`` of ``Ks D_d`` and of ``N_d``, each times the filter factor (THEORY.md §2)."""
+    quasi = characteristic_quasipolynomials(plant, gains, design)
+    den, num = quasi["denominator"], quasi["numerator"]
+    return (plant.Ks * den.P, plant.Ks * den.C), (num.P, num.C)
+
+
+def coupled_quasipolynomial(plant: Plant, gains: Gains, design: DesignModel,
+                            environment: Environment) -> QuasiPolynomial:
+    """``Ks D_d + (Jj s^2 + me s^2 + be s + ke) N_d`` times the filter factor."""
+    (dP, dC), (nP, nC) = _pieces(plant, gains, design)
+    impedance = np.array([plant.Jj + environment.mass_kg_m2,
+                          environment.damping_nm_s_per_rad, environment.stiffness_nm_per_rad])
+    P = np.polyadd(dP, np.polymul(impedance, nP))
+    C = np.polyadd(dC, np.polymul(impedance, nC))
+    return QuasiPolynomial(P, C, design.delay_s, "coupled")
+
+
+def coupled_rhp_count(plant: Plant, gains: Gains, design: DesignModel,
+                      environment: Environment) -> int | None:
+    """Certified right-half-plane root count of the coupled system (None: inconclusive)."""
+    return nyquist_rhp_count(coupled_quasipolynomial(plant, gains, design,
+                                                     environment)).rhp_roots
+
+
+def coupled_stability_check(plant: Plant, gains: Gains, design: DesignModel,
+                            environment: Environment):
+    """The verifier's check "coupled with environment stable" (required when given).
+
+    Nyquist count and rightmost roots must agree (else inconclusive); the least damping
+    ratio ``-Re s / |s|`` of the found roots is reported.
+    """
+    from .verify import FAIL, INCONCLUSIVE, PASS, Check
+
+    quasi = coupled_quasipolynomial(plant, gains, design, environment)
+    count = nyquist_rhp_count(quasi)
+    roots = rightmost_roots(quasi)
+    if count.rhp_roots is None or count.rhp_roots != roots.rhp_roots:
+        status = INCONCLUSIVE
+    else:
+        status = PASS if count.rhp_roots == 0 else FAIL
+    nonzero = roots.roots[np.abs(roots.roots) > 0]
+    zeta = float(np.min(-nonzero.real / np.abs(nonzero))) if nonzero.size else math.nan
+    shown = "?" if count.rhp_roots is None else count.rhp_roots
+    measured = (f"{shown} RHP (Nyquist), {roots.rhp_roots} (roots), max Re "
+                f"{roots.rightmost_real:.4g} 1/s, min zeta {zeta:.3g}")
+    details = {"environment": environment.as_dict(), "rhp_roots": count.rhp_roots,
+               "rhp_roots_by_root_finder": roots.rhp_roots,
+               "rightmost_real": roots.rightmost_real,
+               "rightmost_roots": [[r.real, r.imag] for r in roots.roots[:4]],
+               "least_damping_ratio": zeta, "reason": count.reason}
+    return Check("coupled with environment stable", status, True, "Nyquist+roots", measured,
+                 f"0 with {environment.describe()}", details)
+
+
+# ---------------------------------------------------------------------- D-decomposition
+
+
+def boundary_value(plant: Plant, gains: Gains, design: DesignModel, mass_kg_m2: float,
+                   omega) -> np.ndarray:
+    """``-(Ks D_d + (Jj + me) s^2 N_d) / N_d`` at ``s = jw``: ``ke + j be w`` on the boundary."""
+    (dP, dC), (nP, nC) = _pieces(plant, gains, design)
+    s = 1j * np.asarray(omega, dtype=float)
+    delay = np.exp(-s * design.delay_s)
+    d_value = np.polyval(dP, s) + delay * np.polyval(dC, s)
+    n_value = np.polyval(nP, s) + delay * np.polyval(nC, s)
+    return -(d_value / n_value + (plant.Jj + mass_kg_m2) * s**2)
+
+
+def boundary_curve(plant: Plant, gains: Gains, design: DesignModel, mass_kg_m2: float,
+                   omega) -> tuple[np.ndarray, np.ndarray]:
+    """The exact boundary ``(ke(w) [Nm/rad], be(w) [Nm s/rad])`` at frequencies ``w > 0``."""
+    omega = np.asarray(omega, dtype=float)
+    value = boundary_value(plant, gains, design, mass_kg_m2, omega)
+    return value.real, value.imag / omega
+
+
+def boundary_frequencies(plant: Plant, gains: Gains, design: DesignModel, mass_kg_m2: float,
+                         stiffness_max: float, points: int = 6000) -> np.ndarray:
+    """Frequencies [rad/s] on which the boundary reaches every ``ke <= stiffness_max``.
+
+    ``ke(w) = (Jj + me) w^2 - Ks Re(D_d/N_d)`` and ``|D_d/N_d|`` is below the ratio of
+    :func:`synth.delay.tail_frequency` beyond its tail, so past ``w_top`` the curve has
+    left the range. The grid is log-spaced and also resolves the delay's rotation.
+    """
+    (dP, dC), (nP, nC) = _pieces(plant, gains, design)
+    inertia = plant.Jj + mass_kg_m2
+    # beyond w_tail, |C_n| <= |P_n|/2, so |N_d| >= |P_n|/2 and |Ks D_d| <= |dP| + |dC|
+    w_tail = max(tail_frequency(nP, nC, 0.5), 1.0)
+    w = np.geomspace(1e-3, 1e6, 2000)
+    s = 1j * w
+    ratio = ((np.abs(np.polyval(dP, s)) + np.abs(np.polyval(dC, s)))
+             / (0.5 * np.abs(np.polyval(nP, s))))
+    w_top = max(w_tail, math.sqrt((stiffness_max + float(np.max(ratio[w >= w_tail])))
+                                  / inertia)) * 1.5
+    count = max(points, int(40 * w_top * design.delay_s))
+    return np.unique(np.concatenate([np.geomspace(1e-2, w_top, points),
+                                     np.linspace(w_top / count, w_top, count)]))
+
+
+def _crossings(values: np.ndarray, omega: np.ndarray, function) -> list[float]:
+    """Roots of ``function`` bracketed by sign changes of its samples ``values``."""
+    from scipy.optimize import brentq
+
+    found = []
+    for i in np.flatnonzero(np.sign(values[:-1]) * np.sign(values[1:]) < 0):
+        found.append(brentq(function, omega[i], omega[i + 1], xtol=1e-13, rtol=1e-15))
+    return found
+
+
+@dataclass(frozen=True)
+class Interval:
+    """A stretch of a line through the ``(ke, be)`` plane with one certified root count."""
+
+    low: float
+    high: float
+    rhp_roots: int | None
+
+
+@dataclass(frozen=True)
+class LineScan:
+    """Boundary crossings along ``be = const`` (or ``ke = const``) and the counts between."""
+
+    crossings: list[float]  # the varying coordinate where the line meets the boundary
+    crossing_rad_s: list[float]
+    intervals: list[Interval]
+
+
+def _scan(plant, gains, design, mass, omega, along: str, fixed: float, coordinate_max: float
+          ) -> LineScan:
+    """Crossings of the line (``along`` = ``'ke'`` at be = fixed, or ``'be'`` at ke = fixed)."""
+    def residual(w):
+        value = boundary_value(plant, gains, design, mass, w)
+        return (value.imag / w - fixed) if along == "ke" else (value.real - fixed)
+
+    def coordinate(w):
+        value = boundary_value(plant, gains, design, mass, w)
+        return value.real if along == "ke" else value.imag / w
+
+    frequencies = _crossings(residual(omega), omega, residual)
+    pairs = sorted((float(coordinate(w)), w) for w in frequencies)
+    pairs = [(c, w) for c, w in pairs if 0 <= c <= coordinate_max]
+    edges = [0.0] + [c for c, _ in pairs] + [coordinate_max]
+    intervals = []
+    for low, high in itertools.pairwise(edges):
+        if high <= low:
+            continue
+        middle = math.sqrt(low * high) if low > 0 else 0.5 * high
+        point = ((middle, fixed) if along == "ke" else (fixed, middle))
+        count = coupled_rhp_count(plant, gains, design, Environment(point[0], point[1], mass))
+        intervals.append(Interval(low, high, count))
+    return LineScan([c for c, _ in pairs], [w for _, w in pairs], intervals)
+
+
+@dataclass(frozen=True)
+class LosslessLimit:
+    """The stiffest lossless spring (``be = 0``) the joint can touch, for one ``me``."""
+
+    mass_kg_m2: float
+    stiffness_nm_per_rad: float | None  # None: stable up to the searched range (or unstable)
+    crossing_rad_s: float | None
+    rhp_roots_beyond: int | None
+    rhp_roots_at_zero: int | None
+    scan: LineScan
+
+
+def lossless_limit(plant: Plant, gains: Gains, design: DesignModel, mass_kg_m2: float,
+                   stiffness_max: float, omega: np.ndarray | None = None) -> LosslessLimit:
+    """Largest ``ke*`` with the coupled system stable for every lossless spring ``ke < ke*``.
+
+    Crossings are the real values of the boundary (``Im = 0``), found by sign changes on
+    :func:`boundary_frequencies` refined by Brent's method (searched); the root count of
+    each interval between them is certified.
+    """
+    if omega is None:
+        omega = boundary_frequencies(plant, gains, design, mass_kg_m2, stiffness_max)
+    scan = _scan(plant, gains, design, mass_kg_m2, omega, "ke", 0.0, stiffness_max)
+    first = scan.intervals[0]
+    if first.rhp_roots != 0 or len(scan.intervals) == 1:
+        return LosslessLimit(mass_kg_m2, None, None,
+                             None if len(scan.intervals) == 1 else scan.intervals[1].rhp_roots,
+                             first.rhp_roots, scan)
+    return LosslessLimit(mass_kg_m2, scan.crossings[0], scan.crossing_rad_s[0],
+                         scan.intervals[1].rhp_roots, first.rhp_roots, scan)
+
+
+def damping_needed(plant: Plant, gains: Gains, design: DesignModel, mass_kg_m2: float,
+                   stiffness_nm_per_rad: float, damping_max: float,
+                   omega: np.ndarray | None = None) -> LineScan:
+    """The stable and unstable damping intervals ``be in [0, damping_max]`` at a given ``ke``."""
+    if omega is None:
+        omega = boundary_frequencies(plant, gains, design, mass_kg_m2,
+                                     max(stiffness_nm_per_rad, plant.Ks) * 10)
+    return _scan(plant, gains, design, mass_kg_m2, omega, "be", stiffness_nm_per_rad,
+                 damping_max)
+
+
+def least_damping(scan: LineScan) -> float | None:
+    """Smallest ``be`` [Nm s/rad] of a certified stable interval of ``scan`` (None: none)."""
+    for interval in scan.intervals:
+        if interval.rhp_roots == 0:
+            return interval.low
+    return None
+
+
+# ------------------------------------------------------------------------ region map
+
+
+@dataclass
+class ContactMap:
+    """Boundary curves and labelled regions of the ``(ke, be)`` plane for each ``me``."""
+
+    masses_kg_m2: list[float]
+    stiffness_range: tuple[float, float]
+    damping_range: tuple[float, float]
+    curves: dict[float, tuple[np.ndarray, np.ndarray, np.ndarray]]  # me -> (w, ke, be)
+    limits: dict[float, LosslessLimit]
+    regions: dict[float, list[dict]]  # me -> [{ke, be, rhp_roots, cells}]
+    damping: dict[float, list[tuple[float, LineScan]]]
+    joint_stiffness_nm_per_rad: float
+    grids: dict[float, tuple[np.ndarray, np.ndarray, np.ndarray]] = field(default_factory=dict)
+    # me -> (ke, be, certified count of the cell's region, -1 where inconclusive)
+
+    def rows(self, per_mass: int = 1500) -> list[dict]:
+        """The boundary as rows ``{mass, omega, stiffness, damping}`` (for CSV/JSON), at
+        most ``per_mass`` points of each curve with ``ke`` up to 1.5 x the searched range."""
+        out = []
+        for mass, (w, ke, be) in self.curves.items():
+            keep = np.flatnonzero(ke <= 1.5 * self.stiffness_range[1])
+            keep = keep[np.unique(np.linspace(0, keep.size - 1, min(per_mass, keep.size)
+                                              ).astype(int))]
+            out.extend({"mass_kg_m2": mass, "omega_rad_s": float(w[i]),
+                        "stiffness_nm_per_rad": float(ke[i]),
+                        "damping_nm_s_per_rad": float(be[i])} for i in keep)
+        return out
+
+
+def _rough_counts(plant, gains, design, mass, ke, be) -> np.ndarray:
+    """Uncertified RHP counts on a grid (winding on a fixed log grid): only to group cells
+    into regions; every region's count is then taken by the certified count."""
+    quasi = coupled_quasipolynomial(plant, gains, design, Environment(0.0, 0.0, mass))
+    (_, _), (nP, nC) = _pieces(plant, gains, design)
+    top = max(tail_frequency(quasi.P, quasi.C, 0.05),
+              math.sqrt(max(ke.max(), be.max() ** 2) / (plant.Jj + mass))) * 100
+    count = max(1500, int(10 * top * design.delay_s))
+    w = np.concatenate([[0.0], np.geomspace(1e-3, top, count)])
+    s = 1j * w
+    f0 = quasi(s)
+    n_value = np.polyval(nP, s) + np.exp(-s * design.delay_s) * np.polyval(nC, s)
+    values = f0[None, :] + (ke.ravel()[:, None] + be.ravel()[:, None] * s[None, :]) * n_value
+    winding = np.angle(values[:, 1:] / values[:, :-1]).sum(axis=1)
+    degree = quasi.degree
+    return np.rint(degree / 2 - winding / math.pi).astype(int).reshape(ke.shape)
+
+
+def contact_map(plant: Plant, gains: Gains, design: DesignModel, masses_kg_m2,
+                stiffness_range: tuple[float, float] | None = None,
+                damping_range: tuple[float, float] | None = None,
+                stiffness_queries=(), grid: int = 40) -> ContactMap:
+    """Boundaries, certified region counts, lossless limits and damping needs.
+
+    Parameters
+    ----------
+    masses_kg_m2 : environment inertias ``me`` [kg m^2], one map each.
+    stiffness_range, damping_range : plotted ``ke`` [Nm/rad] and ``be`` [Nm s/rad] ranges
+        (default: ``Ks/100 .. 100 Ks`` and ``0 .. 10 sqrt(Ks Jj)`` times a margin).
+    stiffness_queries : ``ke`` values at which to report the damping needed.
+    grid : cells per axis used to group the plane into regions.
+    """
+    from scipy import ndimage
+
+    ks = plant.Ks
+    stiffness_range = stiffness_range or (ks / 100, ks * 100)
+    damping_range = damping_range or (0.0, 20 * math.sqrt(ks * plant.Jj))
+    ke_low, ke_high = stiffness_range
+    be_low, be_high = damping_range
+    result = ContactMap(list(masses_kg_m2), stiffness_range, damping_range, {}, {}, {}, {},
+                        stiffness(plant, gains))
+    ke_axis = np.geomspace(ke_low, ke_high, grid)
+    be_axis = np.concatenate([[0.0], np.geomspace(max(be_high * 1e-3, 1e-6), be_high,
+                                                  grid - 1)]) if be_low == 0 else \
+        np.geomspace(be_low, be_high, grid)
+    ke_grid, be_grid = np.meshgrid(ke_axis, be_axis)
+    for mass in result.masses_kg_m2:
+        omega = boundary_frequencies(plant, gains, design, mass, ke_high)
+        ke, be = boundary_curve(plant, gains, design, mass, omega)
+        result.curves[mass] = (omega, ke, be)
+        result.limits[mass] = lossless_limit(plant, gains, design, mass, ke_high, omega)
+        result.damping[mass] = [(k, damping_needed(plant, gains, design, mass, k, be_high,
+                                                   omega)) for k in stiffness_queries]
+        rough = _rough_counts(plant, gains, design, mass, ke_grid, be_grid)
+        regions = []
+        certified_grid = np.full(rough.shape, -1)
+        for value in np.unique(rough):
+            labels, number = ndimage.label(rough == value)
+            for label in range(1, number + 1):
+                cells = labels == label
+                depth = ndimage.distance_transform_cdt(np.pad(cells, 1))[1:-1, 1:-1]
+                i, j = np.unravel_index(np.argmax(depth), depth.shape)
+                point = Environment(ke_grid[i, j], be_grid[i, j], mass)
+                certified = coupled_rhp_count(plant, gains, design, point)
+                certified_grid[cells] = -1 if certified is None else certified
+                regions.append({"stiffness_nm_per_rad": point.stiffness_nm_per_rad,
+                                "damping_nm_s_per_rad": point.damping_nm_s_per_rad,
+                                "rhp_roots": certified, "cells": int(cells.sum()),
+                                "grouping_agrees": certified == int(value)})
+        result.regions[mass] = regions
+        result.grids[mass] = (ke_grid, be_grid, certified_grid)
+    return result
+
+
+def format_contact_map(result: ContactMap, title: str) -> str:
+    """Terminal summary: the stiffest lossless spring and the damping needed, per mass."""
+    lines = [title, "", f"joint stiffness k = {result.joint_stiffness_nm_per_rad:.6g} Nm/rad; "
+             f"searched ke in [{result.stiffness_range[0]:g}, {result.stiffness_range[1]:g}] "
+             f"Nm/rad, be in [{result.damping_range[0]:g}, {result.damping_range[1]:g}] "
+             "Nm s/rad", ""]
+    lines.append("me [kg m^2]  stiffest lossless spring ke* [Nm/rad]  crossing [rad/s]  "
+                 "RHP roots beyond")
+    for mass, limit in result.limits.items():
+        if limit.stiffness_nm_per_rad is None:
+            shown = ("unstable at ke -> 0" if limit.rhp_roots_at_zero
+                     else f"none up to {result.stiffness_range[1]:g}")
+            lines.append(f"{mass:<11g}  {shown:<37}  {'-':<16}  -")
+        else:
+            lines.append(f"{mass:<11g}  {limit.stiffness_nm_per_rad:<37.6g}  "
+                         f"{limit.crossing_rad_s:<16.6g}  {limit.rhp_roots_beyond}")
+    for mass, queries in result.damping.items():
+        for ke, scan in queries:
+            least = least_damping(scan)
+            stable = [f"[{i.low:.4g}, {i.high:.4g}]" for i in scan.intervals if i.rhp_roots == 0]
+            lines.append(f"me {mass:g} kg m^2, ke {ke:g} Nm/rad: least damping "
+                         + (f"{least:.4g} Nm s/rad" if least is not None else "none found")
+                         + f"; stable be intervals [Nm s/rad]: {', '.join(stable) or 'none'}")
+    for mass, regions in result.regions.items():
+        shown = ", ".join(f"{r['rhp_roots'] if r['rhp_roots'] is not None else '?'} RHP at "
+                          f"({r['stiffness_nm_per_rad']:.4g}, {r['damping_nm_s_per_rad']:.3g})"
+                          for r in regions)
+        lines.append(f"regions (me {mass:g}): {shown}")
+    lines += ["", "method: exact D-decomposition boundary ke + j be w = -(Ks D_d + (Jj + me) "
+              "s^2 N_d)/N_d; crossings searched on a grid and refined (Brent); each region's "
+              "root count certified (argument principle, proven tail)",
+              "note: " + PROPOSITION4_NOTE]
+    return "\n".join(lines)

@@ -1,0 +1,480 @@
+"""The design model in time (paper eqs. 1, 2, 4-6): a weight, a wall, a torque step.
+
+Method (fixed step ``h``, stated in every summary): between steps the plant — motor
+``Jm w_m' = Ks th_s - (Bm + Bv) w_m + tau_m(t - T) + tau_f``, joint
+``(Jj + me) w_j' = tau_load - Ks th_s - ke th_j - be w_j`` (plus the wall while in
+contact), ``th_s = th_j - th_m`` (eq. 1), and the analog derivative filter
+``F = wf / (s + wf)`` (eq. 5) — is discretised exactly with the matrix exponential
+(``scipy.linalg.expm``), the motor torque, friction and load held over the step
+(zero-order hold). The controller (eq. 6) samples every step, or at ``sample_rate_hz``
+when one is given (a digital controller, zero-order hold), and its command reaches
+the motor after the delay ``T`` through a buffer; a delay that is not a whole number
+of steps splits the step in two held pieces, which is exact for held commands. With
+``T = 0``, no sample rate, no torque limit and no encoder the controller is closed in
+continuous time, so the linear response is exact at the samples. Energies (port,
+dampers, motor work) are integrated exactly over each step by Van Loan's block
+exponential. Coulomb friction is Karnopp's model, evaluated at each step's start.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .contact import Environment
+from .errors import InputError
+from .model import DesignModel, Gains, Plant
+
+SCENARIOS = ("weight", "step", "contact")
+MAX_STEPS = 2_000_000  # 2e6 rows x 12 signals x 8 bytes ~ 190 MB: the memory bound
+SIGNALS = ("time_s", "joint_angle_rad", "motor_angle_rad", "joint_velocity_rad_s",
+           "motor_velocity_rad_s", "spring_torque_nm", "motor_torque_nm", "friction_torque_nm",
+           "load_torque_nm", "port_torque_nm", "port_power_w", "port_energy_j")
+
+
+@dataclass(frozen=True)
+class Wall:
+    """A unilateral wall at ``position_rad``: pushes back (``th_j > position``) only."""
+
+    stiffness_nm_per_rad: float
+    damping_nm_s_per_rad: float = 0.0
+    position_rad: float = 0.0
+
+    def __post_init__(self):
+        for name in ("stiffness_nm_per_rad", "damping_nm_s_per_rad"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0):
+                raise InputError(f"wall {name.split('_')[0]} = {value!r} must be non-negative "
+                                 "and finite")
+        if not math.isfinite(self.position_rad):
+            raise InputError(f"wall position {self.position_rad!r} rad must be finite")
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """What happens to the joint.
+
+    kind : ``weight`` (load torque placed at ``on_s``, removed at ``off_s``, paper Fig. 4),
+        ``step`` (load torque from ``on_s`` on) or ``contact`` (the joint, moving at
+        ``initial_velocity_rad_s``, meets a :class:`Wall`).
+    load_torque_nm : the weight's (or step's) torque at the joint [Nm], ramped over ``ramp_s``.
+    environment : a bilateral environment attached throughout (inertia adds to ``Jj``).
+    """
+
+    kind: str = "weight"
+    duration_s: float = 2.0
+    step_s: float = 1e-4
+    load_torque_nm: float = 10.0
+    on_s: float = 0.5
+    off_s: float = 1.5
+    ramp_s: float = 0.0
+    wall: Wall | None = None
+    initial_velocity_rad_s: float = 0.0
+    environment: Environment = field(default_factory=Environment)
+
+    def __post_init__(self):
+        if self.kind not in SCENARIOS:
+            raise InputError(f"unknown scenario {self.kind!r}: use one of {', '.join(SCENARIOS)}")
+        for name in ("duration_s", "step_s"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0):
+                raise InputError(f"{name.split('_')[0]} {value!r} s must be positive and finite")
+        steps = self.duration_s / self.step_s
+        if steps > MAX_STEPS:
+            raise InputError(f"duration {self.duration_s:g} s at step {self.step_s:g} s is "
+                             f"{steps:.3g} steps, above the {MAX_STEPS:,} the memory allows; "
+                             "use a longer step or a shorter run")
+        if steps < 10:
+            raise InputError(f"duration {self.duration_s:g} s is under 10 steps of "
+                             f"{self.step_s:g} s")
+        for name in ("load_torque_nm", "on_s", "off_s", "ramp_s", "initial_velocity_rad_s"):
+            if not math.isfinite(getattr(self, name)):
+                raise InputError(f"{name} = {getattr(self, name)!r} must be finite")
+        if self.ramp_s < 0 or self.on_s < 0:
+            raise InputError("load on-time and ramp must be non-negative")
+        if self.kind == "weight" and self.off_s < self.on_s + self.ramp_s:
+            raise InputError(f"weight removed at {self.off_s:g} s before it is placed "
+                             f"({self.on_s:g} s + ramp {self.ramp_s:g} s)")
+        if self.kind == "contact" and self.wall is None:
+            raise InputError("the contact scenario needs a wall (stiffness, damping, position)")
+
+    def load(self, t: float) -> float:
+        """Load torque at the joint [Nm] at time ``t`` [s] (0 for ``contact``)."""
+        if self.kind == "contact":
+            return 0.0
+
+        def rise(start):
+            if t < start:
+                return 0.0
+            return 1.0 if self.ramp_s == 0 else min(1.0, (t - start) / self.ramp_s)
+
+        level = rise(self.on_s)
+        if self.kind == "weight":
+            level -= rise(self.off_s)
+        return self.load_torque_nm * level
+
+
+@dataclass(frozen=True)
+class Hardware:
+    """Non-ideal hardware: motor friction, torque limit, encoders, a digital controller.
+
+    coulomb_friction_nm : Coulomb level at the motor (output side) [Nm].
+    viscous_friction_nm_s_per_rad : extra viscous friction, added to ``Bm`` [Nm s/rad].
+    torque_limit_nm : motor torque saturation [Nm] (None: none).
+    encoder_resolution_rad : quantum of the motor and joint angle sensors [rad] (None:
+        exact); velocities are then backward differences of the quantised angles.
+    sample_rate_hz : controller rate [Hz] (None: every step).
+    """
+
+    coulomb_friction_nm: float = 0.0
+    viscous_friction_nm_s_per_rad: float = 0.0
+    torque_limit_nm: float | None = None
+    encoder_resolution_rad: float | None = None
+    sample_rate_hz: float | None = None
+
+    def __post_init__(self):
+        for name in ("coulomb_friction_nm", "viscous_friction_nm_s_per_rad"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0):
+                raise InputError(f"{name} = {value!r} must be non-negative and finite")
+        for name in ("torque_limit_nm", "encoder_resolution_rad", "sample_rate_hz"):
+            value = getattr(self, name)
+            if value is not None and not (math.isfinite(value) and value > 0):
+                raise InputError(f"{name} = {value!r} must be positive and finite")
+
+    @property
+    def is_ideal(self) -> bool:
+        return (self.coulomb_friction_nm == 0 and self.torque_limit_nm is None
+                and self.encoder_resolution_rad is None)
+
+
+@dataclass
+class Simulation:
+    """Signals (one row per step, columns :data:`SIGNALS`) and the exact energy integrals."""
+
+    signals: dict[str, np.ndarray]
+    energies_j: dict[str, float]  # port, environment damper, wall, motor damping, motor work
+    scenario: Scenario
+    hardware: Hardware
+    method: str
+    controller_continuous: bool
+
+    def rows(self):
+        columns = [self.signals[name] for name in SIGNALS]
+        return zip(*columns, strict=True)
+
+
+# ------------------------------------------------------------------------ the model
+
+
+def _matrices(plant, gains, design, scenario, hardware, in_contact: bool):
+    """Continuous ``x' = A x + B z`` with ``x = [th_m, w_m, th_j, w_j (, v_m, v_s)]`` and
+    held inputs ``z = [tau_m, tau_f, tau_load, 1]``; also the controller row ``K``
+    (``tau_m = K x`` with analog filter states, or on measured signals)."""
+    env = scenario.environment
+    analog_filter = (design.filter_cutoff_rad_s is not None
+                     and hardware.encoder_resolution_rad is None)
+    n = 6 if analog_filter else 4
+    A = np.zeros((n, n))
+    B = np.zeros((n, 4))
+    Jm, Bm, Ks = plant.Jm, plant.Bm + hardware.viscous_friction_nm_s_per_rad, plant.Ks
+    inertia = plant.Jj + env.mass_kg_m2
+    ke, be = env.stiffness_nm_per_rad, env.damping_nm_s_per_rad
+    if in_contact:
+        ke, be = ke + scenario.wall.stiffness_nm_per_rad, be + scenario.wall.damping_nm_s_per_rad
+    A[0, 1] = 1.0
+    A[1, :4] = [-Ks / Jm, -Bm / Jm, Ks / Jm, 0.0]
+    B[1, :2] = 1.0 / Jm
+    A[2, 3] = 1.0
+    A[3, :4] = [Ks / inertia, 0.0, -(Ks + ke) / inertia, -be / inertia]
+    B[3, 2] = 1.0 / inertia
+    if in_contact:
+        B[3, 3] = scenario.wall.stiffness_nm_per_rad * scenario.wall.position_rad / inertia
+    K = np.zeros(n)  # tau_m = -(K1 th_m + B1 v_m) + K2 th_s + B2 v_s, th_s = th_j - th_m
+    K[0], K[2] = -gains.K1 - gains.K2, gains.K2
+    if analog_filter:
+        wf = design.filter_cutoff_rad_s
+        A[4, 1], A[4, 4] = wf, -wf
+        A[5, 1], A[5, 3], A[5, 5] = -wf, wf, -wf
+        K[4], K[5] = -gains.B1, gains.B2
+    else:
+        K[1], K[3] = -gains.B1 - gains.B2, gains.B2
+    return A, B, K
+
+
+def _energy_weights(plant, scenario, hardware, A, B, in_contact: bool) -> np.ndarray:
+    """Quadratic forms ``Q_i`` on ``[x; z]`` whose integrals are the tracked energies.
+
+    port power ``tau_port w_j`` with ``tau_port = Jj w_j' + Ks th_s`` (Newton on the
+    modelled joint inertia: what the environment and load apply), environment damper
+    ``be w_j^2``, wall damper, motor damping ``(Bm + Bv) w_m^2``, motor work
+    ``(tau_m + tau_f) w_m``.
+    """
+    n, m = A.shape[0], B.shape[1]
+    size = n + m
+    joint_accel = np.concatenate([A[3], B[3]])
+    port = plant.Jj * joint_accel
+    port[2] += plant.Ks
+    port[0] -= plant.Ks
+    w_j = np.zeros(size)
+    w_j[3] = 1.0
+    w_m = np.zeros(size)
+    w_m[1] = 1.0
+    motor = np.zeros(size)
+    motor[n], motor[n + 1] = 1.0, 1.0
+    wall_damping = scenario.wall.damping_nm_s_per_rad if (in_contact and scenario.wall) else 0.0
+    pairs = [(port, w_j), (scenario.environment.damping_nm_s_per_rad * w_j, w_j),
+             (wall_damping * w_j, w_j),
+             ((plant.Bm + hardware.viscous_friction_nm_s_per_rad) * w_m, w_m), (motor, w_m)]
+    return np.array([0.5 * (np.outer(a, b) + np.outer(b, a)) for a, b in pairs])
+
+
+ENERGY_NAMES = ("port", "environment_damper", "wall_damper", "motor_damping", "motor_work")
+
+
+def _step_maps(A, B, Q, tau):
+    """Exact maps over a held interval ``tau``: ``x+ = Phi [x; z]`` and energies
+    ``zeta' W_i zeta`` (Van Loan, 1978)."""
+    from scipy.linalg import expm
+
+    n, m = A.shape[0], B.shape[1]
+    size = n + m
+    M = np.zeros((size, size))
+    M[:n, :n], M[:n, n:] = A, B
+    weights = []
+    for q in Q:
+        block = np.zeros((2 * size, 2 * size))
+        block[:size, :size], block[:size, size:], block[size:, size:] = -M.T, q, M
+        F = expm(block * tau)
+        W = F[size:, size:].T @ F[:size, size:]
+        weights.append(0.5 * (W + W.T))
+    return expm(M * tau)[:n], np.array(weights)
+
+
+# ------------------------------------------------------------------------ simulation
+
+
+def simulate(plant: Plant, gains: Gains, design: DesignModel, scenario: Scenario,
+             hardware: Hardware | None = None, progress: bool = False) -> Simulation:
+    """Simulate the design model (see the module docstring for the method).
+
+    Returns every signal at the step times ``t_k = k h`` and the exact energy integrals
+    [J] over the run; ``port`` is the energy delivered into the actuator at its joint
+    port (negative: the actuator delivered energy to the environment or load).
+    """
+    hardware = hardware or Hardware()
+    h = scenario.step_s
+    steps = math.floor(scenario.duration_s / h + 1e-9)
+    T = design.delay_s
+    continuous = (T == 0 and hardware.sample_rate_hz is None and hardware.torque_limit_nm is None
+                  and hardware.encoder_resolution_rad is None)
+    ticks = 1
+    if hardware.sample_rate_hz is not None:
+        ticks = round(1.0 / (hardware.sample_rate_hz * h))
+        if ticks < 1 or abs(ticks * h * hardware.sample_rate_hz - 1) > 1e-6:
+            raise InputError(f"sample period {1 / hardware.sample_rate_hz:g} s must be a whole "
+                             f"number of simulation steps ({h:g} s); choose --step to match")
+    whole = math.floor(T / h + 1e-9)
+    fraction = T / h - whole
+    if fraction < 1e-9:
+        fraction = 0.0
+    modes = {}
+    for contact in ((False, True) if scenario.wall else (False,)):
+        A, B, K = _matrices(plant, gains, design, scenario, hardware, contact)
+        if continuous:
+            A = A + np.outer(B[:, 0], K)
+        Q = _energy_weights(plant, scenario, hardware, A, B, contact)
+        if continuous:  # motor work is K x w_m then: fold the command into the weights
+            lift = np.eye(A.shape[0] + 4)
+            lift[A.shape[0], :A.shape[0]] = K
+            Q = np.array([lift.T @ q @ lift for q in Q])
+        pieces = ([(fraction * h, 1), ((1 - fraction) * h, 0)] if fraction else [(h, 0)])
+        modes[contact] = (K, [(lag, *_step_maps(A, B, Q, tau)) for tau, lag in pieces])
+    n = modes[False][0].size
+    x = np.zeros(n)
+    x[3] = scenario.initial_velocity_rad_s
+    out = np.zeros((steps + 1, len(SIGNALS)))
+    energies = np.zeros(len(ENERGY_NAMES))
+    buffer = np.zeros(whole + 2)  # commands, newest first
+    command = 0.0
+    resolution = hardware.encoder_resolution_rad
+    previous_angles = None
+    filtered = np.zeros(2)
+    wf = design.filter_cutoff_rad_s
+    coulomb = hardware.coulomb_friction_nm
+    damping = plant.Bm + hardware.viscous_friction_nm_s_per_rad
+    stick_speed = coulomb * h / plant.Jm
+    report_every = max(1, steps // 20)
+    for k in range(steps + 1):
+        t = k * h
+        wall = scenario.wall
+        contact = bool(wall and x[2] > wall.position_rad and (wall.stiffness_nm_per_rad * (
+            x[2] - wall.position_rad) + wall.damping_nm_s_per_rad * x[3]) > 0)
+        K, pieces = modes[contact]
+        if not continuous and k % ticks == 0:
+            command = _control(gains, K, x, resolution, previous_angles, filtered, wf,
+                               ticks * h, hardware.torque_limit_nm)
+            if resolution is not None:
+                previous_angles = np.round(x[[0, 2]] / resolution) * resolution
+        buffer = np.roll(buffer, 1)
+        buffer[0] = command
+        applied = float(K @ x) if continuous else buffer[whole + (1 if fraction else 0)]
+        spring = plant.Ks * (x[2] - x[0])
+        if coulomb > 0 and abs(x[1]) > stick_speed:
+            friction = -coulomb * math.copysign(1.0, x[1])
+        elif coulomb > 0:
+            friction = -float(np.clip(spring - damping * x[1] + applied, -coulomb, coulomb))
+        else:
+            friction = 0.0
+        load = scenario.load(t)
+        port = _port_torque(plant, scenario, x, load, contact)
+        out[k, 1:11] = [x[2], x[0], x[3], x[1], spring, applied, friction, load, port,
+                        port * x[3]]
+        out[k, 11] = energies[0]
+        if k == steps:
+            break
+        for lag, Phi, W in pieces:
+            motor = 0.0 if continuous else buffer[whole + lag]
+            zeta = np.concatenate([x, [motor, friction, load, 1.0]])
+            energies += np.einsum("i,kij,j->k", zeta, W, zeta)
+            x = Phi @ zeta
+        if progress and k % report_every == 0:
+            print(f"\rsimulating {100 * k / steps:3.0f} %", end="", file=sys.stderr, flush=True)
+    if progress:
+        print("\rsimulating 100 %", file=sys.stderr)
+    out[:, 0] = np.arange(steps + 1) * h
+    method = _method_text(design, hardware, h, continuous)
+    return Simulation({name: out[:, i] for i, name in enumerate(SIGNALS)},
+                      dict(zip(ENERGY_NAMES, energies.tolist(), strict=True)), scenario,
+                      hardware, method, continuous)
+
+
+def _control(gains, K, x, resolution, previous_angles, filtered, wf, period, limit) -> float:
+    """The FSF command of eq. (6) from the (possibly quantised) measurements."""
+    if resolution is None:
+        command = float(K @ x)
+    else:
+        angles = np.round(x[[0, 2]] / resolution) * resolution  # th_m, th_j encoders
+        rates = (np.zeros(2) if previous_angles is None
+                 else (angles - previous_angles) / period)
+        velocity = np.array([rates[0], rates[1] - rates[0]])  # motor, spring
+        if wf is not None:  # F = wf/(s + wf), exact for a held input
+            a = math.exp(-wf * period)
+            filtered[:] = a * filtered + (1 - a) * velocity
+            velocity = filtered.copy()
+        th_s = angles[1] - angles[0]
+        command = (-(gains.K1 * angles[0] + gains.B1 * velocity[0])
+                   + gains.K2 * th_s + gains.B2 * velocity[1])
+    if limit is not None:
+        command = float(np.clip(command, -limit, limit))
+    return command
+
+
+def _port_torque(plant, scenario, x, load, contact) -> float:
+    """Torque the load and the environment apply to the modelled joint [Nm]."""
+    env = scenario.environment
+    inertia = plant.Jj + env.mass_kg_m2
+    spring = plant.Ks * (x[2] - x[0])
+    external = load - env.stiffness_nm_per_rad * x[2] - env.damping_nm_s_per_rad * x[3]
+    if contact:
+        wall = scenario.wall
+        external -= (wall.stiffness_nm_per_rad * (x[2] - wall.position_rad)
+                     + wall.damping_nm_s_per_rad * x[3])
+    accel = (external - spring) / inertia
+    return plant.Jj * accel + spring
+
+
+def _method_text(design, hardware, h, continuous) -> str:
+    if continuous:
+        control = "controller closed in continuous time (T = 0): exact at the samples"
+    else:
+        rate = (f"digital controller at {hardware.sample_rate_hz:g} Hz (zero-order hold)"
+                if hardware.sample_rate_hz else f"controller sampled every step ({h:g} s)")
+        control = f"{rate}, delay {design.delay_s * 1e3:g} ms through a buffer"
+    return (f"fixed step {h:g} s, plant discretised exactly (expm, held inputs); {control}; "
+            "energies exact per step (Van Loan)")
+
+
+# ------------------------------------------------------------------------ summary
+
+
+def summarise(result: Simulation) -> dict:
+    """Rendered stiffness, overshoot, settling, sustained oscillation, port energy.
+
+    Rendered stiffness: load torque over the mean joint deflection in the last quarter of
+    the load's hold (``k = tau / th_j``, the inverse of ``Y_d(0)``). Overshoot and 2 %
+    settling time of ``th_j`` after the load is placed. Sustained oscillation: over the
+    last quarter of the run (or of the hold, for a weight), the half peak-to-peak of
+    ``th_j`` about its mean and the dominant frequency (periodogram); ``growth_per_s`` is
+    the log-ratio of the oscillation amplitude in the last and the first post-event
+    windows over their distance (positive: growing).
+    """
+    from scipy.signal import periodogram
+
+    s, sc = result.signals, result.scenario
+    t, angle = s["time_s"], s["joint_angle_rad"]
+    h = sc.step_s
+    summary = {"scenario": sc.kind, "duration_s": sc.duration_s, "step_s": h,
+               "method": result.method,
+               "port_energy_j": result.energies_j["port"],
+               "energy_delivered_to_environment_j": -result.energies_j["port"],
+               "peak_motor_torque_nm": float(np.max(np.abs(s["motor_torque_nm"]))),
+               "peak_spring_torque_nm": float(np.max(np.abs(s["spring_torque_nm"])))}
+    start = sc.on_s + sc.ramp_s if sc.kind != "contact" else 0.0
+    end = sc.off_s if sc.kind == "weight" else sc.duration_s
+    end = min(end, sc.duration_s)
+    hold = (t >= start + 0.75 * (end - start)) & (t < end)
+    if sc.kind != "contact" and hold.sum() > 4 and sc.load_torque_nm != 0:
+        steady = float(np.mean(angle[hold]))
+        summary["rendered_stiffness_nm_per_rad"] = (sc.load_torque_nm / steady
+                                                    if steady != 0 else math.nan)
+        window = (t >= sc.on_s) & (t < end)
+        excursion = angle[window]
+        peak = float(excursion[np.argmax(np.abs(excursion))])
+        summary["overshoot_percent"] = 100 * max(0.0, (peak - steady) / steady)
+        outside = np.flatnonzero(np.abs(excursion - steady) > 0.02 * abs(steady))
+        summary["settling_time_s"] = (float(t[window][outside[-1]] - sc.on_s)
+                                      if outside.size else 0.0)
+        if outside.size and outside[-1] >= excursion.size - 2:
+            summary["settling_time_s"] = math.inf
+    else:
+        summary["rendered_stiffness_nm_per_rad"] = math.nan
+    tail = (t >= start + 0.75 * (end - start)) & (t <= end)
+    early = (t >= start) & (t < start + 0.25 * (end - start))
+    if tail.sum() > 8:
+        detrended = angle[tail] - np.mean(angle[tail])
+        amplitude = 0.5 * float(np.ptp(detrended))
+        frequencies, power = periodogram(detrended, fs=1.0 / h)
+        summary["oscillation_amplitude_rad"] = amplitude
+        summary["oscillation_frequency_hz"] = (float(frequencies[np.argmax(power[1:]) + 1])
+                                               if amplitude > 0 else math.nan)
+        first = 0.5 * float(np.ptp(angle[early] - np.mean(angle[early])))
+        distance = float(np.mean(t[tail]) - np.mean(t[early]))
+        summary["growth_per_s"] = (math.log(amplitude / first) / distance
+                                   if amplitude > 0 and first > 0 else math.nan)
+    return summary
+
+
+def format_summary(summary: dict, title: str) -> str:
+    """The summary as a two-column table with units."""
+    labels = [("rendered_stiffness_nm_per_rad", "rendered stiffness", "Nm/rad", ".6g"),
+              ("overshoot_percent", "overshoot", "%", ".3g"),
+              ("settling_time_s", "settling time (2 %)", "s", ".4g"),
+              ("oscillation_amplitude_rad", "sustained oscillation amplitude", "rad", ".3g"),
+              ("oscillation_frequency_hz", "sustained oscillation frequency", "Hz", ".4g"),
+              ("growth_per_s", "oscillation growth rate", "1/s", ".3g"),
+              ("energy_delivered_to_environment_j", "energy delivered at the port", "J", ".4g"),
+              ("peak_motor_torque_nm", "peak motor torque", "Nm", ".4g"),
+              ("peak_spring_torque_nm", "peak spring torque", "Nm", ".4g")]
+    lines = [title, ""]
+    for key, label, unit, spec in labels:
+        if key in summary:
+            value = summary[key]
+            shown = "n/a" if value is None or (isinstance(value, float) and math.isnan(value)) \
+                else format(value, spec)
+            lines.append(f"{label:<34}{shown:>12} {unit}")
+    lines += ["", f"method: {summary['method']}"]
+    return "\n".join(lines)
