@@ -13,7 +13,10 @@ of steps splits the step in two held pieces, which is exact for held commands. W
 ``T = 0``, no sample rate, no torque limit and no encoder the controller is closed in
 continuous time, so the linear response is exact at the samples. Energies (port,
 dampers, motor work) are integrated exactly over each step by Van Loan's block
-exponential. Coulomb friction is Karnopp's model, evaluated at each step's start.
+exponential. Coulomb friction (level ``Fc``) is evaluated at each step's start and held: the motor
+sticks when a friction torque within ``+-Fc`` can stop it over the step (the torque that
+does so, ``-(tau_net + Jm w_m / h)``), else slips against ``-Fc sign(w_m)`` (a discrete
+Karnopp model).
 """
 
 from __future__ import annotations
@@ -306,7 +309,6 @@ def simulate(plant: Plant, gains: Gains, design: DesignModel, scenario: Scenario
     wf = design.filter_cutoff_rad_s
     coulomb = hardware.coulomb_friction_nm
     damping = plant.Bm + hardware.viscous_friction_nm_s_per_rad
-    stick_speed = coulomb * h / plant.Jm
     report_every = max(1, steps // 20)
     for k in range(steps + 1):
         t = k * h
@@ -323,12 +325,12 @@ def simulate(plant: Plant, gains: Gains, design: DesignModel, scenario: Scenario
         buffer[0] = command
         applied = float(K @ x) if continuous else buffer[whole + (1 if fraction else 0)]
         spring = plant.Ks * (x[2] - x[0])
-        if coulomb > 0 and abs(x[1]) > stick_speed:
-            friction = -coulomb * math.copysign(1.0, x[1])
-        elif coulomb > 0:
-            friction = -float(np.clip(spring - damping * x[1] + applied, -coulomb, coulomb))
-        else:
-            friction = 0.0
+        friction = 0.0
+        if coulomb > 0:  # stick if friction within +-Fc can stop the motor over the step
+            net = spring - damping * x[1] + applied
+            friction = -net - plant.Jm * x[1] / h
+            if abs(friction) > coulomb:
+                friction = -coulomb * math.copysign(1.0, x[1] if x[1] != 0 else net)
         load = scenario.load(t)
         port = _port_torque(plant, scenario, x, load, contact)
         out[k, 1:11] = [x[2], x[0], x[3], x[1], spring, applied, friction, load, port,
@@ -408,9 +410,9 @@ def summarise(result: Simulation) -> dict:
     the load's hold (``k = tau / th_j``, the inverse of ``Y_d(0)``). Overshoot and 2 %
     settling time of ``th_j`` after the load is placed. Sustained oscillation: over the
     last quarter of the run (or of the hold, for a weight), the half peak-to-peak of
-    ``th_j`` about its mean and the dominant frequency (periodogram); ``growth_per_s`` is
-    the log-ratio of the oscillation amplitude in the last and the first post-event
-    windows over their distance (positive: growing).
+    ``th_j`` about its mean and the dominant frequency (periodogram, 16x zero-padded);
+    ``growth_per_s`` is the log-ratio of the oscillation amplitude in the last and the
+    first post-event windows over their distance (positive: growing).
     """
     from scipy.signal import periodogram
 
@@ -447,7 +449,7 @@ def summarise(result: Simulation) -> dict:
     if tail.sum() > 8:
         detrended = angle[tail] - np.mean(angle[tail])
         amplitude = 0.5 * float(np.ptp(detrended))
-        frequencies, power = periodogram(detrended, fs=1.0 / h)
+        frequencies, power = periodogram(detrended, fs=1.0 / h, nfft=16 * detrended.size)
         summary["oscillation_amplitude_rad"] = amplitude
         summary["oscillation_frequency_hz"] = (float(frequencies[np.argmax(power[1:]) + 1])
                                                if amplitude > 0 else math.nan)
