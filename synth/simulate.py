@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import math
 import sys
+from collections import deque
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -301,7 +302,7 @@ def simulate(plant: Plant, gains: Gains, design: DesignModel, scenario: Scenario
     x[3] = scenario.initial_velocity_rad_s
     out = np.zeros((steps + 1, len(SIGNALS)))
     energies = np.zeros(len(ENERGY_NAMES))
-    buffer = np.zeros(whole + 2)  # commands, newest first
+    buffer = deque([0.0] * (whole + 2), maxlen=whole + 2)  # commands, newest first
     command = 0.0
     resolution = hardware.encoder_resolution_rad
     previous_angles = None
@@ -321,8 +322,7 @@ def simulate(plant: Plant, gains: Gains, design: DesignModel, scenario: Scenario
                                ticks * h, hardware.torque_limit_nm)
             if resolution is not None:
                 previous_angles = np.round(x[[0, 2]] / resolution) * resolution
-        buffer = np.roll(buffer, 1)
-        buffer[0] = command
+        buffer.appendleft(command)
         applied = float(K @ x) if continuous else buffer[whole + (1 if fraction else 0)]
         spring = plant.Ks * (x[2] - x[0])
         friction = 0.0
@@ -410,12 +410,10 @@ def summarise(result: Simulation) -> dict:
     the load's hold (``k = tau / th_j``, the inverse of ``Y_d(0)``). Overshoot and 2 %
     settling time of ``th_j`` after the load is placed. Sustained oscillation: over the
     last quarter of the run (or of the hold, for a weight), the half peak-to-peak of
-    ``th_j`` about its mean and the dominant frequency (periodogram, 16x zero-padded);
+    ``th_j`` about its mean and the dominant frequency (zero-padded FFT);
     ``growth_per_s`` is the log-ratio of the oscillation amplitude in the last and the
     first post-event windows over their distance (positive: growing).
     """
-    from scipy.signal import periodogram
-
     s, sc = result.signals, result.scenario
     t, angle = s["time_s"], s["joint_angle_rad"]
     h = sc.step_s
@@ -449,7 +447,9 @@ def summarise(result: Simulation) -> dict:
     if tail.sum() > 8:
         detrended = angle[tail] - np.mean(angle[tail])
         amplitude = 0.5 * float(np.ptp(detrended))
-        frequencies, power = periodogram(detrended, fs=1.0 / h, nfft=16 * detrended.size)
+        size = 16 * detrended.size  # zero-padded spectrum (numpy.fft; scipy.signal's
+        power = np.abs(np.fft.rfft(detrended, size)) ** 2  # import alone costs ~1 s)
+        frequencies = np.fft.rfftfreq(size, d=h)
         summary["oscillation_amplitude_rad"] = amplitude
         summary["oscillation_frequency_hz"] = (float(frequencies[np.argmax(power[1:]) + 1])
                                                if amplitude > 0 else math.nan)
