@@ -34,6 +34,8 @@ from .model import DesignModel, Gains, Plant
 
 SCENARIOS = ("weight", "step", "contact")
 MAX_STEPS = 2_000_000  # 2e6 rows x 12 signals x 8 bytes ~ 190 MB: the memory bound
+SUSTAINED_AMPLITUDE_RAD = 1e-9  # below: numerical noise of a settled response
+SUSTAINED_DECAY_PER_S = 0.05  # slower decay than this over the window: sustained
 SIGNALS = ("time_s", "joint_angle_rad", "motor_angle_rad", "joint_velocity_rad_s",
            "motor_velocity_rad_s", "spring_torque_nm", "motor_torque_nm", "friction_torque_nm",
            "load_torque_nm", "port_torque_nm", "port_power_w", "port_energy_j")
@@ -411,8 +413,10 @@ def summarise(result: Simulation) -> dict:
     settling time of ``th_j`` after the load is placed. Sustained oscillation: over the
     last quarter of the run (or of the hold, for a weight), the half peak-to-peak of
     ``th_j`` about its mean and the dominant frequency (zero-padded FFT);
-    ``growth_per_s`` is the log-ratio of the oscillation amplitude in the last and the
-    first post-event windows over their distance (positive: growing).
+    ``growth_per_s`` is the log-ratio of the amplitudes in the two halves of that window
+    over their distance (positive: growing); the oscillation counts as sustained when its
+    amplitude exceeds ``SUSTAINED_AMPLITUDE_RAD`` and it decays slower than
+    ``SUSTAINED_DECAY_PER_S``.
     """
     s, sc = result.signals, result.scenario
     t, angle = s["time_s"], s["joint_angle_rad"]
@@ -442,8 +446,8 @@ def summarise(result: Simulation) -> dict:
             summary["settling_time_s"] = math.inf
     else:
         summary["rendered_stiffness_nm_per_rad"] = math.nan
-    tail = (t >= start + 0.75 * (end - start)) & (t <= end)
-    early = (t >= start) & (t < start + 0.25 * (end - start))
+    span = end - start
+    tail = (t >= start + 0.75 * span) & (t <= end)
     if tail.sum() > 8:
         detrended = angle[tail] - np.mean(angle[tail])
         amplitude = 0.5 * float(np.ptp(detrended))
@@ -453,10 +457,15 @@ def summarise(result: Simulation) -> dict:
         summary["oscillation_amplitude_rad"] = amplitude
         summary["oscillation_frequency_hz"] = (float(frequencies[np.argmax(power[1:]) + 1])
                                                if amplitude > 0 else math.nan)
-        first = 0.5 * float(np.ptp(angle[early] - np.mean(angle[early])))
-        distance = float(np.mean(t[tail]) - np.mean(t[early]))
-        summary["growth_per_s"] = (math.log(amplitude / first) / distance
-                                   if amplitude > 0 and first > 0 else math.nan)
+        halves = [(t >= start + a * span) & (t < start + b * span)
+                  for a, b in ((0.75, 0.875), (0.875, 1.0))]
+        first, last = (0.5 * float(np.ptp(angle[w] - np.mean(angle[w]))) for w in halves)
+        growth = (math.log(last / first) / (0.125 * span)
+                  if first > 0 and last > 0 else math.nan)
+        summary["growth_per_s"] = growth
+        summary["sustained_oscillation"] = bool(amplitude > SUSTAINED_AMPLITUDE_RAD
+                                                and growth > -SUSTAINED_DECAY_PER_S)
+    return summary
     return summary
 
 
@@ -468,6 +477,7 @@ def format_summary(summary: dict, title: str) -> str:
               ("oscillation_amplitude_rad", "sustained oscillation amplitude", "rad", ".3g"),
               ("oscillation_frequency_hz", "sustained oscillation frequency", "Hz", ".4g"),
               ("growth_per_s", "oscillation growth rate", "1/s", ".3g"),
+              ("sustained_oscillation", "sustained oscillation", "", ""),
               ("energy_delivered_to_environment_j", "energy delivered at the port", "J", ".4g"),
               ("peak_motor_torque_nm", "peak motor torque", "Nm", ".4g"),
               ("peak_spring_torque_nm", "peak spring torque", "Nm", ".4g")]
@@ -475,8 +485,12 @@ def format_summary(summary: dict, title: str) -> str:
     for key, label, unit, spec in labels:
         if key in summary:
             value = summary[key]
-            shown = "n/a" if value is None or (isinstance(value, float) and math.isnan(value)) \
-                else format(value, spec)
+            if isinstance(value, bool):
+                shown = "yes" if value else "no"
+            elif value is None or (isinstance(value, float) and math.isnan(value)):
+                shown = "n/a"
+            else:
+                shown = format(value, spec)
             lines.append(f"{label:<34}{shown:>12} {unit}")
     lines += ["", f"method: {summary['method']}"]
     return "\n".join(lines)

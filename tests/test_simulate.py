@@ -22,7 +22,8 @@ from synth.cli import main
 from synth.contact import Environment, coupled_quasipolynomial
 from synth.delay import rightmost_roots
 from synth.errors import InputError
-from synth.model import DesignModel, joint_admittance, stiffness
+from synth.friction import coulomb_limit_cycles
+from synth.model import DesignModel, Gains, joint_admittance, stiffness
 from synth.simulate import SIGNALS, Hardware, Scenario, Wall, simulate, summarise
 
 STEP_S = 1e-4
@@ -209,3 +210,30 @@ def test_cli_simulate_outputs(capsys, tmp_path):
 def test_cli_simulate_bad_input_one_line(capsys, argv):
     code, out, err = run(capsys, *argv)
     assert code == 2 and out == "" and err.count("\n") == 1 and err.startswith("synth: error:")
+
+
+def test_coulomb_friction_sustains_an_oscillation_proportional_to_its_level(plant, table1):
+    """A relay-like nonlinearity in a linear loop: the limit cycle's amplitude scales with
+    the friction level and its frequency does not (describing-function argument)."""
+    summaries = []
+    for level in (0.5, 1.0):
+        scenario = Scenario("weight", duration_s=2.5, step_s=STEP_S, load_torque_nm=20.0,
+                            on_s=0.2, ramp_s=0.05, off_s=2.5)
+        summaries.append(summarise(simulate(plant, table1, DesignModel(1e-4), scenario,
+                                            Hardware(coulomb_friction_nm=level))))
+    assert all(s["sustained_oscillation"] for s in summaries)
+    assert_allclose(summaries[1]["oscillation_amplitude_rad"],
+                    2 * summaries[0]["oscillation_amplitude_rad"], rtol=0.05)
+    assert_allclose(summaries[1]["oscillation_frequency_hz"],
+                    summaries[0]["oscillation_frequency_hz"], rtol=0.02)
+    # the describing function (first harmonic, approximate) predicts it within 10 %
+    (cycle,) = coulomb_limit_cycles(plant, table1, DesignModel(1e-4))
+    assert_allclose(summaries[1]["oscillation_frequency_hz"], cycle.frequency_hz, rtol=0.1)
+    assert_allclose(summaries[1]["oscillation_amplitude_rad"],
+                    cycle.joint_amplitude_rad_per_nm * 1.0, rtol=0.1)
+
+
+def test_a_passive_actuator_has_no_friction_limit_cycle(plant):
+    """No feedback: th_m / tau_f is a passive mechanical admittance (Re G_v >= 0)."""
+    assert coulomb_limit_cycles(plant, Gains(0.0, 0.0, 0.0, 0.0), DesignModel()) == []
+    assert coulomb_limit_cycles(plant, Gains(500.0, 20.0, 0.0, 0.0), DesignModel()) == []
