@@ -6,7 +6,7 @@
 #       extension: .py
 #       format_name: percent
 #       format_version: '1.3'
-#       jupytext_version: 1.19.7
+#       jupytext_version: 1.19.8
 #   kernelspec:
 #     display_name: Python 3
 #     language: python
@@ -109,3 +109,96 @@ for point in points:
     zeta = r["stability"]["joint"]["least_damping_ratio"]
     print(f"joint margin {point.value:.2f}: {r['stiffness_ratio']:.3f} x Ks, joint zeta "
           f"{zeta:.3f}, min|1 + L3| {r['joint_loop']['disk']:.3f}, verified {r['verified']}")
+
+# %% [markdown]
+# ## Contact: a weight in time (Fig. 4 style)
+# `synth simulate` runs the design model (0.1 ms delay) in time: a 20 Nm weight is placed
+# on the joint and removed. The joint deflection times the expected stiffness
+# `k = K1 Ks / (Ks + K1 + K2)` should lie on the load torque, as in the paper's Fig. 4.
+
+# %%
+from synth.contact_plots import contact_map_plot, simulation_plot
+from synth.simulate import Hardware, Scenario, simulate, summarise
+
+weight = Scenario("weight", duration_s=2.0, step_s=1e-4, load_torque_nm=20.0, on_s=0.3,
+                  off_s=1.5, ramp_s=0.05)
+run = simulate(plant, gains, problem.design, weight)
+summary = summarise(run)
+figure = Path(tempfile.mkdtemp()) / "weight.png"
+simulation_plot(run, stiffness(plant, gains), str(figure))
+display(Image(filename=str(figure)))
+print(f"rendered stiffness {summary['rendered_stiffness_nm_per_rad']:.1f} Nm/rad = "
+      f"{summary['rendered_stiffness_nm_per_rad'] / plant.Ks:.2f} x Ks (expected "
+      f"{stiffness_ratio(plant, gains):.4f} x Ks); overshoot {summary['overshoot_percent']:.1f} %, "
+      f"settling {summary['settling_time_s']:.3f} s")
+
+# %% [markdown]
+# ## Contact maps: which springs and dampers the joint can touch
+# D-decomposition in the environment's `(ke, be)` plane (exact boundary, each region's
+# root count certified). Table I at 0.1 ms, and the headline optimum of
+# `synth optimize --psi 0.3 --delay 1ms`. A viscously damped spring is never
+# ψ-restricted-phase near ω = 0, so Proposition 4 says nothing about it: the map does.
+
+# %%
+from synth.contact import contact_map
+from synth.model import Gains
+
+optimum = Gains(57901.93161500674, 236.64813205372292, -36653.03538768733,
+                -172.64301900392195)
+maps = {"Table I, 0.1 ms": (gains, problem.design),
+        "optimum psi 0.3, 1 ms": (optimum, DesignModel(1e-3))}
+for label, (design_gains, design) in maps.items():
+    result = contact_map(plant, design_gains, design, [0.0, 1.0])
+    figure = Path(tempfile.mkdtemp()) / "contact.png"
+    contact_map_plot(result, str(figure))
+    display(Image(filename=str(figure)))
+    for mass, limit in result.limits.items():
+        print(f"{label}: me {mass:g} kg m^2: stiffest lossless spring "
+              f"{limit.stiffness_nm_per_rad:.1f} Nm/rad ({limit.stiffness_nm_per_rad / plant.Ks:.2f}"
+              f" x Ks), crossing at {limit.crossing_rad_s:.1f} rad/s, "
+              f"{limit.rhp_roots_beyond} RHP roots beyond")
+
+# %% [markdown]
+# The maximum-stiffness optimum pays for its stiffness at contact: with no environment
+# inertia it stays stable only against lossless springs below about a third of `Ks`,
+# crossing at the frequency where THEORY.md §11 finds its joint-inertia margin (a lossless
+# spring `ke` at `ω` acts like removing `ke/ω²` of joint inertia). Damping or inertia in
+# the environment restores stability over most of the plane.
+#
+# ## The paper's Coulomb-friction hypothesis
+# The paper attributes a small ≈15 Hz oscillation in Fig. 4 to Coulomb friction. Below:
+# the Table I joint holding the weight, with motor Coulomb friction from 0 to 4 Nm; the
+# oscillation over the last quarter of the hold, and the describing-function prediction
+# (`synth.friction`: a limit cycle where `jω θm/τf` is real and negative, amplitude
+# proportional to the friction level).
+
+# %%
+from synth.friction import coulomb_limit_cycles
+
+(cycle,) = coulomb_limit_cycles(plant, gains, problem.design)
+print(f"describing function: {cycle.frequency_hz:.2f} Hz, joint amplitude "
+      f"{cycle.joint_amplitude_rad_per_nm:.3g} rad per Nm of friction")
+hold = Scenario("weight", duration_s=2.5, step_s=1e-4, load_torque_nm=20.0, on_s=0.2,
+                off_s=2.5, ramp_s=0.05)
+levels = [0.0, 0.5, 1.0, 2.0, 4.0]
+amplitudes = []
+for level in levels:
+    s = summarise(simulate(plant, gains, problem.design, hold,
+                           Hardware(coulomb_friction_nm=level)))
+    amplitudes.append(s["oscillation_amplitude_rad"])
+    print(f"Coulomb friction {level:3.1f} Nm: oscillation {s['oscillation_amplitude_rad']:.3g} rad"
+          f" ({stiffness(plant, gains) * s['oscillation_amplitude_rad']:.3g} Nm of k th_j) at "
+          f"{s['oscillation_frequency_hz']:.2f} Hz, growth {s['growth_per_s']:.2g} 1/s, "
+          f"sustained: {s['sustained_oscillation']}")
+slope = np.polyfit(levels[1:], amplitudes[1:], 1)
+print(f"amplitude per Nm of friction (fit): {slope[0]:.3g} rad/Nm, offset {slope[1]:.2g} rad")
+
+# %% [markdown]
+# What the simulation shows: without friction the joint mode (≈25 Hz, ζ ≈ 0.13) decays and
+# nothing is left. With Coulomb friction the joint sustains a small oscillation whose
+# amplitude grows in proportion to the friction level and whose frequency does not
+# depend on it: the signature of a relay in a linear loop, as the describing function
+# predicts. That supports the paper's hypothesis in kind: friction alone sustains the
+# ringing. The frequency comes out near 18 Hz rather than the paper's ≈15 Hz; the model
+# has no other free parameter here (the paper does not give its delay or filter), so the
+# difference is left unexplained.
