@@ -174,7 +174,9 @@ def cmd_simulate(args) -> int:
                         "load_torque_nm": parse_torque(args.load, "--load"),
                         "on_s": parse_time(args.on, "--on"), "off_s": parse_time(args.off, "--off"),
                         "ramp_s": parse_time(args.ramp, "--ramp"), "wall": wall,
-                        "initial_velocity_rad_s": parse_velocity(args.velocity, "--velocity")}
+                        "initial_velocity_rad_s": parse_velocity(
+                            args.velocity or ("0.5" if args.scenario == "contact" else "0"),
+                            "--velocity")}
     if environment is not None:
         scenario_options["environment"] = environment
     scenario = Scenario(**scenario_options)
@@ -268,10 +270,11 @@ def add_commands(commands, add_common) -> None:
     simulate.add_argument("--ramp", default="0s", help="load ramp time (default 0s)")
     simulate.add_argument("--wall", help="contact wall stiffness=…,damping=…,position=… "
                           "(default stiffness 10 Ks at 0 rad)")
-    simulate.add_argument("--velocity", default="0", help="initial joint velocity (contact: "
-                          "e.g. 0.5rad/s)")
+    simulate.add_argument("--velocity", help="initial joint velocity (default 0.5rad/s for "
+                          "contact, else 0)")
     simulate.add_argument("--environment", help="bilateral environment stiffness=…,damping=…,"
-                          "mass=… attached throughout")
+                          "mass=… attached throughout (default: the problem file's "
+                          "[environment], if any)")
     simulate.add_argument("--friction", default="0", help="Coulomb motor friction, e.g. 1.5Nm")
     simulate.add_argument("--viscous-friction", default="0",
                           help="extra viscous motor friction [Nm s/rad]")

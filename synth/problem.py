@@ -13,9 +13,13 @@ import tomllib
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from .errors import InputError
 from .model import DesignModel, Gains, Plant
+
+if TYPE_CHECKING:
+    from .contact import Environment
 
 CERTIFICATES = ("design", "theorem3", "passive")
 
@@ -79,7 +83,7 @@ class Problem:
     requirements: Requirements
     source: str
     text: str  # the file's bytes as text, for provenance hashes
-    environment: object = None  # contact.Environment from [environment], None when absent
+    environment: Environment | None = None  # from [environment]; None when absent
 
 
 def bundled_problem_path(name: str = "valkyrie"):

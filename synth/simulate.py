@@ -33,7 +33,7 @@ from .errors import InputError
 from .model import DesignModel, Gains, Plant
 
 SCENARIOS = ("weight", "step", "contact")
-MAX_STEPS = 2_000_000  # 2e6 rows x 12 signals x 8 bytes ~ 190 MB: the memory bound
+MAX_STEPS = 1_000_000  # 1e6 rows x 12 signals x 8 bytes ~ 96 MB (and its CSV): the bound
 SUSTAINED_AMPLITUDE_RAD = 1e-9  # below: numerical noise of a settled response
 SUSTAINED_DECAY_PER_S = 0.05  # slower decay than this over the window: sustained
 SIGNALS = ("time_s", "joint_angle_rad", "motor_angle_rad", "joint_velocity_rad_s",
@@ -410,7 +410,8 @@ def summarise(result: Simulation) -> dict:
 
     Rendered stiffness: load torque over the mean joint deflection in the last quarter of
     the load's hold (``k = tau / th_j``, the inverse of ``Y_d(0)``). Overshoot and 2 %
-    settling time of ``th_j`` after the load is placed. Sustained oscillation: over the
+    settling time of ``th_j`` after the load is placed. With a wall: the number of
+    contacts, the time in contact and the peak contact torque. Sustained oscillation: over the
     last quarter of the run (or of the hold, for a weight), the half peak-to-peak of
     ``th_j`` about its mean and the dominant frequency (zero-padded FFT);
     ``growth_per_s`` is the log-ratio of the amplitudes in the two halves of that window
@@ -427,6 +428,12 @@ def summarise(result: Simulation) -> dict:
                "energy_delivered_to_environment_j": -result.energies_j["port"],
                "peak_motor_torque_nm": float(np.max(np.abs(s["motor_torque_nm"]))),
                "peak_spring_torque_nm": float(np.max(np.abs(s["spring_torque_nm"])))}
+    if sc.wall is not None:
+        touching = angle > sc.wall.position_rad
+        summary["wall_contacts"] = int(np.sum(np.diff(touching.astype(int)) == 1)
+                                       + touching[0])
+        summary["time_in_contact_s"] = float(np.sum(touching) * h)
+        summary["peak_contact_torque_nm"] = float(np.max(-s["port_torque_nm"], initial=0.0))
     start = sc.on_s + sc.ramp_s if sc.kind != "contact" else 0.0
     end = sc.off_s if sc.kind == "weight" else sc.duration_s
     end = min(end, sc.duration_s)
@@ -444,7 +451,7 @@ def summarise(result: Simulation) -> dict:
                                       if outside.size else 0.0)
         if outside.size and outside[-1] >= excursion.size - 2:
             summary["settling_time_s"] = math.inf
-    else:
+    elif sc.kind != "contact":
         summary["rendered_stiffness_nm_per_rad"] = math.nan
     span = end - start
     tail = (t >= start + 0.75 * span) & (t <= end)
@@ -478,7 +485,11 @@ def format_summary(summary: dict, title: str) -> str:
               ("oscillation_frequency_hz", "sustained oscillation frequency", "Hz", ".4g"),
               ("growth_per_s", "oscillation growth rate", "1/s", ".3g"),
               ("sustained_oscillation", "sustained oscillation", "", ""),
-              ("energy_delivered_to_environment_j", "energy delivered at the port", "J", ".4g"),
+              ("energy_delivered_to_environment_j", "energy out of the port (to load, env.)",
+               "J", ".4g"),
+              ("wall_contacts", "wall contacts (bounces + 1)", "", "d"),
+              ("time_in_contact_s", "time in contact", "s", ".4g"),
+              ("peak_contact_torque_nm", "peak contact torque", "Nm", ".4g"),
               ("peak_motor_torque_nm", "peak motor torque", "Nm", ".4g"),
               ("peak_spring_torque_nm", "peak spring torque", "Nm", ".4g")]
     lines = [title, ""]
@@ -491,6 +502,6 @@ def format_summary(summary: dict, title: str) -> str:
                 shown = "n/a"
             else:
                 shown = format(value, spec)
-            lines.append(f"{label:<34}{shown:>12} {unit}")
+            lines.append(f"{label:<40}{shown:>12} {unit}".rstrip())
     lines += ["", f"method: {summary['method']}"]
     return "\n".join(lines)

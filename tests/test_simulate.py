@@ -151,6 +151,9 @@ def test_wall_contact_is_unilateral(plant, table1):
     assert np.max(s["joint_angle_rad"]) > wall.position_rad  # it reached the wall
     assert np.all(port <= 1e-9)  # a wall only pushes back
     assert_allclose(port[away], 0.0, atol=1e-9)  # free flight: nothing touches the joint
+    summary = summarise(result)
+    assert summary["wall_contacts"] >= 1 and summary["time_in_contact_s"] > 0
+    assert_allclose(summary["peak_contact_torque_nm"], -port.min())
 
 
 @pytest.mark.parametrize(("options", "message"), [
@@ -195,7 +198,7 @@ def test_cli_simulate_outputs(capsys, tmp_path):
     code, out, _ = run(capsys, "simulate", "--scenario", "contact", "--velocity", "0.2rad/s",
                        "--wall", "stiffness=20kNm/rad,damping=5,position=0.1deg",
                        "--duration", "0.3s", "--friction", "1.5Nm")
-    assert code == 0 and "energy delivered at the port" in out and "method: fixed step" in out
+    assert code == 0 and "energy out of the port" in out and "method: fixed step" in out
 
 
 @pytest.mark.parametrize("argv", [
