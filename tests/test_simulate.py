@@ -69,6 +69,20 @@ def test_sampled_delay_matches_the_discrete_model(plant, table1):
     assert np.max(np.abs(result.signals["joint_angle_rad"] - reference)) < 1e-9 * peak
 
 
+def test_fractional_delay_equals_a_half_step_run(plant, table1):
+    """A delay of 1.5 steps splits each step; the same as half steps with the controller
+    at the original rate and a whole 3-half-step delay."""
+    design = DesignModel(1.5 * STEP_S)
+    options = {"kind": "weight", "duration_s": 0.3, "load_torque_nm": 5.0, "on_s": 0.05,
+               "off_s": 0.2}
+    coarse = simulate(plant, table1, design, Scenario(step_s=STEP_S, **options))
+    fine = simulate(plant, table1, design, Scenario(step_s=STEP_S / 2, **options),
+                    Hardware(sample_rate_hz=1 / STEP_S))
+    angle = fine.signals["joint_angle_rad"][::2]
+    assert_allclose(coarse.signals["joint_angle_rad"], angle, rtol=0,
+                    atol=1e-9 * np.max(np.abs(angle)))
+
+
 def test_slow_weight_renders_the_low_frequency_stiffness(plant, table1):
     scenario = Scenario("weight", duration_s=1.6, step_s=STEP_S, load_torque_nm=20.0,
                         on_s=0.2, ramp_s=0.2, off_s=1.2)
@@ -78,11 +92,13 @@ def test_slow_weight_renders_the_low_frequency_stiffness(plant, table1):
     assert_allclose(k / plant.Ks, 2.3983, rtol=1e-4)
 
 
-def test_energy_bookkeeping_with_a_passive_environment(plant, table1):
+@pytest.mark.parametrize("design", [DesignModel(), DesignModel(1.5e-4, 1256.0)])
+def test_energy_bookkeeping_with_a_passive_environment(plant, table1, design):
+    """T = 0 (continuous controller) and a fractional delay with a filter (sampled)."""
     env = Environment(3000.0, 5.0, 0.3)
     scenario = Scenario("step", duration_s=1.0, step_s=STEP_S, load_torque_nm=0.0,
                         initial_velocity_rad_s=0.5, environment=env)
-    result = simulate(plant, table1, DesignModel(), scenario)
+    result = simulate(plant, table1, design, scenario)
     s, e = result.signals, result.energies_j
     th_j, w_j = s["joint_angle_rad"], s["joint_velocity_rad_s"]
     th_m, w_m = s["motor_angle_rad"], s["motor_velocity_rad_s"]
