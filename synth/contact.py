@@ -199,9 +199,11 @@ def boundary_frequencies(plant: Plant, gains: Gains, design: DesignModel, mass_k
                          stiffness_max: float, points: int = 6000) -> np.ndarray:
     """Frequencies [rad/s] on which the boundary reaches every ``ke <= stiffness_max``.
 
-    ``ke(w) = (Jj + me) w^2 - Ks Re(D_d/N_d)`` and ``|D_d/N_d|`` is below the ratio of
-    :func:`synth.delay.tail_frequency` beyond its tail, so past ``w_top`` the curve has
-    left the range. The grid is log-spaced and also resolves the delay's rotation.
+    ``ke(w) = (Jj + me) w^2 - Ks Re(D_d/N_d)``; beyond the numerator's tail
+    (:func:`synth.delay.tail_frequency`, ``|C_n| <= |P_n|/2``) ``|Ks D_d/N_d|`` is at most
+    ``(|P_d| + |C_d|) / (|P_n|/2)``, whose sampled maximum gives ``w_top`` past which the
+    curve has left the range (searched, not proven). The grid is log-spaced and also
+    resolves the delay's rotation.
     """
     (dP, dC), (nP, nC) = _pieces(plant, gains, design)
     inertia = plant.Jj + mass_kg_m2
@@ -211,7 +213,8 @@ def boundary_frequencies(plant: Plant, gains: Gains, design: DesignModel, mass_k
     s = 1j * w
     ratio = ((np.abs(np.polyval(dP, s)) + np.abs(np.polyval(dC, s)))
              / (0.5 * np.abs(np.polyval(nP, s))))
-    w_top = max(w_tail, math.sqrt((stiffness_max + float(np.max(ratio[w >= w_tail])))
+    w_top = max(w_tail, math.sqrt((stiffness_max + float(np.max(ratio[w >= w_tail],
+                                                                 initial=0.0)))
                                   / inertia)) * 1.5
     count = max(points, int(40 * w_top * design.delay_s))
     return np.unique(np.concatenate([np.geomspace(1e-2, w_top, points),
@@ -402,7 +405,8 @@ def contact_map(plant: Plant, gains: Gains, design: DesignModel, masses_kg_m2,
         np.geomspace(be_low, be_high, grid)
     ke_grid, be_grid = np.meshgrid(ke_axis, be_axis)
     for mass in result.masses_kg_m2:
-        omega = boundary_frequencies(plant, gains, design, mass, ke_high)
+        omega = boundary_frequencies(plant, gains, design, mass,
+                                     max([ke_high, *stiffness_queries]))
         ke, be = boundary_curve(plant, gains, design, mass, omega)
         result.curves[mass] = (omega, ke, be)
         result.limits[mass] = lossless_limit(plant, gains, design, mass, ke_high, omega)
