@@ -199,3 +199,25 @@ def test_cli_contact_outputs(capsys, tmp_path):
 def test_cli_bad_input_one_line(capsys, argv):
     code, out, err = run(capsys, *argv)
     assert code == 2 and out == "" and err.count("\n") == 1 and err.startswith("synth: error:")
+
+
+@pytest.mark.parametrize("module", ["contact", "friction", "simulate", "contact_plots"])
+def test_analysis_modules_never_import_the_optimiser(module):
+    """The contact analysis is verification: no optimize/formulation/sweep/schedule."""
+    import ast
+    from pathlib import Path
+
+    import synth
+
+    tree = ast.parse((Path(synth.__file__).parent / f"{module}.py").read_text())
+    ours = set()  # synth modules: relative imports, or absolute ones under synth.
+    for node in ast.walk(tree):
+        if isinstance(node, ast.ImportFrom) and node.level > 0:
+            ours |= ({node.module} if node.module else {a.name for a in node.names})
+        elif isinstance(node, ast.ImportFrom) and (node.module or "").startswith("synth."):
+            ours.add(node.module.removeprefix("synth."))
+        elif isinstance(node, ast.Import):
+            ours |= {a.name.removeprefix("synth.") for a in node.names
+                     if a.name.startswith("synth.")}
+    assert "model" in ours or module == "contact_plots"  # the walk sees our imports
+    assert not ours & {"optimize", "formulation", "sweep", "schedule"}
