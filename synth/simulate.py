@@ -503,5 +503,10 @@ def format_summary(summary: dict, title: str) -> str:
             else:
                 shown = format(value, spec)
             lines.append(f"{label:<40}{shown:>12} {unit}".rstrip())
+    growth = summary.get("growth_per_s")
+    if (growth is not None and growth > SUSTAINED_DECAY_PER_S
+            and summary.get("oscillation_amplitude_rad", 0) > SUSTAINED_AMPLITUDE_RAD):
+        lines += ["", f"WARNING: the oscillation grows at {growth:.3g} 1/s at the end of the "
+                  "run: unstable (or a limit cycle still building up)"]
     lines += ["", f"method: {summary['method']}"]
     return "\n".join(lines)
