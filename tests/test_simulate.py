@@ -24,7 +24,15 @@ from synth.delay import rightmost_roots
 from synth.errors import InputError
 from synth.friction import coulomb_limit_cycles
 from synth.model import DesignModel, Gains, joint_admittance, stiffness
-from synth.simulate import SIGNALS, Hardware, Scenario, Wall, simulate, summarise
+from synth.simulate import (
+    SIGNALS,
+    Hardware,
+    Scenario,
+    Wall,
+    format_summary,
+    simulate,
+    summarise,
+)
 
 STEP_S = 1e-4
 
@@ -125,6 +133,7 @@ def test_decays_inside_and_grows_outside_the_contact_boundary(plant, table1, fac
     summary = summarise(simulate(plant, table1, design, scenario))
     root = rightmost_roots(coupled_quasipolynomial(plant, table1, design, env)).roots[0]
     assert np.sign(summary["growth_per_s"]) == np.sign(factor - 1)
+    assert ("WARNING: the oscillation grows" in format_summary(summary, "")) == (factor > 1)
     assert_allclose(summary["growth_per_s"], root.real, rtol=0.25)
     assert_allclose(summary["oscillation_frequency_hz"], abs(root.imag) / (2 * np.pi),
                     rtol=0.02)
