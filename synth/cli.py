@@ -141,7 +141,10 @@ def cmd_verify(args) -> int:
                          "B2=...")
     gains = problem.gains if args.gains is None else _parse_gains(args.gains, problem.gains)
     box = resolve_box(args, problem, design)
-    verdict = verify(problem.plant, gains, design, requirements)
+    from .cli_contact import environment_from
+
+    verdict = verify(problem.plant, gains, design, requirements,
+                     environment=environment_from(args, problem))
     from .parameter_margins import MARGIN_NAMES, of_verdict
     from .report import format_parameter_margins, format_robust
 
@@ -391,6 +394,8 @@ def build_parser() -> argparse.ArgumentParser:
     verify.add_argument("--search-margins", action="store_true",
                         help="also search each parameter's interval on which every required "
                              "check passes (bisection on the verifier; about 1 s per parameter)")
+    verify.add_argument("--environment", help="check coupled stability with stiffness=…,"
+                        "damping=…,mass=… (e.g. stiffness=5000Nm/rad,damping=2,mass=0.5)")
     verify.set_defaults(handler=cmd_verify)
 
     optimize = commands.add_parser("optimize", help="maximise the stiffness, verified")
@@ -444,6 +449,10 @@ def build_parser() -> argparse.ArgumentParser:
     plot.add_argument("--out", required=True, help="figure file (.png, .svg or .pdf)")
     plot.add_argument("--force", action="store_true", help="replace an existing file")
     plot.set_defaults(handler=cmd_plot)
+
+    from .cli_contact import add_commands
+
+    add_commands(commands, _add_common)
     return parser
 
 

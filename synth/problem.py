@@ -13,10 +13,14 @@ import tomllib
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from .errors import InputError
 from .model import DesignModel, Gains, Plant
 from .uncertainty import UncertaintyBox, box_from_json, box_from_table
+
+if TYPE_CHECKING:
+    from .contact import Environment
 
 CERTIFICATES = ("design", "theorem3", "passive")
 
@@ -28,9 +32,13 @@ SCHEMA: dict[str, dict[str, str]] = {
     "design": {"delay_s": "delay", "filter_cutoff_hz": "derivative-filter cutoff"},
     "requirements": {"psi_rad": "phase allowance psi", "phase_margin_deg": "phase margin",
                      "certificate": "certificate", "joint_margin": "joint-loop disk margin"},
+    "environment": {"stiffness_nm_per_rad": "environment stiffness ke",
+                    "damping_nm_s_per_rad": "environment damping be",
+                    "mass_kg_m2": "environment inertia me"},
 }
 OPTIONAL = {("design", "filter_cutoff_hz"), ("requirements", "certificate"),
-            ("requirements", "joint_margin"), ("gains", None)}
+            ("requirements", "joint_margin"), ("gains", None), ("environment", None),
+            *(("environment", key) for key in SCHEMA["environment"])}
 MAX_JOINT_MARGIN = 0.9  # below the proven 0.99 bound outside the joint loop's grid
 TOP_LEVEL = {"name", "description", "uncertainty", *SCHEMA}
 
@@ -77,6 +85,7 @@ class Problem:
     source: str
     text: str  # the file's bytes as text, for provenance hashes
     uncertainty: UncertaintyBox | None = None  # the [uncertainty] box, if the file has one
+    environment: Environment | None = None  # from [environment]; None when absent
 
 
 def bundled_problem_path(name: str = "valkyrie"):
@@ -206,7 +215,17 @@ def parse_problem(data: dict, label: str = "<problem>", text: str = "") -> Probl
     name = str(data.get("name", Path(label.split(" ")[0]).stem))
     box = (box_from_table(data["uncertainty"], label, plant, design)
            if "uncertainty" in data else None)
-    return Problem(name, plant, gains, design, requirements, label, text, box)
+    environment = None
+    if "environment" in tables:
+        from .contact import Environment
+
+        numbers = {k: value("environment", k) for k in tables["environment"]}
+        try:
+            environment = Environment(**numbers)
+        except InputError as err:
+            raise InputError(f"{label}: [environment]: {err}") from err
+    return Problem(name, plant, gains, design, requirements, label, text, uncertainty=box,
+                   environment=environment)
 
 
 def problem_from_result(data: dict, label: str, text: str = "") -> Problem:
@@ -231,4 +250,4 @@ def problem_from_result(data: dict, label: str, text: str = "") -> Problem:
     except (AttributeError, ValueError) as err:
         raise InputError(f"{label}: result file has a malformed entry ({err})") from err
     name = str(data.get("problem", Path(label).stem))
-    return Problem(name, plant, gains, design, requirements, label, text, box)
+    return Problem(name, plant, gains, design, requirements, label, text, uncertainty=box)
