@@ -233,3 +233,54 @@ def on_imaginary_axis(coefficients: Sequence) -> tuple[flint.fmpq_poly, flint.fm
         sign = -1 if (power // 2) % 2 else 1  # j^power = sign * (1 or j)
         (imag if power % 2 else real)[power] = sign * c
     return flint.fmpq_poly(real), flint.fmpq_poly(imag)
+
+
+@dataclass(frozen=True)
+class SchurResult:
+    """Schur–Cohn (Jury) recursion: reflection coefficients and the verdict they give."""
+
+    reflection: tuple[flint.fmpq, ...]
+    schur: bool
+    outside_roots: int | None  # None when a step is singular (|a_0| = |a_n|): count left open
+
+    @property
+    def reflection_float(self) -> list[float]:
+        return [to_float(k) for k in self.reflection]
+
+
+def schur_cohn(coefficients: Sequence) -> SchurResult:
+    """Exact Schur–Cohn (Jury) test of a real polynomial in ``z`` (highest power first).
+
+    Schur stable (every root strictly inside the unit circle) iff each step of the
+    recursion ``p -> (a_n p(z) - a_0 p*(z)) / z`` (``p*(z) = z^n p(1/z)``, ``a_0`` the
+    constant and ``a_n`` the leading coefficient) has ``|a_0| < |a_n|``: the discrete
+    counterpart of :func:`routh_hurwitz`. By Rouché's theorem each step keeps the number
+    of roots inside (``|a_0| < |a_n|``) or maps it to ``n - 1 -`` that of the next
+    polynomial (``|a_0| > |a_n|``), which counts the roots outside exactly; a root on the
+    unit circle forces ``|a_0| = |a_n|`` at some step (both ``p`` and ``p*`` keep it),
+    and the count is then left open (``None``), never guessed. Rational arithmetic:
+    floats convert exactly, each step is normalised to a monic polynomial.
+    """
+    coeffs = [c if isinstance(c, flint.fmpq) else to_rational([c])[0] for c in coefficients]
+    while coeffs and coeffs[0] == 0:
+        coeffs.pop(0)
+    if len(coeffs) < 2:
+        raise ValueError("Schur–Cohn test needs a polynomial of degree at least one")
+    poly = [c / coeffs[0] for c in coeffs]  # monic, highest power first
+    reflection: list[flint.fmpq] = []
+    flips: list[bool] = []  # per step: was |a_0| > |a_n| (1 = leading after normalising)
+    while len(poly) > 1:
+        k = poly[-1]
+        reflection.append(k)
+        if abs(k) == 1:
+            return SchurResult(tuple(reflection), False, None)
+        flips.append(abs(k) > 1)
+        # (p - k p*) / z, p* = reversed coefficients; the constant term cancels exactly
+        # and the leading one is 1 - k^2 != 0
+        reduced = [a - k * b for a, b in zip(poly, reversed(poly), strict=True)][:-1]
+        poly = [c / reduced[0] for c in reduced]
+    inside = 0  # roots inside the unit circle of the final constant polynomial
+    for degree, flipped in zip(range(1, len(flips) + 1), reversed(flips), strict=True):
+        inside = degree - 1 - inside if flipped else inside + 1
+    outside = len(coeffs) - 1 - inside
+    return SchurResult(tuple(reflection), outside == 0, outside)

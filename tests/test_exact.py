@@ -3,6 +3,7 @@
 import math
 
 import numpy as np
+import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
@@ -70,3 +71,45 @@ def test_exact_test_reports_a_witness(plant, table1):
     a = np.angle(joint_admittance(plant, table1)(1j * result.witness_rad_s))
     assert 0 < a < math.pi - 0.05  # the witness lies in the forbidden cone
     assert nominal_relaxed_phase(plant, table1, 0.09).passed is True
+
+
+@settings(max_examples=300, deadline=None)
+@given(roots=st.lists(st.tuples(st.floats(0.0, 3.0), st.floats(0.0, math.pi)), min_size=1,
+                      max_size=4),
+       real_roots=st.lists(st.floats(-3.0, 3.0), max_size=3),
+       scale=st.floats(0.01, 100.0))
+def test_schur_cohn_matches_numpy_roots(roots, real_roots, scale):
+    """Random polynomials in z from roots kept away from the unit circle (and a scale)."""
+    values = [r * complex(math.cos(a), math.sin(a)) for r, a in roots] + [
+        complex(r, 0) for r in real_roots]
+    assume(all(abs(abs(v) - 1) > 0.02 for v in values))
+    coefficients = scale * np.poly([*values, *[v.conjugate() for v in values
+                                              if abs(v.imag) > 0]]).real
+    result = exact.schur_cohn(coefficients)
+    expected = int(np.sum(np.abs(np.roots(coefficients)) > 1))
+    assert result.outside_roots == expected
+    assert result.schur == (expected == 0)
+
+
+@pytest.mark.parametrize("coefficients", [
+    [1, -1],  # z = 1
+    [1, 1],  # z = -1
+    [1, 0, 1],  # +-j
+    [1, -1, 1],  # e^{+-j pi/3}
+    [5, -6, 5],  # |z| = 1 with cos = 3/5
+    np.polymul([1, -0.5], [1, 0, 1]),  # one inside, two on the circle
+    np.polymul([1, 0.25, -0.125], [1, -1]),  # stable part times z - 1
+])
+def test_schur_cohn_is_exact_on_the_unit_circle(coefficients):
+    result = exact.schur_cohn(list(coefficients))
+    assert result.schur is False
+    assert result.outside_roots is None  # a root on |z| = 1: the count is not guessed
+
+
+def test_schur_cohn_is_exact_where_floats_round():
+    """Roots 2^-45 inside and outside the circle, both on the float grid."""
+    tiny = 2.0 ** -45
+    assert exact.schur_cohn([1.0, -(1 - tiny)]).schur is True
+    assert exact.schur_cohn([1.0, -(1 + tiny)]).outside_roots == 1
+    inside = np.polymul([1.0, -(1 - tiny)], [1.0, 0.3])
+    assert exact.schur_cohn(list(inside)).schur is True

@@ -1,0 +1,612 @@
+"""Sampled-data design model and its exact verification (issue 9; THEORY.md §2-3 in ``z``).
+
+The firmware samples ``th_m`` and ``th_s`` at ``t = k Ts``, estimates both velocities
+with a difference equation, computes
+``u[k] = -(K1 th_m[k] + B1 v_m[k]) + K2 th_s[k] + B2 v_s[k]`` (eq. 2) and applies it
+through a zero-order hold ``tau = d Ts + T`` later (``d`` samples of computation, any
+real ``d >= 0``, plus the transport delay ``T`` of ``--delay``).
+
+Plant: each of the three loops of THEORY.md §2 (joint free = denominator, joint
+clamped = numerator, joint free with the inertia ``Jj`` = joint) is a continuous
+state-space model discretised *exactly* with a zero-order hold and the delay ``tau``
+(matrix exponentials, ``scipy.linalg.expm``). A delay that is not a whole number of
+samples is handled exactly, not refused: with ``tau = n Ts + delta``,
+``0 <= delta < Ts``, the held input is ``u[k-n-1]`` for the first ``delta`` of each
+period and ``u[k-n]`` after it (the modified z-transform; Åström & Wittenmark,
+*Computer-Controlled Systems*, §2.3):
+
+    x[k+1] = Phi x[k] + Gamma0 u[k-n] + Gamma1 u[k-n-1],   Phi = e^{A Ts},
+    Gamma0 = int_0^{Ts-delta} e^{A s} ds B,   Gamma1 = e^{A (Ts-delta)} int_0^delta e^{A s} ds B,
+
+so ``G(z) = C (zI - Phi)^{-1} (Gamma0 z + Gamma1) / z^{n+1}`` with no approximation.
+The characteristic polynomials in ``z`` are built in rational arithmetic from these
+(float) coefficients; Schur stability is then decided exactly (``exact.schur_cohn``),
+and the margins of ``L1``, ``L2`` on the unit circle exactly (``|p(e^{jθ})|^2`` and
+``Im L`` are polynomials in ``x = cos θ``: the extremes and crossovers are real roots on
+``[-1, 1]``, isolated by FLINT/Arb). Nothing is gridded, nothing lies above Nyquist.
+
+The ψ condition concerns the continuous joint port; it is checked on the design model
+with the hold and computation replaced by the equivalent delay ``T + (d + 1/2) Ts``
+(the ZOH is ``e^{-s Ts/2} sinc(w Ts/2)``: exact in phase, magnitude error
+``1 - sinc(w Ts/2)``, aliasing ignored), and labelled an approximation.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import flint
+import numpy as np
+
+from . import exact
+from .errors import InputError
+from .margins import required_disk_radius
+from .model import DesignModel, Gains, Plant
+from .problem import Requirements
+from .verify import FAIL, INCONCLUSIVE, PASS, Check, json_safe
+
+VELOCITY_ESTIMATORS = ("backward", "tustin", "filtered")
+MAX_SAMPLE_RATE_HZ = 1e6  # beyond a real-time loop; also keeps z-polynomials well conditioned
+MIN_SAMPLE_RATE_HZ = 1.0
+MAX_DELAY_SAMPLES = 50  # d + T fs: the z-polynomials' degree grows with it (exact tests)
+LOOPS = ("denominator", "numerator", "joint")
+
+
+@dataclass(frozen=True)
+class SampledDesign:
+    """The digital controller's timing and velocity estimator.
+
+    sample_rate_hz : loop rate fs [Hz].
+    compute_delay_samples : d, samples from sampling to the torque update (real, >= 0).
+    velocity : ``backward`` ``(1 - z^-1)/Ts``, ``tustin`` ``(2/Ts)(z - 1)/(z + 1)``, or
+        ``filtered`` (Tustin of ``wf s / (s + wf)``, the design model's filtered derivative).
+    delay_s : transport delay T [s] on top of the computation delay.
+    filter_cutoff_rad_s : wf [rad/s] for ``filtered`` (required there, refused otherwise).
+    """
+
+    sample_rate_hz: float
+    compute_delay_samples: float = 1.0
+    velocity: str = "backward"
+    delay_s: float = 0.0
+    filter_cutoff_rad_s: float | None = None
+
+    def __post_init__(self):
+        fs, d = self.sample_rate_hz, self.compute_delay_samples
+        if not (math.isfinite(fs) and MIN_SAMPLE_RATE_HZ <= fs <= MAX_SAMPLE_RATE_HZ):
+            raise InputError(f"sample rate {fs!r} Hz must lie in [{MIN_SAMPLE_RATE_HZ:g} Hz, "
+                             f"{MAX_SAMPLE_RATE_HZ:g} Hz]")
+        if not (math.isfinite(d) and d >= 0):
+            raise InputError(f"computation delay {d!r} samples must be non-negative and finite")
+        if not (math.isfinite(self.delay_s) and self.delay_s >= 0):
+            raise InputError(f"delay {self.delay_s!r} s must be non-negative and finite")
+        if self.delay_samples > MAX_DELAY_SAMPLES:
+            raise InputError(f"computation plus transport delay is {self.delay_samples:.4g} "
+                             f"samples at {fs:g} Hz; at most {MAX_DELAY_SAMPLES} are supported")
+        if self.velocity not in VELOCITY_ESTIMATORS:
+            raise InputError(f"unknown velocity estimator {self.velocity!r}: use one of "
+                             f"{', '.join(VELOCITY_ESTIMATORS)}")
+        wf = self.filter_cutoff_rad_s
+        if self.velocity == "filtered":
+            if wf is None:
+                raise InputError("velocity estimator 'filtered' needs a filter cutoff "
+                                 "(--filter 200Hz)")
+            if not (math.isfinite(wf) and wf > 0):
+                raise InputError(f"filter cutoff {wf!r} rad/s must be positive")
+            if wf / (2 * math.pi) >= fs / 2:
+                raise InputError(f"sample rate {fs:g} Hz must exceed twice the filter cutoff "
+                                 f"{wf / (2 * math.pi):.6g} Hz")
+        elif wf is not None:
+            raise InputError(f"velocity estimator {self.velocity!r} has no filter; a filter "
+                             "cutoff needs --velocity filtered")
+
+    @property
+    def sample_period_s(self) -> float:
+        return 1.0 / self.sample_rate_hz
+
+    @property
+    def delay_samples(self) -> float:
+        """Total delay ``d + T fs`` from sampling to the torque update [samples]."""
+        return self.compute_delay_samples + self.delay_s * self.sample_rate_hz
+
+    @property
+    def equivalent_delay_s(self) -> float:
+        """Continuous equivalent of hold and computation, ``T + (d + 1/2) Ts`` [s]."""
+        return self.delay_s + (self.compute_delay_samples + 0.5) * self.sample_period_s
+
+    def continuous_equivalent(self) -> DesignModel:
+        """The design model (eqs. 4-6) with the equivalent delay: an approximation."""
+        return DesignModel(self.equivalent_delay_s, self.filter_cutoff_rad_s)
+
+
+def sampled_design(sample_rate_hz: float, compute_delay_samples: float = 1.0,
+                   velocity: str | None = None, design: DesignModel | None = None
+                   ) -> SampledDesign:
+    """A :class:`SampledDesign` on top of a continuous design model (its delay and filter).
+
+    ``velocity`` defaults to ``filtered`` when the design model has a filter cutoff,
+    else ``backward``.
+    """
+    design = design or DesignModel()
+    wf = design.filter_cutoff_rad_s
+    if velocity is None:
+        velocity = "backward" if wf is None else "filtered"
+    return SampledDesign(sample_rate_hz, compute_delay_samples, velocity, design.delay_s, wf)
+
+
+# ---------------------------------------------------------------- the discrete controller
+
+
+@dataclass(frozen=True)
+class VelocityEstimator:
+    """``v[k] = sum_i b[i] th[k-i] - sum_{i>=1} a[i] v[k-i]`` (``a[0] = 1``).
+
+    That is ``E(z) = b(z) / a(z)`` in powers of ``z^-1``; ``b`` in 1/s.
+    """
+
+    b: tuple[float, ...]
+    a: tuple[float, ...]
+
+
+def velocity_estimator(sampled: SampledDesign) -> VelocityEstimator:
+    """Difference-equation coefficients of the velocity estimator the firmware runs."""
+    Ts = sampled.sample_period_s
+    if sampled.velocity == "backward":
+        return VelocityEstimator((1 / Ts, -1 / Ts), (1.0,))
+    if sampled.velocity == "tustin":
+        return VelocityEstimator((2 / Ts, -2 / Ts), (1.0, 1.0))
+    from scipy.signal import bilinear
+
+    wf = sampled.filter_cutoff_rad_s
+    b, a = bilinear([wf, 0.0], [1.0, wf], fs=sampled.sample_rate_hz)
+    return VelocityEstimator((float(b[0] / a[0]), float(b[1] / a[0])), (1.0, float(a[1] / a[0])))
+
+
+def controller_step(gains: Gains, estimator: VelocityEstimator, theta_m, theta_s):
+    """The firmware's torque sequence ``u[k]`` for recorded samples ``th_m[k]``, ``th_s[k]``
+    (zero initial state): the reference the exported C code is tested against."""
+    from scipy.signal import lfilter
+
+    theta_m, theta_s = np.asarray(theta_m, float), np.asarray(theta_s, float)
+    v_m = lfilter(estimator.b, estimator.a, theta_m)
+    v_s = lfilter(estimator.b, estimator.a, theta_s)
+    return -(gains.K1 * theta_m + gains.B1 * v_m) + gains.K2 * theta_s + gains.B2 * v_s
+
+
+# ---------------------------------------------------------------- plant, exact ZOH
+
+
+def _plant_model(plant: Plant, loop: str):
+    """Continuous ``(A, B, C_m, C_s, det(sI - A))`` of one loop; ``C_s = 0`` when ``th_s``
+    is an input (joint free, no inertia: the spring torque enters from outside)."""
+    Jm, Bm, Ks, Jj = plant.Jm, plant.Bm, plant.Ks, plant.Jj
+    if loop == "denominator":  # Jm th_m'' = u - Bm th_m' (+ tau_s, exogenous)
+        A = np.array([[0.0, 1.0], [0.0, -Bm / Jm]])
+        return A, np.array([0.0, 1 / Jm]), np.array([1.0, 0.0]), np.zeros(2), [Jm, Bm, 0.0]
+    if loop == "numerator":  # joint clamped: th_s = -th_m
+        A = np.array([[0.0, 1.0], [-Ks / Jm, -Bm / Jm]])
+        return (A, np.array([0.0, 1 / Jm]), np.array([1.0, 0.0]), np.array([-1.0, 0.0]),
+                [Jm, Bm, Ks])
+    # joint free with inertia Jj: states th_m, th_m', th_j, th_j'; th_s = th_j - th_m
+    A = np.array([[0.0, 1.0, 0.0, 0.0],
+                  [-Ks / Jm, -Bm / Jm, Ks / Jm, 0.0],
+                  [0.0, 0.0, 0.0, 1.0],
+                  [Ks / Jj, 0.0, -Ks / Jj, 0.0]])
+    characteristic = [Jm * Jj, Bm * Jj, Ks * (Jm + Jj), Bm * Ks, 0.0]
+    return (A, np.array([0.0, 1 / Jm, 0.0, 0.0]), np.array([1.0, 0.0, 0.0, 0.0]),
+            np.array([-1.0, 0.0, 1.0, 0.0]), characteristic)
+
+
+def _held_input(A: np.ndarray, B: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
+    """``(e^{A h}, int_0^h e^{A s} ds B)`` from one matrix exponential (Van Loan)."""
+    from scipy.linalg import expm
+
+    n = len(A)
+    block = np.zeros((n + 1, n + 1))
+    block[:n, :n], block[:n, n] = A * h, B * h
+    result = expm(block)
+    return result[:n, :n], result[:n, n]
+
+
+def _split_delay(sampled: SampledDesign) -> tuple[int, float]:
+    """``tau = n Ts + delta`` with ``0 <= delta < Ts`` (a whole number snaps to delta = 0)."""
+    samples = sampled.delay_samples
+    whole = round(samples)
+    n = whole if abs(samples - whole) <= 1e-9 * max(1.0, samples) else math.floor(samples)
+    return n, max(samples - n, 0.0) * sampled.sample_period_s
+
+
+@dataclass(frozen=True)
+class PulseTransfer:
+    """ZOH pulse transfer functions of one loop, ``G_m = num_m / den``, ``G_s = num_s / den``,
+    polynomials in ``z`` (highest power first) with
+    ``den = (z - 1)^integrators * stable_part * z^(delay_order)``."""
+
+    num_m: np.ndarray
+    num_s: np.ndarray
+    stable_part: np.ndarray
+    integrators: int
+    delay_order: int
+
+    def denominator(self) -> flint.fmpq_poly:
+        """``den`` in rationals, the integrators exactly on ``z = 1``."""
+        return (flint.fmpq_poly([-1, 1]) ** self.integrators
+                * exact.rational_poly(list(self.stable_part))
+                * flint.fmpq_poly([0] * self.delay_order + [1]))
+
+
+def _markov_numerator(Phi, gamma, C, den_phi) -> np.ndarray:
+    """Numerator of ``C (zI - Phi)^{-1} gamma`` over ``det(zI - Phi)`` from Markov parameters."""
+    m = len(den_phi) - 1
+    markov, power = [], gamma.copy()
+    for _ in range(m):
+        markov.append(float(C @ power))
+        power = Phi @ power
+    return np.array([sum(den_phi[i] * markov[j - i - 1] for i in range(j))
+                     for j in range(1, m + 1)])
+
+
+def pulse_transfer(plant: Plant, sampled: SampledDesign, loop: str) -> PulseTransfer:
+    """Exact ZOH discretisation with the delay ``tau = d Ts + T`` (module docstring).
+
+    ``det(zI - Phi)`` has the roots ``e^{lambda Ts}`` of the continuous poles, with
+    ``(z - 1)^k`` exact for the ``k`` poles at ``s = 0`` (the integrators stay on ``z = 1``).
+    """
+    A, B, C_m, C_s, characteristic = _plant_model(plant, loop)
+    Ts = sampled.sample_period_s
+    n, delta = _split_delay(sampled)
+    Phi, _ = _held_input(A, B, Ts)
+    late, gamma0 = _held_input(A, B, Ts - delta)
+    _, early = _held_input(A, B, delta)
+    gamma1 = late @ early
+    characteristic = np.trim_zeros(np.asarray(characteristic, float), "b")
+    integrators = len(A) - (len(characteristic) - 1)
+    stable_part = np.real(np.poly(np.exp(np.roots(characteristic) * Ts)))
+    den_phi = np.polymul(stable_part, np.poly(np.ones(integrators)))
+
+    def numerator(C):
+        high = _markov_numerator(Phi, gamma0, C, den_phi)
+        low = _markov_numerator(Phi, gamma1, C, den_phi)
+        return np.polyadd(np.polymul(high, [1.0, 0.0]), low)
+
+    return PulseTransfer(numerator(C_m), numerator(C_s), stable_part, integrators, n + 1)
+
+
+# ---------------------------------------------------------------- loops and polynomials
+
+
+@dataclass(frozen=True)
+class DiscreteLoop:
+    """``L(z) = num(z) / den(z)`` broken at the motor torque; ``1 + L = 0`` is
+    ``characteristic = den + num = 0``. Rational coefficients, highest power first."""
+
+    name: str
+    num: flint.fmpq_poly
+    den: flint.fmpq_poly
+    sample_period_s: float
+
+    @property
+    def characteristic(self) -> flint.fmpq_poly:
+        return self.den + self.num
+
+    def __call__(self, z):
+        z = np.asarray(z, dtype=complex)
+        return _evaluate(self.num, z) / _evaluate(self.den, z)
+
+
+def _evaluate(poly: flint.fmpq_poly, z):
+    return np.polyval([exact.to_float(c) for c in reversed(poly.coeffs())] or [0.0], z)
+
+
+def _rational_poly_z(coefficients) -> flint.fmpq_poly:
+    return exact.rational_poly(list(coefficients))
+
+
+def discrete_loops(plant: Plant, gains: Gains, sampled: SampledDesign) -> dict[str, DiscreteLoop]:
+    """The digital loops: ``L = [(K1 a + B1 b) G_m - (K2 a + B2 b) G_s]`` with ``E = b/a``.
+
+    ``denominator`` (joint free, ``th_s`` exogenous) is the digital ``L1`` (eq. 17),
+    ``numerator`` (joint clamped, ``th_s = -th_m``) the digital ``L2``, ``joint`` the whole
+    loop with the modelled joint inertia; their characteristic polynomials are the
+    ``z``-domain counterparts of ``D_d``, ``N_d`` and ``Ks D_d + Jj s^2 N_d`` (THEORY.md §2).
+    """
+    estimator = velocity_estimator(sampled)
+    width = max(len(estimator.a), len(estimator.b))
+    a = _rational_poly_z(list(estimator.a) + [0.0] * (width - len(estimator.a)))
+    b = _rational_poly_z(list(estimator.b) + [0.0] * (width - len(estimator.b)))
+    K1, B1, K2, B2 = exact.to_rational([gains.K1, gains.B1, gains.K2, gains.B2])
+    loops = {}
+    for name in LOOPS:
+        pulse = pulse_transfer(plant, sampled, name)
+        num_m, num_s = _rational_poly_z(pulse.num_m), _rational_poly_z(pulse.num_s)
+        num = (K1 * a + B1 * b) * num_m - (K2 * a + B2 * b) * num_s
+        loops[name] = DiscreteLoop(name, num, a * pulse.denominator(), sampled.sample_period_s)
+    return loops
+
+
+# ---------------------------------------------------------------- exact unit-circle margins
+
+
+def _chebyshev(kind: int, degree: int) -> list[flint.fmpq_poly]:
+    """``T_0..T_degree`` (kind 1) or ``U_0..U_degree`` (kind 2) as polynomials in ``x``."""
+    x = flint.fmpq_poly([0, 1])
+    polys = [flint.fmpq_poly([1]), kind * x]
+    while len(polys) <= degree:
+        polys.append(2 * x * polys[-1] - polys[-2])
+    return polys[:degree + 1]
+
+
+def squared_magnitude(poly: flint.fmpq_poly) -> flint.fmpq_poly:
+    """``R(x)`` with ``R(cos θ) = |poly(e^{jθ})|^2``, exactly (autocorrelation in ``T_k``)."""
+    c = poly.coeffs()
+    m = len(c)
+    T = _chebyshev(1, max(m - 1, 1))
+    result = flint.fmpq_poly([0])
+    for k in range(m):
+        r = sum((c[i] * c[i + k] for i in range(m - k)), flint.fmpq(0))
+        result += (r if k == 0 else 2 * r) * T[k]
+    return result
+
+
+def cross_imaginary(num: flint.fmpq_poly, den: flint.fmpq_poly) -> flint.fmpq_poly:
+    """``S(x)`` with ``Im(num(e^{jθ}) conj den(e^{jθ})) = sin θ S(cos θ)``, exactly."""
+    n, d = num.coeffs(), den.coeffs()
+    top = len(n) + len(d)
+    U = _chebyshev(2, max(top, 1))
+    result = flint.fmpq_poly([0])
+    for i, ni in enumerate(n):
+        for j, dj in enumerate(d):
+            k = i - j  # e^{j k θ}: Im = sin(k θ) = sin θ U_{k-1}(cos θ)
+            if k > 0:
+                result += ni * dj * U[k - 1]
+            elif k < 0:
+                result -= ni * dj * U[-k - 1]
+    return result
+
+
+def _roots_in_unit_interval(poly: flint.fmpq_poly) -> list[flint.arb]:
+    """Certified enclosures of the distinct real roots of ``poly`` in ``(-1, 1)``."""
+    if poly.is_zero() or poly.degree() < 1:
+        return []
+    squarefree = poly / poly.gcd(poly.derivative())
+    integer = flint.fmpz_poly([int(c * squarefree.denom()) for c in squarefree.coeffs()])
+    roots = []
+    for root, _multiplicity in integer.complex_roots():
+        if root.imag == 0 and root.real > -1 and root.real < 1:
+            roots.append(root.real)
+        elif root.imag == 0 and root.real.overlaps(flint.arb(1)) and root.real != 1:
+            raise ArithmeticError("a root could not be separated from x = 1")
+        elif root.imag == 0 and root.real.overlaps(flint.arb(-1)) and root.real != -1:
+            raise ArithmeticError("a root could not be separated from x = -1")
+    return roots
+
+
+def _arb_value(poly: flint.fmpq_poly, x) -> flint.arb:
+    value = flint.arb(0)
+    for c in reversed(poly.coeffs()):
+        value = value * x + flint.arb(c)
+    return value
+
+
+@dataclass(frozen=True)
+class DiscreteMargins:
+    """Margins of a digital loop on the unit circle; frequencies in rad/s (``θ / Ts``).
+
+    Infinite values mean "no such crossover". ``disk`` is exact up to the root
+    enclosures (its stationary points are roots of a polynomial in ``cos θ``).
+    """
+
+    disk: float
+    disk_at_rad_s: float
+    phase_deg: float
+    crossover_rad_s: float
+    gain_db: float
+    phase_crossover_rad_s: float
+    delay_margin_s: float
+
+
+def discrete_margins(loop: DiscreteLoop) -> DiscreteMargins:
+    """Disk ``min_θ |1 + L(e^{jθ})|``, PM, GM and delay margin of ``loop``, exactly in ``cos θ``.
+
+    ``|1 + L|^2 = R_p / R_a`` (``p`` the characteristic polynomial, ``a`` the loop's
+    denominator); its extremes on ``[0, π]`` are at ``θ = 0, π`` or at roots of
+    ``R_p' R_a - R_p R_a'`` in ``(-1, 1)``. Gain crossovers are roots of ``R_n - R_a``,
+    phase crossovers roots of ``S`` (:func:`cross_imaginary`) and ``θ = 0, π``.
+    The delay margin ``min_c PM_c / w_c`` is exact for an extra delay of whole samples.
+    """
+    return exact.with_rising_precision(lambda: _discrete_margins(loop))
+
+
+def _discrete_margins(loop: DiscreteLoop) -> DiscreteMargins:
+    Ts = loop.sample_period_s
+    R_p, R_a, R_n = (squared_magnitude(p) for p in (loop.characteristic, loop.den, loop.num))
+    stationary = R_p.derivative() * R_a - R_p * R_a.derivative()
+    candidates = [*_roots_in_unit_interval(stationary), flint.arb(1), flint.arb(-1)]
+    disk_sq, disk_x = math.inf, math.nan
+    for x in candidates:
+        denominator = _arb_value(R_a, x)
+        if denominator.overlaps(flint.arb(0)):
+            if _arb_value(R_p, x) > 0 and not denominator < 0:
+                continue  # a pole of L on the circle, |1 + L| -> infinity there
+            raise ArithmeticError("|1 + L| undecided at a pole of L on the unit circle")
+        ratio = _arb_value(R_p, x) / denominator
+        if not ratio.rad() <= 1e-9 * abs(ratio.mid()) + 1e-300:
+            raise ArithmeticError("|1 + L|^2 not resolved at this precision")
+        value = float(ratio.mid())
+        if value < disk_sq:
+            disk_sq, disk_x = value, float(x.mid())
+
+    def frequency(x: float) -> float:
+        return math.acos(min(1.0, max(-1.0, x))) / Ts
+
+    phase_margins = []
+    for x in _roots_in_unit_interval(R_n - R_a):
+        w = frequency(float(x.mid()))
+        value = complex(loop(np.exp(1j * w * Ts)))
+        phase_margins.append((float(np.angle(-value)), w))
+    if phase_margins:
+        pm, w_c = min(phase_margins)
+        delay_margin = min(max(p, 0.0) / w for p, w in phase_margins)
+    else:
+        pm, w_c, delay_margin = math.inf, math.nan, math.inf
+    gain_margins = []
+    for x in [*_roots_in_unit_interval(cross_imaginary(loop.num, loop.den)), flint.arb(1),
+              flint.arb(-1)]:
+        if _arb_value(R_a, x).overlaps(flint.arb(0)):
+            continue
+        w = frequency(float(x.mid()))
+        value = complex(loop(np.exp(1j * w * Ts)))
+        if value.real < 0 and abs(value) < 1:
+            gain_margins.append((-20 * math.log10(abs(value)), w))
+    gm, w_p = min(gain_margins) if gain_margins else (math.inf, math.nan)
+    return DiscreteMargins(math.sqrt(max(disk_sq, 0.0)), frequency(disk_x), math.degrees(pm),
+                           w_c, gm, w_p, delay_margin)
+
+
+# ---------------------------------------------------------------- the digital verdict
+
+
+@dataclass
+class DigitalVerdict:
+    """The digital verifier's answer (see :func:`verify_digital`)."""
+
+    sampled: SampledDesign
+    checks: list[Check]
+    data: dict
+    seconds: float = 0.0
+    loops: dict = field(default_factory=dict, repr=False)
+
+    @property
+    def verified(self) -> bool:
+        return all(c.status == PASS for c in self.checks if c.required)
+
+    @property
+    def status(self) -> str:
+        required = [c.status for c in self.checks if c.required]
+        if all(s == PASS for s in required):
+            return "verified"
+        return "not verified" if FAIL in required else "inconclusive"
+
+    def failed(self) -> list[Check]:
+        return [c for c in self.checks if c.required and c.status != PASS]
+
+    def to_dict(self) -> dict:
+        s = self.sampled
+        return json_safe({
+            "verified": self.verified, "status": self.status,
+            "sampled_design": {"sample_rate_hz": s.sample_rate_hz,
+                               "sample_period_s": s.sample_period_s,
+                               "compute_delay_samples": s.compute_delay_samples,
+                               "velocity": s.velocity, "delay_s": s.delay_s,
+                               "filter_cutoff_rad_s": s.filter_cutoff_rad_s,
+                               "equivalent_delay_s": s.equivalent_delay_s},
+            **self.data,
+            "checks": [{"name": c.name, "status": c.status, "required": c.required,
+                        "method": c.method, "measured": c.measured, "limit": c.limit,
+                        **c.details} for c in self.checks],
+            "verify_seconds": self.seconds,
+        })
+
+
+def _status(ok: bool | None) -> str:
+    return INCONCLUSIVE if ok is None else (PASS if ok else FAIL)
+
+
+def hold_magnitude_error(omega_rad_s: float, sample_period_s: float) -> float:
+    """``1 - sinc(w Ts / 2)``: the ZOH's gain error left out by the equivalent delay."""
+    half = omega_rad_s * sample_period_s / 2
+    return 0.0 if half == 0 or not math.isfinite(half) else 1 - math.sin(half) / half
+
+
+def verify_digital(plant: Plant, gains: Gains, sampled: SampledDesign,
+                   requirements: Requirements | None = None) -> DigitalVerdict:
+    """Verify a gain set as the firmware runs it (module docstring).
+
+    Checks: the three characteristic polynomials in ``z`` Schur stable (exact
+    Schur–Cohn); ``min|1 + L|`` of the digital ``L1``, ``L2`` against the phase-margin
+    disk (exact on the unit circle); the design-model joint-port ψ at the equivalent
+    delay (an approximation; required with the ``design`` certificate); informational:
+    the continuous margins at the equivalent delay and their distance from the exact
+    digital ones, the hold's gain error at the crossovers. A required joint-loop margin
+    (``--joint-margin``) is not available for the digital loop and is reported
+    inconclusive.
+    """
+    from .margins import loop_margins
+    from .model import margin_loops
+    from .relaxed_phase import design_psi_required
+
+    requirements = requirements or Requirements()
+    start = time.perf_counter()
+    checks: list[Check] = []
+    data: dict = {}
+    loops = discrete_loops(plant, gains, sampled)
+    Ts = sampled.sample_period_s
+
+    stability = {}
+    for name, loop in loops.items():
+        coefficients = list(reversed(loop.characteristic.coeffs()))
+        try:
+            result = exact.schur_cohn(coefficients)
+            outside = result.outside_roots
+        except ValueError:
+            result, outside = None, None
+        roots = np.roots([exact.to_float(c) for c in coefficients])
+        radius = float(np.max(np.abs(roots))) if roots.size else 0.0
+        s_roots = np.log(roots[np.abs(roots) > 0].astype(complex)) / Ts
+        nonzero = s_roots[np.abs(s_roots) > 0]
+        zeta = float(np.min(-nonzero.real / np.abs(nonzero))) if nonzero.size else math.nan
+        stability[name] = {"degree": len(coefficients) - 1, "roots_outside": outside,
+                           "schur": bool(result and result.schur), "spectral_radius": radius,
+                           "least_damping_ratio": zeta}
+        checks.append(Check(
+            f"digital {name} Schur stable", _status(None if outside is None else outside == 0),
+            True, "exact Schur–Cohn",
+            f"{outside if outside is not None else '?'} outside |z| = 1, max |z| {radius:.6f}, "
+            f"min zeta {zeta:.3g}", "0"))
+    data["stability"] = stability
+
+    alpha = required_disk_radius(math.radians(requirements.phase_margin_deg))
+    margins, equivalent = {}, {}
+    continuous = margin_loops(plant, gains, sampled.continuous_equivalent())
+    for label, name in (("L1", "denominator"), ("L2", "numerator")):
+        m = discrete_margins(loops[name])
+        c = loop_margins(continuous[label])
+        margins[label] = {"disk": m.disk, "disk_at_rad_s": m.disk_at_rad_s,
+                          "phase_deg": m.phase_deg, "gain_db": m.gain_db,
+                          "crossover_rad_s": m.crossover_rad_s,
+                          "phase_crossover_rad_s": m.phase_crossover_rad_s,
+                          "delay_margin_s": m.delay_margin_s}
+        equivalent[label] = {"disk": c.disk, "phase_deg": c.phase_deg,
+                             "disk_error": c.disk - m.disk,
+                             "hold_gain_error_at_crossover": hold_magnitude_error(
+                                 m.crossover_rad_s, Ts)}
+        checks.append(Check(
+            f"digital margin {label}: min |1 + {label}(z)|", _status(m.disk >= alpha), True,
+            "exact on |z| = 1", f"{m.disk:.4f} at {m.disk_at_rad_s:.5g} rad/s",
+            f">= {alpha:.4f} (PM {requirements.phase_margin_deg:g} deg)"))
+    data["margins"] = margins
+    data["equivalent_delay"] = {"delay_s": sampled.equivalent_delay_s, "loops": equivalent}
+
+    joint_required = requirements.joint_margin > 0
+    checks.append(Check("digital joint loop margin", INCONCLUSIVE if joint_required else PASS,
+                        joint_required, "not available digitally",
+                        "not computed for the digital loop",
+                        f">= {requirements.joint_margin:.4f}" if joint_required
+                        else "not required"))
+
+    dphase = design_psi_required(plant, gains, sampled.continuous_equivalent())
+    psi = requirements.psi_rad
+    tolerance = 1e-9
+    ok = (True if dphase.psi_required <= psi - tolerance else
+          False if dphase.psi_required > psi + tolerance else None)
+    data["design_equivalent"] = {"psi_required": dphase.psi_required,
+                                 "worst_rad_s": dphase.worst_rad_s,
+                                 "approximation": "ZOH + computation as the delay "
+                                                  "T + (d + 1/2) Ts"}
+    checks.append(Check(
+        "joint port ψ at the equivalent delay (approximation)", _status(ok),
+        requirements.certificate == "design", "approximation: grid+tail",
+        f"needs ψ >= {dphase.psi_required:.4g} rad at {dphase.worst_rad_s:.5g} rad/s "
+        f"(T_eq {sampled.equivalent_delay_s * 1e3:.4g} ms)", f"ψ = {psi:.4g} rad"))
+    return DigitalVerdict(sampled, checks, data, time.perf_counter() - start, loops)
