@@ -93,6 +93,39 @@ def _parse_joint_margin(text: str, flag: str) -> float:
     return Requirements(joint_margin=value).joint_margin  # the range check
 
 
+def resolve_sampled(args, problem, design):
+    """The digital controller (``--sample-rate`` etc. over ``[design]``), or None."""
+    from .digital import sampled_design
+    from .units import parse_rate_hz
+
+    stored = problem.digital or {}
+    rate = stored.get("sample_rate_hz")
+    if args.sample_rate is not None:
+        rate = parse_rate_hz(args.sample_rate, "--sample-rate")
+    if rate is None:
+        if args.compute_delay is not None or args.velocity is not None:
+            raise InputError("--compute-delay and --velocity need --sample-rate (e.g. 1kHz)")
+        return None
+    samples = stored.get("compute_delay_samples", 1.0)
+    if args.compute_delay is not None:
+        try:
+            samples = float(args.compute_delay)
+        except ValueError:
+            raise InputError(f"--compute-delay {args.compute_delay!r}: not a number of samples "
+                             "(e.g. 1 or 0.5)") from None
+    velocity = args.velocity or (stored.get("velocity") if args.filter is None else None)
+    return sampled_design(rate, samples, velocity, design)
+
+
+def _add_digital(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--sample-rate", help="digital loop rate, e.g. 1kHz (a bare number is "
+                                              "Hz): adds the exact sampled-data verdict")
+    parser.add_argument("--compute-delay", help="samples from sampling to the torque update "
+                                                "(fractional allowed; default 1)")
+    parser.add_argument("--velocity", help="velocity estimator: backward | tustin | filtered "
+                                           "(default backward, filtered with --filter)")
+
+
 def _add_common(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("problem", nargs="?", default=None,
                         help="problem file (.toml) or result file (.json); default: the "
@@ -124,12 +157,23 @@ def cmd_verify(args) -> int:
         raise InputError(f"{problem.source}: has no [gains]; give --gains K1=...,B1=...,K2=...,"
                          "B2=...")
     gains = problem.gains if args.gains is None else _parse_gains(args.gains, problem.gains)
+    sampled = resolve_sampled(args, problem, design)
     verdict = verify(problem.plant, gains, design, requirements)
+    digital = None
+    if sampled is not None:
+        from .digital import verify_digital
+
+        digital = verify_digital(problem.plant, gains, sampled, requirements)
     if args.json:
-        _print_json({"problem": problem.name, **verdict.to_dict()})
+        extra = {} if digital is None else {"digital": digital.to_dict()}
+        _print_json({"problem": problem.name, **verdict.to_dict(), **extra})
     else:
         print(format_verdict(verdict, f"synth verify: {problem.source}"))
-    return 0 if verdict.verified else 1
+        if digital is not None:
+            from .report import format_digital
+
+            print("\n" + format_digital(verdict, digital))
+    return 0 if verdict.verified and (digital is None or digital.verified) else 1
 
 
 def cmd_optimize(args) -> int:
@@ -353,6 +397,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_common(verify)
     verify.add_argument("--gains", help="K1=...,B1=...,K2=...,B2=... in Nm/rad and Nm s/rad "
                                         "(default: the problem file's)")
+    _add_digital(verify)
     verify.set_defaults(handler=cmd_verify)
 
     optimize = commands.add_parser("optimize", help="maximise the stiffness, verified")

@@ -581,19 +581,20 @@ def verify_digital(plant: Plant, gains: Gains, sampled: SampledDesign,
                              "disk_error": c.disk - m.disk,
                              "hold_gain_error_at_crossover": hold_magnitude_error(
                                  m.crossover_rad_s, Ts)}
+        stable = stability[name]["roots_outside"] == 0
         checks.append(Check(
-            f"digital margin {label}: min |1 + {label}(z)|", _status(m.disk >= alpha), True,
-            "exact on |z| = 1", f"{m.disk:.4f} at {m.disk_at_rad_s:.5g} rad/s",
+            f"digital margin {label}: min |1 + {label}(z)|",
+            _status(m.disk >= alpha and stable), True, "exact on |z| = 1",
+            f"{m.disk:.4f} at {m.disk_at_rad_s:.5g} rad/s"
+            + ("" if stable else " (closed loop not stable: no margin)"),
             f">= {alpha:.4f} (PM {requirements.phase_margin_deg:g} deg)"))
     data["margins"] = margins
     data["equivalent_delay"] = {"delay_s": sampled.equivalent_delay_s, "loops": equivalent}
 
-    joint_required = requirements.joint_margin > 0
-    checks.append(Check("digital joint loop margin", INCONCLUSIVE if joint_required else PASS,
-                        joint_required, "not available digitally",
-                        "not computed for the digital loop",
-                        f">= {requirements.joint_margin:.4f}" if joint_required
-                        else "not required"))
+    if requirements.joint_margin > 0:
+        checks.append(Check("digital joint loop margin", INCONCLUSIVE, True,
+                            "not available digitally", "not computed for the digital loop",
+                            f">= {requirements.joint_margin:.4f}"))
 
     dphase = design_psi_required(plant, gains, sampled.continuous_equivalent())
     psi = requirements.psi_rad

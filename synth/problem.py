@@ -24,11 +24,15 @@ SCHEMA: dict[str, dict[str, str]] = {
               "Ks_nm_per_rad": "spring stiffness", "Jj_kg_m2": "joint inertia"},
     "gains": {"K1_nm_per_rad": "K1", "B1_nm_s_per_rad": "B1", "K2_nm_per_rad": "K2",
               "B2_nm_s_per_rad": "B2"},
-    "design": {"delay_s": "delay", "filter_cutoff_hz": "derivative-filter cutoff"},
+    "design": {"delay_s": "delay", "filter_cutoff_hz": "derivative-filter cutoff",
+               "sample_rate_hz": "digital loop rate", "compute_delay_samples":
+               "computation delay in samples", "velocity": "velocity estimator"},
     "requirements": {"psi_rad": "phase allowance psi", "phase_margin_deg": "phase margin",
                      "certificate": "certificate", "joint_margin": "joint-loop disk margin"},
 }
-OPTIONAL = {("design", "filter_cutoff_hz"), ("requirements", "certificate"),
+OPTIONAL = {("design", "filter_cutoff_hz"), ("design", "sample_rate_hz"),
+            ("design", "compute_delay_samples"), ("design", "velocity"),
+            ("requirements", "certificate"),
             ("requirements", "joint_margin"), ("gains", None)}
 MAX_JOINT_MARGIN = 0.9  # below the proven 0.99 bound outside the joint loop's grid
 TOP_LEVEL = {"name", "description", *SCHEMA}
@@ -75,6 +79,7 @@ class Problem:
     requirements: Requirements
     source: str
     text: str  # the file's bytes as text, for provenance hashes
+    digital: dict | None = None  # sample_rate_hz, compute_delay_samples, velocity (or None)
 
 
 def bundled_problem_path(name: str = "valkyrie"):
@@ -202,7 +207,33 @@ def parse_problem(data: dict, label: str = "<problem>", text: str = "") -> Probl
             joint_margin=value("requirements", "joint_margin"))).joint_margin
     requirements = Requirements(psi.psi_rad, margin.phase_margin_deg, str(certificate), joint)
     name = str(data.get("name", Path(label.split(" ")[0]).stem))
-    return Problem(name, plant, gains, design, requirements, label, text)
+    return Problem(name, plant, gains, design, requirements, label, text,
+                   _digital_settings(label, tables["design"], design))
+
+
+def _digital_settings(label: str, table: dict, design: DesignModel) -> dict | None:
+    """``[design] sample_rate_hz`` etc., validated by building the sampled design."""
+    from .digital import sampled_design
+
+    keys = ("compute_delay_samples", "velocity")
+    if "sample_rate_hz" not in table:
+        if any(key in table for key in keys):
+            raise InputError(f"{label}: [design] {' and '.join(k for k in keys if k in table)} "
+                             "needs sample_rate_hz")
+        return None
+    rate = _number(label, "design", "sample_rate_hz", table["sample_rate_hz"])
+    samples = (_number(label, "design", "compute_delay_samples", table["compute_delay_samples"])
+               if "compute_delay_samples" in table else 1.0)
+    velocity = table.get("velocity")
+    if velocity is not None and not isinstance(velocity, str):
+        raise InputError(f"{label}: [design] velocity = {velocity!r} must be a string")
+    try:
+        sampled = sampled_design(rate, samples, velocity, design)
+    except InputError as err:
+        raise InputError(f"{label}: [design]: {err}") from err
+    return {"sample_rate_hz": sampled.sample_rate_hz,
+            "compute_delay_samples": sampled.compute_delay_samples,
+            "velocity": sampled.velocity}
 
 
 def problem_from_result(data: dict, label: str, text: str = "") -> Problem:
@@ -223,4 +254,7 @@ def problem_from_result(data: dict, label: str, text: str = "") -> Problem:
     except InputError as err:
         raise InputError(f"{label}: {err}") from err
     name = str(data.get("problem", Path(label).stem))
-    return Problem(name, plant, gains, design, requirements, label, text)
+    sampled = (data.get("digital") or {}).get("sampled_design")
+    digital = None if not sampled else {key: sampled.get(key) for key in (
+        "sample_rate_hz", "compute_delay_samples", "velocity")}
+    return Problem(name, plant, gains, design, requirements, label, text, digital)

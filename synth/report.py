@@ -69,3 +69,34 @@ def _num(value: float, spec: str) -> str:
 
 def format_verdict(verdict, title: str) -> str:
     return f"{title}\n\n{format_setup(verdict)}\n\n{format_checks(verdict)}"
+
+
+def format_digital(continuous, digital) -> str:
+    """The digital verdict beside the continuous one: setup, checks, margins side by side."""
+    s = digital.sampled
+    delay = f" + transport {s.delay_s * 1e3:g} ms" if s.delay_s else ""
+    setup = (f"digital  {s.sample_rate_hz:g} Hz (Ts {s.sample_period_s * 1e3:g} ms), ZOH, "
+             f"{s.compute_delay_samples:g} sample(s) computation delay{delay}, velocity "
+             f"{s.velocity}; equivalent delay T + (d + 1/2) Ts = "
+             f"{s.equivalent_delay_s * 1e3:.4g} ms")
+    rows = [["status", "req", "check", "measured", "limit", "method"]]
+    for c in digital.checks:
+        rows.append([c.status.upper() if c.required and c.status != "pass" else c.status,
+                     "yes" if c.required else "-", c.name, c.measured, c.limit, c.method])
+    side = [["loop", "min|1+L| cont.", "min|1+L| digital", "PM cont. [deg]",
+             "PM digital [deg]", "GM digital [dB]", "crossover digital [rad/s]",
+             "eq.-delay disk error"]]
+    for name, m in digital.data["margins"].items():
+        c = continuous.data["margins"][name]
+        eq = digital.data["equivalent_delay"]["loops"][name]
+        side.append([name, f"{c['disk']:.4f}", f"{m['disk']:.4f}", _num(c["phase_deg"], ".1f"),
+                     _num(m["phase_deg"], ".1f"), _num(m["gain_db"], ".1f"),
+                     _num(m["crossover_rad_s"], ".5g"), f"{eq['disk_error']:+.4f}"])
+    required = [c for c in digital.checks if c.required]
+    passed = sum(c.status == "pass" for c in required)
+    summary = (f"continuous {continuous.status.upper()}, digital {digital.status.upper()}: "
+               f"{passed} of {len(required)} required digital checks pass "
+               f"({digital.seconds:.2f} s). The ψ row uses the equivalent delay: an "
+               "approximation; the equivalent-delay disk error is (continuous at T_eq) - "
+               "(exact digital).")
+    return "\n\n".join([setup, _column_table(rows), _column_table(side), summary])

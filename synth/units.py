@@ -56,3 +56,19 @@ def parse_gain(text: str, what: str = "gain") -> float:
     if unit == "":
         return value
     raise InputError(f"unknown unit {unit!r} in {what} {text!r}: use dB or a bare factor")
+
+
+RATE_HZ = {"": 1.0, "hz": 1.0, "khz": 1e3, "rad/s": 1 / (2 * math.pi)}
+
+
+def parse_rate_hz(text: str, what: str = "sample rate") -> float:
+    """A sample rate in Hz from ``'1kHz'``, ``'500Hz'``, ``'6283rad/s'`` or ``'1000'``.
+
+    A bare number is Hz here (the SI unit of a rate, 1/s), not rad/s; ``1kHz`` gives
+    exactly 1000.0.
+    """
+    value, unit = _split(text, what)
+    key = unit.lower() if unit.lower() in ("hz", "khz") else unit
+    if key not in RATE_HZ:
+        raise InputError(f"unknown unit {unit!r} in {what} {text!r}: use one of Hz, kHz, rad/s")
+    return value * RATE_HZ[key]
