@@ -113,7 +113,8 @@ def resolve_sampled(args, problem, design):
         except ValueError:
             raise InputError(f"--compute-delay {args.compute_delay!r}: not a number of samples "
                              "(e.g. 1 or 0.5)") from None
-    velocity = args.velocity or (stored.get("velocity") if args.filter is None else None)
+    overridden = getattr(args, "filter", None) is not None  # a new filter: default estimator
+    velocity = args.velocity or (None if overridden else stored.get("velocity"))
     return sampled_design(rate, samples, velocity, design)
 
 
@@ -295,7 +296,6 @@ def cmd_sweep(args) -> int:
 def cmd_export(args) -> int:
     from .export import render, table_from_result
     from .files import write_atomic
-    from .units import parse_frequency
 
     _check_out(args.out, args.force, ("",), "--out")
     try:
@@ -308,12 +308,26 @@ def cmd_export(args) -> int:
     if not isinstance(data, dict):
         raise InputError(f"{args.result}: not a synth result file")
     metadata, rows = table_from_result(data, args.result)
-    rate = None
+    from .firmware import verified_controllers
+
+    results = [r for r in (data["points"] if "points" in data else [data]) if r.get("gains")]
+    sampled_for = None
     if args.sample_rate is not None:
-        rate = parse_frequency(args.sample_rate, "--sample-rate") / (2 * math.pi)
-        if rate <= 0:
-            raise InputError("--sample-rate must be positive, e.g. 1kHz")
-    write_atomic(args.out, render(args.format, metadata, rows, rate), args.force)
+        from .model import DesignModel
+        from .units import parse_time
+
+        transport = None if args.delay is None else parse_time(args.delay, "--delay")
+
+        def sampled_for(problem):
+            design = problem.design if transport is None else DesignModel(
+                transport, problem.design.filter_cutoff_rad_s)
+            return resolve_sampled(args, problem, design)
+    elif args.compute_delay is not None or args.velocity is not None or args.delay is not None:
+        raise InputError("--compute-delay, --velocity and --delay need --sample-rate")
+    for row, controller in zip(rows, verified_controllers(results, args.result, sampled_for),
+                               strict=True):
+        row["digital_controller"] = controller
+    write_atomic(args.out, render(args.format, metadata, rows), args.force)
     return 0
 
 
@@ -429,8 +443,9 @@ def build_parser() -> argparse.ArgumentParser:
     export.add_argument("--format", required=True,
                         choices=("csv", "json", "yaml", "c-header", "ros2"))
     export.add_argument("--out", required=True, help="file to write")
-    export.add_argument("--sample-rate", help="add Tustin derivative-filter coefficients, "
-                                              "e.g. 1kHz")
+    _add_digital(export)
+    export.add_argument("--delay", help="transport delay on top of the computation delay "
+                                        "(default: the result's design delay), e.g. 0")
     export.add_argument("--force", action="store_true", help="replace an existing file")
     export.set_defaults(handler=cmd_export)
 

@@ -58,25 +58,33 @@ def table_from_result(data: dict, label: str) -> tuple[dict, list[dict]]:
     return metadata, rows
 
 
-def tustin_filter(cutoff_rad_s: float | None, sample_rate_hz: float) -> dict | None:
-    """Discrete (Tustin) coefficients of the filtered derivative ``wf s / (s + wf)``:
-    ``y[k] = b0 u[k] + b1 u[k-1] - a1 y[k-1]``. None without a filter."""
-    if cutoff_rad_s is None:
-        return None
-    from scipy.signal import bilinear
-
-    b, a = bilinear([cutoff_rad_s, 0.0], [1.0, cutoff_rad_s], fs=sample_rate_hz)
-    return {"sample_rate_hz": sample_rate_hz, "b0": float(b[0] / a[0]), "b1": float(b[1] / a[0]),
-            "a1": float(a[1] / a[0])}
+DIGITAL_COLUMNS = ("sample_rate_hz", "compute_delay_samples", "transport_delay_s",
+                   "velocity", "estimator_b0", "estimator_b1", "estimator_a1")
 
 
-def render(fmt: str, metadata: dict, rows: list[dict], sample_rate_hz: float | None = None,
+def _digital_columns(rows: list[dict]) -> tuple[str, ...]:
+    """``digital_*`` columns when every row carries a verified digital controller."""
+    if not rows or not all(r.get("digital_controller") for r in rows):
+        return ()
+    return tuple(f"digital_{k}" for k in DIGITAL_COLUMNS)
+
+
+def _flat(rows: list[dict], digital: tuple[str, ...]) -> list[dict]:
+    """Rows with the controller's fields as ``digital_*`` cells (CSV, ROS 2)."""
+    if not digital:
+        return rows
+    return [{**r, **{f"digital_{k}": r["digital_controller"][k] for k in DIGITAL_COLUMNS}}
+            for r in rows]
+
+
+def render(fmt: str, metadata: dict, rows: list[dict],
            node: str = "sea_joint_controller") -> str:
-    """The file's text in ``fmt`` (one of :data:`FORMATS`)."""
-    if sample_rate_hz is not None:
-        for row in rows:
-            row["derivative_filter_tustin"] = tustin_filter(row["filter_cutoff_rad_s"],
-                                                            sample_rate_hz)
+    """The file's text in ``fmt`` (one of :data:`FORMATS`).
+
+    Rows with a ``digital_controller`` (:mod:`synth.firmware`: verified digitally) also
+    get its sample rate, delays and velocity-estimator coefficients (C: a step function).
+    """
+    digital = _digital_columns(rows)
     if fmt == "json":
         return json.dumps({"metadata": metadata, "designs": rows}, indent=2, sort_keys=True,
                           allow_nan=False) + "\n"
@@ -87,7 +95,10 @@ def render(fmt: str, metadata: dict, rows: list[dict], sample_rate_hz: float | N
     if fmt == "ros2":
         import yaml
 
+        rows = _flat(rows, digital)
         params = {c: [_number(r[c]) for r in rows] for c in COLUMNS if c != "verified"}
+        params.update({c: [r[c] if isinstance(r[c], str) else _number(r[c]) for r in rows]
+                       for c in digital})
         params["verified"] = [r["verified"] for r in rows]
         params["tool"] = metadata["tool"]
         params["problem_sha256"] = metadata["problem_sha256"] or ""
@@ -98,13 +109,13 @@ def render(fmt: str, metadata: dict, rows: list[dict], sample_rate_hz: float | N
             out.write(f"# {key}: {metadata[key]}\n")
         out.write("# plant: " + ", ".join(f"{k} = {v}" for k, v in metadata["plant"].items())
                   + "\n")
-        writer = csv.DictWriter(out, fieldnames=list(COLUMNS), extrasaction="ignore",
+        writer = csv.DictWriter(out, fieldnames=[*COLUMNS, *digital], extrasaction="ignore",
                                 lineterminator="\n")
         writer.writeheader()
-        writer.writerows(rows)
+        writer.writerows(_flat(rows, digital))
         return out.getvalue()
     if fmt == "c-header":
-        return _c_header(metadata, rows)
+        return _c_header(metadata, rows, bool(digital))
     raise InputError(f"unknown format {fmt!r}: use one of {', '.join(FORMATS)}")
 
 
@@ -118,7 +129,7 @@ def _c_double(value) -> str:
     return repr(float(value))
 
 
-def _c_header(metadata: dict, rows: list[dict]) -> str:
+def _c_header(metadata: dict, rows: list[dict], digital: bool) -> str:
     fields = [c for c in COLUMNS if c != "verified"]
     plant = ", ".join(f"{k} = {v}" for k, v in metadata["plant"].items())
     lines = [
@@ -140,25 +151,13 @@ def _c_header(metadata: dict, rows: list[dict]) -> str:
         values = ", ".join(_c_double(row[f]) for f in fields)
         lines.append(f"    {{{values}, {1 if row['verified'] else 0}}},")
     lines += ["};", ""]
-    tustin = [r.get("derivative_filter_tustin") for r in rows]
-    if any(tustin):
-        lines.append("/* Derivative filter wf s/(s + wf), Tustin: "
-                     "y[k] = b[0] u[k] + b[1] u[k-1] - a1 y[k-1] */")
-        lines.append("static const double synth_filter_b[SYNTH_DESIGN_COUNT][2] = {")
-        lines += [f"    {{{_c_double(t and t['b0'])}, {_c_double(t and t['b1'])}}},"
-                  for t in tustin]
-        lines.append("};")
-        lines.append("static const double synth_filter_a1[SYNTH_DESIGN_COUNT] = {")
-        lines += [f"    {_c_double(t and t['a1'])}," for t in tustin]
-        lines += ["};", ""]
+    if digital:
+        from .firmware import c_controller
+
+        lines += c_controller(rows, _c_double)
     lines += ["/* Accessor (keeps the tables referenced under -Wall). */",
               "static inline const synth_design_t *synth_design(int index)",
               "{", "    return (index >= 0 && index < SYNTH_DESIGN_COUNT) ? "
               "&synth_designs[index] : 0;", "}", ""]
-    if any(tustin):
-        lines += ["static inline double synth_filter_step(int index, double u, double u_prev,"
-                  " double y_prev)", "{",
-                  "    return synth_filter_b[index][0] * u + synth_filter_b[index][1] * u_prev"
-                  " - synth_filter_a1[index] * y_prev;", "}", ""]
     lines += ["#endif /* SYNTH_GAINS_H */", ""]
     return "\n".join(lines)

@@ -77,8 +77,7 @@ def result_file(tmp_path_factory):
 @pytest.mark.parametrize("fmt", ["csv", "json", "yaml", "c-header", "ros2"])
 def test_export_formats(fmt, result_file, tmp_path):
     out = tmp_path / f"gains.{fmt}"
-    assert main(["export", str(result_file), "--format", fmt, "--out", str(out),
-                 "--sample-rate", "1kHz"]) == 0
+    assert main(["export", str(result_file), "--format", fmt, "--out", str(out)]) == 0
     gains = json.loads(result_file.read_text())["gains"]
     text = out.read_text()
     if fmt == "json":
@@ -113,17 +112,6 @@ def test_export_is_deterministic_and_refuses_overwrite(result_file, tmp_path, ca
     assert first.read_bytes() == second.read_bytes()
     assert main(["export", str(result_file), "--format", "yaml", "--out", str(first)]) == 2
     assert "exists" in capsys.readouterr().err
-
-
-def test_tustin_coefficients_match_the_filter():
-    from synth.export import tustin_filter
-
-    wf, fs = 2 * math.pi * 200, 1000.0
-    c = tustin_filter(wf, fs)
-    z = np.exp(1j * 2 * math.pi * 10 / fs)  # 10 Hz: Tustin is accurate well below fs/2
-    discrete = (c["b0"] + c["b1"] / z) / (1 + c["a1"] / z)
-    s = 1j * 2 * math.pi * 10
-    assert_allclose(discrete, wf * s / (s + wf), rtol=2e-3)
 
 
 @pytest.mark.parametrize("suffix", ["png", "svg", "pdf"])

@@ -1,0 +1,115 @@
+"""The verified discrete controller for export: estimator coefficients, gains, timing.
+
+A digital controller is exported only when its sampled-data verdict
+(:func:`synth.digital.verify_digital`) is ``verified``: either the result file carries
+one (``synth optimize --sample-rate``, ``synth verify --sample-rate --json``) or
+``synth export --sample-rate`` verifies the result's gains at that rate first. A result
+verified only in continuous time gets its gain table, never a controller.
+"""
+
+from __future__ import annotations
+
+from .errors import InputError
+
+
+def controller_from_verdict(digital: dict) -> dict:
+    """The exported controller of a verified digital verdict (its ``to_dict()``)."""
+    from .digital import sampled_design, velocity_estimator
+    from .model import DesignModel
+
+    s = digital["sampled_design"]
+    sampled = sampled_design(s["sample_rate_hz"], s["compute_delay_samples"], s["velocity"],
+                             DesignModel(s["delay_s"], s["filter_cutoff_rad_s"]))
+    estimator = velocity_estimator(sampled)
+    a1 = estimator.a[1] if len(estimator.a) > 1 else 0.0
+    return {"sample_rate_hz": sampled.sample_rate_hz,
+            "sample_period_s": sampled.sample_period_s,
+            "compute_delay_samples": sampled.compute_delay_samples,
+            "transport_delay_s": sampled.delay_s, "velocity": sampled.velocity,
+            "filter_cutoff_rad_s": sampled.filter_cutoff_rad_s,
+            "equivalent_delay_s": sampled.equivalent_delay_s,
+            "estimator_b0": estimator.b[0], "estimator_b1": estimator.b[1],
+            "estimator_a1": a1, "digitally_verified": True}
+
+
+def verified_controllers(results: list[dict], label: str, sampled_for=None) -> list[dict | None]:
+    """One controller (or None: continuous only) per result with gains.
+
+    ``sampled_for(problem)`` gives the :class:`~synth.digital.SampledDesign` to verify a
+    result at (``synth export --sample-rate``); without it the stored digital verdicts
+    are used. Raises :class:`InputError` (nothing is exported) when a digital verdict
+    is not ``verified``.
+    """
+    from .digital import verify_digital
+    from .problem import problem_from_result
+
+    controllers = []
+    for index, result in enumerate(results):
+        where = f"{label}" + (f" design {index}" if len(results) > 1 else "")
+        if sampled_for is not None:
+            problem = problem_from_result(result, label)
+            sampled = sampled_for(problem)
+            verdict = verify_digital(problem.plant, problem.gains, sampled,
+                                     problem.requirements)
+            if not verdict.verified:
+                failed = "; ".join(f"{c.name}: {c.measured}" for c in verdict.failed())
+                raise InputError(f"{where}: not {verdict.status.replace('not ', '')} at "
+                                 f"{sampled.sample_rate_hz:g} Hz ({failed}); no digital "
+                                 "controller exported")
+            result["digital"] = verdict.to_dict()
+        digital = result.get("digital")
+        if digital is None:
+            controllers.append(None)
+        elif not digital.get("verified"):
+            raise InputError(f"{where}: its digital verdict is {digital.get('status')}; "
+                             "re-export with --sample-rate at a rate where it verifies")
+        else:
+            controllers.append(controller_from_verdict(digital))
+    return controllers
+
+
+CONTROLLER_FIELDS = ("sample_rate_hz", "sample_period_s", "compute_delay_samples",
+                     "transport_delay_s", "equivalent_delay_s", "K1", "B1", "K2", "B2",
+                     "estimator_b0", "estimator_b1", "estimator_a1")
+
+
+def c_controller(rows: list[dict], c_double) -> list[str]:
+    """C99 lines: the verified discrete controllers and their step function."""
+    lines = [
+        "/* Verified discrete controller (synth verify_digital): sample th_m, th_s at",
+        " * t = k Ts, then the same velocity estimator on both,",
+        " *   v[k] = b0 th[k] + b1 th[k-1] - a1 v[k-1],",
+        " *   u[k] = -(K1 th_m[k] + B1 v_m[k]) + K2 th_s[k] + B2 v_s[k]   [Nm],",
+        " * held (ZOH) from t = k Ts + compute_delay_samples Ts + transport_delay_s. The",
+        " * verdict holds only for this rate, delay and estimator. */",
+        "typedef struct {", *[f"    double {f};" for f in CONTROLLER_FIELDS],
+        "    const char *velocity;", "} synth_controller_t;", "",
+        "typedef struct { double th_m_prev, th_s_prev, v_m_prev, v_s_prev; } "
+        "synth_controller_state_t;", "",
+        "static const synth_controller_t synth_controllers[SYNTH_DESIGN_COUNT] = {",
+    ]
+    for row in rows:
+        c = row["digital_controller"]
+        gains = {"K1": row["K1_nm_per_rad"], "B1": row["B1_nm_s_per_rad"],
+                 "K2": row["K2_nm_per_rad"], "B2": row["B2_nm_s_per_rad"]}
+        values = ", ".join(c_double(gains[f] if f in gains else c[f]) for f in CONTROLLER_FIELDS)
+        lines.append(f"    {{{values}, \"{c['velocity']}\"}},")
+    lines += ["};", "",
+              "/* One controller period: the motor torque u[k] [Nm] from th_m[k], th_s[k] [rad].",
+              " * Start from a zeroed state. */",
+              "static inline double synth_controller_step(const synth_controller_t *c,",
+              "                                           synth_controller_state_t *s,",
+              "                                           double th_m, double th_s)",
+              "{",
+              "    double v_m = c->estimator_b0 * th_m + c->estimator_b1 * s->th_m_prev"
+              " - c->estimator_a1 * s->v_m_prev;",
+              "    double v_s = c->estimator_b0 * th_s + c->estimator_b1 * s->th_s_prev"
+              " - c->estimator_a1 * s->v_s_prev;",
+              "    s->th_m_prev = th_m; s->th_s_prev = th_s; s->v_m_prev = v_m;"
+              " s->v_s_prev = v_s;",
+              "    return -(c->K1 * th_m + c->B1 * v_m) + c->K2 * th_s + c->B2 * v_s;",
+              "}", "",
+              "static inline const synth_controller_t *synth_controller(int index)",
+              "{", "    return (index >= 0 && index < SYNTH_DESIGN_COUNT) ? "
+              "&synth_controllers[index] : 0;", "}", ""]
+    return lines

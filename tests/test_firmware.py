@@ -1,0 +1,162 @@
+"""`synth export` of the verified discrete controller: a C harness compiled against the
+header runs a recorded input sequence and matches the Python discrete model to 1e-12;
+results verified only in continuous time are refused a controller (exit 2, one line)."""
+
+import csv
+import json
+import shutil
+import subprocess
+
+import numpy as np
+import pytest
+import yaml
+from numpy.testing import assert_allclose
+
+from synth.cli import main
+from synth.digital import controller_step, sampled_design, velocity_estimator
+from synth.model import DesignModel, Gains
+
+HEADLINE = ("K1=57901.93161500674,B1=236.64813205372292,K2=-36653.03538768733,"
+            "B2=-172.64301900392195")
+GAINS = Gains(57901.93161500674, 236.64813205372292, -36653.03538768733, -172.64301900392195)
+MATCH = 1e-12
+
+HARNESS = r"""
+#include <stdio.h>
+#include "gains.h"
+int main(void)
+{
+    synth_controller_state_t state = {0.0, 0.0, 0.0, 0.0};
+    const synth_controller_t *c = synth_controller(0);
+    double th_m, th_s;
+    if (!c || !synth_design(0)) return 1;
+    while (scanf("%lf %lf", &th_m, &th_s) == 2)
+        printf("%.17g\n", synth_controller_step(c, &state, th_m, th_s));
+    return 0;
+}
+"""
+
+
+def _compiler():
+    compiler = shutil.which("cc") or shutil.which("gcc")
+    if compiler is None:
+        pytest.skip("no C compiler (cc/gcc) on this machine: install gcc to run this test")
+    return compiler
+
+
+def _result(tmp_path, capsys, name, *argv):
+    assert main(["verify", "--gains", HEADLINE, *argv, "--json"]) in (0, 1)
+    path = tmp_path / name
+    path.write_text(capsys.readouterr().out)
+    return path
+
+
+@pytest.fixture
+def digital_result(tmp_path, capsys):
+    """Continuous (no delay) and digital (4 kHz, one sample late, backward) verified."""
+    path = _result(tmp_path, capsys, "digital.json", "--delay", "0", "--sample-rate", "4kHz")
+    data = json.loads(path.read_text())
+    assert data["verified"] and data["digital"]["verified"]
+    return path
+
+
+@pytest.fixture
+def continuous_result(tmp_path, capsys):
+    path = _result(tmp_path, capsys, "continuous.json", "--delay", "1ms")
+    assert json.loads(path.read_text())["verified"]
+    return path
+
+
+@pytest.mark.parametrize("velocity", ["backward", "tustin"])
+def test_c_header_controller_matches_the_python_model(velocity, tmp_path, capsys):
+    compiler = _compiler()
+    result = _result(tmp_path, capsys, "r.json", "--delay", "0", "--sample-rate", "4kHz",
+                     "--velocity", velocity)
+    header = tmp_path / "gains.h"
+    assert main(["export", str(result), "--format", "c-header", "--out", str(header)]) == 0
+    source = tmp_path / "harness.c"
+    source.write_text(HARNESS)
+    binary = tmp_path / "harness"
+    build = subprocess.run([compiler, "-std=c99", "-Wall", "-Wextra", "-Werror",
+                            "-ffp-contract=off", "-O2", "-I", str(tmp_path), str(source),
+                            "-o", str(binary)], capture_output=True, text=True, check=False)
+    assert build.returncode == 0, build.stderr
+    rng = np.random.default_rng(9)  # a recorded encoder sequence: drift, steps and noise
+    k = np.arange(400)
+    theta_m = 0.2 * np.sin(2 * np.pi * 3 * k / 4000) + 1e-4 * rng.normal(size=k.size)
+    theta_s = 1e-3 * (k > 150) + 2e-5 * rng.normal(size=k.size)
+    stdin = "".join(f"{float(a)!r} {float(b)!r}\n"
+                    for a, b in zip(theta_m, theta_s, strict=True))
+    run = subprocess.run([str(binary)], input=stdin, capture_output=True, text=True,
+                         check=True)
+    torque_c = np.array([float(line) for line in run.stdout.split()])
+    estimator = velocity_estimator(sampled_design(4000, 1.0, velocity))
+    torque_python = controller_step(GAINS, estimator, theta_m, theta_s)
+    assert torque_c.size == k.size
+    assert_allclose(torque_c, torque_python, rtol=MATCH, atol=MATCH * np.abs(torque_python).max())
+
+
+@pytest.mark.parametrize("fmt", ["json", "yaml", "csv", "ros2"])
+def test_other_formats_carry_the_controller(fmt, digital_result, tmp_path):
+    out = tmp_path / f"gains.{fmt}"
+    assert main(["export", str(digital_result), "--format", fmt, "--out", str(out)]) == 0
+    text = out.read_text()
+    expected = velocity_estimator(sampled_design(4000, 1.0))
+    if fmt in ("json", "yaml"):
+        designs = (json.loads(text) if fmt == "json" else yaml.safe_load(text))["designs"]
+        controller = designs[0]["digital_controller"]
+        b0, rate = controller["estimator_b0"], controller["sample_rate_hz"]
+    elif fmt == "csv":
+        row = next(csv.DictReader(line for line in text.splitlines() if not line.startswith("#")))
+        b0, rate = float(row["digital_estimator_b0"]), float(row["digital_sample_rate_hz"])
+    else:
+        params = yaml.safe_load(text)["sea_joint_controller"]["ros__parameters"]
+        b0, rate = params["digital_estimator_b0"][0], params["digital_sample_rate_hz"][0]
+    assert b0 == expected.b[0] and rate == 4000.0
+
+
+def test_continuous_only_result_gets_no_controller(continuous_result, tmp_path):
+    header = tmp_path / "gains.h"
+    assert main(["export", str(continuous_result), "--format", "c-header", "--out",
+                 str(header)]) == 0
+    assert "synth_controller_step" not in header.read_text()
+
+
+def test_refuses_a_controller_that_fails_at_the_given_rate(continuous_result, tmp_path,
+                                                           capsys):
+    """The 1 ms optimum's gains at 1 kHz, one sample late, 1 ms transport on top: refused."""
+    header = tmp_path / "gains.h"
+    code = main(["export", str(continuous_result), "--format", "c-header", "--out",
+                 str(header), "--sample-rate", "1kHz"])
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") == 1 and "no digital controller exported" in err
+    assert not header.exists()
+
+
+def test_verifies_at_the_given_rate_then_exports(continuous_result, tmp_path):
+    header = tmp_path / "gains.h"
+    assert main(["export", str(continuous_result), "--format", "c-header", "--out",
+                 str(header), "--sample-rate", "4kHz", "--delay", "0"]) == 0
+    text = header.read_text()
+    assert "synth_controller_step" in text and "4000.0" in text
+
+
+def test_refuses_a_stored_failed_digital_verdict(tmp_path, capsys):
+    result = _result(tmp_path, capsys, "failed.json", "--delay", "0", "--sample-rate", "1kHz")
+    assert json.loads(result.read_text())["digital"]["verified"] is False
+    code = main(["export", str(result), "--format", "json", "--out", str(tmp_path / "x.json")])
+    assert code == 2 and "digital verdict is not verified" in capsys.readouterr().err
+
+
+def test_digital_options_need_a_sample_rate(continuous_result, tmp_path, capsys):
+    code = main(["export", str(continuous_result), "--format", "json", "--out",
+                 str(tmp_path / "x.json"), "--compute-delay", "1"])
+    assert code == 2 and "need --sample-rate" in capsys.readouterr().err
+
+
+def test_equivalent_delay_design_model_is_what_the_header_states(digital_result, tmp_path):
+    header = tmp_path / "gains.h"
+    assert main(["export", str(digital_result), "--format", "c-header", "--out",
+                 str(header)]) == 0
+    equivalent = sampled_design(4000, 1.0, None, DesignModel(0.0)).equivalent_delay_s
+    assert repr(equivalent) in header.read_text()
