@@ -106,6 +106,12 @@ def resolve_sampled(args, problem, design):
         if args.compute_delay is not None or args.velocity is not None:
             raise InputError("--compute-delay and --velocity need --sample-rate (e.g. 1kHz)")
         return None
+    return sampled_design(rate, *_digital_timing(args, problem), design)
+
+
+def _digital_timing(args, problem) -> tuple[float, str | None]:
+    """(computation delay [samples], velocity estimator or None for the default)."""
+    stored = problem.digital or {}
     samples = stored.get("compute_delay_samples", 1.0)
     if args.compute_delay is not None:
         try:
@@ -114,8 +120,7 @@ def resolve_sampled(args, problem, design):
             raise InputError(f"--compute-delay {args.compute_delay!r}: not a number of samples "
                              "(e.g. 1 or 0.5)") from None
     overridden = getattr(args, "filter", None) is not None  # a new filter: default estimator
-    velocity = args.velocity or (None if overridden else stored.get("velocity"))
-    return sampled_design(rate, samples, velocity, design)
+    return samples, args.velocity or (None if overridden else stored.get("velocity"))
 
 
 def _add_digital(parser: argparse.ArgumentParser) -> None:
@@ -188,7 +193,9 @@ def cmd_optimize(args) -> int:
     from .optimize import optimize
     from .report import format_verdict
 
-    result = optimize(problem.plant, design, requirements, verbose=args.verbose)
+    sampled = resolve_sampled(args, problem, design)
+    result = optimize(problem.plant, design, requirements, verbose=args.verbose,
+                      sampled=sampled)
     data = {"problem": problem.name, "problem_sha256": _sha256(problem.text),
             **result.to_dict()}
     if args.out and result.verdict is not None:
@@ -235,12 +242,21 @@ def cmd_sweep(args) -> int:
     import os
 
     from .sweep import UNITS, sweep, to_rows
-    from .units import parse_angle, parse_frequency, parse_time
+    from .units import parse_angle, parse_frequency, parse_rate_hz, parse_time
 
     problem, design, requirements = resolve(args)
     parameter = args.parameter.replace("-", "_")
     parse = {"psi": parse_angle, "delay": parse_time, "filter": parse_frequency,
-             "joint_margin": _parse_joint_margin}[parameter]
+             "joint_margin": _parse_joint_margin, "sample_rate": parse_rate_hz}[parameter]
+    sampled = resolve_sampled(args, problem, design) if parameter != "sample_rate" else None
+    if parameter == "sample_rate":
+        from .digital import sampled_design
+
+        if args.sample_rate is not None:
+            raise InputError("sweep sample-rate: give the rates with --from/--to, not "
+                             "--sample-rate")
+        sampled = sampled_design(parse(args.start, "--from"), *_digital_timing(args, problem),
+                                 design)
     low, high = parse(args.start, "--from"), parse(args.stop, "--to")
     if args.steps < 2:
         raise InputError(f"--steps {args.steps}: a sweep needs at least 2 points")
@@ -253,7 +269,7 @@ def cmd_sweep(args) -> int:
     values = np.linspace(low, high, args.steps)
     workers = args.workers or os.cpu_count() or 1
     points = sweep(problem.plant, design, requirements, parameter, values, workers,
-                   args.scheduler, progress=sys.stderr.isatty())
+                   args.scheduler, progress=sys.stderr.isatty(), sampled=sampled)
     from .files import json_text, write_atomic
     from .verify import json_safe
 
@@ -421,12 +437,15 @@ def build_parser() -> argparse.ArgumentParser:
     optimize.add_argument("--out", help="write the result (JSON; synth verify reads it back)")
     optimize.add_argument("--force", action="store_true", help="replace an existing --out file")
     optimize.add_argument("--verbose", action="store_true", help="show IPOPT's iterations")
+    _add_digital(optimize)
     optimize.set_defaults(handler=cmd_optimize)
 
     sweep = commands.add_parser("sweep", help="stiffness frontier against psi, delay, filter "
                                 "or the joint-loop margin")
-    sweep.add_argument("parameter", choices=("psi", "delay", "filter", "joint-margin"))
+    sweep.add_argument("parameter", choices=("psi", "delay", "filter", "joint-margin",
+                                             "sample-rate"))
     _add_common(sweep)
+    _add_digital(sweep)
     sweep.add_argument("--from", dest="start", required=True, help="first value (with units)")
     sweep.add_argument("--to", dest="stop", required=True, help="last value (with units)")
     sweep.add_argument("--steps", type=int, default=30, help="number of points (default 30)")

@@ -611,3 +611,28 @@ def verify_digital(plant: Plant, gains: Gains, sampled: SampledDesign,
         f"needs ψ >= {dphase.psi_required:.4g} rad at {dphase.worst_rad_s:.5g} rad/s "
         f"(T_eq {sampled.equivalent_delay_s * 1e3:.4g} ms)", f"ψ = {psi:.4g} rad"))
     return DigitalVerdict(sampled, checks, data, time.perf_counter() - start, loops)
+
+
+SUPERSEDED = ("design denominator stable", "design numerator stable", "design joint stable",
+              "margin L1: min |1 + L1|", "margin L2: min |1 + L2|",
+              "design joint port ψ-relaxed phase", "joint loop margin: min |1 + L3|")
+
+
+def sampled_verdict(continuous, digital: DigitalVerdict, design: DesignModel):
+    """One :class:`~synth.verify.Verdict` for a digital controller: the continuous verdict
+    at the equivalent delay keeps its sampling-independent checks (nominal Routh, nominal
+    ψ, Theorems 1 and 3) as required; its design-model checks become informational
+    (suffix ``[continuous, T_eq]``), superseded by the exact digital ones, which are
+    appended. ``margins`` are the digital loops'; ``design`` is the user's (transport
+    delay ``T``), ``digital`` the full digital verdict."""
+    from dataclasses import replace
+
+    from .verify import Verdict
+
+    checks = [replace(c, name=f"{c.name} [continuous, T_eq]", required=False)
+              if c.name in SUPERSEDED else c for c in continuous.checks]
+    data = {**continuous.data, "margins": digital.data["margins"],
+            "continuous_equivalent_margins": continuous.data["margins"],
+            "digital": digital.to_dict()}
+    return Verdict(continuous.plant, continuous.gains, design, continuous.requirements,
+                   [*checks, *digital.checks], data, continuous.seconds + digital.seconds)

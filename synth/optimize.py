@@ -139,7 +139,12 @@ def violation_frequencies(verdict: Verdict) -> list[float]:
     """Where the verifier saw the worst point of each failing check."""
     found = []
     for check in verdict.failed():
-        if check.name.startswith("margin"):
+        if check.name.startswith("digital margin"):  # a sampled-data verdict (digital.py)
+            found.append(verdict.data["margins"][check.name.split()[2].rstrip(":")]
+                         ["disk_at_rad_s"])
+        elif check.name.startswith("joint port ψ at the equivalent delay"):
+            found.append(verdict.data["digital"]["design_equivalent"]["worst_rad_s"])
+        elif check.name.startswith("margin"):
             found.append(verdict.data["margins"][check.name.split()[1].rstrip(":")]
                          ["disk_at_rad_s"])
         elif check.name.startswith("joint loop margin"):
@@ -161,15 +166,32 @@ def refined_grid(grid: np.ndarray, frequencies: list[float]) -> np.ndarray:
 def optimize(plant: Plant, design: DesignModel, requirements: Requirements,
              initial: list[Gains] | None = None, warm_start: Gains | None = None,
              max_rounds: int = 8,
-             verbose: bool = False, target_stiffness: float | None = None
-             ) -> OptimizationResult:
+             verbose: bool = False, target_stiffness: float | None = None,
+             sampled=None) -> OptimizationResult:
     """Maximise ``K1 Ks / (Ks + K1 + K2)`` with a verified certificate (see module doc).
 
     ``initial`` adds starting points; ``warm_start`` is a neighbouring problem's optimum
     (a sweep's previous point), solved first with a small initial barrier. With
     ``target_stiffness`` [Nm/rad] the stiffness is fixed and the disk margin of L1, L2
     maximised instead; the result verifies at the phase margin that disk guarantees.
+    With ``sampled`` (a :class:`~synth.digital.SampledDesign`) the digital controller is
+    designed: see :mod:`synth.digital_synthesis`.
     """
+    if sampled is not None:
+        from .digital_synthesis import optimize_digital
+
+        return optimize_digital(plant, design, requirements, sampled, initial, warm_start,
+                                max_rounds, verbose)
+    return _optimize(plant, design, requirements, initial, warm_start, max_rounds, verbose,
+                     target_stiffness)
+
+
+def _optimize(plant: Plant, design: DesignModel, requirements: Requirements,
+              initial: list[Gains] | None, warm_start: Gains | None, max_rounds: int,
+              verbose: bool, target_stiffness: float | None, digital=None
+              ) -> OptimizationResult:
+    """:func:`optimize`; ``digital`` (synth.digital_synthesis) swaps in the digital loops'
+    margin constraints and the sampled-data verdict."""
     if design.is_nominal:
         raise InputError("synth optimize needs a delay or a derivative filter: the nominal "
                          "model alone puts no upper bound on the gains (paper, Sec. III-A); "
@@ -188,7 +210,11 @@ def optimize(plant: Plant, design: DesignModel, requirements: Requirements,
     target = target_stiffness or 0.0
     form = formulation_for(plant, design, requirements.certificate, grid.size, verbose, schedule)
     required_joint_disk = requirements.joint_margin * (1 + TIGHTEN)
+    if digital is not None:
+        form = formulation_for(plant, design, requirements.certificate, grid.size + 1, verbose)
     parameters = form.parameters(grid, psi, alpha, required_joint_disk, target)
+    if digital is not None:
+        parameters = digital.parameters(form, grid, parameters)
     with_wc = requirements.certificate == "theorem3"
     wc0 = [math.log(formulation.bandwidth(plant, design) / 3)] if with_wc else []
     wc0 += [alpha] if schedule else []
@@ -223,7 +249,8 @@ def optimize(plant: Plant, design: DesignModel, requirements: Requirements,
                 checked = replace(
                     requirements,
                     phase_margin_deg=math.degrees(2 * math.asin(min(disk, 1.99) / 2)))
-            verdict = verify(plant, gains, design, checked, certificate_frequency=wc)
+            verdict = (verify(plant, gains, design, checked, certificate_frequency=wc)
+                       if digital is None else digital.verify(gains, wc))
             if verdict.verified:
                 stats = SolverStats(status, iterations, time.perf_counter() - start,
                                     len(round_grid), rounds, len(starts), solves)
@@ -231,11 +258,13 @@ def optimize(plant: Plant, design: DesignModel, requirements: Requirements,
             if best_failure is None:
                 best_failure = verdict
             failed = {c.name for c in verdict.failed()}
-            if failed & {"design denominator stable", "design numerator stable"}:
+            if failed & {"design denominator stable", "design numerator stable",
+                         "digital denominator Schur stable", "digital numerator Schur stable"}:
                 break  # wrong winding of L1 or L2: no grid point repairs it; next candidate
             new = violation_frequencies(verdict)
             x_from = x
-            if "design joint stable" in failed and joint_disk < JOINT_DISK:
+            if (failed & {"design joint stable", "digital joint Schur stable"}
+                    and joint_disk < JOINT_DISK):
                 # L3 crossed -1 between grid points: again from the stable start, with L3's
                 # closest approach on the grid and the disk switched on (a required disk
                 # grows by sqrt(10) from the second restart on)
@@ -251,8 +280,11 @@ def optimize(plant: Plant, design: DesignModel, requirements: Requirements,
                 break
             rounds += 1
             round_form = formulation_for(plant, design, requirements.certificate,
-                                         round_grid.size, verbose, schedule)
+                                         round_grid.size + (digital is not None), verbose,
+                                         schedule)
             round_parameters = round_form.parameters(round_grid, psi, alpha, joint_disk, target)
+            if digital is not None:
+                round_parameters = digital.parameters(round_form, round_grid, round_parameters)
             for x_try in (x_from, x_start):  # warm start first; its own start if that fails
                 x, raw, its = _solve(round_form, x_try, round_parameters,
                                      warm=x_try is not x_start)

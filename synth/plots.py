@@ -54,7 +54,8 @@ def sweep_plot(parameter: str, points, problem, design, requirements, path: str,
     """Verified stiffness ratio against the swept value, passive limit and Table I marked."""
     plt, figure, axes = _figure()
     scale, unit = {"psi": (1.0, "rad"), "delay": (1e3, "ms"),
-                   "filter": (1 / (2 * math.pi), "Hz"), "joint_margin": (1.0, "-")}[parameter]
+                   "filter": (1 / (2 * math.pi), "Hz"), "joint_margin": (1.0, "-"),
+                   "sample_rate": (1e-3, "kHz")}[parameter]
     x = np.array([p.value * scale for p in points])
     y = np.array([p.result["stiffness_ratio"] if p.result.get("success") else np.nan
                   for p in points])
@@ -64,7 +65,7 @@ def sweep_plot(parameter: str, points, problem, design, requirements, path: str,
         axes.axhline(stiffness_ratio(problem.plant, problem.gains), color="tab:red",
                      linestyle=":", label="paper Table I design")
     names = {"psi": "phase allowance ψ", "delay": "delay T", "filter": "filter cutoff",
-             "joint_margin": "joint-loop margin min|1 + L3|"}
+             "joint_margin": "joint-loop margin min|1 + L3|", "sample_rate": "sample rate fs"}
     axes.set_xlabel(f"{names[parameter]} [{unit}]")
     axes.set_ylabel("stiffness k / Ks [-]")
     axes.grid(True, which="both", alpha=0.3)

@@ -1,9 +1,9 @@
-"""Pareto sweeps of the verified stiffness against ψ, delay, filter cutoff or the required
-joint-loop margin.
+"""Pareto sweeps of the verified stiffness against ψ, delay, filter cutoff, the required
+joint-loop margin or the digital loop's sample rate.
 
 Each point is optimised (warm-started from its neighbour's gains) and verified. A
-larger ψ, a smaller delay, a higher filter cutoff or a smaller joint-loop margin never
-lowers the verified optimum:
+larger ψ, a smaller delay, a higher filter cutoff, a smaller joint-loop margin or a
+faster sample rate never lowers the verified optimum:
 when an easier point comes out below its harder neighbour, it is solved again from that
 neighbour's gains.
 """
@@ -21,7 +21,7 @@ import numpy as np
 from .model import DesignModel, Gains, Plant
 from .problem import Requirements
 
-UNITS = {"psi": "rad", "delay": "s", "filter": "rad/s", "joint_margin": ""}
+UNITS = {"psi": "rad", "delay": "s", "filter": "rad/s", "joint_margin": "", "sample_rate": "Hz"}
 
 
 @dataclass(frozen=True)
@@ -30,21 +30,29 @@ class SweepPoint:
     result: dict  # the keys of `synth optimize --json`
 
 
-def settings_at(parameter: str, value: float, design: DesignModel, requirements: Requirements):
+def settings_at(parameter: str, value: float, design: DesignModel, requirements: Requirements,
+                sampled=None):
+    """(design, requirements, sampled design or None) at one swept value."""
     if parameter == "psi":
-        return design, replace(requirements, psi_rad=value)
+        return design, replace(requirements, psi_rad=value), sampled
     if parameter == "delay":
-        return DesignModel(value, design.filter_cutoff_rad_s), requirements
+        return DesignModel(value, design.filter_cutoff_rad_s), requirements, sampled
     if parameter == "joint_margin":
-        return design, replace(requirements, joint_margin=value)
-    return DesignModel(design.delay_s, value), requirements
+        return design, replace(requirements, joint_margin=value), sampled
+    if parameter == "sample_rate":
+        from .digital import sampled_design
+
+        samples, velocity = ((sampled.compute_delay_samples, sampled.velocity) if sampled
+                             else (1.0, None))
+        return design, requirements, sampled_design(value, samples, velocity, design)
+    return DesignModel(design.delay_s, value), requirements, sampled
 
 
 def _solve_point(task):
-    plant, design, requirements, warm_start = task
+    plant, design, requirements, sampled, warm_start = task
     from .optimize import optimize
 
-    result = optimize(plant, design, requirements, warm_start=warm_start)
+    result = optimize(plant, design, requirements, warm_start=warm_start, sampled=sampled)
     data = result.to_dict()
     data.pop("verify_seconds", None)
     data.get("solver", {}).pop("seconds", None)  # same inputs, same bytes
@@ -67,12 +75,13 @@ def easier_first(parameter: str) -> bool:
 
 def sweep(plant: Plant, design: DesignModel, requirements: Requirements, parameter: str,
           values, workers: int = 1, scheduler: str | None = None,
-          progress: bool = False) -> list[SweepPoint]:
+          progress: bool = False, sampled=None) -> list[SweepPoint]:
     """Optimise and verify at each value, in parallel over ``workers`` processes or on the
-    Dask cluster at ``scheduler``; then repair monotonicity from the harder neighbour."""
+    Dask cluster at ``scheduler``; then repair monotonicity from the harder neighbour.
+    ``sampled`` (a :class:`~synth.digital.SampledDesign`) designs digital controllers."""
     values = [float(v) for v in values]
-    settings = [settings_at(parameter, v, design, requirements) for v in values]
-    tasks = [(plant, d, r, None) for d, r in settings]
+    settings = [settings_at(parameter, v, design, requirements, sampled) for v in values]
+    tasks = [(plant, d, r, s, None) for d, r, s in settings]
     results = _map(tasks, workers, scheduler, progress)
     # easiest first; walk from the hardest so that better gains flow towards easier points
     order = sorted(range(len(values)), key=lambda i: values[i], reverse=easier_first(parameter))
@@ -87,8 +96,8 @@ def sweep(plant: Plant, design: DesignModel, requirements: Requirements, paramet
 def _solve_chain(tasks, on_point=None) -> list[dict]:
     """Solve neighbouring points in order, each warm-started from the previous gains."""
     results, previous = [], None
-    for plant, design, requirements, _ in tasks:
-        results.append(_solve_point((plant, design, requirements, previous)))
+    for plant, design, requirements, sampled, _ in tasks:
+        results.append(_solve_point((plant, design, requirements, sampled, previous)))
         previous = _gains(results[-1]) or previous
         if on_point:
             on_point(len(results))

@@ -1,0 +1,95 @@
+"""Synthesis for the digital loop (issue 9, item 3): the optimiser of ``optimize.py`` with
+the margins of the *discrete* loops ``L1(z)``, ``L2(z)`` on the unit circle and the
+sampled-data verdict in its exchange method.
+
+At a fixed ``z = e^{jωTs}`` the digital loops are affine in the gains,
+``L1 = (K1 + B1 E(z)) G_den(z)`` and ``L2 = (K1 + K2 + (B1 + B2) E(z)) G_num(z)``
+(``G`` the exact ZOH pulse transfer functions with the delays, ``E`` the velocity
+estimator; :mod:`synth.digital`), so they replace the continuous ``L1``, ``L2`` rows of
+the CasADi NLP unchanged in form. The ψ certificate, the nominal checks and the joint
+loop stay on the continuous design model at the equivalent delay ``T + (d + 1/2) Ts``
+(as the digital verdict checks ψ). Discrete stability is not a Jury inequality in the
+NLP: the disk constraints on the unit circle keep a stable start's Nyquist count, and
+every candidate is checked by the exact Schur–Cohn test of the verifier; a candidate
+that fails it is not reported.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .digital import (
+    SampledDesign,
+    pulse_transfer,
+    sampled_verdict,
+    velocity_estimator,
+    verify_digital,
+)
+from .formulation import FAMILIES, Formulation
+from .model import DesignModel, Gains, Plant
+from .optimize import OptimizationResult, _optimize
+from .problem import Requirements
+from .verify import verify
+
+
+class DigitalLoops:
+    """The digital ``L1``, ``L2`` rows of the NLP and the sampled-data verifier."""
+
+    def __init__(self, plant: Plant, design: DesignModel, requirements: Requirements,
+                 sampled: SampledDesign):
+        self.plant, self.design, self.requirements, self.sampled = (plant, design,
+                                                                     requirements, sampled)
+        self.equivalent = sampled.continuous_equivalent()
+        self.pulses = {name: pulse_transfer(plant, sampled, name)
+                       for name in ("denominator", "numerator")}
+        self.estimator = velocity_estimator(sampled)
+
+    def _transfer(self, name: str, z: np.ndarray) -> np.ndarray:
+        pulse = self.pulses[name]
+        den = np.polyval(pulse.stable_part, z) * (z - 1) ** pulse.integrators * (
+            z ** pulse.delay_order)
+        return np.polyval(pulse.num_m, z) / den
+
+    def forms(self, omega: np.ndarray) -> dict[str, np.ndarray]:
+        """``A`` with ``L = A @ [K1, B1, K2, B2]`` at each ``omega`` [rad/s]."""
+        z = np.exp(1j * omega * self.sampled.sample_period_s)
+        b, a = self.estimator.b, self.estimator.a
+        estimator = (b[0] + b[1] / z) / (a[0] + (a[1] / z if len(a) > 1 else 0.0))
+        g_den, g_num = self._transfer("denominator", z), self._transfer("numerator", z)
+        zero = np.zeros_like(z)
+        return {"L1": np.stack([g_den, estimator * g_den, zero, zero], axis=1),
+                "L2": np.stack([g_num, estimator * g_num, g_num, estimator * g_num], axis=1)}
+
+    def parameters(self, form: Formulation, grid: np.ndarray,
+                   parameters: np.ndarray) -> np.ndarray:
+        """``parameters`` with the L1, L2 rows replaced by the digital loops' (slots past
+        the grid hold ``L = 0``, so the top-of-grid roll-off row is inactive)."""
+        slots, result = form.slots, parameters.copy()
+        forms = self.forms(grid)
+        for name in ("L1", "L2"):
+            A = np.zeros((slots, 4), dtype=complex)
+            A[:grid.size] = forms[name]
+            offset = FAMILIES.index(name) * 10 * slots
+            result[offset:offset + slots] = 1.0
+            result[offset + slots:offset + 2 * slots] = 0.0
+            result[offset + 2 * slots:offset + 6 * slots] = A.real.ravel()
+            result[offset + 6 * slots:offset + 10 * slots] = A.imag.ravel()
+        return result
+
+    def verify(self, gains: Gains, certificate_frequency: float | None = None):
+        continuous = verify(self.plant, gains, self.equivalent, self.requirements,
+                            certificate_frequency)
+        digital = verify_digital(self.plant, gains, self.sampled, self.requirements)
+        return sampled_verdict(continuous, digital, self.design)
+
+
+def optimize_digital(plant: Plant, design: DesignModel, requirements: Requirements,
+                     sampled: SampledDesign, initial: list[Gains] | None = None,
+                     warm_start: Gains | None = None, max_rounds: int = 8,
+                     verbose: bool = False) -> OptimizationResult:
+    """Maximise the stiffness of the digital controller ``sampled`` (module docstring);
+    success only when the sampled-data verdict (:func:`synth.digital.sampled_verdict`)
+    is verified."""
+    loops = DigitalLoops(plant, design, requirements, sampled)
+    return _optimize(plant, loops.equivalent, requirements, initial, warm_start, max_rounds,
+                     verbose, None, digital=loops)

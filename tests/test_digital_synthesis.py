@@ -1,0 +1,80 @@
+"""`synth optimize --sample-rate` and `synth sweep sample-rate`: results verified by the
+exact digital checks, run afresh; the continuous optimum at the equivalent delay is
+checked digitally and compared."""
+
+import json
+
+import pytest
+
+from synth.cli import main
+from synth.digital import sampled_design, verify_digital
+from synth.model import DesignModel, Gains
+from synth.optimize import optimize
+from synth.problem import Requirements, load_problem
+
+PROBLEM = load_problem()  # valkyrie, 0.1 ms transport delay on top of the digital loop
+REQUIREMENTS = Requirements(0.3, 30.0, "design")
+
+
+@pytest.fixture(scope="module")
+def digital_optimum():
+    sampled = sampled_design(2000, 1.0, None, PROBLEM.design)
+    return sampled, optimize(PROBLEM.plant, PROBLEM.design, REQUIREMENTS, sampled=sampled)
+
+
+def test_digital_optimum_passes_the_digital_verification(digital_optimum):
+    sampled, result = digital_optimum
+    assert result.success
+    again = verify_digital(PROBLEM.plant, result.gains, sampled, REQUIREMENTS)
+    assert again.verified
+    assert again.data["margins"]["L1"]["disk"] >= 0.5176
+    assert result.stiffness_ratio > 1  # stiffer than the spring
+    data = result.to_dict()
+    assert data["digital"]["verified"] and data["design_model"]["delay_s"] == 1e-4
+
+
+def test_continuous_optimum_at_the_equivalent_delay_checked_digitally(digital_optimum):
+    """Reported, pass or fail; if it passes it cannot be stiffer than the digital optimum."""
+    sampled, result = digital_optimum
+    continuous = optimize(PROBLEM.plant, sampled.continuous_equivalent(), REQUIREMENTS)
+    assert continuous.success
+    check = verify_digital(PROBLEM.plant, continuous.gains, sampled, REQUIREMENTS)
+    if check.verified:
+        assert continuous.stiffness_ratio <= result.stiffness_ratio * (1 + 1e-6)
+    else:
+        assert any(c.name.startswith("digital margin") for c in check.failed())
+
+
+def test_cli_optimize_sample_rate_and_its_result_reverifies(tmp_path, capsys):
+    out = tmp_path / "digital.json"
+    assert main(["optimize", "--psi", "0.3", "--sample-rate", "2kHz", "--out", str(out)]) == 0
+    capsys.readouterr()
+    stored = json.loads(out.read_text())
+    assert stored["digital"]["sampled_design"]["sample_rate_hz"] == 2000.0
+    # synth verify reads the digital settings back from the result file
+    assert main(["verify", str(out), "--json"]) == 0
+    reverified = json.loads(capsys.readouterr().out)
+    assert reverified["digital"]["verified"]
+    gains = Gains(**stored["gains"])
+    fresh = verify_digital(PROBLEM.plant, gains, sampled_design(2000, 1.0, None,
+                                                                DesignModel(1e-4)))
+    assert fresh.verified
+
+
+def test_sample_rate_sweep_buys_stiffness(capsys):
+    assert main(["sweep", "sample-rate", "--from", "500Hz", "--to", "2kHz", "--steps", "2",
+                 "--workers", "1", "--json"]) == 0
+    rows = json.loads(capsys.readouterr().out)["points"]
+    assert [r["sample_rate_Hz"] for r in rows] == [500.0, 2000.0]
+    assert all(r["verified"] for r in rows)
+    assert rows[0]["stiffness_ratio"] < rows[1]["stiffness_ratio"]
+
+
+@pytest.mark.parametrize("arguments", [
+    ["--from", "0", "--to", "1kHz"], ["--from", "500Hz", "--to", "1kHz", "--sample-rate", "1kHz"],
+    ["--from", "300Hz", "--to", "1kHz", "--filter", "200Hz"],
+])
+def test_bad_sample_rate_sweeps_exit_2(arguments, capsys):
+    assert main(["sweep", "sample-rate", *arguments, "--steps", "2", "--workers", "1"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("synth: error: ") and err.count("\n") == 1
