@@ -6,7 +6,7 @@
 #       extension: .py
 #       format_name: percent
 #       format_version: '1.3'
-#       jupytext_version: 1.19.7
+#       jupytext_version: 1.19.8
 #   kernelspec:
 #     display_name: Python 3
 #     language: python
@@ -109,3 +109,21 @@ for point in points:
     zeta = r["stability"]["joint"]["least_damping_ratio"]
     print(f"joint margin {point.value:.2f}: {r['stiffness_ratio']:.3f} x Ks, joint zeta "
           f"{zeta:.3f}, min|1 + L3| {r['joint_loop']['disk']:.3f}, verified {r['verified']}")
+
+# %% [markdown]
+# ## Beyond the paper: the controller as the firmware runs it
+# The 1 ms optimum's gains run at a fixed rate with a zero-order hold, a backward-difference
+# velocity and one sample of computation delay (no transport delay on top), verified exactly
+# in `z` (`synth verify --sample-rate`): Schur–Cohn stability and the unit-circle disk margins.
+
+# %%
+from synth.digital import sampled_design, verify_digital
+from synth.model import Gains
+
+headline = Gains(57901.93161500674, 236.64813205372292, -36653.03538768733,
+                 -172.64301900392195)
+for rate_hz in (1000, 2000, 4000):
+    digital = verify_digital(plant, headline, sampled_design(rate_hz, 1.0))
+    m = digital.data["margins"]
+    print(f"{rate_hz / 1e3:g} kHz: min|1+L1| {m['L1']['disk']:.3f} (PM {m['L1']['phase_deg']:.1f} "
+          f"deg), min|1+L2| {m['L2']['disk']:.3f}, digital verdict {digital.status}")

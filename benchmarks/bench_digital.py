@@ -1,0 +1,61 @@
+"""Digital against continuous: verification and optimisation time, one run each; prints
+the figures (issue 9).
+
+The continuous problem is the headline one (ψ = 0.3, 1 ms delay); the digital one runs
+at 2 kHz, one sample of computation delay, backward-difference velocity, the problem
+file's 0.1 ms transport delay on top. Verification is of the headline optimum's gains.
+
+Run: python benchmarks/bench_digital.py
+"""
+
+import time
+
+from synth.digital import sampled_design, verify_digital
+from synth.model import DesignModel, Gains
+from synth.optimize import optimize
+from synth.problem import Requirements, load_problem
+from synth.verify import verify
+
+HEADLINE = Gains(57901.93161500674, 236.64813205372292, -36653.03538768733,
+                 -172.64301900392195)
+
+
+def _timed(run):
+    start = time.perf_counter()
+    value = run()
+    return value, time.perf_counter() - start
+
+
+def main() -> None:
+    problem = load_problem()
+    requirements = Requirements(0.3, 30.0, "design")
+    continuous_design = DesignModel(1e-3)
+    sampled = sampled_design(2000, 1.0, None, problem.design)
+    verify(problem.plant, HEADLINE, continuous_design, requirements)  # warm imports, caches
+    verify_digital(problem.plant, HEADLINE, sampled, requirements)
+    verdict, seconds = _timed(lambda: verify(problem.plant, HEADLINE, continuous_design,
+                                             requirements))
+    print(f"verify, continuous (1 ms):            {seconds * 1e3:8.1f} ms  {verdict.status}")
+    digital, seconds = _timed(lambda: verify_digital(problem.plant, HEADLINE, sampled,
+                                                     requirements))
+    print(f"verify, digital only (2 kHz, d = 1):  {seconds * 1e3:8.1f} ms  {digital.status}")
+    for rate in (1000, 10000):
+        other = sampled_design(rate, 1.0, None, problem.design)
+        digital, seconds = _timed(lambda s=other: verify_digital(problem.plant, HEADLINE, s,
+                                                                 requirements))
+        print(f"verify, digital only ({rate / 1e3:g} kHz, d = 1): {seconds * 1e3:8.1f} ms  "
+              f"{digital.status}")
+    result, seconds = _timed(lambda: optimize(problem.plant, continuous_design, requirements))
+    print(f"optimize, continuous (1 ms):          {seconds:8.2f} s   k/Ks "
+          f"{result.stiffness_ratio:.4f}, {result.stats.solves} solves, "
+          f"{result.stats.exchange_rounds} exchange rounds")
+    result, seconds = _timed(lambda: optimize(problem.plant, problem.design, requirements,
+                                              sampled=sampled))
+    print(f"optimize, digital (2 kHz, d = 1):     {seconds:8.2f} s   k/Ks "
+          f"{result.stiffness_ratio:.4f}, {result.stats.solves} solves, "
+          f"{result.stats.exchange_rounds} exchange rounds (each: continuous at T_eq + "
+          "digital verdict)")
+
+
+if __name__ == "__main__":
+    main()
