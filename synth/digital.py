@@ -524,7 +524,9 @@ def verify_digital(plant: Plant, gains: Gains, sampled: SampledDesign,
     """Verify a gain set as the firmware runs it (module docstring).
 
     Checks: the three characteristic polynomials in ``z`` Schur stable (exact
-    Schur–Cohn); ``min|1 + L|`` of the digital ``L1``, ``L2`` against the phase-margin
+    Schur–Cohn), and the velocity estimator's own poles (a hidden mode of the
+    two-estimator firmware; the Tustin differentiator's pole at ``z = -1`` fails it);
+    ``min|1 + L|`` of the digital ``L1``, ``L2`` against the phase-margin
     disk (exact on the unit circle); the design-model joint-port ψ at the equivalent
     delay (an approximation; required with the ``design`` certificate); informational:
     the continuous margins at the equivalent delay and their distance from the exact
@@ -546,24 +548,31 @@ def verify_digital(plant: Plant, gains: Gains, sampled: SampledDesign,
     stability = {}
     for name, loop in loops.items():
         coefficients = list(reversed(loop.characteristic.coeffs()))
-        try:
-            result = exact.schur_cohn(coefficients)
-            outside = result.outside_roots
-        except ValueError:
-            result, outside = None, None
+        result = exact.schur_cohn(coefficients)
+        outside = result.outside_roots
         roots = np.roots([exact.to_float(c) for c in coefficients])
         radius = float(np.max(np.abs(roots))) if roots.size else 0.0
         s_roots = np.log(roots[np.abs(roots) > 0].astype(complex)) / Ts
         nonzero = s_roots[np.abs(s_roots) > 0]
         zeta = float(np.min(-nonzero.real / np.abs(nonzero))) if nonzero.size else math.nan
         stability[name] = {"degree": len(coefficients) - 1, "roots_outside": outside,
-                           "schur": bool(result and result.schur), "spectral_radius": radius,
+                           "schur": result.schur, "spectral_radius": radius,
                            "least_damping_ratio": zeta}
         checks.append(Check(
-            f"digital {name} Schur stable", _status(None if outside is None else outside == 0),
-            True, "exact Schur–Cohn",
-            f"{outside if outside is not None else '?'} outside |z| = 1, max |z| {radius:.6f}, "
-            f"min zeta {zeta:.3g}", "0"))
+            f"digital {name} Schur stable", _status(result.schur), True, "exact Schur–Cohn",
+            f"{outside if outside is not None else 'some on or'} outside |z| = 1, max |z| "
+            f"{radius:.6f}, min zeta {zeta:.3g}", "0"))
+    # The firmware runs one estimator per encoder; only -B1 v_m + B2 v_s reaches the motor,
+    # so the other combination is a hidden mode of the closed loop with the estimator's
+    # poles (Tustin: z = -1, a velocity estimate ringing at fs/2 that never decays).
+    estimator = velocity_estimator(sampled)
+    poles = exact.schur_cohn(list(estimator.a) + [0.0] * (2 - len(estimator.a)))
+    stability["velocity_estimator"] = {"schur": poles.schur, "a": list(estimator.a)}
+    checks.append(Check(
+        "velocity estimator poles inside |z| = 1 (hidden mode)", _status(poles.schur), True,
+        "exact Schur–Cohn",
+        "pole " + ", ".join(f"{0.0 - c:.6g}" for c in estimator.a[1:] or (0.0,))
+        + ("" if poles.schur else " on or outside |z| = 1: never decays"), "|z| < 1"))
     data["stability"] = stability
 
     alpha = required_disk_radius(math.radians(requirements.phase_margin_deg))
@@ -581,7 +590,7 @@ def verify_digital(plant: Plant, gains: Gains, sampled: SampledDesign,
                              "disk_error": c.disk - m.disk,
                              "hold_gain_error_at_crossover": hold_magnitude_error(
                                  m.crossover_rad_s, Ts)}
-        stable = stability[name]["roots_outside"] == 0
+        stable = stability[name]["schur"]
         checks.append(Check(
             f"digital margin {label}: min |1 + {label}(z)|",
             _status(m.disk >= alpha and stable), True, "exact on |z| = 1",

@@ -150,8 +150,8 @@ def test_converges_to_the_continuous_verdict(valkyrie):
         assert_allclose(errors[2] / errors[1], 0.5, atol=0.05)
         assert_allclose(2 * disks[2] - disks[1], target, atol=2e-3)
     for verdict in verdicts:
-        for name, data in verdict.data["stability"].items():
-            assert (data["roots_outside"] == 0) == (
+        for name in ("denominator", "numerator", "joint"):
+            assert verdict.data["stability"][name]["schur"] == (
                 continuous.data["stability"][name]["rhp_roots"] == 0)
 
 
@@ -228,3 +228,15 @@ def test_equivalent_delay_is_stated(valkyrie):
 def test_bad_sampled_designs_are_refused(kwargs, message):
     with pytest.raises(InputError, match=message):
         SampledDesign(**kwargs)
+
+
+def test_tustin_estimator_hidden_mode_fails_exactly(valkyrie):
+    """Two Tustin differentiators (one per encoder) leave a mode at z = -1 that the motor
+    torque never sees: not asymptotically stable, whatever the margins."""
+    tustin = verify_digital(valkyrie, HEADLINE, sampled_design(4000, 1.0, "tustin"))
+    backward = verify_digital(valkyrie, HEADLINE, sampled_design(4000, 1.0, "backward"))
+    name = "velocity estimator poles inside |z| = 1 (hidden mode)"
+    status = {v: {c.name: c.status for c in verdict.checks}[name]
+              for v, verdict in (("tustin", tustin), ("backward", backward))}
+    assert status == {"tustin": "fail", "backward": "pass"}
+    assert not tustin.verified and backward.verified

@@ -67,11 +67,12 @@ def continuous_result(tmp_path, capsys):
     return path
 
 
-@pytest.mark.parametrize("velocity", ["backward", "tustin"])
-def test_c_header_controller_matches_the_python_model(velocity, tmp_path, capsys):
+@pytest.mark.parametrize(("velocity", "cutoff_hz"), [("backward", None), ("filtered", 1000.0)])
+def test_c_header_controller_matches_the_python_model(velocity, cutoff_hz, tmp_path, capsys):
     compiler = _compiler()
+    extra = [] if cutoff_hz is None else ["--filter", f"{cutoff_hz}Hz"]
     result = _result(tmp_path, capsys, "r.json", "--delay", "0", "--sample-rate", "4kHz",
-                     "--velocity", velocity)
+                     "--velocity", velocity, *extra)
     header = tmp_path / "gains.h"
     assert main(["export", str(result), "--format", "c-header", "--out", str(header)]) == 0
     source = tmp_path / "harness.c"
@@ -90,7 +91,10 @@ def test_c_header_controller_matches_the_python_model(velocity, tmp_path, capsys
     run = subprocess.run([str(binary)], input=stdin, capture_output=True, text=True,
                          check=True)
     torque_c = np.array([float(line) for line in run.stdout.split()])
-    estimator = velocity_estimator(sampled_design(4000, 1.0, velocity))
+    cutoff = None if cutoff_hz is None else 2 * np.pi * cutoff_hz
+    estimator = velocity_estimator(sampled_design(4000, 1.0, velocity,
+                                                  DesignModel(0.0, cutoff)))
+    assert (len(estimator.a) > 1) == (velocity == "filtered")  # the recursion is exercised
     torque_python = controller_step(GAINS, estimator, theta_m, theta_s)
     assert torque_c.size == k.size
     assert_allclose(torque_c, torque_python, rtol=MATCH, atol=MATCH * np.abs(torque_python).max())
