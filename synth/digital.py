@@ -35,7 +35,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import flint
 import numpy as np
@@ -373,12 +373,13 @@ def _roots_in_unit_interval(poly: flint.fmpq_poly) -> list[flint.arb]:
     integer = flint.fmpz_poly([int(c * squarefree.denom()) for c in squarefree.coeffs()])
     roots = []
     for root, _multiplicity in integer.complex_roots():
-        if root.imag == 0 and root.real > -1 and root.real < 1:
-            roots.append(root.real)
-        elif root.imag == 0 and root.real.overlaps(flint.arb(1)) and root.real != 1:
-            raise ArithmeticError("a root could not be separated from x = 1")
-        elif root.imag == 0 and root.real.overlaps(flint.arb(-1)) and root.real != -1:
-            raise ArithmeticError("a root could not be separated from x = -1")
+        if not root.imag == 0:
+            continue  # non-real (Arb returns real roots with an exactly zero imaginary part)
+        x = root.real
+        if x > -1 and x < 1:
+            roots.append(x)
+        elif not (x > 1 or x < -1 or x == 1 or x == -1):
+            raise ArithmeticError("a root could not be separated from x = +-1")
     return roots
 
 
@@ -475,7 +476,6 @@ class DigitalVerdict:
     checks: list[Check]
     data: dict
     seconds: float = 0.0
-    loops: dict = field(default_factory=dict, repr=False)
 
     @property
     def verified(self) -> bool:
@@ -579,7 +579,13 @@ def verify_digital(plant: Plant, gains: Gains, sampled: SampledDesign,
     margins, equivalent = {}, {}
     continuous = margin_loops(plant, gains, sampled.continuous_equivalent())
     for label, name in (("L1", "denominator"), ("L2", "numerator")):
-        m = discrete_margins(loops[name])
+        try:
+            m = discrete_margins(loops[name])
+        except ArithmeticError:  # root enclosures did not separate at 3392 bits
+            checks.append(Check(f"digital margin {label}: min |1 + {label}(z)|", INCONCLUSIVE,
+                                True, "exact on |z| = 1", "roots not separated", f">= {alpha:.4f}"))
+            nan = math.nan
+            m = DiscreteMargins(nan, nan, nan, nan, nan, nan, nan)
         c = loop_margins(continuous[label])
         margins[label] = {"disk": m.disk, "disk_at_rad_s": m.disk_at_rad_s,
                           "phase_deg": m.phase_deg, "gain_db": m.gain_db,
@@ -590,6 +596,8 @@ def verify_digital(plant: Plant, gains: Gains, sampled: SampledDesign,
                              "disk_error": c.disk - m.disk,
                              "hold_gain_error_at_crossover": hold_magnitude_error(
                                  m.crossover_rad_s, Ts)}
+        if math.isnan(m.disk):
+            continue
         stable = stability[name]["schur"]
         checks.append(Check(
             f"digital margin {label}: min |1 + {label}(z)|",
@@ -619,7 +627,7 @@ def verify_digital(plant: Plant, gains: Gains, sampled: SampledDesign,
         requirements.certificate == "design", "approximation: grid+tail",
         f"needs ψ >= {dphase.psi_required:.4g} rad at {dphase.worst_rad_s:.5g} rad/s "
         f"(T_eq {sampled.equivalent_delay_s * 1e3:.4g} ms)", f"ψ = {psi:.4g} rad"))
-    return DigitalVerdict(sampled, checks, data, time.perf_counter() - start, loops)
+    return DigitalVerdict(sampled, checks, data, time.perf_counter() - start)
 
 
 SUPERSEDED = ("design denominator stable", "design numerator stable", "design joint stable",

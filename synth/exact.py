@@ -257,8 +257,9 @@ def schur_cohn(coefficients: Sequence) -> SchurResult:
     counterpart of :func:`routh_hurwitz`. By Rouché's theorem each step keeps the number
     of roots inside (``|a_0| < |a_n|``) or maps it to ``n - 1 -`` that of the next
     polynomial (``|a_0| > |a_n|``), which counts the roots outside exactly; a root on the
-    unit circle forces ``|a_0| = |a_n|`` at some step (both ``p`` and ``p*`` keep it),
-    and the count is then left open (``None``), never guessed. Rational arithmetic:
+    unit circle forces ``|a_0| = |a_n|`` at some step (both ``p`` and ``p*`` keep it).
+    Such a step polynomial cannot be Schur (its roots' product has modulus one), so
+    ``schur`` is then False, exactly; only the count is left open (``None``). Rational arithmetic:
     floats convert exactly, each step is normalised to a monic polynomial.
     """
     coeffs = [c if isinstance(c, flint.fmpq) else to_rational([c])[0] for c in coefficients]

@@ -32,11 +32,11 @@ class SweepPoint:
 
 def settings_at(parameter: str, value: float, design: DesignModel, requirements: Requirements,
                 sampled=None):
-    """(design, requirements, sampled design or None) at one swept value."""
+    """(design, requirements, sampled design or None) at one swept value; a digital
+    controller keeps its rate, computation delay and estimator, and follows a swept
+    transport delay or filter cutoff (a filter sweep runs the ``filtered`` estimator)."""
     if parameter == "psi":
         return design, replace(requirements, psi_rad=value), sampled
-    if parameter == "delay":
-        return DesignModel(value, design.filter_cutoff_rad_s), requirements, sampled
     if parameter == "joint_margin":
         return design, replace(requirements, joint_margin=value), sampled
     if parameter == "sample_rate":
@@ -45,7 +45,15 @@ def settings_at(parameter: str, value: float, design: DesignModel, requirements:
         samples, velocity = ((sampled.compute_delay_samples, sampled.velocity) if sampled
                              else (1.0, None))
         return design, requirements, sampled_design(value, samples, velocity, design)
-    return DesignModel(design.delay_s, value), requirements, sampled
+    design = (DesignModel(value, design.filter_cutoff_rad_s) if parameter == "delay"
+              else DesignModel(design.delay_s, value))
+    if sampled is not None:
+        from .digital import SampledDesign
+
+        velocity = "filtered" if parameter == "filter" else sampled.velocity
+        sampled = SampledDesign(sampled.sample_rate_hz, sampled.compute_delay_samples,
+                                velocity, design.delay_s, design.filter_cutoff_rad_s)
+    return design, requirements, sampled
 
 
 def _solve_point(task):

@@ -78,3 +78,16 @@ def test_bad_sample_rate_sweeps_exit_2(arguments, capsys):
     assert main(["sweep", "sample-rate", *arguments, "--steps", "2", "--workers", "1"]) == 2
     err = capsys.readouterr().err
     assert err.startswith("synth: error: ") and err.count("\n") == 1
+
+
+def test_swept_delay_and_filter_reach_the_digital_controller():
+    from synth.sweep import settings_at
+
+    base = sampled_design(2000, 0.5, None, DesignModel(1e-4))
+    _, _, delayed = settings_at("delay", 3e-4, DesignModel(1e-4), REQUIREMENTS, base)
+    assert (delayed.delay_s, delayed.compute_delay_samples, delayed.sample_rate_hz) == (
+        3e-4, 0.5, 2000)
+    _, _, filtered = settings_at("filter", 1000.0, DesignModel(1e-4), REQUIREMENTS, base)
+    assert filtered.velocity == "filtered" and filtered.filter_cutoff_rad_s == 1000.0
+    _, _, faster = settings_at("sample_rate", 8000.0, DesignModel(1e-4), REQUIREMENTS, base)
+    assert faster.sample_rate_hz == 8000.0 and faster.compute_delay_samples == 0.5
