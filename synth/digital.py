@@ -640,7 +640,8 @@ def sampled_verdict(continuous, digital: DigitalVerdict, design: DesignModel):
     at the equivalent delay keeps its sampling-independent checks (nominal Routh, nominal
     ψ, Theorems 1 and 3) as required; its design-model checks become informational
     (suffix ``[continuous, T_eq]``), superseded by the exact digital ones, which are
-    appended. ``margins`` are the digital loops'; ``design`` is the user's (transport
+    appended. ``margins`` and ``stability`` are the digital loops' (the continuous ones
+    at ``T_eq`` stay as ``continuous_equivalent_*``); ``design`` is the user's (transport
     delay ``T``), ``digital`` the full digital verdict."""
     from dataclasses import replace
 
@@ -649,7 +650,9 @@ def sampled_verdict(continuous, digital: DigitalVerdict, design: DesignModel):
     checks = [replace(c, name=f"{c.name} [continuous, T_eq]", required=False)
               if c.name in SUPERSEDED else c for c in continuous.checks]
     data = {**continuous.data, "margins": digital.data["margins"],
+            "stability": digital.data["stability"],
             "continuous_equivalent_margins": continuous.data["margins"],
+            "continuous_equivalent_stability": continuous.data["stability"],
             "digital": digital.to_dict()}
     return Verdict(continuous.plant, continuous.gains, design, continuous.requirements,
                    [*checks, *digital.checks], data, continuous.seconds + digital.seconds)
