@@ -240,3 +240,50 @@ def test_tustin_estimator_hidden_mode_fails_exactly(valkyrie):
               for v, verdict in (("tustin", tustin), ("backward", backward))}
     assert status == {"tustin": "fail", "backward": "pass"}
     assert not tustin.verified and backward.verified
+
+
+def _simulated_angles(plant, gains, rate_hz, delay_samples, samples=60):
+    """Motor angle samples of the motor loop (joint free), simulated in continuous time by
+    scipy's ODE solver with the firmware's sampling, backward difference and held, delayed
+    torque (zero torque before the first): independent of the expm discretisation."""
+    from scipy.integrate import solve_ivp
+
+    Ts = 1 / rate_hz
+    whole, delta = divmod(delay_samples * Ts, Ts)
+    n = int(whole)
+
+    def rhs(_t, x, u):
+        return [x[1], (u - plant.Bm * x[1]) / plant.Jm]
+
+    x, torques, angles, t = np.array([1e-3, 0.0]), [], [], 0.0
+    previous = 0.0
+    for k in range(samples):
+        angles.append(x[0])
+        velocity = (x[0] - previous) * rate_hz
+        previous = x[0]
+        torques.append(-(gains.K1 * x[0] + gains.B1 * velocity))
+        # over [k Ts, (k+1) Ts) the held torque is u[k-n-1] until k Ts + delta, then u[k-n]
+        early = torques[k - n - 1] if k - n - 1 >= 0 else 0.0
+        late = torques[k - n] if k - n >= 0 else 0.0
+        for u, span in ((early, delta), (late, Ts - delta)):
+            if span > 0:
+                x = solve_ivp(rhs, (t, t + span), x, args=(u,), method="DOP853",
+                              rtol=1e-12, atol=1e-18).y[:, -1]
+                t += span
+    return np.array(angles)
+
+
+@pytest.mark.parametrize(("rate_hz", "compute_delay", "transport_s"), [
+    (1000, 1.5, 1e-3), (1000, 0.3, 1e-3), (1000, 1.0, 0.0), (2000, 2.7, 0.0)])
+def test_characteristic_polynomial_matches_a_continuous_time_simulation(
+        valkyrie, rate_hz, compute_delay, transport_s):
+    """The simulated free response obeys the recurrence of the motor loop's characteristic
+    polynomial in z (fractional delays included), to the ODE solver's accuracy."""
+    sampled = sampled_design(rate_hz, compute_delay, None, DesignModel(transport_s))
+    loop = discrete_loops(valkyrie, HEADLINE, sampled)["denominator"]
+    c = np.array(_float_coefficients(loop.characteristic))
+    angles = _simulated_angles(valkyrie, HEADLINE, rate_hz, sampled.delay_samples)
+    order = len(c) - 1
+    windows = np.lib.stride_tricks.sliding_window_view(angles, order + 1)[:, ::-1]
+    residual = np.abs(windows @ c) / (np.abs(windows) @ np.abs(c))
+    assert residual.max() < 1e-8
