@@ -242,47 +242,51 @@ def test_tustin_estimator_hidden_mode_fails_exactly(valkyrie):
     assert not tustin.verified and backward.verified
 
 
-def _simulated_angles(plant, gains, rate_hz, delay_samples, samples=60):
-    """Motor angle samples of the motor loop (joint free), simulated in continuous time by
-    scipy's ODE solver with the firmware's sampling, backward difference and held, delayed
-    torque (zero torque before the first): independent of the expm discretisation."""
+def _simulated_angles(plant, gains, loop, rate_hz, delay_samples, samples=60):
+    """Motor angle samples of one loop simulated in continuous time by scipy's ODE solver
+    with the firmware's sampling of th_m and th_s, backward differences and the held,
+    delayed torque (zero before the first): independent of the expm discretisation."""
     from scipy.integrate import solve_ivp
 
+    from synth.digital import _plant_model
+
+    A, B, C_m, C_s, _ = _plant_model(plant, loop)
     Ts = 1 / rate_hz
     whole, delta = divmod(delay_samples * Ts, Ts)
     n = int(whole)
-
-    def rhs(_t, x, u):
-        return [x[1], (u - plant.Bm * x[1]) / plant.Jm]
-
-    x, torques, angles, t = np.array([1e-3, 0.0]), [], [], 0.0
-    previous = 0.0
+    x = np.zeros(len(A))
+    x[0] = 1e-3
+    torques, angles, previous, t = [], [], np.zeros(2), 0.0
     for k in range(samples):
-        angles.append(x[0])
-        velocity = (x[0] - previous) * rate_hz
-        previous = x[0]
-        torques.append(-(gains.K1 * x[0] + gains.B1 * velocity))
+        measured = np.array([C_m @ x, C_s @ x])  # th_m, th_s (0 when th_s is exogenous)
+        angles.append(measured[0])
+        v_m, v_s = (measured - previous) * rate_hz
+        previous = measured
+        torques.append(-(gains.K1 * measured[0] + gains.B1 * v_m) + gains.K2 * measured[1]
+                       + gains.B2 * v_s)
         # over [k Ts, (k+1) Ts) the held torque is u[k-n-1] until k Ts + delta, then u[k-n]
         early = torques[k - n - 1] if k - n - 1 >= 0 else 0.0
         late = torques[k - n] if k - n >= 0 else 0.0
         for u, span in ((early, delta), (late, Ts - delta)):
             if span > 0:
-                x = solve_ivp(rhs, (t, t + span), x, args=(u,), method="DOP853",
-                              rtol=1e-12, atol=1e-18).y[:, -1]
+                x = solve_ivp(lambda _t, state, u=u: A @ state + B * u, (t, t + span), x,
+                              method="DOP853", rtol=1e-12, atol=1e-18).y[:, -1]
                 t += span
     return np.array(angles)
 
 
-@pytest.mark.parametrize(("rate_hz", "compute_delay", "transport_s"), [
-    (1000, 1.5, 1e-3), (1000, 0.3, 1e-3), (1000, 1.0, 0.0), (2000, 2.7, 0.0)])
+@pytest.mark.parametrize(("loop", "rate_hz", "compute_delay", "transport_s"), [
+    ("denominator", 1000, 1.5, 1e-3), ("denominator", 1000, 0.3, 1e-3),
+    ("denominator", 2000, 2.7, 0.0), ("numerator", 1000, 1.0, 0.0),
+    ("numerator", 2000, 0.4, 1e-4), ("joint", 1000, 1.0, 0.0), ("joint", 2000, 1.7, 1e-4)])
 def test_characteristic_polynomial_matches_a_continuous_time_simulation(
-        valkyrie, rate_hz, compute_delay, transport_s):
-    """The simulated free response obeys the recurrence of the motor loop's characteristic
+        valkyrie, loop, rate_hz, compute_delay, transport_s):
+    """The simulated free response obeys the recurrence of the loop's characteristic
     polynomial in z (fractional delays included), to the ODE solver's accuracy."""
     sampled = sampled_design(rate_hz, compute_delay, None, DesignModel(transport_s))
-    loop = discrete_loops(valkyrie, HEADLINE, sampled)["denominator"]
-    c = np.array(_float_coefficients(loop.characteristic))
-    angles = _simulated_angles(valkyrie, HEADLINE, rate_hz, sampled.delay_samples)
+    c = np.array(_float_coefficients(
+        discrete_loops(valkyrie, HEADLINE, sampled)[loop].characteristic))
+    angles = _simulated_angles(valkyrie, HEADLINE, loop, rate_hz, sampled.delay_samples)
     order = len(c) - 1
     windows = np.lib.stride_tricks.sliding_window_view(angles, order + 1)[:, ::-1]
     residual = np.abs(windows @ c) / (np.abs(windows) @ np.abs(c))
