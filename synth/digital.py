@@ -177,9 +177,13 @@ def controller_step(gains: Gains, estimator: VelocityEstimator, theta_m, theta_s
 # ---------------------------------------------------------------- plant, exact ZOH
 
 
-def _plant_model(plant: Plant, loop: str):
-    """Continuous ``(A, B, C_m, C_s, det(sI - A))`` of one loop; ``C_s = 0`` when ``th_s``
-    is an input (joint free, no inertia: the spring torque enters from outside)."""
+def plant_model(plant: Plant, loop: str):
+    """Continuous ``(A, B, C_m, C_s, det(sI - A))`` of one loop (:data:`LOOPS`).
+
+    Input: the motor torque [Nm]; outputs ``th_m = C_m x`` and ``th_s = C_s x`` [rad];
+    ``C_s = 0`` when ``th_s`` is an input (joint free, no inertia: the spring torque
+    enters from outside); ``det(sI - A)`` times ``Jm`` (or ``Jm Jj``), highest power first.
+    """
     Jm, Bm, Ks, Jj = plant.Jm, plant.Bm, plant.Ks, plant.Jj
     if loop == "denominator":  # Jm th_m'' = u - Bm th_m' (+ tau_s, exogenous)
         A = np.array([[0.0, 1.0], [0.0, -Bm / Jm]])
@@ -253,7 +257,7 @@ def pulse_transfer(plant: Plant, sampled: SampledDesign, loop: str) -> PulseTran
     ``det(zI - Phi)`` has the roots ``e^{lambda Ts}`` of the continuous poles, with
     ``(z - 1)^k`` exact for the ``k`` poles at ``s = 0`` (the integrators stay on ``z = 1``).
     """
-    A, B, C_m, C_s, characteristic = _plant_model(plant, loop)
+    A, B, C_m, C_s, characteristic = plant_model(plant, loop)
     Ts = sampled.sample_period_s
     n, delta = _split_delay(sampled)
     Phi, _ = _held_input(A, B, Ts)
@@ -279,7 +283,7 @@ def pulse_transfer(plant: Plant, sampled: SampledDesign, loop: str) -> PulseTran
 @dataclass(frozen=True)
 class DiscreteLoop:
     """``L(z) = num(z) / den(z)`` broken at the motor torque; ``1 + L = 0`` is
-    ``characteristic = den + num = 0``. Rational coefficients, highest power first."""
+    ``characteristic = den + num = 0``; rational polynomials in ``z``."""
 
     name: str
     num: flint.fmpq_poly

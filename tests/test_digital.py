@@ -112,9 +112,9 @@ def test_fractional_delay_matches_a_twice_faster_zoh(valkyrie, loop):
     two sub-steps: simulate that with python-control's c2d and compare the samples."""
     import control
 
-    from synth.digital import _plant_model
+    from synth.digital import plant_model
 
-    A, B, C_m, C_s, _ = _plant_model(valkyrie, loop)
+    A, B, C_m, C_s, _ = plant_model(valkyrie, loop)
     rate = 1000.0
     fine = control.c2d(control.ss(A, B.reshape(-1, 1), np.vstack([C_m, C_s]),
                                   np.zeros((2, 1))), 0.5 / rate, "zoh")
@@ -248,9 +248,9 @@ def _simulated_angles(plant, gains, loop, rate_hz, delay_samples, samples=60):
     delayed torque (zero before the first): independent of the expm discretisation."""
     from scipy.integrate import solve_ivp
 
-    from synth.digital import _plant_model
+    from synth.digital import plant_model
 
-    A, B, C_m, C_s, _ = _plant_model(plant, loop)
+    A, B, C_m, C_s, _ = plant_model(plant, loop)
     Ts = 1 / rate_hz
     whole, delta = divmod(delay_samples * Ts, Ts)
     n = int(whole)
