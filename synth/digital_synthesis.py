@@ -6,19 +6,22 @@ At a fixed ``z = e^{jωTs}`` the digital loops are affine in the gains,
 ``L1 = (K1 + B1 E(z)) G_den(z)`` and ``L2 = (K1 + K2 + (B1 + B2) E(z)) G_num(z)``
 (``G`` the exact ZOH pulse transfer functions with the delays, ``E`` the velocity
 estimator; :mod:`synth.digital`), so they replace the continuous ``L1``, ``L2`` rows of
-the CasADi NLP unchanged in form. The ψ certificate, the nominal checks and the joint
-loop stay on the continuous design model at the equivalent delay ``T + (d + 1/2) Ts``
-(as the digital verdict checks ψ). Discrete stability is not a Jury inequality in the
-NLP: the disk constraints on the unit circle keep a stable start's Nyquist count, and
-every candidate is checked by the exact Schur–Cohn test of the verifier; a candidate
-that fails it is not reported.
+the CasADi NLP unchanged in form. The characteristic polynomials in ``z`` of the three
+loops are affine in the gains too; their Schur–Cohn reflection coefficients ``k`` enter
+the NLP as ``1 - k^2 > 0`` (discrete stability, as the Routh rows do for the nominal joint
+quartic). The ψ certificate, the nominal checks and the joint loop stay on the continuous
+design model at the equivalent delay ``T + (d + 1/2) Ts`` (as the digital verdict checks
+ψ). Every candidate is checked by the exact digital verdict; only a verified one is
+reported.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from . import exact
 from .digital import (
+    LOOPS,
     SampledDesign,
     pulse_transfer,
     sampled_verdict,
@@ -40,9 +43,25 @@ class DigitalLoops:
         self.plant, self.design, self.requirements, self.sampled = (plant, design,
                                                                      requirements, sampled)
         self.equivalent = sampled.continuous_equivalent()
-        self.pulses = {name: pulse_transfer(plant, sampled, name)
-                       for name in ("denominator", "numerator")}
+        self.pulses = {name: pulse_transfer(plant, sampled, name) for name in LOOPS}
         self.estimator = velocity_estimator(sampled)
+        self.schur_forms = tuple(self._characteristic_form(name) for name in LOOPS)
+
+    def _characteristic_form(self, name: str) -> tuple:
+        """``(c0, C)``: the loop's characteristic polynomial in ``z`` is
+        ``c0 + C @ [K1, B1, K2, B2]`` (highest power first; hashable for the build cache)."""
+        pulse = self.pulses[name]
+        width = max(len(self.estimator.a), len(self.estimator.b))
+        a = np.r_[self.estimator.a, np.zeros(width - len(self.estimator.a))]
+        b = np.r_[self.estimator.b, np.zeros(width - len(self.estimator.b))]
+        den = [exact.to_float(c) for c in reversed(pulse.denominator().coeffs())]
+        columns = [np.polymul(a, pulse.num_m), np.polymul(b, pulse.num_m),
+                   -np.polymul(a, pulse.num_s), -np.polymul(b, pulse.num_s)]
+        c0 = np.polymul(a, den)
+        C = np.zeros((len(c0), 4))
+        for g, column in enumerate(columns):
+            C[len(c0) - len(column):, g] = column
+        return tuple(c0), tuple(map(tuple, C))
 
     def _transfer(self, name: str, z: np.ndarray) -> np.ndarray:
         pulse = self.pulses[name]

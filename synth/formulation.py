@@ -182,9 +182,27 @@ class Formulation:
                 int(stats.get("iter_count", 0)))
 
 
+SCHUR_MARGIN = 1e-9  # 1 - k^2 >= this for every reflection coefficient k (Schur–Cohn)
+
+
+def schur_constraints(c0, C, gains):
+    """``1 - k_i^2`` of the Schur–Cohn recursion (``exact.schur_cohn``) of the polynomial in
+    ``z`` with coefficients ``c0 + C @ gains`` (highest power first): all positive iff its
+    roots lie strictly inside the unit circle (the discrete counterpart of the Routh rows)."""
+    poly = [c0[i] + ca.mtimes(ca.DM(C[i]).T, gains) for i in range(len(c0))]
+    poly = [c / poly[0] for c in poly]
+    rows = []
+    while len(poly) > 1:
+        k = poly[-1]
+        rows.append(1 - k**2)
+        reduced = [a - k * b for a, b in zip(poly[:-1], reversed(poly[1:]), strict=True)]
+        poly = [c / reduced[0] for c in reduced]
+    return ca.vertcat(*rows)
+
+
 def build(plant: Plant, design: DesignModel, certificate: str, slots: int,
           verbose: bool = False, gain_bound: float = 1e3,
-          target_stiffness: bool = False) -> Formulation:
+          target_stiffness: bool = False, schur_forms: tuple = ()) -> Formulation:
     """Build the NLP: minimise ``(Ks + K1 + K2) / K1`` (the inverse stiffness ratio).
 
     With ``target_stiffness`` (gain schedules) instead: maximise the disk radius ``a``
@@ -196,7 +214,9 @@ def build(plant: Plant, design: DesignModel, certificate: str, slots: int,
     ``|L| <= 1 - alpha`` at the highest; the ψ
     certificate: ``design`` the cone form on ``Y_d`` (and on the nominal ``Y``),
     ``theorem3`` corrected Theorem 3 with ``wc`` a variable (THEORY.md §5), ``passive``
-    Theorem 1 (eq. 10); on demand ``|1 + L3| >= r`` for the joint loop ``L3 = Jj s^2 A_d``.
+    Theorem 1 (eq. 10); on demand ``|1 + L3| >= r`` for the joint loop ``L3 = Jj s^2 A_d``;
+    ``schur_forms`` (digital controllers: ``(c0, C)`` pairs, polynomials in ``z`` affine in
+    the gains) kept Schur stable by :func:`schur_constraints`.
     """
     scaling = scaling_for(plant, design)
     with_wc = certificate == "theorem3"
@@ -227,6 +247,8 @@ def build(plant: Plant, design: DesignModel, certificate: str, slots: int,
     routh_2 = routh_1 - a3 * a0 / (a2 * a1)
     add(ca.vertcat(routh_1, routh_2), 1e-3)
 
+    for c0, C in schur_forms:
+        add(schur_constraints(c0, C, gains), SCHUR_MARGIN)
     forms = _symbolic_forms(p, slots, gains)
     for loop in ("L1", "L2"):
         re, im = forms[loop]

@@ -121,18 +121,20 @@ def _same(a: float, b: float) -> bool:
 
 
 def formulation_for(plant: Plant, design: DesignModel, certificate: str, grid_size: int,
-                    verbose: bool = False, schedule: bool = False) -> formulation.Formulation:
+                    verbose: bool = False, schedule: bool = False,
+                    schur_forms: tuple = ()) -> formulation.Formulation:
     """A CasADi build with room for ``grid_size`` frequencies (rounded up to a multiple of
-    16, so exchange rounds rarely rebuild); grid and ψ are parameters."""
+    16, so exchange rounds rarely rebuild); grid and ψ are parameters. ``schur_forms``:
+    characteristic polynomials in ``z`` affine in the gains, kept Schur stable."""
     return _cached_build(plant, design, certificate, 16 * math.ceil(grid_size / 16), verbose,
-                         schedule)
+                         schedule, schur_forms)
 
 
 @functools.lru_cache(maxsize=16)
-def _cached_build(plant, design, certificate, slots, verbose, schedule
+def _cached_build(plant, design, certificate, slots, verbose, schedule, schur_forms
                   ) -> formulation.Formulation:
     return formulation.build(plant, design, certificate, slots=slots, verbose=verbose,
-                             target_stiffness=schedule)
+                             target_stiffness=schedule, schur_forms=schur_forms)
 
 
 def violation_frequencies(verdict: Verdict) -> list[float]:
@@ -211,7 +213,8 @@ def _optimize(plant: Plant, design: DesignModel, requirements: Requirements,
     form = formulation_for(plant, design, requirements.certificate, grid.size, verbose, schedule)
     required_joint_disk = requirements.joint_margin * (1 + TIGHTEN)
     if digital is not None:
-        form = formulation_for(plant, design, requirements.certificate, grid.size + 1, verbose)
+        form = formulation_for(plant, design, requirements.certificate, grid.size + 1, verbose,
+                               schur_forms=digital.schur_forms)
     parameters = form.parameters(grid, psi, alpha, required_joint_disk, target)
     if digital is not None:
         parameters = digital.parameters(form, grid, parameters)
@@ -281,7 +284,7 @@ def _optimize(plant: Plant, design: DesignModel, requirements: Requirements,
             rounds += 1
             round_form = formulation_for(plant, design, requirements.certificate,
                                          round_grid.size + (digital is not None), verbose,
-                                         schedule)
+                                         schedule, digital.schur_forms if digital else ())
             round_parameters = round_form.parameters(round_grid, psi, alpha, joint_disk, target)
             if digital is not None:
                 round_parameters = digital.parameters(round_form, round_grid, round_parameters)

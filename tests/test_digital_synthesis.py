@@ -91,3 +91,34 @@ def test_swept_delay_and_filter_reach_the_digital_controller():
     assert filtered.velocity == "filtered" and filtered.filter_cutoff_rad_s == 1000.0
     _, _, faster = settings_at("sample_rate", 8000.0, DesignModel(1e-4), REQUIREMENTS, base)
     assert faster.sample_rate_hz == 8000.0 and faster.compute_delay_samples == 0.5
+
+
+def test_nlp_schur_rows_agree_with_the_exact_test():
+    """The NLP's discrete-stability rows (1 - k^2 of the Schur–Cohn recursion, in CasADi)
+    are all positive exactly when the exact test finds the characteristic Schur stable."""
+    import casadi as ca
+    import numpy as np
+
+    from synth import exact
+    from synth.digital import discrete_loops
+    from synth.digital_synthesis import DigitalLoops
+    from synth.formulation import schur_constraints
+
+    sampled = sampled_design(1000, 1.0, None, DesignModel(1e-4))
+    loops = DigitalLoops(PROBLEM.plant, PROBLEM.design, REQUIREMENTS, sampled)
+    x = ca.SX.sym("g", 4)
+    rows = [ca.Function("rows", [x], [schur_constraints(c0, C, x)])
+            for c0, C in loops.schur_forms]
+    rng = np.random.default_rng(5)
+    headline = np.array([57901.93161500674, 236.64813205372292, -36653.03538768733,
+                         -172.64301900392195])
+    seen = set()
+    for scale in rng.uniform(0.3, 1.6, size=(25, 4)):
+        gains = Gains(*(headline * scale))
+        for form_rows, loop in zip(rows, discrete_loops(PROBLEM.plant, gains, sampled).values(),
+                                   strict=True):
+            stable = exact.schur_cohn(list(reversed(loop.characteristic.coeffs()))).schur
+            values = np.array(form_rows(headline * scale)).ravel()
+            assert (values.min() > 0) == stable
+            seen.add(stable)
+    assert seen == {True, False}  # both outcomes exercised
