@@ -5,7 +5,9 @@ The continuous problem is the headline one (ψ = 0.3, 1 ms delay); the digital o
 at 2 kHz, one sample of computation delay, backward-difference velocity, the problem
 file's 0.1 ms transport delay on top. Verification is of the headline optimum's gains.
 
-Run: python benchmarks/bench_digital.py
+Run: python benchmarks/bench_digital.py (on a shared, loaded machine also with
+OPENBLAS_NUM_THREADS=1: OpenBLAS threads on tiny matrices, e.g. scipy's expm, then cost
+milliseconds per call; measured 20-50x on every figure here).
 """
 
 import time
