@@ -105,6 +105,45 @@ def _parse_joint_margin(text: str, flag: str) -> float:
     return Requirements(joint_margin=value).joint_margin  # the range check
 
 
+def resolve_sampled(args, problem, design):
+    """The digital controller (``--sample-rate`` etc. over ``[design]``), or None."""
+    from .digital import sampled_design
+    from .units import parse_rate_hz
+
+    stored = problem.digital or {}
+    rate = stored.get("sample_rate_hz")
+    if args.sample_rate is not None:
+        rate = parse_rate_hz(args.sample_rate, "--sample-rate")
+    if rate is None:
+        if args.compute_delay is not None or args.velocity is not None:
+            raise InputError("--compute-delay and --velocity need --sample-rate (e.g. 1kHz)")
+        return None
+    return sampled_design(rate, *_digital_timing(args, problem), design)
+
+
+def _digital_timing(args, problem) -> tuple[float, str | None]:
+    """(computation delay [samples], velocity estimator or None for the default)."""
+    stored = problem.digital or {}
+    samples = stored.get("compute_delay_samples", 1.0)
+    if args.compute_delay is not None:
+        try:
+            samples = float(args.compute_delay)
+        except ValueError:
+            raise InputError(f"--compute-delay {args.compute_delay!r}: not a number of samples "
+                             "(e.g. 1 or 0.5)") from None
+    overridden = getattr(args, "filter", None) is not None  # a new filter: default estimator
+    return samples, args.velocity or (None if overridden else stored.get("velocity"))
+
+
+def _add_digital(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--sample-rate", help="digital loop rate, e.g. 1kHz (a bare number is "
+                                              "Hz): adds the exact sampled-data verdict")
+    parser.add_argument("--compute-delay", help="samples from sampling to the torque update "
+                                                "(fractional allowed; default 1)")
+    parser.add_argument("--velocity", help="velocity estimator: backward | tustin | filtered "
+                                           "(default backward, filtered with --filter)")
+
+
 def _add_common(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("problem", nargs="?", default=None,
                         help="problem file (.toml) or result file (.json); default: the "
@@ -141,6 +180,7 @@ def cmd_verify(args) -> int:
                          "B2=...")
     gains = problem.gains if args.gains is None else _parse_gains(args.gains, problem.gains)
     box = resolve_box(args, problem, design)
+    sampled = resolve_sampled(args, problem, design)
     from .cli_contact import environment_from
 
     verdict = verify(problem.plant, gains, design, requirements,
@@ -149,25 +189,33 @@ def cmd_verify(args) -> int:
     from .report import format_parameter_margins, format_robust
 
     margins = of_verdict(verdict, search=MARGIN_NAMES if args.search_margins else ())
-    robust = None
+    robust = digital = None
     if box:
         from .robust import verify_robust
 
         robust = verify_robust(problem.plant, gains, design, requirements, box)
+    if sampled is not None:
+        from .digital import verify_digital
+
+        digital = verify_digital(problem.plant, gains, sampled, requirements)
     if args.json:
         _print_json({"problem": problem.name, **verdict.to_dict(),
                      "parameter_margins": {k: m.to_dict() for k, m in margins.items()},
-                     **({"robust": robust.to_dict()} if robust else {})})
+                     **({"robust": robust.to_dict()} if robust else {}),
+                     **({"digital": digital.to_dict()} if digital else {})})
     else:
         print(format_verdict(verdict, f"synth verify: {problem.source}"))
+        if digital is not None:
+            from .report import format_digital
+
+            print("\n" + format_digital(verdict, digital))
         print()
         print(format_parameter_margins(margins))
         if robust:
             print()
             print(format_robust(robust))
-    if robust:
-        return 0 if robust.verified else 1
-    return 0 if verdict.verified else 1
+    passed = robust.verified if robust else verdict.verified
+    return 0 if passed and (digital is None or digital.verified) else 1
 
 
 def cmd_optimize(args) -> int:
@@ -181,7 +229,9 @@ def cmd_optimize(args) -> int:
     from .optimize import optimize
     from .report import format_verdict
 
-    result = optimize(problem.plant, design, requirements, verbose=args.verbose)
+    sampled = resolve_sampled(args, problem, design)
+    result = optimize(problem.plant, design, requirements, verbose=args.verbose,
+                      sampled=sampled)
     data = {"problem": problem.name, "problem_sha256": _sha256(problem.text),
             **result.to_dict()}
     if args.out and result.verdict is not None:
@@ -228,12 +278,21 @@ def cmd_sweep(args) -> int:
     import os
 
     from .sweep import UNITS, sweep, to_rows
-    from .units import parse_angle, parse_frequency, parse_time
+    from .units import parse_angle, parse_frequency, parse_rate_hz, parse_time
 
     problem, design, requirements = resolve(args)
     parameter = args.parameter.replace("-", "_")
     parse = {"psi": parse_angle, "delay": parse_time, "filter": parse_frequency,
-             "joint_margin": _parse_joint_margin}[parameter]
+             "joint_margin": _parse_joint_margin, "sample_rate": parse_rate_hz}[parameter]
+    sampled = resolve_sampled(args, problem, design) if parameter != "sample_rate" else None
+    if parameter == "sample_rate":
+        from .digital import sampled_design
+
+        if args.sample_rate is not None:
+            raise InputError("sweep sample-rate: give the rates with --from/--to, not "
+                             "--sample-rate")
+        sampled = sampled_design(parse(args.start, "--from"), *_digital_timing(args, problem),
+                                 design)
     low, high = parse(args.start, "--from"), parse(args.stop, "--to")
     if args.steps < 2:
         raise InputError(f"--steps {args.steps}: a sweep needs at least 2 points")
@@ -246,7 +305,7 @@ def cmd_sweep(args) -> int:
     values = np.linspace(low, high, args.steps)
     workers = args.workers or os.cpu_count() or 1
     points = sweep(problem.plant, design, requirements, parameter, values, workers,
-                   args.scheduler, progress=sys.stderr.isatty())
+                   args.scheduler, progress=sys.stderr.isatty(), sampled=sampled)
     from .files import json_text, write_atomic
     from .verify import json_safe
 
@@ -289,7 +348,6 @@ def cmd_sweep(args) -> int:
 def cmd_export(args) -> int:
     from .export import render, table_from_result
     from .files import write_atomic
-    from .units import parse_frequency
 
     _check_out(args.out, args.force, ("",), "--out")
     try:
@@ -302,12 +360,26 @@ def cmd_export(args) -> int:
     if not isinstance(data, dict):
         raise InputError(f"{args.result}: not a synth result file")
     metadata, rows = table_from_result(data, args.result)
-    rate = None
+    from .firmware import verified_controllers
+
+    results = [r for r in (data["points"] if "points" in data else [data]) if r.get("gains")]
+    sampled_for = None
     if args.sample_rate is not None:
-        rate = parse_frequency(args.sample_rate, "--sample-rate") / (2 * math.pi)
-        if rate <= 0:
-            raise InputError("--sample-rate must be positive, e.g. 1kHz")
-    write_atomic(args.out, render(args.format, metadata, rows, rate), args.force)
+        from .model import DesignModel
+        from .units import parse_time
+
+        transport = None if args.delay is None else parse_time(args.delay, "--delay")
+
+        def sampled_for(problem):
+            design = problem.design if transport is None else DesignModel(
+                transport, problem.design.filter_cutoff_rad_s)
+            return resolve_sampled(args, problem, design)
+    elif args.compute_delay is not None or args.velocity is not None or args.delay is not None:
+        raise InputError("--compute-delay, --velocity and --delay need --sample-rate")
+    for row, controller in zip(rows, verified_controllers(results, args.result, sampled_for),
+                               strict=True):
+        row["digital_controller"] = controller
+    write_atomic(args.out, render(args.format, metadata, rows), args.force)
     return 0
 
 
@@ -396,6 +468,7 @@ def build_parser() -> argparse.ArgumentParser:
                              "check passes (bisection on the verifier; about 1 s per parameter)")
     verify.add_argument("--environment", help="check coupled stability with stiffness=…,"
                         "damping=…,mass=… (e.g. stiffness=5000Nm/rad,damping=2,mass=0.5)")
+    _add_digital(verify)
     verify.set_defaults(handler=cmd_verify)
 
     optimize = commands.add_parser("optimize", help="maximise the stiffness, verified")
@@ -405,12 +478,15 @@ def build_parser() -> argparse.ArgumentParser:
     optimize.add_argument("--out", help="write the result (JSON; synth verify reads it back)")
     optimize.add_argument("--force", action="store_true", help="replace an existing --out file")
     optimize.add_argument("--verbose", action="store_true", help="show IPOPT's iterations")
+    _add_digital(optimize)
     optimize.set_defaults(handler=cmd_optimize)
 
     sweep = commands.add_parser("sweep", help="stiffness frontier against psi, delay, filter "
                                 "or the joint-loop margin")
-    sweep.add_argument("parameter", choices=("psi", "delay", "filter", "joint-margin"))
+    sweep.add_argument("parameter", choices=("psi", "delay", "filter", "joint-margin",
+                                             "sample-rate"))
     _add_common(sweep)
+    _add_digital(sweep)
     sweep.add_argument("--from", dest="start", required=True, help="first value (with units)")
     sweep.add_argument("--to", dest="stop", required=True, help="last value (with units)")
     sweep.add_argument("--steps", type=int, default=30, help="number of points (default 30)")
@@ -427,8 +503,9 @@ def build_parser() -> argparse.ArgumentParser:
     export.add_argument("--format", required=True,
                         choices=("csv", "json", "yaml", "c-header", "ros2"))
     export.add_argument("--out", required=True, help="file to write")
-    export.add_argument("--sample-rate", help="add Tustin derivative-filter coefficients, "
-                                              "e.g. 1kHz")
+    _add_digital(export)
+    export.add_argument("--delay", help="transport delay on top of the computation delay "
+                                        "(default: the result's design delay), e.g. 0")
     export.add_argument("--force", action="store_true", help="replace an existing file")
     export.set_defaults(handler=cmd_export)
 
