@@ -1,6 +1,8 @@
 """Command line: parse, call the library, print. Heavy packages load only when used.
 
-Exit codes: 0 verified, 1 not verified (or no verified result), 2 bad input.
+Exit codes (RELIABILITY.md): 0 verified, 1 not verified (or inconclusive, or no verified
+result, or a time limit reached), 2 bad input, 3 internal error (a bug: please report
+it), 130 interrupted.
 """
 
 from __future__ import annotations
@@ -13,6 +15,9 @@ import os
 import sys
 
 from .errors import InputError, SynthError
+
+VERIFY_TIME_LIMIT_S = 10.0  # default --time-limit of synth verify
+EXIT_INTERNAL_ERROR = 3
 
 
 class _Parser(argparse.ArgumentParser):
@@ -107,6 +112,28 @@ def _add_common(parser: argparse.ArgumentParser) -> None:
                         help="required min |1 + L3| of the joint loop, e.g. 0.1 (default: "
                              "the problem file's, else not required); keeps the joint damped")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
+    _add_time_limit(parser)
+
+
+def _add_time_limit(parser: argparse.ArgumentParser, default: str = "none") -> None:
+    parser.add_argument("--time-limit", default=None,
+                        help=f"wall-clock limit, e.g. 30s, 2.5 (s) or none (default: {default}); "
+                             "verify reports what it could not finish as inconclusive")
+
+
+def _time_limit_s(args) -> float | None:
+    """Seconds of ``--time-limit`` (None: no limit); verify defaults to VERIFY_TIME_LIMIT_S."""
+    text = getattr(args, "time_limit", None)
+    if text is None:
+        return VERIFY_TIME_LIMIT_S if args.command == "verify" else None
+    if text.strip().lower() in ("none", "off", "inf"):
+        return None
+    from .units import parse_time
+
+    seconds = parse_time(text, "--time-limit")
+    if not seconds > 0:
+        raise InputError(f"--time-limit {text!r}: must be positive (or none)")
+    return seconds
 
 
 def _print_json(data: dict) -> None:
@@ -387,6 +414,7 @@ def build_parser() -> argparse.ArgumentParser:
     export.add_argument("--sample-rate", help="add Tustin derivative-filter coefficients, "
                                               "e.g. 1kHz")
     export.add_argument("--force", action="store_true", help="replace an existing file")
+    _add_time_limit(export)
     export.set_defaults(handler=cmd_export)
 
     sched = commands.add_parser("schedule", help="gain schedule: largest margin per stiffness")
@@ -410,9 +438,16 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    from .budget import BudgetExceeded, time_limit
+
     try:
         args = build_parser().parse_args(argv)
-        return args.handler(args)
+        with time_limit(_time_limit_s(args)):
+            return args.handler(args)
+    except BudgetExceeded as err:  # outside verify, which reports it as inconclusive
+        print(f"synth: {err}; no result (raise --time-limit, or see RELIABILITY.md)",
+              file=sys.stderr)
+        return 1
     except (InputError, SynthError) as err:
         code = 2 if isinstance(err, InputError) else 1
         print(f"synth: error: {err}", file=sys.stderr)
@@ -423,6 +458,19 @@ def main(argv: list[str] | None = None) -> int:
     except BrokenPipeError:  # the reader left (synth ... --json | head): not an error of ours
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
+    except Exception as err:  # last resort: a bug in synth, never a traceback
+        if os.environ.get("SYNTH_TRACEBACK"):
+            raise
+        return internal_error(err)
+
+
+def internal_error(err: BaseException) -> int:
+    """One line naming the failure and asking for a report; exit code 3."""
+    text = " ".join(str(err).split())[:300]
+    print(f"synth: internal error: {type(err).__name__}: {text} -- this is a bug in synth; "
+          "please report it with the command line and input files (SYNTH_TRACEBACK=1 shows "
+          "the traceback)", file=sys.stderr)
+    return EXIT_INTERNAL_ERROR
 
 
 if __name__ == "__main__":

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import exact
+from . import budget, exact
 from .model import QuasiPolynomial
 
 TAIL_RATIO = 0.5  # |C| <= TAIL_RATIO |P| beyond the grid
@@ -54,7 +54,8 @@ def _magnitude_bound(coefficients: np.ndarray, w: np.ndarray) -> np.ndarray:
     return np.polyval(np.abs(coefficients), w)
 
 
-def nyquist_rhp_count(quasi: QuasiPolynomial, max_points: int = 400_000) -> NyquistCount:
+def nyquist_rhp_count(quasi: QuasiPolynomial,
+                      max_points: int = budget.MAX_GRID_POINTS) -> NyquistCount:
     """Number of right-half-plane roots of ``quasi``: ``m/2 - Delta arg p(jw) / pi``.
 
     Every grid step ``[w_k, w_k+1]`` is certified: with ``L`` an upper bound of
@@ -62,6 +63,9 @@ def nyquist_rhp_count(quasi: QuasiPolynomial, max_points: int = 400_000) -> Nyqu
     around ``p(j w_k)`` that excludes 0, so the step's phase change is
     ``angle(p_k+1 / p_k)``. Beyond ``w_max`` (``|C| < |P|/2``) the phase change is
     ``arg P`` in closed form plus a bounded term that cannot wind.
+
+    A grid that would exceed ``max_points`` (a root near the axis, or ``T w_max`` too
+    large) gives an inconclusive count (reason "budget: ...").
     """
     P, C, T = quasi.P, quasi.C, quasi.delay_s
     w_max = tail_frequency(P, C, TAIL_RATIO)
@@ -73,6 +77,7 @@ def nyquist_rhp_count(quasi: QuasiPolynomial, max_points: int = 400_000) -> Nyqu
                                                          200)]))
     dP, dC = np.polyder(P), np.polyder(C) if len(C) > 1 else np.array([0.0])
     while True:
+        budget.check("the Nyquist count")
         values = quasi(1j * grid)
         if np.any(values == 0):
             return NyquistCount(None, len(grid), w_max, math.nan,
@@ -86,9 +91,11 @@ def nyquist_rhp_count(quasi: QuasiPolynomial, max_points: int = 400_000) -> Nyqu
         certified = (bound * steps < 0.9 * magnitude) & (np.abs(phase_steps) < math.pi / 8)
         if certified.all():
             break
-        if len(grid) > max_points:
+        if len(grid) + np.count_nonzero(~certified) > max_points:
             return NyquistCount(None, len(grid), w_max, math.nan,
-                                "a root on or very near the imaginary axis")
+                                f"budget: the certified grid would exceed {max_points} points "
+                                "(a root near the imaginary axis, or delay x bandwidth too "
+                                "large)")
         grid = np.union1d(grid, 0.5 * (grid[:-1] + grid[1:])[~certified])
     winding = float(np.sum(phase_steps))
     end = grid[-1]
@@ -159,7 +166,12 @@ def _collocation_eigenvalues(quasi: QuasiPolynomial, n: int) -> np.ndarray:
     generator[:m, :] = 0.0
     generator[:m, :m] = A0
     generator[:m, -m:] = A1
-    return np.linalg.eigvals(generator)
+    from threadpoolctl import threadpool_limits
+
+    # one BLAS thread: these matrices are small (<= 700), and on a shared machine a
+    # multi-threaded eigensolver was measured 35 times slower (9.8 s against 0.26 s)
+    with threadpool_limits(1):
+        return np.linalg.eigvals(generator)
 
 
 def _newton(quasi: QuasiPolynomial, guesses: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -200,6 +212,7 @@ def rightmost_roots(quasi: QuasiPolynomial, how_many: int = 12,
     sizes = (base, base + 12)
     per_size = []
     for n in sizes:
+        budget.check("the rightmost roots")
         eig = _collocation_eigenvalues(quasi, n)
         eig = eig[np.argsort(-eig.real)][: how_many * 2]
         found = []

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import functools
 import itertools
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from fractions import Fraction
@@ -26,8 +27,12 @@ def to_rational(coefficients: Sequence[float]) -> list[flint.fmpq]:
 
 
 def to_float(value: flint.fmpq) -> float:
-    """Nearest float of a rational of any size."""
-    return float(Fraction(int(value.p), int(value.q)))
+    """Nearest float of a rational of any size (``±inf`` beyond the float range)."""
+    fraction = Fraction(int(value.p), int(value.q))
+    try:
+        return float(fraction)
+    except OverflowError:
+        return math.inf if fraction > 0 else -math.inf
 
 
 def rational_poly(coefficients: Sequence) -> flint.fmpq_poly:
@@ -116,13 +121,13 @@ def sample_points_between(roots: list[flint.arb]) -> list[flint.fmpq]:
     for left, right in itertools.pairwise(edges):
         mid = _rational_between(left, right)
         points.append(mid)
-    last = roots[-1] if roots else flint.arb(0)
-    points.append(_rational_of(float((last + 1).mid()) * 2 + 1))
+    points.append(_rational_beyond(roots[-1] if roots else flint.arb(0)))
     return points
 
 
-def _rational_of(value: float) -> flint.fmpq:
-    return to_rational([value])[0]
+def _rational_beyond(ball: flint.arb) -> flint.fmpq:
+    """A rational above ``ball`` (exact: no float, so any size works)."""
+    return 2 * abs(rational_enclosure(ball)[1]) + 1
 
 
 def rational_enclosure(value: flint.arb) -> tuple[flint.fmpq, flint.fmpq]:
@@ -219,7 +224,7 @@ def _nonnegative_beyond(poly: flint.fmpq_poly, start: flint.fmpq) -> bool:
             continue
         if poly(_rational_between(left, right)) < 0:
             return False
-    beyond = _rational_of(float((edges[-1] + 1).mid()) * 2 + 1)
+    beyond = _rational_beyond(edges[-1])
     return bool(poly(beyond) >= 0)
 
 

@@ -17,7 +17,7 @@ import flint
 import numpy as np
 from scipy.optimize import brentq, minimize_scalar
 
-from . import exact
+from . import budget, exact
 from .delay import tail_frequency
 from .model import (
     DesignModel,
@@ -60,12 +60,19 @@ def loop_grid(loop: QuasiPolynomial, points: int = 800) -> np.ndarray:
 def _resolved_grid(one_plus_loop, w_low: float, w_high: float, delay_s: float,
                    points: int = 800) -> np.ndarray:
     """Log-spaced points, linear steps of 0.1/T, then halving wherever ``1 + L`` turns or
-    changes size by more than 0.1 between neighbours."""
+    changes size by more than 0.1 between neighbours.
+
+    At most :data:`~synth.budget.MAX_GRID_POINTS` points (``w_high T <= 1e5`` rad), else
+    :class:`~synth.budget.BudgetExceeded`.
+    """
     grid = np.geomspace(w_low, w_high, points)
     if delay_s > 0:
+        budget.cap(w_high * delay_s / 0.1, budget.MAX_GRID_POINTS, "the margin grid")
         grid = np.union1d(grid, np.arange(0.0, w_high, 0.1 / delay_s)[1:])
         grid = grid[grid >= w_low]
     for _ in range(10):
+        budget.check("the margin grid")
+        budget.cap(grid.size, budget.MAX_GRID_POINTS, "the margin grid")
         values = one_plus_loop(grid)
         jumps = (np.abs(np.angle(values[1:] / values[:-1])) > 0.1) | (
             np.abs(np.diff(np.log(np.abs(values)))) > 0.1)
@@ -103,6 +110,7 @@ def loop_margins(loop: QuasiPolynomial) -> LoopMargins:
     phase_margins = []
     log_magnitude = np.log(np.abs(L))
     for index in np.nonzero(np.sign(log_magnitude[:-1]) != np.sign(log_magnitude[1:]))[0]:
+        budget.check("the phase margin")
         w_c = brentq(log_gain, grid[index], grid[index + 1], xtol=1e-12 * grid[index + 1])
         pm = float(np.angle(-loop_response(loop, w_c)))  # pi + angle(L), wrapped
         phase_margins.append((pm, w_c))
@@ -116,9 +124,16 @@ def loop_margins(loop: QuasiPolynomial) -> LoopMargins:
         return float(loop_response(loop, w).imag)
 
     gain_margins = []
-    for index in np.nonzero(np.sign(L.imag[:-1]) != np.sign(L.imag[1:]))[0]:
-        if L.real[index] >= 0 and L.real[index + 1] >= 0:
-            continue
+    crossings = np.nonzero((np.sign(L.imag[:-1]) != np.sign(L.imag[1:]))
+                           & ((L.real[:-1] < 0) | (L.real[1:] < 0))
+                           & (np.minimum(np.abs(L[:-1]), np.abs(L[1:])) < 1.2))[0]
+    # GM is set by the largest |L| < 1 at a phase crossover: polish the loudest few (with
+    # delay there is one crossing per pi / T; |L| does not depend on T, and it changes
+    # by under 10 % between grid points, so |L| >= 1.2 at both ends stays above 1)
+    loudness = np.maximum(np.abs(L[crossings]), np.abs(L[crossings + 1]))
+    crossings = crossings[np.argsort(-loudness)[:budget.MAX_CROSSINGS_POLISHED]]
+    for index in crossings:
+        budget.check("the gain margin")
         w_p = brentq(imaginary, grid[index], grid[index + 1], xtol=1e-12 * grid[index + 1])
         value = loop_response(loop, w_p)
         if value.real < 0 and abs(value) < 1:

@@ -9,10 +9,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from fractions import Fraction
 
 import numpy as np
 
 from .errors import InputError
+from .limits import CUTOFF_RANGE, DELAY_RANGE, PLANT_RANGE, check_gain, check_magnitude
 
 
 @dataclass(frozen=True)
@@ -35,6 +37,10 @@ class Plant:
                 raise InputError(f"plant {name} = {value!r} must be positive and finite")
         if not (math.isfinite(self.Bm) and self.Bm >= 0):
             raise InputError(f"plant Bm = {self.Bm!r} must be non-negative and finite")
+        for name, unit in (("Jm", "kg m^2"), ("Bm", "Nm s/rad"), ("Ks", "Nm/rad"),
+                           ("Jj", "kg m^2")):
+            check_magnitude(f"plant {name}", getattr(self, name), unit, PLANT_RANGE,
+                            zero_allowed=name == "Bm")
 
 
 @dataclass(frozen=True)
@@ -51,8 +57,7 @@ class Gains:
 
     def __post_init__(self):
         for name in ("K1", "B1", "K2", "B2"):
-            if not math.isfinite(getattr(self, name)):
-                raise InputError(f"gain {name} = {getattr(self, name)!r} must be finite")
+            check_gain(name, getattr(self, name))
 
     def as_dict(self) -> dict[str, float]:
         return {"K1": self.K1, "B1": self.B1, "K2": self.K2, "B2": self.B2}
@@ -75,6 +80,9 @@ class DesignModel:
         wf = self.filter_cutoff_rad_s
         if wf is not None and not (math.isfinite(wf) and wf > 0):
             raise InputError(f"filter cutoff {wf!r} rad/s must be positive (or no filter)")
+        check_magnitude("delay", self.delay_s, "s", DELAY_RANGE, zero_allowed=True)
+        if wf is not None:
+            check_magnitude("filter cutoff", wf, "rad/s", CUTOFF_RANGE)
 
     @property
     def is_nominal(self) -> bool:
@@ -82,24 +90,34 @@ class DesignModel:
 
 
 # ---------------------------------------------------------------- nominal model (§1)
+# Coefficients that are sums are computed exactly and rounded once (math.fsum, or
+# Fraction for sums of products): cancellation such as Ks + K1 + K2 = 1e-300 keeps its
+# sign and value, so the exact checks decide the user's numbers rounded once.
+
+
+def _rounded(value: Fraction) -> float:
+    """The float nearest to an exact rational (correctly rounded)."""
+    return float(value)
 
 
 def numerator(plant: Plant, gains: Gains) -> np.ndarray:
     """``N(s) = Jm s^2 + (Bm + B1 + B2) s + (Ks + K1 + K2)`` (eq. 3 numerator)."""
-    return np.array(
-        [plant.Jm, plant.Bm + gains.B1 + gains.B2, plant.Ks + gains.K1 + gains.K2], dtype=float
-    )
+    return np.array([plant.Jm, math.fsum([plant.Bm, gains.B1, gains.B2]),
+                     math.fsum([plant.Ks, gains.K1, gains.K2])], dtype=float)
 
 
 def denominator(plant: Plant, gains: Gains) -> np.ndarray:
     """``D(s) = Jm s^2 + (Bm + B1) s + K1`` (eq. 3 denominator over Ks)."""
-    return np.array([plant.Jm, plant.Bm + gains.B1, gains.K1], dtype=float)
+    return np.array([plant.Jm, math.fsum([plant.Bm, gains.B1]), gains.K1], dtype=float)
 
 
 def joint_characteristic(plant: Plant, gains: Gains) -> np.ndarray:
     """``Ks D(s) + Jj s^2 N(s)``: the joint-port denominator (THEORY.md §1)."""
-    return np.polyadd(plant.Ks * denominator(plant, gains),
-                      plant.Jj * np.polymul([1.0, 0.0, 0.0], numerator(plant, gains)))
+    Jm, Bm, Ks, Jj = (Fraction(v) for v in (plant.Jm, plant.Bm, plant.Ks, plant.Jj))
+    K1, B1, K2, B2 = (Fraction(v) for v in (gains.K1, gains.B1, gains.K2, gains.B2))
+    return np.array([_rounded(c) for c in (Jj * Jm, Jj * (Bm + B1 + B2),
+                                           Ks * Jm + Jj * (Ks + K1 + K2), Ks * (Bm + B1),
+                                           Ks * K1)], dtype=float)
 
 
 def actuator_admittance(plant: Plant, gains: Gains):
@@ -121,12 +139,20 @@ def joint_admittance(plant: Plant, gains: Gains):
 
 def stiffness(plant: Plant, gains: Gains) -> float:
     """Low-frequency stiffness ``k = K1 Ks / (Ks + K1 + K2)`` [Nm/rad] (inverse of eq. 3 at s=0)."""
-    return gains.K1 * plant.Ks / (plant.Ks + gains.K1 + gains.K2)
+    ratio = stiffness_ratio(plant, gains)
+    return ratio * plant.Ks if math.isfinite(ratio) else ratio
 
 
 def stiffness_ratio(plant: Plant, gains: Gains) -> float:
-    """``k / Ks = K1 / (Ks + K1 + K2)``: multiple of the physical spring's stiffness."""
-    return gains.K1 / (plant.Ks + gains.K1 + gains.K2)
+    """``k / Ks = K1 / (Ks + K1 + K2)``: multiple of the physical spring's stiffness.
+
+    ``Ks + K1 + K2 = 0`` (a root of ``N`` at ``s = 0``) gives ``±inf``, or ``nan`` if also
+    ``K1 = 0``.
+    """
+    total = Fraction(plant.Ks) + Fraction(gains.K1) + Fraction(gains.K2)
+    if total == 0:
+        return math.copysign(math.inf, gains.K1) if gains.K1 else math.nan
+    return _rounded(Fraction(gains.K1) / total)
 
 
 # ---------------------------------------------------------------- design model (§2)
@@ -166,12 +192,13 @@ def _filter_factor(design: DesignModel) -> np.ndarray:
     return np.array([1.0]) if wf is None else np.array([1.0, wf])
 
 
-def _feedback_polynomial(K: float, B: float, design: DesignModel) -> np.ndarray:
-    """``(s + wf) (K + B F(s) s) = K (s + wf) + B wf s`` (or ``B s + K`` with no filter)."""
+def _feedback_polynomial(K: Fraction, B: Fraction, design: DesignModel) -> np.ndarray:
+    """``(s + wf) (K + B F(s) s) = K (s + wf) + B wf s`` (or ``B s + K`` with no filter),
+    from exact ``K`` and ``B``, each coefficient rounded once."""
     wf = design.filter_cutoff_rad_s
     if wf is None:
-        return np.array([B, K], dtype=float)
-    return np.array([K + B * wf, K * wf], dtype=float)
+        return np.array([_rounded(B), _rounded(K)], dtype=float)
+    return np.array([_rounded(K + B * Fraction(wf)), _rounded(K * Fraction(wf))], dtype=float)
 
 
 def characteristic_quasipolynomials(
@@ -186,8 +213,9 @@ def characteristic_quasipolynomials(
     T = design.delay_s
     P_den = np.polymul(factor, [plant.Jm, plant.Bm, 0.0])
     P_num = np.polymul(factor, [plant.Jm, plant.Bm, plant.Ks])
-    C_den = _feedback_polynomial(gains.K1, gains.B1, design)
-    C_num = _feedback_polynomial(gains.K1 + gains.K2, gains.B1 + gains.B2, design)
+    K1, B1, K2, B2 = (Fraction(v) for v in (gains.K1, gains.B1, gains.K2, gains.B2))
+    C_den = _feedback_polynomial(K1, B1, design)
+    C_num = _feedback_polynomial(K1 + K2, B1 + B2, design)
     inertia = plant.Jj * np.array([1.0, 0.0, 0.0])
     P_joint = np.polyadd(plant.Ks * P_den, np.polymul(inertia, P_num))
     C_joint = np.polyadd(plant.Ks * C_den, np.polymul(inertia, C_num))

@@ -17,7 +17,7 @@ import flint
 import numpy as np
 from scipy.optimize import minimize_scalar
 
-from . import exact
+from . import budget, exact
 from .model import DesignModel, Gains, Plant, characteristic_quasipolynomials, joint_characteristic
 from .model import numerator as numerator_polynomial
 
@@ -112,14 +112,14 @@ def _psi_required(re_w: flint.fmpq_poly, im_w: flint.fmpq_poly) -> float:
 
 
 def _eval(poly: flint.fmpq_poly, w: float) -> float:
-    coefficients = [float(c) for c in reversed(poly.coeffs())]
+    coefficients = [exact.to_float(c) for c in reversed(poly.coeffs())]
     return float(np.polyval(coefficients, w)) if coefficients else 0.0
 
 
 def _angle_at_infinity(re_w, im_w) -> float:
     degree = max(re_w.degree(), im_w.degree())
-    re_lead = float(re_w.coeffs()[degree]) if re_w.degree() == degree else 0.0
-    im_lead = float(im_w.coeffs()[degree]) if im_w.degree() == degree else 0.0
+    re_lead = exact.to_float(re_w.coeffs()[degree]) if re_w.degree() == degree else 0.0
+    im_lead = exact.to_float(im_w.coeffs()[degree]) if im_w.degree() == degree else 0.0
     return math.atan2(im_lead, re_lead)
 
 
@@ -191,8 +191,12 @@ def design_psi_required(
 
     grid = np.geomspace(w_low, tail_from, 600)
     if design.delay_s > 0:
+        budget.cap(tail_from * design.delay_s / 0.05, budget.MAX_GRID_POINTS,
+                   "the design-model phase grid")
         grid = np.union1d(grid, np.arange(0.0, tail_from, 0.05 / design.delay_s)[1:])
     for _ in range(12):
+        budget.check("the design-model phase grid")
+        budget.cap(grid.size, budget.MAX_GRID_POINTS, "the design-model phase grid")
         _, a = deviation(grid)
         jumps = np.abs(np.angle(np.exp(1j * np.diff(a)))) > 0.05
         if not jumps.any():

@@ -8,9 +8,9 @@ import re
 from .errors import InputError
 
 _NUMBER = r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?"
-_PATTERN = re.compile(rf"^\s*({_NUMBER})\s*([A-Za-z/%]*)\s*$")
+_PATTERN = re.compile(rf"^\s*({_NUMBER})\s*([A-Za-zµ/%]*)\s*$")
 
-TIME = {"": 1.0, "s": 1.0, "ms": 1e-3, "us": 1e-6}
+TIME = {"": 1.0, "s": 1.0, "ms": 1e-3, "us": 1e-6, "µs": 1e-6, "ns": 1e-9}
 FREQUENCY = {"": 1.0, "rad/s": 1.0, "hz": 2 * math.pi, "khz": 2e3 * math.pi}
 ANGLE = {"": 1.0, "rad": 1.0, "deg": math.pi / 180}
 
@@ -34,8 +34,8 @@ def _scaled(text: str, what: str, table: dict[str, float], shown: str) -> float:
 
 
 def parse_time(text: str, what: str = "time") -> float:
-    """Seconds from ``'1ms'``, ``'100us'``, ``'0.001s'`` or ``'0.001'``."""
-    return _scaled(text, what, TIME, "s, ms, us")
+    """Seconds from ``'1ms'``, ``'100us'`` (or ``µs``), ``'50ns'``, ``'0.001s'`` or ``'0.001'``."""
+    return _scaled(text, what, TIME, "s, ms, us, ns")
 
 
 def parse_frequency(text: str, what: str = "frequency") -> float:

@@ -12,11 +12,13 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import exact, theory
+from . import budget, exact, theory
 from .delay import nyquist_rhp_count, rightmost_roots
 from .margins import (
     JOINT_TAIL_BOUND,
@@ -132,6 +134,42 @@ def _fmt(value: float, unit: str = "", digits: int = 4) -> str:
     return f"{value:.{digits}g}{(' ' + unit) if unit else ''}"
 
 
+# what may end one part of the verifier without ending the others: a cap or the deadline
+# (synth.budget), root enclosures that would not separate (ArithmeticError, which also
+# covers ZeroDivisionError, OverflowError and FloatingPointError), a singular matrix
+_RECOVERABLE = (budget.BudgetExceeded, ArithmeticError, np.linalg.LinAlgError, MemoryError)
+NO_MARGINS = {"disk": math.nan, "disk_at_rad_s": math.nan, "phase_deg": math.nan,
+              "gain_db": math.nan, "crossover_rad_s": math.nan,
+              "phase_crossover_rad_s": math.nan, "delay_margin_s": math.nan}
+
+
+def _reason(err: BaseException) -> str:
+    if isinstance(err, budget.BudgetExceeded):
+        text = str(err)
+        return text if isinstance(err, budget.TimeLimitExceeded) else f"budget: {text}"
+    return f"numerical: {type(err).__name__}: {err}".replace("\n", " ")
+
+
+@contextmanager
+def _guarded(checks: list[Check], planned: list[tuple[str, bool]]) -> Iterator[None]:
+    """Run one part of the verifier. If it hits a budget, the deadline or a numerical
+    failure, its checks not yet recorded are "inconclusive" with the reason (never pass)
+    and the other parts still run."""
+    before = len(checks)
+    try:
+        budget.check("the verifier")
+        yield
+    except _RECOVERABLE as err:
+        reason = _reason(err)
+        done = {c.name for c in checks[before:]}
+        kind = "time limit" if isinstance(err, budget.TimeLimitExceeded) else (
+            "budget" if isinstance(err, budget.BudgetExceeded) else "numerical")
+        for name, required in planned:
+            if name not in done:
+                checks.append(Check(name, INCONCLUSIVE, required, "n/a",
+                                    f"inconclusive ({kind})", "-", {"reason": reason}))
+
+
 def _least_damping(roots: np.ndarray) -> float:
     """Smallest damping ratio ``-Re s / |s|`` among the found roots (hardware ringing)."""
     nonzero = roots[np.abs(roots) > 0]
@@ -149,6 +187,9 @@ def verify(plant: Plant, gains: Gains, design: DesignModel | None = None,
     design : delay and derivative filter (default: none).
     requirements : ψ, phase margin and the certificate that must hold.
     certificate_frequency : ``wc`` [rad/s] for Theorem 3 (default: the passive-band edge).
+
+    Each part runs under the caps and deadline of :mod:`synth.budget`; a part that
+    exceeds them (or fails numerically) gives "inconclusive" checks with the reason.
     """
     design = design or DesignModel()
     requirements = requirements or Requirements()
@@ -156,124 +197,142 @@ def verify(plant: Plant, gains: Gains, design: DesignModel | None = None,
     psi = requirements.psi_rad
     certificate = requirements.certificate
     checks: list[Check] = []
-    data: dict = {}
+    data: dict = {"stability": {}, "margins": {}, "joint_loop": {"disk": None},
+                  "design": {"psi_required": math.nan, "worst_rad_s": math.nan},
+                  "theorem3": {"passed": None}}
+    nominal: dict = {}
 
     # (a) exact Routh–Hurwitz of the nominal polynomials
     nominal_polynomials = {"numerator": numerator(plant, gains),
                            "denominator": denominator(plant, gains),
                            "joint": joint_characteristic(plant, gains)}
-    nominal = {}
     for name, coefficients in nominal_polynomials.items():
-        routh = exact.routh_hurwitz(coefficients)
-        roots = np.roots(coefficients)
-        nominal[name] = {"hurwitz": routh.hurwitz, "rhp_roots": routh.rhp_roots,
-                         "roots": [[r.real, r.imag] for r in roots]}
-        checks.append(Check(
-            f"nominal {name} Hurwitz", _status(routh.hurwitz), True, "exact Routh",
-            f"{routh.rhp_roots if routh.rhp_roots is not None else 'some'} RHP",
-            "0", {"routh_first_column": routh.first_column_float}))
+        with _guarded(checks, [(f"nominal {name} Hurwitz", True)]):
+            routh = exact.routh_hurwitz(coefficients)
+            roots = np.roots(coefficients)
+            nominal[name] = {"hurwitz": routh.hurwitz, "rhp_roots": routh.rhp_roots,
+                             "roots": [[r.real, r.imag] for r in roots]}
+            checks.append(Check(
+                f"nominal {name} Hurwitz", _status(routh.hurwitz), True, "exact Routh",
+                f"{routh.rhp_roots if routh.rhp_roots is not None else 'some'} RHP",
+                "0", {"routh_first_column": routh.first_column_float}))
 
     # Theorem 1 and the passive band (eq. 10)
-    passive = theory.theorem1_passive(plant, gains)
-    band = theory.passive_band(plant, gains)
-    nominal["actuator_passive_band_rad_s"] = [list(b) for b in band]
-    checks.append(Check("Theorem 1: actuator port passive", _status(passive),
-                        certificate == "passive", "exact",
-                        "passive band " + (", ".join(f"[{_fmt(lo)}, {_fmt(hi)}]"
-                                                     for lo, hi in band) or "empty") + " rad/s",
-                        "eq. (10)"))
+    passive = None
+    with _guarded(checks, [("Theorem 1: actuator port passive", certificate == "passive")]):
+        passive = theory.theorem1_passive(plant, gains)
+        band = theory.passive_band(plant, gains)
+        nominal["actuator_passive_band_rad_s"] = [list(b) for b in band]
+        checks.append(Check("Theorem 1: actuator port passive", _status(passive),
+                            certificate == "passive", "exact",
+                            "passive band " + (", ".join(f"[{_fmt(lo)}, {_fmt(hi)}]"
+                                                         for lo, hi in band) or "empty")
+                            + " rad/s", "eq. (10)"))
 
     # (b) exact nominal ψ-relaxed phase at the joint port
-    phase = nominal_relaxed_phase(plant, gains, psi)
-    nominal["psi_required"] = phase.psi_required
-    nominal["psi_witness_rad_s"] = phase.witness_rad_s
-    checks.append(Check("nominal joint port ψ-relaxed phase", _status(phase.passed), True,
-                        "exact roots", f"needs ψ >= {_fmt(phase.psi_required, 'rad')}",
-                        f"ψ = {_fmt(psi, 'rad')}",
-                        {"witness_rad_s": phase.witness_rad_s}))
+    with _guarded(checks, [("nominal joint port ψ-relaxed phase", True)]):
+        phase = nominal_relaxed_phase(plant, gains, psi)
+        nominal["psi_required"] = phase.psi_required
+        nominal["psi_witness_rad_s"] = phase.witness_rad_s
+        checks.append(Check("nominal joint port ψ-relaxed phase", _status(phase.passed), True,
+                            "exact roots", f"needs ψ >= {_fmt(phase.psi_required, 'rad')}",
+                            f"ψ = {_fmt(psi, 'rad')}",
+                            {"witness_rad_s": phase.witness_rad_s}))
 
     # Theorem 3, corrected
-    t3 = theory.theorem3(plant, gains, psi, certificate_frequency)
-    data["theorem3"] = {"passed": t3.passed, "wc_rad_s": t3.wc, "psi_required": t3.psi_required,
-                        "conditions": t3.conditions}
-    checks.append(Check("Theorem 3 (corrected) certificate", _status(t3.passed),
-                        certificate == "theorem3", "exact",
-                        f"needs ψ >= {_fmt(t3.psi_required, 'rad')} at wc {_fmt(t3.wc, 'rad/s')}",
-                        f"ψ = {_fmt(psi, 'rad')}"))
+    with _guarded(checks, [("Theorem 3 (corrected) certificate", certificate == "theorem3")]):
+        t3 = theory.theorem3(plant, gains, psi, certificate_frequency)
+        data["theorem3"] = {"passed": t3.passed, "wc_rad_s": t3.wc,
+                            "psi_required": t3.psi_required, "conditions": t3.conditions}
+        checks.append(Check("Theorem 3 (corrected) certificate", _status(t3.passed),
+                            certificate == "theorem3", "exact",
+                            f"needs ψ >= {_fmt(t3.psi_required, 'rad')} at wc "
+                            f"{_fmt(t3.wc, 'rad/s')}", f"ψ = {_fmt(psi, 'rad')}"))
 
     # (c), (d) design-model stability: argument principle vs rightmost roots
-    stability = {}
+    stability = data["stability"]
     for name, quasi in characteristic_quasipolynomials(plant, gains, design).items():
-        count = nyquist_rhp_count(quasi)
-        roots = rightmost_roots(quasi)
-        if count.rhp_roots is None or count.rhp_roots != roots.rhp_roots:
-            status = INCONCLUSIVE
-        else:
-            status = _status(count.rhp_roots == 0)
-        stability[name] = {"rhp_roots": count.rhp_roots, "rhp_roots_by_root_finder":
-                           roots.rhp_roots, "rightmost_real": roots.rightmost_real,
-                           "rightmost_roots": [[r.real, r.imag] for r in roots.roots[:4]],
-                           "least_damping_ratio": _least_damping(roots.roots),
-                           "nyquist_grid_points": count.grid_points,
-                           "nyquist_tail_from_rad_s": count.tail_from_rad_s}
-        measured = (f"{count.rhp_roots if count.rhp_roots is not None else '?'} RHP (Nyquist), "
-                    f"{roots.rhp_roots} (roots), max Re {_fmt(roots.rightmost_real, '1/s')}, "
-                    f"min zeta {_fmt(_least_damping(roots.roots), digits=3)}")
-        checks.append(Check(f"design {name} stable", status, True,
-                            "Nyquist+roots", measured,
-                            "0, methods agree", {"reason": count.reason}))
-    data["stability"] = stability
+        with _guarded(checks, [(f"design {name} stable", True)]):
+            count = nyquist_rhp_count(quasi)
+            roots = rightmost_roots(quasi)
+            if count.rhp_roots is not None and count.rhp_roots == roots.rhp_roots:
+                status = _status(count.rhp_roots == 0)
+            elif count.rhp_roots and roots.rhp_roots:
+                status = FAIL  # both find right-half-plane roots (the root finder only
+                # the rightmost few, e.g. with a long delay): unstable either way
+            else:
+                status = INCONCLUSIVE
+            stability[name] = {"rhp_roots": count.rhp_roots, "rhp_roots_by_root_finder":
+                               roots.rhp_roots, "rightmost_real": roots.rightmost_real,
+                               "rightmost_roots": [[r.real, r.imag] for r in roots.roots[:4]],
+                               "least_damping_ratio": _least_damping(roots.roots),
+                               "nyquist_grid_points": count.grid_points,
+                               "nyquist_tail_from_rad_s": count.tail_from_rad_s}
+            measured = (f"{count.rhp_roots if count.rhp_roots is not None else '?'} RHP "
+                        f"(Nyquist), {roots.rhp_roots} (roots), max Re "
+                        f"{_fmt(roots.rightmost_real, '1/s')}, "
+                        f"min zeta {_fmt(_least_damping(roots.roots), digits=3)}")
+            checks.append(Check(f"design {name} stable", status, True,
+                                "Nyquist+roots", measured,
+                                "0, methods agree", {"reason": count.reason}))
 
     # (e) margins of L1 and L2
     alpha = required_disk_radius(math.radians(requirements.phase_margin_deg))
-    margins = {}
+    margins = data["margins"]
     for name, loop in margin_loops(plant, gains, design).items():
-        m: LoopMargins = loop_margins(loop)
-        margins[name] = {"disk": m.disk, "disk_at_rad_s": m.disk_at_rad_s,
-                         "phase_deg": m.phase_deg, "gain_db": m.gain_db,
-                         "crossover_rad_s": m.crossover_rad_s,
-                         "phase_crossover_rad_s": m.phase_crossover_rad_s,
-                         "delay_margin_s": m.delay_margin_s}
-        checks.append(Check(
-            f"margin {name}: min |1 + {name}|", _status(m.disk >= alpha), True, "grid",
-            f"{m.disk:.4f} at {_fmt(m.disk_at_rad_s, 'rad/s')}",
-            f">= {alpha:.4f} (PM {requirements.phase_margin_deg:g} deg)"))
-    data["margins"] = margins
+        margins[name] = dict(NO_MARGINS)
+        with _guarded(checks, [(f"margin {name}: min |1 + {name}|", True)]):
+            m: LoopMargins = loop_margins(loop)
+            margins[name] = {"disk": m.disk, "disk_at_rad_s": m.disk_at_rad_s,
+                             "phase_deg": m.phase_deg, "gain_db": m.gain_db,
+                             "crossover_rad_s": m.crossover_rad_s,
+                             "phase_crossover_rad_s": m.phase_crossover_rad_s,
+                             "delay_margin_s": m.delay_margin_s}
+            checks.append(Check(
+                f"margin {name}: min |1 + {name}|", _status(m.disk >= alpha), True, "grid",
+                f"{m.disk:.4f} at {_fmt(m.disk_at_rad_s, 'rad/s')}",
+                f">= {alpha:.4f} (PM {requirements.phase_margin_deg:g} deg)"))
 
     # joint loop L3 = Jj s^2 A_d: disk margin, a requirement only when one is given
     required_joint = requirements.joint_margin
-    joint_loop = joint_loop_margin(plant, gains, design)
-    if joint_loop is None:
-        data["joint_loop"] = {"disk": None, "reason": "D_d(0) = 0 (K1 = 0): no low tail"}
-        joint_ok, measured = None, "n/a (D_d(0) = 0)"
-    else:
-        data["joint_loop"] = {"disk": joint_loop.disk, "disk_at_rad_s": joint_loop.disk_at_rad_s,
-                              "grid_from_rad_s": joint_loop.w_low,
-                              "grid_to_rad_s": joint_loop.w_high,
-                              "tail_bound": JOINT_TAIL_BOUND}
-        joint_ok = joint_loop.disk >= required_joint
-        measured = f"{joint_loop.disk:.4f} at {_fmt(joint_loop.disk_at_rad_s, 'rad/s')}"
-    checks.append(Check("joint loop margin: min |1 + L3|", _status(joint_ok), required_joint > 0,
-                        "grid+tail", measured,
-                        f">= {required_joint:.4f}" if required_joint > 0 else "not required"))
+    with _guarded(checks, [("joint loop margin: min |1 + L3|", required_joint > 0)]):
+        joint_loop = joint_loop_margin(plant, gains, design)
+        if joint_loop is None:
+            data["joint_loop"] = {"disk": None, "reason": "D_d(0) = 0 (K1 = 0): no low tail"}
+            joint_ok, measured = None, "n/a (D_d(0) = 0)"
+        else:
+            data["joint_loop"] = {"disk": joint_loop.disk,
+                                  "disk_at_rad_s": joint_loop.disk_at_rad_s,
+                                  "grid_from_rad_s": joint_loop.w_low,
+                                  "grid_to_rad_s": joint_loop.w_high,
+                                  "tail_bound": JOINT_TAIL_BOUND}
+            joint_ok = joint_loop.disk >= required_joint
+            measured = f"{joint_loop.disk:.4f} at {_fmt(joint_loop.disk_at_rad_s, 'rad/s')}"
+        checks.append(Check("joint loop margin: min |1 + L3|", _status(joint_ok),
+                            required_joint > 0, "grid+tail", measured,
+                            f">= {required_joint:.4f}" if required_joint > 0
+                            else "not required"))
 
     # (f) design-model ψ-relaxed phase at the joint port
-    dphase = design_psi_required(plant, gains, design)
-    data["design"] = {"psi_required": dphase.psi_required, "worst_rad_s": dphase.worst_rad_s,
-                      "tail_from_rad_s": dphase.tail_from_rad_s,
-                      "tail_psi_bound": dphase.tail_psi_bound, "grid_points": dphase.grid_points}
-    tolerance = 1e-9
-    if dphase.psi_required <= psi - tolerance:
-        design_ok: bool | None = True
-    elif dphase.psi_required > psi + tolerance:
-        design_ok = False
-    else:
-        design_ok = None
-    checks.append(Check("design joint port ψ-relaxed phase", _status(design_ok),
-                        certificate == "design", "grid+tail",
-                        f"needs ψ >= {_fmt(dphase.psi_required, 'rad')} at "
-                        f"{_fmt(dphase.worst_rad_s, 'rad/s')}",
-                        f"ψ = {_fmt(psi, 'rad')}"))
+    with _guarded(checks, [("design joint port ψ-relaxed phase", certificate == "design")]):
+        dphase = design_psi_required(plant, gains, design)
+        data["design"] = {"psi_required": dphase.psi_required,
+                          "worst_rad_s": dphase.worst_rad_s,
+                          "tail_from_rad_s": dphase.tail_from_rad_s,
+                          "tail_psi_bound": dphase.tail_psi_bound,
+                          "grid_points": dphase.grid_points}
+        tolerance = 1e-9
+        if dphase.psi_required <= psi - tolerance:
+            design_ok: bool | None = True
+        elif dphase.psi_required > psi + tolerance:
+            design_ok = False
+        else:
+            design_ok = None
+        checks.append(Check("design joint port ψ-relaxed phase", _status(design_ok),
+                            certificate == "design", "grid+tail",
+                            f"needs ψ >= {_fmt(dphase.psi_required, 'rad')} at "
+                            f"{_fmt(dphase.worst_rad_s, 'rad/s')}",
+                            f"ψ = {_fmt(psi, 'rad')}"))
 
     data["theorem1_passive"] = passive
     data["nominal"] = nominal
