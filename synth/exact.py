@@ -16,6 +16,8 @@ from fractions import Fraction
 
 import flint
 
+from . import budget
+
 
 def to_rational(coefficients: Sequence[float]) -> list[flint.fmpq]:
     """Exact rationals of float coefficients (highest power first)."""
@@ -157,6 +159,7 @@ def with_rising_precision(decide):
     saved = flint.ctx.prec
     try:
         for bits in (53, 212, 848):
+            budget.check("exact root isolation")
             flint.ctx.prec = bits
             try:
                 return decide()

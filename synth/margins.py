@@ -108,7 +108,8 @@ def loop_margins(loop: QuasiPolynomial) -> LoopMargins:
         return float(np.log(np.abs(loop_response(loop, w))))
 
     phase_margins = []
-    log_magnitude = np.log(np.abs(L))
+    with np.errstate(divide="ignore"):  # L = 0 (no feedback): log |L| = -inf, no crossover
+        log_magnitude = np.log(np.abs(L))
     for index in np.nonzero(np.sign(log_magnitude[:-1]) != np.sign(log_magnitude[1:]))[0]:
         budget.check("the phase margin")
         w_c = brentq(log_gain, grid[index], grid[index + 1], xtol=1e-12 * grid[index + 1])

@@ -15,7 +15,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from . import formulation
+from . import budget, formulation
 from .errors import InputError, SolverError
 from .margins import required_disk_radius
 from .model import DesignModel, Gains, Plant, stiffness_ratio
@@ -198,6 +198,7 @@ def optimize(plant: Plant, design: DesignModel, requirements: Requirements,
     starts = [*given, *starting_points(plant, design, ratios)]
     candidates, iterations, solves = [], 0, 0
     for index, gains in enumerate(starts):
+        budget.check("the optimiser's starts")
         x0 = np.concatenate([form.scaling.to_z(list(gains.as_dict().values())), wc0])
         x, raw, its = _solve(form, x0, parameters, warm=index == 0 and warm_start is not None)
         iterations, solves = iterations + its, solves + 1
@@ -215,6 +216,7 @@ def optimize(plant: Plant, design: DesignModel, requirements: Requirements,
         seen.append(objective)
         round_grid, joint_disk, joint_restarts = grid, required_joint_disk, 0
         for _ in range(max_rounds):
+            budget.check("the optimiser's exchange rounds")
             gains = Gains(*form.scaling.to_gains(x[:4]))
             wc = math.exp(x[4]) if with_wc else None
             checked = requirements

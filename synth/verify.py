@@ -157,7 +157,6 @@ def _guarded(checks: list[Check], planned: list[tuple[str, bool]]) -> Iterator[N
     and the other parts still run."""
     before = len(checks)
     try:
-        budget.check("the verifier")
         yield
     except _RECOVERABLE as err:
         reason = _reason(err)

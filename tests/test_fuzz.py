@@ -1,0 +1,283 @@
+"""Fuzz campaign (issue 11): every input ends with exit 0/1/2, one line on error, in its
+budget, and never reaches the last-resort handler (exit 3).
+
+Inputs span the whole space a user can type: plants and gains of magnitude 1e-6 ... 1e9
+with both signs, delays 0 ... 10 s, filters, ψ, phase and joint margins (inside and
+outside their ranges), and malformed problem and result files. CI runs a bounded,
+derandomised campaign; ``SYNTH_FUZZ_EXAMPLES=2000 python -m pytest tests/test_fuzz.py``
+runs a longer one (random seeds; see RELIABILITY.md).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import time
+
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from synth import budget
+from synth.cli import main
+from synth.errors import InputError
+from synth.model import DesignModel, Gains, Plant
+from synth.problem import Requirements, bundled_problem_path
+from synth.verify import INCONCLUSIVE, PASS, verify
+
+LONG = int(os.environ.get("SYNTH_FUZZ_EXAMPLES", "0"))
+TIME_LIMIT_S = 5.0  # per verify call in the campaign
+SLACK_S = 25.0  # wall time allowed beyond the limit (start-up, a loaded CI machine)
+GOOD = bundled_problem_path().read_text()
+
+
+def campaign(examples: int):
+    """Hypothesis settings: ``examples`` in CI (derandomised), SYNTH_FUZZ_EXAMPLES if set."""
+    return settings(max_examples=LONG or examples, deadline=None, derandomize=not LONG,
+                    suppress_health_check=list(HealthCheck), database=None)
+
+
+def magnitude(low: float = 1e-6, high: float = 1e9):
+    return st.floats(math.log10(low), math.log10(high)).map(lambda e: 10.0**e)
+
+
+def signed(low: float = 1e-6, high: float = 1e9):
+    return st.one_of(st.just(0.0), magnitude(low, high), magnitude(low, high).map(lambda v: -v))
+
+
+plants = st.tuples(magnitude(), st.one_of(st.just(0.0), magnitude()), magnitude(), magnitude())
+gains = st.tuples(signed(), signed(), signed(), signed())
+delays = st.one_of(st.just(0.0), st.floats(0.0, 10.0), magnitude(1e-7, 10.0))
+filters = st.one_of(st.none(), magnitude(1.0, 1e5))
+psis = st.one_of(st.floats(0.0, math.pi / 2), st.floats(-1.0, 3.0))
+phase_margins = st.one_of(st.floats(1.0, 59.0), st.floats(-10.0, 200.0))
+joint_margins = st.one_of(st.just(0.0), st.floats(0.0, 0.9), st.floats(-0.5, 1.5))
+
+
+def problem_text(plant, delay_s=1e-4) -> str:
+    Jm, Bm, Ks, Jj = plant
+    return (f'name = "fuzz"\n[plant]\nJm_kg_m2 = {Jm!r}\nBm_nm_s_per_rad = {Bm!r}\n'
+            f"Ks_nm_per_rad = {Ks!r}\nJj_kg_m2 = {Jj!r}\n[design]\ndelay_s = {delay_s!r}\n"
+            "[requirements]\npsi_rad = 0.3\nphase_margin_deg = 30.0\n")
+
+
+def run_cli(capsys, argv, limit_s=TIME_LIMIT_S):
+    """``synth argv`` in-process: (exit code, stdout, stderr, seconds), with the contract
+    of issue 11 asserted."""
+    start = time.perf_counter()
+    code = main(argv)
+    seconds = time.perf_counter() - start
+    out, err = capsys.readouterr()
+    assert code in (0, 1, 2), (argv, code, err)  # 3 would be the last-resort handler
+    assert "Traceback" not in err and "internal error" not in err, (argv, err)
+    if code == 2:
+        assert err.count("\n") == 1 and err.startswith("synth: "), (argv, err)
+    assert seconds < limit_s + SLACK_S, (argv, seconds)
+    return code, out, err, seconds
+
+
+@pytest.fixture(scope="module")
+def workdir(tmp_path_factory):
+    return tmp_path_factory.mktemp("fuzz")
+
+
+@campaign(40)
+@given(plant=plants, gain=gains, delay=delays, cutoff=filters, psi=psis,
+       margin=phase_margins, joint=joint_margins, unit=st.sampled_from(["", "s", "ms", "us"]))
+def test_verify_cli_on_the_whole_input_space(capsys, workdir, plant, gain, delay, cutoff, psi,
+                                             margin, joint, unit):
+    path = workdir / "problem.toml"
+    path.write_text(problem_text(plant))
+    scale = {"": 1.0, "s": 1.0, "ms": 1e3, "us": 1e6}[unit]
+    argv = ["verify", str(path), "--json", "--time-limit", f"{TIME_LIMIT_S}s",
+            "--gains", ",".join(f"{n}={v!r}" for n, v in zip(("K1", "B1", "K2", "B2"), gain,
+                                                              strict=True)),
+            f"--delay={delay * scale!r}{unit}", f"--psi={psi!r}", f"--phase-margin={margin!r}deg",
+            f"--joint-margin={joint!r}", "--filter", "none" if cutoff is None else f"{cutoff!r}"]
+    code, out, _err, _ = run_cli(capsys, argv)
+    if code in (0, 1):
+        data = json.loads(out)
+        assert data["verified"] is (code == 0)
+        assert data["status"] in ("verified", "not verified", "inconclusive")
+
+
+@campaign(40)
+@given(plant=plants, gain=gains, delay=delays, cutoff=filters,
+       psi=st.floats(0.0, math.pi / 2), certificate=st.sampled_from(["design", "theorem3",
+                                                                        "passive"]))
+def test_verify_api_never_raises_inside_the_ranges(plant, gain, delay, cutoff, psi,
+                                                   certificate):
+    """The Python API: a Verdict for every in-range input, each check pass, fail or
+    inconclusive; an inconclusive check names its reason."""
+    with budget.time_limit(TIME_LIMIT_S):
+        verdict = verify(Plant(*plant), Gains(*gain), DesignModel(delay, cutoff),
+                         Requirements(psi, 30.0, certificate))
+    assert verdict.status in ("verified", "not verified", "inconclusive")
+    assert verdict.verified == all(c.status == PASS for c in verdict.checks if c.required)
+    for check in verdict.checks:
+        if check.status == INCONCLUSIVE and check.method == "n/a":
+            assert check.details["reason"], check
+    json.dumps(verdict.to_dict(), allow_nan=False)
+
+
+@campaign(60)
+@given(value=st.one_of(st.floats(allow_nan=True, allow_infinity=True),
+                       st.integers(-10**30, 10**30)),
+       which=st.sampled_from(["Jm", "Bm", "Ks", "Jj", "K1", "B1", "K2", "B2", "delay", "wf"]))
+def test_api_values_outside_the_ranges_are_one_line_input_errors(value, which):
+    plant = dict(Jm=0.44, Bm=17.9, Ks=1180.0, Jj=0.29)
+    gain = dict(K1=69480.0, B1=1387.0, K2=-41690.0, B2=-1183.0)
+    design = dict(delay_s=1e-4, filter_cutoff_rad_s=None)
+    target = plant if which in plant else gain if which in gain else design
+    key = {"delay": "delay_s", "wf": "filter_cutoff_rad_s"}.get(which, which)
+    target[key] = float(value)
+    try:
+        Plant(**plant), Gains(**gain), DesignModel(**design)
+    except InputError as err:
+        assert "\n" not in str(err)
+
+
+# ------------------------------------------------------------------ malformed files
+
+TOML_VALUES = ["nan", "+inf", "-inf", "1e400", "-1e400", "123456789012345678901234567890",
+               '"0.44"', "[1, 2]", "{ a = 1 }", "true", "1979-05-27", '"ψ∞"', "0x10", "1_000",
+               "-0.0", "1e-320", "'''multi'''"]
+
+
+@st.composite
+def malformed_problems(draw) -> str:
+    kind = draw(st.sampled_from(["truncate", "value", "duplicate", "unicode", "bytes",
+                                 "table"]))
+    if kind == "truncate":
+        return GOOD[: draw(st.integers(0, len(GOOD)))]
+    if kind == "value":
+        lines = GOOD.splitlines()
+        index = draw(st.sampled_from([i for i, line in enumerate(lines) if " = " in line
+                                      and not line.startswith("#")]))
+        key = lines[index].split(" = ")[0]
+        lines[index] = f"{key} = {draw(st.sampled_from(TOML_VALUES))}"
+        return "\n".join(lines) + "\n"
+    if kind == "duplicate":
+        return GOOD.replace("Ks_nm_per_rad = 1180.0", "Ks_nm_per_rad = 1180.0\nKs_nm_per_rad = 1")
+    if kind == "unicode":
+        text = draw(st.text(min_size=1, max_size=20))
+        return GOOD.replace('name = "valkyrie"', f"name = {json.dumps(text)}").replace(
+            "[plant]", f"[plant]\n# {text.replace(chr(10), ' ')}")
+    if kind == "table":
+        return GOOD.replace(draw(st.sampled_from(["[plant]", "[gains]", "[design]",
+                                                  "[requirements]"])),
+                            draw(st.sampled_from(["[[plant]]", "[plant.x]", "", "[]"])))
+    return draw(st.binary(max_size=200)).decode("latin-1")
+
+
+@campaign(150)
+@given(text=malformed_problems())
+def test_malformed_problem_files(capsys, workdir, text):
+    path = workdir / "bad.toml"
+    path.write_bytes(text.encode("utf-8", "surrogatepass"))
+    code, out, _err, _ = run_cli(capsys, ["verify", str(path), "--json", "--time-limit", "5"])
+    if code in (0, 1):
+        json.loads(out)
+
+
+@pytest.fixture(scope="module")
+def result_json():
+    from synth.problem import load_problem
+
+    problem = load_problem()
+    verdict = verify(problem.plant, problem.gains, problem.design, problem.requirements)
+    return json.dumps({"problem": problem.name, "problem_sha256": "0" * 64, "success": True,
+                       **verdict.to_dict()}, allow_nan=False)
+
+
+JSON_VALUES = ["NaN", "Infinity", "-Infinity", "1e999", "null", '"x"', "[]", "{}", "true",
+               "-1", "0", "1e308", '"\\u2028\\u0000*/"', "123456789012345678901234567890"]
+
+
+@st.composite
+def malformed_results(draw, text: str) -> str:
+    kind = draw(st.sampled_from(["truncate", "value", "duplicate", "unicode", "shape"]))
+    if kind == "truncate":
+        return text[: draw(st.integers(0, len(text)))]
+    if kind == "value":
+        keys = ["Jm_kg_m2", "Ks_nm_per_rad", "K1", "B2", "delay_s", "filter_cutoff_rad_s",
+                "psi_rad", "phase_margin_deg", "certificate", "joint_margin", "plant", "gains",
+                "requirements", "design_model", "verified", "problem", "margins"]
+        key = draw(st.sampled_from(keys))
+        data = json.loads(text)
+        value = json.loads(draw(st.sampled_from(JSON_VALUES)).replace("NaN", '"NaN"'))
+        for table in (data, data["plant"], data["gains"], data["design_model"],
+                      data["requirements"]):
+            if key in table:
+                table[key] = value
+        out = json.dumps(data)
+        return out.replace('"NaN"', draw(st.sampled_from(["NaN", "Infinity", "1e999"])))
+    if kind == "duplicate":
+        return text.replace('"K1": ', '"K1": 1e400, "K1": ', 1)
+    if kind == "unicode":
+        data = json.loads(text)
+        data["problem"] = draw(st.text(max_size=30))
+        return json.dumps(data, ensure_ascii=draw(st.booleans()))
+    return draw(st.sampled_from(["[]", "1", '"x"', "{}", '{"points": 5}', '{"points": [1]}',
+                                 '{"points": [{"gains": 1}]}', '{"plant": []}']))
+
+
+@campaign(100)
+@given(data=st.data(), fmt=st.sampled_from(["csv", "json", "yaml", "c-header", "ros2"]))
+def test_malformed_result_files(capsys, workdir, result_json, data, fmt):
+    text = data.draw(malformed_results(result_json))
+    path = workdir / "result.json"
+    path.write_text(text, encoding="utf-8", errors="surrogatepass")
+    run_cli(capsys, ["verify", str(path), "--json", "--time-limit", "5"])
+    out = workdir / f"out.{fmt}"
+    run_cli(capsys, ["export", str(path), "--format", fmt, "--out", str(out), "--force"])
+
+
+# ------------------------------------------------------------------ limits and handler
+
+
+def test_time_limit_expiry_is_inconclusive(capsys):
+    code, out, _, _ = run_cli(capsys, ["verify", "--json", "--time-limit", "1us"])
+    data = json.loads(out)
+    assert code == 1 and data["status"] == "inconclusive"
+    reasons = {c.get("reason", "") for c in data["checks"] if c["status"] == "inconclusive"}
+    assert any("time limit of 1e-06 s" in r for r in reasons), reasons
+
+
+def test_time_limit_outside_verify_is_one_line(capsys):
+    code, _, err, _ = run_cli(capsys, ["optimize", "--delay", "1ms", "--time-limit", "1us"])
+    assert code == 1 and err.count("\n") == 1 and "time limit of 1e-06 s" in err, err
+
+
+def test_last_resort_handler_is_one_line_exit_3(capsys, monkeypatch):
+    import synth.cli
+
+    def broken(args):
+        raise RuntimeError("boom\nsecond line")
+
+    monkeypatch.setattr(synth.cli, "cmd_verify", broken)  # main builds its parser anew
+    monkeypatch.delenv("SYNTH_TRACEBACK", raising=False)
+    code = main(["verify"])
+    err = capsys.readouterr().err
+    assert code == 3
+    assert err.count("\n") == 1 and "internal error: RuntimeError: boom second line" in err
+    assert "please report" in err
+
+
+ISSUE_INPUTS = {
+    "K1=1e300 overflow": (["--gains", "K1=1e300,B1=1,K2=0,B2=0"], {2}),
+    "K1=1e-300 division": (["--gains", "K1=1e-300,B1=0,K2=-1180,B2=0"], {1}),
+    "delay 1e9": (["--delay", "1e9"], {2}),
+    "delay 10 s": (["--delay", "10s"], {1}),
+    "delay 1 s": (["--delay", "1s"], {1}),
+    "delay 1 ns": (["--delay", "1ns"], {0}),
+}
+
+
+@pytest.mark.parametrize("case", sorted(ISSUE_INPUTS))
+def test_the_five_inputs_of_issue_11(capsys, case):
+    """Each a verdict, an inconclusive or a one-line error, within the default limit."""
+    argv, codes = ISSUE_INPUTS[case]
+    code, out, err, _ = run_cli(capsys, ["verify", *argv], limit_s=10.0)
+    assert code in codes, (out, err)
