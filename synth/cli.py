@@ -216,7 +216,8 @@ def _check_out(path: str | None, force: bool, suffixes: tuple[str, ...], what: s
 def cmd_sweep(args) -> int:
     import os
 
-    from .sweep import UNITS, sweep, to_rows
+    from .budget import BudgetExceeded
+    from .sweep import UNITS, chains_for, sweep, to_rows
     from .units import parse_angle, parse_frequency, parse_time
 
     problem, design, requirements = resolve(args)
@@ -226,35 +227,46 @@ def cmd_sweep(args) -> int:
     low, high = parse(args.start, "--from"), parse(args.stop, "--to")
     if args.steps < 2:
         raise InputError(f"--steps {args.steps}: a sweep needs at least 2 points")
+    if args.steps > 10_000:
+        raise InputError(f"--steps {args.steps}: at most 10000 points")
     if parameter == "filter" and min(low, high) <= 0:
         raise InputError("filter sweep: cutoffs must be positive")
-    _check_out(args.out, args.force, (".csv", ".json"), "--out")
-    _check_out(args.plot, args.force, (".png", ".svg", ".pdf"), "--plot")
+    if args.resume and not args.out:
+        raise InputError("--resume needs the --out file of the interrupted sweep")
     import numpy as np
 
-    values = np.linspace(low, high, args.steps)
+    values = [float(v) for v in np.linspace(low, high, args.steps)]
     workers = args.workers or os.cpu_count() or 1
-    points = sweep(problem.plant, design, requirements, parameter, values, workers,
-                   args.scheduler, progress=sys.stderr.isatty())
-    from .files import json_text, write_atomic
-    from .verify import json_safe
+    checkpoint = _sweep_checkpoint(args, problem, design, requirements, parameter, values,
+                                   chains_for(len(values), workers))
+    _check_out(args.plot, args.force, (".png", ".svg", ".pdf"), "--plot")
 
+    def on_result(index: int, result: dict) -> None:  # checkpoint, and a valid partial file
+        checkpoint.finished[index] = result
+        checkpoint.save()
+        finished = sorted(checkpoint.finished)
+        _write_sweep_table(args.out, problem, parameter, [values[i] for i in finished],
+                           [checkpoint.finished[i] for i in finished], complete=False)
+
+    try:
+        points = sweep(problem.plant, design, requirements, parameter, values, workers,
+                       args.scheduler, progress=sys.stderr.isatty(),
+                       finished=checkpoint.finished if checkpoint else None,
+                       on_result=on_result if checkpoint else None,
+                       chains=checkpoint.chains if checkpoint else None)
+    except (KeyboardInterrupt, BudgetExceeded) as err:
+        stopped = "interrupted" if isinstance(err, KeyboardInterrupt) else str(err)
+        if checkpoint is None:
+            raise
+        print(f"synth: {stopped}: {len(checkpoint.finished)} of {len(values)} points "
+              f"finished and saved in {args.out}; run the same command with --resume to "
+              "continue", file=sys.stderr)
+        return 130 if isinstance(err, KeyboardInterrupt) else 1
     rows = to_rows(parameter, points)
-    if args.out and args.out.endswith(".json"):
-        key = parameter
-        document = {"problem": problem.name, "problem_sha256": _sha256(problem.text),
-                    "parameter": key, "unit": UNITS[key],
-                    "points": [{key: p.value, **p.result} for p in points]}
-        write_atomic(args.out, json_text(json_safe(document)), args.force)
-    elif args.out:
-        import csv
-        import io
-
-        buffer = io.StringIO()
-        writer = csv.DictWriter(buffer, fieldnames=list(rows[0]), lineterminator="\n")
-        writer.writeheader()
-        writer.writerows(rows)
-        write_atomic(args.out, buffer.getvalue(), args.force)
+    if args.out:
+        _write_sweep_table(args.out, problem, parameter, values, [p.result for p in points],
+                           complete=True)
+        checkpoint.remove()
     if args.plot:
         from .plots import sweep_plot
 
@@ -273,6 +285,57 @@ def cmd_sweep(args) -> int:
                   f"{shown['joint_least_damping_ratio'] or math.nan:10.4f}  "
                   f"{'yes' if row['verified'] else 'no'}")
     return 0 if all(r["verified"] for r in rows) else 1
+
+
+def _sweep_checkpoint(args, problem, design, requirements, parameter, values, chains):
+    """The checkpoint of ``--out`` (None without one): read back with ``--resume``, else
+    a new one; refuses to overwrite an interrupted sweep's files without --force."""
+    if not args.out:
+        return None
+    from pathlib import Path
+
+    from .checkpoint import SweepCheckpoint, checkpoint_path
+
+    identity = {"problem_sha256": _sha256(problem.text), "parameter": parameter,
+                "values": values, "plant": problem.plant.__dict__,
+                "design": design.__dict__, "requirements": requirements.__dict__}
+    path = checkpoint_path(args.out)
+    if args.resume:
+        _check_out(args.out, True, (".csv", ".json"), "--out")
+        return SweepCheckpoint.load(path, identity)
+    if path.exists() and not args.force:
+        raise InputError(f"{args.out}: an interrupted sweep's checkpoint {path} exists; add "
+                         "--resume to continue it, or --force to start over")
+    _check_out(args.out, args.force, (".csv", ".json"), "--out")
+    if Path(args.out).exists() and args.force:
+        Path(args.out).unlink()
+    return SweepCheckpoint(path, identity, chains)
+
+
+def _write_sweep_table(path: str, problem, parameter: str, values: list[float],
+                       results: list[dict], complete: bool) -> None:
+    """The sweep's ``--out`` file (.json or .csv) with the given points, atomically."""
+    from .files import json_text, write_atomic
+    from .sweep import UNITS, SweepPoint, to_rows
+    from .verify import json_safe
+
+    points = [SweepPoint(v, r) for v, r in zip(values, results, strict=True)]
+    if path.endswith(".json"):
+        document = {"problem": problem.name, "problem_sha256": _sha256(problem.text),
+                    "parameter": parameter, "unit": UNITS[parameter], "complete": complete,
+                    "points": [{parameter: p.value, **p.result} for p in points]}
+        write_atomic(path, json_text(json_safe(document)), force=True)
+        return
+    import csv
+    import io
+
+    rows = to_rows(parameter, points)
+    buffer = io.StringIO()
+    if rows:
+        writer = csv.DictWriter(buffer, fieldnames=list(rows[0]), lineterminator="\n")
+        writer.writeheader()
+        writer.writerows(rows)
+    write_atomic(path, buffer.getvalue(), force=True)
 
 
 def cmd_export(args) -> int:
@@ -404,6 +467,9 @@ def build_parser() -> argparse.ArgumentParser:
     sweep.add_argument("--out", help="write the table (.csv or .json)")
     sweep.add_argument("--plot", help="plot the frontier (.png, .svg or .pdf)")
     sweep.add_argument("--force", action="store_true", help="replace existing files")
+    sweep.add_argument("--resume", action="store_true",
+                       help="continue the interrupted sweep whose --out file and checkpoint "
+                            "(OUT.checkpoint.json) are given")
     sweep.set_defaults(handler=cmd_sweep)
 
     export = commands.add_parser("export", help="gain table for hardware from a result file")

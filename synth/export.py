@@ -10,6 +10,7 @@ import csv
 import io
 import json
 import math
+import unicodedata
 
 from . import __version__
 from .errors import InputError
@@ -24,7 +25,8 @@ COLUMNS = ("K1_nm_per_rad", "B1_nm_s_per_rad", "K2_nm_per_rad", "B2_nm_s_per_rad
 def design_row(result: dict) -> dict:
     """One table row of a result: gains [SI], stiffness, settings, margins, verified."""
     gains, margins = result.get("gains") or {}, result.get("margins") or {}
-    design, req = result.get("design_model", {}), result.get("requirements", {})
+    design, req = result.get("design_model") or {}, result.get("requirements") or {}
+    L1, L2 = margins.get("L1") or {}, margins.get("L2") or {}
     return {
         "K1_nm_per_rad": gains.get("K1"), "B1_nm_s_per_rad": gains.get("B1"),
         "K2_nm_per_rad": gains.get("K2"), "B2_nm_s_per_rad": gains.get("B2"),
@@ -32,29 +34,103 @@ def design_row(result: dict) -> dict:
         "stiffness_ratio": result.get("stiffness_ratio"),
         "psi_rad": req.get("psi_rad"), "delay_s": design.get("delay_s"),
         "filter_cutoff_rad_s": design.get("filter_cutoff_rad_s"),
-        "L1_disk": margins.get("L1", {}).get("disk"), "L2_disk": margins.get("L2", {}).get("disk"),
-        "L1_phase_margin_deg": margins.get("L1", {}).get("phase_deg"),
-        "L2_phase_margin_deg": margins.get("L2", {}).get("phase_deg"),
-        "L1_delay_margin_s": margins.get("L1", {}).get("delay_margin_s"),
+        "L1_disk": L1.get("disk"), "L2_disk": L2.get("disk"),
+        "L1_phase_margin_deg": L1.get("phase_deg"), "L2_phase_margin_deg": L2.get("phase_deg"),
+        "L1_delay_margin_s": L1.get("delay_margin_s"),
         "L3_disk": (result.get("joint_loop") or {}).get("disk"),
-        "joint_least_damping_ratio": (result.get("stability") or {}).get("joint", {}).get(
+        "joint_least_damping_ratio": ((result.get("stability") or {}).get("joint") or {}).get(
             "least_damping_ratio"),
         "verified": bool(result.get("verified")),
     }
 
 
+PLANT_KEYS = ("Jm_kg_m2", "Bm_nm_s_per_rad", "Ks_nm_per_rad", "Jj_kg_m2")
+OBJECTS = ("gains", "margins", "design_model", "requirements", "joint_loop", "stability",
+           "plant")
+
+
+def _checked_result(result, label: str) -> dict:
+    """A result whose tables are JSON objects (or absent), else a one-line InputError."""
+    if not isinstance(result, dict):
+        raise InputError(f"{label}: a design must be a JSON object, not {type(result).__name__}")
+    for key in OBJECTS:
+        if result.get(key) is not None and not isinstance(result[key], dict):
+            raise InputError(f"{label}: {key} must be a JSON object")
+    for key in ("L1", "L2"):
+        if not isinstance((result.get("margins") or {}).get(key) or {}, dict):
+            raise InputError(f"{label}: margins.{key} must be a JSON object")
+    if not isinstance((result.get("stability") or {}).get("joint") or {}, dict):
+        raise InputError(f"{label}: stability.joint must be a JSON object")
+    return result
+
+
+def _checked_row(row: dict, label: str) -> dict:
+    """Every exported value a number (or absent); gains finite."""
+    for key, value in row.items():
+        if key == "verified":
+            continue
+        if value is not None and (isinstance(value, bool) or not isinstance(value, int | float)):
+            raise InputError(f"{label}: {key} = {value!r} must be a number")
+        if key[:2] in ("K1", "B1", "K2", "B2") and (value is None or not math.isfinite(value)):
+            raise InputError(f"{label}: gain {key} = {value!r} must be a finite number")
+    return {k: v if k == "verified" else _finite_or_none(v) for k, v in row.items()}
+
+
+def one_line(text: str, ascii_only: bool = False) -> str:
+    """Untrusted text (a problem name from a file) made safe for a comment line: line
+    breaks, control and format characters, lone surrogates and (with ``ascii_only``)
+    everything outside printable ASCII become ``\\uXXXX`` escapes; ``/*`` and ``*/``
+    are broken up so that no C comment can end or nest early."""
+    out = []
+    for char in text:
+        category = unicodedata.category(char)
+        if (category[0] == "C" or category in ("Zl", "Zp")
+                or (ascii_only and not 32 <= ord(char) < 127)):
+            out.append(f"\\u{ord(char):04x}" if ord(char) < 0x10000 else f"\\U{ord(char):08x}")
+        else:
+            out.append(char)
+    text = "".join(out).replace("*/", "* /").replace("/*", "/ *")
+    return text.replace("??", "?\\?") if ascii_only else text  # no C trigraphs
+
+
+def _encodable(text: str) -> str:
+    """``text`` with lone surrogates (not UTF-8 encodable) escaped; all else kept."""
+    return "".join(f"\\u{ord(c):04x}" if unicodedata.category(c) == "Cs" else c
+                   for c in text)
+
+
+def _finite_or_none(value) -> float | None:
+    return None if value is None or not math.isfinite(value) else float(value)
+
+
 def table_from_result(data: dict, label: str) -> tuple[dict, list[dict]]:
-    """(metadata, rows) from a result of `synth optimize --out` or `synth sweep --out`."""
-    results = [p for p in data["points"]] if "points" in data else [data]
-    rows = [design_row(r) for r in results if r.get("gains")]
+    """(metadata, rows) from a result of `synth optimize --out` or `synth sweep --out`.
+
+    Untrusted input: every table is checked to be a JSON object and every exported value
+    a number (one-line :class:`~synth.errors.InputError` otherwise).
+    """
+    results = data["points"] if "points" in data else [data]
+    if not isinstance(results, list):
+        raise InputError(f"{label}: points must be a JSON list")
+    results = [_checked_result(r, label) for r in results]
+    with_gains = [r for r in results if r.get("gains")]
+    rows = [_checked_row(design_row(r), label) for r in with_gains]
     if not rows:
         raise InputError(f"{label}: holds no design with gains to export")
-    first = next(r for r in results if r.get("gains"))
-    if "plant" not in first:
+    first = with_gains[0]
+    if not isinstance(first.get("plant"), dict):
         raise InputError(f"{label}: not a synth result file (no plant)")
-    metadata = {"tool": f"synth {__version__}", "problem": data.get("problem", first.get(
-        "problem")), "problem_sha256": data.get("problem_sha256", first.get("problem_sha256")),
-        "plant": first["plant"], "designs": len(rows)}
+    for key, value in first["plant"].items():
+        if key not in PLANT_KEYS or isinstance(value, bool) or not isinstance(
+                value, int | float) or not math.isfinite(value):
+            raise InputError(f"{label}: plant {key!r} = {value!r}: expected one of "
+                             f"{', '.join(PLANT_KEYS)} with a finite number")
+    problem = data.get("problem", first.get("problem"))
+    sha = data.get("problem_sha256", first.get("problem_sha256"))
+    metadata = {"tool": f"synth {__version__}",
+                "problem": None if problem is None else _encodable(str(problem)),
+                "problem_sha256": None if sha is None else _encodable(str(sha)),
+                "plant": first["plant"], "designs": len(rows)}
     return metadata, rows
 
 
@@ -95,7 +171,7 @@ def render(fmt: str, metadata: dict, rows: list[dict], sample_rate_hz: float | N
     if fmt == "csv":
         out = io.StringIO()
         for key in ("tool", "problem", "problem_sha256"):
-            out.write(f"# {key}: {metadata[key]}\n")
+            out.write(f"# {key}: {one_line(str(metadata[key]))}\n")
         out.write("# plant: " + ", ".join(f"{k} = {v}" for k, v in metadata["plant"].items())
                   + "\n")
         writer = csv.DictWriter(out, fieldnames=list(COLUMNS), extrasaction="ignore",
@@ -123,7 +199,8 @@ def _c_header(metadata: dict, rows: list[dict]) -> str:
     plant = ", ".join(f"{k} = {v}" for k, v in metadata["plant"].items())
     lines = [
         "/* Gain table generated by " + metadata["tool"] + " (do not edit).",
-        f" * problem: {metadata['problem']} (sha256 {metadata['problem_sha256']})",
+        f" * problem: {one_line(str(metadata['problem']), ascii_only=True)} "
+        f"(sha256 {one_line(str(metadata['problem_sha256']), ascii_only=True)})",
         f" * plant: {plant}",
         " * Units: SI; K in Nm/rad, B in Nm s/rad. Controller (paper eq. 2):",
         " *   tau_m = -(K1 + B1 s) th_m + (K2 + B2 s) th_s",

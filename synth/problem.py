@@ -206,21 +206,44 @@ def parse_problem(data: dict, label: str = "<problem>", text: str = "") -> Probl
 
 
 def problem_from_result(data: dict, label: str, text: str = "") -> Problem:
-    """A Problem from a result JSON (``synth optimize --out``, ``synth verify --json``)."""
+    """A Problem from a result JSON (``synth optimize --out``, ``synth verify --json``).
+
+    Every table must be a JSON object and every value a finite number of the right kind
+    (one-line :class:`~synth.errors.InputError` otherwise).
+    """
+    def table(key: str) -> dict:
+        if key not in data:
+            raise InputError(f"{label}: result file lacks key {key!r}")
+        if not isinstance(data[key], dict):
+            raise InputError(f"{label}: result file: {key} must be a JSON object")
+        return data[key]
+
+    def number(where: str, content: dict, key: str, optional: bool = False):
+        if key not in content:
+            if optional:
+                return None
+            raise InputError(f"{label}: result file lacks key {key!r}")
+        if optional and content[key] is None:
+            return None
+        return _number(label, where, key, content[key])
+
+    plant_data, gains_data = table("plant"), table("gains")
+    design_data, req = table("design_model"), table("requirements")
+    certificate = req.get("certificate")
+    if not isinstance(certificate, str):
+        raise InputError(f"{label}: result file: requirements.certificate must be a string")
     try:
-        plant_data, gains_data = data["plant"], data["gains"]
-        design_data, req = data["design_model"], data["requirements"]
-        plant = Plant(plant_data["Jm_kg_m2"], plant_data["Bm_nm_s_per_rad"],
-                      plant_data["Ks_nm_per_rad"], plant_data["Jj_kg_m2"])
-        gains = Gains(gains_data["K1"], gains_data["B1"], gains_data["K2"], gains_data["B2"])
-        design = DesignModel(design_data["delay_s"], design_data.get("filter_cutoff_rad_s"))
-        requirements = Requirements(req["psi_rad"], req["phase_margin_deg"], req["certificate"],
-                                    req.get("joint_margin", 0.0))
-    except KeyError as err:
-        raise InputError(f"{label}: result file lacks key {err.args[0]!r}") from err
-    except TypeError as err:
-        raise InputError(f"{label}: result file has a value of the wrong type ({err})") from err
+        plant = Plant(*(number("plant", plant_data, k) for k in SCHEMA["plant"]))
+        gains = Gains(*(number("gains", gains_data, k) for k in ("K1", "B1", "K2", "B2")))
+        design = DesignModel(number("design_model", design_data, "delay_s"),
+                             number("design_model", design_data, "filter_cutoff_rad_s", True))
+        joint = number("requirements", req, "joint_margin", True)
+        requirements = Requirements(number("requirements", req, "psi_rad"),
+                                    number("requirements", req, "phase_margin_deg"),
+                                    certificate, 0.0 if joint is None else joint)
     except InputError as err:
+        if str(err).startswith(label):
+            raise
         raise InputError(f"{label}: {err}") from err
     name = str(data.get("problem", Path(label).stem))
     return Problem(name, plant, gains, design, requirements, label, text)

@@ -11,15 +11,18 @@ neighbour's gains.
 from __future__ import annotations
 
 import itertools
+import json
 import math
 import sys
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass, replace
 
 import numpy as np
 
+from . import budget
 from .model import DesignModel, Gains, Plant
 from .problem import Requirements
+from .verify import json_safe
 
 UNITS = {"psi": "rad", "delay": "s", "filter": "rad/s", "joint_margin": ""}
 
@@ -41,14 +44,20 @@ def settings_at(parameter: str, value: float, design: DesignModel, requirements:
 
 
 def _solve_point(task):
-    plant, design, requirements, warm_start = task
+    """One point: ``(plant, design, requirements, warm_start[, deadline])`` -> result dict,
+    normalised through JSON so that a result read back from a checkpoint is identical."""
+    plant, design, requirements, warm_start, *rest = task
+    from .budget import time_limit_until
+    from .files import json_text
     from .optimize import optimize
 
-    result = optimize(plant, design, requirements, warm_start=warm_start)
+    deadline, limit_s = rest[0] if rest else (None, None)
+    with time_limit_until(deadline, limit_s):
+        result = optimize(plant, design, requirements, warm_start=warm_start)
     data = result.to_dict()
     data.pop("verify_seconds", None)
     data.get("solver", {}).pop("seconds", None)  # same inputs, same bytes
-    return data
+    return json.loads(json_text(json_safe(data)))
 
 
 def _ratio(data: dict) -> float:
@@ -65,59 +74,107 @@ def easier_first(parameter: str) -> bool:
     return parameter not in ("delay", "joint_margin")
 
 
+def chains_for(points: int, workers: int) -> list[tuple[int, int]]:
+    """Contiguous chains ``[start, stop)`` of neighbouring points, one per worker; each
+    point is warm-started from the previous point of its chain."""
+    bounds = np.linspace(0, points, min(max(1, workers), points) + 1).round().astype(int)
+    return [(int(a), int(b)) for a, b in itertools.pairwise(bounds)]
+
+
 def sweep(plant: Plant, design: DesignModel, requirements: Requirements, parameter: str,
           values, workers: int = 1, scheduler: str | None = None,
-          progress: bool = False) -> list[SweepPoint]:
+          progress: bool = False, finished: dict[int, dict] | None = None,
+          on_result=None, chains: list[tuple[int, int]] | None = None) -> list[SweepPoint]:
     """Optimise and verify at each value, in parallel over ``workers`` processes or on the
-    Dask cluster at ``scheduler``; then repair monotonicity from the harder neighbour."""
+    Dask cluster at ``scheduler``; then repair monotonicity from the harder neighbour.
+
+    Fault tolerance: ``finished`` holds results already known (index -> result, from a
+    checkpoint), which are not solved again; ``on_result(index, result)`` is called as
+    each point finishes (to checkpoint it); ``chains`` fixes the warm-start chains (those
+    of the interrupted run), so a resumed sweep gives the same points as an
+    uninterrupted one. On Dask every point is its own task: a killed worker costs only
+    the point it was solving, which the scheduler runs again.
+    """
     values = [float(v) for v in values]
     settings = [settings_at(parameter, v, design, requirements) for v in values]
     tasks = [(plant, d, r, None) for d, r in settings]
-    results = _map(tasks, workers, scheduler, progress)
+    chains = chains or chains_for(len(tasks), workers)
+    results = _map(tasks, chains, workers, scheduler, progress, dict(finished or {}), on_result)
     # easiest first; walk from the hardest so that better gains flow towards easier points
     order = sorted(range(len(values)), key=lambda i: values[i], reverse=easier_first(parameter))
     for easy, hard in reversed(list(itertools.pairwise(order))):
         if _ratio(results[hard]) > _ratio(results[easy]) * (1 + 1e-9):
-            again = _solve_point((plant, *settings[easy], _gains(results[hard])))
+            again = _solve_point((plant, *settings[easy], _gains(results[hard]),
+                                  budget.deadline_at()))
             if _ratio(again) > _ratio(results[easy]):
                 results[easy] = again
     return [SweepPoint(v, r) for v, r in zip(values, results, strict=True)]
 
 
-def _solve_chain(tasks, on_point=None) -> list[dict]:
-    """Solve neighbouring points in order, each warm-started from the previous gains."""
-    results, previous = [], None
-    for plant, design, requirements, _ in tasks:
-        results.append(_solve_point((plant, design, requirements, previous)))
-        previous = _gains(results[-1]) or previous
-        if on_point:
-            on_point(len(results))
-    return results
+def _next_in_chain(tasks, chain: tuple[int, int], results: dict[int, dict]):
+    """(index, task) of the chain's first unsolved point, warm-started from the gains of
+    the last solved point before it (as an uninterrupted chain would be), or None."""
+    previous = None
+    for index in range(*chain):
+        if index in results:
+            previous = _gains(results[index]) or previous
+        else:
+            plant, design, requirements, _ = tasks[index]
+            return index, (plant, design, requirements, previous, budget.deadline_at())
+    return None
 
 
-def _map(tasks, workers: int, scheduler: str | None, progress: bool) -> list[dict]:
-    """Contiguous chains of neighbouring points, one per worker (Dask: one task per chain,
-    the same chains as the process pool, so both give the same result)."""
-    count = max(1, workers)
-    bounds = np.linspace(0, len(tasks), min(count, len(tasks)) + 1).round().astype(int)
-    chains = [tasks[a:b] for a, b in itertools.pairwise(bounds)]
+def _map(tasks, chains, workers: int, scheduler: str | None, progress: bool,
+         results: dict[int, dict], on_result) -> list[dict]:
+    """Solve every point not in ``results``, one task per point, each chain in order
+    (the process pool, Dask and one process give the same results)."""
+    def record(index: int, data: dict) -> None:
+        results[index] = data
+        if on_result:
+            on_result(index, data)
+        _report(len(results), len(tasks), progress)
+
+    pending = [c for c in chains if _next_in_chain(tasks, c, results) is not None]
     if scheduler:
-        from dask.distributed import Client
+        from dask.distributed import Client, as_completed
 
         with Client(scheduler) as client:
-            solved = client.gather(client.map(_solve_chain, chains, pure=False))
-    elif count == 1 or len(chains) == 1:
-        solved = [_solve_chain(tasks, lambda done: _report(done, len(tasks), progress))]
+            def submit(chain):
+                index, task = _next_in_chain(tasks, chain, results)
+                return client.submit(_solve_point, task, pure=False), (index, chain)
+
+            running = dict(submit(c) for c in pending)
+            queue = as_completed(list(running))
+            for future in queue:
+                index, chain = running.pop(future)
+                record(index, future.result())
+                if _next_in_chain(tasks, chain, results) is not None:
+                    new, info = submit(chain)
+                    running[new] = info
+                    queue.add(new)
+    elif max(1, workers) == 1 or len(pending) <= 1:
+        for chain in pending:
+            while (following := _next_in_chain(tasks, chain, results)) is not None:
+                record(following[0], _solve_point(following[1]))
     else:
-        solved = [None] * len(chains)
-        with ProcessPoolExecutor(max_workers=workers) as pool:
-            futures = {pool.submit(_solve_chain, chain): i for i, chain in enumerate(chains)}
-            done = 0
-            for future in as_completed(futures):
-                solved[futures[future]] = future.result()
-                done += len(chains[futures[future]])
-                _report(done, len(tasks), progress)
-    return [result for chain in solved for result in chain]
+        pool = ProcessPoolExecutor(max_workers=min(workers, len(pending)))
+        try:
+            def submit(chain):
+                index, task = _next_in_chain(tasks, chain, results)
+                return pool.submit(_solve_point, task), (index, chain)
+
+            running = dict(submit(c) for c in pending)
+            while running:
+                done, _ = wait(list(running), return_when=FIRST_COMPLETED)
+                for future in done:
+                    index, chain = running.pop(future)
+                    record(index, future.result())
+                    if _next_in_chain(tasks, chain, results) is not None:
+                        new, info = submit(chain)
+                        running[new] = info
+        finally:  # an interrupt or a failure: do not wait for the other points
+            pool.shutdown(wait=False, cancel_futures=True)
+    return [results[i] for i in range(len(tasks))]
 
 
 def _report(done: int, total: int, progress: bool) -> None:
