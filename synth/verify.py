@@ -154,10 +154,14 @@ def _reason(err: BaseException) -> str:
 def _guarded(checks: list[Check], planned: list[tuple[str, bool]]) -> Iterator[None]:
     """Run one part of the verifier. If it hits a budget, the deadline or a numerical
     failure, its checks not yet recorded are "inconclusive" with the reason (never pass)
-    and the other parts still run."""
+    and the other parts still run. Floating-point division by zero, overflow and invalid
+    operations raise (``FloatingPointError``) inside a part, unless it expects them."""
     before = len(checks)
     try:
-        yield
+        # a division by zero, an overflow or an invalid value is a numerical failure of
+        # this part (as under pytest's warnings-as-errors), never a silent inf or nan
+        with np.errstate(divide="raise", over="raise", invalid="raise"):
+            yield
     except _RECOVERABLE as err:
         reason = _reason(err)
         done = {c.name for c in checks[before:]}
