@@ -16,7 +16,7 @@ import sys
 
 from .errors import InputError, SynthError
 
-VERIFY_TIME_LIMIT_S = 10.0  # default --time-limit of synth verify
+VERIFY_TIME_LIMIT_S = 8.0  # default --time-limit of synth verify: answers within 10 s
 EXIT_INTERNAL_ERROR = 3
 
 

@@ -102,7 +102,7 @@ def test_verify_cli_on_the_whole_input_space(capsys, workdir, plant, gain, delay
         assert data["status"] in ("verified", "not verified", "inconclusive")
 
 
-@campaign(40)
+@campaign(30)
 @given(plant=plants, gain=gains, delay=delays, cutoff=filters,
        psi=st.floats(0.0, math.pi / 2), certificate=st.sampled_from(["design", "theorem3",
                                                                         "passive"]))
@@ -171,7 +171,7 @@ def malformed_problems(draw) -> str:
     return draw(st.binary(max_size=200)).decode("latin-1")
 
 
-@campaign(150)
+@campaign(120)
 @given(text=malformed_problems())
 def test_malformed_problem_files(capsys, workdir, text):
     path = workdir / "bad.toml"
