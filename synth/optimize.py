@@ -99,7 +99,13 @@ def starting_points(plant: Plant, design: DesignModel,
     low, high = min(ratios), max(ratios)
     spread = ((0.15, low), (0.4, high), (0.4, low), (0.15, high),
               (0.25, math.sqrt(low * high)), (0.6, math.sqrt(low * high)))
-    return [pole_placement_gains(plant, f * w, r) for f, r in spread]
+    starts = []
+    for f, r in spread:
+        try:
+            starts.append(pole_placement_gains(plant, f * w, r))
+        except InputError:  # beyond the handled gain range (limits.GAIN_LIMIT): not a start
+            continue
+    return starts
 
 
 TIGHTEN = 2e-3  # relative back-off of alpha and psi on the grid, so the continuum passes
@@ -217,7 +223,10 @@ def optimize(plant: Plant, design: DesignModel, requirements: Requirements,
         round_grid, joint_disk, joint_restarts = grid, required_joint_disk, 0
         for _ in range(max_rounds):
             budget.check("the optimiser's exchange rounds")
-            gains = Gains(*form.scaling.to_gains(x[:4]))
+            try:
+                gains = Gains(*form.scaling.to_gains(x[:4]))
+            except InputError:  # IPOPT left the handled gain range: not a candidate
+                break
             wc = math.exp(x[4]) if with_wc else None
             checked = requirements
             if schedule:  # verify at the phase margin the achieved disk guarantees
