@@ -231,6 +231,7 @@ def cmd_sweep(args) -> int:
         raise InputError(f"--steps {args.steps}: at most 10000 points")
     if parameter == "filter" and min(low, high) <= 0:
         raise InputError("filter sweep: cutoffs must be positive")
+    _check_workers(args.workers)
     if args.resume and not args.out:
         raise InputError("--resume needs the --out file of the interrupted sweep")
     import numpy as np
@@ -285,6 +286,11 @@ def cmd_sweep(args) -> int:
                   f"{shown['joint_least_damping_ratio'] or math.nan:10.4f}  "
                   f"{'yes' if row['verified'] else 'no'}")
     return 0 if all(r["verified"] for r in rows) else 1
+
+
+def _check_workers(workers: int) -> None:
+    if not 0 <= workers <= 1024:
+        raise InputError(f"--workers {workers}: use 1 to 1024 (0: the number of cores)")
 
 
 def _sweep_checkpoint(args, problem, design, requirements, parameter, values, chains):
@@ -377,8 +383,10 @@ def cmd_schedule(args) -> int:
     except ValueError:
         raise InputError(f"--stiffness {args.stiffness!r}: expected LOW:HIGH in Nm/rad, "
                          "e.g. 1200:2800") from None
-    if not 0 < low_value <= high_value:
-        raise InputError(f"--stiffness {args.stiffness!r}: need 0 < LOW <= HIGH (Nm/rad)")
+    if not 0 < low_value <= high_value < math.inf:
+        raise InputError(f"--stiffness {args.stiffness!r}: need 0 < LOW <= HIGH (Nm/rad), "
+                         "finite")
+    _check_workers(args.workers)
     if args.steps < 1:
         raise InputError(f"--steps {args.steps}: at least 1")
     _check_out(args.out, args.force, (".json",), "--out")

@@ -20,6 +20,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from . import budget
+from .errors import InputError
 from .model import DesignModel, Gains, Plant
 from .problem import Requirements
 from .verify import json_safe
@@ -138,7 +139,12 @@ def _map(tasks, chains, workers: int, scheduler: str | None, progress: bool,
     if scheduler:
         from dask.distributed import Client, as_completed
 
-        with Client(scheduler) as client:
+        try:
+            client = Client(scheduler, timeout="10s")
+        except (OSError, ValueError, TypeError) as err:
+            raise InputError(f"--scheduler {scheduler!r}: cannot connect to a Dask "
+                             f"scheduler ({' '.join(str(err).split())[:200]})") from None
+        with client:
             def submit(chain):
                 index, task = _next_in_chain(tasks, chain, results)
                 return client.submit(_solve_point, task, pure=False), (index, chain)
