@@ -139,6 +139,24 @@ def test_api_values_outside_the_ranges_are_one_line_input_errors(value, which):
         assert "\n" not in str(err)
 
 
+@campaign(6)
+@given(plant=plants, delay=delays, cutoff=filters, psi=psis, margin=phase_margins,
+       certificate=st.sampled_from(["design", "theorem3", "passive"]))
+def test_optimize_cli_ends_within_its_time_limit(capsys, workdir, plant, delay, cutoff, psi,
+                                                 margin, certificate):
+    """The optimiser through the CLI (few examples: each may use its 2 s limit)."""
+    path = workdir / "optimize.toml"
+    path.write_text(problem_text(plant))
+    argv = ["optimize", str(path), "--json", "--time-limit", "2s", f"--delay={delay!r}",
+            f"--psi={psi!r}", f"--phase-margin={margin!r}deg", "--certificate", certificate,
+            "--filter", "none" if cutoff is None else f"{cutoff!r}"]
+    code, out, err, _ = run_cli(capsys, argv, limit_s=2.0)
+    if code == 0:
+        assert json.loads(out)["verified"] is True
+    elif code == 1 and not out:
+        assert err.count("\n") == 1, err
+
+
 # ------------------------------------------------------------------ malformed files
 
 TOML_VALUES = ["nan", "+inf", "-inf", "1e400", "-1e400", "123456789012345678901234567890",
