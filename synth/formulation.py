@@ -263,7 +263,10 @@ def build(plant: Plant, design: DesignModel, certificate: str, slots: int,
     g = ca.vertcat(*g_list)
     objective = -x[-1] if target_stiffness else (Ks + K1 + K2) / K1
     nlp = {"x": x, "p": p, "f": objective, "g": g}
+    # show_eval_warnings off: an Inf in a gradient at an extreme start is IPOPT's to handle
+    # (it reports a failed solve); CasADi's own warning lines would break one-line stderr
     options = {"ipopt.print_level": 5 if verbose else 0, "print_time": verbose,
+               "show_eval_warnings": verbose,
                "ipopt.sb": "yes", "ipopt.max_iter": 400, "ipopt.tol": 1e-9,
                "ipopt.mu_strategy": "adaptive",
                "ipopt.acceptable_tol": 1e-6}
