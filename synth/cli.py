@@ -1,6 +1,8 @@
 """Command line: parse, call the library, print. Heavy packages load only when used.
 
-Exit codes: 0 verified, 1 not verified (or no verified result), 2 bad input.
+Exit codes (RELIABILITY.md): 0 verified, 1 not verified (or inconclusive, or no verified
+result, or a time limit reached), 2 bad input, 3 internal error (a bug: please report
+it), 130 interrupted.
 """
 
 from __future__ import annotations
@@ -13,6 +15,9 @@ import os
 import sys
 
 from .errors import InputError, SynthError
+
+VERIFY_TIME_LIMIT_S = 8.0  # default --time-limit of synth verify: answers within 10 s
+EXIT_INTERNAL_ERROR = 3
 
 
 class _Parser(argparse.ArgumentParser):
@@ -162,6 +167,28 @@ def _add_common(parser: argparse.ArgumentParser) -> None:
                              "NAME one of Jm Bm Ks Jj delay filter, e.g. Jj=0.15:0.6, "
                              "Ks=±10%%, delay=0.5ms:1.2ms (adds to the file's [uncertainty])")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
+    _add_time_limit(parser)
+
+
+def _add_time_limit(parser: argparse.ArgumentParser, default: str = "none") -> None:
+    parser.add_argument("--time-limit", default=None,
+                        help=f"wall-clock limit, e.g. 30s, 2.5 (s) or none (default: {default}); "
+                             "verify reports what it could not finish as inconclusive")
+
+
+def _time_limit_s(args) -> float | None:
+    """Seconds of ``--time-limit`` (None: no limit); verify defaults to VERIFY_TIME_LIMIT_S."""
+    text = getattr(args, "time_limit", None)
+    if text is None:
+        return VERIFY_TIME_LIMIT_S if args.command == "verify" else None
+    if text.strip().lower() in ("none", "off", "inf"):
+        return None
+    from .units import parse_time
+
+    seconds = parse_time(text, "--time-limit")
+    if not seconds > 0:
+        raise InputError(f"--time-limit {text!r}: must be positive (or none)")
+    return seconds
 
 
 def _print_json(data: dict) -> None:
@@ -277,7 +304,8 @@ def _check_out(path: str | None, force: bool, suffixes: tuple[str, ...], what: s
 def cmd_sweep(args) -> int:
     import os
 
-    from .sweep import UNITS, sweep, to_rows
+    from .budget import BudgetExceeded
+    from .sweep import UNITS, chains_for, sweep, to_rows
     from .units import parse_angle, parse_frequency, parse_rate_hz, parse_time
 
     problem, design, requirements = resolve(args)
@@ -296,35 +324,47 @@ def cmd_sweep(args) -> int:
     low, high = parse(args.start, "--from"), parse(args.stop, "--to")
     if args.steps < 2:
         raise InputError(f"--steps {args.steps}: a sweep needs at least 2 points")
+    if args.steps > 10_000:
+        raise InputError(f"--steps {args.steps}: at most 10000 points")
     if parameter == "filter" and min(low, high) <= 0:
         raise InputError("filter sweep: cutoffs must be positive")
-    _check_out(args.out, args.force, (".csv", ".json"), "--out")
-    _check_out(args.plot, args.force, (".png", ".svg", ".pdf"), "--plot")
+    _check_workers(args.workers)
+    if args.resume and not args.out:
+        raise InputError("--resume needs the --out file of the interrupted sweep")
     import numpy as np
 
-    values = np.linspace(low, high, args.steps)
+    values = [float(v) for v in np.linspace(low, high, args.steps)]
     workers = args.workers or os.cpu_count() or 1
-    points = sweep(problem.plant, design, requirements, parameter, values, workers,
-                   args.scheduler, progress=sys.stderr.isatty(), sampled=sampled)
-    from .files import json_text, write_atomic
-    from .verify import json_safe
+    checkpoint = _sweep_checkpoint(args, problem, design, requirements, parameter, values,
+                                   chains_for(len(values), workers), sampled)
+    _check_out(args.plot, args.force, (".png", ".svg", ".pdf"), "--plot")
 
+    def on_result(index: int, result: dict) -> None:  # checkpoint, and a valid partial file
+        checkpoint.finished[index] = result
+        checkpoint.save()
+        finished = sorted(checkpoint.finished)
+        _write_sweep_table(args.out, problem, parameter, [values[i] for i in finished],
+                           [checkpoint.finished[i] for i in finished], complete=False)
+
+    try:
+        points = sweep(problem.plant, design, requirements, parameter, values, workers,
+                       args.scheduler, progress=sys.stderr.isatty(),
+                       finished=checkpoint.finished if checkpoint else None,
+                       on_result=on_result if checkpoint else None,
+                       chains=checkpoint.chains if checkpoint else None, sampled=sampled)
+    except (KeyboardInterrupt, BudgetExceeded) as err:
+        stopped = "interrupted" if isinstance(err, KeyboardInterrupt) else str(err)
+        if checkpoint is None:
+            raise
+        print(f"synth: {stopped}: {len(checkpoint.finished)} of {len(values)} points "
+              f"finished and saved in {args.out}; run the same command with --resume to "
+              "continue", file=sys.stderr)
+        return 130 if isinstance(err, KeyboardInterrupt) else 1
     rows = to_rows(parameter, points)
-    if args.out and args.out.endswith(".json"):
-        key = parameter
-        document = {"problem": problem.name, "problem_sha256": _sha256(problem.text),
-                    "parameter": key, "unit": UNITS[key],
-                    "points": [{key: p.value, **p.result} for p in points]}
-        write_atomic(args.out, json_text(json_safe(document)), args.force)
-    elif args.out:
-        import csv
-        import io
-
-        buffer = io.StringIO()
-        writer = csv.DictWriter(buffer, fieldnames=list(rows[0]), lineterminator="\n")
-        writer.writeheader()
-        writer.writerows(rows)
-        write_atomic(args.out, buffer.getvalue(), args.force)
+    if args.out:
+        _write_sweep_table(args.out, problem, parameter, values, [p.result for p in points],
+                           complete=True)
+        checkpoint.remove()
     if args.plot:
         from .plots import sweep_plot
 
@@ -343,6 +383,64 @@ def cmd_sweep(args) -> int:
                   f"{shown['joint_least_damping_ratio'] or math.nan:10.4f}  "
                   f"{'yes' if row['verified'] else 'no'}")
     return 0 if all(r["verified"] for r in rows) else 1
+
+
+def _check_workers(workers: int) -> None:
+    if not 0 <= workers <= 1024:
+        raise InputError(f"--workers {workers}: use 1 to 1024 (0: the number of cores)")
+
+
+def _sweep_checkpoint(args, problem, design, requirements, parameter, values, chains,
+                      sampled=None):
+    """The checkpoint of ``--out`` (None without one): read back with ``--resume``, else
+    a new one; refuses to overwrite an interrupted sweep's files without --force."""
+    if not args.out:
+        return None
+    from pathlib import Path
+
+    from .checkpoint import SweepCheckpoint, checkpoint_path
+
+    identity = {"problem_sha256": _sha256(problem.text), "parameter": parameter,
+                "values": values, "plant": problem.plant.__dict__,
+                "design": design.__dict__, "requirements": requirements.__dict__,
+                "sampled_design": sampled.__dict__ if sampled else None}
+    path = checkpoint_path(args.out)
+    if args.resume:
+        _check_out(args.out, True, (".csv", ".json"), "--out")
+        return SweepCheckpoint.load(path, identity)
+    if path.exists() and not args.force:
+        raise InputError(f"{args.out}: an interrupted sweep's checkpoint {path} exists; add "
+                         "--resume to continue it, or --force to start over")
+    _check_out(args.out, args.force, (".csv", ".json"), "--out")
+    if Path(args.out).exists() and args.force:
+        Path(args.out).unlink()
+    return SweepCheckpoint(path, identity, chains)
+
+
+def _write_sweep_table(path: str, problem, parameter: str, values: list[float],
+                       results: list[dict], complete: bool) -> None:
+    """The sweep's ``--out`` file (.json or .csv) with the given points, atomically."""
+    from .files import json_text, write_atomic
+    from .sweep import UNITS, SweepPoint, to_rows
+    from .verify import json_safe
+
+    points = [SweepPoint(v, r) for v, r in zip(values, results, strict=True)]
+    if path.endswith(".json"):
+        document = {"problem": problem.name, "problem_sha256": _sha256(problem.text),
+                    "parameter": parameter, "unit": UNITS[parameter], "complete": complete,
+                    "points": [{parameter: p.value, **p.result} for p in points]}
+        write_atomic(path, json_text(json_safe(document)), force=True)
+        return
+    import csv
+    import io
+
+    rows = to_rows(parameter, points)
+    buffer = io.StringIO()
+    if rows:
+        writer = csv.DictWriter(buffer, fieldnames=list(rows[0]), lineterminator="\n")
+        writer.writeheader()
+        writer.writerows(rows)
+    write_atomic(path, buffer.getvalue(), force=True)
 
 
 def cmd_export(args) -> int:
@@ -397,8 +495,10 @@ def cmd_schedule(args) -> int:
     except ValueError:
         raise InputError(f"--stiffness {args.stiffness!r}: expected LOW:HIGH in Nm/rad, "
                          "e.g. 1200:2800") from None
-    if not 0 < low_value <= high_value:
-        raise InputError(f"--stiffness {args.stiffness!r}: need 0 < LOW <= HIGH (Nm/rad)")
+    if not 0 < low_value <= high_value < math.inf:
+        raise InputError(f"--stiffness {args.stiffness!r}: need 0 < LOW <= HIGH (Nm/rad), "
+                         "finite")
+    _check_workers(args.workers)
     if args.steps < 1:
         raise InputError(f"--steps {args.steps}: at least 1")
     _check_out(args.out, args.force, (".json",), "--out")
@@ -496,6 +596,9 @@ def build_parser() -> argparse.ArgumentParser:
     sweep.add_argument("--out", help="write the table (.csv or .json)")
     sweep.add_argument("--plot", help="plot the frontier (.png, .svg or .pdf)")
     sweep.add_argument("--force", action="store_true", help="replace existing files")
+    sweep.add_argument("--resume", action="store_true",
+                       help="continue the interrupted sweep whose --out file and checkpoint "
+                            "(OUT.checkpoint.json) are given")
     sweep.set_defaults(handler=cmd_sweep)
 
     export = commands.add_parser("export", help="gain table for hardware from a result file")
@@ -507,6 +610,7 @@ def build_parser() -> argparse.ArgumentParser:
     export.add_argument("--delay", help="transport delay on top of the computation delay "
                                         "(default: the result's design delay), e.g. 0")
     export.add_argument("--force", action="store_true", help="replace an existing file")
+    _add_time_limit(export)
     export.set_defaults(handler=cmd_export)
 
     sched = commands.add_parser("schedule", help="gain schedule: largest margin per stiffness")
@@ -534,9 +638,16 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    from .budget import BudgetExceeded, time_limit
+
     try:
         args = build_parser().parse_args(argv)
-        return args.handler(args)
+        with time_limit(_time_limit_s(args)):
+            return args.handler(args)
+    except BudgetExceeded as err:  # outside verify, which reports it as inconclusive
+        print(f"synth: {err}; no result (raise --time-limit, or see RELIABILITY.md)",
+              file=sys.stderr)
+        return 1
     except (InputError, SynthError) as err:
         code = 2 if isinstance(err, InputError) else 1
         print(f"synth: error: {err}", file=sys.stderr)
@@ -547,6 +658,19 @@ def main(argv: list[str] | None = None) -> int:
     except BrokenPipeError:  # the reader left (synth ... --json | head): not an error of ours
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
+    except Exception as err:  # last resort: a bug in synth, never a traceback
+        if os.environ.get("SYNTH_TRACEBACK"):
+            raise
+        return internal_error(err)
+
+
+def internal_error(err: BaseException) -> int:
+    """One line naming the failure and asking for a report; exit code 3."""
+    text = " ".join(str(err).split())[:300]
+    print(f"synth: internal error: {type(err).__name__}: {text} -- this is a bug in synth; "
+          "please report it with the command line and input files (SYNTH_TRACEBACK=1 shows "
+          "the traceback)", file=sys.stderr)
+    return EXIT_INTERNAL_ERROR
 
 
 if __name__ == "__main__":

@@ -15,7 +15,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from . import formulation
+from . import budget, formulation
 from .errors import InputError, SolverError
 from .margins import required_disk_radius
 from .model import DesignModel, Gains, Plant, stiffness_ratio
@@ -99,7 +99,13 @@ def starting_points(plant: Plant, design: DesignModel,
     low, high = min(ratios), max(ratios)
     spread = ((0.15, low), (0.4, high), (0.4, low), (0.15, high),
               (0.25, math.sqrt(low * high)), (0.6, math.sqrt(low * high)))
-    return [pole_placement_gains(plant, f * w, r) for f, r in spread]
+    starts = []
+    for f, r in spread:
+        try:
+            starts.append(pole_placement_gains(plant, f * w, r))
+        except InputError:  # beyond the handled gain range (limits.GAIN_LIMIT): not a start
+            continue
+    return starts
 
 
 TIGHTEN = 2e-3  # relative back-off of alpha and psi on the grid, so the continuum passes
@@ -227,6 +233,7 @@ def _optimize(plant: Plant, design: DesignModel, requirements: Requirements,
     starts = [*given, *starting_points(plant, design, ratios)]
     candidates, iterations, solves = [], 0, 0
     for index, gains in enumerate(starts):
+        budget.check("the optimiser's starts")
         x0 = np.concatenate([form.scaling.to_z(list(gains.as_dict().values())), wc0])
         x, raw, its = _solve(form, x0, parameters, warm=index == 0 and warm_start is not None)
         iterations, solves = iterations + its, solves + 1
@@ -244,7 +251,11 @@ def _optimize(plant: Plant, design: DesignModel, requirements: Requirements,
         seen.append(objective)
         round_grid, joint_disk, joint_restarts = grid, required_joint_disk, 0
         for _ in range(max_rounds):
-            gains = Gains(*form.scaling.to_gains(x[:4]))
+            budget.check("the optimiser's exchange rounds")
+            try:
+                gains = Gains(*form.scaling.to_gains(x[:4]))
+            except InputError:  # IPOPT left the handled gain range: not a candidate
+                break
             wc = math.exp(x[4]) if with_wc else None
             checked = requirements
             if schedule:  # verify at the phase margin the achieved disk guarantees

@@ -33,8 +33,9 @@ import flint
 import numpy as np
 from scipy.optimize import brentq
 
-from . import exact
+from . import budget, exact
 from .model import DesignModel, Gains, Plant, characteristic_quasipolynomials
+from .uncertainty import UNITS
 
 PARAMETERS = ("Jm", "Bm", "Ks", "Jj")
 MARGIN_NAMES = (*PARAMETERS, "delay")
@@ -58,6 +59,7 @@ class Interval:
     low_limit: float
     high_limit: float
     nominal_stable: bool
+    reason: str = ""  # why the crossings could not be found (then the interval is unknown)
 
     def bounds(self) -> tuple[float, float]:
         """The interval's ends, limits standing in where no crossing was found."""
@@ -93,9 +95,11 @@ def derivative_parts(plant: Plant, design: DesignModel, parameter: str, name: st
     return table.get((name, parameter), (zero, zero))
 
 
-def search_range(parameter: str, value: float) -> tuple[float, float]:
+def search_range(parameter: str, value: float, plant: Plant) -> tuple[float, float]:
+    """The range searched for design-model crossings: ``[q/10, 10 q]``; Bm from 0 to ten
+    times the larger of its value and the spring-motor damping scale ``sqrt(Jm Ks)``."""
     if parameter == "Bm":
-        return 0.0, SEARCH_FACTOR * max(value, 1e-9)
+        return 0.0, SEARCH_FACTOR * max(value, math.sqrt(plant.Jm * plant.Ks))
     return value / SEARCH_FACTOR, value * SEARCH_FACTOR
 
 
@@ -169,8 +173,11 @@ def family_tail_frequency(P_members: list[np.ndarray], C_members: list[np.ndarra
 def _resolved(function, w_high: float, delay_s: float, w_low: float) -> np.ndarray:
     grid = np.geomspace(w_low, w_high, 400)
     if delay_s > 0:
+        budget.cap(w_high * delay_s / 0.05, budget.MAX_GRID_POINTS, "parameter-margin grid")
         grid = np.union1d(grid, np.arange(0.0, w_high, 0.05 / delay_s)[1:])
     for _ in range(14):
+        budget.check("parameter margins")
+        budget.cap(grid.size, budget.MAX_GRID_POINTS, "parameter-margin grid")
         values = function(grid)
         jumps = np.abs(np.angle(values[1:] / values[:-1])) > 0.1
         if not jumps.any():
@@ -232,7 +239,10 @@ def delay_crossings(quasi) -> list[tuple[float, float]]:
     for root in roots:
         w = float(root.mid())
         s = 1j * w
-        phi = float(np.angle(-np.polyval(quasi.P, s) / np.polyval(quasi.C, s)))
+        C_value = np.polyval(quasi.C, s)
+        if w <= 0 or abs(C_value) == 0:
+            continue  # P(jw) = C(jw) = 0: a root on the axis for every delay (nominal fails)
+        phi = float(np.angle(-np.polyval(quasi.P, s) / C_value))
         base = (-phi) / w
         k = math.ceil(-base * w / (2 * math.pi))
         while base + 2 * math.pi * k / w <= T_max:
@@ -256,10 +266,18 @@ class ParameterMargin:
     limited_by: tuple[str | None, str | None]
     crossing_rad_s: tuple[float | None, float | None]
     searched_all: tuple[float, float] | None = None  # every required check (searched)
+    unknown: str = ""  # why the interval could not be found ("inconclusive")
+
+    @property
+    def fails_at_value(self) -> bool:
+        """A stability check already fails at the nominal value (the interval is empty)."""
+        return not self.checks[self.limited_by[0]].nominal_stable if self.limited_by[0] else False
 
     def to_dict(self) -> dict:
         return {"unit": self.unit, "nominal": self.nominal,
-                "stable_interval": list(self.stable),
+                "fails_at_value": self.fails_at_value,
+                "stable_interval": None if self.unknown else list(self.stable),
+                "inconclusive": self.unknown or None,
                 "stable_interval_relative": [self.stable[0] / self.nominal - 1 if self.nominal
                                              else None,
                                              self.stable[1] / self.nominal - 1 if self.nominal
@@ -278,7 +296,19 @@ class ParameterMargin:
                            for name, i in self.checks.items()}}
 
 
-UNITS = {"Jm": "kg m^2", "Bm": "Nm s/rad", "Ks": "Nm/rad", "Jj": "kg m^2", "delay": "s"}
+def _interval(stable: bool, value: float, limits: tuple[float, float], crossings
+              ) -> Interval:
+    """The interval of one check: empty when it fails at the value; unknown (``reason``)
+    when the crossings cannot be found within the budgets."""
+    if not stable:
+        return Interval(value, value, None, None, *limits, False)
+    try:
+        return _nearest(crossings(), value, *limits, True)
+    except (ArithmeticError, ValueError, np.linalg.LinAlgError, budget.BudgetExceeded) as err:
+        return Interval(None, None, None, None, *limits, True,
+                        reason=f"{type(err).__name__}: {err}".splitlines()[0])
+
+
 
 
 def _combine(parameter: str, nominal: float, checks: dict[str, Interval]) -> ParameterMargin:
@@ -287,6 +317,12 @@ def _combine(parameter: str, nominal: float, checks: dict[str, Interval]) -> Par
         if not interval.nominal_stable:
             return ParameterMargin(parameter, UNITS[parameter], nominal, checks,
                                    (nominal, nominal), (name, name), (None, None))
+    for name, interval in checks.items():
+        if interval.reason:
+            return ParameterMargin(parameter, UNITS[parameter], nominal, checks,
+                                   (math.nan, math.nan), (None, None), (None, None),
+                                   unknown=f"{name}: {interval.reason}")
+    for name, interval in checks.items():
         lo, hi = interval.bounds()
         if lo > low or (lo == low and interval.low is not None):
             low, low_by, low_w = lo, name if interval.low is not None else None, interval.low_rad_s
@@ -309,45 +345,44 @@ def parameter_margins(plant: Plant, gains: Gains, design: DesignModel,
     nominal_quasi = characteristic_quasipolynomials(plant, gains, DesignModel())
     values = {"Jm": plant.Jm, "Bm": plant.Bm, "Ks": plant.Ks, "Jj": plant.Jj}
     natural = math.sqrt(plant.Ks / plant.Jm)
+
+    def nominal_crossings(parameter, name, value):
+        P1, C1 = derivative_parts(plant, DesignModel(), parameter, name, nominal_quasi)
+        f1 = np.polyadd(P1, C1)
+        if not np.any(f1):
+            return []
+        p = exact.to_rational(nominal_quasi[name].nominal())
+        slope = exact.to_rational(np.pad(f1, (len(p) - len(f1), 0)))
+        q0 = exact.to_rational([value])[0]
+        return _nominal_crossings([c - q0 * d for c, d in zip(p, slope, strict=True)], slope)
+
+    def design_crossings(parameter, name, value, q_range):
+        P1, C1 = derivative_parts(plant, design, parameter, name, design_quasi)
+        if not (np.any(P1) or np.any(C1)):
+            return []
+        return _design_crossings(design_quasi[name], P1, C1, value, q_range, natural)
+
     result = {}
     for parameter in PARAMETERS:
         value = values[parameter]
-        q_range = search_range(parameter, value)
+        q_range = search_range(parameter, value, plant)
         checks = {}
         for name in CHARACTERISTICS:
-            # nominal: exact crossings of the polynomial family (no search limit)
-            quasi = nominal_quasi[name]
-            P1, C1 = derivative_parts(plant, DesignModel(), parameter, name, nominal_quasi)
-            f1 = np.polyadd(P1, C1)
-            key = f"nominal {name}"
-            if not np.any(f1):
-                checks[key] = Interval(None, None, None, None, 0.0,
-                                       math.inf, stable[key])
-            else:
-                p = exact.to_rational(quasi.nominal())
-                slope = exact.to_rational(np.pad(f1, (len(p) - len(f1), 0)))
-                q0 = exact.to_rational([value])[0]
-                f0 = [c - q0 * d for c, d in zip(p, slope, strict=True)]
-                checks[key] = _nearest(_nominal_crossings(f0, slope), value,
-                                       0.0, math.inf, stable[key])
-            # design model: gridded crossings over the searched range
-            quasi = design_quasi[name]
-            P1, C1 = derivative_parts(plant, design, parameter, name, design_quasi)
-            key = f"design {name}"
-            if not (np.any(P1) or np.any(C1)):
-                checks[key] = Interval(None, None, None, None, 0.0,
-                                       math.inf, stable[key])
-            else:
-                crossings = _design_crossings(quasi, P1, C1, value, q_range, natural)
-                checks[key] = _nearest(crossings, value, *q_range, stable[key])
+            checks[f"nominal {name}"] = _interval(
+                stable[f"nominal {name}"], value, (0.0, math.inf),
+                lambda parameter=parameter, name=name, value=value:
+                nominal_crossings(parameter, name, value))
+            checks[f"design {name}"] = _interval(
+                stable[f"design {name}"], value, q_range,
+                lambda parameter=parameter, name=name, value=value, q_range=q_range:
+                design_crossings(parameter, name, value, q_range))
         result[parameter] = _combine(parameter, value, checks)
     checks = {}
+    T_max = max(SEARCH_FACTOR * design.delay_s, 1e-2)
     for name in CHARACTERISTICS:
-        key = f"design {name}"
-        quasi = design_quasi[name]
-        T_max = max(SEARCH_FACTOR * design.delay_s, 1e-2)
-        checks[key] = _nearest(delay_crossings(quasi), design.delay_s, 0.0, T_max,
-                               stable[key])
+        checks[f"design {name}"] = _interval(stable[f"design {name}"], design.delay_s,
+                                             (0.0, T_max),
+                                             lambda name=name: delay_crossings(design_quasi[name]))
     result["delay"] = _combine("delay", design.delay_s, checks)
     return result
 
@@ -370,7 +405,7 @@ def of_verdict(verdict, search: tuple[str, ...] = ()) -> dict[str, ParameterMarg
     plant, design = verdict.plant, verdict.design
 
     for name, margin in margins.items():
-        if name not in search or margin.stable[0] >= margin.stable[1]:
+        if name not in search or margin.unknown or margin.stable[0] >= margin.stable[1]:
             continue
 
         def passes(q, name=name):

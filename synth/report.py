@@ -84,6 +84,13 @@ def format_parameter_margins(margins: dict) -> str:
     rows = [["parameter", "nominal", "stable from", "to", "limited by (low / high)",
              "crossing [rad/s]", "all checks (searched)"]]
     for name, m in margins.items():
+        if m.unknown:
+            rows.append([name, f"{m.nominal:.5g}", "inconclusive", "", m.unknown[:60], "", ""])
+            continue
+        if m.fails_at_value:
+            rows.append([name, f"{m.nominal:.5g}", "none: fails at the value", "",
+                         m.limited_by[0], "", ""])
+            continue
         unit = m.unit
         shown = (lambda v: f"{v * 1e3:.5g} ms") if name == "delay" else (
             lambda v: f"{v:.5g}")
