@@ -157,10 +157,17 @@ def cmd_optimize(args) -> int:
         if not args.out.endswith(".json"):
             raise InputError(f"--out {args.out}: result files are JSON; use a .json name")
         check_writable(args.out, args.force)
-    from .optimize import optimize
     from .report import format_verdict
 
-    result = optimize(problem.plant, design, requirements, verbose=args.verbose)
+    box = resolve_box(args, problem, design)
+    if box:
+        from .robust_optimize import optimize_robust
+
+        result = optimize_robust(problem.plant, design, requirements, box, verbose=args.verbose)
+    else:
+        from .optimize import optimize
+
+        result = optimize(problem.plant, design, requirements, verbose=args.verbose)
     data = {"problem": problem.name, "problem_sha256": _sha256(problem.text),
             **result.to_dict()}
     if args.out and result.verdict is not None:
@@ -181,6 +188,9 @@ def cmd_optimize(args) -> int:
               f"{s.exchange_rounds} exchange rounds, {s.seconds:.2f} s")
         if result.certificate_frequency is not None:
             print(f"Theorem 3 certificate frequency wc = {result.certificate_frequency:.6g} rad/s")
+        if box:
+            print(f"robust: {result.robust.status} over {box.describe()} by the robust "
+                  f"verifier; {s.scenarios} scenarios, {s.scenario_rounds} scenario rounds")
     if not result.success:
         print(f"synth: no verified result: {result.diagnosis}", file=sys.stderr)
         return 1
@@ -211,6 +221,10 @@ def cmd_sweep(args) -> int:
 
     problem, design, requirements = resolve(args)
     parameter = args.parameter.replace("-", "_")
+    if parameter == "uncertainty":
+        return _sweep_uncertainty(args, problem, design, requirements)
+    if args.param is not None:
+        raise InputError(f"--param is for 'synth sweep uncertainty', not '{args.parameter}'")
     parse = {"psi": parse_angle, "delay": parse_time, "filter": parse_frequency,
              "joint_margin": _parse_joint_margin}[parameter]
     low, high = parse(args.start, "--from"), parse(args.stop, "--to")
@@ -263,6 +277,90 @@ def cmd_sweep(args) -> int:
                   f"{shown['joint_least_damping_ratio'] or math.nan:10.4f}  "
                   f"{'yes' if row['verified'] else 'no'}")
     return 0 if all(r["verified"] for r in rows) else 1
+
+
+def _parse_halfwidth(text: str, flag: str) -> float:
+    """``P%`` or a bare fraction (0.5 = 50 %) of the nominal value."""
+    stripped = text.strip()
+    try:
+        value = (float(stripped[:-1]) / 100 if stripped.endswith("%") else float(stripped))
+    except ValueError:
+        raise InputError(f"{flag} {text!r}: expected a half-width such as 20% or 0.2 (a "
+                         "fraction of the nominal value)") from None
+    if not math.isfinite(value) or value < 0:
+        raise InputError(f"{flag} {text!r}: the half-width must be 0 or more")
+    return value
+
+
+def _sweep_uncertainty(args, problem, design, requirements) -> int:
+    """``synth sweep uncertainty --param NAME --from P% --to P%``: the price of robustness."""
+    from .uncertainty import PARAMETERS, UNITS, canonical_name
+
+    if args.param is None:
+        raise InputError(f"synth sweep uncertainty: give --param, one of {', '.join(PARAMETERS)}")
+    name = canonical_name(args.param, "--param")
+    box = resolve_box(args, problem, design)
+    if name in {canonical_name(item.partition("=")[0].strip()) for item in args.uncertain}:
+        raise InputError(f"--param {name}: swept, so give no --uncertain range for it")
+    low, high = _parse_halfwidth(args.start, "--from"), _parse_halfwidth(args.stop, "--to")
+    limit = 1.0 if name == "delay" else 1.0 - 1e-9
+    if max(low, high) > limit:
+        raise InputError(f"--from/--to: a half-width of {max(low, high):.4g} takes {name} to "
+                         f"{'below 0' if name == 'delay' else '0 or below'}; stay under 100%")
+    if box.nominal.get(name) is None:
+        raise InputError(f"--param {name}: the design has no {name} (give --filter first)")
+    if args.steps < 2:
+        raise InputError(f"--steps {args.steps}: a sweep needs at least 2 points")
+    _check_out(args.out, args.force, (".csv", ".json"), "--out")
+    _check_out(args.plot, args.force, (".png", ".svg", ".pdf"), "--plot")
+    import numpy as np
+
+    from .files import json_text, write_atomic
+    from .robust_sweep import sweep_uncertainty, to_rows
+    from .verify import json_safe
+
+    widths = np.linspace(low, high, args.steps)
+    points = sweep_uncertainty(problem.plant, design, requirements, box, name, widths,
+                               args.workers or os.cpu_count() or 1, args.scheduler,
+                               progress=sys.stderr.isatty())
+    rows = to_rows(name, points)
+    if args.out and args.out.endswith(".json"):
+        key = f"{name}_halfwidth_fraction"
+        document = {"problem": problem.name, "problem_sha256": _sha256(problem.text),
+                    "parameter": key, "unit": "fraction of the nominal value",
+                    "uncertainty": box.to_dict(),
+                    "points": [{key: p.value, **p.result} for p in points]}
+        write_atomic(args.out, json_text(json_safe(document)), args.force)
+    elif args.out:
+        import csv
+        import io
+
+        buffer = io.StringIO()
+        writer = csv.DictWriter(buffer, fieldnames=list(rows[0]), lineterminator="\n")
+        writer.writeheader()
+        writer.writerows(rows)
+        write_atomic(args.out, buffer.getvalue(), args.force)
+    if args.plot:
+        from .plots import sweep_plot
+
+        sweep_plot("uncertainty", points, problem, design, requirements, args.plot, args.force,
+                   swept=name)
+    if args.json:
+        _print_json({"points": rows})
+    else:
+        others = box.describe()
+        print(f"price of robustness: {name} ± half-width around {box.nominal[name]:g}; "
+              f"held: {others}")
+        print(f"{name} ± [%]  {name + ' range [' + UNITS[name] + ']':<24}  stiffness ratio  "
+              "stiffness [Nm/rad]  robust verified")
+        for row, point in zip(rows, points, strict=True):
+            ok = row["robust_verified"]
+            low_v, high_v = list(row.values())[1:3]
+            shown = row["stiffness_ratio"] if ok else math.nan
+            stiff = row["stiffness_nm_per_rad"] if ok else math.nan
+            print(f"{100 * point.value:9.3g}  [{low_v:9.4g}, {high_v:9.4g}]  {shown:15.4f}  "
+                  f"{stiff:18.1f}  {'yes' if ok else 'no: ' + point.result.get('diagnosis', '')}")
+    return 0 if all(r["robust_verified"] for r in rows) else 1
 
 
 def cmd_export(args) -> int:
@@ -381,10 +479,14 @@ def build_parser() -> argparse.ArgumentParser:
     optimize.add_argument("--verbose", action="store_true", help="show IPOPT's iterations")
     optimize.set_defaults(handler=cmd_optimize)
 
-    sweep = commands.add_parser("sweep", help="stiffness frontier against psi, delay, filter "
-                                "or the joint-loop margin")
-    sweep.add_argument("parameter", choices=("psi", "delay", "filter", "joint-margin"))
+    sweep = commands.add_parser("sweep", help="stiffness frontier against psi, delay, filter, "
+                                "the joint-loop margin or an uncertainty range")
+    sweep.add_argument("parameter",
+                       choices=("psi", "delay", "filter", "joint-margin", "uncertainty"))
     _add_common(sweep)
+    sweep.add_argument("--param", help="uncertainty sweep: the parameter whose range widens "
+                                       "about its nominal value (Jm Bm Ks Jj delay filter); "
+                                       "--from/--to are half-widths, e.g. 0 and 50%%")
     sweep.add_argument("--from", dest="start", required=True, help="first value (with units)")
     sweep.add_argument("--to", dest="stop", required=True, help="last value (with units)")
     sweep.add_argument("--steps", type=int, default=30, help="number of points (default 30)")

@@ -143,12 +143,19 @@ def psi_parameters(psi: float) -> list[float]:
             math.sin(psi)]
 
 
+Scenario = tuple[Plant, DesignModel]
+SHARED_PARAMETERS = 8  # ψ rotation (4) and sin ψ, alpha^2, joint disk^2, target stiffness
+
+
 @dataclass
 class Formulation:
     """A CasADi NLP over scaled gains ``z`` (and ``log wc`` for ``theorem3``).
 
     The frequency grid, ψ and the disk radius are parameters: one build serves every
     start, every exchange round and every point of a ψ sweep (up to ``slots`` frequencies).
+    ``scenarios`` are the plants and design models whose constraint blocks the NLP
+    holds (robust synthesis, THEORY.md §11); the first is the nominal one, whose
+    stiffness ratio is the objective.
     """
 
     plant: Plant
@@ -164,11 +171,19 @@ class Formulation:
     slots: int
     constraint_function: ca.Function  # g(x, p), for diagnostics and baselines
     objective_function: ca.Function
+    scenarios: tuple[Scenario, ...] = ()
 
-    def parameters(self, grid: np.ndarray, psi: float, alpha: float,
+    def parameters(self, grid, psi: float, alpha: float,
                    joint_disk: float = 0.0, target_stiffness: float = 0.0) -> np.ndarray:
-        return np.concatenate([grid_data(self.plant, self.design, grid, self.slots),
-                               psi_parameters(psi),
+        """The parameter vector: ``grid`` [rad/s] is one array (every scenario on it) or
+        a sequence of arrays, one per scenario."""
+        scenarios = self.scenarios or ((self.plant, self.design),)
+        grids = ([grid] * len(scenarios) if isinstance(grid, np.ndarray) else list(grid))
+        if len(grids) != len(scenarios):
+            raise ValueError(f"{len(grids)} grids for {len(scenarios)} scenarios")
+        blocks = [grid_data(plant, design, g, self.slots)
+                  for (plant, design), g in zip(scenarios, grids, strict=True)]
+        return np.concatenate([*blocks, psi_parameters(psi),
                                [alpha**2, joint_disk**2, target_stiffness]])
 
     def solve(self, x0: np.ndarray, parameters: np.ndarray, warm: bool = False):
@@ -185,30 +200,45 @@ class Formulation:
 def build(plant: Plant, design: DesignModel, certificate: str, slots: int,
           verbose: bool = False, gain_bound: float = 1e3,
           target_stiffness: bool = False) -> Formulation:
-    """Build the NLP: minimise ``(Ks + K1 + K2) / K1`` (the inverse stiffness ratio).
+    """Build the NLP for one plant: :func:`build_scenarios` with the one scenario
+    ``(plant, design)``."""
+    return build_scenarios(((plant, design),), certificate, slots, verbose, gain_bound,
+                           target_stiffness)
+
+
+def build_scenarios(scenarios: tuple[Scenario, ...], certificate: str, slots: int,
+                    verbose: bool = False, gain_bound: float = 1e3,
+                    target_stiffness: bool = False) -> Formulation:
+    """Build the NLP: minimise ``(Ks + K1 + K2) / K1`` (the inverse stiffness ratio) of
+    the first (nominal) scenario, subject to every scenario's constraint block.
 
     With ``target_stiffness`` (gain schedules) instead: maximise the disk radius ``a``
     (a last variable, at least the required one) with ``K1 Ks / (Ks + K1 + K2)`` fixed
     to a parameter.
 
-    Constraints: (11), (12) strictly with margin; the joint quartic Hurwitz (Routh);
+    Constraints, for each scenario ``(plant, design)`` with its own frequency grid in the
+    parameter vector (THEORY.md §11, robust synthesis): (11), (12) strictly with margin;
+    the joint quartic Hurwitz (Routh);
     ``|1 + L|^2 >= alpha^2`` for L1, L2 at every grid frequency (THEORY.md §3) and
     ``|L| <= 1 - alpha`` at the highest; the ψ
     certificate: ``design`` the cone form on ``Y_d`` (and on the nominal ``Y``),
     ``theorem3`` corrected Theorem 3 with ``wc`` a variable (THEORY.md §5), ``passive``
     Theorem 1 (eq. 10); on demand ``|1 + L3| >= r`` for the joint loop ``L3 = Jj s^2 A_d``.
     """
+    if not scenarios:
+        raise ValueError("build_scenarios needs at least one scenario")
+    plant, design = scenarios[0]
     scaling = scaling_for(plant, design)
     with_wc = certificate == "theorem3"
     x = ca.MX.sym("x", 4 + with_wc + target_stiffness)
-    size = len(FAMILIES) * 10 * slots
-    p = ca.MX.sym("p", size + 8)
+    block = len(FAMILIES) * 10 * slots
+    size = len(scenarios) * block
+    p = ca.MX.sym("p", size + SHARED_PARAMETERS)
     rot_c, rot_s, gam_c, gam_s, sin_psi, alpha2, joint_disk2, k_target = (
-        p[size + i] for i in range(8))
+        p[size + i] for i in range(SHARED_PARAMETERS))
     disk2 = x[-1] ** 2 if target_stiffness else alpha2
     gains = x[:4] * ca.DM([scaling.K, scaling.B, scaling.K, scaling.B])
     K1, B1, K2, B2 = gains[0], gains[1], gains[2], gains[3]
-    Jm, Bm, Ks, Jj = plant.Jm, plant.Bm, plant.Ks, plant.Jj
     g_list, lb_list, ub_list = [], [], []
 
     def add(expression, lower=0.0, upper=np.inf):
@@ -216,47 +246,51 @@ def build(plant: Plant, design: DesignModel, certificate: str, slots: int,
         lb_list.append(np.full(expression.shape[0], lower))
         ub_list.append(np.full(expression.shape[0], upper))
 
-    # (11), (12) strictly, with a margin
-    eps_K, eps_B = 1e-3 * Ks, 1e-3 * max(Bm, math.sqrt(Ks * Jm))
-    add(ca.vertcat((Bm + B1) / eps_B, K1 / eps_K, (Bm + B1 + B2) / eps_B,
-                   (Ks + K1 + K2) / eps_K), 1.0)
-    # nominal joint characteristic Ks D + Jj s^2 N = a4 s^4 + ... + a0 Hurwitz (Routh)
-    a4, a3 = Jj * Jm, Jj * (Bm + B1 + B2)
-    a2, a1, a0 = Ks * Jm + Jj * (Ks + K1 + K2), Ks * (Bm + B1), Ks * K1
-    routh_1 = (a3 * a2 - a4 * a1) / (a3 * a2)
-    routh_2 = routh_1 - a3 * a0 / (a2 * a1)
-    add(ca.vertcat(routh_1, routh_2), 1e-3)
+    for index, (scenario, _) in enumerate(scenarios):
+        Jm, Bm, Ks, Jj = scenario.Jm, scenario.Bm, scenario.Ks, scenario.Jj
+        # (11), (12) strictly, with a margin
+        eps_K, eps_B = 1e-3 * Ks, 1e-3 * max(Bm, math.sqrt(Ks * Jm))
+        add(ca.vertcat((Bm + B1) / eps_B, K1 / eps_K, (Bm + B1 + B2) / eps_B,
+                       (Ks + K1 + K2) / eps_K), 1.0)
+        # nominal joint characteristic Ks D + Jj s^2 N = a4 s^4 + ... + a0 Hurwitz (Routh)
+        a4, a3 = Jj * Jm, Jj * (Bm + B1 + B2)
+        a2, a1, a0 = Ks * Jm + Jj * (Ks + K1 + K2), Ks * (Bm + B1), Ks * K1
+        routh_1 = (a3 * a2 - a4 * a1) / (a3 * a2)
+        routh_2 = routh_1 - a3 * a0 / (a2 * a1)
+        add(ca.vertcat(routh_1, routh_2), 1e-3)
 
-    forms = _symbolic_forms(p, slots, gains)
-    for loop in ("L1", "L2"):
-        re, im = forms[loop]
-        add(re**2 + im**2 - disk2)
-        # roll-off at the top of the grid, |L| <= 1 - alpha there, so that the loop cannot
-        # reach -1 out of the grid's sight
-        add((1 - ca.sqrt(alpha2)) ** 2 - (re[slots - 1] - 1) ** 2 - im[slots - 1] ** 2)
+        forms = _symbolic_forms(p[index * block:(index + 1) * block], slots, gains)
+        for loop in ("L1", "L2"):
+            re, im = forms[loop]
+            add(re**2 + im**2 - disk2)
+            # roll-off at the top of the grid, |L| <= 1 - alpha there, so that the loop
+            # cannot reach -1 out of the grid's sight
+            add((1 - ca.sqrt(alpha2)) ** 2 - (re[slots - 1] - 1) ** 2 - im[slots - 1] ** 2)
 
-    cone = (rot_c, rot_s, gam_c, gam_s)
-    if certificate == "design":
-        add(cone_constraint(forms["num"], forms["joint"], *cone))
-    if certificate in ("design", "theorem3"):
-        add(cone_constraint(forms["nominal_num"], forms["nominal_joint"], *cone))
-    # joint-port loop L3 = Jj s^2 N_d / (Ks D_d): keeping |1 + L3| = |joint| / |Ks D_d| off a
-    # disk around -1 preserves the design-model joint stability of a stable start (radius
-    # 0 leaves it inactive; the optimiser turns it on when the verifier finds RHP roots)
-    (jr, ji), (dr, di) = forms["joint"], forms["den"]
-    add(jr**2 + ji**2 - joint_disk2 * (dr**2 + di**2))
-    if certificate == "passive":
-        add(ca.vertcat(K1 / eps_K, B2 / eps_B,
-                       ((Bm + B1) * (Ks + K2) - B2 * K1) / (eps_B * Ks)))
-    if with_wc:
-        wc = ca.exp(x[4])
-        g_wc = ((Bm + B1) * (Ks + K2) - B2 * K1 + B2 * Jm * wc**2) / (eps_B * Ks)
-        add(ca.vertcat(((Bm + B1) * (Ks + K2) - B2 * K1) / (eps_B * Ks), g_wc))
-        w = wc * ca.DM(np.geomspace(1.0, 1e3, 80))  # condition (19), corrected, on w >= wc
-        n2 = (Ks + K1 + K2 - Jm * w**2) ** 2 + ((Bm + B1 + B2) * w) ** 2
-        d2 = (K1 - Jm * w**2) ** 2 + ((Bm + B1) * w) ** 2
-        add((Jj * sin_psi * w**2) ** 2 * n2 / (Ks**2 * d2) - 1.0)
+        cone = (rot_c, rot_s, gam_c, gam_s)
+        if certificate == "design":
+            add(cone_constraint(forms["num"], forms["joint"], *cone))
+        if certificate in ("design", "theorem3"):
+            add(cone_constraint(forms["nominal_num"], forms["nominal_joint"], *cone))
+        # joint-port loop L3 = Jj s^2 N_d / (Ks D_d): keeping |1 + L3| = |joint| / |Ks D_d|
+        # off a disk around -1 preserves the design-model joint stability of a stable start
+        # (radius 0 leaves it inactive; the optimiser turns it on when the verifier finds
+        # RHP roots)
+        (jr, ji), (dr, di) = forms["joint"], forms["den"]
+        add(jr**2 + ji**2 - joint_disk2 * (dr**2 + di**2))
+        if certificate == "passive":
+            add(ca.vertcat(K1 / eps_K, B2 / eps_B,
+                           ((Bm + B1) * (Ks + K2) - B2 * K1) / (eps_B * Ks)))
+        if with_wc:
+            wc = ca.exp(x[4])
+            g_wc = ((Bm + B1) * (Ks + K2) - B2 * K1 + B2 * Jm * wc**2) / (eps_B * Ks)
+            add(ca.vertcat(((Bm + B1) * (Ks + K2) - B2 * K1) / (eps_B * Ks), g_wc))
+            w = wc * ca.DM(np.geomspace(1.0, 1e3, 80))  # condition (19), corrected, w >= wc
+            n2 = (Ks + K1 + K2 - Jm * w**2) ** 2 + ((Bm + B1 + B2) * w) ** 2
+            d2 = (K1 - Jm * w**2) ** 2 + ((Bm + B1) * w) ** 2
+            add((Jj * sin_psi * w**2) ** 2 * n2 / (Ks**2 * d2) - 1.0)
 
+    Ks = plant.Ks
     if target_stiffness:
         add(x[-1] ** 2 - alpha2)  # at least the required disk
         add((K1 * Ks - k_target * (Ks + K1 + K2)) / Ks**2, 0.0, 0.0)
@@ -279,4 +313,4 @@ def build(plant: Plant, design: DesignModel, certificate: str, slots: int,
     lbg, ubg = np.concatenate(lb_list), np.concatenate(ub_list)
     return Formulation(plant, design, certificate, solver, warm_solver, lbg, ubg, lbx, ubx,
                        scaling, slots, ca.Function("g", [x, p], [g]),
-                       ca.Function("f", [x], [objective]))
+                       ca.Function("f", [x], [objective]), tuple(scenarios))

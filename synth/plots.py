@@ -50,21 +50,26 @@ def _save(plt, figure, path: str, force: bool) -> None:
 
 
 def sweep_plot(parameter: str, points, problem, design, requirements, path: str,
-               force: bool = False) -> dict:
-    """Verified stiffness ratio against the swept value, passive limit and Table I marked."""
+               force: bool = False, swept: str | None = None) -> dict:
+    """Verified stiffness ratio against the swept value, passive limit and Table I marked
+    (``parameter`` ``uncertainty``: the robust-verified optimum against the half-width of
+    ``swept``'s range, in % of its nominal value)."""
     plt, figure, axes = _figure()
     scale, unit = {"psi": (1.0, "rad"), "delay": (1e3, "ms"),
-                   "filter": (1 / (2 * math.pi), "Hz"), "joint_margin": (1.0, "-")}[parameter]
+                   "filter": (1 / (2 * math.pi), "Hz"), "joint_margin": (1.0, "-"),
+                   "uncertainty": (100.0, "% of nominal")}[parameter]
     x = np.array([p.value * scale for p in points])
     y = np.array([p.result["stiffness_ratio"] if p.result.get("success") else np.nan
                   for p in points])
-    axes.plot(x, y, "o-", label="synth, verified optimum")
+    axes.plot(x, y, "o-", label="synth, robust-verified optimum" if swept
+              else "synth, verified optimum")
     axes.axhline(1.0, color="k", linestyle="--", label="passive limit (k = Ks)")
     if problem.gains is not None:
         axes.axhline(stiffness_ratio(problem.plant, problem.gains), color="tab:red",
                      linestyle=":", label="paper Table I design")
     names = {"psi": "phase allowance ψ", "delay": "delay T", "filter": "filter cutoff",
-             "joint_margin": "joint-loop margin min|1 + L3|"}
+             "joint_margin": "joint-loop margin min|1 + L3|",
+             "uncertainty": f"{swept} range half-width ±"}
     axes.set_xlabel(f"{names[parameter]} [{unit}]")
     axes.set_ylabel("stiffness k / Ks [-]")
     axes.grid(True, which="both", alpha=0.3)

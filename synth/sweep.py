@@ -84,18 +84,20 @@ def sweep(plant: Plant, design: DesignModel, requirements: Requirements, paramet
     return [SweepPoint(v, r) for v, r in zip(values, results, strict=True)]
 
 
-def _solve_chain(tasks, on_point=None) -> list[dict]:
-    """Solve neighbouring points in order, each warm-started from the previous gains."""
+def _solve_chain(tasks, on_point=None, solve=_solve_point) -> list[dict]:
+    """Solve neighbouring points in order, each warm-started from the previous gains
+    (a task's last item is its warm start; ``solve`` maps a task to a result dict)."""
     results, previous = [], None
-    for plant, design, requirements, _ in tasks:
-        results.append(_solve_point((plant, design, requirements, previous)))
+    for task in tasks:
+        results.append(solve((*task[:-1], previous)))
         previous = _gains(results[-1]) or previous
         if on_point:
             on_point(len(results))
     return results
 
 
-def _map(tasks, workers: int, scheduler: str | None, progress: bool) -> list[dict]:
+def _map(tasks, workers: int, scheduler: str | None, progress: bool,
+         solve=_solve_point) -> list[dict]:
     """Contiguous chains of neighbouring points, one per worker (Dask: one task per chain,
     the same chains as the process pool, so both give the same result)."""
     count = max(1, workers)
@@ -105,13 +107,15 @@ def _map(tasks, workers: int, scheduler: str | None, progress: bool) -> list[dic
         from dask.distributed import Client
 
         with Client(scheduler) as client:
-            solved = client.gather(client.map(_solve_chain, chains, pure=False))
+            solved = client.gather(client.map(_solve_chain, chains, pure=False, solve=solve))
     elif count == 1 or len(chains) == 1:
-        solved = [_solve_chain(tasks, lambda done: _report(done, len(tasks), progress))]
+        solved = [_solve_chain(tasks, lambda done: _report(done, len(tasks), progress),
+                               solve)]
     else:
         solved = [None] * len(chains)
         with ProcessPoolExecutor(max_workers=workers) as pool:
-            futures = {pool.submit(_solve_chain, chain): i for i, chain in enumerate(chains)}
+            futures = {pool.submit(_solve_chain, chain, None, solve): i
+                       for i, chain in enumerate(chains)}
             done = 0
             for future in as_completed(futures):
                 solved[futures[future]] = future.result()

@@ -1,0 +1,325 @@
+"""Robust synthesis: maximum nominal stiffness with gains verified for every plant and
+delay in an uncertainty box (issue 8 item 4; THEORY.md §11, "Robust synthesis").
+
+Pipeline, a scenario exchange around the optimiser's frequency exchange:
+
+1. scenarios: the nominal point and the box's ``2^n`` vertices (for more than
+   :data:`VERTEX_PARAMETERS` parameters: the ``2n`` axis extremes and
+   :data:`SOBOL_SCENARIOS` Sobol points instead);
+2. IPOPT on every scenario's constraint block at once
+   (:func:`synth.formulation.build_scenarios`), objective the nominal stiffness ratio;
+3. frequency exchange per scenario with the plain verifier, as in
+   :func:`synth.optimize.optimize`;
+4. the robust verifier over the whole box (:func:`synth.robust.verify_robust`); its
+   worst points become new scenarios and the problem is solved again from the last
+   gains, until it verifies (the only success) or the round or scenario budget ends.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import formulation
+from .errors import InputError
+from .margins import required_disk_radius
+from .model import DesignModel, Gains, Plant
+from .optimize import (
+    JOINT_DISK,
+    MAX_GRID,
+    STATUS_MAP,
+    TIGHTEN,
+    USABLE,
+    OptimizationResult,
+    SolverStats,
+    _same,
+    _solve,
+    optimize,
+    refined_grid,
+    starting_points,
+    violation_frequencies,
+)
+from .problem import Requirements
+from .uncertainty import UncertaintyBox
+from .verify import Verdict, verify
+
+VERTEX_PARAMETERS = 4  # up to this many uncertain parameters: all 2^n vertices as scenarios
+SOBOL_SCENARIOS = 8  # with more: axis extremes and this many Sobol points
+MAX_SCENARIO_ROUNDS = 6  # robust verifications (solve, verify, add worst points) at most
+MAX_SCENARIOS = 40  # scenarios at most
+NEW_PER_ROUND = 4  # worst points of the robust verifier taken per round
+FREQUENCY_ROUNDS = 8  # frequency-exchange rounds per scenario round
+SAME_POINT = 1e-6  # two points closer than this in unit-box coordinates are one scenario
+
+
+@dataclass
+class RobustSolverStats(SolverStats):
+    """:class:`synth.optimize.SolverStats` plus the scenario exchange."""
+
+    scenarios: int = 0
+    scenario_rounds: int = 0
+
+    def as_dict(self) -> dict:
+        return {**super().as_dict(), "scenarios": self.scenarios,
+                "scenario_rounds": self.scenario_rounds}
+
+
+@dataclass
+class RobustOptimizationResult(OptimizationResult):
+    """``success`` only when the robust verifier verified ``gains`` over ``box``;
+    ``verdict`` is the plain verifier's at the nominal point."""
+
+    box: UncertaintyBox | None = None
+    robust: object | None = None  # synth.robust's verdict over the box (None: not reached)
+    scenario_points: list[dict[str, float]] | None = None
+
+    def to_dict(self) -> dict:
+        data = super().to_dict()
+        if self.robust is not None:
+            robust = self.robust.to_dict()
+        elif not self.box and self.verdict is not None:  # nothing uncertain: the plain verdict
+            robust = {"verified": self.success, "status": self.verdict.status,
+                      "method": "no uncertain parameter: the plain verifier's verdict"}
+        else:
+            robust = {"verified": False, "status": "not verified"}
+        data["robust"] = {**robust, "uncertainty": self.box.to_dict() if self.box else {},
+                          "scenario_points": self.scenario_points or []}
+        return data
+
+
+def initial_scenarios(box: UncertaintyBox) -> list[dict[str, float]]:
+    """The nominal point, then the vertices (at most :data:`VERTEX_PARAMETERS`
+    parameters), else the axis extremes (each parameter at its bounds, the others
+    nominal) and :data:`SOBOL_SCENARIOS` scrambled-Sobol points."""
+    points = [box.nominal_point()]
+    if len(box.names) <= VERTEX_PARAMETERS:
+        candidates = box.vertices()
+    else:
+        candidates = [{**box.nominal_point(), name: bound}
+                      for name in box.names for bound in box.ranges[name]]
+        candidates += box.sample(SOBOL_SCENARIOS)
+    for point in candidates:
+        _add_distinct(points, point, box)
+    return points
+
+
+def _add_distinct(points: list[dict], point: dict, box: UncertaintyBox) -> bool:
+    """Append ``point`` unless it is (within :data:`SAME_POINT`) one of ``points``."""
+    unit = box.to_unit(point)
+    if any(np.max(np.abs(box.to_unit(p) - unit)) < SAME_POINT for p in points):
+        return False
+    points.append({n: float(point[n]) for n in box.names})
+    return True
+
+
+@functools.lru_cache(maxsize=8)
+def _cached_build(scenarios, certificate, slots, verbose) -> formulation.Formulation:
+    return formulation.build_scenarios(scenarios, certificate, slots, verbose=verbose)
+
+
+def _formulation(scenarios, certificate, grids, verbose) -> formulation.Formulation:
+    slots = 16 * math.ceil(max(g.size for g in grids) / 16)
+    return _cached_build(tuple(scenarios), certificate, slots, verbose)
+
+
+def optimize_robust(plant: Plant, design: DesignModel, requirements: Requirements,
+                    box: UncertaintyBox, warm_start: Gains | None = None,
+                    max_rounds: int = MAX_SCENARIO_ROUNDS,
+                    max_scenarios: int = MAX_SCENARIOS, verbose: bool = False
+                    ) -> RobustOptimizationResult:
+    """Maximise the nominal ``K1 Ks / (Ks + K1 + K2)`` subject to the requirements at
+    every plant and delay of ``box`` (see the module doc).
+
+    Parameters
+    ----------
+    plant, design, requirements : the nominal problem, as for :func:`synth.optimize.optimize`.
+    box : the uncertainty box (:class:`synth.uncertainty.UncertaintyBox`); an empty box
+        is the plain optimisation.
+    warm_start : gains to start from first (a sweep's neighbour); the last round's gains
+        start every later round.
+    max_rounds, max_scenarios : the scenario-exchange budget.
+
+    Returns
+    -------
+    RobustOptimizationResult
+        ``success`` only when ``synth.robust.verify_robust`` verified the gains over the
+        box; otherwise a one-line ``diagnosis``.
+    """
+    from .robust import verify_robust
+
+    start = time.perf_counter()
+    if not box:
+        plain = optimize(plant, design, requirements, warm_start=warm_start, verbose=verbose)
+        stats = RobustSolverStats(**vars(plain.stats), scenarios=1, scenario_rounds=0)
+        return RobustOptimizationResult(plain.success, plain.gains, plain.verdict, stats,
+                                        plain.diagnosis, plain.certificate_frequency, box,
+                                        None, [])
+    if design.is_nominal:
+        raise InputError("synth optimize needs a delay or a derivative filter: the nominal "
+                         "model alone puts no upper bound on the gains (paper, Sec. III-A); "
+                         "give --delay or --filter")
+    if design.delay_s > 0 and requirements.phase_margin_deg >= 60 - 1e-9:
+        plain = optimize(plant, design, requirements)  # its one-line infeasibility diagnosis
+        stats = RobustSolverStats(**vars(plain.stats))
+        return RobustOptimizationResult(False, None, None, stats, plain.diagnosis, box=box)
+    alpha = required_disk_radius(math.radians(requirements.phase_margin_deg)) * (1 + TIGHTEN)
+    psi = requirements.psi_rad * (1 - TIGHTEN)
+    joint_disk = requirements.joint_margin * (1 + TIGHTEN)
+    with_wc = requirements.certificate == "theorem3"
+    wc0 = [math.log(formulation.bandwidth(plant, design) / 3)] if with_wc else []
+    counters = {"iterations": 0, "solves": 0, "frequency_rounds": 0}
+
+    def solve(form, x0, parameters, warm):
+        x, raw, its = _solve(form, x0, parameters, warm)
+        counters["iterations"] += its
+        counters["solves"] += 1
+        return x, STATUS_MAP.get(raw, "failed")
+
+    points = initial_scenarios(box)
+    grids: list[np.ndarray] = []
+    starts = [*([warm_start] if warm_start else []), *starting_points(plant, design)]
+    x_best: np.ndarray | None = None
+    status, rv, verdicts, diagnosis = "no_feasible_start", None, [], ""
+    scenario_round = 0
+    for scenario_round in range(1, max_rounds + 1):
+        models = [box.model_at(p, plant, design) for p in points]
+        grids += [formulation.initial_grid(*m) for m in models[len(grids):]]
+        form = _formulation(models, requirements.certificate, grids, verbose)
+        parameters = form.parameters(grids, psi, alpha, joint_disk)
+        # starts: the last round's optimum (warm), else the spread of pole placements
+        tries = ([(x_best, True)] if x_best is not None else [])
+        tries += [(np.concatenate([form.scaling.to_z(list(g.as_dict().values())), wc0]),
+                   g is warm_start) for g in starts]
+        candidates = []
+        for x0, warm in tries:
+            x, status = solve(form, x0, parameters, warm)
+            if status in USABLE:
+                candidates.append((float(form.objective_function(x)), x, x0))
+                candidates.sort(key=lambda c: c[0])
+                if x_best is not None or (len(candidates) >= 2
+                                          and _same(candidates[0][0], candidates[1][0])):
+                    break  # from the last round's optimum, or two starts agree
+        if not candidates:
+            diagnosis = (f"no start led IPOPT to a point feasible for all {len(points)} "
+                         f"scenarios of the box ({box.describe()}): the requirements cannot "
+                         "all hold over it; try a narrower box, a larger psi or a smaller "
+                         "phase margin")
+            break
+        x, verdicts = None, []
+        for _, x_candidate, x_start in candidates[:2]:
+            x, verdicts, joint_disk = _frequency_exchange(
+                x_candidate, x_start, models, grids, requirements, (psi, alpha, joint_disk),
+                solve, counters, verbose)
+            if x is not None:
+                break
+        if x is None:
+            failed = _first_failure(verdicts, points)
+            diagnosis = (f"no gains pass the plain verifier at all {len(points)} scenarios "
+                         f"of the box ({box.describe()}); at the best candidate: {failed}")
+            break
+        x_best = x
+        gains = Gains(*form.scaling.to_gains(x[:4]))
+        rv = verify_robust(plant, gains, design, requirements, box)
+        if rv.verified:
+            stats = _stats("optimal", counters, start, grids, starts, points, scenario_round)
+            return RobustOptimizationResult(
+                True, gains, verdicts[0], stats,
+                certificate_frequency=math.exp(x[4]) if with_wc else None, box=box,
+                robust=rv, scenario_points=points)
+        added = [p for p in rv.worst_points[:NEW_PER_ROUND] if _add_distinct(points, p, box)]
+        if not added:
+            diagnosis = (f"the robust verifier says {rv.status} over {box.describe()}, and "
+                         "its worst points are already scenarios that the plain verifier "
+                         f"passes ({len(points)} scenarios, {scenario_round} rounds)")
+            break
+        if len(points) > max_scenarios:
+            diagnosis = (f"scenario budget ({max_scenarios}) spent: the robust verifier still "
+                         f"finds failing points, e.g. {_describe_point(added[0])}")
+            break
+    else:
+        diagnosis = (f"round budget ({max_rounds} scenario rounds, {len(points)} scenarios) "
+                     f"spent: the robust verifier says {rv.status if rv else 'nothing'} over "
+                     f"{box.describe()}")
+    stats = _stats("not_verified" if verdicts else status, counters, start, grids, starts,
+                   points, scenario_round)
+    return RobustOptimizationResult(False, None, verdicts[0] if verdicts else None, stats,
+                                    f"no robust gains: {diagnosis}", box=box, robust=rv,
+                                    scenario_points=points)
+
+
+def _frequency_exchange(x, x_start, models, grids, requirements, settings, solve, counters,
+                        verbose):
+    """Verify ``x`` at every scenario with the plain verifier; add the frequencies of the
+    violations to that scenario's grid and solve again (warm), as in
+    :func:`synth.optimize.optimize`. Returns (x or None, the last verdicts, the joint-loop
+    disk radius in force); updates ``grids`` in place."""
+    psi, alpha, joint_disk = settings
+    with_wc = requirements.certificate == "theorem3"
+    joint_restarts = 0
+    verdicts: list[Verdict] = []
+    form = _formulation(models, requirements.certificate, grids, verbose)
+    for _ in range(FREQUENCY_ROUNDS):
+        gains = Gains(*form.scaling.to_gains(x[:4]))
+        wc = math.exp(x[4]) if with_wc else None
+        verdicts = [verify(p, gains, d, requirements, certificate_frequency=wc)
+                    for p, d in models]
+        if all(v.verified for v in verdicts):
+            return x, verdicts, joint_disk
+        x_from, changed = x, False
+        for index, verdict in enumerate(verdicts):
+            if verdict.verified:
+                continue
+            failed = {c.name for c in verdict.failed()}
+            if failed & {"design denominator stable", "design numerator stable"}:
+                # wrong winding of L1 or L2: no grid point repairs it
+                return None, verdicts, joint_disk
+            new = violation_frequencies(verdict)
+            if "design joint stable" in failed and joint_disk < JOINT_DISK:
+                if not joint_disk:
+                    joint_disk = JOINT_DISK
+                elif joint_restarts:
+                    joint_disk = min(JOINT_DISK, joint_disk * math.sqrt(10))
+                joint_restarts += 1
+                x_from = x_start
+                new.append(verdict.data["joint_loop"].get("disk_at_rad_s") or grids[index][-1])
+            refined = refined_grid(grids[index], new)
+            if refined.size > MAX_GRID:
+                return None, verdicts, joint_disk
+            changed |= refined.size > grids[index].size
+            grids[index] = refined
+        if not changed:
+            return None, verdicts, joint_disk
+        counters["frequency_rounds"] += 1
+        form = _formulation(models, requirements.certificate, grids, verbose)
+        parameters = form.parameters(grids, psi, alpha, joint_disk)
+        for x_try in (x_from, x_start):  # warm start first; its own start if that fails
+            x, status = solve(form, x_try, parameters, x_try is not x_start)
+            if status in USABLE:
+                break
+        if status not in USABLE:
+            return None, verdicts, joint_disk
+    return None, verdicts, joint_disk
+
+
+def _stats(status, counters, start, grids, starts, points, scenario_round):
+    return RobustSolverStats(status, counters["iterations"], time.perf_counter() - start,
+                             max((g.size for g in grids), default=0),
+                             counters["frequency_rounds"], len(starts), counters["solves"],
+                             scenarios=len(points), scenario_rounds=scenario_round)
+
+
+def _describe_point(point: dict[str, float]) -> str:
+    return ", ".join(f"{n} = {v:.4g}" for n, v in point.items())
+
+
+def _first_failure(verdicts: list[Verdict], points: list[dict]) -> str:
+    for verdict, point in zip(verdicts, points, strict=False):
+        if not verdict.verified:
+            failed = "; ".join(f"{c.name}: {c.measured} (limit {c.limit})"
+                               for c in verdict.failed())
+            return f"at {_describe_point(point)}: {failed}"
+    return "no verdict"
