@@ -64,7 +64,7 @@ def sweep_plot(parameter: str, points, problem, design, requirements, path: str,
     axes.plot(x, y, "o-", label="synth, robust-verified optimum" if swept
               else "synth, verified optimum")
     axes.axhline(1.0, color="k", linestyle="--", label="passive limit (k = Ks)")
-    if problem.gains is not None:
+    if problem.gains is not None and not swept:  # Table I is not a robust design
         axes.axhline(stiffness_ratio(problem.plant, problem.gains), color="tab:red",
                      linestyle=":", label="paper Table I design")
     names = {"psi": "phase allowance ψ", "delay": "delay T", "filter": "filter cutoff",

@@ -126,6 +126,140 @@ def _formulation(scenarios, certificate, grids, verbose) -> formulation.Formulat
     return _cached_build(tuple(scenarios), certificate, slots, verbose)
 
 
+@dataclass
+class ScenarioSolution:
+    """Gains that pass the plain verifier at every scenario point (not more: only the
+    robust verifier speaks for the box). ``gains`` None when no solve got there."""
+
+    gains: Gains | None
+    x: np.ndarray | None
+    verdicts: list[Verdict]  # the plain verifier's, one per scenario (nominal first)
+    diagnosis: str
+
+
+class ScenarioSynthesis:
+    """The multi-scenario NLP with its per-scenario frequency exchange: state kept from one
+    scenario round to the next (grids, the joint-loop disk, the last optimum, counters)."""
+
+    def __init__(self, plant: Plant, design: DesignModel, requirements: Requirements,
+                 box: UncertaintyBox, warm_start: Gains | None = None, verbose: bool = False):
+        self.plant, self.design, self.requirements, self.box = plant, design, requirements, box
+        self.verbose = verbose
+        self.alpha = required_disk_radius(math.radians(requirements.phase_margin_deg)) * (
+            1 + TIGHTEN)
+        self.psi = requirements.psi_rad * (1 - TIGHTEN)
+        self.joint_disk = requirements.joint_margin * (1 + TIGHTEN)
+        self.with_wc = requirements.certificate == "theorem3"
+        self.wc0 = [math.log(formulation.bandwidth(plant, design) / 3)] if self.with_wc else []
+        self.warm_start = warm_start
+        self.starts = [*([warm_start] if warm_start else []), *starting_points(plant, design)]
+        self.grids: list[np.ndarray] = []
+        self.x_best: np.ndarray | None = None
+        self.counters = {"iterations": 0, "solves": 0, "frequency_rounds": 0}
+        self.status = "no_feasible_start"
+
+    def _solve(self, form, x0, parameters, warm):
+        x, raw, its = _solve(form, x0, parameters, warm)
+        self.counters["iterations"] += its
+        self.counters["solves"] += 1
+        self.status = STATUS_MAP.get(raw, "failed")
+        return x, self.status
+
+    def solve(self, points: list[dict[str, float]]) -> ScenarioSolution:
+        """Maximise the nominal stiffness with every point's constraint block, starting
+        from the last optimum when there is one (else the spread of pole placements, until
+        two agree), then the frequency exchange per scenario."""
+        box = self.box
+        models = [box.model_at(p, self.plant, self.design) for p in points]
+        self.grids += [formulation.initial_grid(*m) for m in models[len(self.grids):]]
+        form = _formulation(models, self.requirements.certificate, self.grids, self.verbose)
+        parameters = form.parameters(self.grids, self.psi, self.alpha, self.joint_disk)
+        tries = [(self.x_best, True)] if self.x_best is not None else []
+        tries += [(np.concatenate([form.scaling.to_z(list(g.as_dict().values())), self.wc0]),
+                   g is self.warm_start) for g in self.starts]
+        candidates = []
+        for x0, warm in tries:
+            x, status = self._solve(form, x0, parameters, warm)
+            if status in USABLE:
+                candidates.append((float(form.objective_function(x)), x, x0))
+                candidates.sort(key=lambda c: c[0])
+                if self.x_best is not None or (len(candidates) >= 2
+                                               and _same(candidates[0][0], candidates[1][0])):
+                    break  # from the last round's optimum, or two starts agree
+        if not candidates:
+            return ScenarioSolution(None, None, [], (
+                f"no start led IPOPT to a point feasible for all {len(points)} scenarios of "
+                f"the box ({box.describe()}): the requirements cannot all hold over it; try a "
+                "narrower box, a larger psi or a smaller phase margin"))
+        verdicts: list[Verdict] = []
+        for _, x_candidate, x_start in candidates[:2]:
+            x, verdicts = self._frequency_exchange(x_candidate, x_start, models)
+            if x is not None:
+                self.x_best = x
+                return ScenarioSolution(Gains(*form.scaling.to_gains(x[:4])), x, verdicts, "")
+        return ScenarioSolution(None, None, verdicts, (
+            f"no gains pass the plain verifier at all {len(points)} scenarios of the box "
+            f"({box.describe()}); at the best candidate: {_first_failure(verdicts, points)}"))
+
+    def _frequency_exchange(self, x, x_start, models):
+        """Verify ``x`` at every scenario with the plain verifier; add the frequencies of
+        the violations to that scenario's grid and solve again (warm), as in
+        :func:`synth.optimize.optimize`. Returns (x or None, the last verdicts)."""
+        certificate = self.requirements.certificate
+        joint_restarts = 0
+        verdicts: list[Verdict] = []
+        form = _formulation(models, certificate, self.grids, self.verbose)
+        for _ in range(FREQUENCY_ROUNDS):
+            gains = Gains(*form.scaling.to_gains(x[:4]))
+            wc = math.exp(x[4]) if self.with_wc else None
+            verdicts = [verify(p, gains, d, self.requirements, certificate_frequency=wc)
+                        for p, d in models]
+            if all(v.verified for v in verdicts):
+                return x, verdicts
+            x_from, changed = x, False
+            for index, verdict in enumerate(verdicts):
+                if verdict.verified:
+                    continue
+                failed = {c.name for c in verdict.failed()}
+                if failed & {"design denominator stable", "design numerator stable"}:
+                    return None, verdicts  # wrong winding of L1 or L2: no grid point repairs it
+                new = violation_frequencies(verdict)
+                if "design joint stable" in failed and self.joint_disk < JOINT_DISK:
+                    # as in optimize(): the joint-loop disk on, again from the stable start
+                    if not self.joint_disk:
+                        self.joint_disk = JOINT_DISK
+                    elif joint_restarts:
+                        self.joint_disk = min(JOINT_DISK, self.joint_disk * math.sqrt(10))
+                    joint_restarts += 1
+                    x_from = x_start
+                    new.append(verdict.data["joint_loop"].get("disk_at_rad_s")
+                               or self.grids[index][-1])
+                refined = refined_grid(self.grids[index], new)
+                if refined.size > MAX_GRID:
+                    return None, verdicts
+                changed |= refined.size > self.grids[index].size
+                self.grids[index] = refined
+            if not changed:
+                return None, verdicts
+            self.counters["frequency_rounds"] += 1
+            form = _formulation(models, certificate, self.grids, self.verbose)
+            parameters = form.parameters(self.grids, self.psi, self.alpha, self.joint_disk)
+            for x_try in (x_from, x_start):  # warm start first; its own start if that fails
+                x, status = self._solve(form, x_try, parameters, x_try is not x_start)
+                if status in USABLE:
+                    break
+            if status not in USABLE:
+                return None, verdicts
+        return None, verdicts
+
+    def stats(self, status: str, start: float, points: list, rounds: int) -> RobustSolverStats:
+        return RobustSolverStats(status, self.counters["iterations"], time.perf_counter() - start,
+                                 max((g.size for g in self.grids), default=0),
+                                 self.counters["frequency_rounds"], len(self.starts),
+                                 self.counters["solves"], scenarios=len(points),
+                                 scenario_rounds=rounds)
+
+
 def optimize_robust(plant: Plant, design: DesignModel, requirements: Requirements,
                     box: UncertaintyBox, warm_start: Gains | None = None,
                     max_rounds: int = MAX_SCENARIO_ROUNDS,
@@ -166,70 +300,22 @@ def optimize_robust(plant: Plant, design: DesignModel, requirements: Requirement
         plain = optimize(plant, design, requirements)  # its one-line infeasibility diagnosis
         stats = RobustSolverStats(**vars(plain.stats))
         return RobustOptimizationResult(False, None, None, stats, plain.diagnosis, box=box)
-    alpha = required_disk_radius(math.radians(requirements.phase_margin_deg)) * (1 + TIGHTEN)
-    psi = requirements.psi_rad * (1 - TIGHTEN)
-    joint_disk = requirements.joint_margin * (1 + TIGHTEN)
-    with_wc = requirements.certificate == "theorem3"
-    wc0 = [math.log(formulation.bandwidth(plant, design) / 3)] if with_wc else []
-    counters = {"iterations": 0, "solves": 0, "frequency_rounds": 0}
-
-    def solve(form, x0, parameters, warm):
-        x, raw, its = _solve(form, x0, parameters, warm)
-        counters["iterations"] += its
-        counters["solves"] += 1
-        return x, STATUS_MAP.get(raw, "failed")
-
+    synthesis = ScenarioSynthesis(plant, design, requirements, box, warm_start, verbose)
     points = initial_scenarios(box)
-    grids: list[np.ndarray] = []
-    starts = [*([warm_start] if warm_start else []), *starting_points(plant, design)]
-    x_best: np.ndarray | None = None
-    status, rv, verdicts, diagnosis = "no_feasible_start", None, [], ""
-    scenario_round = 0
+    rv, solution, scenario_round = None, None, 0
     for scenario_round in range(1, max_rounds + 1):
-        models = [box.model_at(p, plant, design) for p in points]
-        grids += [formulation.initial_grid(*m) for m in models[len(grids):]]
-        form = _formulation(models, requirements.certificate, grids, verbose)
-        parameters = form.parameters(grids, psi, alpha, joint_disk)
-        # starts: the last round's optimum (warm), else the spread of pole placements
-        tries = ([(x_best, True)] if x_best is not None else [])
-        tries += [(np.concatenate([form.scaling.to_z(list(g.as_dict().values())), wc0]),
-                   g is warm_start) for g in starts]
-        candidates = []
-        for x0, warm in tries:
-            x, status = solve(form, x0, parameters, warm)
-            if status in USABLE:
-                candidates.append((float(form.objective_function(x)), x, x0))
-                candidates.sort(key=lambda c: c[0])
-                if x_best is not None or (len(candidates) >= 2
-                                          and _same(candidates[0][0], candidates[1][0])):
-                    break  # from the last round's optimum, or two starts agree
-        if not candidates:
-            diagnosis = (f"no start led IPOPT to a point feasible for all {len(points)} "
-                         f"scenarios of the box ({box.describe()}): the requirements cannot "
-                         "all hold over it; try a narrower box, a larger psi or a smaller "
-                         "phase margin")
+        solution = synthesis.solve(points)
+        if solution.gains is None:
+            diagnosis = solution.diagnosis
             break
-        x, verdicts = None, []
-        for _, x_candidate, x_start in candidates[:2]:
-            x, verdicts, joint_disk = _frequency_exchange(
-                x_candidate, x_start, models, grids, requirements, (psi, alpha, joint_disk),
-                solve, counters, verbose)
-            if x is not None:
-                break
-        if x is None:
-            failed = _first_failure(verdicts, points)
-            diagnosis = (f"no gains pass the plain verifier at all {len(points)} scenarios "
-                         f"of the box ({box.describe()}); at the best candidate: {failed}")
-            break
-        x_best = x
-        gains = Gains(*form.scaling.to_gains(x[:4]))
-        rv = verify_robust(plant, gains, design, requirements, box)
+        rv = verify_robust(plant, solution.gains, design, requirements, box)
         if rv.verified:
-            stats = _stats("optimal", counters, start, grids, starts, points, scenario_round)
             return RobustOptimizationResult(
-                True, gains, verdicts[0], stats,
-                certificate_frequency=math.exp(x[4]) if with_wc else None, box=box,
-                robust=rv, scenario_points=points)
+                True, solution.gains, solution.verdicts[0],
+                synthesis.stats("optimal", start, points, scenario_round),
+                certificate_frequency=(math.exp(solution.x[4]) if synthesis.with_wc
+                                       else None),
+                box=box, robust=rv, scenario_points=points)
         added = [p for p in rv.worst_points[:NEW_PER_ROUND] if _add_distinct(points, p, box)]
         if not added:
             diagnosis = (f"the robust verifier says {rv.status} over {box.describe()}, and "
@@ -244,72 +330,12 @@ def optimize_robust(plant: Plant, design: DesignModel, requirements: Requirement
         diagnosis = (f"round budget ({max_rounds} scenario rounds, {len(points)} scenarios) "
                      f"spent: the robust verifier says {rv.status if rv else 'nothing'} over "
                      f"{box.describe()}")
-    stats = _stats("not_verified" if verdicts else status, counters, start, grids, starts,
-                   points, scenario_round)
+    verdicts = solution.verdicts if solution else []
+    stats = synthesis.stats("not_verified" if verdicts else synthesis.status, start, points,
+                            scenario_round)
     return RobustOptimizationResult(False, None, verdicts[0] if verdicts else None, stats,
                                     f"no robust gains: {diagnosis}", box=box, robust=rv,
                                     scenario_points=points)
-
-
-def _frequency_exchange(x, x_start, models, grids, requirements, settings, solve, counters,
-                        verbose):
-    """Verify ``x`` at every scenario with the plain verifier; add the frequencies of the
-    violations to that scenario's grid and solve again (warm), as in
-    :func:`synth.optimize.optimize`. Returns (x or None, the last verdicts, the joint-loop
-    disk radius in force); updates ``grids`` in place."""
-    psi, alpha, joint_disk = settings
-    with_wc = requirements.certificate == "theorem3"
-    joint_restarts = 0
-    verdicts: list[Verdict] = []
-    form = _formulation(models, requirements.certificate, grids, verbose)
-    for _ in range(FREQUENCY_ROUNDS):
-        gains = Gains(*form.scaling.to_gains(x[:4]))
-        wc = math.exp(x[4]) if with_wc else None
-        verdicts = [verify(p, gains, d, requirements, certificate_frequency=wc)
-                    for p, d in models]
-        if all(v.verified for v in verdicts):
-            return x, verdicts, joint_disk
-        x_from, changed = x, False
-        for index, verdict in enumerate(verdicts):
-            if verdict.verified:
-                continue
-            failed = {c.name for c in verdict.failed()}
-            if failed & {"design denominator stable", "design numerator stable"}:
-                # wrong winding of L1 or L2: no grid point repairs it
-                return None, verdicts, joint_disk
-            new = violation_frequencies(verdict)
-            if "design joint stable" in failed and joint_disk < JOINT_DISK:
-                if not joint_disk:
-                    joint_disk = JOINT_DISK
-                elif joint_restarts:
-                    joint_disk = min(JOINT_DISK, joint_disk * math.sqrt(10))
-                joint_restarts += 1
-                x_from = x_start
-                new.append(verdict.data["joint_loop"].get("disk_at_rad_s") or grids[index][-1])
-            refined = refined_grid(grids[index], new)
-            if refined.size > MAX_GRID:
-                return None, verdicts, joint_disk
-            changed |= refined.size > grids[index].size
-            grids[index] = refined
-        if not changed:
-            return None, verdicts, joint_disk
-        counters["frequency_rounds"] += 1
-        form = _formulation(models, requirements.certificate, grids, verbose)
-        parameters = form.parameters(grids, psi, alpha, joint_disk)
-        for x_try in (x_from, x_start):  # warm start first; its own start if that fails
-            x, status = solve(form, x_try, parameters, x_try is not x_start)
-            if status in USABLE:
-                break
-        if status not in USABLE:
-            return None, verdicts, joint_disk
-    return None, verdicts, joint_disk
-
-
-def _stats(status, counters, start, grids, starts, points, scenario_round):
-    return RobustSolverStats(status, counters["iterations"], time.perf_counter() - start,
-                             max((g.size for g in grids), default=0),
-                             counters["frequency_rounds"], len(starts), counters["solves"],
-                             scenarios=len(points), scenario_rounds=scenario_round)
 
 
 def _describe_point(point: dict[str, float]) -> str:

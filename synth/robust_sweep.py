@@ -104,7 +104,10 @@ def to_rows(name: str, points: list[SweepPoint]) -> list[dict]:
     for point in points:
         robust = point.result.get("robust") or {}
         bounds = robust.get("uncertainty", {})
-        low, high = bounds.get(JSON_KEYS[name], (math.nan, math.nan))
+        key = JSON_KEYS[name]
+        value = {**point.result.get("plant", {}), **point.result.get("design_model", {})}.get(
+            key, math.nan)  # a certain parameter: its value
+        low, high = bounds.get(key, (value, value))
         row = design_row(point.result)
         row.pop("uncertainty", None)  # the bounds are the columns before
         row.pop("robust_verified", None)
