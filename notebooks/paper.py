@@ -6,7 +6,7 @@
 #       extension: .py
 #       format_name: percent
 #       format_version: '1.3'
-#       jupytext_version: 1.19.7
+#       jupytext_version: 1.19.8
 #   kernelspec:
 #     display_name: Python 3
 #     language: python
@@ -109,3 +109,43 @@ for point in points:
     zeta = r["stability"]["joint"]["least_damping_ratio"]
     print(f"joint margin {point.value:.2f}: {r['stiffness_ratio']:.3f} x Ks, joint zeta "
           f"{zeta:.3f}, min|1 + L3| {r['joint_loop']['disk']:.3f}, verified {r['verified']}")
+
+# %% [markdown]
+# ## Beyond the paper: robust gains for a box of plants and delays
+# Joint inertia changes with payload and pose, spring rates are known to a few per cent
+# and delays jitter. `synth optimize --uncertain` constrains the nominal point and the
+# box's vertices, then lets the robust verifier's worst points become new scenarios
+# until it verifies the whole box (THEORY.md §11, robust synthesis). A realistic box:
+# Jj ±20 %, Ks ±5 %, delay 0.8–1.2 ms.
+
+# %%
+from synth.robust_optimize import optimize_robust
+from synth.uncertainty import box_from_arguments
+
+delay_1ms = DesignModel(1e-3)
+box = box_from_arguments(["Jj=±20%", "Ks=±5%", "delay=0.8ms:1.2ms"], plant, delay_1ms)
+robust = optimize_robust(plant, delay_1ms, Requirements(0.3, 30.0), box)
+print(f"robust optimum over {box.describe()}: {robust.stiffness_ratio:.3f} x Ks, "
+      f"robust verdict {robust.robust.status} ({robust.stats.scenarios} scenarios, "
+      f"{robust.stats.scenario_rounds} scenario rounds)")
+print("gains:", {k: round(float(v), 1) for k, v in robust.gains.as_dict().items()})
+
+# %% [markdown]
+# ## The price of robustness
+# The robust-verified optimum as the joint-inertia range widens about its nominal value
+# (`synth sweep uncertainty --param Jj --from 0 --to 50%`); a wider box never raises it.
+
+# %%
+from synth.robust_sweep import sweep_uncertainty
+from synth.uncertainty import UncertaintyBox
+
+nothing_else = UncertaintyBox.empty(plant, delay_1ms)  # only Jj uncertain
+price = sweep_uncertainty(plant, delay_1ms, Requirements(0.3, 30.0), nothing_else, "Jj",
+                          [0.0, 0.25, 0.5])
+for point in price:
+    r = point.result
+    print(f"Jj ±{100 * point.value:.0f} %: {r['stiffness_ratio']:.3f} x Ks, "
+          f"robust verified {r['robust']['verified']}")
+price_ratios = [p.result["stiffness_ratio"] for p in price]
+if not all(b <= a * (1 + 1e-9) for a, b in itertools.pairwise(price_ratios)):
+    raise AssertionError(f"widening the box raised the optimum: {price_ratios}")

@@ -196,7 +196,8 @@ class ScenarioSynthesis:
             x, verdicts = self._frequency_exchange(x_candidate, x_start, models)
             if x is not None:
                 self.x_best = x
-                return ScenarioSolution(Gains(*form.scaling.to_gains(x[:4])), x, verdicts, "")
+                return ScenarioSolution(Gains(*map(float, form.scaling.to_gains(x[:4]))), x,
+                                        verdicts, "")
         return ScenarioSolution(None, None, verdicts, (
             f"no gains pass the plain verifier at all {len(points)} scenarios of the box "
             f"({box.describe()}); at the best candidate: {_first_failure(verdicts, points)}"))
