@@ -225,6 +225,9 @@ def cmd_sweep(args) -> int:
         return _sweep_uncertainty(args, problem, design, requirements)
     if args.param is not None:
         raise InputError(f"--param is for 'synth sweep uncertainty', not '{args.parameter}'")
+    if args.uncertain or problem.uncertainty:
+        raise InputError(f"synth sweep {args.parameter}: sweeps one plant; for a box use "
+                         "'synth sweep uncertainty --param NAME' or 'synth optimize --uncertain'")
     parse = {"psi": parse_angle, "delay": parse_time, "filter": parse_frequency,
              "joint_margin": _parse_joint_margin}[parameter]
     low, high = parse(args.start, "--from"), parse(args.stop, "--to")

@@ -83,6 +83,8 @@ def test_widening_never_raises_the_optimum_and_repair_takes_the_wider_gains(
     (["sweep", "uncertainty", "--param", "filter", "--from", "0", "--to", "10%"],
      "no filter"),
     (["sweep", "psi", "--param", "Jj", "--from", "0.1", "--to", "0.3"], "--param is for"),
+    (["sweep", "psi", "--uncertain", "Jj=±10%", "--from", "0.1", "--to", "0.3"],
+     "sweeps one plant"),
 ])
 def test_bad_sweep_input_exits_2_with_one_line(argv, message, capsys):
     assert main(argv) == 2
