@@ -4,6 +4,12 @@ Decision variables are the gains scaled to order one. Every frequency-domain
 quantity is affine in the gains at a fixed frequency, ``a0 + A @ gains`` with complex
 constants, written as real and imaginary parts (CasADi has no complex type); the delay
 enters as the constant ``exp(-j w T)``.
+
+Robust synthesis (THEORY.md §11) replicates the constraint block per scenario, a plant
+and design model of an uncertainty box: each scenario's frequency data has its own slice
+of the parameter vector, its plant numbers (Routh, (11)-(12)) are baked in at build
+time, and the objective is the first (nominal) scenario's stiffness ratio. One plant is
+the one-scenario case.
 """
 
 from __future__ import annotations
