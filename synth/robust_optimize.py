@@ -80,7 +80,8 @@ class RobustOptimizationResult(OptimizationResult):
     def to_dict(self) -> dict:
         data = super().to_dict()
         if self.robust is not None:
-            robust = self.robust.to_dict()
+            robust = {**self.robust.to_dict(), "verified": self.robust.verified,
+                      "status": self.robust.status}
         elif not self.box and self.verdict is not None:  # nothing uncertain: the plain verdict
             robust = {"verified": self.success, "status": self.verdict.status,
                       "method": "no uncertain parameter: the plain verifier's verdict"}
