@@ -195,6 +195,9 @@ def cmd_optimize(args) -> int:
         # wall times stay out of the file: the same inputs give the same bytes
         stored = {k: v for k, v in data.items() if k != "verify_seconds"}
         stored["solver"] = {k: v for k, v in data["solver"].items() if k != "seconds"}
+        if "robust" in data:
+            stored["robust"] = {k: v for k, v in data["robust"].items()
+                                if k != "robust_seconds"}
         write_atomic(args.out, json_text(json_safe(stored)), args.force)
     if args.json:
         _print_json(data)
@@ -207,8 +210,15 @@ def cmd_optimize(args) -> int:
         if result.certificate_frequency is not None:
             print(f"Theorem 3 certificate frequency wc = {result.certificate_frequency:.6g} rad/s")
         if box:
-            print(f"robust: {result.robust.status} over {box.describe()} by the robust "
-                  f"verifier; {s.scenarios} scenarios, {s.scenario_rounds} scenario rounds")
+            from .report import format_robust
+
+            print(format_robust(result.robust))
+            print(f"robust synthesis: {result.robust.status} over {box.describe()}; "
+                  f"{s.scenarios} scenarios, {s.scenario_rounds} scenario rounds")
+    elif box and result.robust is not None:  # which parameter corner breaks what
+        from .report import format_robust
+
+        print(format_robust(result.robust))
     if not result.success:
         print(f"synth: no verified result: {result.diagnosis}", file=sys.stderr)
         return 1

@@ -35,6 +35,7 @@ def box_at(base: UncertaintyBox, name: str, width: float) -> UncertaintyBox:
 def _without_times(data: dict) -> dict:
     data.pop("verify_seconds", None)
     data.get("solver", {}).pop("seconds", None)
+    data.get("robust", {}).pop("robust_seconds", None)
     return data
 
 

@@ -114,7 +114,7 @@ def test_acceptance_robust_optimum_on_valkyrie(tmp_path, capsys):
     for item in ACCEPTANCE_BOX:
         argv += ["--uncertain", item]
     assert main(argv) == 0
-    assert "robust: verified" in capsys.readouterr().out
+    assert "robust synthesis: verified" in capsys.readouterr().out
     data = json.loads(out.read_text())
     assert data["success"] and data["robust"]["verified"]
     assert data["robust"]["uncertainty"] == {"Jj_kg_m2": [0.15, 0.6],
