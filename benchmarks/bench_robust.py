@@ -15,7 +15,10 @@ against the number of uncertain parameters (issue 8), measured side by side in o
 
 2. :func:`synth.robust.verify_robust` wall time for 1, 2, 4 and 6 uncertain parameters
    (design model 1 ms and a 200 Hz derivative filter, so that the filter cutoff can be
-   uncertain; the gains: the issue's plain PD pair K1 20000, B1 100, K2 = B2 = 0).
+   uncertain; the gains: the issue's plain PD pair K1 20000, B1 100, K2 = B2 = 0). With
+   the filter the PD pair misses the 30 deg margins at some corners of the larger boxes;
+   the verifier still certifies stability and searches every worst case there, so the
+   times are those of a full verification.
 
 Run: python benchmarks/bench_robust.py [--samples 200]
 """
@@ -35,8 +38,8 @@ from synth.verify import verify
 
 BOX = ["Jj=0.15:0.6", "Ks=±10%", "delay=0.5ms:1.2ms"]
 VERIFY_BOXES = {1: ["Jj=±20%"], 2: ["Jj=±20%", "Ks=±10%"],
-                4: ["Jj=±20%", "Ks=±10%", "delay=0.8ms:1.2ms", "Jm=±5%"],
-                6: ["Jj=±20%", "Ks=±10%", "delay=0.8ms:1.2ms", "Jm=±5%", "Bm=±20%",
+                4: ["Jj=±20%", "Ks=±10%", "delay=0.9ms:1.1ms", "Jm=±5%"],
+                6: ["Jj=±20%", "Ks=±10%", "delay=0.9ms:1.1ms", "Jm=±5%", "Bm=±20%",
                     "filter=180Hz:220Hz"]}
 PD_PAIR = Gains(20000.0, 100.0, 0.0, 0.0)
 
@@ -107,13 +110,16 @@ def verification_times() -> None:
     requirements = Requirements(0.3, 30.0)
     print("\nrobust verification (verify_robust), PD pair K1 20000, B1 100, K2 = B2 = 0, "
           "delay 1 ms, filter 200 Hz")
-    print(f"{'parameters':>10} {'time [s]':>9}  status        box")
+    print(f"{'parameters':>10} {'time [s]':>9}  {'status':<13} {'stability':<13} box")
     for count, items in VERIFY_BOXES.items():
         box = box_from_arguments(items, problem.plant, design)
         start = time.perf_counter()
         verdict = verify_robust(problem.plant, PD_PAIR, design, requirements, box)
         seconds = time.perf_counter() - start
-        print(f"{count:>10} {seconds:9.2f}  {verdict.status:<13} {box.describe()}")
+        print(f"{count:>10} {seconds:9.2f}  {verdict.status:<13} "
+              f"{verdict.stability_status:<13} {box.describe()}")
+        for line in verdict.failures():
+            print(f"{'':>10} {'':>9}  fails: {line}")
 
 
 def main() -> None:
