@@ -4,6 +4,8 @@ random plants of the box pass the plain verifier."""
 
 import json
 import math
+import multiprocessing
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
@@ -104,7 +106,7 @@ def test_worst_points_become_scenarios_and_only_a_robust_verdict_succeeds(plant,
 
 
 @pytest.mark.slow
-def test_acceptance_robust_optimum_on_valkyrie(tmp_path, capsys):
+def test_acceptance_robust_optimum_on_valkyrie(tmp_path, capsys, monkeypatch):
     """``synth optimize --uncertain Jj=0.15:0.6 --uncertain Ks=±10% --uncertain
     delay=0.5ms:1.2ms`` at 1 ms, ψ 0.3 succeeds, carries the box, and 500 random plants
     of the box (uniform, independent of the Sobol points the verifiers use) pass the
@@ -130,12 +132,16 @@ def test_acceptance_robust_optimum_on_valkyrie(tmp_path, capsys):
     assert not all(verify(*_at(box, v, nominal, plain.gains)).verified
                    for v in box.vertices())
     rng = np.random.default_rng(20261214)
-    failures = []
-    for u in rng.random((RANDOM_PLANTS, len(box.names))):
-        verdict = verify(*_at(box, box.from_unit(u), nominal, gains))
-        if not verdict.verified:
-            failures.append((box.from_unit(u), [c.name for c in verdict.failed()]))
-    assert not failures, failures[:3]
+    points = [box.from_unit(u) for u in rng.random((RANDOM_PLANTS, len(box.names)))]
+    arguments = list(zip(*(_at(box, p, nominal, gains) for p in points), strict=True))
+    # two processes, one BLAS thread each: the verifier's small eigenproblems run faster
+    # that way on a shared machine than with threaded BLAS
+    monkeypatch.setenv("OPENBLAS_NUM_THREADS", "1")
+    with ProcessPoolExecutor(2, mp_context=multiprocessing.get_context("spawn")) as pool:
+        verdicts = list(pool.map(verify, *arguments, chunksize=25))
+    failures = [(p, [c.name for c in v.failed()]) for p, v in zip(points, verdicts, strict=True)
+                if not v.verified]
+    assert len(verdicts) == RANDOM_PLANTS and not failures, failures[:3]
     header = tmp_path / "gains.h"
     assert main(["export", str(out), "--format", "c-header", "--out", str(header)]) == 0
     assert "uncertainty: Jj_kg_m2 = [0.15, 0.6]" in header.read_text()
