@@ -255,3 +255,42 @@ for rate_hz in (1000, 2000, 4000):
     m = digital.data["margins"]
     print(f"{rate_hz / 1e3:g} kHz: min|1+L1| {m['L1']['disk']:.3f} (PM {m['L1']['phase_deg']:.1f} "
           f"deg), min|1+L2| {m['L2']['disk']:.3f}, digital verdict {digital.status}")
+
+# %% [markdown]
+# ## Beyond the paper: robust gains for a box of plants and delays
+# Joint inertia changes with payload and pose, spring rates are known to a few per cent
+# and delays jitter. `synth optimize --uncertain` constrains the nominal point and the
+# box's vertices, then lets the robust verifier's worst points become new scenarios
+# until it verifies the whole box (THEORY.md §11, robust synthesis). A realistic box:
+# Jj ±20 %, Ks ±5 %, delay 0.8–1.2 ms.
+
+# %%
+from synth.robust_optimize import optimize_robust
+
+delay_1ms = DesignModel(1e-3)
+box = box_from_arguments(["Jj=±20%", "Ks=±5%", "delay=0.8ms:1.2ms"], plant, delay_1ms)
+robust = optimize_robust(plant, delay_1ms, Requirements(0.3, 30.0), box)
+print(f"robust optimum over {box.describe()}: {robust.stiffness_ratio:.3f} x Ks, "
+      f"robust verdict {robust.robust.status} ({robust.stats.scenarios} scenarios, "
+      f"{robust.stats.scenario_rounds} scenario rounds)")
+print("gains:", {k: round(float(v), 1) for k, v in robust.gains.as_dict().items()})
+
+# %% [markdown]
+# ## The price of robustness
+# The robust-verified optimum as the joint-inertia range widens about its nominal value
+# (`synth sweep uncertainty --param Jj --from 0 --to 50%`); a wider box never raises it.
+
+# %%
+from synth.robust_sweep import sweep_uncertainty
+from synth.uncertainty import UncertaintyBox
+
+nothing_else = UncertaintyBox.empty(plant, delay_1ms)  # only Jj uncertain
+price = sweep_uncertainty(plant, delay_1ms, Requirements(0.3, 30.0), nothing_else, "Jj",
+                          [0.0, 0.25, 0.5])
+for point in price:
+    r = point.result
+    print(f"Jj ±{100 * point.value:.0f} %: {r['stiffness_ratio']:.3f} x Ks, "
+          f"robust verified {r['robust']['verified']}")
+price_ratios = [p.result["stiffness_ratio"] for p in price]
+if not all(b <= a * (1 + 1e-9) for a, b in itertools.pairwise(price_ratios)):
+    raise AssertionError(f"widening the box raised the optimum: {price_ratios}")

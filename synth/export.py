@@ -41,12 +41,13 @@ def design_row(result: dict) -> dict:
         "joint_least_damping_ratio": ((result.get("stability") or {}).get("joint") or {}).get(
             "least_damping_ratio"),
         "verified": bool(result.get("verified")),
+        **_robust_columns(result),
     }
 
 
 PLANT_KEYS = ("Jm_kg_m2", "Bm_nm_s_per_rad", "Ks_nm_per_rad", "Jj_kg_m2")
 OBJECTS = ("gains", "margins", "design_model", "requirements", "joint_loop", "stability",
-           "plant")
+           "plant", "robust")
 
 
 def _checked_result(result, label: str) -> dict:
@@ -64,16 +65,30 @@ def _checked_result(result, label: str) -> dict:
     return result
 
 
+def _checked_box(box, label: str) -> dict:
+    """A stored uncertainty box: parameter names to ``[lo, hi]`` finite numbers."""
+    if not isinstance(box, dict) or not all(
+            isinstance(k, str) and isinstance(v, list) and len(v) == 2
+            and all(isinstance(b, int | float) and not isinstance(b, bool) and math.isfinite(b)
+                    for b in v) for k, v in box.items()):
+        raise InputError(f"{label}: robust.uncertainty must map names to [LO, HI] numbers")
+    return {_encodable(k): [float(lo), float(hi)] for k, (lo, hi) in box.items()}
+
+
 def _checked_row(row: dict, label: str) -> dict:
     """Every exported value a number (or absent); gains finite."""
+    if "uncertainty" in row:
+        row = {**row, "uncertainty": _checked_box(row["uncertainty"], label),
+               "robust_verified": bool(row["robust_verified"])}
     for key, value in row.items():
-        if key == "verified":
+        if key in ("verified", "robust_verified", "uncertainty"):
             continue
         if value is not None and (isinstance(value, bool) or not isinstance(value, int | float)):
             raise InputError(f"{label}: {key} = {value!r} must be a number")
         if key[:2] in ("K1", "B1", "K2", "B2") and (value is None or not math.isfinite(value)):
             raise InputError(f"{label}: gain {key} = {value!r} must be a finite number")
-    return {k: v if k == "verified" else _finite_or_none(v) for k, v in row.items()}
+    return {k: v if k in ("verified", "robust_verified", "uncertainty") else _finite_or_none(v)
+            for k, v in row.items()}
 
 
 def one_line(text: str, ascii_only: bool = False) -> str:
@@ -101,6 +116,19 @@ def _encodable(text: str) -> str:
 
 def _finite_or_none(value) -> float | None:
     return None if value is None or not math.isfinite(value) else float(value)
+
+
+def _robust_columns(result: dict) -> dict:
+    """A robust result's box and verdict (``synth optimize --uncertain``), else nothing."""
+    robust = result.get("robust")
+    if not robust:
+        return {}
+    return {"robust_verified": bool(robust.get("verified")),
+            "uncertainty": robust.get("uncertainty", {})}
+
+
+def _describe_box(box: dict) -> str:
+    return ", ".join(f"{k} = [{lo!r}, {hi!r}]" for k, (lo, hi) in box.items()) or "none"
 
 
 def table_from_result(data: dict, label: str) -> tuple[dict, list[dict]]:
@@ -131,6 +159,9 @@ def table_from_result(data: dict, label: str) -> tuple[dict, list[dict]]:
                 "problem": None if problem is None else _encodable(str(problem)),
                 "problem_sha256": None if sha is None else _encodable(str(sha)),
                 "plant": first["plant"], "designs": len(rows)}
+    if "robust_verified" in rows[0]:  # gains for a box of plants: say which
+        metadata["uncertainty"] = data.get("uncertainty", rows[0]["uncertainty"])
+        metadata["robust_verified"] = all(r.get("robust_verified") for r in rows)
     return metadata, rows
 
 
@@ -178,6 +209,9 @@ def render(fmt: str, metadata: dict, rows: list[dict],
         params["verified"] = [r["verified"] for r in rows]
         params["tool"] = metadata["tool"]
         params["problem_sha256"] = metadata["problem_sha256"] or ""
+        if "uncertainty" in metadata:
+            params["uncertainty"] = _describe_box(metadata["uncertainty"])
+            params["robust_verified"] = [bool(r.get("robust_verified")) for r in rows]
         return yaml.safe_dump({node: {"ros__parameters": params}}, sort_keys=True)
     if fmt == "csv":
         out = io.StringIO()
@@ -185,6 +219,9 @@ def render(fmt: str, metadata: dict, rows: list[dict],
             out.write(f"# {key}: {one_line(str(metadata[key]))}\n")
         out.write("# plant: " + ", ".join(f"{k} = {v}" for k, v in metadata["plant"].items())
                   + "\n")
+        if "uncertainty" in metadata:
+            out.write(f"# uncertainty: {_describe_box(metadata['uncertainty'])}; robust "
+                      f"verified: {metadata['robust_verified']}\n")
         writer = csv.DictWriter(out, fieldnames=[*COLUMNS, *digital], extrasaction="ignore",
                                 lineterminator="\n")
         writer.writeheader()
@@ -213,6 +250,8 @@ def _c_header(metadata: dict, rows: list[dict], digital: bool) -> str:
         f" * problem: {one_line(str(metadata['problem']), ascii_only=True)} "
         f"(sha256 {one_line(str(metadata['problem_sha256']), ascii_only=True)})",
         f" * plant: {plant}",
+        *([f" * uncertainty: {_describe_box(metadata['uncertainty'])}; robust verified: "
+           f"{metadata['robust_verified']}"] if "uncertainty" in metadata else []),
         " * Units: SI; K in Nm/rad, B in Nm s/rad. Controller (paper eq. 2):",
         " *   tau_m = -(K1 + B1 s) th_m + (K2 + B2 s) th_s",
         " */",

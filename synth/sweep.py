@@ -133,22 +133,23 @@ def sweep(plant: Plant, design: DesignModel, requirements: Requirements, paramet
 
 def _next_in_chain(tasks, chain: tuple[int, int], results: dict[int, dict]):
     """(index, task) of the chain's first unsolved point, warm-started from the gains of
-    the last solved point before it (as an uninterrupted chain would be), or None."""
+    the last solved point before it (as an uninterrupted chain would be), or None; the
+    task is the point's fields, the warm start and the deadline."""
     previous = None
     for index in range(*chain):
         if index in results:
             previous = _gains(results[index]) or previous
         else:
-            plant, design, requirements, sampled = tasks[index]
-            return index, (plant, design, requirements, sampled, previous,
-                           budget.deadline_at())
+            return index, (*tasks[index], previous, budget.deadline_at())
     return None
 
 
 def _map(tasks, chains, workers: int, scheduler: str | None, progress: bool,
-         results: dict[int, dict], on_result) -> list[dict]:
-    """Solve every point not in ``results``, one task per point, each chain in order
-    (the process pool, Dask and one process give the same results)."""
+         results: dict[int, dict], on_result, solve=None) -> list[dict]:
+    """Solve every point not in ``results`` with ``solve`` (default :func:`_solve_point`),
+    one task per point, each chain in order (the process pool, Dask and one process give
+    the same results)."""
+    solve = solve or _solve_point
     def record(index: int, data: dict) -> None:
         results[index] = data
         if on_result:
@@ -167,7 +168,7 @@ def _map(tasks, chains, workers: int, scheduler: str | None, progress: bool,
         with client:
             def submit(chain):
                 index, task = _next_in_chain(tasks, chain, results)
-                return client.submit(_solve_point, task, pure=False), (index, chain)
+                return client.submit(solve, task, pure=False), (index, chain)
 
             running = dict(submit(c) for c in pending)
             queue = as_completed(list(running))
@@ -181,13 +182,13 @@ def _map(tasks, chains, workers: int, scheduler: str | None, progress: bool,
     elif max(1, workers) == 1 or len(pending) <= 1:
         for chain in pending:
             while (following := _next_in_chain(tasks, chain, results)) is not None:
-                record(following[0], _solve_point(following[1]))
+                record(following[0], solve(following[1]))
     else:
         pool = ProcessPoolExecutor(max_workers=min(workers, len(pending)))
         try:
             def submit(chain):
                 index, task = _next_in_chain(tasks, chain, results)
-                return pool.submit(_solve_point, task), (index, chain)
+                return pool.submit(solve, task), (index, chain)
 
             running = dict(submit(c) for c in pending)
             while running:
