@@ -17,6 +17,7 @@ import sys
 from .errors import InputError, SynthError
 
 VERIFY_TIME_LIMIT_S = 8.0  # default --time-limit of synth verify: answers within 10 s
+ROBUST_TIME_LIMIT_S = 120.0  # the same with --uncertain (robust verification searches a box)
 EXIT_INTERNAL_ERROR = 3
 
 
@@ -180,7 +181,9 @@ def _time_limit_s(args) -> float | None:
     """Seconds of ``--time-limit`` (None: no limit); verify defaults to VERIFY_TIME_LIMIT_S."""
     text = getattr(args, "time_limit", None)
     if text is None:
-        return VERIFY_TIME_LIMIT_S if args.command == "verify" else None
+        if args.command == "verify":
+            return ROBUST_TIME_LIMIT_S if getattr(args, "uncertain", None) else VERIFY_TIME_LIMIT_S
+        return None
     if text.strip().lower() in ("none", "off", "inf"):
         return None
     from .units import parse_time
@@ -220,7 +223,8 @@ def cmd_verify(args) -> int:
     if box:
         from .robust import verify_robust
 
-        robust = verify_robust(problem.plant, gains, design, requirements, box)
+        robust = verify_robust(problem.plant, gains, design, requirements, box,
+                               environment=environment_from(args, problem))
     if sampled is not None:
         from .digital import verify_digital
 
@@ -241,7 +245,7 @@ def cmd_verify(args) -> int:
         if robust:
             print()
             print(format_robust(robust))
-    passed = robust.verified if robust else verdict.verified
+    passed = verdict.verified and (robust is None or robust.verified)
     return 0 if passed and (digital is None or digital.verified) else 1
 
 

@@ -148,9 +148,10 @@ def format_robust(robust) -> str:
         upper = (f"unstable at k = {m.upper:.4g}: {describe_point(m.destabilising)} "
                  f"({m.characteristic}, near {m.at_rad_s:.5g} rad/s)" if m.upper is not None
                  else "no counterexample found above it")
+        lower = (f"certified stable for k <= {m.lower:.4g}, i.e. {100 * m.lower:.3g} % of the "
+                 "modelled uncertainty" if m.lower > 0 else "not certified for any k tried")
         lines.append(f"robust stability margin (box scaled by k about the nominal point): "
-                     f"certified stable for k <= {m.lower:.4g}, i.e. {100 * m.lower:.0f} % of "
-                     f"the modelled uncertainty; {upper}")
+                     f"{lower}; {upper}")
     status = robust.status.upper()
     failures = robust.failures()
     lines.append(f"ROBUST {status} ({robust.seconds:.2f} s)"

@@ -34,17 +34,20 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import budget
 from .delay import nyquist_rhp_count
 from .margins import joint_loop_margin, loop_margins, required_disk_radius
 from .model import DesignModel, Gains, Plant, characteristic_quasipolynomials, margin_loops
 from .parameter_margins import family_tail_frequency
 from .problem import Requirements
 from .relaxed_phase import design_psi_required, nominal_psi_required
+from .theory import theorem1_passive, theorem3
 from .uncertainty import UncertaintyBox
 
 CERTIFIED, COUNTEREXAMPLE, INCONCLUSIVE = "certified", "counterexample", "inconclusive"
 ARC_PIECE = 0.5  # rad: largest w dT of one delay piece (its triangle then hugs the arc)
 MAX_BOXES = 400  # sub-boxes per characteristic before "inconclusive (budget)"
+MAX_ARC_PIECES = 16  # delay pieces per frequency; a wider delay range is split as a box side
 MAX_GRID = 60_000  # frequencies per sub-box check
 DEPENDS = {"denominator": ("Jm", "Bm", "delay", "filter"),
            "numerator": ("Jm", "Bm", "Ks", "delay", "filter"),
@@ -106,7 +109,7 @@ def _values(family: Family, w: np.ndarray) -> np.ndarray:
         len(w), z.shape[1], -1)
 
 
-def hull_distance(points: np.ndarray) -> np.ndarray:
+def hull_distance_lower_bound(points: np.ndarray) -> np.ndarray:
     """A lower bound of the distance from 0 to the convex hull of each row of complex
     ``points`` (last axis); ``<= 0`` when the hull may contain 0.
 
@@ -129,7 +132,7 @@ def exact_hull_distance(points: np.ndarray) -> float:
     """The distance from 0 to the convex hull of complex ``points`` (one row): 0 when the
     hull holds 0, else the nearest of the segments between two points (the nearest hull
     point lies on an edge, and every edge is such a segment)."""
-    if hull_distance(points[None, :])[0] <= 0:
+    if hull_distance_lower_bound(points[None, :])[0] <= 0:
         return 0.0
     a, b = points[:, None], points[None, :]
     edge = b - a
@@ -172,18 +175,27 @@ class Exclusion:
     closest: tuple[float, float] = (math.inf, math.nan)  # normalised hull distance, rad/s
 
 
+def _distances(family: Family, grid: np.ndarray) -> np.ndarray:
+    """The hull-distance lower bound at each frequency, in chunks (bounded memory)."""
+    return np.concatenate([hull_distance_lower_bound(_values(family, chunk)).min(axis=-1)
+                           for chunk in np.array_split(grid, max(1, grid.size // 2048))])
+
+
 def _check(family: Family, intervals: list[tuple[float, float]], natural: float) -> Exclusion:
     failing, points, closest = [], 0, (math.inf, math.nan)
     T1 = family.delay_range[1]
     for lo, hi in intervals:
+        if (hi - lo) * T1 / 0.5 > MAX_GRID:
+            return Exclusion([*failing, (lo, hi)], points, True)
         grid = np.geomspace(max(lo, 1e-6 * natural), hi, 128)
         if T1 > 0:
             grid = np.union1d(grid, np.arange(lo, hi, 0.5 / T1))
         grid = np.union1d(grid, [lo, hi])
         while True:
+            budget.check("robust stability")
             if grid.size > MAX_GRID:
                 return Exclusion([*failing, (lo, hi)], points + grid.size, True)
-            distance = hull_distance(_values(family, grid)).min(axis=-1)
+            distance = _distances(family, grid)
             bound = _derivative_bound(family, grid[1:])
             steps = np.diff(grid)
             certified = distance[:-1] > bound * steps
@@ -197,8 +209,10 @@ def _check(family: Family, intervals: list[tuple[float, float]], natural: float)
         points += grid.size
         for index in np.nonzero(~certified)[0]:
             failing.append((float(grid[index]), float(grid[index + 1])))
-        scale = np.abs(_values(family, grid)).max(axis=(1, 2))
-        closest = min(closest, _closest_approach(family, grid, distance / scale))
+        if not closest[0] <= 0:  # the first sub-box's closest approach (reported)
+            scale = np.concatenate([np.abs(_values(family, chunk)).max(axis=(1, 2)) for chunk
+                                    in np.array_split(grid, max(1, grid.size // 2048))])
+            closest = min(closest, _closest_approach(family, grid, distance / scale))
     return Exclusion(_merge(failing), points, closest=closest)
 
 
@@ -247,8 +261,8 @@ def _rhp_at(point: dict, name: str, nominal: bool, box: UncertaintyBox, plant: P
 
 
 def certify_stability(name: str, nominal: bool, box: UncertaintyBox, plant: Plant,
-                      gains: Gains, design: DesignModel, max_boxes: int = MAX_BOXES,
-                      deadline: float = math.inf) -> StabilityCertificate:
+                      gains: Gains, design: DesignModel, max_boxes: int = MAX_BOXES
+                      ) -> StabilityCertificate:
     """Zero exclusion with box splitting (module docstring); assumes the nominal member
     of ``box`` is stable (the plain verifier checks it)."""
     label = f"{'nominal' if nominal else 'design'} {name}"
@@ -263,17 +277,26 @@ def certify_stability(name: str, nominal: bool, box: UncertaintyBox, plant: Plan
                                     "parameter enters it (the plain verifier decides)")
     queue = [(box, [(0.0, tail)])]
     boxes = points = 0
+    closest = None  # the first checked sub-box's closest approach (the whole box's hull)
     while queue:
         piece, intervals = queue.pop(0)
         boxes += 1
-        if boxes > max_boxes or time.perf_counter() > deadline:
+        if boxes > max_boxes:
             return StabilityCertificate(label, INCONCLUSIVE, boxes, points, tail,
-                                        reason=f"splitting budget ({max_boxes} sub-boxes) "
-                                        "or time limit reached")
-        result = _check(_family(name, nominal, piece, gains, plant, design), intervals, natural)
+                                        reason=f"splitting budget ({max_boxes} sub-boxes)")
+        if "delay" in piece.names:  # keep the delay arc in few triangles: split it first
+            low, high = piece.ranges["delay"]
+            if intervals[-1][1] * (high - low) / ARC_PIECE > MAX_ARC_PIECES:
+                queue.extend((half, intervals) for half in piece.split("delay"))
+                continue
+        try:
+            result = _check(_family(name, nominal, piece, gains, plant, design), intervals,
+                            natural)
+        except budget.BudgetExceeded as err:
+            return StabilityCertificate(label, INCONCLUSIVE, boxes, points, tail,
+                                        reason=f"{err.kind}: {err}")
         points += result.grid_points
-        if boxes == 1:
-            closest = result.closest
+        closest = closest or result.closest
         if not result.failing:
             continue
         for point in [*piece.vertices(), {n: 0.5 * sum(piece.ranges[n]) for n in piece.names}]:
@@ -281,18 +304,19 @@ def certify_stability(name: str, nominal: bool, box: UncertaintyBox, plant: Plan
             if count:
                 return StabilityCertificate(label, COUNTEREXAMPLE, boxes, points, tail, point,
                                             count, result.failing[0][0],
-                                            hull_distance=closest[0],
-                                            hull_distance_at_rad_s=closest[1])
+                                            hull_distance=closest[0] if closest else None,
+                                            hull_distance_at_rad_s=closest[1] if closest
+                                            else None)
         if result.budget_hit:
             return StabilityCertificate(label, INCONCLUSIVE, boxes, points, tail,
                                         failing_rad_s=result.failing[0][0],
                                         reason="frequency budget reached")
-        widest = max(piece.names, key=lambda n: (piece.ranges[n][1] - piece.ranges[n][0])
-                     / max(abs(sum(piece.ranges[n])) / 2, 1e-300))
+        widest = piece.widest()
         for half in piece.split(widest):
             queue.append((half, result.failing))
     return StabilityCertificate(label, CERTIFIED, boxes, points, tail,
-                                hull_distance=closest[0], hull_distance_at_rad_s=closest[1])
+                                hull_distance=closest[0] if closest else None,
+                                hull_distance_at_rad_s=closest[1] if closest else None)
 
 
 # ------------------------------------------------------------------ searched worst cases
@@ -321,6 +345,12 @@ def _metrics(plant: Plant, gains: Gains, design: DesignModel, requirements: Requ
     if "design psi needed" in wanted:
         d = design_psi_required(plant, gains, design)
         out["design psi needed"] = (requirements.psi_rad - d.psi_required, d.worst_rad_s)
+    if "Theorem 3 psi needed" in wanted:  # at the passive-band edge, as the verifier does
+        t3 = theorem3(plant, gains, requirements.psi_rad)
+        slack = requirements.psi_rad - t3.psi_required
+        out["Theorem 3 psi needed"] = (slack if t3.passed else min(slack, -1e-12), t3.wc)
+    if "Theorem 1 passive" in wanted:
+        out["Theorem 1 passive"] = (0.0 if theorem1_passive(plant, gains) else -1.0, None)
     return out
 
 
@@ -332,22 +362,29 @@ class WorstCase:
     slack: float  # measured - limit (disks) or psi - needed (ψ); >= 0 passes
     value: float
     limit: float
-    point: dict
+    point: dict | None
     at_rad_s: float | None
     evaluations: int
+    stopped: str = ""  # the search ended early (time limit or budget): fewer points seen
 
     @property
     def passes(self) -> bool:
         return self.slack >= 0
 
+    @property
+    def fails(self) -> bool:
+        return self.slack < 0  # nan (nothing evaluated) neither passes nor fails
+
     def to_dict(self) -> dict:
         return {"worst": self.value, "limit": self.limit, "passes": self.passes,
                 "point": self.point, "at_rad_s": self.at_rad_s,
-                "evaluations": self.evaluations,
+                "evaluations": self.evaluations, "stopped_early": self.stopped or None,
                 "method": "searched (vertices, Sobol sample, Nelder-Mead refinement)"}
 
 
 def _as_value(metric: str, slack: float, requirements: Requirements) -> tuple[float, float]:
+    if metric == "Theorem 1 passive":
+        return (1.0 if slack >= 0 else 0.0), 1.0
     if metric.endswith("psi needed"):
         return requirements.psi_rad - slack, requirements.psi_rad
     limit = (requirements.joint_margin if metric.startswith("joint")
@@ -364,8 +401,8 @@ def search_worst_cases(box: UncertaintyBox, plant: Plant, gains: Gains, design: 
     wanted = ["L1 disk", "L2 disk", "nominal psi needed"]
     if requirements.joint_margin > 0:
         wanted.append("joint loop disk")
-    if requirements.certificate == "design":
-        wanted.append("design psi needed")
+    wanted.append({"design": "design psi needed", "theorem3": "Theorem 3 psi needed",
+                   "passive": "Theorem 1 passive"}[requirements.certificate])
     wanted = tuple(wanted)
     seen: list[tuple[dict, dict]] = []
 
@@ -375,21 +412,32 @@ def search_worst_cases(box: UncertaintyBox, plant: Plant, gains: Gains, design: 
         seen.append((point, result))
         return result
 
-    for point in [box.nominal_point(), *box.vertices(), *box.sample(samples)]:
-        evaluate(point)
+    stopped = ""
+    try:
+        for point in [box.nominal_point(), *box.vertices(), *box.sample(samples)]:
+            evaluate(point)
+    except budget.BudgetExceeded as err:
+        stopped = f"{err.kind}: {err}"
     worst = {}
     for metric in wanted:
+        if not any(metric in r for _, r in seen):
+            worst[metric] = WorstCase(metric, math.nan, math.nan, math.nan, None, None, 0,
+                                      stopped or "not evaluated")
+            continue
         start_point = min((r[metric][0], i) for i, (_, r) in enumerate(seen)
                           if metric in r)[1]
         start_point = seen[start_point][0]
-        if box.names and refine > 0:
+        if box.names and refine > 0 and not stopped:
             def objective(u, metric=metric):
                 point = box.from_unit(np.clip(u, 0, 1))
                 return evaluate(point, (metric,))[metric][0]
 
-            minimize(objective, box.to_unit(start_point), method="Nelder-Mead",
-                     bounds=[(0, 1)] * len(box.names),
-                     options={"maxfev": refine, "xatol": 1e-3, "fatol": 1e-6})
+            try:
+                minimize(objective, box.to_unit(start_point), method="Nelder-Mead",
+                         bounds=[(0, 1)] * len(box.names),
+                         options={"maxfev": refine, "xatol": 1e-3, "fatol": 1e-6})
+            except budget.BudgetExceeded as err:
+                stopped = f"{err.kind}: {err}"
         best_slack, best_point, best_w = math.inf, None, None
         count = 0
         for point, result in seen:
@@ -398,7 +446,8 @@ def search_worst_cases(box: UncertaintyBox, plant: Plant, gains: Gains, design: 
                 if result[metric][0] < best_slack:
                     best_slack, best_point, best_w = result[metric][0], point, result[metric][1]
         value, limit = _as_value(metric, best_slack, requirements)
-        worst[metric] = WorstCase(metric, best_slack, value, limit, best_point, best_w, count)
+        worst[metric] = WorstCase(metric, best_slack, value, limit, best_point, best_w, count,
+                                  stopped)
     return worst
 
 
@@ -448,14 +497,14 @@ class RobustVerdict:
     @property
     def verified(self) -> bool:
         return (self.nominal_verified and self.stability_status == CERTIFIED
-                and all(w.passes for w in self.worst.values()))
+                and all(w.passes and not w.stopped for w in self.worst.values()))
 
     @property
     def status(self) -> str:
         if self.verified:
             return "verified"
         if (not self.nominal_verified or self.stability_status == COUNTEREXAMPLE
-                or any(not w.passes for w in self.worst.values())):
+                or any(w.fails for w in self.worst.values())):
             return "not verified"
         return "inconclusive"
 
@@ -481,7 +530,9 @@ class RobustVerdict:
             elif c.status == INCONCLUSIVE:
                 lines.append(f"{c.name}: stability inconclusive ({c.reason})")
         for w in self.worst.values():
-            if not w.passes:
+            if w.stopped and not w.fails:
+                lines.append(f"{w.metric}: search stopped early ({w.stopped})")
+            if w.fails:
                 lines.append(f"{w.metric} {w.value:.4g} beyond its limit {w.limit:.4g} at "
                              f"{describe_point(w.point)}"
                              + (f", {w.at_rad_s:.5g} rad/s" if w.at_rad_s else ""))
@@ -545,6 +596,8 @@ def robust_margin(box: UncertaintyBox, plant: Plant, gains: Gains, design: Desig
         if failed.status == COUNTEREXAMPLE:
             upper, destabilised = 1.0, failed
     for _ in range(steps):
+        if budget.remaining_s() <= 0:
+            break
         failed = status(certify_box(box.scaled(k), plant, gains, design, max_boxes))
         if failed is None:
             lower = k
@@ -561,16 +614,18 @@ def robust_margin(box: UncertaintyBox, plant: Plant, gains: Gains, design: Desig
 
 def verify_robust(plant: Plant, gains: Gains, design: DesignModel,
                   requirements: Requirements, box: UncertaintyBox,
-                  margin_steps: int = 4) -> RobustVerdict:
+                  margin_steps: int = 4, environment=None) -> RobustVerdict:
     """Robust verification of ``gains`` over ``box`` (module docstring).
 
-    ``verified`` only when the nominal point verifies, stability is certified for the
-    whole box, and every searched worst case meets its requirement.
+    ``verified`` only when the nominal point verifies (with ``environment``, if given:
+    coupled stability is checked there only), stability is certified for the whole box,
+    and every searched worst case meets its requirement.
     """
     from .verify import verify
 
     start = time.perf_counter()
-    nominal = verify(plant, gains, design, requirements)
+    box = box.with_width()  # a zero-width range is no uncertainty
+    nominal = verify(plant, gains, design, requirements, environment=environment)
     stability = certify_box(box, plant, gains, design) if nominal.verified else []
     confirmed = None
     counterexample = next((c for c in stability if c.status == COUNTEREXAMPLE), None)
@@ -580,8 +635,8 @@ def verify_robust(plant: Plant, gains: Gains, design: DesignModel,
         failing = [c.name for c in check.failed()]
         confirmed = {"point": counterexample.counterexample, "verified": check.verified,
                      "failed_checks": failing,
-                     "confirms": any(counterexample.name.split()[1] in n and
-                                     ("Hurwitz" in n or "stable" in n) for n in failing)}
+                     "confirms": any(n in (f"{counterexample.name} Hurwitz",
+                                           f"{counterexample.name} stable") for n in failing)}
     worst = search_worst_cases(box, plant, gains, design, requirements) if box.names else {}
     margin = (robust_margin(box, plant, gains, design, stability, margin_steps)
               if nominal.verified and margin_steps > 0 and box.names else None)

@@ -145,8 +145,9 @@ class UncertaintyBox:
     def __bool__(self) -> bool:
         return bool(self.ranges)
 
-    def with_range(self, name: str, low: float, high: float) -> UncertaintyBox:
-        return replace(self, ranges={**self.ranges, name: (low, high)})
+    def with_width(self) -> UncertaintyBox:
+        """This box without its zero-width ranges (``LO == HI`` is no uncertainty)."""
+        return replace(self, ranges={n: r for n, r in self.ranges.items() if r[1] > r[0]})
 
     def nominal_point(self) -> dict[str, float]:
         return {n: self.nominal[n] for n in self.names}
@@ -193,10 +194,10 @@ class UncertaintyBox:
                 replace(self, ranges={**self.ranges, name: (middle, high)}))
 
     def widest(self) -> str:
-        """The parameter with the largest range relative to its nominal value."""
+        """The parameter with the largest range relative to the range's midpoint."""
         def width(name):
             low, high = self.ranges[name]
-            return (high - low) / max(abs(self.nominal[name]), 1e-300)
+            return (high - low) / max(abs(low + high) / 2, 1e-300)
         return max(self.names, key=width)
 
     def model_at(self, point: dict[str, float], plant: Plant, design: DesignModel

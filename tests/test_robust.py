@@ -18,7 +18,7 @@ from synth.robust import (
     certify_box,
     certify_stability,
     exact_hull_distance,
-    hull_distance,
+    hull_distance_lower_bound,
     verify_robust,
 )
 from synth.uncertainty import box_from_arguments
@@ -117,7 +117,7 @@ def test_hull_distance_is_a_lower_bound():
     rng = np.random.default_rng(3)
     for _ in range(200):
         points = rng.normal(size=5) + 1j * rng.normal(size=5) + (rng.normal() + 1j)
-        bound = hull_distance(points[None, :])[0]
+        bound = hull_distance_lower_bound(points[None, :])[0]
         exact_distance = exact_hull_distance(points)
         weights = rng.dirichlet(np.ones(5), size=2000)
         hull = np.concatenate([weights @ points, points])
