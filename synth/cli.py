@@ -91,10 +91,12 @@ def resolve(args):
 def resolve_box(args, problem, design):
     """The uncertainty box: the problem file's ``[uncertainty]`` plus ``--uncertain`` items,
     around the nominal values in force (after ``--delay`` and ``--filter``)."""
-    from .uncertainty import UncertaintyBox, box_from_arguments, nominal_values
+    from .uncertainty import UncertaintyBox, box_from_arguments, box_from_table, nominal_values
 
     base = None
-    if problem.uncertainty:
+    if problem.uncertainty_table is not None:  # percentages around the values in force
+        base = box_from_table(problem.uncertainty_table, problem.source, problem.plant, design)
+    elif problem.uncertainty:  # a result file's stored box
         base = UncertaintyBox(problem.uncertainty.ranges,
                               nominal_values(problem.plant, design)).checked()
     return box_from_arguments(getattr(args, "uncertain", []) or [], problem.plant, design, base)

@@ -89,6 +89,7 @@ class Problem:
     text: str  # the file's bytes as text, for provenance hashes
     digital: dict | None = None  # sample_rate_hz, compute_delay_samples, velocity (or None)
     uncertainty: UncertaintyBox | None = None  # the [uncertainty] box, if the file has one
+    uncertainty_table: dict | None = None  # its text, re-read around the values in force
     environment: Environment | None = None  # from [environment]; None when absent
 
 
@@ -217,8 +218,8 @@ def parse_problem(data: dict, label: str = "<problem>", text: str = "") -> Probl
             joint_margin=value("requirements", "joint_margin"))).joint_margin
     requirements = Requirements(psi.psi_rad, margin.phase_margin_deg, str(certificate), joint)
     name = str(data.get("name", Path(label.split(" ")[0]).stem))
-    box = (box_from_table(data["uncertainty"], label, plant, design)
-           if "uncertainty" in data else None)
+    table = data.get("uncertainty")
+    box = box_from_table(table, label, plant, design, check=False) if table is not None else None
     environment = None
     if "environment" in tables:
         from .contact import Environment
@@ -230,6 +231,7 @@ def parse_problem(data: dict, label: str = "<problem>", text: str = "") -> Probl
             raise InputError(f"{label}: [environment]: {err}") from err
     return Problem(name, plant, gains, design, requirements, label, text,
                    _digital_settings(label, tables["design"], design), uncertainty=box,
+                   uncertainty_table=table,
                    environment=environment)
 
 

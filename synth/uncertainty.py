@@ -243,9 +243,11 @@ def box_from_arguments(items: list[str], plant: Plant, design: DesignModel,
     return UncertaintyBox(ranges, nominal).checked()
 
 
-def box_from_table(table: dict, label: str, plant: Plant, design: DesignModel
-                   ) -> UncertaintyBox:
-    """A problem file's ``[uncertainty]`` table."""
+def box_from_table(table: dict, label: str, plant: Plant, design: DesignModel,
+                   check: bool = True) -> UncertaintyBox:
+    """A problem file's ``[uncertainty]`` table around the nominal values of ``plant`` and
+    ``design`` (``check``: they must lie in the ranges). ``filter_cutoff_hz`` is in Hz,
+    bare numbers in its strings too."""
     if not isinstance(table, dict):
         raise InputError(f"{label}: uncertainty must be a table [uncertainty]")
     nominal = nominal_values(plant, design)
@@ -259,6 +261,9 @@ def box_from_table(table: dict, label: str, plant: Plant, design: DesignModel
         name = FILE_KEYS[key]
         where = f"{label}: [uncertainty] {key}"
         if isinstance(value, str):
+            if name == "filter":  # the key says Hz: a bare number is Hz here
+                value = ":".join(f"{part.strip()}Hz" if _is_bare_number(part) else part
+                                 for part in value.split(":"))
             ranges[name] = parse_range(name, value, nominal[name], where)
         elif (isinstance(value, list) and len(value) == 2
               and all(isinstance(v, int | float) and not isinstance(v, bool) for v in value)):
@@ -267,9 +272,18 @@ def box_from_table(table: dict, label: str, plant: Plant, design: DesignModel
         else:
             raise InputError(f"{where} = {value!r}: expected [LO, HI] or \"±P%\"")
     try:
-        return UncertaintyBox(ranges, nominal).checked()
+        box = UncertaintyBox(ranges, nominal)
+        return box.checked() if check else box
     except InputError as err:
         raise InputError(f"{label}: {err}") from err
+
+
+def _is_bare_number(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
 
 
 def box_from_json(data: dict, plant: Plant, design: DesignModel) -> UncertaintyBox:

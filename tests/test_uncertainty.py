@@ -88,3 +88,18 @@ def test_problem_file_round_trip(tmp_path):
     problem = load_problem(path)
     assert isinstance(problem.uncertainty, UncertaintyBox)
     assert problem.uncertainty.names == ("Ks", "Jj")
+
+
+def test_file_percentages_follow_the_command_line_values(tmp_path, capsys):
+    """[uncertainty] percentages are taken around the values in force (after --delay), and a
+    bare number under filter_cutoff_hz is Hz."""
+    text = PROBLEM.text.replace("delay_s = 1.0e-4", "delay_s = 1.0e-4\nfilter_cutoff_hz = 200.0")
+    path = tmp_path / "p.toml"
+    path.write_text(text + '\n[uncertainty]\ndelay_s = "±10%"\nfilter_cutoff_hz = "150:250"\n')
+    from synth.cli import build_parser, resolve, resolve_box
+
+    args = build_parser().parse_args(["verify", str(path), "--delay", "1ms"])
+    problem, design, _ = resolve(args)
+    b = resolve_box(args, problem, design)
+    assert_allclose(b.ranges["delay"], (0.9e-3, 1.1e-3))
+    assert_allclose(b.ranges["filter"], (2 * math.pi * 150, 2 * math.pi * 250))
