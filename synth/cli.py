@@ -162,12 +162,24 @@ def cmd_optimize(args) -> int:
         print(f"solver: IPOPT {s.status}, {s.iterations} iterations over {s.solves} solves "
               f"({s.starts} starts available), grid {s.grid_points} frequencies, "
               f"{s.exchange_rounds} exchange rounds, {s.seconds:.2f} s")
+        print(polish_line(s))
         if result.certificate_frequency is not None:
             print(f"Theorem 3 certificate frequency wc = {result.certificate_frequency:.6g} rad/s")
     if not result.success:
         print(f"synth: no verified result: {result.diagnosis}", file=sys.stderr)
         return 1
     return 0
+
+
+def polish_line(stats) -> str:
+    """The polish's part of ``synth optimize``'s solver report (module polish)."""
+    from .optimize import TIGHTEN
+
+    line = (f"polish: back-off of alpha and psi on the grid {100 * TIGHTEN:g} % -> "
+            f"{100 * stats.backoff:.2g} % ({stats.polish_steps} steps kept)")
+    if stats.joint_disk:
+        line += f", joint disk |1 + L3| >= {stats.joint_disk:.3g} on the grid"
+    return line
 
 
 def _sha256(text: str) -> str:

@@ -15,7 +15,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from . import formulation
+from . import formulation, polish
 from .errors import InputError, SolverError
 from .margins import required_disk_radius
 from .model import DesignModel, Gains, Plant, stiffness_ratio
@@ -47,11 +47,16 @@ class SolverStats:
     exchange_rounds: int
     starts: int
     solves: int
+    polish_steps: int = 0  # back-off reductions kept by the polish (module polish)
+    backoff: float | None = None  # the relative back-off of the result's alpha and psi
+    joint_disk: float | None = None  # the radius |1 + L3| >= r kept on the grid (0: none)
 
     def as_dict(self) -> dict:
         return {"status": self.status, "iterations": self.iterations, "seconds": self.seconds,
                 "grid_points": self.grid_points, "exchange_rounds": self.exchange_rounds,
-                "starts": self.starts, "solves": self.solves, "backend": "casadi/ipopt"}
+                "starts": self.starts, "solves": self.solves, "polish_steps": self.polish_steps,
+                "backoff": self.backoff, "joint_disk": self.joint_disk,
+                "backend": "casadi/ipopt"}
 
 
 @dataclass
@@ -105,6 +110,7 @@ def starting_points(plant: Plant, design: DesignModel,
 TIGHTEN = 2e-3  # relative back-off of alpha and psi on the grid, so the continuum passes
 JOINT_DISK = 0.1  # radius kept around -1 by the joint loop L3 once the joint went unstable
 # (unless a larger one is required)
+JOINT_DISK_FLOOR = 1e-3  # the smallest such disk the polish tries
 MAX_GRID = 400  # frequencies at most, after exchange rounds
 SPREAD = (0.9, 0.96, 0.99, 1.0, 1.01, 1.04, 1.1)  # points added around each violation
 MAX_CANDIDATES = 3  # distinct local optima taken through the exchange method
@@ -161,14 +167,16 @@ def refined_grid(grid: np.ndarray, frequencies: list[float]) -> np.ndarray:
 def optimize(plant: Plant, design: DesignModel, requirements: Requirements,
              initial: list[Gains] | None = None, warm_start: Gains | None = None,
              max_rounds: int = 8,
-             verbose: bool = False, target_stiffness: float | None = None
-             ) -> OptimizationResult:
+             verbose: bool = False, target_stiffness: float | None = None,
+             polished: bool = True) -> OptimizationResult:
     """Maximise ``K1 Ks / (Ks + K1 + K2)`` with a verified certificate (see module doc).
 
     ``initial`` adds starting points; ``warm_start`` is a neighbouring problem's optimum
     (a sweep's previous point), solved first with a small initial barrier. With
     ``target_stiffness`` [Nm/rad] the stiffness is fixed and the disk margin of L1, L2
     maximised instead; the result verifies at the phase margin that disk guarantees.
+    ``polished`` (not with ``target_stiffness``): finish with :func:`polish.polish`, the
+    back-off ``TIGHTEN`` shrunk step by step while the result still verifies.
     """
     if design.is_nominal:
         raise InputError("synth optimize needs a delay or a derivative filter: the nominal "
@@ -225,8 +233,17 @@ def optimize(plant: Plant, design: DesignModel, requirements: Requirements,
                     phase_margin_deg=math.degrees(2 * math.asin(min(disk, 1.99) / 2)))
             verdict = verify(plant, gains, design, checked, certificate_frequency=wc)
             if verdict.verified:
+                steps, backoff = 0, TIGHTEN
+                if polished and not schedule:
+                    done, backoff, joint_disk, round_grid = _polish(
+                        plant, design, requirements, round_grid, x, verdict, joint_disk,
+                        verbose)
+                    x, verdict, steps = done.x, done.verdict, done.steps
+                    gains, iterations = verdict.gains, iterations + done.iterations
+                    wc, solves = math.exp(x[4]) if with_wc else None, solves + done.solves
                 stats = SolverStats(status, iterations, time.perf_counter() - start,
-                                    len(round_grid), rounds, len(starts), solves)
+                                    len(round_grid), rounds, len(starts), solves, steps,
+                                    backoff, joint_disk)
                 return OptimizationResult(True, gains, verdict, stats, certificate_frequency=wc)
             if best_failure is None:
                 best_failure = verdict
@@ -266,6 +283,70 @@ def optimize(plant: Plant, design: DesignModel, requirements: Requirements,
                         time.perf_counter() - start, len(grid), rounds, len(starts), solves)
     return OptimizationResult(False, None, best_failure, stats,
                               diagnosis=diagnose(design, requirements, best_failure))
+
+
+def _polish(plant: Plant, design: DesignModel, requirements: Requirements, grid: np.ndarray,
+            x: np.ndarray, verdict: Verdict, joint_disk: float, verbose: bool
+            ) -> tuple[polish.Polished, float, float, np.ndarray]:
+    """:func:`polish.polish` with the plain verifier, warm on ``grid`` (the exchange grid).
+
+    First the back-off ``b``: the grid asks ``alpha (1 + b)``, ``psi (1 - b)`` and a
+    required joint disk ``R (1 + b)``. Then, if the optimiser switched on a larger joint
+    disk itself (``JOINT_DISK``, a guard of the joint's stability, no requirement), that
+    disk shrinks the same way, down to ``max(R (1 + b), JOINT_DISK_FLOOR)``; the verifier's
+    joint stability check decides. Returns the polish (steps, solves and iterations of
+    both phases), its back-off, its joint disk and its grid.
+    """
+    with_wc = requirements.certificate == "theorem3"
+    radius = required_disk_radius(math.radians(requirements.phase_margin_deg))
+    own_disk = joint_disk > requirements.joint_margin * (1 + TIGHTEN) * (1 + 1e-12)
+    state = {"grid": grid}
+
+    def solve_at(x_from: np.ndarray, backoff: float, disk: float):
+        form = formulation_for(plant, design, requirements.certificate, state["grid"].size,
+                               verbose)
+        parameters = form.parameters(state["grid"], requirements.psi_rad * (1 - backoff),
+                                     radius * (1 + backoff), disk)
+        solution, raw, iterations = _solve(form, x_from, parameters, warm=True)
+        return (solution if STATUS_MAP.get(raw) in USABLE else None), iterations
+
+    form = formulation_for(plant, design, requirements.certificate, grid.size, verbose)
+
+    def verify_candidate(z: np.ndarray) -> Verdict:
+        wc = math.exp(z[4]) if with_wc else None
+        return verify(plant, Gains(*form.scaling.to_gains(z[:4])), design, requirements,
+                      certificate_frequency=wc)
+
+    def objective(z: np.ndarray) -> float:
+        return float(form.objective_function(z))
+
+    def refine(failed: Verdict) -> bool:
+        new = violation_frequencies(failed)
+        if "design joint stable" in {c.name for c in failed.failed()}:
+            new += [w for w in [failed.data["joint_loop"].get("disk_at_rad_s")] if w]
+        grown = refined_grid(state["grid"], new)
+        if not new or grown.size > MAX_GRID:
+            return False
+        state["grid"] = grown
+        return True
+
+    def required_disk(backoff: float) -> float:
+        return requirements.joint_margin * (1 + backoff)
+
+    done = polish.polish(
+        lambda z, b: solve_at(z, b, joint_disk if own_disk else required_disk(b)),
+        verify_candidate, objective, x, verdict, TIGHTEN, refine)
+    backoff, disk = done.backoff, joint_disk if own_disk else required_disk(done.backoff)
+    least = max(required_disk(backoff), JOINT_DISK_FLOOR)
+    if own_disk and joint_disk > least:
+        disks = polish.polish(lambda z, scale: solve_at(z, backoff, joint_disk * scale),
+                              verify_candidate, objective, done.x, done.verdict, 1.0, refine,
+                              floor=least / joint_disk)
+        disk = joint_disk * disks.backoff
+        done = replace(disks, steps=done.steps + disks.steps, tried=done.tried + disks.tried,
+                       solves=done.solves + disks.solves,
+                       iterations=done.iterations + disks.iterations)
+    return done, backoff, disk, state["grid"]
 
 
 def _solve(form: formulation.Formulation, x0: np.ndarray, parameters: np.ndarray,

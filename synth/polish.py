@@ -1,0 +1,117 @@
+"""The polish: shrink the optimiser's back-off from a verified point (issue 8, item 6).
+
+The optimiser solves on a frequency grid with the disk radius ``alpha`` raised and ψ
+lowered by a relative back-off ``b`` (``optimize.TIGHTEN``, 0.2 %), so that the continuum
+still passes between grid points (THEORY.md §3, §6). That costs about ``b`` of the
+optimum. From a verified point the polish halves ``b`` step by step and re-solves warm on
+the same exchange grid. A step that fails the verifier gets up to ``EXCHANGES`` exchange
+rounds (its violation frequencies added to the grid, solved again), as in the
+optimiser's own loop; if it still fails, or IPOPT fails, the polish ends. A verified
+step is kept when the objective did not get worse (a finer grid can cost more than the
+step gains; the next step goes on from it). The result is always the best verified point seen.
+
+The pieces come in as callables, so the plain optimiser and a robust one (whose
+"verified" is a robust verdict) share it.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+import numpy as np
+
+MIN_BACKOFF = 1e-5  # the smallest relative back-off tried
+EXCHANGES = 2  # exchange rounds a failing step gets before the polish ends
+SHRINK = 0.5  # each step multiplies the back-off by this
+
+
+class Judged(Protocol):
+    """What the polish needs of a verdict: ``verified`` (plain or robust)."""
+
+    @property
+    def verified(self) -> bool: ...
+
+
+@dataclass
+class Polished:
+    """The polish's answer: the last verified point and how it got there."""
+
+    x: np.ndarray  # the decision vector of the last verified point
+    verdict: Any  # its verdict (what ``verify_candidate`` returned)
+    backoff: float  # the back-off that point was solved with (the start's, if none kept)
+    steps: int  # steps kept (each verified and no worse)
+    tried: int  # steps tried, the failing last one included
+    solves: int  # IPOPT solves
+    iterations: int  # IPOPT iterations
+    stopped: str  # why it ended: "floor" (reached), "not verified" or "solver" (a step failed)
+
+
+def polish(solve: Callable[[np.ndarray, float], tuple[np.ndarray | None, int]],
+           verify_candidate: Callable[[np.ndarray], Judged],
+           objective: Callable[[np.ndarray], float],
+           x: np.ndarray, verdict: Judged, backoff: float,
+           refine: Callable[[Judged], bool] | None = None,
+           floor: float = MIN_BACKOFF, shrink: float = SHRINK,
+           exchanges: int = EXCHANGES) -> Polished:
+    """Shrink the back-off from the verified point ``x`` while the result still verifies.
+
+    Parameters
+    ----------
+    solve
+        ``solve(x_from, b)``: the NLP with relative back-off ``b`` on α, ψ and a required
+        joint disk, warm from ``x_from``; returns (the solution, or ``None`` when IPOPT
+        gave no usable status, and the iterations it took).
+    verify_candidate
+        The verifier on a solution (the plain verdict, or a robust one); its
+        ``verified`` decides.
+    objective
+        The minimised objective at a solution (``(Ks + K1 + K2) / K1``, the inverse
+        stiffness ratio of eq. 3): a step that raises it is not kept.
+    x, verdict, backoff
+        The verified starting point, its verdict and the back-off it was solved with.
+    refine
+        ``refine(verdict)`` adds the frequencies where ``verdict`` failed to the grid the
+        next ``solve`` uses and says whether it added any (the exchange step); ``None``:
+        no exchange round in the polish.
+    floor, shrink
+        The last back-off tried, and the factor between steps (``0 < shrink < 1``; the
+        last step goes to ``floor``).
+    exchanges
+        Exchange rounds (``refine``, solve again) a step that fails the verifier gets.
+
+    Returns
+    -------
+    Polished
+        Always a verified point: ``x`` itself when no step was kept.
+    """
+    if not verdict.verified:
+        raise ValueError("the polish starts from a verified point")
+    if not 0 < shrink < 1:
+        raise ValueError(f"shrink must lie in (0, 1), got {shrink}")
+    best = Polished(x, verdict, backoff, 0, 0, 0, 0, "floor")
+    value, current, x_from = objective(x), backoff, x
+    while current > floor * (1 + 1e-9):
+        current = max(current * shrink, floor)
+        best.tried += 1
+        rounds = 0
+        while True:
+            candidate, iterations = solve(x_from, current)
+            best.solves, best.iterations = best.solves + 1, best.iterations + iterations
+            if candidate is None:
+                best.stopped = "solver"
+                return best
+            judged = verify_candidate(candidate)
+            if judged.verified or rounds == exchanges or refine is None or not refine(judged):
+                break
+            x_from, rounds = candidate, rounds + 1
+        if not judged.verified:
+            best.stopped = "not verified"
+            return best
+        x_from = candidate  # feasible on the (possibly refined) grid: the next warm start
+        candidate_value = objective(candidate)
+        if candidate_value <= value:  # else a finer grid cost more than the step gained
+            best.x, best.verdict, best.backoff, value = candidate, judged, current, candidate_value
+            best.steps += 1
+    return best
