@@ -111,6 +111,8 @@ TIGHTEN = 2e-3  # relative back-off of alpha and psi on the grid, so the continu
 JOINT_DISK = 0.1  # radius kept around -1 by the joint loop L3 once the joint went unstable
 # (unless a larger one is required)
 JOINT_DISK_FLOOR = 1e-3  # the smallest such disk the polish tries
+JOINT_DISK_SHRINK = 0.5  # the polish's factor between such disks (L3 may cross -1 between
+# grid points once the disk is gone: smaller steps than the back-off's, each verified)
 MAX_GRID = 400  # frequencies at most, after exchange rounds
 SPREAD = (0.9, 0.96, 0.99, 1.0, 1.01, 1.04, 1.1)  # points added around each violation
 MAX_CANDIDATES = 3  # distinct local optima taken through the exchange method
@@ -293,9 +295,10 @@ def _polish(plant: Plant, design: DesignModel, requirements: Requirements, grid:
     First the back-off ``b``: the grid asks ``alpha (1 + b)``, ``psi (1 - b)`` and a
     required joint disk ``R (1 + b)``. Then, if the optimiser switched on a larger joint
     disk itself (``JOINT_DISK``, a guard of the joint's stability, no requirement), that
-    disk shrinks the same way, down to ``max(R (1 + b), JOINT_DISK_FLOOR)``; the verifier's
-    joint stability check decides. Returns the polish (steps, solves and iterations of
-    both phases), its back-off, its joint disk and its grid.
+    disk shrinks by ``JOINT_DISK_SHRINK`` a step, down to ``max(R (1 + b),
+    JOINT_DISK_FLOOR)``; the verifier's joint stability check decides. Returns the polish
+    (steps, solves and iterations of both phases), its back-off, its joint disk and its
+    grid.
     """
     with_wc = requirements.certificate == "theorem3"
     radius = required_disk_radius(math.radians(requirements.phase_margin_deg))
@@ -341,7 +344,7 @@ def _polish(plant: Plant, design: DesignModel, requirements: Requirements, grid:
     if own_disk and joint_disk > least:
         disks = polish.polish(lambda z, scale: solve_at(z, backoff, joint_disk * scale),
                               verify_candidate, objective, done.x, done.verdict, 1.0, refine,
-                              floor=least / joint_disk)
+                              floor=least / joint_disk, shrink=JOINT_DISK_SHRINK)
         disk = joint_disk * disks.backoff
         done = replace(disks, steps=done.steps + disks.steps, tried=done.tried + disks.tried,
                        solves=done.solves + disks.solves,

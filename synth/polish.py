@@ -3,12 +3,13 @@
 The optimiser solves on a frequency grid with the disk radius ``alpha`` raised and ψ
 lowered by a relative back-off ``b`` (``optimize.TIGHTEN``, 0.2 %), so that the continuum
 still passes between grid points (THEORY.md §3, §6). That costs about ``b`` of the
-optimum. From a verified point the polish halves ``b`` step by step and re-solves warm on
-the same exchange grid. A step that fails the verifier gets up to ``EXCHANGES`` exchange
-rounds (its violation frequencies added to the grid, solved again), as in the
-optimiser's own loop; if it still fails, or IPOPT fails, the polish ends. A verified
-step is kept when the objective did not get worse (a finer grid can cost more than the
-step gains; the next step goes on from it). The result is always the best verified point seen.
+optimum. From a verified point the polish shrinks ``b`` step by step (a decade a step,
+the last step to ``MIN_BACKOFF``) and re-solves warm on the same exchange grid. A step
+that fails the verifier gets up to ``EXCHANGES`` exchange rounds (its violation
+frequencies added to the grid, solved again), as in the optimiser's own loop; if it
+still fails, or IPOPT fails, the polish ends. A verified step is kept when the
+objective did not get worse (a finer grid can cost more than the step gains; the next
+step goes on from it). The result is always the best verified point seen.
 
 The pieces come in as callables, so the plain optimiser and a robust one (whose
 "verified" is a robust verdict) share it.
@@ -24,7 +25,7 @@ import numpy as np
 
 MIN_BACKOFF = 1e-5  # the smallest relative back-off tried
 EXCHANGES = 2  # exchange rounds a failing step gets before the polish ends
-SHRINK = 0.5  # each step multiplies the back-off by this
+SHRINK = 0.1  # each step multiplies the back-off by this
 
 
 class Judged(Protocol):

@@ -83,7 +83,7 @@ def test_a_step_that_fails_verification_is_not_kept():
     assert verify(PLANT, done.verdict.gains, design, requirements).verified
     # the rejected point was stiffer: it was refused for failing, not for its objective
     assert float(form.objective_function(failed[0][0])) < float(form.objective_function(done.x))
-    assert done.steps == done.tried - 1 and done.backoff == TIGHTEN * 0.5 ** done.steps
+    assert done.steps == done.tried - 1 and MIN_BACKOFF <= done.backoff <= TIGHTEN
 
 
 def _toy(passes, gain=lambda b: b, refinable=()):
@@ -110,11 +110,12 @@ def _toy(passes, gain=lambda b: b, refinable=()):
 def test_toy_polish_stops_at_the_first_failing_step():
     solve, verify_candidate, objective, refine = _toy(lambda b, _: b >= 3e-4)
     start = SimpleNamespace(verified=True)
-    done = polish(solve, verify_candidate, objective, np.array([2e-3]), start, 2e-3, refine)
+    done = polish(solve, verify_candidate, objective, np.array([2e-3]), start, 2e-3, refine,
+                  shrink=0.5)
     assert done.backoff == 5e-4 and done.steps == 2 and done.tried == 3  # 1e-3, 5e-4 kept
     assert done.stopped == "not verified" and done.x[0] == 5e-4
     down = polish(solve, verify_candidate, objective, np.array([2e-3]), start, 2e-3,
-                  floor=4e-4)
+                  floor=4e-4, shrink=0.5)
     assert down.backoff == 4e-4 and down.stopped == "floor"  # the last step lands on floor
 
 
@@ -125,7 +126,7 @@ def test_toy_polish_exchange_round_rescues_a_step_and_worse_steps_are_skipped():
         gain=lambda b: 1.0 if b == 1.25e-4 else -1.0 / b, refinable=(2.5e-4,))
     start = SimpleNamespace(verified=True)
     done = polish(solve, verify_candidate, objective, np.array([2e-3]), start, 2e-3, refine,
-                  floor=6.25e-5)
+                  floor=6.25e-5, shrink=0.5)
     assert done.stopped == "floor" and done.backoff == 6.25e-5
     assert done.steps == 4 and done.tried == 5 and done.solves == 6
 
