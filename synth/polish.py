@@ -106,7 +106,8 @@ def polish(solve: Callable[[np.ndarray, float], tuple[np.ndarray | None, int]],
             judged = verify_candidate(candidate)
             if judged.verified or rounds == exchanges or refine is None or not refine(judged):
                 break
-            x_from, rounds = candidate, rounds + 1
+            rounds += 1  # again from the last verified point (a failed candidate may be
+            # on the wrong side of a stability boundary that no grid point sees)
         if not judged.verified:
             best.stopped = "not verified"
             return best
