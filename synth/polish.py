@@ -6,7 +6,8 @@ still passes between grid points (THEORY.md §3, §6). That costs about ``b`` of
 optimum. From a verified point the polish shrinks ``b`` step by step (a decade a step,
 the last step to ``MIN_BACKOFF``) and re-solves warm on the same exchange grid. A step
 that fails the verifier gets up to ``EXCHANGES`` exchange rounds (its violation
-frequencies added to the grid, solved again), as in the optimiser's own loop; if it
+frequencies added to the grid, solved again from the last verified point), as in the
+optimiser's own loop; if it
 still fails, or IPOPT fails, the polish ends. A verified step is kept when the
 objective did not get worse (a finer grid can cost more than the step gains; the next
 step goes on from it). The result is always the best verified point seen.
