@@ -36,7 +36,10 @@ def schedule(plant: Plant, design: DesignModel, requirements: Requirements,
     stiffness are reported unreachable without a solve."""
     from .optimize import optimize
 
-    best = optimize(plant, design, requirements)
+    # unpolished: the per-target solves start from these gains, and from the polished
+    # optimum (on its constraints, 0.001 % back-off) the 1 ms schedule's softest target
+    # lost the joint's stability (test_schedule_reaches_each_target_with_a_verified_margin)
+    best = optimize(plant, design, requirements, polished=False)
     if not best.success:
         return best.to_dict(), []
     k_max = best.verdict.to_dict()["stiffness_nm_per_rad"]
