@@ -14,9 +14,9 @@ import tempfile
 import time
 from pathlib import Path
 
-from synth.contact import contact_map
-from synth.problem import load_problem
-from synth.simulate import Scenario, simulate
+from synth.analysis.contact import contact_map
+from synth.core.problem import load_problem
+from synth.outputs.simulate import Scenario, simulate
 
 
 def _median(call, repeats: int) -> tuple[float, float]:

@@ -17,12 +17,12 @@ import time
 import cvxpy as cp
 import numpy as np
 
-from synth import formulation
-from synth.margins import required_disk_radius
-from synth.model import DesignModel, Gains, stiffness_ratio
-from synth.optimize import TIGHTEN, optimize, starting_points
-from synth.problem import Requirements, load_problem
-from synth.verify import verify
+from synth.analysis.margins import required_disk_radius
+from synth.analysis.verify import verify
+from synth.core.model import DesignModel, Gains, stiffness_ratio
+from synth.core.problem import Requirements, load_problem
+from synth.synthesis import formulation
+from synth.synthesis.optimize import TIGHTEN, optimize, starting_points
 
 
 def cone_value_and_gradient(form, grid, gains, psi):

@@ -12,11 +12,11 @@ milliseconds per call; measured 20-50x on every figure here).
 
 import time
 
-from synth.digital import sampled_design, verify_digital
-from synth.model import DesignModel, Gains
-from synth.optimize import optimize
-from synth.problem import Requirements, load_problem
-from synth.verify import verify
+from synth.analysis.digital import sampled_design, verify_digital
+from synth.analysis.verify import verify
+from synth.core.model import DesignModel, Gains
+from synth.core.problem import Requirements, load_problem
+from synth.synthesis.optimize import optimize
 
 HEADLINE = Gains(57901.93161500674, 236.64813205372292, -36653.03538768733,
                  -172.64301900392195)

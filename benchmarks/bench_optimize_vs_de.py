@@ -32,13 +32,13 @@ import casadi as ca
 import numpy as np
 from scipy.optimize import NonlinearConstraint, differential_evolution
 
-from synth import formulation
-from synth.delay import nyquist_rhp_count
-from synth.margins import required_disk_radius
-from synth.model import DesignModel, Gains, characteristic_quasipolynomials
-from synth.optimize import TIGHTEN, optimize, refined_grid, violation_frequencies
-from synth.problem import Requirements, load_problem
-from synth.verify import verify
+from synth.analysis.delay import nyquist_rhp_count
+from synth.analysis.margins import required_disk_radius
+from synth.analysis.verify import verify
+from synth.core.model import DesignModel, Gains, characteristic_quasipolynomials
+from synth.core.problem import Requirements, load_problem
+from synth.synthesis import formulation
+from synth.synthesis.optimize import TIGHTEN, optimize, refined_grid, violation_frequencies
 
 CASES = [
     ("0.1 ms, psi 0.3", DesignModel(1e-4), Requirements(0.3, 30.0, "design")),

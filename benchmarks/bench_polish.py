@@ -27,11 +27,11 @@ from unittest import mock
 import bench_optimize_vs_de as de_bench
 import numpy as np
 
-from synth import optimize as optimize_module
-from synth.model import Gains
-from synth.optimize import optimize, pole_placement_gains
-from synth.polish import MIN_BACKOFF
-from synth.problem import load_problem
+from synth.core.model import Gains
+from synth.core.problem import load_problem
+from synth.synthesis import optimize as optimize_module
+from synth.synthesis.optimize import optimize, pole_placement_gains
+from synth.synthesis.polish import MIN_BACKOFF
 
 
 def timed(plant, design, requirements, polished: bool):

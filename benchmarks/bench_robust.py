@@ -4,7 +4,7 @@ against the number of uncertain parameters (issue 8), measured side by side in o
 1. Valkyrie at 1 ms, ψ 0.3, PM 30 deg, box Jj 0.15-0.6 kg m^2, Ks ±10 %, delay
    0.5-1.2 ms:
 
-   - ``synth optimize --uncertain`` (:func:`synth.robust_optimize.optimize_robust`):
+   - ``synth optimize --uncertain`` (:func:`synth.synthesis.robust_optimize.optimize_robust`):
      nominal + vertices, frequency and scenario exchange, success only when the robust
      verifier verifies;
    - the scripted alternative: the same multi-scenario NLP and frequency exchange on a
@@ -13,7 +13,7 @@ against the number of uncertain parameters (issue 8), measured side by side in o
      verifier, and for comparison the robust verifier's verdict on its gains (not timed
      with it: the script has no such step).
 
-2. :func:`synth.robust.verify_robust` wall time for 1, 2, 4 and 6 uncertain parameters
+2. :func:`synth.analysis.robust.verify_robust` wall time for 1, 2, 4 and 6 uncertain parameters
    (design model 1 ms and a 200 Hz derivative filter, so that the filter cutoff can be
    uncertain; the gains: the issue's plain PD pair K1 20000, B1 100, K2 = B2 = 0). With
    the filter the PD pair misses the 30 deg margins at some corners of the larger boxes;
@@ -30,11 +30,11 @@ import time
 
 import numpy as np
 
-from synth.model import DesignModel, Gains, stiffness_ratio
-from synth.problem import Requirements, load_problem
-from synth.robust_optimize import ScenarioSynthesis, optimize_robust
-from synth.uncertainty import box_from_arguments
-from synth.verify import verify
+from synth.analysis.verify import verify
+from synth.core.model import DesignModel, Gains, stiffness_ratio
+from synth.core.problem import Requirements, load_problem
+from synth.core.uncertainty import box_from_arguments
+from synth.synthesis.robust_optimize import ScenarioSynthesis, optimize_robust
 
 BOX = ["Jj=0.15:0.6", "Ks=±10%", "delay=0.5ms:1.2ms"]
 VERIFY_BOXES = {1: ["Jj=±20%"], 2: ["Jj=±20%", "Ks=±10%"],
@@ -62,7 +62,7 @@ def random_check(plant, gains, design, requirements, box, samples: int, seed: in
 
 
 def compare_synthesis(samples: int) -> None:
-    from synth.robust import verify_robust
+    from synth.analysis.robust import verify_robust
 
     problem = load_problem()
     plant, design, requirements = problem.plant, DesignModel(1e-3), Requirements(0.3, 30.0)
@@ -103,7 +103,7 @@ def compare_synthesis(samples: int) -> None:
 
 
 def verification_times() -> None:
-    from synth.robust import verify_robust
+    from synth.analysis.robust import verify_robust
 
     problem = load_problem()
     design = DesignModel(1e-3, 2 * math.pi * 200)

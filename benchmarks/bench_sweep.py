@@ -8,9 +8,9 @@ import time
 
 import numpy as np
 
-from synth.model import DesignModel
-from synth.problem import Requirements, load_problem
-from synth.sweep import sweep
+from synth.core.model import DesignModel
+from synth.core.problem import Requirements, load_problem
+from synth.synthesis.sweep import sweep
 
 
 def main() -> None:

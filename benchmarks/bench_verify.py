@@ -7,9 +7,9 @@ Run: python benchmarks/bench_verify.py
 import statistics
 import time
 
-from synth.parameter_margins import of_verdict
-from synth.problem import load_problem
-from synth.verify import verify
+from synth.analysis.parameter_margins import of_verdict
+from synth.analysis.verify import verify
+from synth.core.problem import load_problem
 
 
 def main(repeats: int = 20) -> None:

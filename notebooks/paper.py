@@ -26,11 +26,11 @@ from pathlib import Path
 
 import numpy as np
 
-from synth import theory
-from synth.model import DesignModel, actuator_admittance, stiffness, stiffness_ratio
-from synth.problem import Requirements, load_problem
-from synth.relaxed_phase import nominal_psi_required
-from synth.verify import verify
+from synth.analysis import theory
+from synth.analysis.relaxed_phase import nominal_psi_required
+from synth.analysis.verify import verify
+from synth.core.model import DesignModel, actuator_admittance, stiffness, stiffness_ratio
+from synth.core.problem import Requirements, load_problem
 
 problem = load_problem()
 plant, gains = problem.plant, problem.gains
@@ -73,7 +73,7 @@ print("verified:", verdict.verified)
 # %%
 from IPython.display import Image, display
 
-from synth import plots
+from synth.outputs import plots
 
 figure = Path(tempfile.mkdtemp()) / "bode.png"
 data = plots.bode_plot(plant, gains, problem.design, 0.3, str(figure))
@@ -83,7 +83,7 @@ display(Image(filename=str(figure)))
 # ## The ψ-frontier at 1 ms delay: verified optimum stiffness against ψ
 
 # %%
-from synth.sweep import sweep
+from synth.synthesis.sweep import sweep
 
 psi_values = [0.1, 0.2, 0.3, 0.45]
 points = sweep(plant, DesignModel(1e-3), Requirements(0.3, 30.0, "design"), "psi", psi_values)
@@ -117,9 +117,9 @@ for point in points:
 # (THEORY.md §11) gives the exact crossings; `synth verify` prints this table every time.
 
 # %%
-from synth.optimize import optimize
-from synth.parameter_margins import of_verdict
-from synth.report import format_parameter_margins
+from synth.analysis.parameter_margins import of_verdict
+from synth.outputs.report import format_parameter_margins
+from synth.synthesis.optimize import optimize
 
 headline = optimize(plant, DesignModel(1e-3), Requirements(0.3, 30.0, "design"))
 margins = of_verdict(headline.verdict)
@@ -132,8 +132,8 @@ print(format_parameter_margins(margins))
 # over a box the robust verifier certifies stability and searches the worst margins:
 
 # %%
-from synth.robust import verify_robust
-from synth.uncertainty import box_from_arguments
+from synth.analysis.robust import verify_robust
+from synth.core.uncertainty import box_from_arguments
 
 damped = optimize(plant, DesignModel(1e-3), Requirements(0.3, 30.0, "design", 0.1))
 box = box_from_arguments(["Jj=0.232:0.435"], plant, DesignModel(1e-3))
@@ -151,8 +151,8 @@ for line in robust.failures():
 # `k = K1 Ks / (Ks + K1 + K2)` should lie on the load torque, as in the paper's Fig. 4.
 
 # %%
-from synth.contact_plots import contact_map_plot, simulation_plot
-from synth.simulate import Hardware, Scenario, simulate, summarise
+from synth.outputs.contact_plots import contact_map_plot, simulation_plot
+from synth.outputs.simulate import Hardware, Scenario, simulate, summarise
 
 weight = Scenario("weight", duration_s=2.0, step_s=1e-4, load_torque_nm=20.0, on_s=0.3,
                   off_s=1.5, ramp_s=0.05)
@@ -174,8 +174,8 @@ print(f"rendered stiffness {summary['rendered_stiffness_nm_per_rad']:.1f} Nm/rad
 # ψ-restricted-phase near ω = 0, so Proposition 4 says nothing about it: the map does.
 
 # %%
-from synth.contact import contact_map
-from synth.model import Gains
+from synth.analysis.contact import contact_map
+from synth.core.model import Gains
 
 optimum = Gains(57901.93161500674, 236.64813205372292, -36653.03538768733,
                 -172.64301900392195)
@@ -204,11 +204,11 @@ for label, (design_gains, design) in maps.items():
 # The paper attributes a small ≈15 Hz oscillation in Fig. 4 to Coulomb friction. Below:
 # the Table I joint holding the weight, with motor Coulomb friction from 0 to 4 Nm; the
 # oscillation over the last quarter of the hold, and the describing-function prediction
-# (`synth.friction`: a limit cycle where `jω θm/τf` is real and negative, amplitude
+# (`synth.analysis.friction`: a limit cycle where `jω θm/τf` is real and negative, amplitude
 # proportional to the friction level).
 
 # %%
-from synth.friction import coulomb_limit_cycles
+from synth.analysis.friction import coulomb_limit_cycles
 
 (cycle,) = coulomb_limit_cycles(plant, gains, problem.design)
 print(f"describing function: {cycle.frequency_hz:.2f} Hz, joint amplitude "
@@ -245,8 +245,8 @@ print(f"amplitude per Nm of friction (fit): {slope[0]:.3g} rad/Nm, offset {slope
 # in `z` (`synth verify --sample-rate`): Schur–Cohn stability and the unit-circle disk margins.
 
 # %%
-from synth.digital import sampled_design, verify_digital
-from synth.model import Gains
+from synth.analysis.digital import sampled_design, verify_digital
+from synth.core.model import Gains
 
 headline = Gains(57901.93161500674, 236.64813205372292, -36653.03538768733,
                  -172.64301900392195)
@@ -265,7 +265,7 @@ for rate_hz in (1000, 2000, 4000):
 # Jj ±20 %, Ks ±5 %, delay 0.8–1.2 ms.
 
 # %%
-from synth.robust_optimize import optimize_robust
+from synth.synthesis.robust_optimize import optimize_robust
 
 delay_1ms = DesignModel(1e-3)
 box = box_from_arguments(["Jj=±20%", "Ks=±5%", "delay=0.8ms:1.2ms"], plant, delay_1ms)
@@ -281,8 +281,8 @@ print("gains:", {k: round(float(v), 1) for k, v in robust.gains.as_dict().items(
 # (`synth sweep uncertainty --param Jj --from 0 --to 50%`); a wider box never raises it.
 
 # %%
-from synth.robust_sweep import sweep_uncertainty
-from synth.uncertainty import UncertaintyBox
+from synth.core.uncertainty import UncertaintyBox
+from synth.synthesis.robust_sweep import sweep_uncertainty
 
 nothing_else = UncertaintyBox.empty(plant, delay_1ms)  # only Jj uncertain
 price = sweep_uncertainty(plant, delay_1ms, Requirements(0.3, 30.0), nothing_else, "Jj",

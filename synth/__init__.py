@@ -1,12 +1,12 @@
 """synth: verified full-state-feedback gains for series elastic actuators.
 
 Pipeline: problem file -> Plant + Requirements -> formulation -> solve -> verify ->
-result. The verifier (:func:`synth.verify`) never imports the optimiser.
+result. The verifier (:func:`synth.analysis.verify`) never imports the optimiser.
 """
 
-from .errors import InputError, SolverError, SynthError
-from .model import DesignModel, Gains, Plant
-from .problem import Problem, Requirements, load_problem
+from .core.errors import InputError, SolverError, SynthError
+from .core.model import DesignModel, Gains, Plant
+from .core.problem import Problem, Requirements, load_problem
 
 __version__ = "0.1.0"
 
@@ -15,7 +15,7 @@ __all__ = ["DesignModel", "Gains", "InputError", "Plant", "Problem", "Requiremen
 
 
 def verify(*args, **kwargs):
-    """Verify a gain set; see :func:`synth.verify.verify`."""
-    from .verify import verify as _verify
+    """Verify a gain set; see :func:`synth.analysis.verify.verify`."""
+    from .analysis.verify import verify as _verify
 
     return _verify(*args, **kwargs)

@@ -14,7 +14,7 @@ import math
 import os
 import sys
 
-from .errors import InputError, SynthError
+from .core.errors import InputError, SynthError
 
 VERIFY_TIME_LIMIT_S = 8.0  # default --time-limit of synth verify: answers within 10 s
 ROBUST_TIME_LIMIT_S = 120.0  # the same with --uncertain (robust verification searches a box)
@@ -29,7 +29,7 @@ class _Parser(argparse.ArgumentParser):
 
 
 def _parse_gains(text: str, base):
-    from .model import Gains
+    from .core.model import Gains
 
     values = dict(base.as_dict()) if base is not None else {}
     for item in text.split(","):
@@ -55,9 +55,9 @@ def _parse_gains(text: str, base):
 
 def resolve(args):
     """Problem file plus command-line overrides: (problem, design, requirements)."""
-    from .model import DesignModel
-    from .problem import Requirements, load_problem
-    from .units import parse_angle, parse_frequency, parse_time
+    from .core.model import DesignModel
+    from .core.problem import Requirements, load_problem
+    from .core.units import parse_angle, parse_frequency, parse_time
 
     problem = load_problem(args.problem)
     design = problem.design
@@ -72,7 +72,7 @@ def resolve(args):
     if getattr(args, "efficiency", None) is not None:
         if args.psi is not None:
             raise InputError("give --psi or --efficiency, not both")
-        from .theory import psi_from_efficiency
+        from .analysis.theory import psi_from_efficiency
 
         try:
             psi = psi_from_efficiency(float(args.efficiency))
@@ -91,7 +91,7 @@ def resolve(args):
 def resolve_box(args, problem, design):
     """The uncertainty box: the problem file's ``[uncertainty]`` plus ``--uncertain`` items,
     around the nominal values in force (after ``--delay`` and ``--filter``)."""
-    from .uncertainty import UncertaintyBox, box_from_arguments, box_from_table, nominal_values
+    from .core.uncertainty import UncertaintyBox, box_from_arguments, box_from_table, nominal_values
 
     base = None
     if problem.uncertainty_table is not None:  # percentages around the values in force
@@ -103,7 +103,7 @@ def resolve_box(args, problem, design):
 
 
 def _parse_joint_margin(text: str, flag: str) -> float:
-    from .problem import Requirements
+    from .core.problem import Requirements
 
     try:
         value = float(text)
@@ -115,8 +115,8 @@ def _parse_joint_margin(text: str, flag: str) -> float:
 
 def resolve_sampled(args, problem, design):
     """The digital controller (``--sample-rate`` etc. over ``[design]``), or None."""
-    from .digital import sampled_design
-    from .units import parse_rate_hz
+    from .analysis.digital import sampled_design
+    from .core.units import parse_rate_hz
 
     stored = problem.digital or {}
     rate = stored.get("sample_rate_hz")
@@ -188,7 +188,7 @@ def _time_limit_s(args) -> float | None:
         return None
     if text.strip().lower() in ("none", "off", "inf"):
         return None
-    from .units import parse_time
+    from .core.units import parse_time
 
     seconds = parse_time(text, "--time-limit")
     if not seconds > 0:
@@ -197,14 +197,14 @@ def _time_limit_s(args) -> float | None:
 
 
 def _print_json(data: dict) -> None:
-    from .verify import json_safe
+    from .analysis.verify import json_safe
 
     print(json.dumps(json_safe(data), indent=2, allow_nan=False))
 
 
 def cmd_verify(args) -> int:
-    from .report import format_verdict
-    from .verify import verify
+    from .analysis.verify import verify
+    from .outputs.report import format_verdict
 
     problem, design, requirements = resolve(args)
     if args.gains is None and problem.gains is None:
@@ -217,18 +217,18 @@ def cmd_verify(args) -> int:
 
     verdict = verify(problem.plant, gains, design, requirements,
                      environment=environment_from(args, problem))
-    from .parameter_margins import MARGIN_NAMES, of_verdict
-    from .report import format_parameter_margins, format_robust
+    from .analysis.parameter_margins import MARGIN_NAMES, of_verdict
+    from .outputs.report import format_parameter_margins, format_robust
 
     margins = of_verdict(verdict, search=MARGIN_NAMES if args.search_margins else ())
     robust = digital = None
     if box:
-        from .robust import verify_robust
+        from .analysis.robust import verify_robust
 
         robust = verify_robust(problem.plant, gains, design, requirements, box,
                                environment=environment_from(args, problem))
     if sampled is not None:
-        from .digital import verify_digital
+        from .analysis.digital import verify_digital
 
         digital = verify_digital(problem.plant, gains, sampled, requirements)
     if args.json:
@@ -239,7 +239,7 @@ def cmd_verify(args) -> int:
     else:
         print(format_verdict(verdict, f"synth verify: {problem.source}"))
         if digital is not None:
-            from .report import format_digital
+            from .outputs.report import format_digital
 
             print("\n" + format_digital(verdict, digital))
         print()
@@ -254,12 +254,12 @@ def cmd_verify(args) -> int:
 def cmd_optimize(args) -> int:
     problem, design, requirements = resolve(args)
     if args.out:
-        from .files import check_writable
+        from .outputs.files import check_writable
 
         if not args.out.endswith(".json"):
             raise InputError(f"--out {args.out}: result files are JSON; use a .json name")
         check_writable(args.out, args.force)
-    from .report import format_verdict
+    from .outputs.report import format_verdict
 
     sampled = resolve_sampled(args, problem, design)
     box = resolve_box(args, problem, design)
@@ -267,19 +267,19 @@ def cmd_optimize(args) -> int:
         raise InputError("--uncertain with --sample-rate: robust synthesis of a digital "
                          "controller is not supported yet; design for one or the other")
     if box:
-        from .robust_optimize import optimize_robust
+        from .synthesis.robust_optimize import optimize_robust
 
         result = optimize_robust(problem.plant, design, requirements, box, verbose=args.verbose)
     else:
-        from .optimize import optimize
+        from .synthesis.optimize import optimize
 
         result = optimize(problem.plant, design, requirements, verbose=args.verbose,
                           sampled=sampled)
     data = {"problem": problem.name, "problem_sha256": _sha256(problem.text),
             **result.to_dict()}
     if args.out and result.verdict is not None:
-        from .files import json_text, write_atomic
-        from .verify import json_safe
+        from .analysis.verify import json_safe
+        from .outputs.files import json_text, write_atomic
 
         # wall times stay out of the file: the same inputs give the same bytes
         stored = {k: v for k, v in data.items() if k != "verify_seconds"}
@@ -300,13 +300,13 @@ def cmd_optimize(args) -> int:
         if result.certificate_frequency is not None:
             print(f"Theorem 3 certificate frequency wc = {result.certificate_frequency:.6g} rad/s")
         if box:
-            from .report import format_robust
+            from .outputs.report import format_robust
 
             print(format_robust(result.robust))
             print(f"robust synthesis: {result.robust.status} over {box.describe()}; "
                   f"{s.scenarios} scenarios, {s.scenario_rounds} scenario rounds")
     elif box and result.robust is not None:  # which parameter corner breaks what
-        from .report import format_robust
+        from .outputs.report import format_robust
 
         print(format_robust(result.robust))
     if not result.success:
@@ -317,7 +317,7 @@ def cmd_optimize(args) -> int:
 
 def polish_line(stats) -> str:
     """The polish's part of ``synth optimize``'s solver report (module polish)."""
-    from .optimize import TIGHTEN
+    from .synthesis.optimize import TIGHTEN
 
     line = (f"polish: back-off of alpha and psi on the grid {100 * TIGHTEN:g} % -> "
             f"{100 * stats.backoff:.2g} % ({stats.polish_steps} steps kept)")
@@ -335,7 +335,7 @@ def _sha256(text: str) -> str:
 def _check_out(path: str | None, force: bool, suffixes: tuple[str, ...], what: str) -> None:
     if path is None:
         return
-    from .files import check_writable
+    from .outputs.files import check_writable
 
     if not path.endswith(suffixes):
         raise InputError(f"{what} {path}: use a name ending in {' or '.join(suffixes)}")
@@ -345,9 +345,9 @@ def _check_out(path: str | None, force: bool, suffixes: tuple[str, ...], what: s
 def cmd_sweep(args) -> int:
     import os
 
-    from .budget import BudgetExceeded
-    from .sweep import UNITS, chains_for, sweep, to_rows
-    from .units import parse_angle, parse_frequency, parse_rate_hz, parse_time
+    from .core.budget import BudgetExceeded
+    from .core.units import parse_angle, parse_frequency, parse_rate_hz, parse_time
+    from .synthesis.sweep import UNITS, chains_for, sweep, to_rows
 
     problem, design, requirements = resolve(args)
     parameter = args.parameter.replace("-", "_")
@@ -362,7 +362,7 @@ def cmd_sweep(args) -> int:
              "joint_margin": _parse_joint_margin, "sample_rate": parse_rate_hz}[parameter]
     sampled = resolve_sampled(args, problem, design) if parameter != "sample_rate" else None
     if parameter == "sample_rate":
-        from .digital import sampled_design
+        from .analysis.digital import sampled_design
 
         if args.sample_rate is not None:
             raise InputError("sweep sample-rate: give the rates with --from/--to, not "
@@ -414,7 +414,7 @@ def cmd_sweep(args) -> int:
                            complete=True)
         checkpoint.remove()
     if args.plot:
-        from .plots import sweep_plot
+        from .outputs.plots import sweep_plot
 
         sweep_plot(parameter, points, problem, design, requirements, args.plot, args.force)
     if args.json:
@@ -446,7 +446,7 @@ def _sweep_checkpoint(args, problem, design, requirements, parameter, values, ch
         return None
     from pathlib import Path
 
-    from .checkpoint import SweepCheckpoint, checkpoint_path
+    from .synthesis.checkpoint import SweepCheckpoint, checkpoint_path
 
     identity = {"problem_sha256": _sha256(problem.text), "parameter": parameter,
                 "values": values, "plant": problem.plant.__dict__,
@@ -468,9 +468,9 @@ def _sweep_checkpoint(args, problem, design, requirements, parameter, values, ch
 def _write_sweep_table(path: str, problem, parameter: str, values: list[float],
                        results: list[dict], complete: bool) -> None:
     """The sweep's ``--out`` file (.json or .csv) with the given points, atomically."""
-    from .files import json_text, write_atomic
-    from .sweep import UNITS, SweepPoint, to_rows
-    from .verify import json_safe
+    from .analysis.verify import json_safe
+    from .outputs.files import json_text, write_atomic
+    from .synthesis.sweep import UNITS, SweepPoint, to_rows
 
     points = [SweepPoint(v, r) for v, r in zip(values, results, strict=True)]
     if path.endswith(".json"):
@@ -506,7 +506,7 @@ def _parse_halfwidth(text: str, flag: str) -> float:
 
 def _sweep_uncertainty(args, problem, design, requirements) -> int:
     """``synth sweep uncertainty --param NAME --from P% --to P%``: the price of robustness."""
-    from .uncertainty import PARAMETERS, UNITS, canonical_name
+    from .core.uncertainty import PARAMETERS, UNITS, canonical_name
 
     if args.param is None:
         raise InputError(f"synth sweep uncertainty: give --param, one of {', '.join(PARAMETERS)}")
@@ -527,9 +527,9 @@ def _sweep_uncertainty(args, problem, design, requirements) -> int:
     _check_out(args.plot, args.force, (".png", ".svg", ".pdf"), "--plot")
     import numpy as np
 
-    from .files import json_text, write_atomic
-    from .robust_sweep import sweep_uncertainty, to_rows
-    from .verify import json_safe
+    from .analysis.verify import json_safe
+    from .outputs.files import json_text, write_atomic
+    from .synthesis.robust_sweep import sweep_uncertainty, to_rows
 
     widths = np.linspace(low, high, args.steps)
     points = sweep_uncertainty(problem.plant, design, requirements, box, name, widths,
@@ -553,7 +553,7 @@ def _sweep_uncertainty(args, problem, design, requirements) -> int:
         writer.writerows(rows)
         write_atomic(args.out, buffer.getvalue(), args.force)
     if args.plot:
-        from .plots import sweep_plot
+        from .outputs.plots import sweep_plot
 
         sweep_plot("uncertainty", points, problem, design, requirements, args.plot, args.force,
                    swept=name)
@@ -576,8 +576,8 @@ def _sweep_uncertainty(args, problem, design, requirements) -> int:
 
 
 def cmd_export(args) -> int:
-    from .export import render, table_from_result
-    from .files import write_atomic
+    from .outputs.export import render, table_from_result
+    from .outputs.files import write_atomic
 
     _check_out(args.out, args.force, ("",), "--out")
     try:
@@ -590,13 +590,13 @@ def cmd_export(args) -> int:
     if not isinstance(data, dict):
         raise InputError(f"{args.result}: not a synth result file")
     metadata, rows = table_from_result(data, args.result)
-    from .firmware import verified_controllers
+    from .outputs.firmware import verified_controllers
 
     results = [r for r in (data["points"] if "points" in data else [data]) if r.get("gains")]
     sampled_for = None
     if args.sample_rate is not None:
-        from .model import DesignModel
-        from .units import parse_time
+        from .core.model import DesignModel
+        from .core.units import parse_time
 
         transport = None if args.delay is None else parse_time(args.delay, "--delay")
 
@@ -618,7 +618,7 @@ def cmd_schedule(args) -> int:
 
     import numpy as np
 
-    from .schedule import schedule
+    from .synthesis.schedule import schedule
 
     problem, design, requirements = resolve(args)
     low, sep, high = args.stiffness.partition(":")
@@ -643,8 +643,8 @@ def cmd_schedule(args) -> int:
     points = [{"target_stiffness_nm_per_rad": t, **r} for t, r in zip(targets, results,
                                                                         strict=True)]
     if args.out:
-        from .files import json_text, write_atomic
-        from .verify import json_safe
+        from .analysis.verify import json_safe
+        from .outputs.files import json_text, write_atomic
 
         document = {"problem": problem.name, "problem_sha256": _sha256(problem.text),
                     "parameter": "stiffness", "unit": "Nm/rad",
@@ -675,12 +675,12 @@ def cmd_plot(args) -> int:
         raise InputError(f"{problem.source}: has no [gains]; give --gains")
     gains = problem.gains if args.gains is None else _parse_gains(args.gains, problem.gains)
     _check_out(args.out, args.force, (".png", ".svg", ".pdf"), "--out")
-    from . import plots
+    from .outputs import plots
 
     if args.kind == "bode":
         plots.bode_plot(problem.plant, gains, design, requirements.psi_rad, args.out, args.force)
     else:
-        from .margins import required_disk_radius
+        from .analysis.margins import required_disk_radius
 
         alpha = required_disk_radius(math.radians(requirements.phase_margin_deg))
         plots.nyquist_plot(problem.plant, gains, design, alpha, args.out, args.force)
@@ -773,7 +773,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from .budget import BudgetExceeded, time_limit
+    from .core.budget import BudgetExceeded, time_limit
 
     try:
         args = build_parser().parse_args(argv)

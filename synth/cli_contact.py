@@ -6,7 +6,7 @@ import math
 import re
 import sys
 
-from .errors import InputError
+from .core.errors import InputError
 
 _NUMBER = re.compile(r"^\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*(.*?)\s*$")
 
@@ -36,7 +36,7 @@ def _with_unit(text: str, what: str, table: dict[str, float], shown: str) -> flo
 
 
 def _range(text: str, kind: str, what: str) -> tuple[float, float]:
-    from .contact import parse_quantity
+    from .analysis.contact import parse_quantity
 
     low, sep, high = str(text).partition(":")
     first = parse_quantity(low, kind, what)
@@ -54,7 +54,7 @@ def _gains(args, problem):
 
 def environment_from(args, problem):
     """``--environment`` if given, else the problem file's ``[environment]`` (or None)."""
-    from .contact import parse_environment
+    from .analysis.contact import parse_environment
 
     text = getattr(args, "environment", None)
     return parse_environment(text) if text is not None else problem.environment
@@ -66,8 +66,8 @@ def environment_from(args, problem):
 def cmd_contact(args) -> int:
     import numpy as np
 
+    from .analysis.contact import PROPOSITION4_NOTE, contact_map, format_contact_map
     from .cli import _check_out, _print_json, resolve
-    from .contact import PROPOSITION4_NOTE, contact_map, format_contact_map
 
     problem, design, _ = resolve(args)
     gains = _gains(args, problem)
@@ -105,7 +105,7 @@ def cmd_contact(args) -> int:
 
 
 def _map_summary(result) -> dict:
-    from .contact import least_damping
+    from .analysis.contact import least_damping
 
     return {
         "joint_stiffness_nm_per_rad": result.joint_stiffness_nm_per_rad,
@@ -124,11 +124,11 @@ def _map_summary(result) -> dict:
 
 
 def _write_map(result, out: str, force: bool, problem) -> None:
-    from .files import json_text, write_atomic
-    from .verify import json_safe
+    from .analysis.verify import json_safe
+    from .outputs.files import json_text, write_atomic
 
     if out.endswith((".png", ".svg", ".pdf")):
-        from .contact_plots import contact_map_plot
+        from .outputs.contact_plots import contact_map_plot
 
         contact_map_plot(result, out, force)
     elif out.endswith(".json"):
@@ -154,9 +154,9 @@ def _csv(rows: list[dict]) -> str:
 
 def cmd_simulate(args) -> int:
     from .cli import _check_out, _print_json, resolve
-    from .model import stiffness
-    from .simulate import Hardware, Scenario, Wall, format_summary, simulate, summarise
-    from .units import parse_angle, parse_frequency, parse_time
+    from .core.model import stiffness
+    from .core.units import parse_angle, parse_frequency, parse_time
+    from .outputs.simulate import Hardware, Scenario, Wall, format_summary, simulate, summarise
 
     problem, design, _ = resolve(args)
     gains = _gains(args, problem)
@@ -197,13 +197,13 @@ def cmd_simulate(args) -> int:
     k = stiffness(problem.plant, gains)
     summary["expected_stiffness_nm_per_rad"] = k
     if args.out:
-        from .files import write_atomic
+        from .outputs.files import write_atomic
 
         header = ",".join(result.signals)
         body = "\n".join(",".join(f"{v:.10g}" for v in row) for row in result.rows())
         write_atomic(args.out, header + "\n" + body + "\n", args.force)
     if args.plot:
-        from .contact_plots import simulation_plot
+        from .outputs.contact_plots import simulation_plot
 
         simulation_plot(result, k, args.plot, args.force)
     if args.json:
@@ -215,8 +215,8 @@ def cmd_simulate(args) -> int:
 
 
 def _parse_wall(text: str, parse_angle):
-    from .contact import parse_quantity
-    from .simulate import Wall
+    from .analysis.contact import parse_quantity
+    from .outputs.simulate import Wall
 
     values = {}
     for item in text.split(","):

@@ -2,7 +2,7 @@
 
 import pytest
 
-from synth.model import Gains, Plant
+from synth.core.model import Gains, Plant
 
 
 @pytest.fixture

@@ -6,10 +6,10 @@ import json
 import pytest
 from numpy.testing import assert_allclose
 
+from synth.analysis.digital import sampled_design, verify_digital
 from synth.cli import main
-from synth.digital import sampled_design, verify_digital
-from synth.model import DesignModel, Gains, Plant
-from synth.problem import bundled_problem_path
+from synth.core.model import DesignModel, Gains, Plant
+from synth.core.problem import bundled_problem_path
 
 HEADLINE = ("K1=57901.93161500674,B1=236.64813205372292,K2=-36653.03538768733,"
             "B2=-172.64301900392195")

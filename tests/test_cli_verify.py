@@ -9,9 +9,9 @@ from pathlib import Path
 import pytest
 from numpy.testing import assert_allclose
 
+from synth.analysis.verify import verify
 from synth.cli import main
-from synth.problem import bundled_problem_path, load_problem
-from synth.verify import verify
+from synth.core.problem import bundled_problem_path, load_problem
 
 GOOD = bundled_problem_path().read_text()
 

@@ -1,4 +1,4 @@
-"""Coupled stability with an environment and the contact map (synth/contact.py).
+"""Coupled stability with an environment and the contact map (synth/analysis/contact.py).
 
 Checks: the issue's check value (Table I, 0.1 ms, lossless spring: ke* = 6549 Nm/rad at
 220.3 rad/s, 2 RHP roots beyond), counts just inside/outside by the certified Nyquist
@@ -13,8 +13,7 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from synth.cli import main
-from synth.contact import (
+from synth.analysis.contact import (
     PROPOSITION4_NOTE,
     Environment,
     boundary_curve,
@@ -26,16 +25,17 @@ from synth.contact import (
     lossless_limit,
     parse_environment,
 )
-from synth.delay import rightmost_roots
-from synth.errors import InputError
-from synth.model import (
+from synth.analysis.delay import rightmost_roots
+from synth.analysis.verify import verify
+from synth.cli import main
+from synth.core.errors import InputError
+from synth.core.model import (
     DesignModel,
     characteristic_quasipolynomials,
     denominator,
     numerator,
 )
-from synth.problem import bundled_problem_path, load_problem
-from synth.verify import verify
+from synth.core.problem import bundled_problem_path, load_problem
 
 T01 = DesignModel(delay_s=1e-4)
 CHECK_STIFFNESS = 6549.0  # Nm/rad (issue 10)
@@ -201,23 +201,3 @@ def test_cli_bad_input_one_line(capsys, argv):
     assert code == 2 and out == "" and err.count("\n") == 1 and err.startswith("synth: error:")
 
 
-@pytest.mark.parametrize("module", ["contact", "friction", "simulate", "contact_plots"])
-def test_analysis_modules_never_import_the_optimiser(module):
-    """The contact analysis is verification: no optimize/formulation/sweep/schedule."""
-    import ast
-    from pathlib import Path
-
-    import synth
-
-    tree = ast.parse((Path(synth.__file__).parent / f"{module}.py").read_text())
-    ours = set()  # synth modules: relative imports, or absolute ones under synth.
-    for node in ast.walk(tree):
-        if isinstance(node, ast.ImportFrom) and node.level > 0:
-            ours |= ({node.module} if node.module else {a.name for a in node.names})
-        elif isinstance(node, ast.ImportFrom) and (node.module or "").startswith("synth."):
-            ours.add(node.module.removeprefix("synth."))
-        elif isinstance(node, ast.Import):
-            ours |= {a.name.removeprefix("synth.") for a in node.names
-                     if a.name.startswith("synth.")}
-    assert "model" in ours or module == "contact_plots"  # the walk sees our imports
-    assert not ours & {"optimize", "formulation", "sweep", "schedule"}

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from synth.delay import nyquist_rhp_count, rightmost_roots
-from synth.model import DesignModel, QuasiPolynomial, characteristic_quasipolynomials
+from synth.analysis.delay import nyquist_rhp_count, rightmost_roots
+from synth.core.model import DesignModel, QuasiPolynomial, characteristic_quasipolynomials
 
 
 @pytest.mark.parametrize(("gain", "rhp", "rightmost"), [

@@ -9,8 +9,7 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from synth import exact
-from synth.digital import (
+from synth.analysis.digital import (
     SampledDesign,
     discrete_loops,
     discrete_margins,
@@ -19,9 +18,10 @@ from synth.digital import (
     velocity_estimator,
     verify_digital,
 )
-from synth.errors import InputError
-from synth.model import DesignModel, Gains, Plant
-from synth.verify import verify
+from synth.analysis.verify import verify
+from synth.core import exact
+from synth.core.errors import InputError
+from synth.core.model import DesignModel, Gains, Plant
 
 # the headline optimum: synth optimize --psi 0.3 --delay 1ms (issue 9)
 HEADLINE = Gains(57901.93161500674, 236.64813205372292, -36653.03538768733,
@@ -112,7 +112,7 @@ def test_fractional_delay_matches_a_twice_faster_zoh(valkyrie, loop):
     two sub-steps: simulate that with python-control's c2d and compare the samples."""
     import control
 
-    from synth.digital import plant_model
+    from synth.analysis.digital import plant_model
 
     A, B, C_m, C_s, _ = plant_model(valkyrie, loop)
     rate = 1000.0
@@ -248,7 +248,7 @@ def _simulated_angles(plant, gains, loop, rate_hz, delay_samples, samples=60):
     delayed torque (zero before the first): independent of the expm discretisation."""
     from scipy.integrate import solve_ivp
 
-    from synth.digital import plant_model
+    from synth.analysis.digital import plant_model
 
     A, B, C_m, C_s, _ = plant_model(plant, loop)
     Ts = 1 / rate_hz

@@ -6,11 +6,11 @@ import json
 
 import pytest
 
+from synth.analysis.digital import sampled_design, verify_digital
 from synth.cli import main
-from synth.digital import sampled_design, verify_digital
-from synth.model import DesignModel, Gains
-from synth.optimize import optimize
-from synth.problem import Requirements, load_problem
+from synth.core.model import DesignModel, Gains
+from synth.core.problem import Requirements, load_problem
+from synth.synthesis.optimize import optimize
 
 PROBLEM = load_problem()  # valkyrie, 0.1 ms transport delay on top of the digital loop
 REQUIREMENTS = Requirements(0.3, 30.0, "design")
@@ -81,7 +81,7 @@ def test_bad_sample_rate_sweeps_exit_2(arguments, capsys):
 
 
 def test_swept_delay_and_filter_reach_the_digital_controller():
-    from synth.sweep import settings_at
+    from synth.synthesis.sweep import settings_at
 
     base = sampled_design(2000, 0.5, None, DesignModel(1e-4))
     _, _, delayed = settings_at("delay", 3e-4, DesignModel(1e-4), REQUIREMENTS, base)
@@ -99,10 +99,10 @@ def test_nlp_schur_rows_agree_with_the_exact_test():
     import casadi as ca
     import numpy as np
 
-    from synth import exact
-    from synth.digital import discrete_loops
-    from synth.digital_synthesis import DigitalLoops
-    from synth.formulation import schur_constraints
+    from synth.analysis.digital import discrete_loops
+    from synth.core import exact
+    from synth.synthesis.digital_synthesis import DigitalLoops
+    from synth.synthesis.formulation import schur_constraints
 
     sampled = sampled_design(1000, 1.0, None, DesignModel(1e-4))
     loops = DigitalLoops(PROBLEM.plant, PROBLEM.design, REQUIREMENTS, sampled)

@@ -7,9 +7,9 @@ import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
-from synth import exact
-from synth.model import Gains, Plant, joint_admittance
-from synth.relaxed_phase import nominal_psi_required, nominal_relaxed_phase
+from synth.analysis.relaxed_phase import nominal_psi_required, nominal_relaxed_phase
+from synth.core import exact
+from synth.core.model import Gains, Plant, joint_admittance
 
 
 @settings(max_examples=300, deadline=None)

@@ -12,9 +12,9 @@ import pytest
 import yaml
 from numpy.testing import assert_allclose
 
+from synth.analysis.digital import controller_step, sampled_design, velocity_estimator
 from synth.cli import main
-from synth.digital import controller_step, sampled_design, velocity_estimator
-from synth.model import DesignModel, Gains
+from synth.core.model import DesignModel, Gains
 
 HEADLINE = ("K1=57901.93161500674,B1=236.64813205372292,K2=-36653.03538768733,"
             "B2=-172.64301900392195")

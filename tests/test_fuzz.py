@@ -19,12 +19,12 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from synth import budget
+from synth.analysis.verify import INCONCLUSIVE, PASS, verify
 from synth.cli import main
-from synth.errors import InputError
-from synth.model import DesignModel, Gains, Plant
-from synth.problem import Requirements, bundled_problem_path
-from synth.verify import INCONCLUSIVE, PASS, verify
+from synth.core import budget
+from synth.core.errors import InputError
+from synth.core.model import DesignModel, Gains, Plant
+from synth.core.problem import Requirements, bundled_problem_path
 
 LONG = int(os.environ.get("SYNTH_FUZZ_EXAMPLES", "0"))
 TIME_LIMIT_S = 5.0  # per verify call in the campaign
@@ -202,7 +202,7 @@ def test_malformed_problem_files(capsys, workdir, text):
 
 @pytest.fixture(scope="module")
 def result_json():
-    from synth.problem import load_problem
+    from synth.core.problem import load_problem
 
     problem = load_problem()
     verdict = verify(problem.plant, problem.gains, problem.design, problem.requirements)

@@ -26,12 +26,13 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from numpy.testing import assert_allclose
 
-from synth import exact, theory
-from synth.model import DesignModel, Gains, Plant, joint_characteristic, stiffness_ratio
-from synth.optimize import pole_placement_gains
-from synth.problem import Requirements
-from synth.relaxed_phase import nominal_relaxed_phase
-from synth.verify import verify
+from synth.analysis import theory
+from synth.analysis.relaxed_phase import nominal_relaxed_phase
+from synth.analysis.verify import verify
+from synth.core import exact
+from synth.core.model import DesignModel, Gains, Plant, joint_characteristic, stiffness_ratio
+from synth.core.problem import Requirements
+from synth.synthesis.optimize import pole_placement_gains
 
 TABLE_I = Plant(0.44, 17.9, 1180.0, 0.29)
 def cases(examples: int):
@@ -147,7 +148,7 @@ def test_whole_verifier_is_invariant(case, k, psi):
 
 def test_optimum_scales():
     """The optimiser's optimum maps by both symmetries (c not a power of two)."""
-    from synth.optimize import optimize
+    from synth.synthesis.optimize import optimize
 
     design = DesignModel(1e-3, 2 * math.pi * 200)
     requirements = Requirements(0.3, 30.0, "design")

@@ -10,10 +10,10 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from numpy.testing import assert_allclose
 
-from synth.margins import JOINT_TAIL_BOUND, joint_loop_margin, loop_margins
-from synth.model import DesignModel, Gains, characteristic_quasipolynomials, margin_loops
-from synth.problem import Requirements
-from synth.verify import verify
+from synth.analysis.margins import JOINT_TAIL_BOUND, joint_loop_margin, loop_margins
+from synth.analysis.verify import verify
+from synth.core.model import DesignModel, Gains, characteristic_quasipolynomials, margin_loops
+from synth.core.problem import Requirements
 
 FILTER_200HZ = 2 * math.pi * 200
 # a verified design (1 ms, 200 Hz filter, ψ 0.3) whose joint mode is all but undamped
@@ -63,7 +63,7 @@ def test_joint_loop_margin_against_dense_sampling(plant, table1, case):
        B2=st.floats(-2e3, 2e3), delay_s=st.sampled_from([0.0, 1e-4, 1e-3]),
        cutoff=st.sampled_from([None, FILTER_200HZ]))
 def test_joint_loop_tails_hold_for_any_gains(K1, B1, K2, B2, delay_s, cutoff):
-    from synth.model import Plant
+    from synth.core.model import Plant
 
     plant = Plant(Jm=0.44, Bm=17.9, Ks=1180.0, Jj=0.29)
     gains, design = Gains(K1, B1, K2, B2), DesignModel(delay_s, cutoff)

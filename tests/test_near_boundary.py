@@ -5,7 +5,7 @@ oracle says the requirement fails.
 
 Oracles, none of which shares code with the verifier: numpy's eigenvalue roots for the
 nominal polynomials; for delay, a winding count of ``p`` around the boundary of a
-right-half-plane box (adaptive contour, not the jω-axis count of ``synth.delay``);
+right-half-plane box (adaptive contour, not the jω-axis count of ``synth.analysis.delay``);
 brute-force dense sampling polished by ``scipy.optimize.minimize_scalar`` for the disk
 margin and for the ψ the joint port needs (phase of python-control's frequency response).
 """
@@ -18,10 +18,10 @@ import math
 import numpy as np
 from scipy.optimize import minimize_scalar
 
-from synth.model import DesignModel, Gains, Plant
-from synth.optimize import pole_placement_gains
-from synth.problem import Requirements
-from synth.verify import FAIL, INCONCLUSIVE, PASS, verify
+from synth.analysis.verify import FAIL, INCONCLUSIVE, PASS, verify
+from synth.core.model import DesignModel, Gains, Plant
+from synth.core.problem import Requirements
+from synth.synthesis.optimize import pole_placement_gains
 
 STEP = 1e-3  # 0.1 % off the boundary
 RESULTS: dict[str, list[str]] = {}  # case kind -> outcome per side, for the rate printout
@@ -136,7 +136,7 @@ def _brute_disk(plant: Plant, gains: Gains, delay_s: float) -> float:
 
 def _brute_psi(plant: Plant, gains: Gains) -> float:
     """ψ the nominal joint port needs, from python-control's response, densely sampled."""
-    from synth.model import joint_admittance
+    from synth.core.model import joint_admittance
 
     Y = joint_admittance(plant, gains)
 
@@ -184,7 +184,7 @@ def _brute_design_psi(plant: Plant, gains: Gains, delay_s: float) -> float:
 
 def test_nominal_joint_stability_crossing():
     """Bisection on one gain to where the nominal joint polynomial loses stability."""
-    from synth.model import joint_characteristic
+    from synth.core.model import joint_characteristic
 
     done = 0
     for rng, plant, gains in _cases(40, seed=11):

@@ -5,11 +5,11 @@ import json
 
 import pytest
 
+from synth.analysis.verify import verify
 from synth.cli import main
-from synth.model import DesignModel, stiffness_ratio
-from synth.optimize import optimize
-from synth.problem import Requirements, load_problem
-from synth.verify import verify
+from synth.core.model import DesignModel, stiffness_ratio
+from synth.core.problem import Requirements, load_problem
+from synth.synthesis.optimize import optimize
 
 PROBLEM = load_problem()
 PAPER_RATIO = 2.3983

@@ -8,12 +8,12 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from numpy.testing import assert_allclose
 
+from synth.analysis.parameter_margins import of_verdict
+from synth.analysis.verify import verify
 from synth.cli import main
-from synth.model import DesignModel, Gains, Plant
-from synth.optimize import pole_placement_gains
-from synth.parameter_margins import of_verdict
-from synth.problem import load_problem
-from synth.verify import verify
+from synth.core.model import DesignModel, Gains, Plant
+from synth.core.problem import load_problem
+from synth.synthesis.optimize import pole_placement_gains
 
 PLANT = load_problem().plant
 HEADLINE = Gains(57901.93161500674, 236.64813205372292, -36653.03538768733, -172.64301900392195)

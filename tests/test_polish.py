@@ -11,14 +11,14 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from synth import formulation
+from synth.analysis.margins import required_disk_radius
+from synth.analysis.verify import verify
 from synth.cli import main
-from synth.margins import required_disk_radius
-from synth.model import DesignModel, Gains
-from synth.optimize import TIGHTEN, formulation_for, optimize
-from synth.polish import MIN_BACKOFF, polish
-from synth.problem import Requirements, load_problem
-from synth.verify import verify
+from synth.core.model import DesignModel, Gains
+from synth.core.problem import Requirements, load_problem
+from synth.synthesis import formulation
+from synth.synthesis.optimize import TIGHTEN, formulation_for, optimize
+from synth.synthesis.polish import MIN_BACKOFF, polish
 
 PLANT = load_problem().plant
 HEADLINE = (DesignModel(1e-3), Requirements(0.3, 30.0, "design"))

@@ -7,12 +7,8 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from synth import exact
-from synth.cli import main
-from synth.delay import nyquist_rhp_count
-from synth.model import DesignModel, Gains, characteristic_quasipolynomials
-from synth.problem import Requirements, load_problem
-from synth.robust import (
+from synth.analysis.delay import nyquist_rhp_count
+from synth.analysis.robust import (
     CERTIFIED,
     COUNTEREXAMPLE,
     certify_box,
@@ -21,8 +17,12 @@ from synth.robust import (
     hull_distance_lower_bound,
     verify_robust,
 )
-from synth.uncertainty import box_from_arguments
-from synth.verify import verify
+from synth.analysis.verify import verify
+from synth.cli import main
+from synth.core import exact
+from synth.core.model import DesignModel, Gains, characteristic_quasipolynomials
+from synth.core.problem import Requirements, load_problem
+from synth.core.uncertainty import box_from_arguments
 
 PROBLEM = load_problem()
 PLANT = PROBLEM.plant

@@ -11,13 +11,13 @@ from dataclasses import dataclass
 import numpy as np
 import pytest
 
-from synth import formulation, robust_optimize
+from synth.analysis.verify import verify
 from synth.cli import main
-from synth.model import DesignModel, Gains, Plant, stiffness_ratio
-from synth.optimize import optimize
-from synth.problem import Requirements
-from synth.uncertainty import box_from_arguments
-from synth.verify import verify
+from synth.core.model import DesignModel, Gains, Plant, stiffness_ratio
+from synth.core.problem import Requirements
+from synth.core.uncertainty import box_from_arguments
+from synth.synthesis import formulation, robust_optimize
+from synth.synthesis.optimize import optimize
 
 DELAY = DesignModel(1e-3)
 REQUIREMENTS = Requirements(0.3, 30.0)
@@ -86,11 +86,11 @@ class _Answer:
 
 
 def test_worst_points_become_scenarios_and_only_a_robust_verdict_succeeds(plant, monkeypatch):
-    import synth.robust
+    import synth.analysis.robust
 
     box = box_from_arguments(["Jj=0.25:0.35"], plant, DELAY)
     oracle = _Oracle({"Jj": 0.27})
-    monkeypatch.setattr(synth.robust, "verify_robust", oracle)
+    monkeypatch.setattr(synth.analysis.robust, "verify_robust", oracle)
     result = robust_optimize.optimize_robust(plant, DELAY, REQUIREMENTS, box)
     assert result.success and oracle.calls == 2
     assert result.stats.scenario_rounds == 2 and result.stats.scenarios == 4
@@ -99,7 +99,7 @@ def test_worst_points_become_scenarios_and_only_a_robust_verdict_succeeds(plant,
         point_plant, design = box.model_at(point, plant, DELAY)
         assert verify(point_plant, result.gains, design, REQUIREMENTS).verified
     never = _Oracle({"Jj": 0.29}, math.inf)  # the nominal point again: nothing new to add
-    monkeypatch.setattr(synth.robust, "verify_robust", never)
+    monkeypatch.setattr(synth.analysis.robust, "verify_robust", never)
     failed = robust_optimize.optimize_robust(plant, DELAY, REQUIREMENTS, box)
     assert not failed.success and failed.gains is None
     assert "already scenarios" in failed.diagnosis and "\n" not in failed.diagnosis

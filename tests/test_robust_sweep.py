@@ -6,13 +6,13 @@ import json
 
 import pytest
 
-from synth import robust_sweep
+from synth.analysis.verify import verify
 from synth.cli import main
-from synth.model import DesignModel, Gains
-from synth.problem import Requirements
-from synth.sweep import SweepPoint
-from synth.uncertainty import UncertaintyBox, nominal_values
-from synth.verify import verify
+from synth.core.model import DesignModel, Gains
+from synth.core.problem import Requirements
+from synth.core.uncertainty import UncertaintyBox, nominal_values
+from synth.synthesis import robust_sweep
+from synth.synthesis.sweep import SweepPoint
 
 DELAY = DesignModel(1e-3)
 REQUIREMENTS = Requirements(0.3, 30.0)

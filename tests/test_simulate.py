@@ -1,4 +1,4 @@
-"""The design model in time (synth/simulate.py), checked against independent models.
+"""The design model in time (synth/outputs/simulate.py), checked against independent models.
 
 * T = 0: the simulation equals python-control's exact step response of the rational
   joint-port admittance ``Y = N / (Ks D + Jj s^2 N)`` (tolerance 1e-9 of the peak).
@@ -18,13 +18,13 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
+from synth.analysis.contact import Environment, coupled_quasipolynomial
+from synth.analysis.delay import rightmost_roots
+from synth.analysis.friction import coulomb_limit_cycles
 from synth.cli import main
-from synth.contact import Environment, coupled_quasipolynomial
-from synth.delay import rightmost_roots
-from synth.errors import InputError
-from synth.friction import coulomb_limit_cycles
-from synth.model import DesignModel, Gains, joint_admittance, stiffness
-from synth.simulate import (
+from synth.core.errors import InputError
+from synth.core.model import DesignModel, Gains, joint_admittance, stiffness
+from synth.outputs.simulate import (
     SIGNALS,
     Hardware,
     Scenario,

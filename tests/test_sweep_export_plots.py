@@ -10,13 +10,13 @@ import pytest
 import yaml
 from numpy.testing import assert_allclose
 
-from synth import plots
+from synth.analysis.margins import loop_margins
+from synth.analysis.verify import verify
 from synth.cli import main
-from synth.margins import loop_margins
-from synth.model import DesignModel, margin_loops
-from synth.problem import Requirements, load_problem
-from synth.sweep import sweep
-from synth.verify import verify
+from synth.core.model import DesignModel, margin_loops
+from synth.core.problem import Requirements, load_problem
+from synth.outputs import plots
+from synth.synthesis.sweep import sweep
 
 PROBLEM = load_problem()
 DESIGN = DesignModel(1e-3)

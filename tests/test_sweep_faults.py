@@ -12,11 +12,11 @@ import signal
 import pytest
 from numpy.testing import assert_allclose
 
-import synth.sweep
-from synth.checkpoint import checkpoint_path
+import synth.synthesis.sweep
 from synth.cli import main
-from synth.model import DesignModel
-from synth.problem import Requirements, load_problem
+from synth.core.model import DesignModel
+from synth.core.problem import Requirements, load_problem
+from synth.synthesis.checkpoint import checkpoint_path
 
 SWEEP = ["sweep", "psi", "--from", "0.2", "--to", "0.4", "--steps", "3", "--delay", "1ms",
          "--workers", "1"]
@@ -34,7 +34,7 @@ def reference(tmp_path_factory):
 def test_interrupt_leaves_a_valid_partial_file_and_resume_completes_it(
         reference, tmp_path, capsys, monkeypatch):
     out = tmp_path / "sweep.json"
-    solve = synth.sweep._solve_point
+    solve = synth.synthesis.sweep._solve_point
     calls = []
 
     def interrupted(task):
@@ -43,7 +43,7 @@ def test_interrupt_leaves_a_valid_partial_file_and_resume_completes_it(
             raise KeyboardInterrupt
         return solve(task)
 
-    monkeypatch.setattr(synth.sweep, "_solve_point", interrupted)
+    monkeypatch.setattr(synth.synthesis.sweep, "_solve_point", interrupted)
     capsys.readouterr()
     assert main([*SWEEP, "--out", str(out)]) == 130
     err = capsys.readouterr().err
@@ -56,7 +56,7 @@ def test_interrupt_leaves_a_valid_partial_file_and_resume_completes_it(
     assert main([*SWEEP, "--out", str(out)]) == 2  # refuses to start over silently
     assert "--resume" in capsys.readouterr().err
     resumed = []
-    monkeypatch.setattr(synth.sweep, "_solve_point",
+    monkeypatch.setattr(synth.synthesis.sweep, "_solve_point",
                         lambda task: resumed.append(task) or solve(task))
     assert main([*SWEEP, "--out", str(out), "--resume"]) == 0
     assert len(resumed) >= 2 and all(t[2].psi_rad != 0.2 for t in resumed[:2])
@@ -97,10 +97,9 @@ def test_killed_dask_worker_costs_only_its_point(reference):
                 os.kill(pid, signal.SIGKILL)
                 killed.append(busy[0])
 
-        points = synth.sweep.sweep(problem.plant, DesignModel(1e-3), Requirements(0.3, 30.0),
-                                   "psi", [0.2, 0.3, 0.4], workers=2,
-                                   scheduler=cluster.scheduler_address,
-                                   on_result=kill_a_busy_worker)
+        points = synth.synthesis.sweep.sweep(
+            problem.plant, DesignModel(1e-3), Requirements(0.3, 30.0), "psi", [0.2, 0.3, 0.4],
+            workers=2, scheduler=cluster.scheduler_address, on_result=kill_a_busy_worker)
     assert killed, "no worker was busy when a point finished"
     assert sorted(recorded) == [0, 1, 2]  # each point recorded once: none lost, none redone
     assert all(p.result["verified"] for p in points)

@@ -7,8 +7,9 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from numpy.testing import assert_allclose
 
-from synth import theory
-from synth.model import (
+from synth.analysis import theory
+from synth.analysis.relaxed_phase import nominal_psi_required
+from synth.core.model import (
     Gains,
     Plant,
     actuator_admittance,
@@ -19,7 +20,6 @@ from synth.model import (
     stiffness,
     stiffness_ratio,
 )
-from synth.relaxed_phase import nominal_psi_required
 
 RTOL = 1e-4
 

@@ -6,10 +6,10 @@ import pytest
 from numpy.testing import assert_allclose
 
 from synth.cli import main
-from synth.errors import InputError
-from synth.model import DesignModel
-from synth.problem import load_problem
-from synth.uncertainty import UncertaintyBox, box_from_arguments, box_from_table
+from synth.core.errors import InputError
+from synth.core.model import DesignModel
+from synth.core.problem import load_problem
+from synth.core.uncertainty import UncertaintyBox, box_from_arguments, box_from_table
 
 PROBLEM = load_problem()
 DESIGN = DesignModel(1e-3)

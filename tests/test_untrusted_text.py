@@ -11,9 +11,9 @@ import subprocess
 import pytest
 import yaml
 
+from synth.analysis.verify import verify
 from synth.cli import main
-from synth.problem import load_problem
-from synth.verify import verify
+from synth.core.problem import load_problem
 
 NAMES = [
     "evil */ int injected = 1; /*",
@@ -93,7 +93,7 @@ def test_yaml_and_json_parse_and_keep_the_name(tmp_path, result_text, index, fmt
 
 def test_problem_file_name_flows_into_a_result_and_export(tmp_path, capsys):
     """A hostile `name` in a TOML problem file, through verify --json and export."""
-    from synth.problem import bundled_problem_path
+    from synth.core.problem import bundled_problem_path
 
     name = 'x */ #define BAD 1 /* \\n # ψ'
     text = bundled_problem_path().read_text().replace('name = "valkyrie"',

@@ -1,8 +1,8 @@
 """The input ranges synth handles (RELIABILITY.md), checked where the values enter.
 
 Values outside these ranges are refused with a one-line
-:class:`~synth.errors.InputError` naming the value and the range. Inside them, a
-computation that would need more than its cap (:mod:`synth.budget`) is reported as
+:class:`~synth.core.errors.InputError` naming the value and the range. Inside them, a
+computation that would need more than its cap (:mod:`synth.core.budget`) is reported as
 "inconclusive (budget)" rather than run. The fuzz campaign (``tests/test_fuzz.py``)
 covers plant values and gains of magnitude 1e-6 ... 1e9, delays 0 ... 10 s and
 cutoffs 1 ... 1e5 rad/s; the outer decades allowed here are accepted but less exercised.

@@ -18,16 +18,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import budget, exact, theory
-from .delay import nyquist_rhp_count, rightmost_roots
-from .margins import (
-    JOINT_TAIL_BOUND,
-    LoopMargins,
-    joint_loop_margin,
-    loop_margins,
-    required_disk_radius,
-)
-from .model import (
+from ..core import budget, exact
+from ..core.model import (
     DesignModel,
     Gains,
     Plant,
@@ -39,7 +31,16 @@ from .model import (
     stiffness,
     stiffness_ratio,
 )
-from .problem import Requirements
+from ..core.problem import Requirements
+from . import theory
+from .delay import nyquist_rhp_count, rightmost_roots
+from .margins import (
+    JOINT_TAIL_BOUND,
+    LoopMargins,
+    joint_loop_margin,
+    loop_margins,
+    required_disk_radius,
+)
 from .relaxed_phase import design_psi_required, nominal_relaxed_phase
 
 PASS, FAIL, INCONCLUSIVE = "pass", "fail", "inconclusive"
@@ -135,7 +136,7 @@ def _fmt(value: float, unit: str = "", digits: int = 4) -> str:
 
 
 # what may end one part of the verifier without ending the others: a cap or the deadline
-# (synth.budget), root enclosures that would not separate (ArithmeticError, which also
+# (synth.core.budget), root enclosures that would not separate (ArithmeticError, which also
 # covers ZeroDivisionError, OverflowError and FloatingPointError), a singular matrix
 _RECOVERABLE = (budget.BudgetExceeded, ArithmeticError, np.linalg.LinAlgError, MemoryError)
 NO_MARGINS = {"disk": math.nan, "disk_at_rad_s": math.nan, "phase_deg": math.nan,
@@ -190,10 +191,10 @@ def verify(plant: Plant, gains: Gains, design: DesignModel | None = None,
     design : delay and derivative filter (default: none).
     requirements : ψ, phase margin and the certificate that must hold.
     certificate_frequency : ``wc`` [rad/s] for Theorem 3 (default: the passive-band edge).
-    environment : a :class:`synth.contact.Environment` the joint touches (default: none);
+    environment : a :class:`synth.analysis.contact.Environment` the joint touches (default: none);
         adds the required check "coupled with environment stable".
 
-    Each part runs under the caps and deadline of :mod:`synth.budget`; a part that
+    Each part runs under the caps and deadline of :mod:`synth.core.budget`; a part that
     exceeds them (or fails numerically) gives "inconclusive" checks with the reason.
     """
     design = design or DesignModel()

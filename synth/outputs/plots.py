@@ -11,8 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .files import write_atomic
-from .model import (
+from ..core.model import (
     DesignModel,
     Gains,
     Plant,
@@ -24,6 +23,7 @@ from .model import (
     numerator,
     stiffness_ratio,
 )
+from .files import write_atomic
 
 
 def _figure(rows: int = 1):
@@ -122,7 +122,7 @@ def bode_plot(plant: Plant, gains: Gains, design: DesignModel, psi: float, path:
 def nyquist_plot(plant: Plant, gains: Gains, design: DesignModel, alpha: float, path: str,
                  force: bool = False) -> dict:
     """Both test loops L1, L2 (eq. 17, exact delay) with the margin disk |1 + L| < alpha."""
-    from .margins import loop_grid
+    from ..analysis.margins import loop_grid
 
     plt, figure, axes = _figure()
     data = {}

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from .model import DesignModel, Plant
+from ..core.model import DesignModel, Plant
 
 SMOOTHING = 1e-4  # |Im V| is replaced by sqrt(Im V^2 + d^2) - d <= |Im V| (conservative)
 WARM_MU = 1e-5  # IPOPT mu_init (monotone) for a start already near the optimum (default 0.1)

@@ -10,8 +10,8 @@ from __future__ import annotations
 
 from concurrent.futures import ProcessPoolExecutor
 
-from .model import DesignModel, Gains, Plant
-from .problem import Requirements
+from ..core.model import DesignModel, Gains, Plant
+from ..core.problem import Requirements
 
 
 def _start_for(best: Gains, plant: Plant, target: float) -> Gains:

@@ -19,11 +19,11 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from . import budget
-from .errors import InputError
-from .model import DesignModel, Gains, Plant
-from .problem import Requirements
-from .verify import json_safe
+from ..analysis.verify import json_safe
+from ..core import budget
+from ..core.errors import InputError
+from ..core.model import DesignModel, Gains, Plant
+from ..core.problem import Requirements
 
 UNITS = {"psi": "rad", "delay": "s", "filter": "rad/s", "joint_margin": "", "sample_rate": "Hz"}
 
@@ -44,7 +44,7 @@ def settings_at(parameter: str, value: float, design: DesignModel, requirements:
     if parameter == "joint_margin":
         return design, replace(requirements, joint_margin=value), sampled
     if parameter == "sample_rate":
-        from .digital import sampled_design
+        from ..analysis.digital import sampled_design
 
         samples, velocity = ((sampled.compute_delay_samples, sampled.velocity) if sampled
                              else (1.0, None))
@@ -52,7 +52,7 @@ def settings_at(parameter: str, value: float, design: DesignModel, requirements:
     design = (DesignModel(value, design.filter_cutoff_rad_s) if parameter == "delay"
               else DesignModel(design.delay_s, value))
     if sampled is not None:
-        from .digital import SampledDesign
+        from ..analysis.digital import SampledDesign
 
         velocity = "filtered" if parameter == "filter" else sampled.velocity
         sampled = SampledDesign(sampled.sample_rate_hz, sampled.compute_delay_samples,
@@ -65,8 +65,8 @@ def _solve_point(task):
     result dict, normalised through JSON so that a result read back from a checkpoint is
     identical."""
     plant, design, requirements, sampled, warm_start, *rest = task
-    from .budget import time_limit_until
-    from .files import json_text
+    from ..core.budget import time_limit_until
+    from ..outputs.files import json_text
     from .optimize import optimize
 
     deadline, limit_s = rest[0] if rest else (None, None)
@@ -113,7 +113,7 @@ def sweep(plant: Plant, design: DesignModel, requirements: Requirements, paramet
     of the interrupted run), so a resumed sweep gives the same points as an
     uninterrupted one. On Dask every point is its own task: a killed worker costs only
     the point it was solving, which the scheduler runs again. ``sampled`` (a
-    :class:`~synth.digital.SampledDesign`) designs digital controllers.
+    :class:`~synth.analysis.digital.SampledDesign`) designs digital controllers.
     """
     values = [float(v) for v in values]
     settings = [settings_at(parameter, v, design, requirements, sampled) for v in values]
@@ -216,7 +216,7 @@ def _report(done: int, total: int, progress: bool) -> None:
 
 def to_rows(parameter: str, points: list[SweepPoint]) -> list[dict]:
     """Flat rows for CSV: the swept value, the verified flag, then the export columns."""
-    from .export import design_row
+    from ..outputs.export import design_row
 
     unit = UNITS[parameter].replace("/", "_per_")
     key = f"{parameter}_{unit}" if unit else parameter

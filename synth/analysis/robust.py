@@ -34,15 +34,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import budget
+from ..core import budget
+from ..core.model import DesignModel, Gains, Plant, characteristic_quasipolynomials, margin_loops
+from ..core.problem import Requirements
+from ..core.uncertainty import UncertaintyBox
 from .delay import nyquist_rhp_count
 from .margins import joint_loop_margin, loop_margins, required_disk_radius
-from .model import DesignModel, Gains, Plant, characteristic_quasipolynomials, margin_loops
 from .parameter_margins import family_tail_frequency
-from .problem import Requirements
 from .relaxed_phase import design_psi_required, nominal_psi_required
 from .theory import theorem1_passive, theorem3
-from .uncertainty import UncertaintyBox
 
 CERTIFIED, COUNTEREXAMPLE, INCONCLUSIVE = "certified", "counterexample", "inconclusive"
 ARC_PIECE = 0.5  # rad: largest w dT of one delay piece (its triangle then hugs the arc)

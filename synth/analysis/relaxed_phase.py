@@ -17,9 +17,15 @@ import flint
 import numpy as np
 from scipy.optimize import minimize_scalar
 
-from . import budget, exact
-from .model import DesignModel, Gains, Plant, characteristic_quasipolynomials, joint_characteristic
-from .model import numerator as numerator_polynomial
+from ..core import budget, exact
+from ..core.model import (
+    DesignModel,
+    Gains,
+    Plant,
+    characteristic_quasipolynomials,
+    joint_characteristic,
+)
+from ..core.model import numerator as numerator_polynomial
 
 
 @dataclass(frozen=True)

@@ -1,6 +1,6 @@
 """Figures for contact and simulation: the contact map and a Fig. 4-style time plot.
 
-matplotlib is imported only inside :func:`synth.plots._figure`. Each function returns the
+matplotlib is imported only inside :func:`synth.outputs.plots._figure`. Each function returns the
 plotted data so that tests can compare it with the library's numbers.
 """
 

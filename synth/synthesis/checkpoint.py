@@ -14,8 +14,8 @@ import json
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .errors import InputError
-from .files import json_text, write_atomic
+from ..core.errors import InputError
+from ..outputs.files import json_text, write_atomic
 
 FORMAT = "synth sweep checkpoint 1"
 

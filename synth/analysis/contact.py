@@ -9,7 +9,7 @@ environment inertia ``me`` [kg m^2], damper ``be`` [Nm s/rad] and spring ``ke``
 times the filter factor ``(s + wf)`` a retarded quasi-polynomial ``P + e^{-sT} C``
 like the joint one (its leading coefficient ``Jm (Jj + me)`` never vanishes). Its
 right-half-plane roots are counted by the certified argument principle
-(:func:`synth.delay.nyquist_rhp_count`) and cross-checked by the rightmost roots, as
+(:func:`synth.analysis.delay.nyquist_rhp_count`) and cross-checked by the rightmost roots, as
 the verifier does for the free joint.
 
 The characteristic is affine in ``ke`` and ``be``: a root crosses the imaginary axis at
@@ -32,9 +32,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .delay import nyquist_rhp_count, rightmost_roots, tail_frequency
-from .errors import InputError
-from .model import (
+from ..core.errors import InputError
+from ..core.model import (
     DesignModel,
     Gains,
     Plant,
@@ -42,6 +41,7 @@ from .model import (
     characteristic_quasipolynomials,
     stiffness,
 )
+from .delay import nyquist_rhp_count, rightmost_roots, tail_frequency
 
 PROPOSITION4_NOTE = ("a spring with viscous damping (be > 0) is never psi-restricted-phase "
                      "near w = 0 (its phase tends to 0), so Proposition 4 does not cover it: "
@@ -200,7 +200,7 @@ def boundary_frequencies(plant: Plant, gains: Gains, design: DesignModel, mass_k
     """Frequencies [rad/s] on which the boundary reaches every ``ke <= stiffness_max``.
 
     ``ke(w) = (Jj + me) w^2 - Ks Re(D_d/N_d)``; beyond the numerator's tail
-    (:func:`synth.delay.tail_frequency`, ``|C_n| <= |P_n|/2``) ``|Ks D_d/N_d|`` is at most
+    (:func:`synth.analysis.delay.tail_frequency`, ``|C_n| <= |P_n|/2``) ``|Ks D_d/N_d|`` is at most
     ``(|P_d| + |C_d|) / (|P_n|/2)``, whose sampled maximum gives ``w_top`` past which the
     curve has left the range (searched, not proven). The grid is log-spaced and also
     resolves the delay's rotation.

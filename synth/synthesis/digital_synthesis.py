@@ -5,7 +5,7 @@ sampled-data verdict in its exchange method.
 At a fixed ``z = e^{jωTs}`` the digital loops are affine in the gains,
 ``L1 = (K1 + B1 E(z)) G_den(z)`` and ``L2 = (K1 + K2 + (B1 + B2) E(z)) G_num(z)``
 (``G`` the exact ZOH pulse transfer functions with the delays, ``E`` the velocity
-estimator; :mod:`synth.digital`), so they replace the continuous ``L1``, ``L2`` rows of
+estimator; :mod:`synth.analysis.digital`), so they replace the continuous ``L1``, ``L2`` rows of
 the CasADi NLP unchanged in form. The characteristic polynomials in ``z`` of the three
 loops are affine in the gains too; their Schur–Cohn reflection coefficients ``k`` enter
 the NLP as ``1 - k^2 > 0`` (discrete stability, as the Routh rows do for the nominal joint
@@ -19,8 +19,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import exact
-from .digital import (
+from ..analysis.digital import (
     LOOPS,
     SampledDesign,
     pulse_transfer,
@@ -28,11 +27,12 @@ from .digital import (
     velocity_estimator,
     verify_digital,
 )
+from ..analysis.verify import verify
+from ..core import exact
+from ..core.model import DesignModel, Gains, Plant
+from ..core.problem import Requirements
 from .formulation import FAMILIES, Formulation
-from .model import DesignModel, Gains, Plant
 from .optimize import OptimizationResult, _optimize
-from .problem import Requirements
-from .verify import verify
 
 
 class DigitalLoops:
@@ -107,7 +107,7 @@ def optimize_digital(plant: Plant, design: DesignModel, requirements: Requiremen
                      warm_start: Gains | None = None, max_rounds: int = 8,
                      verbose: bool = False) -> OptimizationResult:
     """Maximise the stiffness of the digital controller ``sampled`` (module docstring);
-    success only when the sampled-data verdict (:func:`synth.digital.sampled_verdict`)
+    success only when the sampled-data verdict (:func:`synth.analysis.digital.sampled_verdict`)
     is verified."""
     loops = DigitalLoops(plant, design, requirements, sampled)
     return _optimize(plant, loops.equivalent, requirements, initial, warm_start, max_rounds,

@@ -7,10 +7,10 @@ Pipeline, a scenario exchange around the optimiser's frequency exchange:
    :data:`VERTEX_PARAMETERS` parameters: the ``2n`` axis extremes and
    :data:`SOBOL_SCENARIOS` Sobol points instead);
 2. IPOPT on every scenario's constraint block at once
-   (:func:`synth.formulation.build_scenarios`), objective the nominal stiffness ratio;
+   (:func:`synth.synthesis.formulation.build_scenarios`), objective the nominal stiffness ratio;
 3. frequency exchange per scenario with the plain verifier, as in
-   :func:`synth.optimize.optimize`;
-4. the robust verifier over the whole box (:func:`synth.robust.verify_robust`); its
+   :func:`synth.synthesis.optimize.optimize`;
+4. the robust verifier over the whole box (:func:`synth.analysis.robust.verify_robust`); its
    worst points become new scenarios and the problem is solved again from the last
    gains, until it verifies (the only success) or the round or scenario budget ends.
 """
@@ -24,10 +24,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..analysis.margins import required_disk_radius
+from ..analysis.verify import Verdict, verify
+from ..core.errors import InputError
+from ..core.model import DesignModel, Gains, Plant
+from ..core.problem import Requirements
+from ..core.uncertainty import UncertaintyBox
 from . import formulation
-from .errors import InputError
-from .margins import required_disk_radius
-from .model import DesignModel, Gains, Plant
 from .optimize import (
     JOINT_DISK,
     MAX_GRID,
@@ -43,9 +46,6 @@ from .optimize import (
     starting_points,
     violation_frequencies,
 )
-from .problem import Requirements
-from .uncertainty import UncertaintyBox
-from .verify import Verdict, verify
 
 VERTEX_PARAMETERS = 4  # up to this many uncertain parameters: all 2^n vertices as scenarios
 SOBOL_SCENARIOS = 8  # with more: axis extremes and this many Sobol points
@@ -58,7 +58,7 @@ SAME_POINT = 1e-6  # two points closer than this in unit-box coordinates are one
 
 @dataclass
 class RobustSolverStats(SolverStats):
-    """:class:`synth.optimize.SolverStats` plus the scenario exchange."""
+    """:class:`synth.synthesis.optimize.SolverStats` plus the scenario exchange."""
 
     scenarios: int = 0
     scenario_rounds: int = 0
@@ -74,7 +74,7 @@ class RobustOptimizationResult(OptimizationResult):
     ``verdict`` is the plain verifier's at the nominal point."""
 
     box: UncertaintyBox | None = None
-    robust: object | None = None  # synth.robust's verdict over the box (None: not reached)
+    robust: object | None = None  # synth.analysis.robust's verdict over the box (None: not reached)
     scenario_points: list[dict[str, float]] | None = None
 
     def to_dict(self) -> dict:
@@ -206,7 +206,7 @@ class ScenarioSynthesis:
     def _frequency_exchange(self, x, x_start, models):
         """Verify ``x`` at every scenario with the plain verifier; add the frequencies of
         the violations to that scenario's grid and solve again (warm), as in
-        :func:`synth.optimize.optimize`. Returns (x or None, the last verdicts)."""
+        :func:`synth.synthesis.optimize.optimize`. Returns (x or None, the last verdicts)."""
         certificate = self.requirements.certificate
         joint_restarts = 0
         verdicts: list[Verdict] = []
@@ -272,8 +272,9 @@ def optimize_robust(plant: Plant, design: DesignModel, requirements: Requirement
 
     Parameters
     ----------
-    plant, design, requirements : the nominal problem, as for :func:`synth.optimize.optimize`.
-    box : the uncertainty box (:class:`synth.uncertainty.UncertaintyBox`); an empty box
+    plant, design, requirements : the nominal problem, as for
+        :func:`synth.synthesis.optimize.optimize`.
+    box : the uncertainty box (:class:`synth.core.uncertainty.UncertaintyBox`); an empty box
         is the plain optimisation.
     warm_start : gains to start from first (a sweep's neighbour); the last round's gains
         start every later round.
@@ -282,10 +283,10 @@ def optimize_robust(plant: Plant, design: DesignModel, requirements: Requirement
     Returns
     -------
     RobustOptimizationResult
-        ``success`` only when ``synth.robust.verify_robust`` verified the gains over the
+        ``success`` only when ``synth.analysis.robust.verify_robust`` verified the gains over the
         box; otherwise a one-line ``diagnosis``.
     """
-    from .robust import verify_robust
+    from ..analysis.robust import verify_robust
 
     start = time.perf_counter()
     if not box:

@@ -14,8 +14,8 @@ import flint
 import numpy as np
 from scipy.optimize import brentq
 
-from . import exact
-from .model import Gains, Plant, denominator, joint_characteristic, numerator
+from ..core import exact
+from ..core.model import Gains, Plant, denominator, joint_characteristic, numerator
 
 
 def phase_polynomial_g(plant: Plant, gains: Gains, omega) -> np.ndarray:
@@ -171,7 +171,7 @@ def efficiency(psi: float) -> float:
 
 def psi_from_efficiency(eta: float) -> float:
     """Inverse of :func:`efficiency` on ``psi in [0, pi/2]`` (eta from 1 down to -1)."""
-    from .errors import InputError
+    from ..core.errors import InputError
 
     if not (-1.0 <= eta <= 1.0):
         raise InputError(f"efficiency {eta!r} must lie in [-1, 1] (Proposition 3)")

@@ -15,12 +15,13 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from . import budget, formulation, polish
-from .errors import InputError, SolverError
-from .margins import required_disk_radius
-from .model import DesignModel, Gains, Plant, stiffness_ratio
-from .problem import Requirements
-from .verify import Verdict, verify
+from ..analysis.margins import required_disk_radius
+from ..analysis.verify import Verdict, verify
+from ..core import budget
+from ..core.errors import InputError, SolverError
+from ..core.model import DesignModel, Gains, Plant, stiffness_ratio
+from ..core.problem import Requirements
+from . import formulation, polish
 
 # IPOPT return_status -> synth's own status values
 STATUS_MAP = {
@@ -190,8 +191,8 @@ def optimize(plant: Plant, design: DesignModel, requirements: Requirements,
     (a sweep's previous point), solved first with a small initial barrier. With
     ``target_stiffness`` [Nm/rad] the stiffness is fixed and the disk margin of L1, L2
     maximised instead; the result verifies at the phase margin that disk guarantees.
-    With ``sampled`` (a :class:`~synth.digital.SampledDesign`) the digital controller is
-    designed: see :mod:`synth.digital_synthesis`. ``polished`` (not with
+    With ``sampled`` (a :class:`~synth.analysis.digital.SampledDesign`) the digital controller is
+    designed: see :mod:`synth.synthesis.digital_synthesis`. ``polished`` (not with
     ``target_stiffness``): finish with :func:`polish.polish`, the back-off ``TIGHTEN``
     shrunk step by step while the result still verifies.
     """
@@ -208,7 +209,7 @@ def _optimize(plant: Plant, design: DesignModel, requirements: Requirements,
               initial: list[Gains] | None, warm_start: Gains | None, max_rounds: int,
               verbose: bool, target_stiffness: float | None, digital=None,
               polished: bool = False) -> OptimizationResult:
-    """:func:`optimize`; ``digital`` (synth.digital_synthesis) swaps in the digital loops'
+    """:func:`optimize`; ``digital`` (synth.synthesis.digital_synthesis) swaps in the digital loops'
     margin constraints and the sampled-data verdict (not polished: the polish re-verifies
     with the continuous verifier)."""
     if design.is_nominal:

@@ -1,7 +1,7 @@
 """The verified discrete controller for export: estimator coefficients, gains, timing.
 
 A digital controller is exported only when its sampled-data verdict
-(:func:`synth.digital.verify_digital`) is ``verified``: either the result file carries
+(:func:`synth.analysis.digital.verify_digital`) is ``verified``: either the result file carries
 one (``synth optimize --sample-rate``, ``synth verify --sample-rate --json``) or
 ``synth export --sample-rate`` verifies the result's gains at that rate first. A result
 verified only in continuous time gets its gain table, never a controller.
@@ -9,13 +9,13 @@ verified only in continuous time gets its gain table, never a controller.
 
 from __future__ import annotations
 
-from .errors import InputError
+from ..core.errors import InputError
 
 
 def controller_from_verdict(digital: dict) -> dict:
     """The exported controller of a verified digital verdict (its ``to_dict()``)."""
-    from .digital import sampled_design, velocity_estimator
-    from .model import DesignModel
+    from ..analysis.digital import sampled_design, velocity_estimator
+    from ..core.model import DesignModel
 
     s = digital["sampled_design"]
     sampled = sampled_design(s["sample_rate_hz"], s["compute_delay_samples"], s["velocity"],
@@ -35,13 +35,13 @@ def controller_from_verdict(digital: dict) -> dict:
 def verified_controllers(results: list[dict], label: str, sampled_for=None) -> list[dict | None]:
     """One controller (or None: continuous only) per result with gains.
 
-    ``sampled_for(problem)`` gives the :class:`~synth.digital.SampledDesign` to verify a
+    ``sampled_for(problem)`` gives the :class:`~synth.analysis.digital.SampledDesign` to verify a
     result at (``synth export --sample-rate``); without it the stored digital verdicts
     are used. Raises :class:`InputError` (nothing is exported) when a digital verdict
     is not ``verified``.
     """
-    from .digital import verify_digital
-    from .problem import problem_from_result
+    from ..analysis.digital import verify_digital
+    from ..core.problem import problem_from_result
 
     controllers = []
     for index, result in enumerate(results):

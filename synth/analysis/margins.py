@@ -17,9 +17,8 @@ import flint
 import numpy as np
 from scipy.optimize import brentq, minimize_scalar
 
-from . import budget, exact
-from .delay import tail_frequency
-from .model import (
+from ..core import budget, exact
+from ..core.model import (
     DesignModel,
     Gains,
     Plant,
@@ -27,6 +26,7 @@ from .model import (
     characteristic_quasipolynomials,
     loop_response,
 )
+from .delay import tail_frequency
 from .relaxed_phase import W_SQUARED, joint_inertia_dominates_beyond, magnitude_bound
 
 GAIN_TAIL_RATIO = 0.01  # beyond the grid |L| < 0.01: no crossover, |1 + L| > 0.99, GM > 40 dB
@@ -62,8 +62,8 @@ def _resolved_grid(one_plus_loop, w_low: float, w_high: float, delay_s: float,
     """Log-spaced points, linear steps of 0.1/T, then halving wherever ``1 + L`` turns or
     changes size by more than 0.1 between neighbours.
 
-    At most :data:`~synth.budget.MAX_GRID_POINTS` points (``w_high T <= 1e5`` rad), else
-    :class:`~synth.budget.BudgetExceeded`.
+    At most :data:`~synth.core.budget.MAX_GRID_POINTS` points (``w_high T <= 1e5`` rad), else
+    :class:`~synth.core.budget.BudgetExceeded`.
     """
     grid = np.geomspace(w_low, w_high, points)
     if delay_s > 0:

@@ -40,11 +40,11 @@ from dataclasses import dataclass
 import flint
 import numpy as np
 
-from . import exact
-from .errors import InputError
+from ..core import exact
+from ..core.errors import InputError
+from ..core.model import DesignModel, Gains, Plant
+from ..core.problem import Requirements
 from .margins import required_disk_radius
-from .model import DesignModel, Gains, Plant
-from .problem import Requirements
 from .verify import FAIL, INCONCLUSIVE, PASS, Check, json_safe
 
 VELOCITY_ESTIMATORS = ("backward", "tustin", "filtered")
@@ -538,8 +538,8 @@ def verify_digital(plant: Plant, gains: Gains, sampled: SampledDesign,
     (``--joint-margin``) is not available for the digital loop and is reported
     inconclusive.
     """
+    from ..core.model import margin_loops
     from .margins import loop_margins
-    from .model import margin_loops
     from .relaxed_phase import design_psi_required
 
     requirements = requirements or Requirements()
@@ -640,7 +640,7 @@ SUPERSEDED = ("design denominator stable", "design numerator stable", "design jo
 
 
 def sampled_verdict(continuous, digital: DigitalVerdict, design: DesignModel):
-    """One :class:`~synth.verify.Verdict` for a digital controller: the continuous verdict
+    """One :class:`~synth.analysis.verify.Verdict` for a digital controller: the continuous verdict
     at the equivalent delay keeps its sampling-independent checks (nominal Routh, nominal
     ψ, Theorems 1 and 3) as required; its design-model checks become informational
     (suffix ``[continuous, T_eq]``), superseded by the exact digital ones, which are

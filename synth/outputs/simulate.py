@@ -28,9 +28,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .contact import Environment
-from .errors import InputError
-from .model import DesignModel, Gains, Plant
+from ..analysis.contact import Environment
+from ..core.errors import InputError
+from ..core.model import DesignModel, Gains, Plant
 
 SCENARIOS = ("weight", "step", "contact")
 MAX_STEPS = 1_000_000  # 1e6 rows x 12 signals x 8 bytes ~ 96 MB (and its CSV): the bound

@@ -10,7 +10,7 @@ function is ``4 Fc / (pi A)`` for a velocity amplitude ``A``, so a first-harmoni
 cycle exists where ``G_v(jw) = jw th_m / tau_f`` is real and negative; its amplitude
 grows linearly with ``Fc``: joint amplitude ``(4 Fc / pi) |Ks / J_d(jw)|``. This is the
 classical approximation (Gelb & Vander Velde, *Multiple-Input Describing Functions*,
-1968), a prediction to compare with :mod:`synth.simulate`, not a proof.
+1968), a prediction to compare with :mod:`synth.outputs.simulate`, not a proof.
 """
 
 from __future__ import annotations
@@ -20,8 +20,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..core.model import DesignModel, Gains, Plant, characteristic_quasipolynomials
 from .delay import tail_frequency
-from .model import DesignModel, Gains, Plant, characteristic_quasipolynomials
 
 
 @dataclass(frozen=True)

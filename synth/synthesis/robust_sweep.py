@@ -3,7 +3,7 @@ symmetrically about its nominal value (issue 8 item 5; ``synth sweep uncertainty
 
 Each point is a box: the swept parameter in ``[v (1 - w), v (1 + w)]`` for the
 half-width ``w`` (a fraction of the nominal value ``v``), the other ranges held fixed;
-each is solved by :func:`synth.robust_optimize.optimize_robust`. A wider box holds every
+each is solved by :func:`synth.synthesis.robust_optimize.optimize_robust`. A wider box holds every
 plant of a narrower one, so gains verified over the wider box also hold over the
 narrower: the optimum never rises with ``w``. Points are solved from the widest down,
 each warm-started from its wider neighbour's gains; when a narrower point still comes
@@ -16,10 +16,10 @@ from __future__ import annotations
 import itertools
 import math
 
-from .model import DesignModel, Gains, Plant
-from .problem import Requirements
+from ..core.model import DesignModel, Gains, Plant
+from ..core.problem import Requirements
+from ..core.uncertainty import JSON_KEYS, UNITS, UncertaintyBox
 from .sweep import SweepPoint, _gains, _map, _ratio, chains_for
-from .uncertainty import JSON_KEYS, UNITS, UncertaintyBox
 
 
 def box_at(base: UncertaintyBox, name: str, width: float) -> UncertaintyBox:
@@ -42,7 +42,7 @@ def _without_times(data: dict) -> dict:
 def _solve_robust_point(task) -> dict:
     """``(plant, design, requirements, box, warm_start[, deadline])`` -> result dict."""
     plant, design, requirements, box, warm_start, *rest = task
-    from .budget import time_limit_until
+    from ..core.budget import time_limit_until
     from .robust_optimize import optimize_robust
 
     deadline, limit_s = rest[0] if rest else (None, None)
@@ -56,9 +56,9 @@ def verified_on(plant: Plant, gains: Gains, design: DesignModel, requirements: R
     """The result dict (as from ``synth optimize --json``) of ``gains`` checked over
     ``box`` by the plain verifier at the nominal point and the robust verifier;
     ``success`` only when both verify."""
-    from .robust import verify_robust
+    from ..analysis.robust import verify_robust
+    from ..analysis.verify import verify
     from .robust_optimize import RobustOptimizationResult, RobustSolverStats
-    from .verify import verify
 
     verdict = verify(plant, gains, design, requirements)
     robust = verify_robust(plant, gains, design, requirements, box) if box else None
@@ -103,7 +103,7 @@ def sweep_uncertainty(plant: Plant, design: DesignModel, requirements: Requireme
 def to_rows(name: str, points: list[SweepPoint]) -> list[dict]:
     """Flat rows for CSV: the half-width, the bounds of ``name``, the robust verdict, then
     the export columns."""
-    from .export import design_row
+    from ..outputs.export import design_row
 
     unit = UNITS[name].replace("/", "_per_").replace(" ", "_").replace("^", "")
     rows = []

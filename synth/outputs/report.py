@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import math
 
-from .model import stiffness, stiffness_ratio
-from .theory import efficiency
+from ..analysis.theory import efficiency
+from ..core.model import stiffness, stiffness_ratio
 
 
 def _column_table(rows: list[list[str]]) -> str:
@@ -114,7 +114,7 @@ def format_parameter_margins(margins: dict) -> str:
 def format_robust(robust) -> str:
     """The robust verdict: certified stability per characteristic, searched worst cases,
     the robust stability margin, and which parameter corner breaks what."""
-    from .robust import describe_point
+    from ..analysis.robust import describe_point
 
     lines = [f"robust verification over the box: {robust.box.describe()}"]
     rows = [["characteristic", "stability over the box", "hull distance", "sub-boxes",

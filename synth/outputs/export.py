@@ -12,8 +12,8 @@ import json
 import math
 import unicodedata
 
-from . import __version__
-from .errors import InputError
+from .. import __version__
+from ..core.errors import InputError
 
 FORMATS = ("csv", "json", "yaml", "c-header", "ros2")
 COLUMNS = ("K1_nm_per_rad", "B1_nm_s_per_rad", "K2_nm_per_rad", "B2_nm_s_per_rad",
@@ -135,7 +135,7 @@ def table_from_result(data: dict, label: str) -> tuple[dict, list[dict]]:
     """(metadata, rows) from a result of `synth optimize --out` or `synth sweep --out`.
 
     Untrusted input: every table is checked to be a JSON object and every exported value
-    a number (one-line :class:`~synth.errors.InputError` otherwise).
+    a number (one-line :class:`~synth.core.errors.InputError` otherwise).
     """
     results = data["points"] if "points" in data else [data]
     if not isinstance(results, list):
@@ -188,7 +188,7 @@ def render(fmt: str, metadata: dict, rows: list[dict],
            node: str = "sea_joint_controller") -> str:
     """The file's text in ``fmt`` (one of :data:`FORMATS`).
 
-    Rows with a ``digital_controller`` (:mod:`synth.firmware`: verified digitally) also
+    Rows with a ``digital_controller`` (:mod:`synth.outputs.firmware`: verified digitally) also
     get its sample rate, delays and velocity-estimator coefficients (C: a step function).
     """
     digital = _digital_columns(rows)

@@ -33,9 +33,9 @@ import flint
 import numpy as np
 from scipy.optimize import brentq
 
-from . import budget, exact
-from .model import DesignModel, Gains, Plant, characteristic_quasipolynomials
-from .uncertainty import UNITS
+from ..core import budget, exact
+from ..core.model import DesignModel, Gains, Plant, characteristic_quasipolynomials
+from ..core.uncertainty import UNITS
 
 PARAMETERS = ("Jm", "Bm", "Ks", "Jj")
 MARGIN_NAMES = (*PARAMETERS, "delay")

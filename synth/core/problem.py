@@ -20,7 +20,7 @@ from .model import DesignModel, Gains, Plant
 from .uncertainty import UncertaintyBox, box_from_json, box_from_table
 
 if TYPE_CHECKING:
-    from .contact import Environment
+    from ..analysis.contact import Environment
 
 CERTIFICATES = ("design", "theorem3", "passive")
 
@@ -103,7 +103,7 @@ def load_problem(path: str | Path | None = None) -> Problem:
 
     A ``.json`` path is read as a result file of ``synth optimize --out`` instead.
 
-    Raises :class:`~synth.errors.InputError` with a one-line message naming file, key
+    Raises :class:`~synth.core.errors.InputError` with a one-line message naming file, key
     and value on any unknown key (with a did-you-mean), missing key or bad value.
     """
     if path is None:
@@ -222,7 +222,7 @@ def parse_problem(data: dict, label: str = "<problem>", text: str = "") -> Probl
     box = box_from_table(table, label, plant, design, check=False) if table is not None else None
     environment = None
     if "environment" in tables:
-        from .contact import Environment
+        from ..analysis.contact import Environment
 
         numbers = {k: value("environment", k) for k in tables["environment"]}
         try:
@@ -237,7 +237,7 @@ def parse_problem(data: dict, label: str = "<problem>", text: str = "") -> Probl
 
 def _digital_settings(label: str, table: dict, design: DesignModel) -> dict | None:
     """``[design] sample_rate_hz`` etc., validated by building the sampled design."""
-    from .digital import sampled_design
+    from ..analysis.digital import sampled_design
 
     keys = ("compute_delay_samples", "velocity")
     if "sample_rate_hz" not in table:
@@ -264,7 +264,7 @@ def problem_from_result(data: dict, label: str, text: str = "") -> Problem:
     """A Problem from a result JSON (``synth optimize --out``, ``synth verify --json``).
 
     Every table must be a JSON object and every value a finite number of the right kind
-    (one-line :class:`~synth.errors.InputError` otherwise).
+    (one-line :class:`~synth.core.errors.InputError` otherwise).
     """
     def table(key: str) -> dict:
         if key not in data:

@@ -16,8 +16,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import budget, exact
-from .model import QuasiPolynomial
+from ..core import budget, exact
+from ..core.model import QuasiPolynomial
 
 TAIL_RATIO = 0.5  # |C| <= TAIL_RATIO |P| beyond the grid
 

@@ -1,0 +1,2 @@
+"""Outputs: terminal reports, gain-table export, plots, simulation, files.
+"""
