@@ -145,6 +145,9 @@ class UncertaintyBox:
     def __bool__(self) -> bool:
         return bool(self.ranges)
 
+    def with_range(self, name: str, low: float, high: float) -> UncertaintyBox:
+        return replace(self, ranges={**self.ranges, name: (low, high)})
+
     def with_width(self) -> UncertaintyBox:
         """This box without its zero-width ranges (``LO == HI`` is no uncertainty)."""
         return replace(self, ranges={n: r for n, r in self.ranges.items() if r[1] > r[0]})
