@@ -45,7 +45,7 @@ from ..core.errors import InputError
 from ..core.model import DesignModel, Gains, Plant
 from ..core.problem import Requirements
 from .margins import required_disk_radius
-from .verify import FAIL, INCONCLUSIVE, PASS, Check, json_safe
+from .verify import FAIL, INCONCLUSIVE, PASS, Check, CheckedVerdict, json_safe
 
 VELOCITY_ESTIMATORS = ("backward", "tustin", "filtered")
 MAX_SAMPLE_RATE_HZ = 1e6  # beyond a real-time loop; also keeps z-polynomials well conditioned
@@ -473,27 +473,13 @@ def _discrete_margins(loop: DiscreteLoop) -> DiscreteMargins:
 
 
 @dataclass
-class DigitalVerdict:
+class DigitalVerdict(CheckedVerdict):
     """The digital verifier's answer (see :func:`verify_digital`)."""
 
     sampled: SampledDesign
     checks: list[Check]
     data: dict
     seconds: float = 0.0
-
-    @property
-    def verified(self) -> bool:
-        return all(c.status == PASS for c in self.checks if c.required)
-
-    @property
-    def status(self) -> str:
-        required = [c.status for c in self.checks if c.required]
-        if all(s == PASS for s in required):
-            return "verified"
-        return "not verified" if FAIL in required else "inconclusive"
-
-    def failed(self) -> list[Check]:
-        return [c for c in self.checks if c.required and c.status != PASS]
 
     def to_dict(self) -> dict:
         s = self.sampled

@@ -59,17 +59,11 @@ class Check:
     details: dict = field(default_factory=dict)
 
 
-@dataclass
-class Verdict:
-    """The verifier's structured answer (see :func:`verify`)."""
+class CheckedVerdict:
+    """What every verdict (continuous, digital) says from its ``checks``: verified only
+    when every required check passes; "not verified" when one fails."""
 
-    plant: Plant
-    gains: Gains
-    design: DesignModel
-    requirements: Requirements
     checks: list[Check]
-    data: dict
-    seconds: float
 
     @property
     def verified(self) -> bool:
@@ -84,6 +78,19 @@ class Verdict:
 
     def failed(self) -> list[Check]:
         return [c for c in self.checks if c.required and c.status != PASS]
+
+
+@dataclass
+class Verdict(CheckedVerdict):
+    """The verifier's structured answer (see :func:`verify`)."""
+
+    plant: Plant
+    gains: Gains
+    design: DesignModel
+    requirements: Requirements
+    checks: list[Check]
+    data: dict
+    seconds: float
 
     def to_dict(self) -> dict:
         """JSON-ready: plain floats, ``None`` where a value is infinite or undefined."""
