@@ -3,36 +3,21 @@
 from __future__ import annotations
 
 import math
-import re
 import sys
 
 from .core.errors import InputError
-
-_NUMBER = re.compile(r"^\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*(.*?)\s*$")
+from .core.units import parse_with_unit
 
 
 def parse_torque(text: str, what: str) -> float:
     """Torque in Nm from ``'1.5Nm'`` or ``'1.5'``."""
-    return _with_unit(text, what, {"": 1.0, "nm": 1.0}, "Nm")
+    return parse_with_unit(text, what, {"": 1.0, "nm": 1.0}, "Nm")
 
 
 def parse_velocity(text: str, what: str) -> float:
     """Angular velocity in rad/s from ``'1rad/s'``, ``'30deg/s'`` or ``'1'``."""
-    return _with_unit(text, what, {"": 1.0, "rad/s": 1.0, "deg/s": math.pi / 180}, "rad/s, deg/s")
-
-
-def _with_unit(text: str, what: str, table: dict[str, float], shown: str) -> float:
-    match = _NUMBER.match(str(text))
-    if not match:
-        raise InputError(f"cannot read {what} {text!r}: expected a number with an optional "
-                         f"unit ({shown})")
-    unit = match.group(2).lower()
-    if unit not in table:
-        raise InputError(f"unknown unit {match.group(2)!r} in {what} {text!r}: use {shown}")
-    value = float(match.group(1)) * table[unit]
-    if not math.isfinite(value):
-        raise InputError(f"{what} {text!r} is not finite")
-    return value
+    return parse_with_unit(text, what, {"": 1.0, "rad/s": 1.0, "deg/s": math.pi / 180},
+                           "rad/s, deg/s")
 
 
 def _range(text: str, kind: str, what: str) -> tuple[float, float]:
@@ -184,7 +169,7 @@ def cmd_simulate(args) -> int:
             else parse_frequency(args.sample_rate, "--sample-rate") / (2 * math.pi))
     hardware = Hardware(
         coulomb_friction_nm=parse_torque(args.friction, "--friction"),
-        viscous_friction_nm_s_per_rad=_with_unit(args.viscous_friction, "--viscous-friction",
+        viscous_friction_nm_s_per_rad=parse_with_unit(args.viscous_friction, "--viscous-friction",
                                                  {"": 1.0, "nms/rad": 1.0}, "Nms/rad"),
         torque_limit_nm=None if args.torque_limit is None
         else parse_torque(args.torque_limit, "--torque-limit"),

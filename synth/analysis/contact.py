@@ -27,7 +27,6 @@ from __future__ import annotations
 
 import itertools
 import math
-import re
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -41,6 +40,7 @@ from ..core.model import (
     characteristic_quasipolynomials,
     stiffness,
 )
+from ..core.units import parse_with_unit
 from .delay import nyquist_rhp_count, rightmost_roots, tail_frequency
 
 PROPOSITION4_NOTE = ("a spring with viscous damping (be > 0) is never psi-restricted-phase "
@@ -52,7 +52,6 @@ _ENVIRONMENT_UNITS = {
     "damping": ("Nm s/rad", {"": 1.0, "nms/rad": 1.0, "nm*s/rad": 1.0, "nm s/rad": 1.0}),
     "mass": ("kg m^2", {"": 1.0, "kgm2": 1.0, "kgm^2": 1.0, "kg m^2": 1.0, "kg m2": 1.0}),
 }
-_VALUE = re.compile(r"^\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*(.*?)\s*$")
 
 
 @dataclass(frozen=True)
@@ -100,17 +99,10 @@ def parse_environment(text: str, what: str = "--environment") -> Environment:
 
 
 def parse_quantity(text: str, kind: str, what: str) -> float:
-    """A stiffness, damping or mass with an optional unit (SI when bare)."""
+    """A stiffness, damping or mass with an optional unit (SI when bare), non-negative."""
     shown, table = _ENVIRONMENT_UNITS[kind]
-    match = _VALUE.match(str(text))
-    if not match:
-        raise InputError(f"cannot read {what} {text!r}: expected a number with an optional "
-                         f"unit ({shown})")
-    unit = match.group(2).lower()
-    if unit not in table:
-        raise InputError(f"unknown unit {match.group(2)!r} in {what} {text!r}: use {shown}")
-    value = float(match.group(1)) * table[unit]
-    if not (math.isfinite(value) and value >= 0):
+    value = parse_with_unit(text, what, table, shown)
+    if value < 0:
         raise InputError(f"{what} {text!r} must be non-negative and finite")
     return value
 

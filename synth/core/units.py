@@ -33,6 +33,25 @@ def _scaled(text: str, what: str, table: dict[str, float], shown: str) -> float:
     return value * table[key]
 
 
+_ANY_UNIT = re.compile(rf"^\s*({_NUMBER})\s*(.*?)\s*$")
+
+
+def parse_with_unit(text: str, what: str, table: dict[str, float], shown: str) -> float:
+    """A finite number with a unit from ``table`` (lower-case keys, ``""`` for SI), for the
+    quantities whose units hold spaces or digits (``Nm s/rad``, ``kg m^2``, ``kNm/rad``)."""
+    match = _ANY_UNIT.match(str(text))
+    if not match:
+        raise InputError(f"cannot read {what} {text!r}: expected a number with an optional "
+                         f"unit ({shown})")
+    unit = match.group(2).lower()
+    if unit not in table:
+        raise InputError(f"unknown unit {match.group(2)!r} in {what} {text!r}: use {shown}")
+    value = float(match.group(1)) * table[unit]
+    if not math.isfinite(value):
+        raise InputError(f"{what} {text!r} is not finite")
+    return value
+
+
 def parse_time(text: str, what: str = "time") -> float:
     """Seconds from ``'1ms'``, ``'100us'`` (or ``µs``), ``'50ns'``, ``'0.001s'`` or ``'0.001'``."""
     return _scaled(text, what, TIME, "s, ms, us, ns")
