@@ -44,7 +44,7 @@ from ..core import exact
 from ..core.errors import InputError
 from ..core.model import DesignModel, Gains, Plant
 from ..core.problem import Requirements
-from .margins import required_disk_radius
+from .margins import LoopMargins, required_disk_radius
 from .verify import FAIL, INCONCLUSIVE, PASS, Check, CheckedVerdict, json_safe
 
 VELOCITY_ESTIMATORS = ("backward", "tustin", "filtered")
@@ -394,24 +394,7 @@ def _arb_value(poly: flint.fmpq_poly, x) -> flint.arb:
     return value
 
 
-@dataclass(frozen=True)
-class DiscreteMargins:
-    """Margins of a digital loop on the unit circle; frequencies in rad/s (``θ / Ts``).
-
-    Infinite values mean "no such crossover". ``disk`` is exact up to the root
-    enclosures (its stationary points are roots of a polynomial in ``cos θ``).
-    """
-
-    disk: float
-    disk_at_rad_s: float
-    phase_deg: float
-    crossover_rad_s: float
-    gain_db: float
-    phase_crossover_rad_s: float
-    delay_margin_s: float
-
-
-def discrete_margins(loop: DiscreteLoop) -> DiscreteMargins:
+def discrete_margins(loop: DiscreteLoop) -> LoopMargins:
     """Disk ``min_θ |1 + L(e^{jθ})|``, PM, GM and delay margin of ``loop``, exactly in ``cos θ``.
 
     ``|1 + L|^2 = R_p / R_a`` (``p`` the characteristic polynomial, ``a`` the loop's
@@ -423,7 +406,7 @@ def discrete_margins(loop: DiscreteLoop) -> DiscreteMargins:
     return exact.with_rising_precision(lambda: _discrete_margins(loop))
 
 
-def _discrete_margins(loop: DiscreteLoop) -> DiscreteMargins:
+def _discrete_margins(loop: DiscreteLoop) -> LoopMargins:
     Ts = loop.sample_period_s
     R_p, R_a, R_n = (squared_magnitude(p) for p in (loop.characteristic, loop.den, loop.num))
     stationary = R_p.derivative() * R_a - R_p * R_a.derivative()
@@ -465,7 +448,7 @@ def _discrete_margins(loop: DiscreteLoop) -> DiscreteMargins:
         if value.real < 0 and abs(value) < 1:
             gain_margins.append((-20 * math.log10(abs(value)), w))
     gm, w_p = min(gain_margins) if gain_margins else (math.inf, math.nan)
-    return DiscreteMargins(math.sqrt(max(disk_sq, 0.0)), frequency(disk_x), math.degrees(pm),
+    return LoopMargins(math.sqrt(max(disk_sq, 0.0)), frequency(disk_x), math.degrees(pm),
                            w_c, gm, w_p, delay_margin)
 
 
@@ -575,7 +558,7 @@ def verify_digital(plant: Plant, gains: Gains, sampled: SampledDesign,
             checks.append(Check(f"digital margin {label}: min |1 + {label}(z)|", INCONCLUSIVE,
                                 True, "exact on |z| = 1", "roots not separated", f">= {alpha:.4f}"))
             nan = math.nan
-            m = DiscreteMargins(nan, nan, nan, nan, nan, nan, nan)
+            m = LoopMargins(nan, nan, nan, nan, nan, nan, nan)
         c = loop_margins(continuous[label])
         margins[label] = {"disk": m.disk, "disk_at_rad_s": m.disk_at_rad_s,
                           "phase_deg": m.phase_deg, "gain_db": m.gain_db,

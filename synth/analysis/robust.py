@@ -37,7 +37,7 @@ import numpy as np
 from ..core import budget
 from ..core.model import DesignModel, Gains, Plant, characteristic_quasipolynomials, margin_loops
 from ..core.problem import Requirements
-from ..core.uncertainty import UncertaintyBox
+from ..core.uncertainty import UncertaintyBox, shown_value
 from .delay import nyquist_rhp_count
 from .margins import joint_loop_margin, loop_margins, required_disk_radius
 from .parameter_margins import family_tail_frequency
@@ -553,15 +553,8 @@ def describe_point(point: dict | None) -> str:
     """A parameter point in words with units, e.g. "Jj 0.232, delay 1.1 ms"."""
     if not point:
         return "the nominal point"
-    parts = []
-    for name, value in point.items():
-        if name == "delay":
-            parts.append(f"delay {value * 1e3:.4g} ms")
-        elif name == "filter":
-            parts.append(f"filter {value / (2 * math.pi):.4g} Hz")
-        else:
-            parts.append(f"{name} {value:.5g}")
-    return ", ".join(parts)
+    return ", ".join(f"{name} {shown_value(name, value, unit=name in ('delay', 'filter'))}"
+                     for name, value in point.items())
 
 
 FAMILY_NAMES = tuple((n, nominal) for nominal in (True, False)

@@ -215,16 +215,19 @@ class UncertaintyBox:
         return {JSON_KEYS[n]: list(self.ranges[n]) for n in self.names}
 
     def describe(self) -> str:
-        parts = []
-        for name in self.names:
-            low, high = self.ranges[name]
-            if name == "delay":
-                parts.append(f"delay {low * 1e3:g}-{high * 1e3:g} ms")
-            elif name == "filter":
-                parts.append(f"filter {low / (2 * math.pi):g}-{high / (2 * math.pi):g} Hz")
-            else:
-                parts.append(f"{name} {low:g}-{high:g} {UNITS[name]}")
-        return ", ".join(parts) or "none"
+        return ", ".join(f"{name} {shown_value(name, low, 'g', False)}-"
+                         f"{shown_value(name, high, 'g')}"
+                         for name, (low, high) in ((n, self.ranges[n]) for n in self.names)
+                         ) or "none"
+
+
+def shown_value(name: str, value: float, spec: str = ".5g", unit: bool = True) -> str:
+    """A parameter's value in the units users read: the delay in ms, the filter in Hz."""
+    if name == "delay":
+        return f"{value * 1e3:{spec}}" + (" ms" if unit else "")
+    if name == "filter":
+        return f"{value / (2 * math.pi):{spec}}" + (" Hz" if unit else "")
+    return f"{value:{spec}}" + (f" {UNITS[name]}" if unit else "")
 
 
 def box_from_arguments(items: list[str], plant: Plant, design: DesignModel,
