@@ -296,7 +296,7 @@ def cmd_optimize(args) -> int:
         print(f"solver: IPOPT {s.status}, {s.iterations} iterations over {s.solves} solves "
               f"({s.starts} starts available), grid {s.grid_points} frequencies, "
               f"{s.exchange_rounds} exchange rounds, {s.seconds:.2f} s")
-        if s.backoff is not None:  # polished (plain continuous optimisation)
+        if s.backoff is not None:  # polished (plain continuous or robust optimisation)
             print(polish_line(s))
         if result.certificate_frequency is not None:
             print(f"Theorem 3 certificate frequency wc = {result.certificate_frequency:.6g} rad/s")
@@ -622,6 +622,8 @@ def cmd_schedule(args) -> int:
     from .synthesis.schedule import schedule
 
     problem, design, requirements = resolve(args)
+    refuse_uncertain(args, "schedule", "for one gain set robust over a box use "
+                     "'synth optimize --uncertain'")
     low, sep, high = args.stiffness.partition(":")
     try:
         low_value, high_value = float(low), float(high if sep else low)
@@ -676,16 +678,37 @@ def cmd_plot(args) -> int:
         raise InputError(f"{problem.source}: has no [gains]; give --gains")
     gains = problem.gains if args.gains is None else _parse_gains(args.gains, problem.gains)
     _check_out(args.out, args.force, (".png", ".svg", ".pdf"), "--out")
+    box = resolve_box(args, problem, design)
+    family = [box.model_at(point, problem.plant, design) for point in plot_family(box)]
     from .outputs import plots
 
     if args.kind == "bode":
-        plots.bode_plot(problem.plant, gains, design, requirements.psi_rad, args.out, args.force)
+        plots.bode_plot(problem.plant, gains, design, requirements.psi_rad, args.out, args.force,
+                        family)
     else:
         from .analysis.margins import required_disk_radius
 
         alpha = required_disk_radius(math.radians(requirements.phase_margin_deg))
-        plots.nyquist_plot(problem.plant, gains, design, alpha, args.out, args.force)
+        plots.nyquist_plot(problem.plant, gains, design, alpha, args.out, args.force, family)
     return 0
+
+
+PLOT_SAMPLES = 16  # Sobol points (a power of 2) of a box drawn by synth plot, besides its vertices
+
+
+def plot_family(box) -> list[dict[str, float]]:
+    """The box's points ``synth plot --uncertain`` draws: every vertex (at most 64, six
+    parameters) and :data:`PLOT_SAMPLES` space-filling points (none for an empty box)."""
+    return [*box.vertices(), *box.sample(PLOT_SAMPLES)] if box else []
+
+
+def refuse_uncertain(args, command: str, instead: str) -> None:
+    """One line (exit 2) instead of silently ignoring ``--uncertain`` in a command that
+    works on the nominal plant (a problem file's ``[uncertainty]`` is for the commands that
+    use it: verify, optimize, sweep uncertainty, plot)."""
+    if getattr(args, "uncertain", None):
+        raise InputError(f"synth {command} works on the nominal plant, not on a box: drop "
+                         f"--uncertain; {instead}")
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -52,9 +52,11 @@ def cmd_contact(args) -> int:
     import numpy as np
 
     from .analysis.contact import PROPOSITION4_NOTE, contact_map, format_contact_map
-    from .cli import _check_out, _print_json, resolve
+    from .cli import _check_out, _print_json, refuse_uncertain, resolve
 
     problem, design, _ = resolve(args)
+    refuse_uncertain(args, "contact", "for the box's stability use 'synth verify "
+                     "--uncertain ... --environment ...'")
     gains = _gains(args, problem)
     low, high = _range(args.mass, "mass", "--mass")
     if high < low:
@@ -138,12 +140,14 @@ def _csv(rows: list[dict]) -> str:
 
 
 def cmd_simulate(args) -> int:
-    from .cli import _check_out, _print_json, resolve
+    from .cli import _check_out, _print_json, refuse_uncertain, resolve
     from .core.model import stiffness
     from .core.units import parse_angle, parse_frequency, parse_time
     from .outputs.simulate import Hardware, Scenario, Wall, format_summary, simulate, summarise
 
     problem, design, _ = resolve(args)
+    refuse_uncertain(args, "simulate", "to simulate another plant of the box, give "
+                     "its values in a problem file")
     gains = _gains(args, problem)
     _check_out(args.out, args.force, (".csv",), "--out")
     _check_out(args.plot, args.force, (".png", ".svg", ".pdf"), "--plot")

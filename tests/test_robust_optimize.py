@@ -91,7 +91,8 @@ def test_worst_points_become_scenarios_and_only_a_robust_verdict_succeeds(plant,
     box = box_from_arguments(["Jj=0.25:0.35"], plant, DELAY)
     oracle = _Oracle({"Jj": 0.27})
     monkeypatch.setattr(synth.analysis.robust, "verify_robust", oracle)
-    result = robust_optimize.optimize_robust(plant, DELAY, REQUIREMENTS, box)
+    # unpolished: the oracle counts the scenario exchange's robust verifications only
+    result = robust_optimize.optimize_robust(plant, DELAY, REQUIREMENTS, box, polished=False)
     assert result.success and oracle.calls == 2
     assert result.stats.scenario_rounds == 2 and result.stats.scenarios == 4
     assert {"Jj": 0.27} in result.scenario_points
@@ -100,9 +101,28 @@ def test_worst_points_become_scenarios_and_only_a_robust_verdict_succeeds(plant,
         assert verify(point_plant, result.gains, design, REQUIREMENTS).verified
     never = _Oracle({"Jj": 0.29}, math.inf)  # the nominal point again: nothing new to add
     monkeypatch.setattr(synth.analysis.robust, "verify_robust", never)
-    failed = robust_optimize.optimize_robust(plant, DELAY, REQUIREMENTS, box)
+    failed = robust_optimize.optimize_robust(plant, DELAY, REQUIREMENTS, box, polished=False)
     assert not failed.success and failed.gains is None
     assert "already scenarios" in failed.diagnosis and "\n" not in failed.diagnosis
+
+
+def test_robust_polish_keeps_only_robust_verified_points_and_never_loses(plant):
+    """Issue 8 item 6 for robust synthesis: the polished result is robust-verified (checked
+    again by a fresh run of the robust verifier), no less stiff than the unpolished one, and
+    solved with a smaller back-off; the steps it kept are counted."""
+    from synth.analysis.robust import verify_robust
+    from synth.synthesis.optimize import TIGHTEN
+
+    box = box_from_arguments(["Jj=0.25:0.35", "Ks=±3%"], plant, DELAY)
+    rough = robust_optimize.optimize_robust(plant, DELAY, REQUIREMENTS, box, polished=False)
+    fine = robust_optimize.optimize_robust(plant, DELAY, REQUIREMENTS, box)
+    assert rough.success and fine.success
+    assert rough.stats.backoff == TIGHTEN and rough.stats.polish_steps == 0
+    assert fine.stats.polish_steps >= 1 and fine.stats.backoff < TIGHTEN
+    assert fine.stiffness_ratio >= rough.stiffness_ratio
+    assert fine.stiffness_ratio < rough.stiffness_ratio * (1 + 2 * TIGHTEN)  # only the back-off
+    assert verify_robust(plant, fine.gains, DELAY, REQUIREMENTS, box).verified
+    assert fine.robust.verified and fine.verdict.gains == fine.gains
 
 
 @pytest.mark.slow

@@ -136,6 +136,44 @@ def test_nyquist_plot_data_equals_the_verifier(tmp_path):
         assert_allclose(plotted, loop_margins(loop).disk, rtol=1e-3)
 
 
+def test_plots_of_a_box_draw_every_vertex_and_match_the_verifier_there(tmp_path, capsys):
+    """``synth plot --uncertain``: the family is the box's vertices and 16 Sobol points;
+    each member's curves are that plant's (low-frequency joint stiffness
+    K1 Ks / (Ks + K1 + K2) at its Ks; min |1 + L| equal to the verifier's disk there)."""
+    from synth.cli import plot_family
+    from synth.core.model import stiffness
+    from synth.core.uncertainty import box_from_arguments
+
+    box = box_from_arguments(["Jj=0.15:0.6", "Ks=±10%", "delay=0.5ms:1.2ms"], PROBLEM.plant,
+                             DESIGN)
+    points = plot_family(box)
+    assert len(points) == 8 + 16 and all(v in points for v in box.vertices())
+    assert all(0 <= u <= 1 for p in points for u in box.to_unit(p))
+    family = [box.model_at(p, PROBLEM.plant, DESIGN) for p in points[:8]]
+    gains = PROBLEM.gains
+    bode = plots.bode_plot(PROBLEM.plant, gains, DESIGN, 0.3, str(tmp_path / "b.png"),
+                           family=family)
+    nyquist = plots.nyquist_plot(PROBLEM.plant, gains, DESIGN, 0.5176, str(tmp_path / "n.png"),
+                                 family=family)
+    for (plant, design), drawn, loops in zip(family, bode["family"], nyquist["family"],
+                                             strict=True):
+        assert_allclose(1 / np.abs(drawn["joint"][0]), stiffness(plant, gains), rtol=1e-3)
+        for name, loop in margin_loops(plant, gains, design).items():
+            assert_allclose(np.abs(1 + loops[name]["L"]).min(), loop_margins(loop).disk,
+                            rtol=1e-3)
+    assert main(["plot", "nyquist", "--uncertain", "Jj=±20%", "--out",
+                 str(tmp_path / "cli.svg")]) == 0
+    assert (tmp_path / "cli.svg").stat().st_size > 1000
+
+
+@pytest.mark.parametrize("command", [["schedule", "--stiffness", "1200:2000"], ["simulate"],
+                                     ["contact"]])
+def test_commands_on_the_nominal_plant_refuse_uncertain(command, capsys):
+    assert main([*command, "--delay", "1ms", "--uncertain", "Jj=±10%"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "works on the nominal plant" in err and "\n" not in err
+
+
 def test_cli_sweep_writes_json_csv_and_plot(tmp_path, capsys):
     out, table, figure = tmp_path / "s.json", tmp_path / "s.csv", tmp_path / "s.png"
     argv = ["sweep", "psi", "--from", "0.2", "--to", "0.4", "--steps", "2", "--delay", "1ms",

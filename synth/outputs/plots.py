@@ -89,13 +89,26 @@ def bode_data(plant: Plant, gains: Gains, design: DesignModel, omega=None) -> di
             "zeros": np.roots(numerator(plant, gains))}
 
 
+FAMILY_STYLE = {"color": "0.55", "linewidth": 0.6, "alpha": 0.6}  # the box's plants, thin grey
+
+
 def bode_plot(plant: Plant, gains: Gains, design: DesignModel, psi: float, path: str,
-              force: bool = False) -> dict:
+              force: bool = False, family: list[tuple[Plant, DesignModel]] = ()) -> dict:
     """Fig. 3 style: magnitude and phase of A_d and Y_d, spring compliance 1/Ks, nominal
-    poles (x) and zeros (o) of A, the allowed band [-pi - psi, 0] shaded on the phase."""
+    poles (x) and zeros (o) of A, the allowed band [-pi - psi, 0] shaded on the phase.
+
+    ``family``: plants and design models of an uncertainty box (``synth plot --uncertain``,
+    as Robust Control Toolbox's ``bode`` of a sampled uncertain model), drawn behind the
+    nominal curves as thin grey joint-port ``Y_d`` lines; their data is under ``family``."""
     data = bode_data(plant, gains, design)
     plt, figure, (magnitude, phase) = _figure(2)
     w = data["omega_rad_s"]
+    data["family"] = [bode_data(member, gains, member_design, w)
+                      for member, member_design in family]
+    for index, member in enumerate(data["family"]):
+        label = {"label": f"joint port Y_d, {len(family)} plants of the box"} if not index else {}
+        magnitude.loglog(w, np.abs(member["joint"]), **FAMILY_STYLE, **label)
+        phase.semilogx(w, np.degrees(member["joint_phase_rad"]), **FAMILY_STYLE, **label)
     magnitude.loglog(w, np.abs(data["actuator"]), label="actuator port A_d")
     magnitude.loglog(w, np.abs(data["joint"]), "--", label="joint port Y_d")
     magnitude.axhline(1 / plant.Ks, color="k", linestyle=":", label="spring 1/Ks")
@@ -120,12 +133,25 @@ def bode_plot(plant: Plant, gains: Gains, design: DesignModel, psi: float, path:
 
 
 def nyquist_plot(plant: Plant, gains: Gains, design: DesignModel, alpha: float, path: str,
-                 force: bool = False) -> dict:
-    """Both test loops L1, L2 (eq. 17, exact delay) with the margin disk |1 + L| < alpha."""
+                 force: bool = False, family: list[tuple[Plant, DesignModel]] = ()) -> dict:
+    """Both test loops L1, L2 (eq. 17, exact delay) with the margin disk |1 + L| < alpha;
+    ``family`` (an uncertainty box's plants) adds their L1 and L2 as thin grey lines, data
+    under ``family``."""
     from ..analysis.margins import loop_grid
 
     plt, figure, axes = _figure()
-    data = {}
+    data = {"family": []}
+    for index, (member, member_design) in enumerate(family):
+        loops = {}
+        for name, loop in margin_loops(member, gains, member_design).items():
+            w = loop_grid(loop)
+            L = loop_response(loop, w)
+            loops[name] = {"omega_rad_s": w, "L": L}
+            visible = np.abs(L) < 5
+            label = ({"label": f"L1, L2 at {len(family)} plants of the box"}
+                     if not index and name == "L1" else {})
+            axes.plot(L.real[visible], L.imag[visible], **FAMILY_STYLE, **label)
+        data["family"].append(loops)
     for name, loop in margin_loops(plant, gains, design).items():
         w = loop_grid(loop)
         L = loop_response(loop, w)

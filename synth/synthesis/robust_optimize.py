@@ -30,7 +30,7 @@ from ..core.errors import InputError
 from ..core.model import DesignModel, Gains, Plant
 from ..core.problem import Requirements
 from ..core.uncertainty import UncertaintyBox
-from . import formulation
+from . import formulation, polish
 from .optimize import (
     JOINT_DISK,
     MAX_GRID,
@@ -125,6 +125,19 @@ def _cached_build(scenarios, certificate, slots, verbose) -> formulation.Formula
 def _formulation(scenarios, certificate, grids, verbose) -> formulation.Formulation:
     slots = 16 * math.ceil(max(g.size for g in grids) / 16)
     return _cached_build(tuple(scenarios), certificate, slots, verbose)
+
+
+@dataclass
+class RobustCandidate:
+    """A polish step's verdict: the plain verifier's at every scenario, then (only when they
+    all pass) the robust verifier's over the box; ``verified`` only when that one is."""
+
+    verdicts: list[Verdict]
+    robust: object | None
+
+    @property
+    def verified(self) -> bool:
+        return self.robust is not None and self.robust.verified
 
 
 @dataclass
@@ -254,6 +267,64 @@ class ScenarioSynthesis:
                 return None, verdicts
         return None, verdicts
 
+    def joint_disk_at(self, backoff: float) -> float:
+        """The joint-loop disk the NLP asks at back-off ``backoff``: the optimiser's own
+        guard (``JOINT_DISK``) once switched on, else the required one, ``R (1 + b)``."""
+        required = self.requirements.joint_margin
+        own = self.joint_disk > required * (1 + TIGHTEN) * (1 + 1e-12)
+        return self.joint_disk if own else required * (1 + backoff)
+
+    def polish(self, points: list[dict[str, float]], solution: ScenarioSolution, robust
+               ) -> polish.Polished:
+        """:func:`synth.synthesis.polish.polish` from a robust-verified ``solution``: each
+        step solves every scenario's block with the back-off shrunk, and is kept only when
+        the plain verifier passes at every scenario (else an exchange round adds its
+        violation frequencies to that scenario's grid) and then the robust verifier
+        verifies the box. The polished point's verdict is a :class:`RobustCandidate`."""
+        from ..analysis.robust import verify_robust
+
+        models = [self.box.model_at(p, self.plant, self.design) for p in points]
+        radius = required_disk_radius(math.radians(self.requirements.phase_margin_deg))
+
+        def solve_at(x_from: np.ndarray, backoff: float):
+            form = _formulation(models, self.requirements.certificate, self.grids,
+                                self.verbose)
+            parameters = form.parameters(self.grids, self.requirements.psi_rad * (1 - backoff),
+                                         radius * (1 + backoff), self.joint_disk_at(backoff))
+            x, status = self._solve(form, x_from, parameters, True)
+            return (x if status in USABLE else None), 0
+
+        form = _formulation(models, self.requirements.certificate, self.grids, self.verbose)
+
+        def verify_candidate(x: np.ndarray) -> RobustCandidate:
+            gains = Gains(*map(float, form.scaling.to_gains(x[:4])))
+            wc = math.exp(x[4]) if self.with_wc else None
+            verdicts = [verify(p, gains, d, self.requirements, certificate_frequency=wc)
+                        for p, d in models]
+            if not all(v.verified for v in verdicts):
+                return RobustCandidate(verdicts, None)
+            return RobustCandidate(verdicts, verify_robust(self.plant, gains, self.design,
+                                                           self.requirements, self.box))
+
+        def refine(failed: RobustCandidate) -> bool:
+            changed = False
+            for index, verdict in enumerate(failed.verdicts):
+                if verdict.verified:
+                    continue
+                grown = refined_grid(self.grids[index], violation_frequencies(verdict))
+                if grown.size > MAX_GRID:
+                    return False
+                changed |= grown.size > self.grids[index].size
+                self.grids[index] = grown
+            return changed  # a box-only failure (every scenario passes): the polish ends
+
+        iterations = self.counters["iterations"]
+        done = polish.polish(solve_at, verify_candidate,
+                             lambda x: float(form.objective_function(x)), solution.x,
+                             RobustCandidate(solution.verdicts, robust), TIGHTEN, refine)
+        done.iterations = self.counters["iterations"] - iterations
+        return done
+
     def stats(self, status: str, start: float, points: list, rounds: int) -> RobustSolverStats:
         return RobustSolverStats(status, self.counters["iterations"], time.perf_counter() - start,
                                  max((g.size for g in self.grids), default=0),
@@ -265,8 +336,8 @@ class ScenarioSynthesis:
 def optimize_robust(plant: Plant, design: DesignModel, requirements: Requirements,
                     box: UncertaintyBox, warm_start: Gains | None = None,
                     max_rounds: int = MAX_SCENARIO_ROUNDS,
-                    max_scenarios: int = MAX_SCENARIOS, verbose: bool = False
-                    ) -> RobustOptimizationResult:
+                    max_scenarios: int = MAX_SCENARIOS, verbose: bool = False,
+                    polished: bool = True) -> RobustOptimizationResult:
     """Maximise the nominal ``K1 Ks / (Ks + K1 + K2)`` subject to the requirements at
     every plant and delay of ``box`` (see the module doc).
 
@@ -279,6 +350,8 @@ def optimize_robust(plant: Plant, design: DesignModel, requirements: Requirement
     warm_start : gains to start from first (a sweep's neighbour); the last round's gains
         start every later round.
     max_rounds, max_scenarios : the scenario-exchange budget.
+    polished : finish with :func:`synth.synthesis.polish.polish` (issue 8 item 6), every
+        step verified by the plain verifier at every scenario and then the robust verifier.
 
     Returns
     -------
@@ -290,7 +363,8 @@ def optimize_robust(plant: Plant, design: DesignModel, requirements: Requirement
 
     start = time.perf_counter()
     if not box:
-        plain = optimize(plant, design, requirements, warm_start=warm_start, verbose=verbose)
+        plain = optimize(plant, design, requirements, warm_start=warm_start, verbose=verbose,
+                         polished=polished)
         stats = RobustSolverStats(**vars(plain.stats), scenarios=1, scenario_rounds=0)
         return RobustOptimizationResult(plain.success, plain.gains, plain.verdict, stats,
                                         plain.diagnosis, plain.certificate_frequency, box,
@@ -313,11 +387,18 @@ def optimize_robust(plant: Plant, design: DesignModel, requirements: Requirement
             break
         rv = verify_robust(plant, solution.gains, design, requirements, box)
         if rv.verified:
+            gains, verdicts, x = solution.gains, solution.verdicts, solution.x
+            steps, backoff = 0, TIGHTEN
+            if polished:
+                done = synthesis.polish(points, solution, rv)
+                verdicts, rv, x = done.verdict.verdicts, done.verdict.robust, done.x
+                gains, steps, backoff = verdicts[0].gains, done.steps, done.backoff
+            stats = synthesis.stats("optimal", start, points, scenario_round)
+            stats.polish_steps, stats.backoff = steps, backoff
+            stats.joint_disk = synthesis.joint_disk_at(backoff)
             return RobustOptimizationResult(
-                True, solution.gains, solution.verdicts[0],
-                synthesis.stats("optimal", start, points, scenario_round),
-                certificate_frequency=(math.exp(solution.x[4]) if synthesis.with_wc
-                                       else None),
+                True, gains, verdicts[0], stats,
+                certificate_frequency=math.exp(x[4]) if synthesis.with_wc else None,
                 box=box, robust=rv, scenario_points=points)
         added = [p for p in rv.worst_points[:NEW_PER_ROUND] if _add_distinct(points, p, box)]
         if not added:
