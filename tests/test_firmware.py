@@ -100,6 +100,65 @@ def test_c_header_controller_matches_the_python_model(velocity, cutoff_hz, tmp_p
     assert_allclose(torque_c, torque_python, rtol=MATCH, atol=MATCH * np.abs(torque_python).max())
 
 
+BUFFERED = r"""
+#include <stdio.h>
+#include "gains.h"
+int main(void)
+{
+    synth_controller_state_t state = {0.0, 0.0, 0.0, 0.0};
+    synth_torque_buffer_t buffer = {{0.0}, 0};
+    const synth_controller_t *c = synth_controller(0);
+    double th_m, th_s;
+    if (!c) return 1;
+    while (scanf("%lf %lf", &th_m, &th_s) == 2) {
+        printf("%.17g\n", synth_torque_due(&buffer));  /* written at the period's start */
+        synth_torque_push(c, &buffer, synth_controller_step(c, &state, th_m, th_s));
+    }
+    return 0;
+}
+"""
+
+
+@pytest.mark.parametrize("compute_delay", [1.0, 2.0, 1.5])
+def test_c_torque_buffer_realises_the_whole_samples_of_the_computation_delay(
+        compute_delay, tmp_path, capsys):
+    """Written at the start of period k, the buffered torque is u[k - floor(d)] of the
+    Python model (zeros before), to 1e-12; a fractional part is left to the timing."""
+    compiler = _compiler()
+    result = _result(tmp_path, capsys, "r.json", "--delay", "0", "--sample-rate", "4kHz",
+                     "--compute-delay", f"{compute_delay:g}")
+    header = tmp_path / "gains.h"
+    assert main(["export", str(result), "--format", "c-header", "--out", str(header)]) == 0
+    source, binary = tmp_path / "buffered.c", tmp_path / "buffered"
+    source.write_text(BUFFERED)
+    build = subprocess.run([compiler, "-std=c99", "-Wall", "-Wextra", "-Werror",
+                            "-ffp-contract=off", "-O2", "-I", str(tmp_path), str(source),
+                            "-o", str(binary)], capture_output=True, text=True, check=False)
+    assert build.returncode == 0, build.stderr
+    rng = np.random.default_rng(3)
+    theta_m, theta_s = 1e-2 * rng.normal(size=(2, 50))
+    stdin = "".join(f"{float(a)!r} {float(b)!r}\n" for a, b in zip(theta_m, theta_s,
+                                                                   strict=True))
+    run = subprocess.run([str(binary)], input=stdin, capture_output=True, text=True,
+                         check=True)
+    written = np.array([float(line) for line in run.stdout.split()])
+    torque = controller_step(GAINS, velocity_estimator(sampled_design(4000, compute_delay)),
+                             theta_m, theta_s)
+    n = int(compute_delay)
+    expected = np.concatenate([np.zeros(n), torque[:-n]])
+    assert_allclose(written, expected, rtol=MATCH, atol=MATCH * np.abs(torque).max())
+
+
+def test_no_torque_buffer_below_one_sample(tmp_path, capsys):
+    result = _result(tmp_path, capsys, "r.json", "--delay", "0", "--sample-rate", "4kHz",
+                     "--compute-delay", "0.5")
+    header = tmp_path / "gains.h"
+    assert main(["export", str(result), "--format", "c-header", "--out", str(header)]) == 0
+    text = header.read_text()
+    assert "synth_controller_step" in text and "synth_torque_buffer_t" not in text
+    assert "no torque buffer is needed" in text
+
+
 @pytest.mark.parametrize("fmt", ["json", "yaml", "csv", "ros2"])
 def test_other_formats_carry_the_controller(fmt, digital_result, tmp_path):
     out = tmp_path / f"gains.{fmt}"

@@ -112,4 +112,32 @@ def c_controller(rows: list[dict], c_double) -> list[str]:
               "static inline const synth_controller_t *synth_controller(int index)",
               "{", "    return (index >= 0 && index < SYNTH_DESIGN_COUNT) ? "
               "&synth_controllers[index] : 0;", "}", ""]
-    return lines
+    return lines + c_output_buffer(rows)
+
+
+def c_output_buffer(rows: list[dict]) -> list[str]:
+    """C99 lines: the torque buffer that realises the verified computation delay's whole
+    samples ``n = floor(d) >= 1``, for firmware that writes the torque at the start of each
+    period (before sampling); none when some design has ``d < 1`` (its torque is written
+    as soon as it is computed). The fractional part of ``d`` is the time from the sampling
+    instant to that write; only the firmware's timing provides it."""
+    whole = [int(r["digital_controller"]["compute_delay_samples"]) for r in rows]
+    if min(whole) < 1:
+        return ["/* Computation delay below one sample: write u[k] as soon as it is computed",
+                " * (d is then that latency in samples); no torque buffer is needed. */", ""]
+    return [
+        "/* The verified computation delay d, whole samples n = floor(d) >= 1, for firmware",
+        " * that writes the torque at the start of each period: per period k, first write",
+        " * synth_torque_due(&b) = u[k - n] (0 until n periods have run), then sample,",
+        " * compute u[k] = synth_controller_step(...) and call synth_torque_push(c, &b, u[k]).",
+        " * A fractional part of d is the time from the sampling instant to the write: the",
+        " * firmware's timing must provide it. Zero the buffer at start-up. */",
+        f"#define SYNTH_MAX_WHOLE_DELAY {max(whole)}",
+        "typedef struct { double pending[SYNTH_MAX_WHOLE_DELAY]; int next; } "
+        "synth_torque_buffer_t;", "",
+        "static inline double synth_torque_due(const synth_torque_buffer_t *b)",
+        "{", "    return b->pending[b->next];", "}", "",
+        "static inline void synth_torque_push(const synth_controller_t *c,",
+        "                                     synth_torque_buffer_t *b, double u)",
+        "{", "    int n = (int)c->compute_delay_samples;",
+        "    b->pending[b->next] = u;", "    b->next = (b->next + 1) % n;", "}", ""]
