@@ -6,7 +6,7 @@ against the number of uncertain parameters (issue 8), measured side by side in o
 
    - ``synth optimize --uncertain`` (:func:`synth.synthesis.robust_optimize.optimize_robust`):
      nominal + vertices, frequency and scenario exchange, success only when the robust
-     verifier verifies;
+     verifier verifies, then the polish (and, beside it, the same without the polish);
    - the scripted alternative: the same multi-scenario NLP and frequency exchange on a
      fixed grid (the nominal point and the 3^k grid of each range's low end, centre and
      high end), then a check afterwards at random plants of the box with the plain
@@ -70,6 +70,9 @@ def compare_synthesis(samples: int) -> None:
     print(f"box: {box.describe()}; valkyrie, delay 1 ms, psi 0.3 rad, PM 30 deg")
 
     start = time.perf_counter()
+    rough = optimize_robust(plant, design, requirements, box, polished=False)
+    rough_s = time.perf_counter() - start
+    start = time.perf_counter()
     robust = optimize_robust(plant, design, requirements, box)
     robust_s = time.perf_counter() - start
     failures = random_check(plant, robust.gains, design, requirements, box, samples
@@ -93,6 +96,10 @@ def compare_synthesis(samples: int) -> None:
           f"{robust.stiffness_ratio if robust.success else math.nan:7.4f} {robust_s:9.2f} "
           f"{s.scenarios:9d} {failures:>8}/{samples}  "
           f"{robust.robust.status if robust.robust else 'not reached'}")
+    print(f"{'  the same, not polished':<44} "
+          f"{rough.stiffness_ratio if rough.success else math.nan:7.4f} {rough_s:9.2f} "
+          f"{rough.stats.scenarios:9d} {'-':>8}/{samples}  "
+          f"{rough.robust.status if rough.robust else 'not reached'}")
     ratio = stiffness_ratio(plant, solution.gains) if solution.gains else math.nan
     print(f"{'3^k grid + random check (scripted)':<44} {ratio:7.4f} "
           f"{grid_solve_s + grid_check_s:9.2f} {len(points):9d} {grid_failures:>8}/{samples}  "
