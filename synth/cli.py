@@ -231,6 +231,14 @@ def cmd_verify(args) -> int:
         from .analysis.digital import verify_digital
 
         digital = verify_digital(problem.plant, gains, sampled, requirements)
+    elif args.cross_check:
+        raise InputError("--cross-check needs --sample-rate (e.g. 2kHz)")
+    cross_check = None
+    if args.cross_check:
+        from .outputs.psi_cross_check import cross_check_psi
+
+        cross_check = cross_check_psi(problem.plant, gains, sampled, digital.data)
+        digital.data["psi_cross_check"] = cross_check.to_dict()
     if args.json:
         _print_json({"problem": problem.name, **verdict.to_dict(),
                      "parameter_margins": {k: m.to_dict() for k, m in margins.items()},
@@ -242,6 +250,10 @@ def cmd_verify(args) -> int:
             from .outputs.report import format_digital
 
             print("\n" + format_digital(verdict, digital))
+        if cross_check is not None:
+            from .outputs.psi_cross_check import format_cross_check
+
+            print("\n" + format_cross_check(cross_check))
         print()
         print(format_parameter_margins(margins))
         if robust:
@@ -702,6 +714,10 @@ def build_parser() -> argparse.ArgumentParser:
     verify.add_argument("--environment", help="check coupled stability with stiffness=…,"
                         "damping=…,mass=… (e.g. stiffness=5000Nm/rad,damping=2,mass=0.5)")
     _add_digital(verify)
+    verify.add_argument("--cross-check", action="store_true",
+                        help="with --sample-rate: measure the joint-port phase of the "
+                             "sampled-data loop in time (synth simulate, about 1 s) against "
+                             "the ψ approximation at the equivalent delay")
     verify.set_defaults(handler=cmd_verify)
 
     optimize = commands.add_parser("optimize", help="maximise the stiffness, verified")

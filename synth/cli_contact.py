@@ -175,7 +175,7 @@ def cmd_simulate(args) -> int:
         else parse_torque(args.torque_limit, "--torque-limit"),
         encoder_resolution_rad=None if args.encoder is None
         else parse_angle(args.encoder, "--encoder"),
-        sample_rate_hz=rate)
+        digital=_firmware(args, rate, design))
     result = simulate(problem.plant, gains, design, scenario, hardware,
                       progress=sys.stderr.isatty() and not args.json)
     summary = summarise(result)
@@ -197,6 +197,22 @@ def cmd_simulate(args) -> int:
         print(format_summary(summary, f"synth simulate {args.scenario}: {problem.source}, "
                              f"expected stiffness {k:.6g} Nm/rad"))
     return 0
+
+
+def _firmware(args, rate_hz, design):
+    """The digital controller ``synth verify --sample-rate`` checks (default estimator)."""
+    if rate_hz is None:
+        if args.compute_delay is not None:
+            raise InputError("--compute-delay needs --sample-rate (e.g. 2kHz)")
+        return None
+    from .analysis.digital import sampled_design
+
+    try:
+        samples = 1.0 if args.compute_delay is None else float(args.compute_delay)
+    except ValueError:
+        raise InputError(f"--compute-delay {args.compute_delay!r}: not a number of samples "
+                         "(e.g. 1 or 0.5)") from None
+    return sampled_design(rate_hz, samples, None, design)
 
 
 def _parse_wall(text: str, parse_angle):
@@ -265,7 +281,11 @@ def add_commands(commands, add_common) -> None:
                           help="extra viscous motor friction [Nm s/rad]")
     simulate.add_argument("--torque-limit", help="motor torque limit, e.g. 50Nm")
     simulate.add_argument("--encoder", help="encoder resolution, e.g. 0.0001rad or 0.01deg")
-    simulate.add_argument("--sample-rate", help="digital controller rate, e.g. 2kHz")
+    simulate.add_argument("--sample-rate", help="digital controller rate, e.g. 2kHz: runs the "
+                          "firmware synth verify --sample-rate checks (ZOH, backward-"
+                          "difference or filtered velocity, computation delay)")
+    simulate.add_argument("--compute-delay", help="samples from sampling to the torque update "
+                          "(default 1; needs --sample-rate)")
     simulate.add_argument("--out", help="signals CSV")
     simulate.add_argument("--plot", help="figure (.png/.svg/.pdf): angle, torques, port power")
     simulate.add_argument("--force", action="store_true", help="replace existing files")

@@ -163,15 +163,48 @@ def velocity_estimator(sampled: SampledDesign) -> VelocityEstimator:
     return VelocityEstimator((float(b[0] / a[0]), float(b[1] / a[0])), (1.0, float(a[1] / a[0])))
 
 
+class DigitalController:
+    """The firmware's controller, one sample at a time: the one source of truth for the
+    controller step (the verifier's loops, the exported C code and ``synth simulate
+    --sample-rate`` all run this difference equation).
+
+    ``step(th_m, th_s)`` takes the samples ``th_m[k]``, ``th_s[k]`` [rad], updates both
+    velocity estimates ``v[k] = sum_i b[i] th[k-i] - sum_{i>=1} a[i] v[k-i]`` (zero
+    initial state) and returns ``u[k] = -(K1 th_m[k] + B1 v_m[k]) + K2 th_s[k] + B2 v_s[k]``
+    [Nm] (eq. 2). When ``u[k]`` reaches the motor (``d Ts + T`` later, held) is the
+    caller's: :class:`SampledDesign`.
+    """
+
+    def __init__(self, gains: Gains, estimator: VelocityEstimator):
+        self.gains, self.estimator = gains, estimator
+        self._angles = [[0.0] * len(estimator.b) for _ in range(2)]  # newest first
+        self._velocities = [[0.0] * (len(estimator.a) - 1) for _ in range(2)]
+
+    def _estimate(self, index: int, angle: float) -> float:
+        b, a = self.estimator.b, self.estimator.a
+        angles, velocities = self._angles[index], self._velocities[index]
+        angles.insert(0, angle)
+        angles.pop()
+        velocity = (sum(bi * th for bi, th in zip(b, angles, strict=True))
+                    - sum(ai * v for ai, v in zip(a[1:], velocities, strict=True))) / a[0]
+        if velocities:
+            velocities.insert(0, velocity)
+            velocities.pop()
+        return velocity
+
+    def step(self, theta_m: float, theta_s: float) -> float:
+        g = self.gains
+        v_m, v_s = self._estimate(0, float(theta_m)), self._estimate(1, float(theta_s))
+        return -(g.K1 * theta_m + g.B1 * v_m) + g.K2 * theta_s + g.B2 * v_s
+
+
 def controller_step(gains: Gains, estimator: VelocityEstimator, theta_m, theta_s):
     """The firmware's torque sequence ``u[k]`` for recorded samples ``th_m[k]``, ``th_s[k]``
-    (zero initial state): the reference the exported C code is tested against."""
-    from scipy.signal import lfilter
-
-    theta_m, theta_s = np.asarray(theta_m, float), np.asarray(theta_s, float)
-    v_m = lfilter(estimator.b, estimator.a, theta_m)
-    v_s = lfilter(estimator.b, estimator.a, theta_s)
-    return -(gains.K1 * theta_m + gains.B1 * v_m) + gains.K2 * theta_s + gains.B2 * v_s
+    (zero initial state; :class:`DigitalController`): the reference the exported C code is
+    tested against."""
+    controller = DigitalController(gains, estimator)
+    return np.array([controller.step(m, s) for m, s in zip(
+        np.asarray(theta_m, float), np.asarray(theta_s, float), strict=True)])
 
 
 # ---------------------------------------------------------------- plant, exact ZOH
@@ -452,6 +485,80 @@ def _discrete_margins(loop: DiscreteLoop) -> LoopMargins:
                            w_c, gm, w_p, delay_margin)
 
 
+# ---------------------------------------------------------------- the joint port's fundamental
+
+
+def fundamental_joint_admittance(plant: Plant, gains: Gains, sampled: SampledDesign, omega
+                                 ) -> np.ndarray:
+    """Sampled-data joint-port admittance at the fundamental, ``Y(jw)`` [rad/Nm], closed form.
+
+    Drive the joint with ``th_j = e^{jwt}``. In steady state the samples are
+    ``th_m[k] = M z^k``, ``u[k] = U z^k`` (``z = e^{jw Ts}``); the motor
+    ``(Jm s^2 + Bm s + Ks) th_m = Ks th_j + u_h`` (``u_h`` the held, delayed torque) gives
+    ``M = Ks G(jw) + U G_d(z)`` with ``G = 1/(Jm s^2 + Bm s + Ks)`` and ``G_d`` the exact ZOH
+    pulse transfer with the delay (the ``numerator`` loop's), and the controller
+    ``U = c2 (1 - M) - c1 M`` with ``c1 = K1 + B1 E(z)``, ``c2 = K2 + B2 E(z)``, so
+    ``M = (Ks G + c2 G_d) / (1 + (c1 + c2) G_d)``. The fundamental of the held torque is
+    ``U e^{-jw tau} (1 - e^{-jw Ts}) / (jw Ts)``, hence that of ``th_m`` is
+    ``Ks G + U H G`` and the port torque's ``-Jj w^2 + Ks (1 - th_m)``; ``Y`` is its
+    inverse. The aliased components of the response (at ``w + k 2 pi / Ts``) are in ``G_d``
+    (they reach the samples) but not in ``Y``: the ψ condition speaks about the
+    fundamental.
+    """
+    w = np.asarray(omega, dtype=float)
+    Ts = sampled.sample_period_s
+    s, z = 1j * w, np.exp(1j * w * Ts)
+    pulse = pulse_transfer(plant, sampled, "numerator")
+    den = [exact.to_float(c) for c in reversed(pulse.denominator().coeffs())]
+    G_d = np.polyval(pulse.num_m, z) / np.polyval(den, z)
+    estimator = velocity_estimator(sampled)
+    E = np.polyval(estimator.b[::-1], 1 / z) / np.polyval(estimator.a[::-1], 1 / z)
+    c1, c2 = gains.K1 + gains.B1 * E, gains.K2 + gains.B2 * E
+    G = 1 / (plant.Jm * s**2 + plant.Bm * s + plant.Ks)
+    M = (plant.Ks * G + c2 * G_d) / (1 + (c1 + c2) * G_d)
+    hold = (1 - np.exp(-s * Ts)) / (s * Ts) * np.exp(-s * sampled.delay_samples * Ts)
+    theta_m = plant.Ks * G + (c2 - (c1 + c2) * M) * hold * G
+    return 1 / (-plant.Jj * w**2 + plant.Ks * (1 - theta_m))
+
+
+def psi_needed(phase_rad) -> np.ndarray:
+    """ψ [rad] a phase ``angle(Y)`` in ``(-pi, pi]`` needs: 0 inside ``[-pi, 0]``, else
+    ``pi - phase`` (THEORY.md §6: the phase left ``[-pi - psi, 0]`` through ``-pi``)."""
+    phase = np.asarray(phase_rad, dtype=float)
+    return np.where((phase > 0) & (phase < math.pi), math.pi - phase, 0.0)
+
+
+@dataclass(frozen=True)
+class FundamentalPsi:
+    """ψ the sampled-data fundamental needs, searched on a grid (not proven)."""
+
+    psi_required: float
+    worst_rad_s: float
+    w_high_rad_s: float
+
+
+def fundamental_psi_required(plant: Plant, gains: Gains, sampled: SampledDesign,
+                             w_high_rad_s: float, points: int = 4000) -> FundamentalPsi:
+    """Largest :func:`psi_needed` of :func:`fundamental_joint_admittance` on a log grid up to
+    ``w_high_rad_s`` (the design model's proven tail), the best point polished by a bounded
+    scalar search: a searched value, used to state the equivalent delay's error."""
+    from scipy.optimize import minimize_scalar
+
+    w_low = 1e-3 * math.sqrt(plant.Ks / (plant.Jm + plant.Jj))
+    grid = np.geomspace(w_low, max(w_high_rad_s, 10 * w_low), points)
+    need = psi_needed(np.angle(fundamental_joint_admittance(plant, gains, sampled, grid)))
+    index = int(need.argmax())
+    worst, value = float(grid[index]), float(need[index])
+    if value > 0:
+        lo, hi = grid[max(index - 1, 0)], grid[min(index + 1, grid.size - 1)]
+        found = minimize_scalar(lambda w: -float(psi_needed(np.angle(
+            fundamental_joint_admittance(plant, gains, sampled, w)))), bounds=(lo, hi),
+            method="bounded", options={"xatol": 1e-9 * hi})
+        if -found.fun > value:
+            worst, value = float(found.x), float(-found.fun)
+    return FundamentalPsi(value, worst, float(grid[-1]))
+
+
 # ---------------------------------------------------------------- the digital verdict
 
 
@@ -591,15 +698,24 @@ def verify_digital(plant: Plant, gains: Gains, sampled: SampledDesign,
     tolerance = 1e-9
     ok = (True if dphase.psi_required <= psi - tolerance else
           False if dphase.psi_required > psi + tolerance else None)
+    fundamental = fundamental_psi_required(plant, gains, sampled, dphase.tail_from_rad_s)
+    error = fundamental.psi_required - dphase.psi_required
     data["design_equivalent"] = {"psi_required": dphase.psi_required,
                                  "worst_rad_s": dphase.worst_rad_s,
                                  "approximation": "ZOH + computation as the delay "
-                                                  "T + (d + 1/2) Ts"}
+                                                  "T + (d + 1/2) Ts",
+                                 "fundamental_psi_required": fundamental.psi_required,
+                                 "fundamental_worst_rad_s": fundamental.worst_rad_s,
+                                 "fundamental_method": "closed form of the sampled-data "
+                                                       "fundamental, searched on a grid",
+                                 "approximation_error_rad": error}
     checks.append(Check(
         "joint port ψ at the equivalent delay (approximation)", _status(ok),
         requirements.certificate == "design", "approximation: grid+tail",
         f"needs ψ >= {dphase.psi_required:.4g} rad at {dphase.worst_rad_s:.5g} rad/s "
-        f"(T_eq {sampled.equivalent_delay_s * 1e3:.4g} ms)", f"ψ = {psi:.4g} rad"))
+        f"(T_eq {sampled.equivalent_delay_s * 1e3:.4g} ms); sampled-data fundamental "
+        f"{fundamental.psi_required:.4g} rad (searched): error {error:+.2g} rad",
+        f"ψ = {psi:.4g} rad"))
     return DigitalVerdict(sampled, checks, data, time.perf_counter() - start)
 
 

@@ -7,9 +7,17 @@ contact), ``th_s = th_j - th_m`` (eq. 1), and the analog derivative filter
 ``F = wf / (s + wf)`` (eq. 5) — is discretised exactly with the matrix exponential
 (``scipy.linalg.expm``), the motor torque, friction and load held over the step
 (zero-order hold). The controller (eq. 6) samples every step, or at ``sample_rate_hz``
-when one is given (a digital controller, zero-order hold), and its command reaches
+when one is given (the exact state sampled, zero-order hold), and its command reaches
 the motor after the delay ``T`` through a buffer; a delay that is not a whole number
 of steps splits the step in two held pieces, which is exact for held commands. With
+``Hardware.digital`` (a :class:`~synth.analysis.digital.SampledDesign`) the controller is
+the firmware the digital verifier checks, step for step: the sampled ``th_m``, ``th_s``
+(quantised when an encoder is given) go through
+:class:`~synth.analysis.digital.DigitalController` (the velocity estimator's difference
+equation and eq. 2), and the command is held and applied ``d Ts + T`` later. The
+``motion`` scenario prescribes the joint angle ``th_j = a sin(w t)`` (the joint states
+follow the oscillator ``th_j'' = -w^2 th_j`` exactly) and records the torque that
+motion takes at the port, ``Jj th_j'' + Ks th_s``. With
 ``T = 0``, no sample rate, no torque limit and no encoder the controller is closed in
 continuous time, so the linear response is exact at the samples. Energies (port,
 dampers, motor work) are integrated exactly over each step by Van Loan's block
@@ -29,10 +37,11 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..analysis.contact import Environment
+from ..analysis.digital import DigitalController, SampledDesign, velocity_estimator
 from ..core.errors import InputError
 from ..core.model import DesignModel, Gains, Plant
 
-SCENARIOS = ("weight", "step", "contact")
+SCENARIOS = ("weight", "step", "contact", "motion")
 MAX_STEPS = 1_000_000  # 1e6 rows x 12 signals x 8 bytes ~ 96 MB (and its CSV): the bound
 SUSTAINED_AMPLITUDE_RAD = 1e-9  # below: numerical noise of a settled response
 SUSTAINED_DECAY_PER_S = 0.05  # slower decay than this over the window: sustained
@@ -64,8 +73,9 @@ class Scenario:
     """What happens to the joint.
 
     kind : ``weight`` (load torque placed at ``on_s``, removed at ``off_s``, paper Fig. 4),
-        ``step`` (load torque from ``on_s`` on) or ``contact`` (the joint, moving at
-        ``initial_velocity_rad_s``, meets a :class:`Wall`).
+        ``step`` (load torque from ``on_s`` on), ``contact`` (the joint, moving at
+        ``initial_velocity_rad_s``, meets a :class:`Wall`) or ``motion`` (the joint angle
+        prescribed, ``motion_amplitude_rad sin(motion_frequency_rad_s t)``).
     load_torque_nm : the weight's (or step's) torque at the joint [Nm], ramped over ``ramp_s``.
     environment : a bilateral environment attached throughout (inertia adds to ``Jj``).
     """
@@ -80,6 +90,8 @@ class Scenario:
     wall: Wall | None = None
     initial_velocity_rad_s: float = 0.0
     environment: Environment = field(default_factory=Environment)
+    motion_frequency_rad_s: float = 0.0
+    motion_amplitude_rad: float = 1e-3
 
     def __post_init__(self):
         if self.kind not in SCENARIOS:
@@ -106,10 +118,18 @@ class Scenario:
                              f"({self.on_s:g} s + ramp {self.ramp_s:g} s)")
         if self.kind == "contact" and self.wall is None:
             raise InputError("the contact scenario needs a wall (stiffness, damping, position)")
+        if self.kind == "motion":
+            w, a = self.motion_frequency_rad_s, self.motion_amplitude_rad
+            if not (math.isfinite(w) and w > 0 and math.isfinite(a) and a != 0):
+                raise InputError(f"the motion scenario needs a positive frequency ({w!r} rad/s)"
+                                 f" and a non-zero amplitude ({a!r} rad)")
+            if self.wall is not None or self.environment != Environment():
+                raise InputError("the motion scenario prescribes the joint angle: no wall or "
+                                 "environment")
 
     def load(self, t: float) -> float:
-        """Load torque at the joint [Nm] at time ``t`` [s] (0 for ``contact``)."""
-        if self.kind == "contact":
+        """Load torque at the joint [Nm] at time ``t`` [s] (0 for ``contact``, ``motion``)."""
+        if self.kind in ("contact", "motion"):
             return 0.0
 
         def rise(start):
@@ -132,7 +152,10 @@ class Hardware:
     torque_limit_nm : motor torque saturation [Nm] (None: none).
     encoder_resolution_rad : quantum of the motor and joint angle sensors [rad] (None:
         exact); velocities are then backward differences of the quantised angles.
-    sample_rate_hz : controller rate [Hz] (None: every step).
+    sample_rate_hz : controller rate [Hz] (None: every step), sampling the exact state.
+    digital : the digital controller (:class:`~synth.analysis.digital.SampledDesign`: rate,
+        velocity estimator, computation and transport delay) the digital verifier checks;
+        its delay replaces the design model's, ``sample_rate_hz`` must be None or its rate.
     """
 
     coulomb_friction_nm: float = 0.0
@@ -140,6 +163,7 @@ class Hardware:
     torque_limit_nm: float | None = None
     encoder_resolution_rad: float | None = None
     sample_rate_hz: float | None = None
+    digital: SampledDesign | None = None
 
     def __post_init__(self):
         for name in ("coulomb_friction_nm", "viscous_friction_nm_s_per_rad"):
@@ -150,6 +174,15 @@ class Hardware:
             value = getattr(self, name)
             if value is not None and not (math.isfinite(value) and value > 0):
                 raise InputError(f"{name} = {value!r} must be positive and finite")
+        if (self.digital is not None and self.sample_rate_hz is not None
+                and self.sample_rate_hz != self.digital.sample_rate_hz):
+            raise InputError(f"sample rate {self.sample_rate_hz:g} Hz differs from the digital "
+                             f"controller's {self.digital.sample_rate_hz:g} Hz")
+
+    @property
+    def controller_rate_hz(self) -> float | None:
+        """The rate the controller runs at [Hz] (None: every step)."""
+        return self.digital.sample_rate_hz if self.digital else self.sample_rate_hz
 
     @property
     def is_ideal(self) -> bool:
@@ -182,7 +215,7 @@ def _matrices(plant, gains, design, scenario, hardware, in_contact: bool):
     (``tau_m = K x`` with analog filter states, or on measured signals)."""
     env = scenario.environment
     analog_filter = (design.filter_cutoff_rad_s is not None
-                     and hardware.encoder_resolution_rad is None)
+                     and hardware.encoder_resolution_rad is None and hardware.digital is None)
     n = 6 if analog_filter else 4
     A = np.zeros((n, n))
     B = np.zeros((n, 4))
@@ -195,8 +228,11 @@ def _matrices(plant, gains, design, scenario, hardware, in_contact: bool):
     A[1, :4] = [-Ks / Jm, -Bm / Jm, Ks / Jm, 0.0]
     B[1, :2] = 1.0 / Jm
     A[2, 3] = 1.0
-    A[3, :4] = [Ks / inertia, 0.0, -(Ks + ke) / inertia, -be / inertia]
-    B[3, 2] = 1.0 / inertia
+    if scenario.kind == "motion":  # th_j'' = -w^2 th_j: the prescribed sinusoid
+        A[3, 2] = -scenario.motion_frequency_rad_s ** 2
+    else:
+        A[3, :4] = [Ks / inertia, 0.0, -(Ks + ke) / inertia, -be / inertia]
+        B[3, 2] = 1.0 / inertia
     if in_contact:
         B[3, 3] = scenario.wall.stiffness_nm_per_rad * scenario.wall.position_rad / inertia
     K = np.zeros(n)  # tau_m = -(K1 th_m + B1 v_m) + K2 th_s + B2 v_s, th_s = th_j - th_m
@@ -274,15 +310,20 @@ def simulate(plant: Plant, gains: Gains, design: DesignModel, scenario: Scenario
     hardware = hardware or Hardware()
     h = scenario.step_s
     steps = math.floor(scenario.duration_s / h + 1e-9)
-    T = design.delay_s
-    continuous = (T == 0 and hardware.sample_rate_hz is None and hardware.torque_limit_nm is None
+    digital = hardware.digital
+    rate = hardware.controller_rate_hz
+    T = design.delay_s if digital is None else (
+        digital.delay_s + digital.compute_delay_samples * digital.sample_period_s)
+    continuous = (T == 0 and rate is None and hardware.torque_limit_nm is None
                   and hardware.encoder_resolution_rad is None)
     ticks = 1
-    if hardware.sample_rate_hz is not None:
-        ticks = round(1.0 / (hardware.sample_rate_hz * h))
-        if ticks < 1 or abs(ticks * h * hardware.sample_rate_hz - 1) > 1e-6:
-            raise InputError(f"sample period {1 / hardware.sample_rate_hz:g} s must be a whole "
+    if rate is not None:
+        ticks = round(1.0 / (rate * h))
+        if ticks < 1 or abs(ticks * h * rate - 1) > 1e-6:
+            raise InputError(f"sample period {1 / rate:g} s must be a whole "
                              f"number of simulation steps ({h:g} s); choose --step to match")
+    firmware = (None if digital is None
+                else DigitalController(gains, velocity_estimator(digital)))
     whole = math.floor(T / h + 1e-9)
     fraction = T / h - whole
     if fraction < 1e-9:
@@ -301,7 +342,8 @@ def simulate(plant: Plant, gains: Gains, design: DesignModel, scenario: Scenario
         modes[contact] = (K, [(lag, *_step_maps(A, B, Q, tau)) for tau, lag in pieces])
     n = modes[False][0].size
     x = np.zeros(n)
-    x[3] = scenario.initial_velocity_rad_s
+    x[3] = (scenario.motion_amplitude_rad * scenario.motion_frequency_rad_s
+            if scenario.kind == "motion" else scenario.initial_velocity_rad_s)
     out = np.zeros((steps + 1, len(SIGNALS)))
     energies = np.zeros(len(ENERGY_NAMES))
     buffer = deque([0.0] * (whole + 2), maxlen=whole + 2)  # commands, newest first
@@ -320,8 +362,11 @@ def simulate(plant: Plant, gains: Gains, design: DesignModel, scenario: Scenario
             x[2] - wall.position_rad) + wall.damping_nm_s_per_rad * x[3]) > 0)
         K, pieces = modes[contact]
         if not continuous and k % ticks == 0:
-            command = _control(gains, K, x, resolution, previous_angles, filtered, wf,
-                               ticks * h, hardware.torque_limit_nm)
+            if firmware is not None:
+                command = _firmware_command(firmware, x, resolution, hardware.torque_limit_nm)
+            else:
+                command = _control(gains, K, x, resolution, previous_angles, filtered, wf,
+                                   ticks * h, hardware.torque_limit_nm)
             if resolution is not None:
                 previous_angles = np.round(x[[0, 2]] / resolution) * resolution
         buffer.appendleft(command)
@@ -356,6 +401,13 @@ def simulate(plant: Plant, gains: Gains, design: DesignModel, scenario: Scenario
                       hardware, method, continuous)
 
 
+def _firmware_command(firmware: DigitalController, x, resolution, limit) -> float:
+    """The digital verifier's controller step on the sampled (quantised) encoders."""
+    angles = x[[0, 2]] if resolution is None else np.round(x[[0, 2]] / resolution) * resolution
+    command = firmware.step(angles[0], angles[1] - angles[0])  # th_m, th_s = th_j - th_m
+    return command if limit is None else float(np.clip(command, -limit, limit))
+
+
 def _control(gains, K, x, resolution, previous_angles, filtered, wf, period, limit) -> float:
     """The FSF command of eq. (6) from the (possibly quantised) measurements."""
     if resolution is None:
@@ -378,7 +430,11 @@ def _control(gains, K, x, resolution, previous_angles, filtered, wf, period, lim
 
 
 def _port_torque(plant, scenario, x, load, contact) -> float:
-    """Torque the load and the environment apply to the modelled joint [Nm]."""
+    """Torque the load and the environment apply to the modelled joint [Nm] (``motion``:
+    the torque the prescribed motion takes, ``Jj th_j'' + Ks th_s``)."""
+    if scenario.kind == "motion":
+        return (-plant.Jj * scenario.motion_frequency_rad_s ** 2 * x[2]
+                + plant.Ks * (x[2] - x[0]))
     env = scenario.environment
     inertia = plant.Jj + env.mass_kg_m2
     spring = plant.Ks * (x[2] - x[0])
@@ -392,8 +448,13 @@ def _port_torque(plant, scenario, x, load, contact) -> float:
 
 
 def _method_text(design, hardware, h, continuous) -> str:
+    digital = hardware.digital
     if continuous:
         control = "controller closed in continuous time (T = 0): exact at the samples"
+    elif digital is not None:
+        control = (f"digital controller at {digital.sample_rate_hz:g} Hz as verified (ZOH, "
+                   f"{digital.velocity} velocity estimate, {digital.compute_delay_samples:g} "
+                   f"sample(s) computation + {digital.delay_s * 1e3:g} ms transport delay)")
     else:
         rate = (f"digital controller at {hardware.sample_rate_hz:g} Hz (zero-order hold)"
                 if hardware.sample_rate_hz else f"controller sampled every step ({h:g} s)")
@@ -434,11 +495,12 @@ def summarise(result: Simulation) -> dict:
                                        + touching[0])
         summary["time_in_contact_s"] = float(np.sum(touching) * h)
         summary["peak_contact_torque_nm"] = float(np.max(-s["port_torque_nm"], initial=0.0))
-    start = sc.on_s + sc.ramp_s if sc.kind != "contact" else 0.0
+    loaded = sc.kind in ("weight", "step")
+    start = sc.on_s + sc.ramp_s if loaded else 0.0
     end = sc.off_s if sc.kind == "weight" else sc.duration_s
     end = min(end, sc.duration_s)
     hold = (t >= start + 0.75 * (end - start)) & (t < end)
-    if sc.kind != "contact" and hold.sum() > 4 and sc.load_torque_nm != 0:
+    if loaded and hold.sum() > 4 and sc.load_torque_nm != 0:
         steady = float(np.mean(angle[hold]))
         summary["rendered_stiffness_nm_per_rad"] = (sc.load_torque_nm / steady
                                                     if steady != 0 else math.nan)
@@ -451,7 +513,7 @@ def summarise(result: Simulation) -> dict:
                                       if outside.size else 0.0)
         if outside.size and outside[-1] >= excursion.size - 2:
             summary["settling_time_s"] = math.inf
-    elif sc.kind != "contact":
+    elif loaded:
         summary["rendered_stiffness_nm_per_rad"] = math.nan
     span = end - start
     tail = (t >= start + 0.75 * span) & (t <= end)
@@ -472,7 +534,6 @@ def summarise(result: Simulation) -> dict:
         summary["growth_per_s"] = growth
         summary["sustained_oscillation"] = bool(amplitude > SUSTAINED_AMPLITUDE_RAD
                                                 and growth > -SUSTAINED_DECAY_PER_S)
-    return summary
     return summary
 
 
