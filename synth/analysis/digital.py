@@ -362,6 +362,38 @@ def discrete_loops(plant: Plant, gains: Gains, sampled: SampledDesign) -> dict[s
     return loops
 
 
+def joint_loop_scale(plant: Plant, sampled: SampledDesign) -> flint.fmpq:
+    """``c = num_m,joint(1) / num_m,denominator(1)`` (exact rational): the ratio of the joint
+    and denominator characteristic polynomials at ``z = 1`` (both are ``K1 a(1)`` times
+    their ``th_m`` numerators there: the estimators differentiate, ``b(1) = 0``, and with
+    the joint free ``th_s`` settles, ``num_s,joint(1) = 0``). Depends on the plant alone."""
+    values = []
+    for loop in ("joint", "denominator"):
+        num = exact.rational_poly(list(pulse_transfer(plant, sampled, loop).num_m))
+        values.append(sum(num.coeffs(), flint.fmpq(0)))
+    if values[1] == 0:
+        raise ArithmeticError("the motor loop's pulse transfer vanishes at z = 1")
+    return values[0] / values[1]
+
+
+def digital_joint_loop(loops: dict[str, DiscreteLoop], scale: flint.fmpq) -> DiscreteLoop:
+    """The digital joint loop ``L3`` (the discrete mirror of ``margins.joint_loop_margin``).
+
+    Continuous: ``1 + L3 = J_d / (Ks D_d)``, the joint characteristic over the denominator
+    one (``L3 = Jj s^2 A_d``, ``L3(0) = 0``). Digital: ``1 + L3(z) = chi_J(z) / (c z^2
+    chi_D(z))`` with ``chi_J``, ``chi_D`` the joint and denominator characteristic polynomials
+    in ``z`` (:func:`discrete_loops`), ``z^2`` for the two degrees the joint inertia adds
+    (it leaves ``|1 + L3|`` on ``|z| = 1`` unchanged), and ``c`` (:func:`joint_loop_scale`)
+    so that ``L3(1) = 0``. Its disk margin ``min |1 + L3(e^{jθ})| = min |chi_J| / (c
+    |chi_D|)`` is the joint characteristic's distance from zero relative to the motor loop's,
+    exact on the unit circle (:func:`discrete_margins`); it tends to the continuous one as
+    ``fs -> infinity`` with ``d = 0``.
+    """
+    joint, motor = loops["joint"].characteristic, loops["denominator"].characteristic
+    den = scale * flint.fmpq_poly([0, 0, 1]) * motor
+    return DiscreteLoop("joint loop", joint - den, den, loops["joint"].sample_period_s)
+
+
 # ---------------------------------------------------------------- exact unit-circle margins
 
 
@@ -608,11 +640,13 @@ def verify_digital(plant: Plant, gains: Gains, sampled: SampledDesign,
     two-estimator firmware; the Tustin differentiator's pole at ``z = -1`` fails it);
     ``min|1 + L|`` of the digital ``L1``, ``L2`` against the phase-margin
     disk (exact on the unit circle); the design-model joint-port ψ at the equivalent
-    delay (an approximation; required with the ``design`` certificate); informational:
+    delay (an approximation; required with the ``design`` certificate) beside the ψ of
+    the sampled-data fundamental (:func:`fundamental_joint_admittance`, searched on a grid:
+    the approximation's stated error); informational:
     the continuous margins at the equivalent delay and their distance from the exact
-    digital ones, the hold's gain error at the crossovers. A required joint-loop margin
-    (``--joint-margin``) is not available for the digital loop and is reported
-    inconclusive.
+    digital ones, the hold's gain error at the crossovers; the digital joint loop's disk
+    margin (:func:`digital_joint_loop`, exact on the unit circle), required with
+    ``--joint-margin``.
     """
     from ..core.model import margin_loops
     from .margins import loop_margins
@@ -688,10 +722,25 @@ def verify_digital(plant: Plant, gains: Gains, sampled: SampledDesign,
     data["margins"] = margins
     data["equivalent_delay"] = {"delay_s": sampled.equivalent_delay_s, "loops": equivalent}
 
-    if requirements.joint_margin > 0:
-        checks.append(Check("digital joint loop margin", INCONCLUSIVE, True,
-                            "not available digitally", "not computed for the digital loop",
-                            f">= {requirements.joint_margin:.4f}"))
+    required_joint = requirements.joint_margin
+    name = "digital joint loop margin: min |1 + L3(z)|"
+    limit = f">= {required_joint:.4f}" if required_joint > 0 else "not required"
+    try:
+        joint_loop = discrete_margins(digital_joint_loop(loops,
+                                                         joint_loop_scale(plant, sampled)))
+    except ArithmeticError as err:  # K1 = 0, or roots not separated at 3392 bits
+        data["joint_loop"] = {"disk": None, "reason": str(err)}
+        checks.append(Check(name, INCONCLUSIVE, required_joint > 0, "exact on |z| = 1",
+                            f"n/a ({err})", limit))
+    else:
+        stable = stability["joint"]["schur"] and stability["denominator"]["schur"]
+        data["joint_loop"] = {"disk": joint_loop.disk, "disk_at_rad_s": joint_loop.disk_at_rad_s,
+                              "definition": "1 + L3(z) = chi_joint(z) / (c z^2 chi_den(z)), "
+                                            "L3(1) = 0"}
+        checks.append(Check(
+            name, _status(joint_loop.disk >= required_joint and stable), required_joint > 0,
+            "exact on |z| = 1", f"{joint_loop.disk:.4f} at {joint_loop.disk_at_rad_s:.5g} rad/s"
+            + ("" if stable else " (joint or motor loop not stable: no margin)"), limit))
 
     dphase = design_psi_required(plant, gains, sampled.continuous_equivalent())
     psi = requirements.psi_rad
@@ -716,6 +765,11 @@ def verify_digital(plant: Plant, gains: Gains, sampled: SampledDesign,
         f"(T_eq {sampled.equivalent_delay_s * 1e3:.4g} ms); sampled-data fundamental "
         f"{fundamental.psi_required:.4g} rad (searched): error {error:+.2g} rad",
         f"ψ = {psi:.4g} rad"))
+    checks.append(Check(  # informational: searched on a grid, not proven
+        "joint port ψ of the sampled-data fundamental (closed form)",
+        _status(fundamental.psi_required <= psi), False, "closed form: searched",
+        f"needs ψ >= {fundamental.psi_required:.4g} rad at {fundamental.worst_rad_s:.5g} rad/s",
+        f"ψ = {psi:.4g} rad"))
     return DigitalVerdict(sampled, checks, data, time.perf_counter() - start)
 
 
@@ -729,9 +783,9 @@ def sampled_verdict(continuous, digital: DigitalVerdict, design: DesignModel):
     at the equivalent delay keeps its sampling-independent checks (nominal Routh, nominal
     ψ, Theorems 1 and 3) as required; its design-model checks become informational
     (suffix ``[continuous, T_eq]``), superseded by the exact digital ones, which are
-    appended. ``margins`` and ``stability`` are the digital loops' (the continuous ones
-    at ``T_eq`` stay as ``continuous_equivalent_*``); ``design`` is the user's (transport
-    delay ``T``), ``digital`` the full digital verdict."""
+    appended. ``margins``, ``stability`` and ``joint_loop`` are the digital loops' (the
+    continuous ones at ``T_eq`` stay as ``continuous_equivalent_*``); ``design`` is the
+    user's (transport delay ``T``), ``digital`` the full digital verdict."""
     from dataclasses import replace
 
     from .verify import Verdict
@@ -742,6 +796,8 @@ def sampled_verdict(continuous, digital: DigitalVerdict, design: DesignModel):
             "stability": digital.data["stability"],
             "continuous_equivalent_margins": continuous.data["margins"],
             "continuous_equivalent_stability": continuous.data["stability"],
+            "joint_loop": digital.data["joint_loop"],
+            "continuous_equivalent_joint_loop": continuous.data["joint_loop"],
             "digital": digital.to_dict()}
     return Verdict(continuous.plant, continuous.gains, design, continuous.requirements,
                    [*checks, *digital.checks], data, continuous.seconds + digital.seconds)

@@ -9,9 +9,12 @@ estimator; :mod:`synth.analysis.digital`), so they replace the continuous ``L1``
 the CasADi NLP unchanged in form. The characteristic polynomials in ``z`` of the three
 loops are affine in the gains too; their Schur–Cohn reflection coefficients ``k`` enter
 the NLP as ``1 - k^2 > 0`` (discrete stability, as the Routh rows do for the nominal joint
-quartic). The ψ certificate, the nominal checks and the joint loop stay on the continuous
-design model at the equivalent delay ``T + (d + 1/2) Ts`` (as the digital verdict checks
-ψ). Every candidate is checked by the exact digital verdict; only a verified one is
+quartic). The joint disk ``|1 + L3| >= r`` (a required ``--joint-margin``, or the
+optimiser's own guard of the joint's stability) is the digital joint loop's
+(:func:`synth.analysis.digital.digital_joint_loop`): ``|chi_J(z)|^2 >= r^2 |c z^2 chi_D(z)|^2``
+on the grid, both affine in the gains. The ψ certificate and the nominal checks stay on
+the continuous design model at the equivalent delay ``T + (d + 1/2) Ts`` (as the digital
+verdict checks ψ). Every candidate is checked by the exact digital verdict; only a verified one is
 reported.
 """
 
@@ -22,6 +25,7 @@ import numpy as np
 from ..analysis.digital import (
     LOOPS,
     SampledDesign,
+    joint_loop_scale,
     pulse_transfer,
     sampled_verdict,
     velocity_estimator,
@@ -31,7 +35,7 @@ from ..analysis.verify import verify
 from ..core import exact
 from ..core.model import DesignModel, Gains, Plant
 from ..core.problem import Requirements
-from .formulation import FAMILIES, Formulation
+from .formulation import DIGITAL_JOINT_FAMILIES, FAMILIES, SHARED_PARAMETERS, Formulation
 from .optimize import OptimizationResult, _optimize
 
 
@@ -46,6 +50,7 @@ class DigitalLoops:
         self.pulses = {name: pulse_transfer(plant, sampled, name) for name in LOOPS}
         self.estimator = velocity_estimator(sampled)
         self.schur_forms = tuple(self._characteristic_form(name) for name in LOOPS)
+        self.joint_scale = float(joint_loop_scale(plant, sampled))
 
     def _characteristic_form(self, name: str) -> tuple:
         """``(c0, C)``: the loop's characteristic polynomial in ``z`` is
@@ -79,11 +84,38 @@ class DigitalLoops:
         return {"L1": np.stack([g_den, estimator * g_den, zero, zero], axis=1),
                 "L2": np.stack([g_num, estimator * g_num, g_num, estimator * g_num], axis=1)}
 
+    def joint_forms(self, omega: np.ndarray) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+        """``(a0, A)`` of ``chi_J(z)`` and ``c z^2 chi_D(z)`` at each ``omega`` [rad/s], each
+        ``a0 + A @ [K1, B1, K2, B2]``, scaled alike per frequency (``|1 + L3|`` unchanged)."""
+        z = np.exp(1j * omega * self.sampled.sample_period_s)
+        forms = {}
+        for family, name, factor in (("joint", "joint", np.ones_like(z)),
+                                     ("den", "denominator", self.joint_scale * z**2)):
+            c0, C = self.schur_forms[LOOPS.index(name)]
+            columns = np.array(C).T  # one polynomial in z per gain
+            forms[family] = (factor * np.polyval(c0, z),
+                             factor[:, None] * np.stack([np.polyval(c, z) for c in columns],
+                                                        axis=1))
+        a0, A = forms["den"]
+        scale = np.maximum(np.abs(a0), np.abs(A).max(axis=1))
+        return {k: (a0 / scale, A / scale[:, None]) for k, (a0, A) in forms.items()}
+
     def parameters(self, form: Formulation, grid: np.ndarray,
                    parameters: np.ndarray) -> np.ndarray:
         """``parameters`` with the L1, L2 rows replaced by the digital loops' (slots past
-        the grid hold ``L = 0``, so the top-of-grid roll-off row is inactive)."""
+        the grid hold ``L = 0``, so the top-of-grid roll-off row is inactive) and the
+        digital joint loop's forms in the last block (slots past the grid repeat its last
+        frequency)."""
         slots, result = form.slots, parameters.copy()
+        if form.digital_joint:
+            padded = np.concatenate([grid, np.full(slots - grid.size, grid[-1])])
+            joint = self.joint_forms(padded)
+            offset = len(FAMILIES) * 10 * slots + SHARED_PARAMETERS
+            for family in DIGITAL_JOINT_FAMILIES:
+                a0, A = joint[family]
+                result[offset:offset + 10 * slots] = np.concatenate(
+                    [a0.real, a0.imag, A.real.ravel(), A.imag.ravel()])
+                offset += 10 * slots
         forms = self.forms(grid)
         for name in ("L1", "L2"):
             A = np.zeros((slots, 4), dtype=complex)

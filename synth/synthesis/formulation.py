@@ -114,9 +114,9 @@ def grid_data(plant: Plant, design: DesignModel, grid: np.ndarray, slots: int) -
     return np.concatenate(parts)
 
 
-def _symbolic_forms(parameters, slots: int, gains) -> dict[str, tuple]:
+def _symbolic_forms(parameters, slots: int, gains, families=FAMILIES) -> dict[str, tuple]:
     forms, offset = {}, 0
-    for name in FAMILIES:
+    for name in families:
         a0_re = parameters[offset:offset + slots]
         a0_im = parameters[offset + slots:offset + 2 * slots]
         offset += 2 * slots
@@ -151,6 +151,7 @@ def psi_parameters(psi: float) -> list[float]:
 
 Scenario = tuple[Plant, DesignModel]
 SHARED_PARAMETERS = 8  # ψ rotation (4) and sin ψ, alpha^2, joint disk^2, target stiffness
+DIGITAL_JOINT_FAMILIES = ("joint", "den")  # digital_synthesis.py: chi_J(z), c z^2 chi_D(z)
 
 
 @dataclass
@@ -178,6 +179,7 @@ class Formulation:
     constraint_function: ca.Function  # g(x, p), for diagnostics and baselines
     objective_function: ca.Function
     scenarios: tuple[Scenario, ...] = ()
+    digital_joint: bool = False  # the joint disk row on DIGITAL_JOINT_FAMILIES (last in p)
 
     def parameters(self, grid, psi: float, alpha: float,
                    joint_disk: float = 0.0, target_stiffness: float = 0.0) -> np.ndarray:
@@ -189,8 +191,9 @@ class Formulation:
             raise ValueError(f"{len(grids)} grids for {len(scenarios)} scenarios")
         blocks = [grid_data(plant, design, g, self.slots)
                   for (plant, design), g in zip(scenarios, grids, strict=True)]
+        digital = np.zeros(len(DIGITAL_JOINT_FAMILIES) * 10 * self.slots * self.digital_joint)
         return np.concatenate([*blocks, psi_parameters(psi),
-                               [alpha**2, joint_disk**2, target_stiffness]])
+                               [alpha**2, joint_disk**2, target_stiffness], digital])
 
     def solve(self, x0: np.ndarray, parameters: np.ndarray, warm: bool = False):
         """IPOPT from ``x0`` (``warm``: ``x0`` is a neighbouring problem's optimum);
@@ -223,16 +226,18 @@ def schur_constraints(c0, C, gains):
 
 def build(plant: Plant, design: DesignModel, certificate: str, slots: int,
           verbose: bool = False, gain_bound: float = 1e3,
-          target_stiffness: bool = False, schur_forms: tuple = ()) -> Formulation:
+          target_stiffness: bool = False, schur_forms: tuple = (),
+          digital_joint: bool = False) -> Formulation:
     """Build the NLP for one plant: :func:`build_scenarios` with the one scenario
     ``(plant, design)``."""
     return build_scenarios(((plant, design),), certificate, slots, verbose, gain_bound,
-                           target_stiffness, schur_forms)
+                           target_stiffness, schur_forms, digital_joint)
 
 
 def build_scenarios(scenarios: tuple[Scenario, ...], certificate: str, slots: int,
                     verbose: bool = False, gain_bound: float = 1e3,
-                    target_stiffness: bool = False, schur_forms: tuple = ()) -> Formulation:
+                    target_stiffness: bool = False, schur_forms: tuple = (),
+                    digital_joint: bool = False) -> Formulation:
     """Build the NLP: minimise ``(Ks + K1 + K2) / K1`` (the inverse stiffness ratio) of
     the first (nominal) scenario, subject to every scenario's constraint block.
 
@@ -249,7 +254,10 @@ def build_scenarios(scenarios: tuple[Scenario, ...], certificate: str, slots: in
     ``theorem3`` corrected Theorem 3 with ``wc`` a variable (THEORY.md §5), ``passive``
     Theorem 1 (eq. 10); on demand ``|1 + L3| >= r`` for the joint loop ``L3 = Jj s^2 A_d``;
     ``schur_forms`` (digital controllers: ``(c0, C)`` pairs, polynomials in ``z`` affine in
-    the gains) kept Schur stable by :func:`schur_constraints`.
+    the gains) kept Schur stable by :func:`schur_constraints`; ``digital_joint``: the joint
+    disk row ``|joint|^2 >= r^2 |den|^2`` takes its two affine forms from the parameter
+    vector's last ``DIGITAL_JOINT_FAMILIES`` block (the digital joint loop, filled by
+    ``digital_synthesis``) instead of the continuous ``L3``.
     """
     if not scenarios:
         raise ValueError("build_scenarios needs at least one scenario")
@@ -259,7 +267,8 @@ def build_scenarios(scenarios: tuple[Scenario, ...], certificate: str, slots: in
     x = ca.MX.sym("x", 4 + with_wc + target_stiffness)
     block = len(FAMILIES) * 10 * slots
     size = len(scenarios) * block
-    p = ca.MX.sym("p", size + SHARED_PARAMETERS)
+    digital_size = len(DIGITAL_JOINT_FAMILIES) * 10 * slots * digital_joint
+    p = ca.MX.sym("p", size + SHARED_PARAMETERS + digital_size)
     rot_c, rot_s, gam_c, gam_s, sin_psi, alpha2, joint_disk2, k_target = (
         p[size + i] for i in range(SHARED_PARAMETERS))
     disk2 = x[-1] ** 2 if target_stiffness else alpha2
@@ -306,6 +315,10 @@ def build_scenarios(scenarios: tuple[Scenario, ...], certificate: str, slots: in
         # (radius 0 leaves it inactive; the optimiser turns it on when the verifier finds
         # RHP roots)
         (jr, ji), (dr, di) = forms["joint"], forms["den"]
+        if digital_joint and index == 0:
+            digital = _symbolic_forms(p[size + SHARED_PARAMETERS:], slots, gains,
+                                      DIGITAL_JOINT_FAMILIES)
+            (jr, ji), (dr, di) = digital["joint"], digital["den"]
         add(jr**2 + ji**2 - joint_disk2 * (dr**2 + di**2))
         if certificate == "passive":
             add(ca.vertcat(K1 / eps_K, B2 / eps_B,
@@ -345,4 +358,4 @@ def build_scenarios(scenarios: tuple[Scenario, ...], certificate: str, slots: in
     lbg, ubg = np.concatenate(lb_list), np.concatenate(ub_list)
     return Formulation(plant, design, certificate, solver, warm_solver, lbg, ubg, lbx, ubx,
                        scaling, slots, ca.Function("g", [x, p], [g]),
-                       ca.Function("f", [x], [objective]), tuple(scenarios))
+                       ca.Function("f", [x], [objective]), tuple(scenarios), digital_joint)

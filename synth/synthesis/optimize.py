@@ -137,19 +137,22 @@ def _same(a: float, b: float) -> bool:
 
 def formulation_for(plant: Plant, design: DesignModel, certificate: str, grid_size: int,
                     verbose: bool = False, schedule: bool = False,
-                    schur_forms: tuple = ()) -> formulation.Formulation:
+                    schur_forms: tuple = (), digital_joint: bool = False
+                    ) -> formulation.Formulation:
     """A CasADi build with room for ``grid_size`` frequencies (rounded up to a multiple of
     16, so exchange rounds rarely rebuild); grid and ψ are parameters. ``schur_forms``:
-    characteristic polynomials in ``z`` affine in the gains, kept Schur stable."""
+    characteristic polynomials in ``z`` affine in the gains, kept Schur stable;
+    ``digital_joint``: the joint disk on the digital joint loop (digital_synthesis)."""
     return _cached_build(plant, design, certificate, 16 * math.ceil(grid_size / 16), verbose,
-                         schedule, schur_forms)
+                         schedule, schur_forms, digital_joint)
 
 
 @functools.lru_cache(maxsize=16)
-def _cached_build(plant, design, certificate, slots, verbose, schedule, schur_forms
-                  ) -> formulation.Formulation:
+def _cached_build(plant, design, certificate, slots, verbose, schedule, schur_forms,
+                  digital_joint=False) -> formulation.Formulation:
     return formulation.build(plant, design, certificate, slots=slots, verbose=verbose,
-                             target_stiffness=schedule, schur_forms=schur_forms)
+                             target_stiffness=schedule, schur_forms=schur_forms,
+                             digital_joint=digital_joint)
 
 
 def violation_frequencies(verdict: Verdict) -> list[float]:
@@ -159,6 +162,8 @@ def violation_frequencies(verdict: Verdict) -> list[float]:
         if check.name.startswith("digital margin"):  # a sampled-data verdict (digital.py)
             found.append(verdict.data["margins"][check.name.split()[2].rstrip(":")]
                          ["disk_at_rad_s"])
+        elif check.name.startswith("digital joint loop margin"):
+            found.append(verdict.data["joint_loop"].get("disk_at_rad_s"))
         elif check.name.startswith("joint port ψ at the equivalent delay"):
             found.append(verdict.data["digital"]["design_equivalent"]["worst_rad_s"])
         elif check.name.startswith("margin"):
@@ -232,7 +237,7 @@ def _optimize(plant: Plant, design: DesignModel, requirements: Requirements,
     required_joint_disk = requirements.joint_margin * (1 + TIGHTEN)
     if digital is not None:
         form = formulation_for(plant, design, requirements.certificate, grid.size + 1, verbose,
-                               schur_forms=digital.schur_forms)
+                               schur_forms=digital.schur_forms, digital_joint=True)
     parameters = form.parameters(grid, psi, alpha, required_joint_disk, target)
     if digital is not None:
         parameters = digital.parameters(form, grid, parameters)
@@ -316,7 +321,8 @@ def _optimize(plant: Plant, design: DesignModel, requirements: Requirements,
             rounds += 1
             round_form = formulation_for(plant, design, requirements.certificate,
                                          round_grid.size + (digital is not None), verbose,
-                                         schedule, digital.schur_forms if digital else ())
+                                         schedule, digital.schur_forms if digital else (),
+                                         digital is not None)
             round_parameters = round_form.parameters(round_grid, psi, alpha, joint_disk, target)
             if digital is not None:
                 round_parameters = digital.parameters(round_form, round_grid, round_parameters)
