@@ -122,3 +122,20 @@ def test_nlp_schur_rows_agree_with_the_exact_test():
             assert (values.min() > 0) == stable
             seen.add(stable)
     assert seen == {True, False}  # both outcomes exercised
+
+
+def test_digital_optimum_is_polished_with_the_digital_verdict(digital_optimum):
+    """The polish shrinks the back-off on the digital NLP; every kept step is re-verified
+    by the sampled-data verdict, so the result verifies afresh and is no less stiff than
+    the unpolished optimum (the same starts and exchange rounds, back-off TIGHTEN)."""
+    from synth.synthesis.optimize import TIGHTEN
+
+    sampled, result = digital_optimum
+    plain = optimize(PROBLEM.plant, PROBLEM.design, REQUIREMENTS, sampled=sampled,
+                     polished=False)
+    assert plain.success and plain.stats.backoff == TIGHTEN and plain.stats.polish_steps == 0
+    assert result.stats.polish_steps >= 1 and result.stats.backoff < TIGHTEN
+    assert result.stiffness_ratio >= plain.stiffness_ratio
+    assert result.verdict.data["digital"]["verified"]
+    again = verify_digital(PROBLEM.plant, result.gains, sampled, REQUIREMENTS)
+    assert again.verified

@@ -137,10 +137,11 @@ class DigitalLoops:
 def optimize_digital(plant: Plant, design: DesignModel, requirements: Requirements,
                      sampled: SampledDesign, initial: list[Gains] | None = None,
                      warm_start: Gains | None = None, max_rounds: int = 8,
-                     verbose: bool = False) -> OptimizationResult:
+                     verbose: bool = False, polished: bool = True) -> OptimizationResult:
     """Maximise the stiffness of the digital controller ``sampled`` (module docstring);
     success only when the sampled-data verdict (:func:`synth.analysis.digital.sampled_verdict`)
-    is verified."""
+    is verified. ``polished``: finish with the polish (``optimize._polish``) on the digital
+    NLP, each step verified by the sampled-data verdict."""
     loops = DigitalLoops(plant, design, requirements, sampled)
     return _optimize(plant, loops.equivalent, requirements, initial, warm_start, max_rounds,
-                     verbose, None, digital=loops)
+                     verbose, None, digital=loops, polished=polished)

@@ -205,7 +205,7 @@ def optimize(plant: Plant, design: DesignModel, requirements: Requirements,
         from .digital_synthesis import optimize_digital
 
         return optimize_digital(plant, design, requirements, sampled, initial, warm_start,
-                                max_rounds, verbose)
+                                max_rounds, verbose, polished)
     return _optimize(plant, design, requirements, initial, warm_start, max_rounds, verbose,
                      target_stiffness, polished=polished)
 
@@ -215,8 +215,7 @@ def _optimize(plant: Plant, design: DesignModel, requirements: Requirements,
               verbose: bool, target_stiffness: float | None, digital=None,
               polished: bool = False) -> OptimizationResult:
     """:func:`optimize`; ``digital`` (synth.synthesis.digital_synthesis) swaps in the digital loops'
-    margin constraints and the sampled-data verdict (not polished: the polish re-verifies
-    with the continuous verifier)."""
+    margin constraints and the sampled-data verdict (the polish too)."""
     if design.is_nominal:
         raise InputError("synth optimize needs a delay or a derivative filter: the nominal "
                          "model alone puts no upper bound on the gains (paper, Sec. III-A); "
@@ -284,10 +283,10 @@ def _optimize(plant: Plant, design: DesignModel, requirements: Requirements,
                        if digital is None else digital.verify(gains, wc))
             if verdict.verified:
                 steps, backoff = 0, TIGHTEN
-                if polished and not schedule and digital is None:
+                if polished and not schedule:
                     done, backoff, joint_disk, round_grid = _polish(
                         plant, design, requirements, round_grid, x, verdict, joint_disk,
-                        verbose)
+                        verbose, digital)
                     x, verdict, steps = done.x, done.verdict, done.steps
                     gains, iterations = verdict.gains, iterations + done.iterations
                     wc, solves = math.exp(x[4]) if with_wc else None, solves + done.solves
@@ -342,9 +341,11 @@ def _optimize(plant: Plant, design: DesignModel, requirements: Requirements,
 
 
 def _polish(plant: Plant, design: DesignModel, requirements: Requirements, grid: np.ndarray,
-            x: np.ndarray, verdict: Verdict, joint_disk: float, verbose: bool
+            x: np.ndarray, verdict: Verdict, joint_disk: float, verbose: bool, digital=None
             ) -> tuple[polish.Polished, float, float, np.ndarray]:
-    """:func:`polish.polish` with the plain verifier, warm on ``grid`` (the exchange grid).
+    """:func:`polish.polish` with the plain verifier, warm on ``grid`` (the exchange grid);
+    with ``digital`` (:class:`~synth.synthesis.digital_synthesis.DigitalLoops`) on the
+    digital NLP (its L1, L2, Schur and joint rows) with the sampled-data verdict.
 
     First the back-off ``b``: the grid asks ``alpha (1 + b)``, ``psi (1 - b)`` and a
     required joint disk ``R (1 + b)``. Then, if the optimiser switched on a larger joint
@@ -359,27 +360,37 @@ def _polish(plant: Plant, design: DesignModel, requirements: Requirements, grid:
     own_disk = joint_disk > requirements.joint_margin * (1 + TIGHTEN) * (1 + 1e-12)
     state = {"grid": grid}
 
+    def build(size: int) -> formulation.Formulation:
+        if digital is None:
+            return formulation_for(plant, design, requirements.certificate, size, verbose)
+        return formulation_for(plant, design, requirements.certificate, size + 1, verbose,
+                               schur_forms=digital.schur_forms, digital_joint=True)
+
     def solve_at(x_from: np.ndarray, backoff: float, disk: float):
-        form = formulation_for(plant, design, requirements.certificate, state["grid"].size,
-                               verbose)
+        form = build(state["grid"].size)
         parameters = form.parameters(state["grid"], requirements.psi_rad * (1 - backoff),
                                      radius * (1 + backoff), disk)
+        if digital is not None:
+            parameters = digital.parameters(form, state["grid"], parameters)
         solution, raw, iterations = _solve(form, x_from, parameters, warm=True)
         return (solution if STATUS_MAP.get(raw) in USABLE else None), iterations
 
-    form = formulation_for(plant, design, requirements.certificate, grid.size, verbose)
+    form = build(grid.size)
 
     def verify_candidate(z: np.ndarray) -> Verdict:
         wc = math.exp(z[4]) if with_wc else None
-        return verify(plant, Gains(*form.scaling.to_gains(z[:4])), design, requirements,
-                      certificate_frequency=wc)
+        gains = Gains(*form.scaling.to_gains(z[:4]))
+        if digital is not None:
+            return digital.verify(gains, wc)
+        return verify(plant, gains, design, requirements, certificate_frequency=wc)
 
     def objective(z: np.ndarray) -> float:
         return float(form.objective_function(z))
 
     def refine(failed: Verdict) -> bool:
         new = violation_frequencies(failed)
-        if "design joint stable" in {c.name for c in failed.failed()}:
+        if {"design joint stable", "digital joint Schur stable"} & {
+                c.name for c in failed.failed()}:
             new += [w for w in [failed.data["joint_loop"].get("disk_at_rad_s")] if w]
         grown = refined_grid(state["grid"], new)
         if not new or grown.size > MAX_GRID:
