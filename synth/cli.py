@@ -213,6 +213,8 @@ def cmd_verify(args) -> int:
     gains = problem.gains if args.gains is None else _parse_gains(args.gains, problem.gains)
     box = resolve_box(args, problem, design)
     sampled = resolve_sampled(args, problem, design)
+    if args.cross_check and sampled is None:
+        raise InputError("--cross-check needs --sample-rate (e.g. 2kHz)")
     from .cli_contact import environment_from
 
     verdict = verify(problem.plant, gains, design, requirements,
@@ -231,8 +233,6 @@ def cmd_verify(args) -> int:
         from .analysis.digital import verify_digital
 
         digital = verify_digital(problem.plant, gains, sampled, requirements)
-    elif args.cross_check:
-        raise InputError("--cross-check needs --sample-rate (e.g. 2kHz)")
     cross_check = None
     if args.cross_check:
         from .outputs.psi_cross_check import cross_check_psi

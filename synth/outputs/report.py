@@ -185,6 +185,7 @@ def format_digital(continuous, digital) -> str:
     summary = (f"continuous {continuous.status.upper()}, digital {digital.status.upper()}: "
                f"{passed} of {len(required)} required digital checks pass "
                f"({digital.seconds:.2f} s). The ψ row uses the equivalent delay: an "
-               "approximation; the equivalent-delay disk error is (continuous at T_eq) - "
-               "(exact digital).")
+               "approximation, its error stated from the closed form of the sampled-data "
+               "fundamental (--cross-check measures it in time); the equivalent-delay disk "
+               "error is (continuous at T_eq) - (exact digital).")
     return "\n\n".join([setup, _column_table(rows), _column_table(side), summary])
