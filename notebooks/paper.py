@@ -294,3 +294,22 @@ for point in price:
 price_ratios = [p.result["stiffness_ratio"] for p in price]
 if not all(b <= a * (1 + 1e-9) for a, b in itertools.pairwise(price_ratios)):
     raise AssertionError(f"widening the box raised the optimum: {price_ratios}")
+
+# %% [markdown]
+# ## Beyond the paper: the digital ψ approximation, measured in time
+# The digital verdict checks ψ on the design model with the hold and computation as the
+# equivalent delay `T + (d + 1/2) Ts`, and states that approximation's error from the
+# closed form of the sampled-data fundamental. `synth verify --sample-rate 2kHz
+# --cross-check` measures it: `synth simulate` runs the verified firmware with the joint
+# angle driven sinusoidally, and the port torque's fundamental is projected over whole
+# periods (the aliased components drop out).
+
+# %%
+from synth.outputs.psi_cross_check import cross_check_psi
+
+for rate_hz in (1000, 2000):
+    check = cross_check_psi(plant, headline, sampled_design(rate_hz, 1.0))
+    largest, where = check.largest_difference
+    print(f"{rate_hz / 1e3:g} kHz: measured ψ {check.psi_measured:.4f} rad, approximation "
+          f"{check.psi_approximation:.4f} (stated error {check.stated_error_rad:+.4f}), largest "
+          f"phase difference {largest:.4f} rad at {where:.0f} rad/s, bounded {check.bounded}")
