@@ -1,7 +1,8 @@
 """The ψ approximation of the digital verdict, cross-checked in time (issue 9, item 2).
 
 * The firmware's controller step (``DigitalController``) equals scipy's ``lfilter`` of the
-  estimator's difference equation, for every estimator.
+  estimator's difference equation, for every estimator; ``synth simulate`` with that
+  firmware and the joint free obeys the verifier's joint characteristic in z (1e-9).
 * ``synth simulate`` with the digital firmware, the joint driven sinusoidally: its
   fundamental equals the closed form of the sampled-data fundamental (a frequency-domain
   derivation, independent of the time stepping) to 1e-7 rad; the closed form tends to the
@@ -140,3 +141,27 @@ def test_motion_scenario_and_digital_hardware_refuse_bad_input():
         Scenario("motion", motion_frequency_rad_s=0.0)
     with pytest.raises(InputError, match="differs"):
         Hardware(sample_rate_hz=1000.0, digital=sampled_design(2000))
+
+
+@pytest.mark.parametrize(("compute_delay", "transport_s"), [(1.0, 0.0), (1.5, 1e-4)])
+def test_simulated_firmware_obeys_the_verified_joint_characteristic(valkyrie, compute_delay,
+                                                                    transport_s):
+    """``synth simulate`` with the digital firmware, the joint free and moving: the motor
+    angle at the sample instants obeys the recurrence of the digital joint loop's
+    characteristic polynomial in z (the verifier's), fractional delays included."""
+    from synth.analysis.digital import discrete_loops
+    from synth.core import exact
+    from synth.outputs.simulate import simulate
+
+    sampled = sampled_design(2000, compute_delay, None, DesignModel(transport_s))
+    scenario = Scenario("step", duration_s=0.05, step_s=5e-5, load_torque_nm=0.0,
+                        initial_velocity_rad_s=0.1)
+    run = simulate(valkyrie, HEADLINE, DesignModel(transport_s), scenario,
+                   Hardware(digital=sampled))
+    angles = run.signals["motor_angle_rad"][::10]  # 10 steps per sample
+    c = np.array([exact.to_float(v) for v in reversed(
+        discrete_loops(valkyrie, HEADLINE, sampled)["joint"].characteristic.coeffs())])
+    windows = np.lib.stride_tricks.sliding_window_view(angles, c.size)[:, ::-1]
+    residual = np.abs(windows @ c) / (np.abs(windows) @ np.abs(c))
+    assert residual.max() < 1e-9
+    assert "as verified" in run.method
