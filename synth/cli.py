@@ -308,7 +308,7 @@ def cmd_optimize(args) -> int:
         print(f"solver: IPOPT {s.status}, {s.iterations} iterations over {s.solves} solves "
               f"({s.starts} starts available), grid {s.grid_points} frequencies, "
               f"{s.exchange_rounds} exchange rounds, {s.seconds:.2f} s")
-        if s.backoff is not None:  # polished (plain optimisation, continuous or digital)
+        if s.backoff is not None:  # polished (plain continuous optimisation)
             print(polish_line(s))
         if result.certificate_frequency is not None:
             print(f"Theorem 3 certificate frequency wc = {result.certificate_frequency:.6g} rad/s")
