@@ -297,12 +297,13 @@ if not all(b <= a * (1 + 1e-9) for a, b in itertools.pairwise(price_ratios)):
 
 # %% [markdown]
 # ## Beyond the paper: the digital ψ approximation, measured in time
-# The digital verdict checks ψ on the design model with the hold and computation as the
-# equivalent delay `T + (d + 1/2) Ts`, and states that approximation's error from the
-# closed form of the sampled-data fundamental. `synth verify --sample-rate 2kHz
-# --cross-check` measures it: `synth simulate` runs the verified firmware with the joint
-# angle driven sinusoidally, and the port torque's fundamental is projected over whole
-# periods (the aliased components drop out).
+# The approximation checks ψ on the design model with the hold and computation
+# as the equivalent delay `T + (d + 1/2) Ts`. The digital verdict requires instead the ψ of
+# the sampled-data fundamental, in closed form, and states the approximation's error
+# against it. `synth verify --sample-rate 2kHz --cross-check` measures it: `synth
+# simulate` runs the verified firmware with the joint angle driven sinusoidally, and the
+# port torque's fundamental is projected over whole periods (the aliased components drop
+# out). The approximation is optimistic, by 0.022 rad at 1 kHz and 0.0015 rad at 2 kHz.
 
 # %%
 from synth.outputs.psi_cross_check import cross_check_psi

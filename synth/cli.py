@@ -308,7 +308,7 @@ def cmd_optimize(args) -> int:
         print(f"solver: IPOPT {s.status}, {s.iterations} iterations over {s.solves} solves "
               f"({s.starts} starts available), grid {s.grid_points} frequencies, "
               f"{s.exchange_rounds} exchange rounds, {s.seconds:.2f} s")
-        if s.backoff is not None:  # polished (plain continuous or robust optimisation)
+        if s.backoff is not None:  # polished (continuous, digital or robust optimisation)
             print(polish_line(s))
         if result.certificate_frequency is not None:
             print(f"Theorem 3 certificate frequency wc = {result.certificate_frequency:.6g} rad/s")
@@ -740,7 +740,7 @@ def build_parser() -> argparse.ArgumentParser:
     verify.add_argument("--cross-check", action="store_true",
                         help="with --sample-rate: measure the joint-port phase of the "
                              "sampled-data loop in time (synth simulate, about 1 s) against "
-                             "the ψ approximation at the equivalent delay")
+                             "the verdict's closed form and the equivalent-delay approximation")
     verify.set_defaults(handler=cmd_verify)
 
     optimize = commands.add_parser("optimize", help="maximise the stiffness, verified")

@@ -33,6 +33,23 @@ def test_digital_optimum_passes_the_digital_verification(digital_optimum):
     assert data["digital"]["verified"] and data["design_model"]["delay_s"] == 1e-4
 
 
+def test_digital_optimum_meets_psi_measured_in_time(digital_optimum):
+    """The NLP's ψ rows are the sampled-data fundamental's: the optimum's joint port,
+    driven by sinusoids in the time-domain simulation (module psi_cross_check), needs no
+    more than the required ψ (to the measurement's 1e-6 rad), while the equivalent-delay
+    approximation alone would not have seen the sampled loop's extra phase."""
+    from synth.outputs.psi_cross_check import cross_check_psi
+
+    sampled, result = digital_optimum
+    measured = cross_check_psi(PROBLEM.plant, result.gains, sampled)
+    assert measured.psi_measured <= REQUIREMENTS.psi_rad + 1e-6
+    assert measured.psi_measured > REQUIREMENTS.psi_rad - 0.01  # the constraint is active
+    verdict = verify_digital(PROBLEM.plant, result.gains, sampled, REQUIREMENTS)
+    required = {c.name: c.required for c in verdict.checks}
+    assert required["joint port ψ of the sampled-data fundamental (closed form)"]
+    assert not required["joint port ψ at the equivalent delay (approximation)"]
+
+
 def test_continuous_optimum_at_the_equivalent_delay_checked_digitally(digital_optimum):
     """Reported, pass or fail; if it passes it cannot be stiffer than the digital optimum."""
     sampled, result = digital_optimum

@@ -25,10 +25,14 @@ and the margins of ``L1``, ``L2`` on the unit circle exactly (``|p(e^{jθ})|^2``
 ``Im L`` are polynomials in ``x = cos θ``: the extremes and crossovers are real roots on
 ``[-1, 1]``, isolated by FLINT/Arb). Nothing is gridded, nothing lies above Nyquist.
 
-The ψ condition concerns the continuous joint port; it is checked on the design model
-with the hold and computation replaced by the equivalent delay ``T + (d + 1/2) Ts``
-(the ZOH is ``e^{-s Ts/2} sinc(w Ts/2)``: exact in phase, magnitude error
-``1 - sinc(w Ts/2)``, aliasing ignored), and labelled an approximation.
+The ψ condition concerns the continuous joint port. It is checked on the sampled-data
+loop's fundamental (:func:`fundamental_forms`: the steady-state response at the drive
+frequency of the joint port driven by a sinusoid, in closed form, cross-checked in time by
+``synth verify --cross-check``), searched on a grid up to the design model's proven tail.
+Beside it, for comparison, the issue's approximation: the design model with the hold and
+computation replaced by the equivalent delay ``T + (d + 1/2) Ts`` (the ZOH is
+``e^{-s Ts/2} sinc(w Ts/2)``: exact in phase, magnitude error ``1 - sinc(w Ts/2)``,
+aliasing ignored), with its error against the fundamental.
 """
 
 from __future__ import annotations
@@ -520,9 +524,10 @@ def _discrete_margins(loop: DiscreteLoop) -> LoopMargins:
 # ---------------------------------------------------------------- the joint port's fundamental
 
 
-def fundamental_joint_admittance(plant: Plant, gains: Gains, sampled: SampledDesign, omega
-                                 ) -> np.ndarray:
-    """Sampled-data joint-port admittance at the fundamental, ``Y(jw)`` [rad/Nm], closed form.
+def fundamental_forms(plant: Plant, sampled: SampledDesign, omega
+                      ) -> tuple[tuple[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]]:
+    """The sampled-data joint port's fundamental ``Y = (n0 + N g) / (d0 + D g)`` at each
+    ``omega`` [rad/s], affine in the gains ``g = [K1, B1, K2, B2]``: ``((n0, N), (d0, D))``.
 
     Drive the joint with ``th_j = e^{jwt}``. In steady state the samples are
     ``th_m[k] = M z^k``, ``u[k] = U z^k`` (``z = e^{jw Ts}``); the motor
@@ -530,12 +535,15 @@ def fundamental_joint_admittance(plant: Plant, gains: Gains, sampled: SampledDes
     ``M = Ks G(jw) + U G_d(z)`` with ``G = 1/(Jm s^2 + Bm s + Ks)`` and ``G_d`` the exact ZOH
     pulse transfer with the delay (the ``numerator`` loop's), and the controller
     ``U = c2 (1 - M) - c1 M`` with ``c1 = K1 + B1 E(z)``, ``c2 = K2 + B2 E(z)``, so
-    ``M = (Ks G + c2 G_d) / (1 + (c1 + c2) G_d)``. The fundamental of the held torque is
-    ``U e^{-jw tau} (1 - e^{-jw Ts}) / (jw Ts)``, hence that of ``th_m`` is
-    ``Ks G + U H G`` and the port torque's ``-Jj w^2 + Ks (1 - th_m)``; ``Y`` is its
-    inverse. The aliased components of the response (at ``w + k 2 pi / Ts``) are in ``G_d``
-    (they reach the samples) but not in ``Y``: the ψ condition speaks about the
-    fundamental.
+    ``U = (c2 - c Ks G) / (1 + c G_d)``, ``c = c1 + c2``. The fundamental of the held torque is
+    ``U h`` with ``h = e^{-jw tau} (1 - e^{-jw Ts}) / (jw Ts)``, that of ``th_m`` is
+    ``Ks G + U h G``, and the port torque's is ``-Jj w^2 + Ks (1 - th_m)``; ``Y`` is its
+    inverse:
+
+    ``Y = (1 + c G_d) / (a (1 + c G_d) - Ks h G (c2 - c Ks G))``, ``a = Ks - Jj w^2 - Ks^2 G``.
+
+    The aliased components of the response (at ``w + k 2 pi / Ts``) are in ``G_d`` (they
+    reach the samples) but not in ``Y``: the ψ condition speaks about the fundamental.
     """
     w = np.asarray(omega, dtype=float)
     Ts = sampled.sample_period_s
@@ -545,12 +553,24 @@ def fundamental_joint_admittance(plant: Plant, gains: Gains, sampled: SampledDes
     G_d = np.polyval(pulse.num_m, z) / np.polyval(den, z)
     estimator = velocity_estimator(sampled)
     E = np.polyval(estimator.b[::-1], 1 / z) / np.polyval(estimator.a[::-1], 1 / z)
-    c1, c2 = gains.K1 + gains.B1 * E, gains.K2 + gains.B2 * E
     G = 1 / (plant.Jm * s**2 + plant.Bm * s + plant.Ks)
-    M = (plant.Ks * G + c2 * G_d) / (1 + (c1 + c2) * G_d)
     hold = (1 - np.exp(-s * Ts)) / (s * Ts) * np.exp(-s * sampled.delay_samples * Ts)
-    theta_m = plant.Ks * G + (c2 - (c1 + c2) * M) * hold * G
-    return 1 / (-plant.Jj * w**2 + plant.Ks * (1 - theta_m))
+    a = plant.Ks - plant.Jj * w**2 - plant.Ks**2 * G
+    # d/dc of the denominator (c = (K1 + K2) + (B1 + B2) E), and d/dc2 (c2 = K2 + B2 E)
+    per_c, per_c2 = a * G_d + plant.Ks**2 * hold * G**2, -plant.Ks * hold * G
+    one = np.ones_like(z)
+    N = np.stack([G_d, G_d * E, G_d, G_d * E], axis=-1)
+    D = np.stack([per_c, per_c * E, per_c + per_c2, (per_c + per_c2) * E], axis=-1)
+    return (one, N), (a * one, D)
+
+
+def fundamental_joint_admittance(plant: Plant, gains: Gains, sampled: SampledDesign, omega
+                                 ) -> np.ndarray:
+    """Sampled-data joint-port admittance at the fundamental, ``Y(jw)`` [rad/Nm], closed
+    form (:func:`fundamental_forms`)."""
+    (n0, N), (d0, D) = fundamental_forms(plant, sampled, omega)
+    g = np.array([gains.K1, gains.B1, gains.K2, gains.B2])
+    return (n0 + N @ g) / (d0 + D @ g)
 
 
 def psi_needed(phase_rad) -> np.ndarray:
@@ -639,13 +659,13 @@ def verify_digital(plant: Plant, gains: Gains, sampled: SampledDesign,
     Schur–Cohn), and the velocity estimator's own poles (a hidden mode of the
     two-estimator firmware; the Tustin differentiator's pole at ``z = -1`` fails it);
     ``min|1 + L|`` of the digital ``L1``, ``L2`` against the phase-margin
-    disk (exact on the unit circle); the design-model joint-port ψ at the equivalent
-    delay (an approximation; required with the ``design`` certificate) beside the ψ of
-    the sampled-data fundamental (:func:`fundamental_joint_admittance`, searched on a grid:
-    the approximation's stated error); informational:
-    the continuous margins at the equivalent delay and their distance from the exact
-    digital ones, the hold's gain error at the crossovers; the digital joint loop's disk
-    margin (:func:`digital_joint_loop`, exact on the unit circle), required with
+    disk (exact on the unit circle); the joint-port ψ of the sampled-data fundamental
+    (:func:`fundamental_joint_admittance`, searched on a grid; required with the
+    ``design`` certificate); informational: the design-model ψ at the equivalent delay
+    (the issue's approximation) and its error against the fundamental, the continuous
+    margins at the equivalent delay and their distance from the exact digital ones, the
+    hold's gain error at the crossovers; the digital joint loop's disk margin
+    (:func:`digital_joint_loop`, exact on the unit circle), required with
     ``--joint-margin``.
     """
     from ..core.model import margin_loops
@@ -758,18 +778,20 @@ def verify_digital(plant: Plant, gains: Gains, sampled: SampledDesign,
                                  "fundamental_method": "closed form of the sampled-data "
                                                        "fundamental, searched on a grid",
                                  "approximation_error_rad": error}
-    checks.append(Check(
-        "joint port ψ at the equivalent delay (approximation)", _status(ok),
-        requirements.certificate == "design", "approximation: grid+tail",
+    checks.append(Check(  # informational: the issue's approximation, for comparison
+        "joint port ψ at the equivalent delay (approximation)", _status(ok), False,
+        "approximation: grid+tail",
         f"needs ψ >= {dphase.psi_required:.4g} rad at {dphase.worst_rad_s:.5g} rad/s "
-        f"(T_eq {sampled.equivalent_delay_s * 1e3:.4g} ms); sampled-data fundamental "
-        f"{fundamental.psi_required:.4g} rad (searched): error {error:+.2g} rad",
-        f"ψ = {psi:.4g} rad"))
-    checks.append(Check(  # informational: searched on a grid, not proven
+        f"(T_eq {sampled.equivalent_delay_s * 1e3:.4g} ms); the sampled-data fundamental "
+        f"needs {error:+.2g} rad more", f"ψ = {psi:.4g} rad"))
+    need = fundamental.psi_required
+    checks.append(Check(  # required with the design certificate: searched on a grid
         "joint port ψ of the sampled-data fundamental (closed form)",
-        _status(fundamental.psi_required <= psi), False, "closed form: searched",
-        f"needs ψ >= {fundamental.psi_required:.4g} rad at {fundamental.worst_rad_s:.5g} rad/s",
-        f"ψ = {psi:.4g} rad"))
+        _status(True if need <= psi - tolerance else False if need > psi + tolerance
+                else None), requirements.certificate == "design",
+        "closed form: grid search", f"needs ψ >= {need:.4g} rad at "
+        f"{fundamental.worst_rad_s:.5g} rad/s (searched up to "
+        f"{fundamental.w_high_rad_s:.4g} rad/s)", f"ψ = {psi:.4g} rad"))
     return DigitalVerdict(sampled, checks, data, time.perf_counter() - start)
 
 

@@ -1,12 +1,12 @@
-"""Time-domain cross-check of the digital verdict's ψ approximation (issue 9, item 2).
+"""Time-domain cross-check of the digital verdict's ψ (issue 9, item 2).
 
-The digital verifier checks ψ at the continuous joint port on the design model with the
-hold and the computation replaced by the equivalent delay ``T + (d + 1/2) Ts``
-(:func:`synth.analysis.digital.verify_digital`), and states that approximation's error
-from the closed form of the sampled-data fundamental
-(:func:`~synth.analysis.digital.fundamental_joint_admittance`). Here both are measured in
-time: :func:`~synth.outputs.simulate.simulate` runs the sampled-data closed loop — the
-plant discretised exactly, the firmware's controller step
+The digital verifier requires ψ of the closed form of the sampled-data fundamental
+(:func:`~synth.analysis.digital.fundamental_joint_admittance`) and shows, for comparison,
+the issue's approximation: the design model with the hold and the computation replaced by
+the equivalent delay ``T + (d + 1/2) Ts`` (:func:`synth.analysis.digital.verify_digital`),
+with its error against the fundamental. Here both are checked in time:
+:func:`~synth.outputs.simulate.simulate` runs the sampled-data closed loop — the plant
+discretised exactly, the firmware's controller step
 (:class:`~synth.analysis.digital.DigitalController`: the verified velocity estimator and
 gains), the zero-order hold and the computation and transport delay — with the joint
 angle prescribed, ``th_j = a sin(w t)``, and records the port torque

@@ -12,10 +12,12 @@ the NLP as ``1 - k^2 > 0`` (discrete stability, as the Routh rows do for the nom
 quartic). The joint disk ``|1 + L3| >= r`` (a required ``--joint-margin``, or the
 optimiser's own guard of the joint's stability) is the digital joint loop's
 (:func:`synth.analysis.digital.digital_joint_loop`): ``|chi_J(z)|^2 >= r^2 |c z^2 chi_D(z)|^2``
-on the grid, both affine in the gains. The ψ certificate and the nominal checks stay on
-the continuous design model at the equivalent delay ``T + (d + 1/2) Ts`` (as the digital
-verdict checks ψ). Every candidate is checked by the exact digital verdict; only a verified one is
-reported.
+on the grid, both affine in the gains. The design ψ certificate's rows are the
+sampled-data joint port's fundamental (:func:`synth.analysis.digital.fundamental_forms`,
+affine in the gains over affine in the gains, like the design model's), as the digital
+verdict checks ψ; the nominal checks and Theorem 3 stay on the continuous model at the
+equivalent delay ``T + (d + 1/2) Ts``. Every candidate is checked by the exact digital
+verdict; only a verified one is reported.
 """
 
 from __future__ import annotations
@@ -25,6 +27,7 @@ import numpy as np
 from ..analysis.digital import (
     LOOPS,
     SampledDesign,
+    fundamental_forms,
     joint_loop_scale,
     pulse_transfer,
     sampled_verdict,
@@ -116,6 +119,16 @@ class DigitalLoops:
                 result[offset:offset + 10 * slots] = np.concatenate(
                     [a0.real, a0.imag, A.real.ravel(), A.imag.ravel()])
                 offset += 10 * slots
+        if self.requirements.certificate == "design":  # ψ of the sampled-data fundamental
+            padded = np.concatenate([grid, np.full(slots - grid.size, grid[-1])])
+            for family, (a0, A) in zip(("num", "joint"),
+                                       fundamental_forms(self.plant, self.sampled, padded),
+                                       strict=True):
+                scale = np.maximum(np.abs(a0), np.abs(A).max(axis=1))  # phase unchanged
+                a0, A = a0 / scale, A / scale[:, None]
+                offset = FAMILIES.index(family) * 10 * slots
+                result[offset:offset + 10 * slots] = np.concatenate(
+                    [a0.real, a0.imag, A.real.ravel(), A.imag.ravel()])
         forms = self.forms(grid)
         for name in ("L1", "L2"):
             A = np.zeros((slots, 4), dtype=complex)

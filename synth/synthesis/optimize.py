@@ -164,8 +164,8 @@ def violation_frequencies(verdict: Verdict) -> list[float]:
                          ["disk_at_rad_s"])
         elif check.name.startswith("digital joint loop margin"):
             found.append(verdict.data["joint_loop"].get("disk_at_rad_s"))
-        elif check.name.startswith("joint port ψ at the equivalent delay"):
-            found.append(verdict.data["digital"]["design_equivalent"]["worst_rad_s"])
+        elif check.name.startswith("joint port ψ of the sampled-data fundamental"):
+            found.append(verdict.data["digital"]["design_equivalent"]["fundamental_worst_rad_s"])
         elif check.name.startswith("margin"):
             found.append(verdict.data["margins"][check.name.split()[1].rstrip(":")]
                          ["disk_at_rad_s"])
