@@ -165,3 +165,20 @@ def test_simulated_firmware_obeys_the_verified_joint_characteristic(valkyrie, co
     residual = np.abs(windows @ c) / (np.abs(windows) @ np.abs(c))
     assert residual.max() < 1e-9
     assert "as verified" in run.method
+
+
+@pytest.mark.parametrize(("rate_hz", "compute_delay"), [(1000, 1.0), (2000, 1.0), (4000, 0.5)])
+def test_fundamental_psi_search_equals_a_dense_brute_force(valkyrie, rate_hz, compute_delay):
+    """The verdict's ψ of the fundamental (refined grid + polish) against the largest need
+    on a dense uniform grid of 100,000 frequencies up to the same limit: never below it,
+    and within what the dense grid's spacing can hide."""
+    from synth.analysis.digital import fundamental_psi_required, psi_needed
+
+    sampled = sampled_design(rate_hz, compute_delay)
+    found = fundamental_psi_required(valkyrie, HEADLINE, sampled, 2500.0)
+    dense = np.linspace(1.0, found.w_high_rad_s, 100_000)
+    brute = psi_needed(np.angle(fundamental_joint_admittance(valkyrie, HEADLINE, sampled,
+                                                             dense)))
+    assert found.psi_required >= brute.max() - 1e-12
+    assert found.psi_required <= brute.max() + 1e-5
+    assert abs(found.worst_rad_s - dense[brute.argmax()]) < 1.0

@@ -590,22 +590,37 @@ class FundamentalPsi:
 
 
 def fundamental_psi_required(plant: Plant, gains: Gains, sampled: SampledDesign,
-                             w_high_rad_s: float, points: int = 4000) -> FundamentalPsi:
-    """Largest :func:`psi_needed` of :func:`fundamental_joint_admittance` on a log grid up to
-    ``w_high_rad_s`` (the design model's proven tail), the best point polished by a bounded
-    scalar search: a searched value, used to state the equivalent delay's error."""
+                             w_high_rad_s: float, points: int = 600) -> FundamentalPsi:
+    """Largest :func:`psi_needed` of :func:`fundamental_joint_admittance` up to
+    ``w_high_rad_s`` (the design model's proven tail), found as the design model's is
+    (:func:`synth.analysis.relaxed_phase.design_psi_required`): a log grid refined until the
+    phase moves at most 0.05 rad between neighbours, the five largest points polished by a
+    bounded scalar search. Searched: no tail is proven for the fundamental."""
     from scipy.optimize import minimize_scalar
+
+    from ..core import budget
+
+    def need(w):
+        return psi_needed(np.angle(fundamental_joint_admittance(plant, gains, sampled, w)))
 
     w_low = 1e-3 * math.sqrt(plant.Ks / (plant.Jm + plant.Jj))
     grid = np.geomspace(w_low, max(w_high_rad_s, 10 * w_low), points)
-    need = psi_needed(np.angle(fundamental_joint_admittance(plant, gains, sampled, grid)))
-    index = int(need.argmax())
-    worst, value = float(grid[index]), float(need[index])
-    if value > 0:
+    for _ in range(12):
+        budget.check("the sampled-data fundamental's phase grid")
+        budget.cap(grid.size, budget.MAX_GRID_POINTS, "the sampled-data fundamental's phase grid")
+        phase = np.angle(fundamental_joint_admittance(plant, gains, sampled, grid))
+        jumps = np.abs(np.angle(np.exp(1j * np.diff(phase)))) > 0.05
+        if not jumps.any():
+            break
+        grid = np.union1d(grid, 0.5 * (grid[:-1] + grid[1:])[jumps])
+    values = need(grid)
+    worst, value = float(grid[int(values.argmax())]), float(values.max())
+    for index in np.argsort(values)[-5:]:
+        if values[index] <= 0:
+            continue
         lo, hi = grid[max(index - 1, 0)], grid[min(index + 1, grid.size - 1)]
-        found = minimize_scalar(lambda w: -float(psi_needed(np.angle(
-            fundamental_joint_admittance(plant, gains, sampled, w)))), bounds=(lo, hi),
-            method="bounded", options={"xatol": 1e-9 * hi})
+        found = minimize_scalar(lambda w: -float(need(w)), bounds=(lo, hi), method="bounded",
+                                options={"xatol": 1e-10 * hi})
         if -found.fun > value:
             worst, value = float(found.x), float(-found.fun)
     return FundamentalPsi(value, worst, float(grid[-1]))
