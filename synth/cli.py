@@ -239,10 +239,14 @@ def cmd_verify(args) -> int:
 
         cross_check = cross_check_psi(problem.plant, gains, sampled, digital.data)
         digital.data["psi_cross_check"] = cross_check.to_dict()
+    scope = ("the box is verified on the continuous design model; the digital verdict "
+             "holds at the nominal plant only" if robust and digital else None)
     if args.json:
+        robust_data = {**robust.to_dict(), **({"scope": scope} if scope else {})
+                       } if robust else None
         _print_json({"problem": problem.name, **verdict.to_dict(),
                      "parameter_margins": {k: m.to_dict() for k, m in margins.items()},
-                     **({"robust": robust.to_dict()} if robust else {}),
+                     **({"robust": robust_data} if robust else {}),
                      **({"digital": digital.to_dict()} if digital else {})})
     else:
         print(format_verdict(verdict, f"synth verify: {problem.source}"))
@@ -259,6 +263,8 @@ def cmd_verify(args) -> int:
         if robust:
             print()
             print(format_robust(robust))
+        if scope:
+            print(f"note: {scope}")
     passed = verdict.verified and (robust is None or robust.verified)
     return 0 if passed and (digital is None or digital.verified) else 1
 
