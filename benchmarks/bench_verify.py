@@ -1,5 +1,6 @@
 """Time one full verification (all 13 checks) of the Table I gains, and the parameter margins
-(D-decomposition) that `synth verify` adds to it; prints the figures.
+that `synth verify` adds to it: the exact stability intervals (D-decomposition) and the
+searched interval on which every required check passes; prints the figures.
 
 Run: python benchmarks/bench_verify.py
 """
@@ -7,29 +8,42 @@ Run: python benchmarks/bench_verify.py
 import statistics
 import time
 
+from synth.analysis.all_checks_interval import all_checks_intervals
 from synth.analysis.parameter_margins import of_verdict
 from synth.analysis.verify import verify
+from synth.core.model import DesignModel, Gains
 from synth.core.problem import load_problem
+
+# the headline optimum (synth optimize --psi 0.3 --delay 1ms, THEORY.md §11)
+HEADLINE = Gains(57901.93161500674, 236.64813205372292, -36653.03538768733, -172.64301900392195)
+
+
+def _ms(values: list[float]) -> str:
+    return f"median {statistics.median(values) * 1e3:.1f} ms, max {max(values) * 1e3:.1f} ms"
 
 
 def main(repeats: int = 20) -> None:
     problem = load_problem()
     verify(problem.plant, problem.gains, problem.design, problem.requirements)  # warm caches
-    for label, design in (("delay 0.1 ms", problem.design),
-                          ("delay 1 ms, filter 200 Hz",
-                           type(problem.design)(1e-3, 2 * 3.141592653589793 * 200))):
-        times, margin_times = [], []
+    cases = (("Table I, delay 0.1 ms", problem.gains, problem.design),
+             ("Table I, delay 1 ms, filter 200 Hz", problem.gains,
+              DesignModel(1e-3, 2 * 3.141592653589793 * 200)),
+             ("headline optimum, delay 1 ms", HEADLINE, DesignModel(1e-3)))
+    for label, gains, design in cases:
+        times, margin_times, search_times = [], [], []
         for _ in range(repeats):
             start = time.perf_counter()
-            verdict = verify(problem.plant, problem.gains, design, problem.requirements)
+            verdict = verify(problem.plant, gains, design, problem.requirements)
             middle = time.perf_counter()
-            of_verdict(verdict)
+            margins = of_verdict(verdict)
+            end = time.perf_counter()
+            all_checks_intervals(verdict, margins)
             times.append(middle - start)
-            margin_times.append(time.perf_counter() - middle)
-        print(f"verify Table I, {label}: median {statistics.median(times) * 1e3:.1f} ms, "
-              f"max {max(times) * 1e3:.1f} ms over {repeats} runs; parameter margins add "
-              f"median {statistics.median(margin_times) * 1e3:.1f} ms, "
-              f"max {max(margin_times) * 1e3:.1f} ms")
+            margin_times.append(end - middle)
+            search_times.append(time.perf_counter() - end)
+        print(f"verify {label}: {_ms(times)} over {repeats} runs; parameter margins in "
+              f"total (stability intervals and the all-checks interval) add "
+              f"{_ms(margin_times)}, of which the all-checks search {_ms(search_times)}")
 
 
 if __name__ == "__main__":

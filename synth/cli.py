@@ -215,12 +215,13 @@ def cmd_verify(args) -> int:
     sampled = resolve_sampled(args, problem, design)
     from .cli_contact import environment_from
 
-    verdict = verify(problem.plant, gains, design, requirements,
-                     environment=environment_from(args, problem))
+    environment = environment_from(args, problem)
+    verdict = verify(problem.plant, gains, design, requirements, environment=environment)
     from .analysis.parameter_margins import MARGIN_NAMES, of_verdict
     from .outputs.report import format_parameter_margins, format_robust
 
-    margins = of_verdict(verdict, search=MARGIN_NAMES if args.search_margins else ())
+    margins = of_verdict(verdict, search=MARGIN_NAMES if args.search_margins else (),
+                         environment=environment)
     robust = digital = None
     if box:
         from .analysis.robust import verify_robust
@@ -697,8 +698,9 @@ def build_parser() -> argparse.ArgumentParser:
     verify.add_argument("--gains", help="K1=...,B1=...,K2=...,B2=... in Nm/rad and Nm s/rad "
                                         "(default: the problem file's)")
     verify.add_argument("--search-margins", action="store_true",
-                        help="also search each parameter's interval on which every required "
-                             "check passes (bisection on the verifier; about 1 s per parameter)")
+                        help="also bisect each parameter's interval on which every required "
+                             "check passes on the whole verifier (an independent confirmation "
+                             "of the fast search shown by default; about 1 s per parameter)")
     verify.add_argument("--environment", help="check coupled stability with stiffness=…,"
                         "damping=…,mass=… (e.g. stiffness=5000Nm/rad,damping=2,mass=0.5)")
     _add_digital(verify)

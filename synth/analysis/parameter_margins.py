@@ -20,8 +20,10 @@ interval on which the check keeps holding.
   in ``w``, isolated exactly) and ``exp(-jwT) = -P/C`` there, which gives every crossing
   delay ``T = (-arg(-P/C) + 2 pi k) / w``.
 
-:func:`all_checks_interval` adds, per parameter, a 1-D bisection on the plain verifier
-for the interval on which *every* required check passes: searched, not proven.
+:func:`of_verdict` adds, per parameter, the interval on which *every* required check
+passes, searched fast (:mod:`synth.analysis.all_checks_interval`: closed form per grid
+frequency, local refinement); on request also by :func:`all_checks_interval`, a 1-D
+bisection on the whole verifier (slow, independent). Both searched, not proven.
 """
 
 from __future__ import annotations
@@ -39,6 +41,9 @@ from ..core.uncertainty import UNITS
 
 PARAMETERS = ("Jm", "Bm", "Ks", "Jj")
 MARGIN_NAMES = (*PARAMETERS, "delay")
+BISECTION_TOLERANCE = 1e-3  # relative, of the bisection on the whole verifier
+BISECTION_METHOD = ("searched (bisection on the whole verifier, relative tolerance "
+                    f"{BISECTION_TOLERANCE:g}), not proven")
 SEARCH_FACTOR = 10.0  # design-model crossings are searched for q in [q/10, 10 q]
 CHARACTERISTICS = ("denominator", "numerator", "joint")
 
@@ -80,17 +85,17 @@ def derivative_parts(plant: Plant, design: DesignModel, parameter: str, name: st
     zero = np.array([0.0])
     spring_plus_inertia = np.polyadd([plant.Ks], plant.Jj * s2)  # Ks + Jj s^2
     table = {
-        ("denominator", "Jm"): (np.polymul(F, s2), zero),
-        ("denominator", "Bm"): (np.polymul(F, s1), zero),
-        ("numerator", "Jm"): (np.polymul(F, s2), zero),
-        ("numerator", "Bm"): (np.polymul(F, s1), zero),
+        ("denominator", "Jm"): (np.convolve(F, s2), zero),
+        ("denominator", "Bm"): (np.convolve(F, s1), zero),
+        ("numerator", "Jm"): (np.convolve(F, s2), zero),
+        ("numerator", "Bm"): (np.convolve(F, s1), zero),
         ("numerator", "Ks"): (F, zero),
-        ("joint", "Jm"): (np.polymul(np.polymul(F, s2), spring_plus_inertia), zero),
-        ("joint", "Bm"): (np.polymul(np.polymul(F, s1), spring_plus_inertia), zero),
-        ("joint", "Ks"): (np.polymul(F, [plant.Jm + plant.Jj, plant.Bm, 0.0]),
+        ("joint", "Jm"): (np.convolve(np.convolve(F, s2), spring_plus_inertia), zero),
+        ("joint", "Bm"): (np.convolve(np.convolve(F, s1), spring_plus_inertia), zero),
+        ("joint", "Ks"): (np.convolve(F, [plant.Jm + plant.Jj, plant.Bm, 0.0]),
                           quasi["denominator"].C),
-        ("joint", "Jj"): (np.polymul(s2, quasi["numerator"].P),
-                          np.polymul(s2, quasi["numerator"].C)),
+        ("joint", "Jj"): (np.convolve(s2, quasi["numerator"].P),
+                          np.convolve(s2, quasi["numerator"].C)),
     }
     return table.get((name, parameter), (zero, zero))
 
@@ -265,7 +270,8 @@ class ParameterMargin:
     stable: tuple[float, float]  # every stability check holds strictly inside
     limited_by: tuple[str | None, str | None]
     crossing_rad_s: tuple[float | None, float | None]
-    searched_all: tuple[float, float] | None = None  # every required check (searched)
+    all_checks: object = None  # AllChecksInterval: every required check (searched, fast)
+    bisected_all: tuple[float, float] | None = None  # the same by bisection on the verifier
     unknown: str = ""  # why the interval could not be found ("inconclusive")
 
     @property
@@ -285,10 +291,11 @@ class ParameterMargin:
                 "limited_by": list(self.limited_by),
                 "crossing_rad_s": list(self.crossing_rad_s),
                 "method": "exact crossings (D-decomposition)",
-                "all_checks_interval": (list(self.searched_all) if self.searched_all
+                "all_checks_interval": (self.all_checks.to_dict() if self.all_checks
                                         else None),
-                "all_checks_method": "searched (bisection on the verifier)"
-                if self.searched_all else None,
+                "all_checks_bisection": ({"interval": list(self.bisected_all),
+                                          "method": BISECTION_METHOD}
+                                         if self.bisected_all else None),
                 "checks": {name: {"low": i.low, "high": i.high, "low_rad_s": i.low_rad_s,
                                   "high_rad_s": i.high_rad_s, "low_limit": i.low_limit,
                                   "high_limit": i.high_limit,
@@ -387,11 +394,17 @@ def parameter_margins(plant: Plant, gains: Gains, design: DesignModel,
     return result
 
 
-def of_verdict(verdict, search: tuple[str, ...] = ()) -> dict[str, ParameterMargin]:
-    """Parameter margins of a verified (or not) gain set; for the parameters named in
-    ``search`` also the searched interval on which every required check passes."""
+def of_verdict(verdict, search: tuple[str, ...] = (), environment=None,
+               certificate_frequency: float | None = None) -> dict[str, ParameterMargin]:
+    """Parameter margins of a verified (or not) gain set: the exact stability intervals and
+    the searched interval on which every required check passes
+    (:func:`synth.analysis.all_checks_interval.all_checks_intervals`); for the parameters
+    named in ``search`` also that interval by bisection on the whole verifier (slow).
+    ``environment`` and ``certificate_frequency`` as given to the verifier.
+    """
     from dataclasses import replace
 
+    from .all_checks_interval import all_checks_intervals
     from .verify import verify
 
     stable = {}
@@ -400,8 +413,8 @@ def of_verdict(verdict, search: tuple[str, ...] = ()) -> dict[str, ParameterMarg
             if check.name in (f"nominal {name} Hurwitz", f"design {name} stable"):
                 stable[" ".join(check.name.split()[:2])] = check.status == "pass"
     margins = parameter_margins(verdict.plant, verdict.gains, verdict.design, stable)
-    if not search:
-        return margins
+    fast = all_checks_intervals(verdict, margins, environment, certificate_frequency)
+    margins = {name: replace(m, all_checks=fast[name]) for name, m in margins.items()}
     plant, design = verdict.plant, verdict.design
 
     for name, margin in margins.items():
@@ -413,18 +426,20 @@ def of_verdict(verdict, search: tuple[str, ...] = ()) -> dict[str, ParameterMarg
                 at_plant, at_design = plant, DesignModel(q, design.filter_cutoff_rad_s)
             else:
                 at_plant, at_design = replace(plant, **{name: q}), design
-            return verify(at_plant, verdict.gains, at_design, verdict.requirements).verified
+            return verify(at_plant, verdict.gains, at_design, verdict.requirements,
+                          certificate_frequency, environment).verified
 
-        if not passes(margin.nominal):
-            margins[name] = replace(margin, searched_all=(margin.nominal, margin.nominal))
+        if not verdict.verified:
+            margins[name] = replace(margin, bisected_all=(margin.nominal, margin.nominal))
             continue
-        margins[name] = replace(margin, searched_all=all_checks_interval(
+        margins[name] = replace(margin, bisected_all=all_checks_interval(
             passes, margin.nominal, margin.stable))
     return margins
 
 
 def all_checks_interval(passes, value: float, stable: tuple[float, float],
-                        relative_tolerance: float = 1e-3) -> tuple[float, float]:
+                        relative_tolerance: float = BISECTION_TOLERANCE
+                        ) -> tuple[float, float]:
     """Bisection for the ends of the interval around ``value`` on which ``passes(q)``
     (every required check of the verifier) holds, inside the stability interval.
 

@@ -77,19 +77,33 @@ def _relative(value: float, nominal: float) -> str:
     return f" ({100 * (value / nominal - 1):+.3g} %)"
 
 
+def _end_name(end) -> str:
+    from ..analysis.all_checks_interval import SHORT_NAMES
+
+    if end.check is None:
+        return "limit"
+    name = SHORT_NAMES.get(end.check, end.check.replace(" Hurwitz", "").replace(" stable", ""))
+    return name + (f" at {end.at_rad_s:.5g}" if end.at_rad_s else "")
+
+
 def format_parameter_margins(margins: dict) -> str:
     """One row per parameter: the interval on which every stability check holds (exact
-    crossings), what limits each end and at which frequency, and the searched interval
-    on which every required check passes (when it was searched)."""
+    crossings), what limits each end and at which frequency; the interval on which every
+    required check passes (searched fast), which check ends each side and where; and,
+    when asked for, the same interval by bisection on the whole verifier."""
+    bisected = any(m.bisected_all for m in margins.values())
     rows = [["parameter", "nominal", "stable from", "to", "limited by (low / high)",
-             "crossing [rad/s]", "all checks (searched)"]]
+             "crossing [rad/s]", "all checks pass from", "to", "ended by (low / high) [rad/s]",
+             *(["bisection on the verifier"] if bisected else [])]]
+    not_searched = set()
     for name, m in margins.items():
         if m.unknown:
-            rows.append([name, f"{m.nominal:.5g}", "inconclusive", "", m.unknown[:60], "", ""])
+            rows.append([name, f"{m.nominal:.5g}", "inconclusive", "", m.unknown[:60], "", "",
+                         "", "", *([""] if bisected else [])])
             continue
         if m.fails_at_value:
             rows.append([name, f"{m.nominal:.5g}", "none: fails at the value", "",
-                         m.limited_by[0], "", ""])
+                         m.limited_by[0], "", "", "", "", *([""] if bisected else [])])
             continue
         unit = m.unit
         shown = (lambda v: f"{v * 1e3:.5g} ms") if name == "delay" else (
@@ -97,17 +111,35 @@ def format_parameter_margins(margins: dict) -> str:
         low, high = m.stable
         low_by, high_by = (by or "limit" for by in m.limited_by)
         w_low, w_high = (_num(w, ".5g") if w is not None else "-" for w in m.crossing_rad_s)
-        searched = "-"
-        if m.searched_all:
-            a, b = m.searched_all
-            searched = f"{shown(a)}{_relative(a, m.nominal)} to {shown(b)}{_relative(b, m.nominal)}"
+        fast = ["-", "", ""]
+        if m.all_checks is not None:
+            a, b = m.all_checks.bounds
+            not_searched |= set(m.all_checks.not_searched)
+            if m.all_checks.fails_at_value:
+                fast = ["none: fails at the value", "", m.all_checks.fails_at_value[0]]
+            else:
+                fast = [f"{shown(a)}{_relative(a, m.nominal)}",
+                        f"{shown(b)}{_relative(b, m.nominal)}",
+                        f"{_end_name(m.all_checks.low)} / {_end_name(m.all_checks.high)}"]
+        searched = []
+        if bisected:
+            searched = ["-"]
+            if m.bisected_all:
+                a, b = m.bisected_all
+                searched = [f"{shown(a)}{_relative(a, m.nominal)} to "
+                            f"{shown(b)}{_relative(b, m.nominal)}"]
         rows.append([name, f"{shown(m.nominal)} {'' if name == 'delay' else unit}".strip(),
                      f"{shown(low)}{_relative(low, m.nominal)}",
                      f"{shown(high)}{_relative(high, m.nominal)}",
-                     f"{low_by} / {high_by}", f"{w_low} / {w_high}", searched])
+                     f"{low_by} / {high_by}", f"{w_low} / {w_high}", *fast, *searched])
     note = ("parameter margins, one parameter at a time (others at their values): stability "
             "exact by D-decomposition (THEORY.md §11); 'limit' = no crossing up to the "
-            "physical or searched limit (x10)")
+            "physical or searched limit (x10). All checks: searched (frequency grid + local "
+            "refinement), not proven; the Theorems and the environment bisected on their own "
+            "check" + (", the last column by bisection on the whole verifier (relative "
+                       "tolerance 1e-3)" if bisected else ""))
+    if not_searched:
+        note += "; not followed by the search: " + ", ".join(sorted(not_searched))
     return note + "\n" + _column_table(rows)
 
 
