@@ -224,17 +224,18 @@ def test_a_failing_verdict_gives_an_empty_interval_named_by_the_failing_check():
     assert set(fast.fails_at_value) == {c.name for c in verdict.failed()}
 
 
-@settings(max_examples=10, deadline=None, derandomize=True,
+@settings(max_examples=12, deadline=None, derandomize=True,
           suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
 @given(case=designs(), slack=st.floats(0.9, 0.99), psi_slack=st.floats(1.005, 1.05),
-       parameter=st.sampled_from(MARGIN_NAMES))
-def test_fast_ends_match_the_verifier_for_random_designs(case, slack, psi_slack, parameter):
+       joint=st.booleans(), parameter=st.sampled_from(MARGIN_NAMES))
+def test_fast_ends_match_the_verifier_for_random_designs(case, slack, psi_slack, joint,
+                                                         parameter):
     """Random stable designs (:func:`designs`), with the requirements set just below what
     each achieves (phase margin from ``slack`` times its smaller disk margin, ψ
-    ``psi_slack`` times the design-model ψ it needs), so margins and ψ, not only
-    stability, end the intervals. The drawn parameter's fast ends against the verifier
-    (1e-4 relative) and against the bisection on the whole verifier (its resolution,
-    1e-3 of the value)."""
+    ``psi_slack`` times the design-model ψ it needs, with ``joint`` a joint-loop margin
+    ``slack`` times its own), so margins and ψ, not only stability, end the intervals.
+    The drawn parameter's fast ends against the verifier (1e-4 relative) and against the
+    bisection on the whole verifier (its resolution, 1e-3 of the value)."""
     from hypothesis import assume
 
     plant, gains, design = case
@@ -242,8 +243,10 @@ def test_fast_ends_match_the_verifier_for_random_designs(case, slack, psi_slack,
     disk = min(m["disk"] for m in first.data["margins"].values())
     psi = max(first.data["design"]["psi_required"], 0.01)
     assume(psi * psi_slack < math.pi / 2)  # else no ψ can be required
+    joint_disk = first.data["joint_loop"]["disk"] if joint else None
     requirements = Requirements(psi_rad=min(psi_slack * psi, math.pi / 2),
-                                phase_margin_deg=math.degrees(2 * math.asin(slack * disk / 2)))
+                                phase_margin_deg=math.degrees(2 * math.asin(slack * disk / 2)),
+                                joint_margin=min(slack * joint_disk, 0.9) if joint_disk else 0.0)
     verdict = verify(plant, gains, design, requirements)
     assert verdict.verified, [c.name for c in verdict.failed()]
     margins = of_verdict(verdict, search=(parameter,))

@@ -30,6 +30,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from ..core import budget
 from ..core.model import DesignModel, QuasiPolynomial, characteristic_quasipolynomials
 from . import theory
 from .margins import required_disk_radius
@@ -38,6 +39,7 @@ from .parameter_margins import derivative_parts, family_tail_frequency
 METHOD = "searched (frequency grid + local refinement), not proven"
 GRID_POINTS = 600  # logarithmic; with a delay also steps of DELAY_STEP / T
 DELAY_STEP = 0.1  # rad of w T between grid neighbours
+RESOLVE_ROUNDS = 8  # grid halvings where a characteristic function moves fast
 REFINE_ROUNDS, REFINE_POINTS = 4, 17  # local refinement around the worst grid frequency
 BISECTION_TOLERANCE = 1e-4  # relative, for the checks bisected on their own function
 L1, L2 = "margin L1: min |1 + L1|", "margin L2: min |1 + L2|"
@@ -230,7 +232,7 @@ def _parameter_family(plant, gains, models, quasi, requirements, parameter, requ
     value = getattr(plant, parameter)
     members = [(replace(plant, **{parameter: end}),
                 {kind: _shifted(quasi[kind], slopes[kind], end - value) for kind in models})
-               for end in stable]
+               for end in (value, *stable)]
 
     def offsets(w, only=None, direction=None):
         s = 1j * np.asarray(w, dtype=float)
@@ -340,10 +342,27 @@ def _tail(requirements, members) -> float:
     return high
 
 
-def _grid(w_low: float, w_high: float, delay_s: float) -> np.ndarray:
+def _grid(w_low: float, w_high: float, delay_s: float, functions) -> np.ndarray:
+    """Logarithmic points (with a delay also steps of ``DELAY_STEP / T``), halved wherever
+    ``p / P`` of one of the quasi-polynomials ``functions`` (at the value) turns or
+    changes size by more than 0.1 between neighbours (as the verifier's margin grid): a
+    lightly damped root makes a narrow dip or phase turn that a fixed grid steps over."""
     grid = np.geomspace(w_low, w_high, GRID_POINTS)
     if delay_s > 0:
         grid = np.union1d(grid, np.arange(w_low, w_high, DELAY_STEP / delay_s))
+    for _ in range(RESOLVE_ROUNDS):
+        budget.check("the all-checks interval grid")
+        budget.cap(grid.size, budget.MAX_GRID_POINTS, "the all-checks interval grid")
+        s = 1j * grid
+        jumps = np.zeros(grid.size - 1, dtype=bool)
+        for q in functions:  # p / P = 1 + exp(-sT) C / P: tends to 1, dips near a root
+            with np.errstate(divide="ignore", invalid="ignore"):
+                values = q(s) / np.polyval(q.P, s)
+                ratio = values[1:] / values[:-1]
+                jumps |= (np.abs(np.angle(ratio)) > 0.1) | (np.abs(np.log(np.abs(ratio))) > 0.1)
+        if not jumps.any():
+            break
+        grid = np.union1d(grid, 0.5 * (grid[:-1] + grid[1:])[jumps])
     return grid
 
 
@@ -409,6 +428,20 @@ def all_checks_intervals(verdict, margins: dict, environment=None,
     natural = math.sqrt(plant.Ks / (plant.Jm + plant.Jj))
     models = {"nominal": DesignModel(), "design": design}
     quasi = {kind: characteristic_quasipolynomials(plant, gains, m) for kind, m in models.items()}
+    families = {}  # per parameter: (frequency-wise checks, offsets, the family's ends)
+    for name, margin in margins.items():
+        if margin.unknown or failing or margin.stable[0] >= margin.stable[1]:
+            continue
+        families[name] = (_delay_family(plant, design, quasi["design"], requirements, required)
+                          if name == "delay" else
+                          _parameter_family(plant, gains, models, quasi, requirements, name,
+                                            required, margin.stable))
+    searched = [family for family in families.values() if family[0]]
+    if searched:  # one grid for every parameter, up to the highest tail
+        w_high = max(_tail(requirements, members) for _, _, members in searched)
+        grid = _grid(1e-4 * natural, 1.2 * w_high, design.delay_s,
+                     [*quasi["design"].values(), quasi["nominal"]["numerator"],
+                      quasi["nominal"]["joint"]])
     result = {}
     for name, margin in margins.items():
         if margin.unknown:
@@ -425,19 +458,12 @@ def all_checks_intervals(verdict, margins: dict, environment=None,
                 for side in (0, 1)]
 
         def at_value(q, name=name):
-            if name == "delay":
-                return plant, DesignModel(q, design.filter_cutoff_rad_s)
+            if name == "delay":  # below the handled range (1e-12 s) the delay is 0
+                return plant, DesignModel(q if q >= 1e-12 else 0.0, design.filter_cutoff_rad_s)
             return replace(plant, **{name: q}), design
 
-        if name == "delay":
-            checks, offsets, members = _delay_family(plant, design, quasi["design"],
-                                                     requirements, required)
-        else:
-            checks, offsets, members = _parameter_family(plant, gains, models, quasi,
-                                                         requirements, name, required,
-                                                         margin.stable)
+        checks, offsets, _ = families[name]
         if checks:
-            grid = _grid(1e-4 * natural, 1.2 * _tail(requirements, members), design.delay_s)
             on_grid = offsets(grid)
             for side, sign in ((1, 1.0), (0, -1.0)):
                 span = abs(margin.stable[side] - nominal)
