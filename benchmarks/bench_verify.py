@@ -12,7 +12,8 @@ from synth.analysis.all_checks_interval import all_checks_intervals
 from synth.analysis.parameter_margins import of_verdict
 from synth.analysis.verify import verify
 from synth.core.model import DesignModel, Gains
-from synth.core.problem import load_problem
+from synth.core.problem import Requirements, load_problem
+from synth.synthesis.optimize import pole_placement_gains
 
 # the headline optimum (synth optimize --psi 0.3 --delay 1ms, THEORY.md §11)
 HEADLINE = Gains(57901.93161500674, 236.64813205372292, -36653.03538768733, -172.64301900392195)
@@ -25,15 +26,21 @@ def _ms(values: list[float]) -> str:
 def main(repeats: int = 20) -> None:
     problem = load_problem()
     verify(problem.plant, problem.gains, problem.design, problem.requirements)  # warm caches
-    cases = (("Table I, delay 0.1 ms", problem.gains, problem.design),
-             ("Table I, delay 1 ms, filter 200 Hz", problem.gains,
-              DesignModel(1e-3, 2 * 3.141592653589793 * 200)),
-             ("headline optimum, delay 1 ms", HEADLINE, DesignModel(1e-3)))
-    for label, gains, design in cases:
+    filtered = DesignModel(1e-3, 2 * 3.141592653589793 * 200)
+    placed = pole_placement_gains(problem.plant, 80.0, 0.6, 0.7)  # verifies with the filter
+    cases = (("Table I, delay 0.1 ms", problem.gains, problem.design, problem.requirements),
+             ("Table I, delay 1 ms, filter 200 Hz (not verified)", problem.gains, filtered,
+              problem.requirements),
+             ("headline optimum, delay 1 ms", HEADLINE, DesignModel(1e-3), problem.requirements),
+             ("pole placement 80 rad/s, delay 1 ms, filter 200 Hz", placed, filtered,
+              problem.requirements),
+             ("pole placement, delay 1 ms, joint margin 0.2", placed, DesignModel(1e-3),
+              Requirements(joint_margin=0.2)))
+    for label, gains, design, requirements in cases:
         times, margin_times, search_times = [], [], []
         for _ in range(repeats):
             start = time.perf_counter()
-            verdict = verify(problem.plant, gains, design, problem.requirements)
+            verdict = verify(problem.plant, gains, design, requirements)
             middle = time.perf_counter()
             margins = of_verdict(verdict)
             end = time.perf_counter()

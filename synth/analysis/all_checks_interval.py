@@ -38,7 +38,7 @@ from .parameter_margins import derivative_parts, family_tail_frequency
 
 METHOD = "searched (frequency grid + local refinement), not proven"
 GRID_POINTS = 600  # logarithmic; with a delay also steps of DELAY_STEP / T
-DELAY_STEP = 0.1  # rad of w T between grid neighbours
+DELAY_STEP = 1.0  # rad of w T between grid neighbours, before the refinement
 RESOLVE_ROUNDS = 8  # grid halvings where a characteristic function moves fast
 REFINE_ROUNDS, REFINE_POINTS = 4, 17  # local refinement around the worst grid frequency
 BISECTION_TOLERANCE = 1e-4  # relative, for the checks bisected on their own function
