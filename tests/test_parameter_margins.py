@@ -98,7 +98,8 @@ def designs(draw):
     """Random plants, gains and delays that are stable: pole placement with a stiffness
     ratio below 1 on random plants (whose joint stays stable; above 1 it never does), or
     the headline optimum's gains scaled by up to ±3 % each at delays 0.5-1.2 ms (ψ and the
-    margins active). An unstable draw is rejected (``assume``)."""
+    margins active); with or without a derivative filter (100-400 Hz). An unstable draw is
+    rejected (``assume``)."""
     from hypothesis import assume
 
     if draw(st.booleans()):
@@ -111,6 +112,9 @@ def designs(draw):
         plant = PLANT
         gains = Gains(*(v * f for v, f in zip(HEADLINE.as_dict().values(), scale, strict=True)))
         design = DesignModel(draw(st.floats(0.5e-3, 1.2e-3)))
+    filter_hz = draw(st.one_of(st.none(), st.floats(100, 400)))
+    if filter_hz is not None:
+        design = DesignModel(design.delay_s, 2 * math.pi * filter_hz)
     assume(stability_holds(plant, gains, design) is True)
     return plant, gains, design
 
@@ -129,7 +133,8 @@ def test_interval_ends_match_bisection_on_the_verifier(case, name):
 
         def holds(q):
             if name == "delay":
-                return stability_holds(plant, gains, DesignModel(q)) is True
+                return stability_holds(plant, gains, dataclasses.replace(design, delay_s=q)
+                                       ) is True
             return stability_holds(dataclasses.replace(plant, **{name: q}), gains,
                                    design) is True
 
