@@ -114,7 +114,9 @@ for point in points:
 # ## Robustness: the headline optimum's parameter margins
 # The maximum-stiffness optimum sits on its constraints. How far may each plant parameter
 # move, one at a time, before a characteristic loses stability? D-decomposition
-# (THEORY.md §11) gives the exact crossings; `synth verify` prints this table every time.
+# (THEORY.md §11) gives the exact crossings; `synth verify` prints this table every time,
+# with the searched interval on which *every* required check still passes (margins and ψ
+# in closed form per grid frequency, then refined) and the check that ends each side.
 
 # %%
 from synth.analysis.parameter_margins import of_verdict
@@ -128,7 +130,9 @@ print(format_parameter_margins(margins))
 
 # %% [markdown]
 # The nominal (delay-free) joint polynomial fails within 1 % of Jj, Ks and Jm; the
-# design-model joint at 8.8 % less joint inertia. A required joint-loop margin buys room;
+# design-model joint at 8.8 % less joint inertia. Every required check holds over an even
+# narrower range (the last columns): the design-model ψ and the L1 margin fail within a
+# few tenths of a per cent of Jj and Jm, and the L1 margin just above 1 ms delay. A required joint-loop margin buys room;
 # over a box the robust verifier certifies stability and searches the worst margins:
 
 # %%
