@@ -15,7 +15,9 @@ For the delay ``T`` the same conditions are trigonometric of degree 1 in
 ``theta = w T``: ``a + b cos theta + c sin theta``. In both cases the nearest failing
 value on each side follows in closed form at each grid frequency (the real roots bound
 the failing set; a test point between consecutive roots says which pieces fail). The
-interval end is the nearest over the grid, then the frequency is refined locally around
+grid is logarithmic up to a tail beyond which no check can fail (coefficient bounds over
+the family), halved where a characteristic function turns fast (as the verifier's grids).
+The interval end is the nearest over the grid, then the frequency is refined locally around
 the worst grid point (a vectorised local grid, zoomed four times: one numpy evaluation a
 round, where a scalar optimiser needs one a point). Requirements with no such structure
 (Theorem 1, Theorem 3 when required, the contact environment) are bisected on their own
