@@ -221,6 +221,20 @@ def test_theorem1_ends_the_interval_where_its_closed_form_says():
     assert exact_ks <= ks.value <= exact_ks + 2e-4 * margins["Ks"].stable[1]
 
 
+def test_theorem3_bisected_on_its_own_check_agrees_with_the_verifier():
+    """With the Theorem 3 certificate required (ψ 1.2 rad), Theorem 3 ends Ks below: the
+    verifier passes just inside and fails Theorem 3 just beyond (1e-4 relative)."""
+    gains = pole_placement_gains(PLANT, 80.0, 0.6, 0.7)
+    requirements = Requirements(psi_rad=1.2, certificate="theorem3")
+    verdict = verify(PLANT, gains, DesignModel(1e-3), requirements)
+    assert verdict.verified
+    margins = of_verdict(verdict)
+    low = margins["Ks"].all_checks.low
+    assert low.check == "Theorem 3 (corrected) certificate"
+    assert low.method == "bisection on the check"
+    assert_ends_agree_with_the_verifier(verdict, margins, ("Ks",))
+
+
 def test_a_failing_verdict_gives_an_empty_interval_named_by_the_failing_check():
     verdict = verify(PLANT, HEADLINE, DesignModel(1.2e-3))  # 1.2 ms breaks the margins
     assert not verdict.verified
