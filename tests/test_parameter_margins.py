@@ -327,3 +327,20 @@ def test_nearest_trigonometric_failure_matches_brute_force(seed):
             assert math.isinf(found[i]), i
         else:
             assert abs(found[i] - expected) <= step * 1.01 or (found[i] == 0 and expected <= step)
+
+
+def test_a_search_ended_by_a_budget_is_inconclusive_never_an_interval(monkeypatch):
+    from synth.analysis import all_checks_interval
+    from synth.core import budget
+
+    def over_budget(*args):
+        budget.cap(10**9, 1, "the all-checks interval grid")
+
+    monkeypatch.setattr(all_checks_interval, "_grid", over_budget)
+    margins = of_verdict(verify(PLANT, HEADLINE, DesignModel(1e-3)))
+    for margin in margins.values():
+        assert margin.all_checks.unknown and "BudgetExceeded" in margin.all_checks.unknown
+        assert margin.to_dict()["all_checks_interval"]["inconclusive"]
+    from synth.outputs.report import format_parameter_margins
+
+    assert "inconclusive" in format_parameter_margins(margins)

@@ -84,6 +84,7 @@ class AllChecksInterval:
     high: End
     fails_at_value: tuple[str, ...] = ()
     not_searched: tuple[str, ...] = ()
+    unknown: str = ""  # why the search could not finish (a budget, the deadline): inconclusive
 
     @property
     def bounds(self) -> tuple[float, float]:
@@ -95,7 +96,8 @@ class AllChecksInterval:
                 "at_rad_s": [self.low.at_rad_s, self.high.at_rad_s],
                 "end_methods": [self.low.method, self.high.method],
                 "fails_at_value": list(self.fails_at_value) or None,
-                "not_searched": list(self.not_searched) or None}
+                "not_searched": list(self.not_searched) or None,
+                "inconclusive": self.unknown or None}
 
 
 # ------------------------------------------------------------ closed-form nearest failure
@@ -420,9 +422,21 @@ def all_checks_intervals(verdict, margins: dict, environment=None,
     """Per parameter (Jm, Bm, Ks, Jj, delay), the searched interval on which every required
     check of ``verdict`` passes, capped to the exact stability interval in ``margins``
     (:func:`synth.analysis.parameter_margins.parameter_margins`). None where that
-    stability interval is unknown. ``environment`` (and ``certificate_frequency``) as given
-    to :func:`synth.analysis.verify.verify`.
+    stability interval is unknown; "inconclusive" (``unknown``, the reason) when a budget
+    or the deadline of :mod:`synth.core.budget` ends the search. ``environment`` (and
+    ``certificate_frequency``) as given to :func:`synth.analysis.verify.verify`.
     """
+    try:
+        return _all_checks_intervals(verdict, margins, environment, certificate_frequency)
+    except (budget.BudgetExceeded, ArithmeticError, ValueError, np.linalg.LinAlgError) as err:
+        reason = f"{type(err).__name__}: {err}".splitlines()[0]
+        unknown = End(math.nan, None, None, "inconclusive")
+        return {name: None if margin.unknown else
+                AllChecksInterval(unknown, unknown, unknown=reason)
+                for name, margin in margins.items()}
+
+
+def _all_checks_intervals(verdict, margins, environment, certificate_frequency):
     plant, gains, design, requirements = (verdict.plant, verdict.gains, verdict.design,
                                           verdict.requirements)
     required = {c.name for c in verdict.checks if c.required}

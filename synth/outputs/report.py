@@ -115,7 +115,9 @@ def format_parameter_margins(margins: dict) -> str:
         if m.all_checks is not None:
             a, b = m.all_checks.bounds
             not_searched |= set(m.all_checks.not_searched)
-            if m.all_checks.fails_at_value:
+            if m.all_checks.unknown:
+                fast = ["inconclusive", "", m.all_checks.unknown[:60]]
+            elif m.all_checks.fails_at_value:
                 fast = ["none: fails at the value", "", m.all_checks.fails_at_value[0]]
             else:
                 fast = [f"{shown(a)}{_relative(a, m.nominal)}",
