@@ -71,3 +71,24 @@ def test_root_on_the_axis_is_inconclusive_not_a_guess():
     quasi = QuasiPolynomial(np.array([1.0, 0.0, 4.0]), np.array([0.0]), 0.1)
     count = nyquist_rhp_count(quasi, max_points=20_000)
     assert count.rhp_roots is None and "imaginary axis" in count.reason
+
+
+def test_nyquist_count_ends_on_a_root_on_the_axis():
+    """At the delay where the headline optimum's design denominator has a root on the
+    imaginary axis (its D-decomposition crossing, 2.1350406873662815 ms), the certified
+    steps shrink to float resolution: the count must end "inconclusive" on its own (it
+    once refined forever), well inside a 30 s deadline that would otherwise end it."""
+    from synth.analysis.parameter_margins import delay_crossings
+    from synth.core import budget
+    from synth.core.model import Gains, Plant
+
+    plant = Plant(0.44, 17.9, 1180.0, 0.29)
+    gains = Gains(57901.93161500674, 236.64813205372292, -36653.03538768733,
+                  -172.64301900392195)
+    quasi = characteristic_quasipolynomials(plant, gains, DesignModel(1e-3))["denominator"]
+    delay = min(T for T, _ in delay_crossings(quasi) if T > 1e-3)  # the exact crossing
+    assert delay == pytest.approx(2.1350406873662815e-3, rel=1e-9)
+    on_axis = characteristic_quasipolynomials(plant, gains, DesignModel(delay))["denominator"]
+    with budget.time_limit(30.0):
+        count = nyquist_rhp_count(on_axis)
+    assert count.rhp_roots is None and "imaginary axis" in count.reason

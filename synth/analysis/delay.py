@@ -96,7 +96,12 @@ def nyquist_rhp_count(quasi: QuasiPolynomial,
                                 f"budget: the certified grid would exceed {max_points} points "
                                 "(a root near the imaginary axis, or delay x bandwidth too "
                                 "large)")
-        grid = np.union1d(grid, 0.5 * (grid[:-1] + grid[1:])[~certified])
+        refined = np.union1d(grid, 0.5 * (grid[:-1] + grid[1:])[~certified])
+        if refined.size == grid.size:  # steps at float resolution: a root on the axis
+            return NyquistCount(None, len(grid), w_max, math.nan,
+                                "a root on or very near the imaginary axis (the certified "
+                                "steps reached float resolution)")
+        grid = refined
     winding = float(np.sum(phase_steps))
     end = grid[-1]
     if end > 0:
