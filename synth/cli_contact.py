@@ -142,7 +142,7 @@ def _csv(rows: list[dict]) -> str:
 def cmd_simulate(args) -> int:
     from .cli import _check_out, _print_json, refuse_uncertain, resolve
     from .core.model import stiffness
-    from .core.units import parse_angle, parse_frequency, parse_time
+    from .core.units import parse_angle, parse_time
     from .outputs.simulate import Hardware, Scenario, Wall, format_summary, simulate, summarise
 
     problem, design, _ = resolve(args)
@@ -169,8 +169,6 @@ def cmd_simulate(args) -> int:
     if environment is not None:
         scenario_options["environment"] = environment
     scenario = Scenario(**scenario_options)
-    rate = (None if args.sample_rate is None
-            else parse_frequency(args.sample_rate, "--sample-rate") / (2 * math.pi))
     hardware = Hardware(
         coulomb_friction_nm=parse_torque(args.friction, "--friction"),
         viscous_friction_nm_s_per_rad=parse_with_unit(args.viscous_friction, "--viscous-friction",
@@ -179,7 +177,7 @@ def cmd_simulate(args) -> int:
         else parse_torque(args.torque_limit, "--torque-limit"),
         encoder_resolution_rad=None if args.encoder is None
         else parse_angle(args.encoder, "--encoder"),
-        digital=_firmware(args, rate, design))
+        digital=_firmware(args, problem, design))
     result = simulate(problem.plant, gains, design, scenario, hardware,
                       progress=sys.stderr.isatty() and not args.json)
     summary = summarise(result)
@@ -203,20 +201,17 @@ def cmd_simulate(args) -> int:
     return 0
 
 
-def _firmware(args, rate_hz, design):
-    """The digital controller ``synth verify --sample-rate`` checks (default estimator)."""
-    if rate_hz is None:
-        if args.compute_delay is not None:
-            raise InputError("--compute-delay needs --sample-rate (e.g. 2kHz)")
-        return None
-    from .analysis.digital import sampled_design
+def _firmware(args, problem, design):
+    """The digital controller ``synth verify --sample-rate`` checks: ``--sample-rate``,
+    ``--compute-delay`` and ``--estimator`` over a problem or result file's stored digital
+    settings (:func:`synth.cli.resolve_sampled`), or None (continuous)."""
+    from types import SimpleNamespace
 
-    try:
-        samples = 1.0 if args.compute_delay is None else float(args.compute_delay)
-    except ValueError:
-        raise InputError(f"--compute-delay {args.compute_delay!r}: not a number of samples "
-                         "(e.g. 1 or 0.5)") from None
-    return sampled_design(rate_hz, samples, None, design)
+    from .cli import resolve_sampled
+
+    return resolve_sampled(SimpleNamespace(
+        sample_rate=args.sample_rate, compute_delay=args.compute_delay,
+        velocity=args.estimator, filter=args.filter), problem, design)
 
 
 def _parse_wall(text: str, parse_angle):
@@ -288,6 +283,8 @@ def add_commands(commands, add_common) -> None:
     simulate.add_argument("--sample-rate", help="digital controller rate, e.g. 2kHz: runs the "
                           "firmware synth verify --sample-rate checks (ZOH, backward-"
                           "difference or filtered velocity, computation delay)")
+    simulate.add_argument("--estimator", help="the firmware's velocity estimator: backward | "
+                          "tustin | filtered (default: the result file's, else as synth verify)")
     simulate.add_argument("--compute-delay", help="samples from sampling to the torque update "
                           "(default 1; needs --sample-rate)")
     simulate.add_argument("--out", help="signals CSV")

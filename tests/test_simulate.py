@@ -265,3 +265,27 @@ def test_a_passive_actuator_has_no_friction_limit_cycle(plant):
     """No feedback: th_m / tau_f is a passive mechanical admittance (Re G_v >= 0)."""
     assert coulomb_limit_cycles(plant, Gains(0.0, 0.0, 0.0, 0.0), DesignModel()) == []
     assert coulomb_limit_cycles(plant, Gains(500.0, 20.0, 0.0, 0.0), DesignModel()) == []
+
+
+def test_cli_simulate_runs_the_firmware_a_digital_result_was_verified_with(capsys, tmp_path):
+    """A result verified at 4 kHz with half a sample of computation and the filtered
+    estimator: ``synth simulate RESULT`` runs that firmware (its stored timing), and the
+    command line can override it."""
+    import json
+
+    from synth.cli import main
+
+    result = tmp_path / "digital.json"
+    assert main(["verify", "--gains", "K1=57901.93,B1=236.648,K2=-36653.0,B2=-172.643",
+                 "--delay", "0", "--filter", "1000Hz", "--sample-rate", "4kHz",
+                 "--compute-delay", "0.5", "--velocity", "filtered", "--json"]) in (0, 1)
+    result.write_text(capsys.readouterr().out)
+    argv = ["simulate", str(result), "--duration", "50ms", "--step", "0.125ms", "--json"]
+    assert main(argv) == 0
+    method = json.loads(capsys.readouterr().out)["method"]
+    assert "4000 Hz as verified" in method and "filtered velocity" in method
+    assert "0.5 sample(s) computation" in method
+    assert main([*argv, "--compute-delay", "1", "--estimator", "backward", "--filter",
+                 "none"]) == 0
+    method = json.loads(capsys.readouterr().out)["method"]
+    assert "backward velocity" in method and "1 sample(s) computation" in method
