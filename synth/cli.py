@@ -234,12 +234,16 @@ def cmd_verify(args) -> int:
         from .analysis.digital import verify_digital
 
         digital = verify_digital(problem.plant, gains, sampled, requirements)
-    cross_check = None
+    cross_check = skipped = None
     if args.cross_check:
         from .outputs.psi_cross_check import cross_check_psi
 
-        cross_check = cross_check_psi(problem.plant, gains, sampled, digital.data)
-        digital.data["psi_cross_check"] = cross_check.to_dict()
+        try:
+            cross_check = cross_check_psi(problem.plant, gains, sampled, digital.data)
+            digital.data["psi_cross_check"] = cross_check.to_dict()
+        except InputError as err:  # no steady state to measure: the verdict still stands
+            skipped = f"ψ cross-check skipped: {err}"
+            digital.data["psi_cross_check"] = {"skipped": str(err)}
     scope = ("the box is verified on the continuous design model; the digital verdict "
              "holds at the nominal plant only" if robust and digital else None)
     if args.json:
@@ -259,6 +263,8 @@ def cmd_verify(args) -> int:
             from .outputs.psi_cross_check import format_cross_check
 
             print("\n" + format_cross_check(cross_check))
+        if skipped:
+            print(f"\nnote: {skipped}")
         print()
         print(format_parameter_margins(margins))
         if robust:

@@ -127,6 +127,19 @@ def test_cli_verify_cross_check(capsys):
     assert "ψ cross-check (time domain" in capsys.readouterr().out
 
 
+def test_cli_cross_check_of_an_unstable_digital_loop_keeps_the_verdict(capsys):
+    """At 500 Hz with 1 ms on top the clamped-joint loop is not Schur stable: nothing to
+    measure, so the cross-check is skipped with the reason, and the verdict (not verified,
+    exit 1) is printed as without the option."""
+    argv = ["verify", "--gains", GAINS_TEXT, "--delay", "1ms", "--sample-rate", "500Hz"]
+    assert main([*argv, "--cross-check", "--json"]) == 1
+    data = json.loads(capsys.readouterr().out)["digital"]
+    assert not data["verified"] and "not Schur stable" in data["psi_cross_check"]["skipped"]
+    assert main([*argv, "--cross-check"]) == 1
+    out = capsys.readouterr().out
+    assert "note: ψ cross-check skipped" in out and "digital" in out
+
+
 @pytest.mark.parametrize("argv", [["verify", "--cross-check"],
                                   ["simulate", "--compute-delay", "1"],
                                   ["simulate", "--sample-rate", "2kHz", "--compute-delay", "x"]])
