@@ -17,7 +17,7 @@ from synth.core.model import DesignModel, Gains, Plant, stiffness_ratio
 from synth.core.problem import Requirements
 from synth.core.uncertainty import box_from_arguments
 from synth.synthesis import formulation, robust_optimize
-from synth.synthesis.optimize import optimize
+from synth.synthesis.optimize import TIGHTEN, optimize
 
 DELAY = DesignModel(1e-3)
 REQUIREMENTS = Requirements(0.3, 30.0)
@@ -111,7 +111,6 @@ def test_robust_polish_keeps_only_robust_verified_points_and_never_loses(plant):
     again by a fresh run of the robust verifier), no less stiff than the unpolished one, and
     solved with a smaller back-off; the steps it kept are counted."""
     from synth.analysis.robust import verify_robust
-    from synth.synthesis.optimize import TIGHTEN
 
     box = box_from_arguments(["Jj=0.25:0.35", "Ks=±3%"], plant, DELAY)
     rough = robust_optimize.optimize_robust(plant, DELAY, REQUIREMENTS, box, polished=False)
@@ -123,6 +122,29 @@ def test_robust_polish_keeps_only_robust_verified_points_and_never_loses(plant):
     assert fine.stiffness_ratio < rough.stiffness_ratio * (1 + 2 * TIGHTEN)  # only the back-off
     assert verify_robust(plant, fine.gains, DELAY, REQUIREMENTS, box).verified
     assert fine.robust.verified and fine.verdict.gains == fine.gains
+
+
+def test_robust_polish_step_failing_only_over_the_box_keeps_the_robust_verified_point(
+        plant, monkeypatch):
+    """The robust verifier passes the scenario exchange's gains and fails every polish step
+    (the scenarios all pass the plain verifier: no grid point to add): the result is the
+    unpolished, robust-verified point, with its own robust verdict."""
+    import synth.analysis.robust
+
+    box = box_from_arguments(["Jj=0.25:0.35"], plant, DELAY)
+    unpolished = robust_optimize.optimize_robust(plant, DELAY, REQUIREMENTS, box,
+                                                 polished=False)
+    answers = []
+
+    def oracle(plant_, gains, design, requirements, box_):
+        answers.append(_Answer(not answers, [box_.nominal_point()]))  # the first passes
+        return answers[-1]
+
+    monkeypatch.setattr(synth.analysis.robust, "verify_robust", oracle)
+    result = robust_optimize.optimize_robust(plant, DELAY, REQUIREMENTS, box)
+    assert result.success and len(answers) == 2  # the exchange's, then the first step's
+    assert result.robust is answers[0] and result.gains == unpolished.gains
+    assert result.stats.polish_steps == 0 and result.stats.backoff == TIGHTEN
 
 
 @pytest.mark.slow

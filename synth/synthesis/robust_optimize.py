@@ -291,8 +291,9 @@ class ScenarioSynthesis:
                                 self.verbose)
             parameters = form.parameters(self.grids, self.requirements.psi_rad * (1 - backoff),
                                          radius * (1 + backoff), self.joint_disk_at(backoff))
+            before = self.counters["iterations"]
             x, status = self._solve(form, x_from, parameters, True)
-            return (x if status in USABLE else None), 0
+            return (x if status in USABLE else None), self.counters["iterations"] - before
 
         form = _formulation(models, self.requirements.certificate, self.grids, self.verbose)
 
@@ -311,19 +312,19 @@ class ScenarioSynthesis:
             for index, verdict in enumerate(failed.verdicts):
                 if verdict.verified:
                     continue
-                grown = refined_grid(self.grids[index], violation_frequencies(verdict))
+                new = violation_frequencies(verdict)
+                if "design joint stable" in {c.name for c in verdict.failed()}:
+                    new += [w for w in [verdict.data["joint_loop"].get("disk_at_rad_s")] if w]
+                grown = refined_grid(self.grids[index], new)
                 if grown.size > MAX_GRID:
                     return False
                 changed |= grown.size > self.grids[index].size
                 self.grids[index] = grown
             return changed  # a box-only failure (every scenario passes): the polish ends
 
-        iterations = self.counters["iterations"]
-        done = polish.polish(solve_at, verify_candidate,
+        return polish.polish(solve_at, verify_candidate,
                              lambda x: float(form.objective_function(x)), solution.x,
                              RobustCandidate(solution.verdicts, robust), TIGHTEN, refine)
-        done.iterations = self.counters["iterations"] - iterations
-        return done
 
     def stats(self, status: str, start: float, points: list, rounds: int) -> RobustSolverStats:
         return RobustSolverStats(status, self.counters["iterations"], time.perf_counter() - start,
