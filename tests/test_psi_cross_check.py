@@ -183,15 +183,29 @@ def test_simulated_firmware_obeys_the_verified_joint_characteristic(valkyrie, co
 @pytest.mark.parametrize(("rate_hz", "compute_delay"), [(1000, 1.0), (2000, 1.0), (4000, 0.5)])
 def test_fundamental_psi_search_equals_a_dense_brute_force(valkyrie, rate_hz, compute_delay):
     """The verdict's ψ of the fundamental (refined grid + polish) against the largest need
-    on a dense uniform grid of 100,000 frequencies up to the same limit: never below it,
-    and within what the dense grid's spacing can hide."""
-    from synth.analysis.digital import fundamental_psi_required, psi_needed
+    on a dense uniform grid of 100,000 frequencies up to its proven tail: never below it,
+    and within what the dense grid's spacing can hide; beyond the tail (to 30 times it)
+    a dense grid never needs more than the tail bound; and the tail's premise,
+    min |1 + c G_d| on the circle, is the digital L2 disk."""
+    from synth.analysis.digital import fundamental_forms, fundamental_psi_required, psi_needed
 
     sampled = sampled_design(rate_hz, compute_delay)
-    found = fundamental_psi_required(valkyrie, HEADLINE, sampled, 2500.0)
+    l2_disk = verify_digital(valkyrie, HEADLINE, sampled).data["margins"]["L2"]["disk"]
+    found = fundamental_psi_required(valkyrie, HEADLINE, sampled, l2_disk)
+    assert found.resolved and found.tail_from_rad_s == found.w_high_rad_s
+
+    def need(w):
+        return psi_needed(np.angle(fundamental_joint_admittance(valkyrie, HEADLINE, sampled,
+                                                                w)))
+
     dense = np.linspace(1.0, found.w_high_rad_s, 100_000)
-    brute = psi_needed(np.angle(fundamental_joint_admittance(valkyrie, HEADLINE, sampled,
-                                                             dense)))
+    brute = need(dense)
     assert found.psi_required >= brute.max() - 1e-12
     assert found.psi_required <= brute.max() + 1e-5
     assert abs(found.worst_rad_s - dense[brute.argmax()]) < 1.0
+    beyond = np.geomspace(found.tail_from_rad_s, 30 * found.tail_from_rad_s, 100_000)
+    assert need(beyond).max() <= found.tail_psi
+    circle = np.linspace(0.0, 2 * math.pi / sampled.sample_period_s, 200_001)
+    (n0, N), _ = fundamental_forms(valkyrie, sampled, circle[1:])
+    one_plus_l2 = n0 + N @ np.array([HEADLINE.K1, HEADLINE.B1, HEADLINE.K2, HEADLINE.B2])
+    assert_allclose(np.abs(one_plus_l2).min(), l2_disk, rtol=1e-6)

@@ -28,7 +28,8 @@ and the margins of ``L1``, ``L2`` on the unit circle exactly (``|p(e^{jθ})|^2``
 The ψ condition concerns the continuous joint port. It is checked on the sampled-data
 loop's fundamental (:func:`fundamental_forms`: the steady-state response at the drive
 frequency of the joint port driven by a sinusoid, in closed form, cross-checked in time by
-``synth verify --cross-check``), searched on a grid up to the design model's proven tail.
+``synth verify --cross-check``): a resolved grid up to a proven tail
+(:func:`fundamental_tail_frequency`).
 Beside it, for comparison, the issue's approximation: the design model with the hold and
 computation replaced by the equivalent delay ``T + (d + 1/2) Ts`` (the ZOH is
 ``e^{-s Ts/2} sinc(w Ts/2)``: exact in phase, magnitude error ``1 - sinc(w Ts/2)``,
@@ -582,20 +583,62 @@ def psi_needed(phase_rad) -> np.ndarray:
 
 @dataclass(frozen=True)
 class FundamentalPsi:
-    """ψ the sampled-data fundamental needs, searched on a grid (not proven)."""
+    """ψ the sampled-data fundamental needs: a resolved grid up to ``tail_from_rad_s``,
+    beyond it at most ``tail_psi`` (proven, :func:`fundamental_tail_frequency`).
+    ``tail_from_rad_s`` None: no tail could be proven; ``resolved`` False: the grid did
+    not resolve the phase within its rounds (either makes the check inconclusive)."""
 
     psi_required: float
     worst_rad_s: float
     w_high_rad_s: float
+    tail_from_rad_s: float | None
+    tail_psi: float
+    resolved: bool
+
+
+def fundamental_tail_frequency(plant: Plant, gains: Gains, sampled: SampledDesign,
+                               l2_disk: float, tail_psi: float) -> float | None:
+    """A frequency beyond which the fundamental needs at most ``tail_psi`` (None: none).
+
+    With ``1 + c G_d = 1 + L2(z)`` (the digital L2, its exact disk ``l2_disk = min|1 + L2|``
+    on the unit circle) the fundamental is ``Y = 1 / (a (1 - eps))``,
+    ``eps = Ks h G (c2 - c Ks G) / (a (1 + L2))`` (:func:`fundamental_forms`), so its phase
+    is ``-pi`` within ``atan(|Im a| / Re(-a)) + asin|eps|``. For ``w`` beyond the root of
+    ``Jm w^2 - Bm w - Ks``: ``|G| <= 1 / (Jm w^2 - Bm w - Ks)``, ``|h| <= min(1, 2/(w Ts))``,
+    ``|E| <= (|b0| + |b1|) / (|a0| - |a1|)`` on the circle, ``|Im a| <= Ks^2 |G|``,
+    ``Re(-a) >= Jj w^2 - Ks - Ks^2 |G|``; every bound decreases with ``w``, so the first
+    doubling where the sum is below ``tail_psi`` holds for every higher frequency.
+    """
+    estimator = velocity_estimator(sampled)
+    a = np.abs(estimator.a)
+    spare = a[0] - (a[1] if a.size > 1 else 0.0)
+    if not (spare > 0 and l2_disk > 0 and math.isfinite(l2_disk)):
+        return None
+    e_max = float(np.abs(estimator.b).sum()) / spare
+    c_max = abs(gains.K1 + gains.K2) + abs(gains.B1 + gains.B2) * e_max
+    c2_max = abs(gains.K2) + abs(gains.B2) * e_max
+    Jm, Bm, Ks, Jj, Ts = plant.Jm, plant.Bm, plant.Ks, plant.Jj, sampled.sample_period_s
+    w = (Bm + math.sqrt(Bm**2 + 4 * Jm * Ks)) / (2 * Jm)  # the root of Jm w^2 - Bm w - Ks
+    for _ in range(80):
+        w *= 2
+        g = 1 / (Jm * w**2 - Bm * w - Ks)
+        real = Jj * w**2 - Ks - Ks**2 * g
+        if real <= 0:
+            continue
+        eps = Ks * min(1.0, 2 / (w * Ts)) * g * (c2_max + c_max * Ks * g) / (real * l2_disk)
+        if eps < 1 and math.atan(Ks**2 * g / real) + math.asin(eps) <= tail_psi:
+            return w
+    return None
 
 
 def fundamental_psi_required(plant: Plant, gains: Gains, sampled: SampledDesign,
-                             w_high_rad_s: float, points: int = 600) -> FundamentalPsi:
-    """Largest :func:`psi_needed` of :func:`fundamental_joint_admittance` up to
-    ``w_high_rad_s`` (the design model's proven tail), found as the design model's is
-    (:func:`synth.analysis.relaxed_phase.design_psi_required`): a log grid refined until the
-    phase moves at most 0.05 rad between neighbours, the five largest points polished by a
-    bounded scalar search. Searched: no tail is proven for the fundamental."""
+                             l2_disk: float, tail_psi: float = 1e-3, points: int = 600
+                             ) -> FundamentalPsi:
+    """Largest :func:`psi_needed` of :func:`fundamental_joint_admittance`, found as the
+    design model's is (:func:`synth.analysis.relaxed_phase.design_psi_required`): a log
+    grid up to the proven tail (:func:`fundamental_tail_frequency`) refined until the phase
+    moves at most 0.05 rad between neighbours, the five largest local maxima polished by a
+    bounded scalar search; beyond the tail at most ``tail_psi``."""
     from scipy.optimize import minimize_scalar
 
     from ..core import budget
@@ -603,27 +646,34 @@ def fundamental_psi_required(plant: Plant, gains: Gains, sampled: SampledDesign,
     def need(w):
         return psi_needed(np.angle(fundamental_joint_admittance(plant, gains, sampled, w)))
 
+    tail = fundamental_tail_frequency(plant, gains, sampled, l2_disk, tail_psi)
     w_low = 1e-3 * math.sqrt(plant.Ks / (plant.Jm + plant.Jj))
-    grid = np.geomspace(w_low, max(w_high_rad_s, 10 * w_low), points)
+    nyquist = math.pi / sampled.sample_period_s
+    w_high = tail if tail is not None else 10 * nyquist  # searched only, without a tail
+    grid = np.geomspace(w_low, max(w_high, 10 * w_low), points)
+    resolved = False
     for _ in range(12):
         budget.check("the sampled-data fundamental's phase grid")
         budget.cap(grid.size, budget.MAX_GRID_POINTS, "the sampled-data fundamental's phase grid")
         phase = np.angle(fundamental_joint_admittance(plant, gains, sampled, grid))
         jumps = np.abs(np.angle(np.exp(1j * np.diff(phase)))) > 0.05
         if not jumps.any():
+            resolved = True
             break
         grid = np.union1d(grid, 0.5 * (grid[:-1] + grid[1:])[jumps])
     values = need(grid)
     worst, value = float(grid[int(values.argmax())]), float(values.max())
-    for index in np.argsort(values)[-5:]:
-        if values[index] <= 0:
-            continue
+    inner = np.r_[True, values[1:] >= values[:-1]] & np.r_[values[:-1] >= values[1:], True]
+    peaks = np.nonzero(inner & (values > 0))[0]
+    for index in peaks[np.argsort(values[peaks])[-5:]]:
         lo, hi = grid[max(index - 1, 0)], grid[min(index + 1, grid.size - 1)]
         found = minimize_scalar(lambda w: -float(need(w)), bounds=(lo, hi), method="bounded",
                                 options={"xatol": 1e-10 * hi})
         if -found.fun > value:
             worst, value = float(found.x), float(-found.fun)
-    return FundamentalPsi(value, worst, float(grid[-1]))
+    if tail is not None and value < tail_psi:  # the proven tail bound is the larger term
+        worst, value = tail, tail_psi
+    return FundamentalPsi(value, worst, float(grid[-1]), tail, tail_psi, resolved)
 
 
 # ---------------------------------------------------------------- the digital verdict
@@ -675,7 +725,7 @@ def verify_digital(plant: Plant, gains: Gains, sampled: SampledDesign,
     two-estimator firmware; the Tustin differentiator's pole at ``z = -1`` fails it);
     ``min|1 + L|`` of the digital ``L1``, ``L2`` against the phase-margin
     disk (exact on the unit circle); the joint-port ψ of the sampled-data fundamental
-    (:func:`fundamental_joint_admittance`, searched on a grid; required with the
+    (:func:`fundamental_psi_required`: resolved grid + proven tail; required with the
     ``design`` certificate); informational: the design-model ψ at the equivalent delay
     (the issue's approximation) and its error against the fundamental, the continuous
     margins at the equivalent delay and their distance from the exact digital ones, the
@@ -782,7 +832,7 @@ def verify_digital(plant: Plant, gains: Gains, sampled: SampledDesign,
     tolerance = 1e-9
     ok = (True if dphase.psi_required <= psi - tolerance else
           False if dphase.psi_required > psi + tolerance else None)
-    fundamental = fundamental_psi_required(plant, gains, sampled, dphase.tail_from_rad_s)
+    fundamental = fundamental_psi_required(plant, gains, sampled, margins["L2"]["disk"])
     error = fundamental.psi_required - dphase.psi_required
     data["design_equivalent"] = {"psi_required": dphase.psi_required,
                                  "worst_rad_s": dphase.worst_rad_s,
@@ -790,8 +840,10 @@ def verify_digital(plant: Plant, gains: Gains, sampled: SampledDesign,
                                                   "T + (d + 1/2) Ts",
                                  "fundamental_psi_required": fundamental.psi_required,
                                  "fundamental_worst_rad_s": fundamental.worst_rad_s,
+                                 "fundamental_tail_from_rad_s": fundamental.tail_from_rad_s,
                                  "fundamental_method": "closed form of the sampled-data "
-                                                       "fundamental, searched on a grid",
+                                                       "fundamental: resolved grid + proven "
+                                                       "tail",
                                  "approximation_error_rad": error}
     checks.append(Check(  # informational: the issue's approximation, for comparison
         "joint port ψ at the equivalent delay (approximation)", _status(ok), False,
@@ -800,13 +852,19 @@ def verify_digital(plant: Plant, gains: Gains, sampled: SampledDesign,
         f"(T_eq {sampled.equivalent_delay_s * 1e3:.4g} ms); the sampled-data fundamental "
         f"needs {error:+.2g} rad more", f"ψ = {psi:.4g} rad"))
     need = fundamental.psi_required
-    checks.append(Check(  # required with the design certificate: searched on a grid
-        "joint port ψ of the sampled-data fundamental (closed form)",
-        _status(True if need <= psi - tolerance else False if need > psi + tolerance
-                else None), requirements.certificate == "design",
-        "closed form: grid search", f"needs ψ >= {need:.4g} rad at "
-        f"{fundamental.worst_rad_s:.5g} rad/s (searched up to "
-        f"{fundamental.w_high_rad_s:.4g} rad/s)", f"ψ = {psi:.4g} rad"))
+    if fundamental.tail_from_rad_s is None or not fundamental.resolved:
+        fundamental_ok, why = None, (" (no tail proven: digital L2 disk 0 or estimator pole on "
+                                     "|z| = 1)" if fundamental.tail_from_rad_s is None
+                                     else " (grid did not resolve the phase)")
+    else:
+        fundamental_ok, why = (True if need <= psi - tolerance else False
+                               if need > psi + tolerance else None), ""
+    checks.append(Check(  # required with the design certificate
+        "joint port ψ of the sampled-data fundamental (closed form)", _status(fundamental_ok),
+        requirements.certificate == "design", "closed form: grid+tail",
+        f"needs ψ >= {need:.4g} rad at {fundamental.worst_rad_s:.5g} rad/s (grid to "
+        f"{fundamental.w_high_rad_s:.4g} rad/s, beyond <= {fundamental.tail_psi:g} rad)" + why,
+        f"ψ = {psi:.4g} rad"))
     return DigitalVerdict(sampled, checks, data, time.perf_counter() - start)
 
 
