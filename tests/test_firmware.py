@@ -111,7 +111,7 @@ int main(void)
     double th_m, th_s;
     if (!c) return 1;
     while (scanf("%lf %lf", &th_m, &th_s) == 2) {
-        printf("%.17g\n", synth_torque_due(&buffer));  /* written at the period's start */
+        printf("%.17g\n", synth_torque_due(c, &buffer));  /* written at the period's start */
         synth_torque_push(c, &buffer, synth_controller_step(c, &state, th_m, th_s));
     }
     return 0;

@@ -117,27 +117,35 @@ def c_controller(rows: list[dict], c_double) -> list[str]:
 
 def c_output_buffer(rows: list[dict]) -> list[str]:
     """C99 lines: the torque buffer that realises the verified computation delay's whole
-    samples ``n = floor(d) >= 1``, for firmware that writes the torque at the start of each
-    period (before sampling); none when some design has ``d < 1`` (its torque is written
+    samples ``n = floor(d)``, for firmware that writes the torque at the start of each
+    period (before sampling); none when every design has ``d < 1`` (its torque is written
     as soon as it is computed). The fractional part of ``d`` is the time from the sampling
     instant to that write; only the firmware's timing provides it."""
     whole = [int(r["digital_controller"]["compute_delay_samples"]) for r in rows]
-    if min(whole) < 1:
+    if max(whole) < 1:
         return ["/* Computation delay below one sample: write u[k] as soon as it is computed",
                 " * (d is then that latency in samples); no torque buffer is needed. */", ""]
     return [
-        "/* The verified computation delay d, whole samples n = floor(d) >= 1, for firmware",
-        " * that writes the torque at the start of each period: per period k, first write",
-        " * synth_torque_due(&b) = u[k - n] (0 until n periods have run), then sample,",
+        "/* The verified computation delay d, whole samples n = floor(d), for firmware that",
+        " * writes the torque at the start of each period: per period k, first write",
+        " * synth_torque_due(c, &b) = u[k - n] (0 until n periods have run), then sample,",
         " * compute u[k] = synth_controller_step(...) and call synth_torque_push(c, &b, u[k]).",
-        " * A fractional part of d is the time from the sampling instant to the write: the",
-        " * firmware's timing must provide it. Zero the buffer at start-up. */",
+        " * The write at the period's start realises the n whole samples; a fractional part",
+        " * d - n is the further time from the sampling instant to the write, which only the",
+        " * firmware's timing can provide. A design with d < 1 writes u[k] as soon as it is",
+        " * computed (there the two functions return 0 and do nothing). Zero the buffer at",
+        " * start-up and when switching designs. */",
         f"#define SYNTH_MAX_WHOLE_DELAY {max(whole)}",
         "typedef struct { double pending[SYNTH_MAX_WHOLE_DELAY]; int next; } "
         "synth_torque_buffer_t;", "",
-        "static inline double synth_torque_due(const synth_torque_buffer_t *b)",
-        "{", "    return b->pending[b->next];", "}", "",
+        "static inline int synth_whole_delay(const synth_controller_t *c)",
+        "{", "    int n = (int)c->compute_delay_samples;",
+        "    return n < SYNTH_MAX_WHOLE_DELAY ? n : SYNTH_MAX_WHOLE_DELAY;", "}", "",
+        "static inline double synth_torque_due(const synth_controller_t *c,",
+        "                                      const synth_torque_buffer_t *b)",
+        "{", "    int n = synth_whole_delay(c);",
+        "    return n > 0 ? b->pending[b->next % n] : 0.0;", "}", "",
         "static inline void synth_torque_push(const synth_controller_t *c,",
         "                                     synth_torque_buffer_t *b, double u)",
-        "{", "    int n = (int)c->compute_delay_samples;",
-        "    b->pending[b->next] = u;", "    b->next = (b->next + 1) % n;", "}", ""]
+        "{", "    int n = synth_whole_delay(c);", "    if (n < 1) return;",
+        "    b->pending[b->next % n] = u;", "    b->next = (b->next % n + 1) % n;", "}", ""]
