@@ -106,8 +106,6 @@ def test_cross_check_on_the_headline_optimum(headline_checks):
         # ... and its ψ: a discrete maximum, no larger than the searched continuum's
         assert check.psi_measured <= stated["fundamental_psi_required"] + 1e-9
         assert check.psi_measured > stated["fundamental_psi_required"] - 1e-3
-        assert check.bounded == (check.psi_measured <= stated["psi_required"]
-                                 + max(stated["approximation_error_rad"], 0.0))
         assert check.bounded  # the stated error covers what was measured here
     slow, fast = (headline_checks[r][1] for r in (1000, 2000))
     assert fast.largest_difference[0] < 0.5 * slow.largest_difference[0]

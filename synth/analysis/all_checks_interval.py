@@ -466,11 +466,13 @@ def _all_checks_intervals(verdict, margins, environment, certificate_frequency):
         nominal = margin.nominal
         if failing or margin.stable[0] >= margin.stable[1]:
             at = End(nominal, failing[0] if failing else None, None, "the verifier at the value")
-            result[name] = AllChecksInterval(at, at, failing or (margin.limited_by[0],))
+            result[name] = AllChecksInterval(at, at, failing or (
+                STABILITY.get(margin.limited_by[0], margin.limited_by[0]),))
             continue
         ends = [End(margin.stable[side], STABILITY.get(margin.limited_by[side]),
                     margin.crossing_rad_s[side],
-                    "exact (stability crossing)" if margin.limited_by[side] else "limit")
+                    "stability crossing (exact); the other checks searched"
+                    if margin.limited_by[side] else "limit")
                 for side in (0, 1)]
 
         def at_value(q, name=name):

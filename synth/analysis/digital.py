@@ -371,7 +371,8 @@ def joint_loop_scale(plant: Plant, sampled: SampledDesign) -> flint.fmpq:
     """``c = num_m,joint(1) / num_m,denominator(1)`` (exact rational): the ratio of the joint
     and denominator characteristic polynomials at ``z = 1`` (both are ``K1 a(1)`` times
     their ``th_m`` numerators there: the estimators differentiate, ``b(1) = 0``, and with
-    the joint free ``th_s`` settles, ``num_s,joint(1) = 0``). Depends on the plant alone."""
+    the joint free ``th_s`` settles, ``num_s,joint(1) = 0``). Depends on the plant and the
+    sampling, not on the gains."""
     values = []
     for loop in ("joint", "denominator"):
         num = exact.rational_poly(list(pulse_transfer(plant, sampled, loop).num_m))
