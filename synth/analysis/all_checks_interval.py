@@ -390,12 +390,25 @@ def _refined(offset, grid: np.ndarray, values: np.ndarray) -> tuple[float, float
     return best, where
 
 
+SCAN_POINTS = 8  # evenly spaced points tried towards the limit before the bisection
+
+
 def _bisected(passes, value: float, limit: float) -> float:
-    """The last passing point from ``value`` towards ``limit`` (one transition assumed;
-    ``limit`` itself is returned when a point just inside it passes)."""
-    if limit == value or passes(value + (limit - value) * (1 - 1e-9)):
+    """The last passing point from ``value`` towards ``limit``: the first failure among
+    :data:`SCAN_POINTS` evenly spaced points (the last just inside ``limit``), then a
+    bisection back to the last passing one (a failure between scan points that recovers
+    before the next is not seen); ``limit`` when every scan point passes."""
+    if limit == value:
         return limit
-    inside, outside = value, limit
+    inside, outside = value, None
+    for k in range(1, SCAN_POINTS + 1):
+        point = value + (limit - value) * (k / SCAN_POINTS) * (1 - 1e-9)
+        if not passes(point):
+            outside = point
+            break
+        inside = point
+    if outside is None:
+        return limit
     while abs(outside - inside) > BISECTION_TOLERANCE * max(abs(value), abs(limit)):
         middle = 0.5 * (inside + outside)
         inside, outside = (middle, outside) if passes(middle) else (inside, middle)
