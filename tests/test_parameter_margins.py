@@ -18,7 +18,7 @@ from synth.analysis.all_checks_interval import (
     nearest_quadratic_failure,
     nearest_trigonometric_failure,
 )
-from synth.analysis.parameter_margins import BISECTION_TOLERANCE, MARGIN_NAMES, of_verdict
+from synth.analysis.parameter_margins import MARGIN_NAMES, VERIFIER_BISECTION_TOLERANCE, of_verdict
 from synth.analysis.verify import verify
 from synth.cli import main
 from synth.core.model import DesignModel, Gains, Plant
@@ -26,6 +26,7 @@ from synth.core.problem import Requirements, load_problem
 from synth.synthesis.optimize import pole_placement_gains
 
 PLANT = load_problem().plant
+TOLERANCE = VERIFIER_BISECTION_TOLERANCE  # of the bisection on the whole verifier
 HEADLINE = Gains(57901.93161500674, 236.64813205372292, -36653.03538768733, -172.64301900392195)
 STABILITY = [f"{kind} {name} {word}" for kind, word in (("nominal", "Hurwitz"),
                                                          ("design", "stable"))
@@ -192,7 +193,7 @@ def test_fast_interval_on_the_headline_optimum_matches_the_verifier():
     assert_ends_agree_with_the_verifier(verdict, margins)
     for margin in margins.values():
         for fast, slow in zip(margin.all_checks.bounds, margin.bisected_all, strict=True):
-            assert abs(fast - slow) <= BISECTION_TOLERANCE * margin.nominal * (1 + 1e-9) + 1e-12
+            assert abs(fast - slow) <= TOLERANCE * margin.nominal * (1 + 1e-9) + 1e-12
     ends = {name: (m.all_checks.low, m.all_checks.high) for name, m in margins.items()}
     assert ends["Jm"][0].check == "margin L1: min |1 + L1|"
     assert ends["delay"][1].check == "margin L1: min |1 + L1|"
@@ -274,7 +275,7 @@ def test_fast_ends_match_the_verifier_for_random_designs(case, slack, psi_slack,
     for end in (margin.all_checks.low, margin.all_checks.high):
         event(f"an end by {end.check}")  # which checks the examples exercise
     for fast, slow in zip(margin.all_checks.bounds, margin.bisected_all, strict=True):
-        assert abs(fast - slow) <= BISECTION_TOLERANCE * margin.nominal * (1 + 1e-9) + 1e-12
+        assert abs(fast - slow) <= TOLERANCE * margin.nominal * (1 + 1e-9) + 1e-12
 
 
 # ------------------------------------------------------------ the closed-form kernels

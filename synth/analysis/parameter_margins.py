@@ -22,7 +22,7 @@ interval on which the check keeps holding.
 
 :func:`of_verdict` adds, per parameter, the interval on which *every* required check
 passes, searched fast (:mod:`synth.analysis.all_checks_interval`: closed form per grid
-frequency, local refinement); on request also by :func:`all_checks_interval`, a 1-D
+frequency, local refinement); on request also by :func:`bisect_on_verifier`, a 1-D
 bisection on the whole verifier (slow, independent). Both searched, not proven.
 """
 
@@ -41,9 +41,9 @@ from ..core.uncertainty import UNITS
 
 PARAMETERS = ("Jm", "Bm", "Ks", "Jj")
 MARGIN_NAMES = (*PARAMETERS, "delay")
-BISECTION_TOLERANCE = 1e-3  # relative, of the bisection on the whole verifier
+VERIFIER_BISECTION_TOLERANCE = 1e-3  # relative, of the bisection on the whole verifier
 BISECTION_METHOD = ("searched (bisection on the whole verifier, relative tolerance "
-                    f"{BISECTION_TOLERANCE:g}), not proven")
+                    f"{VERIFIER_BISECTION_TOLERANCE:g}), not proven")
 SEARCH_FACTOR = 10.0  # design-model crossings are searched for q in [q/10, 10 q]
 CHARACTERISTICS = ("denominator", "numerator", "joint")
 
@@ -432,14 +432,14 @@ def of_verdict(verdict, search: tuple[str, ...] = (), environment=None,
         if not verdict.verified:
             margins[name] = replace(margin, bisected_all=(margin.nominal, margin.nominal))
             continue
-        margins[name] = replace(margin, bisected_all=all_checks_interval(
+        margins[name] = replace(margin, bisected_all=bisect_on_verifier(
             passes, margin.nominal, margin.stable))
     return margins
 
 
-def all_checks_interval(passes, value: float, stable: tuple[float, float],
-                        relative_tolerance: float = BISECTION_TOLERANCE
-                        ) -> tuple[float, float]:
+def bisect_on_verifier(passes, value: float, stable: tuple[float, float],
+                       relative_tolerance: float = VERIFIER_BISECTION_TOLERANCE
+                       ) -> tuple[float, float]:
     """Bisection for the ends of the interval around ``value`` on which ``passes(q)``
     (every required check of the verifier) holds, inside the stability interval.
 
