@@ -158,7 +158,8 @@ def _map(tasks, chains, workers: int, scheduler: str | None, progress: bool,
 
     pending = [c for c in chains if _next_in_chain(tasks, c, results) is not None]
     if scheduler:
-        from dask.distributed import Client, as_completed
+        from dask.distributed import Client
+        from dask.distributed import wait as dask_wait
 
         try:
             client = Client(scheduler, timeout="10s")
@@ -166,19 +167,9 @@ def _map(tasks, chains, workers: int, scheduler: str | None, progress: bool,
             raise InputError(f"--scheduler {scheduler!r}: cannot connect to a Dask "
                              f"scheduler ({' '.join(str(err).split())[:200]})") from None
         with client:
-            def submit(chain):
-                index, task = _next_in_chain(tasks, chain, results)
-                return client.submit(solve, task, pure=False), (index, chain)
-
-            running = dict(submit(c) for c in pending)
-            queue = as_completed(list(running))
-            for future in queue:
-                index, chain = running.pop(future)
-                record(index, future.result())
-                if _next_in_chain(tasks, chain, results) is not None:
-                    new, info = submit(chain)
-                    running[new] = info
-                    queue.add(new)
+            _drive(tasks, pending, results, record,
+                   lambda task: client.submit(solve, task, pure=False),
+                   lambda futures: dask_wait(futures, return_when="FIRST_COMPLETED").done)
     elif max(1, workers) == 1 or len(pending) <= 1:
         for chain in pending:
             while (following := _next_in_chain(tasks, chain, results)) is not None:
@@ -186,22 +177,31 @@ def _map(tasks, chains, workers: int, scheduler: str | None, progress: bool,
     else:
         pool = ProcessPoolExecutor(max_workers=min(workers, len(pending)))
         try:
-            def submit(chain):
-                index, task = _next_in_chain(tasks, chain, results)
-                return pool.submit(solve, task), (index, chain)
-
-            running = dict(submit(c) for c in pending)
-            while running:
-                done, _ = wait(list(running), return_when=FIRST_COMPLETED)
-                for future in done:
-                    index, chain = running.pop(future)
-                    record(index, future.result())
-                    if _next_in_chain(tasks, chain, results) is not None:
-                        new, info = submit(chain)
-                        running[new] = info
+            _drive(tasks, pending, results, record, lambda task: pool.submit(solve, task),
+                   lambda futures: wait(futures, return_when=FIRST_COMPLETED).done)
         finally:  # an interrupt or a failure: do not wait for the other points
             pool.shutdown(wait=False, cancel_futures=True)
     return [results[i] for i in range(len(tasks))]
+
+
+def _drive(tasks, pending, results, record, submit_task, first_done) -> None:
+    """Run every chain in ``pending`` on an executor (a process pool or a Dask client):
+    one task per chain in flight, the chain's next task submitted when its last finishes.
+    ``submit_task(task)`` returns a future; ``first_done(futures)`` those finished."""
+    running = {}
+
+    def submit(chain):
+        index, task = _next_in_chain(tasks, chain, results)
+        running[submit_task(task)] = (index, chain)
+
+    for chain in pending:
+        submit(chain)
+    while running:
+        for future in first_done(list(running)):
+            index, chain = running.pop(future)
+            record(index, future.result())
+            if _next_in_chain(tasks, chain, results) is not None:
+                submit(chain)
 
 
 def _report(done: int, total: int, progress: bool) -> None:
