@@ -642,7 +642,7 @@ def fundamental_psi_required(plant: Plant, gains: Gains, sampled: SampledDesign,
     bounded scalar search; beyond the tail at most ``tail_psi``."""
     from scipy.optimize import minimize_scalar
 
-    from ..core import budget
+    from .relaxed_phase import resolved_phase_grid
 
     def need(w):
         return psi_needed(np.angle(fundamental_joint_admittance(plant, gains, sampled, w)))
@@ -651,17 +651,10 @@ def fundamental_psi_required(plant: Plant, gains: Gains, sampled: SampledDesign,
     w_low = 1e-3 * math.sqrt(plant.Ks / (plant.Jm + plant.Jj))
     nyquist = math.pi / sampled.sample_period_s
     w_high = tail if tail is not None else 10 * nyquist  # searched only, without a tail
-    grid = np.geomspace(w_low, max(w_high, 10 * w_low), points)
-    resolved = False
-    for _ in range(12):
-        budget.check("the sampled-data fundamental's phase grid")
-        budget.cap(grid.size, budget.MAX_GRID_POINTS, "the sampled-data fundamental's phase grid")
-        phase = np.angle(fundamental_joint_admittance(plant, gains, sampled, grid))
-        jumps = np.abs(np.angle(np.exp(1j * np.diff(phase)))) > 0.05
-        if not jumps.any():
-            resolved = True
-            break
-        grid = np.union1d(grid, 0.5 * (grid[:-1] + grid[1:])[jumps])
+    grid, resolved = resolved_phase_grid(
+        lambda w: np.angle(fundamental_joint_admittance(plant, gains, sampled, w)),
+        np.geomspace(w_low, max(w_high, 10 * w_low), points),
+        "the sampled-data fundamental's phase grid")
     values = need(grid)
     worst, value = float(grid[int(values.argmax())]), float(values.max())
     inner = np.r_[True, values[1:] >= values[:-1]] & np.r_[values[:-1] >= values[1:], True]

@@ -175,6 +175,21 @@ def design_tail_frequency(quasi, plant: Plant, tail_psi: float) -> float:
     return joint_inertia_dominates_beyond(quasi, plant, 1 / math.sin(tail_psi))
 
 
+def resolved_phase_grid(phase, grid: np.ndarray, what: str, rounds: int = 12,
+                        step_rad: float = 0.05) -> tuple[np.ndarray, bool]:
+    """``grid`` [rad/s] halved where ``phase(grid)`` [rad] moves more than ``step_rad``
+    between neighbours, at most ``rounds`` times (under the caps and deadline of
+    :mod:`synth.core.budget`); also whether it got there."""
+    for _ in range(rounds):
+        budget.check(what)
+        budget.cap(grid.size, budget.MAX_GRID_POINTS, what)
+        jumps = np.abs(np.angle(np.exp(1j * np.diff(phase(grid))))) > step_rad
+        if not jumps.any():
+            return grid, True
+        grid = np.union1d(grid, 0.5 * (grid[:-1] + grid[1:])[jumps])
+    return grid, False
+
+
 def design_psi_required(
     plant: Plant, gains: Gains, design: DesignModel, tail_psi: float = 1e-3
 ) -> DesignPhaseResult:
@@ -200,15 +215,9 @@ def design_psi_required(
         budget.cap(tail_from * design.delay_s / 0.05, budget.MAX_GRID_POINTS,
                    "the design-model phase grid")
         grid = np.union1d(grid, np.arange(0.0, tail_from, 0.05 / design.delay_s)[1:])
-    for _ in range(12):
-        budget.check("the design-model phase grid")
-        budget.cap(grid.size, budget.MAX_GRID_POINTS, "the design-model phase grid")
-        _, a = deviation(grid)
-        jumps = np.abs(np.angle(np.exp(1j * np.diff(a)))) > 0.05
-        if not jumps.any():
-            break
-        grid = np.union1d(grid, 0.5 * (grid[:-1] + grid[1:])[jumps])
-    dev, a = deviation(grid)
+    grid, _ = resolved_phase_grid(lambda w: deviation(w)[1], grid,
+                                  "the design-model phase grid")
+    dev = deviation(grid)[0]
     best, where = float(dev.max()), float(grid[int(dev.argmax())])
     for index in np.argsort(dev)[-5:]:
         if dev[index] <= 0:
