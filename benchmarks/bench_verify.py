@@ -15,7 +15,7 @@ from synth.core.model import DesignModel, Gains
 from synth.core.problem import Requirements, load_problem
 from synth.synthesis.optimize import pole_placement_gains
 
-# the headline optimum (synth optimize --psi 0.3 --delay 1ms, THEORY.md §11)
+# the headline optimum (synth optimize --psi 0.3 --delay 1ms, docs/theory.md §11)
 HEADLINE = Gains(57901.93161500674, 236.64813205372292, -36653.03538768733, -172.64301900392195)
 
 

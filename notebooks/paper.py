@@ -17,7 +17,7 @@
 # # Reproducing Thomas et al., *Phase-Relaxed-Passive FSF Gain Limits for SEAs*, with synth
 #
 # Table I facts, a Fig. 3-style Bode plot, and the ψ-frontier at 1 ms delay. Every number
-# below comes from the library the CLI uses; THEORY.md §10 lists the expected values.
+# below comes from the library the CLI uses; docs/theory.md §10 lists the expected values.
 
 # %%
 import itertools
@@ -50,7 +50,7 @@ print("passive band [rad/s]:", theory.passive_band(plant, gains))
 
 # %% [markdown]
 # ## How much phase relaxation does Table I need?
-# The exact nominal test (THEORY.md §6) against the corrected Theorem 3 (THEORY.md §5).
+# The exact nominal test (docs/theory.md §6) against the corrected Theorem 3 (docs/theory.md §5).
 
 # %%
 t3 = theory.theorem3(plant, gains, psi=0.3)
@@ -114,7 +114,7 @@ for point in points:
 # ## Robustness: the headline optimum's parameter margins
 # The maximum-stiffness optimum sits on its constraints. How far may each plant parameter
 # move, one at a time, before a characteristic loses stability? D-decomposition
-# (THEORY.md §11) gives the exact crossings; `synth verify` prints this table every time,
+# (docs/theory.md §11) gives the exact crossings; `synth verify` prints this table every time,
 # with the searched interval on which *every* required check still passes (margins and ψ
 # in closed form per grid frequency, then refined) and the check that ends each side.
 
@@ -200,7 +200,7 @@ for label, (design_gains, design) in maps.items():
 # %% [markdown]
 # The maximum-stiffness optimum pays for its stiffness at contact: with no environment
 # inertia it stays stable only against lossless springs below about a third of `Ks`,
-# crossing at the frequency where THEORY.md §11 finds its joint-inertia margin (a lossless
+# crossing at the frequency where docs/theory.md §11 finds its joint-inertia margin (a lossless
 # spring `ke` at `ω` acts like removing `ke/ω²` of joint inertia). Damping or inertia in
 # the environment restores stability over most of the plane.
 #
@@ -265,7 +265,7 @@ for rate_hz in (1000, 2000, 4000):
 # Joint inertia changes with payload and pose, spring rates are known to a few per cent
 # and delays jitter. `synth optimize --uncertain` constrains the nominal point and the
 # box's vertices, then lets the robust verifier's worst points become new scenarios
-# until it verifies the whole box (THEORY.md §11, robust synthesis). A realistic box:
+# until it verifies the whole box (docs/theory.md §11, robust synthesis). A realistic box:
 # Jj ±20 %, Ks ±5 %, delay 0.8–1.2 ms.
 
 # %%

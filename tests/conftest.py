@@ -1,4 +1,4 @@
-"""Shared fixtures: the paper's Table I plant and gains (THEORY.md §10)."""
+"""Shared fixtures: the paper's Table I plant and gains (docs/theory.md §10)."""
 
 import pytest
 

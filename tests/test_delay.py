@@ -1,4 +1,4 @@
-"""Delay stability: argument principle and rightmost roots (THEORY.md §8, §10)."""
+"""Delay stability: argument principle and rightmost roots (docs/theory.md §8, §10)."""
 
 import numpy as np
 import pytest

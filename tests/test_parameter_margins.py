@@ -1,4 +1,4 @@
-"""Parameter margins (D-decomposition, THEORY.md §11): check values, and the interval ends
+"""Parameter margins (D-decomposition, docs/theory.md §11): check values, and the interval ends
 against a bisection on the plain verifier for random plants, gains and delays; the fast
 all-checks interval against the plain verifier (just inside passes, just outside the named
 check fails) and against the bisection on the whole verifier; its closed-form kernels

@@ -1,4 +1,4 @@
-"""Robust verification (THEORY.md §11): certified stability checked by brute force through
+"""Robust verification (docs/theory.md §11): certified stability checked by brute force through
 the verifier's stability tests, confirmed counterexamples, the issue's acceptance case."""
 
 import json
@@ -65,7 +65,7 @@ def test_certified_boxes_have_no_unstable_plant(gains, design, items):
 
 
 def test_design_model_certified_where_the_nominal_joint_is_not():
-    """The 1 ms optimum on Jj ±5 %: the design model is robustly stable (THEORY.md §11),
+    """The 1 ms optimum on Jj ±5 %: the design model is robustly stable (docs/theory.md §11),
     while the delay-free joint polynomial already fails at -0.64 % (a counterexample)."""
     b = box(MS, "Jj=±5%")
     design_joint = certify_stability("joint", False, b, PLANT, HEADLINE, MS)
@@ -134,7 +134,7 @@ def test_hull_distance_is_a_lower_bound():
     (DAMPED, ("Jj=±10%", "Ks=±5%"), 0.26, None),
 ])
 def test_hull_distance_check_values(gains, items, distance, at_rad_s):
-    """THEORY.md §11: the design-model joint's normalised hull distance over the box."""
+    """docs/theory.md §11: the design-model joint's normalised hull distance over the box."""
     certificate = certify_stability("joint", False, box(MS, *items), PLANT, gains, MS)
     assert certificate.status == (CERTIFIED if distance else COUNTEREXAMPLE)
     assert_allclose(certificate.hull_distance, distance, atol=5e-4 if distance < 0.1 else 5e-3)

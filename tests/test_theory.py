@@ -1,4 +1,4 @@
-"""Table I facts of THEORY.md §10 and the theorems against brute force."""
+"""Table I facts of docs/theory.md §10 and the theorems against brute force."""
 
 import math
 

@@ -1,13 +1,13 @@
 """The interval of one parameter on which *every* required check of the verifier passes,
-searched fast (issue 8 item 2, THEORY.md §11): searched, not proven.
+searched fast (issue 8 item 2, docs/theory.md §11): searched, not proven.
 
 For ``q`` in {Jm, Bm, Ks, Jj} every quasi-polynomial is affine in ``q``
 (:func:`~synth.analysis.parameter_margins.derivative_parts`), so at one frequency each
 frequency-wise requirement is a quadratic inequality in ``d = q - q0``:
 
-* margin of L1, L2 (THEORY.md §8): ``|P + e C|^2 >= alpha^2 |P|^2`` (``1 + L = p / P``);
+* margin of L1, L2 (docs/theory.md §8): ``|P + e C|^2 >= alpha^2 |P|^2`` (``1 + L = p / P``);
 * joint-loop margin R (when required): ``|J_d|^2 >= R^2 |Ks D_d|^2`` (``1 + L3 = J_d / (Ks D_d)``);
-* ψ-relaxed phase, nominal and design model (THEORY.md §6): the phase leaves the band
+* ψ-relaxed phase, nominal and design model (docs/theory.md §6): the phase leaves the band
   iff ``W = N conj(J)`` enters the open cone, ``Im W > 0`` and ``Im(W e^{j psi}) > 0``,
   each a quadratic in ``d`` (``W`` is a product of two affine factors).
 
@@ -324,7 +324,7 @@ def _tail(requirements, members) -> float:
     affine in the parameter, so its extremes are there), from coefficient bounds
     (:func:`~synth.analysis.parameter_margins.family_tail_frequency`): the loops'
     ``|C| < (1 - alpha) |P|``, and the joint inertia dominating, ``Jj w^2 |N| >= r Ks |D|``
-    with ``r = max(1 / sin psi, 1 + R)`` (ψ and the joint-loop margin R; THEORY.md §5c).
+    with ``r = max(1 / sin psi, 1 + R)`` (ψ and the joint-loop margin R; docs/theory.md §5c).
     """
     alpha = required_disk_radius(math.radians(requirements.phase_margin_deg))
     ratio = max(1 / math.sin(max(requirements.psi_rad, 1e-3)), 1 + requirements.joint_margin)

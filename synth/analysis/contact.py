@@ -1,4 +1,4 @@
-"""Coupled stability with an environment, and the contact map (THEORY.md §2, §8, §11).
+"""Coupled stability with an environment, and the contact map (docs/theory.md §2, §8, §11).
 
 The joint port touches a derivative impedance ``S_e(s) = me s^2 + be s + ke`` (an
 environment inertia ``me`` [kg m^2], damper ``be`` [Nm s/rad] and spring ``ke``
@@ -17,7 +17,7 @@ The characteristic is affine in ``ke`` and ``be``: a root crosses the imaginary 
 
     ke + j be w = -(Ks D_d + (Jj + me) s^2 N_d) / N_d   at s = jw
 
-(D-decomposition, THEORY.md §11), so the boundary in the ``(ke, be)`` plane is the curve
+(D-decomposition, docs/theory.md §11), so the boundary in the ``(ke, be)`` plane is the curve
 ``ke(w) = Re(...)``, ``be(w) = Im(...) / w`` (and the line ``ke = -k`` from ``w = 0``).
 Between boundary crossings the root count is constant; each region's count is taken
 once, by the certified count.
@@ -111,7 +111,7 @@ def parse_quantity(text: str, kind: str, what: str) -> float:
 
 
 def _pieces(plant: Plant, gains: Gains, design: DesignModel):
-    """``(P, C)`` of ``Ks D_d`` and of ``N_d``, each times the filter factor (THEORY.md §2)."""
+    """``(P, C)`` of ``Ks D_d`` and of ``N_d``, each times the filter factor (docs/theory.md §2)."""
     quasi = characteristic_quasipolynomials(plant, gains, design)
     den, num = quasi["denominator"], quasi["numerator"]
     return (plant.Ks * den.P, plant.Ks * den.C), (num.P, num.C)

@@ -1,4 +1,4 @@
-"""Stability of retarded quasi-polynomials ``p(s) = P(s) + exp(-sT) C(s)`` (THEORY.md §8).
+"""Stability of retarded quasi-polynomials ``p(s) = P(s) + exp(-sT) C(s)`` (docs/theory.md §8).
 
 Two independent methods:
 
@@ -200,7 +200,7 @@ def _newton(quasi: QuasiPolynomial, guesses: np.ndarray) -> tuple[np.ndarray, np
 
 def rightmost_roots(quasi: QuasiPolynomial, how_many: int = 12,
                     tolerance: float = 1e-9) -> RootsResult:
-    """Rightmost characteristic roots of ``quasi`` (THEORY.md §8).
+    """Rightmost characteristic roots of ``quasi`` (docs/theory.md §8).
 
     With no delay: the roots of the polynomial ``P + C``. With delay: collocation at
     two discretisation sizes, the rightmost eigenvalues of each refined by Newton on

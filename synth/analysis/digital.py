@@ -1,4 +1,4 @@
-"""Sampled-data design model and its exact verification (issue 9; THEORY.md §2-3 in ``z``).
+"""Sampled-data design model and its exact verification (issue 9; docs/theory.md §2-3 in ``z``).
 
 The firmware samples ``th_m`` and ``th_s`` at ``t = k Ts``, estimates both velocities
 with a difference equation, computes
@@ -6,7 +6,7 @@ with a difference equation, computes
 through a zero-order hold ``tau = d Ts + T`` later (``d`` samples of computation, any
 real ``d >= 0``, plus the transport delay ``T`` of ``--delay``).
 
-Plant: each of the three loops of THEORY.md §2 (joint free = denominator, joint
+Plant: each of the three loops of docs/theory.md §2 (joint free = denominator, joint
 clamped = numerator, joint free with the inertia ``Jj`` = joint) is a continuous
 state-space model discretised *exactly* with a zero-order hold and the delay ``tau``
 (matrix exponentials, ``scipy.linalg.expm``). A delay that is not a whole number of
@@ -351,7 +351,7 @@ def discrete_loops(plant: Plant, gains: Gains, sampled: SampledDesign) -> dict[s
     ``denominator`` (joint free, ``th_s`` exogenous) is the digital ``L1`` (eq. 17),
     ``numerator`` (joint clamped, ``th_s = -th_m``) the digital ``L2``, ``joint`` the whole
     loop with the modelled joint inertia; their characteristic polynomials are the
-    ``z``-domain counterparts of ``D_d``, ``N_d`` and ``Ks D_d + Jj s^2 N_d`` (THEORY.md §2).
+    ``z``-domain counterparts of ``D_d``, ``N_d`` and ``Ks D_d + Jj s^2 N_d`` (docs/theory.md §2).
     """
     estimator = velocity_estimator(sampled)
     width = max(len(estimator.a), len(estimator.b))
@@ -577,7 +577,7 @@ def fundamental_joint_admittance(plant: Plant, gains: Gains, sampled: SampledDes
 
 def psi_needed(phase_rad) -> np.ndarray:
     """ψ [rad] a phase ``angle(Y)`` in ``(-pi, pi]`` needs: 0 inside ``[-pi, 0]``, else
-    ``pi - phase`` (THEORY.md §6: the phase left ``[-pi - psi, 0]`` through ``-pi``)."""
+    ``pi - phase`` (docs/theory.md §6: the phase left ``[-pi - psi, 0]`` through ``-pi``)."""
     phase = np.asarray(phase_rad, dtype=float)
     return np.where((phase > 0) & (phase < math.pi), math.pi - phase, 0.0)
 

@@ -1,7 +1,7 @@
 """Coulomb motor friction as a relay: the describing-function limit cycle (paper §II-D).
 
 With friction ``tau_f = -Fc sign(w_m)`` on the motor and the joint otherwise free, the
-linear design model gives (THEORY.md §2; multiply by the filter factor ``s + wf``)
+linear design model gives (docs/theory.md §2; multiply by the filter factor ``s + wf``)
 
     th_m / tau_f = (Jj s^2 + Ks) / J_d,     th_j / tau_f = Ks / J_d,
 

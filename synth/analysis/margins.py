@@ -1,4 +1,4 @@
-"""Stability margins of the test loops L1, L2 with the exact delay (THEORY.md §3, §8).
+"""Stability margins of the test loops L1, L2 with the exact delay (docs/theory.md §3, §8).
 
 Reported the usual way: disk margin ``alpha = min_w |1 + L(jw)|`` (which guarantees
 ``PM >= 2 asin(alpha/2)`` and ``GM >= 1/(1 - alpha)``), phase margin at the worst gain

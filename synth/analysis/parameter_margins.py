@@ -1,5 +1,5 @@
 """Parameter margins: how far each plant parameter and the delay may move, one at a time,
-before a stability check fails (D-decomposition, THEORY.md §11).
+before a stability check fails (D-decomposition, docs/theory.md §11).
 
 Every characteristic function is affine in each plant parameter ``q`` (Jm, Bm, Ks, Jj):
 ``p(s, q) = f0(s) + q f1(s)``. A root crosses the imaginary axis at ``s = jw`` exactly
@@ -78,7 +78,7 @@ def _poly(coefficients) -> np.ndarray:
 
 def derivative_parts(plant: Plant, design: DesignModel, parameter: str, name: str,
                      quasi) -> tuple[np.ndarray, np.ndarray]:
-    """``(P1, C1)`` with ``p(s, q) = p(s, q0) + (q - q0) (P1 + exp(-sT) C1)`` (THEORY.md §11)."""
+    """``(P1, C1)`` with ``p(s, q) = p(s, q0) + (q - q0) (P1 + exp(-sT) C1)`` (docs/theory.md §11)."""
     wf = design.filter_cutoff_rad_s
     F = np.array([1.0]) if wf is None else np.array([1.0, wf])
     s1, s2 = np.array([1.0, 0.0]), np.array([1.0, 0.0, 0.0])

@@ -1,4 +1,4 @@
-"""ψ-relaxed-phase tests at the joint port (Prop. 4, THEORY.md §6).
+"""ψ-relaxed-phase tests at the joint port (Prop. 4, docs/theory.md §6).
 
 The integral admittance ``Y`` may have phase in ``[-pi - psi, 0]``. With
 ``W = num * conj(den)`` (so ``angle Y = angle W``) the phase leaves that band iff it
@@ -171,7 +171,7 @@ def joint_inertia_dominates_beyond(quasi, plant: Plant, ratio: float) -> float:
 def design_tail_frequency(quasi, plant: Plant, tail_psi: float) -> float:
     """A frequency beyond which the joint-port phase is within ``tail_psi`` of ``-pi``:
     there ``Ks |D_d| <= sin(tail_psi) Jj w^2 |N_d|``, the joint inertia dominates
-    (THEORY.md §5c)."""
+    (docs/theory.md §5c)."""
     return joint_inertia_dominates_beyond(quasi, plant, 1 / math.sin(tail_psi))
 
 

@@ -1,7 +1,7 @@
-"""Robust verification over an uncertainty box of plants and delays (THEORY.md §11).
+"""Robust verification over an uncertainty box of plants and delays (docs/theory.md §11).
 
 * **Stability, certified.** For each characteristic (nominal and design model: the
-  denominator, numerator and joint of THEORY.md §2) and every plant in the box and
+  denominator, numerator and joint of docs/theory.md §2) and every plant in the box and
   every delay in its range: zero exclusion (Frazer–Duncan). The nominal member is
   stable (the plain verifier), and ``0`` is outside the value set ``p(jw, Q)`` at every
   ``w >= 0``. The value set is covered by the convex hull of the vertex values (mapping
@@ -59,7 +59,7 @@ class Family:
     """One characteristic over a box: coefficient arrays at the box's plant vertices."""
 
     name: str
-    nominal: bool  # the delay-free, filter-free polynomial of THEORY.md §1
+    nominal: bool  # the delay-free, filter-free polynomial of docs/theory.md §1
     P: np.ndarray  # (vertices, m + 1), highest power first
     C: np.ndarray  # (vertices, m + 1), padded
     delay_range: tuple[float, float]

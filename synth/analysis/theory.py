@@ -1,6 +1,6 @@
-"""The paper's theorems and formulas as small functions (THEORY.md §4, §5, §7, §9).
+"""The paper's theorems and formulas as small functions (docs/theory.md §4, §5, §7, §9).
 
-Theorem 3 is implemented in the corrected form of THEORY.md §5: the division-free
+Theorem 3 is implemented in the corrected form of docs/theory.md §5: the division-free
 ``g(wc) >= 0`` (erratum a), strict (11)-(12) (b), the magnitude condition with
 ``sin psi`` (c) on every ``w >= wc`` (d), and the joint-port Hurwitz check (e).
 """
@@ -19,7 +19,7 @@ from ..core.model import Gains, Plant, denominator, joint_characteristic, numera
 
 
 def phase_polynomial_g(plant: Plant, gains: Gains, omega) -> np.ndarray:
-    """``g(w) = (Bm + B1)(Ks + K2) - B2 K1 + B2 Jm w^2`` (THEORY.md §5).
+    """``g(w) = (Bm + B1)(Ks + K2) - B2 K1 + B2 Jm w^2`` (docs/theory.md §5).
 
     ``Im[N(jw) conj D(jw)] = -w g(w)``: the actuator-port phase is in ``[-pi, 0]`` iff g >= 0.
     """
@@ -77,7 +77,7 @@ def _squared_magnitude_in_u(coefficients: np.ndarray) -> list:
 
 
 def _q_polynomial(plant: Plant, gains: Gains, sin_psi: flint.fmpq) -> flint.fmpq_poly:
-    """``q(u) = (Jj sin psi)^2 u^2 |N|^2 - Ks^2 |D|^2`` of THEORY.md §5(c), exactly."""
+    """``q(u) = (Jj sin psi)^2 u^2 |N|^2 - Ks^2 |D|^2`` of docs/theory.md §5(c), exactly."""
     n2 = exact.rational_poly(_squared_magnitude_in_u(numerator(plant, gains)))
     d2 = exact.rational_poly(_squared_magnitude_in_u(denominator(plant, gains)))
     jj, ks = exact.to_rational([plant.Jj, plant.Ks])
@@ -128,7 +128,7 @@ def default_certificate_frequency(plant: Plant, gains: Gains) -> float:
 
 
 def theorem3(plant: Plant, gains: Gains, psi: float, wc: float | None = None) -> Theorem3Result:
-    """Corrected Theorem 3 (THEORY.md §5): sufficient for nominal ψ-relaxed-phase
+    """Corrected Theorem 3 (docs/theory.md §5): sufficient for nominal ψ-relaxed-phase
     passivity at the joint port. Each condition is decided in exact arithmetic.
     """
     if wc is None:

@@ -1,8 +1,8 @@
-"""The SEA plant, the FSF gains and the design model (paper eqs. 1-6, THEORY.md §1-3).
+"""The SEA plant, the FSF gains and the design model (paper eqs. 1-6, docs/theory.md §1-3).
 
 Polynomials are numpy coefficient arrays, highest power first (``numpy.polyval``
 order). The design model's characteristic functions are retarded quasi-polynomials
-``P(s) + exp(-s T) C(s)`` with ``deg C < deg P`` (THEORY.md §2).
+``P(s) + exp(-s T) C(s)`` with ``deg C < deg P`` (docs/theory.md §2).
 """
 
 from __future__ import annotations
@@ -112,7 +112,7 @@ def denominator(plant: Plant, gains: Gains) -> np.ndarray:
 
 
 def joint_characteristic(plant: Plant, gains: Gains) -> np.ndarray:
-    """``Ks D(s) + Jj s^2 N(s)``: the joint-port denominator (THEORY.md §1)."""
+    """``Ks D(s) + Jj s^2 N(s)``: the joint-port denominator (docs/theory.md §1)."""
     Jm, Bm, Ks, Jj = (Fraction(v) for v in (plant.Jm, plant.Bm, plant.Ks, plant.Jj))
     K1, B1, K2, B2 = (Fraction(v) for v in (gains.K1, gains.B1, gains.K2, gains.B2))
     return np.array([_rounded(c) for c in (Jj * Jm, Jj * (Bm + B1 + B2),
@@ -204,7 +204,7 @@ def _feedback_polynomial(K: Fraction, B: Fraction, design: DesignModel) -> np.nd
 def characteristic_quasipolynomials(
     plant: Plant, gains: Gains, design: DesignModel
 ) -> dict[str, QuasiPolynomial]:
-    """The denominator, numerator and joint quasi-polynomials of THEORY.md §2.
+    """The denominator, numerator and joint quasi-polynomials of docs/theory.md §2.
 
     ``D_d = 0`` is ``1 + L1 = 0`` and ``N_d = 0`` is ``1 + L2 = 0`` (Prop. 2, eq. 17);
     the joint one is the free joint with the modelled inertia.
@@ -229,7 +229,7 @@ def characteristic_quasipolynomials(
 def margin_loops(plant: Plant, gains: Gains, design: DesignModel) -> dict[str, QuasiPolynomial]:
     """Test loops of Prop. 2 / eq. (17), corrected: ``L = exp(-sT) C(s) / P(s)``.
 
-    ``L1`` closes to the denominator, ``L2`` to the numerator (THEORY.md §3).
+    ``L1`` closes to the denominator, ``L2`` to the numerator (docs/theory.md §3).
     """
     quasi = characteristic_quasipolynomials(plant, gains, design)
     return {"L1": quasi["denominator"], "L2": quasi["numerator"]}

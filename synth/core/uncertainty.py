@@ -1,5 +1,5 @@
 """Uncertain plants and delays: a box of parameter ranges around the nominal values
-(issue: robust gains; THEORY.md §11).
+(issue: robust gains; docs/theory.md §11).
 
 Parameters and their units (the names the CLI takes):
 

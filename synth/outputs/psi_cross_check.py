@@ -19,7 +19,7 @@ also a whole number of samples, ``w = 2 pi n / (M Ts)``: the aliased components 
 sampled-data response (at ``+-w + k 2 pi / Ts``) then integrate to zero, up to those at
 multiples of the simulation's own rate ``STEPS_PER_SAMPLE / Ts``. Their ratio is the
 phase of the sampled-data admittance at the fundamental, which is what the ψ condition
-(THEORY.md §6) speaks about; the aliased components are not part of it. The projection
+(docs/theory.md §6) speaks about; the aliased components are not part of it. The projection
 over the window before gives the transient residual.
 """
 

@@ -135,7 +135,7 @@ def format_parameter_margins(margins: dict) -> str:
                      f"{shown(high)}{_relative(high, m.nominal)}",
                      f"{low_by} / {high_by}", f"{w_low} / {w_high}", *fast, *searched])
     note = ("parameter margins, one parameter at a time (others at their values): stability "
-            "exact by D-decomposition (THEORY.md §11); 'limit' = no crossing up to the "
+            "exact by D-decomposition (docs/theory.md §11); 'limit' = no crossing up to the "
             "physical or searched limit (x10). All checks: searched (frequency grid + local "
             "refinement), not proven; the Theorems and the environment bisected on their own "
             "check" + (", the last column by bisection on the whole verifier (relative "

@@ -1,11 +1,11 @@
-"""The gridded optimisation problem in CasADi (issue: optimiser; THEORY.md §3, §5, §6).
+"""The gridded optimisation problem in CasADi (issue: optimiser; docs/theory.md §3, §5, §6).
 
 Decision variables are the gains scaled to order one. Every frequency-domain
 quantity is affine in the gains at a fixed frequency, ``a0 + A @ gains`` with complex
 constants, written as real and imaginary parts (CasADi has no complex type); the delay
 enters as the constant ``exp(-j w T)``.
 
-Robust synthesis (THEORY.md §11) replicates the constraint block per scenario, a plant
+Robust synthesis (docs/theory.md §11) replicates the constraint block per scenario, a plant
 and design model of an uncertainty box: each scenario's frequency data has its own slice
 of the parameter vector, its plant numbers (Routh, (11)-(12)) are baked in at build
 time, and the objective is the first (nominal) scenario's stiffness ratio. One plant is
@@ -129,7 +129,7 @@ def _symbolic_forms(parameters, slots: int, gains, families=FAMILIES) -> dict[st
 
 def cone_constraint(num: tuple, den: tuple, rotation_cos, rotation_sin, gamma_cos, gamma_sin):
     """``sin(|phi| + gamma) >= 0`` with ``phi = angle(W e^{j(pi+psi)/2})``, ``W = num conj(den)``
-    (THEORY.md §6), normalised by ``|W|``; ``>= 0`` iff the phase of num/den lies in
+    (docs/theory.md §6), normalised by ``|W|``; ``>= 0`` iff the phase of num/den lies in
     ``[-pi - psi, 0]``. Rotation ``(pi + psi)/2`` and ``gamma = (pi - psi)/2`` come in as
     cosines and sines so that ψ can be a parameter."""
     nr, ni = num
@@ -161,7 +161,7 @@ class Formulation:
     The frequency grid, ψ and the disk radius are parameters: one build serves every
     start, every exchange round and every point of a ψ sweep (up to ``slots`` frequencies).
     ``scenarios`` are the plants and design models whose constraint blocks the NLP
-    holds (robust synthesis, THEORY.md §11); the first is the nominal one, whose
+    holds (robust synthesis, docs/theory.md §11); the first is the nominal one, whose
     stiffness ratio is the objective.
     """
 
@@ -246,12 +246,12 @@ def build_scenarios(scenarios: tuple[Scenario, ...], certificate: str, slots: in
     to a parameter.
 
     Constraints, for each scenario ``(plant, design)`` with its own frequency grid in the
-    parameter vector (THEORY.md §11, robust synthesis): (11), (12) strictly with margin;
+    parameter vector (docs/theory.md §11, robust synthesis): (11), (12) strictly with margin;
     the joint quartic Hurwitz (Routh);
-    ``|1 + L|^2 >= alpha^2`` for L1, L2 at every grid frequency (THEORY.md §3) and
+    ``|1 + L|^2 >= alpha^2`` for L1, L2 at every grid frequency (docs/theory.md §3) and
     ``|L| <= 1 - alpha`` at the highest; the ψ
     certificate: ``design`` the cone form on ``Y_d`` (and on the nominal ``Y``),
-    ``theorem3`` corrected Theorem 3 with ``wc`` a variable (THEORY.md §5), ``passive``
+    ``theorem3`` corrected Theorem 3 with ``wc`` a variable (docs/theory.md §5), ``passive``
     Theorem 1 (eq. 10); on demand ``|1 + L3| >= r`` for the joint loop ``L3 = Jj s^2 A_d``;
     ``schur_forms`` (digital controllers: ``(c0, C)`` pairs, polynomials in ``z`` affine in
     the gains) kept Schur stable by :func:`schur_constraints`; ``digital_joint``: the joint

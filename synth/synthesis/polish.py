@@ -2,7 +2,7 @@
 
 The optimiser solves on a frequency grid with the disk radius ``alpha`` raised and ψ
 lowered by a relative back-off ``b`` (``optimize.TIGHTEN``, 0.2 %), so that the continuum
-still passes between grid points (THEORY.md §3, §6). That costs about ``b`` of the
+still passes between grid points (docs/theory.md §3, §6). That costs about ``b`` of the
 optimum. From a verified point the polish shrinks ``b`` step by step (a decade a step,
 the last step to ``MIN_BACKOFF``) and re-solves warm on the same exchange grid. A step
 that fails the verifier gets up to ``EXCHANGES`` exchange rounds (its violation

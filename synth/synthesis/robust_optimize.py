@@ -1,5 +1,5 @@
 """Robust synthesis: maximum nominal stiffness with gains verified for every plant and
-delay in an uncertainty box (issue 8 item 4; THEORY.md §11, "Robust synthesis").
+delay in an uncertainty box (issue 8 item 4; docs/theory.md §11, "Robust synthesis").
 
 Pipeline, a scenario exchange around the optimiser's frequency exchange:
 
