@@ -201,6 +201,8 @@ def verify(plant: Plant, gains: Gains, design: DesignModel | None = None,
     environment : a :class:`synth.analysis.contact.Environment` the joint touches (default: none);
         adds the required check "coupled with environment stable".
 
+    Notes
+    -----
     Each part runs under the caps and deadline of :mod:`synth.core.budget`; a part that
     exceeds them (or fails numerically) gives "inconclusive" checks with the reason.
     """

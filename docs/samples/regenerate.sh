@@ -1,0 +1,41 @@
+#!/usr/bin/env bash
+# Regenerate the sample outputs shown on the documentation's command pages.
+# Run from the repository root with synth installed:  bash docs/samples/regenerate.sh
+# Each file holds the command line ("$ ...") followed by what it printed; the result
+# files the commands read (headline.json, ...) are written to a temporary directory.
+set -uo pipefail
+export OPENBLAS_NUM_THREADS=1
+samples="$(cd "$(dirname "$0")" && pwd)"
+work="$(mktemp -d)"
+trap 'rm -rf "$work"' EXIT
+cd "$work"
+
+run() {  # run NAME COMMAND...: the command line and its output into NAME.txt
+    local name=$1; shift
+    { echo "\$ $*"; "$@" 2>&1; } > "$samples/$name.txt"
+}
+show() {  # show NAME FILE LINES: a written file's first LINES lines, appended to NAME.txt
+    { echo; echo "\$ head -n $3 $2"; head -n "$3" "$2"; } >> "$samples/$1.txt"
+}
+
+run optimize synth optimize --psi 0.3 --delay 1ms
+synth optimize --psi 0.3 --delay 1ms --out headline.json > /dev/null
+run verify synth verify --delay 0.1ms
+run verify_result synth verify headline.json
+run verify_robust synth verify headline.json --uncertain Jj=±5%
+run verify_digital synth verify headline.json --sample-rate 2kHz
+run verify_env synth verify --delay 0.1ms --environment stiffness=5000Nm/rad,damping=2,mass=0.5
+run optimize_robust synth optimize --psi 0.3 --delay 1ms --uncertain Jj=±5% --out robust.json
+run optimize_digital synth optimize --psi 0.3 --sample-rate 2kHz --out digital.json
+run sweep synth sweep psi --from 0.1 --to 0.5 --steps 5 --delay 1ms
+run export synth export headline.json --format c-header --out sea_gains.h
+show export sea_gains.h 40
+run export_yaml synth export headline.json --format yaml --out gains.yaml
+show export_yaml gains.yaml 30
+run export_digital synth export digital.json --format c-header --out sea_digital.h
+show export_digital sea_digital.h 60
+run schedule synth schedule --stiffness 1200:2800 --steps 5 --delay 1ms
+run plot synth plot bode --delay 0.1ms --out bode.png
+run contact synth contact --delay 0.1ms
+run contact_headline synth contact headline.json
+run simulate synth simulate headline.json --scenario weight
