@@ -5,12 +5,17 @@ temporary directory and added to the site as ``gallery/<name>.png``, so the pict
 the documentation are always those the installed synth draws. ``docs/gallery.md``
 shows them with the command that made each. A command that fails stops the build
 (``mkdocs build --strict``) with its stderr.
+
+A figure is cached under ``.cache/docs-gallery/`` by a hash of its command line and of
+synth's source and bundled problems, so ``mkdocs serve`` redraws only after synth changes.
 """
 
 from __future__ import annotations
 
+import hashlib
 import logging
 import os
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -31,7 +36,19 @@ FIGURES: dict[str, list[str]] = {
                         "--plot", "{out}"],
 }
 
+ROOT = Path(__file__).resolve().parents[2]
+CACHE = ROOT / ".cache" / "docs-gallery"
+
 _workdir: tempfile.TemporaryDirectory | None = None
+
+
+def _source_hash() -> str:
+    """SHA-256 of synth's sources and bundled problems (what a figure depends on)."""
+    digest = hashlib.sha256()
+    for path in sorted([*(ROOT / "synth").rglob("*.py"), *(ROOT / "problems").glob("*.toml")]):
+        digest.update(path.relative_to(ROOT).as_posix().encode())
+        digest.update(path.read_bytes())
+    return digest.hexdigest()
 
 
 def command_line(name: str, out: str) -> list[str]:
@@ -39,15 +56,20 @@ def command_line(name: str, out: str) -> list[str]:
     return ["synth", *(out if arg == "{out}" else arg for arg in FIGURES[name])]
 
 
-def _run(name: str, out: Path) -> None:
-    argv = [a for a in command_line(name, str(out))[1:]]
+def _start(name: str, out: Path) -> subprocess.Popen:
+    """Start drawing figure ``name`` into ``out`` (the figures are drawn in parallel)."""
+    argv = command_line(name, str(out))[1:]
     code = "import sys; from synth.cli import main; sys.exit(main(sys.argv[1:]))"
     env = dict(os.environ, OPENBLAS_NUM_THREADS="1", MPLBACKEND="Agg")
-    done = subprocess.run([sys.executable, "-c", code, *argv], capture_output=True,
-                          text=True, env=env, timeout=120, check=False)
-    if done.returncode not in (0, 1) or not out.exists():  # 1: a check fails, still drawn
-        raise RuntimeError(f"gallery figure {name!r} failed (exit {done.returncode}):\n"
-                           f"{done.stderr.strip()}")
+    return subprocess.Popen([sys.executable, "-c", code, *argv], stdout=subprocess.DEVNULL,
+                            stderr=subprocess.PIPE, text=True, env=env)
+
+
+def _finish(name: str, out: Path, process: subprocess.Popen) -> None:
+    _, stderr = process.communicate(timeout=300)
+    if process.returncode not in (0, 1) or not out.exists():  # 1: a check fails, still drawn
+        raise RuntimeError(f"gallery figure {name!r} failed (exit {process.returncode}):\n"
+                           f"{stderr.strip()}")
 
 
 def on_files(files, config):
@@ -55,14 +77,27 @@ def on_files(files, config):
     global _workdir
     _workdir = tempfile.TemporaryDirectory(prefix="synth-gallery-")
     root = Path(_workdir.name)
+    source = _source_hash()
+    running = {}
     for name in FIGURES:
         out = root / "gallery" / f"{name}.png"
         out.parent.mkdir(parents=True, exist_ok=True)
-        _run(name, out)
+        key = hashlib.sha256((source + repr(FIGURES[name])).encode()).hexdigest()[:16]
+        cached = CACHE / f"{name}-{key}.png"
+        if cached.exists():
+            shutil.copyfile(cached, out)
+        else:
+            running[name] = (out, cached, _start(name, out))
         files.append(File(f"gallery/{name}.png", src_dir=str(root),
                           dest_dir=config["site_dir"],
                           use_directory_urls=config["use_directory_urls"]))
-    log.info("gallery: %d figures drawn", len(FIGURES))
+    for name, (out, cached, process) in running.items():
+        _finish(name, out, process)
+        CACHE.mkdir(parents=True, exist_ok=True)
+        shutil.copyfile(out, cached)
+    drawn = len(running)
+    log.info("gallery: %d figures, %d drawn, %d from the cache", len(FIGURES), drawn,
+             len(FIGURES) - drawn)
     return files
 
 

@@ -14,8 +14,8 @@ run() {  # run NAME COMMAND...: the command line and its output into NAME.txt
     local name=$1; shift
     { echo "\$ $*"; "$@" 2>&1; } > "$samples/$name.txt"
 }
-show() {  # show NAME FILE LINES: a written file's first LINES lines, appended to NAME.txt
-    { echo; echo "\$ head -n $3 $2"; head -n "$3" "$2"; } >> "$samples/$1.txt"
+show() {  # show NAME FILE FIRST LAST: lines FIRST..LAST of a written file, appended to NAME.txt
+    { echo; echo "\$ sed -n $3,$4p $2"; sed -n "$3,$4p" "$2"; } >> "$samples/$1.txt"
 }
 
 run optimize synth optimize --psi 0.3 --delay 1ms
@@ -29,11 +29,11 @@ run optimize_robust synth optimize --psi 0.3 --delay 1ms --uncertain Jj=±5% --o
 run optimize_digital synth optimize --psi 0.3 --sample-rate 2kHz --out digital.json
 run sweep synth sweep psi --from 0.1 --to 0.5 --steps 5 --delay 1ms
 run export synth export headline.json --format c-header --out sea_gains.h
-show export sea_gains.h 40
+show export sea_gains.h 1 40
 run export_yaml synth export headline.json --format yaml --out gains.yaml
-show export_yaml gains.yaml 30
+show export_yaml gains.yaml 1 30
 run export_digital synth export digital.json --format c-header --out sea_digital.h
-show export_digital sea_digital.h 60
+show export_digital sea_digital.h 40 110
 run schedule synth schedule --stiffness 1200:2800 --steps 5 --delay 1ms
 run plot synth plot bode --delay 0.1ms --out bode.png
 run contact synth contact --delay 0.1ms

@@ -1,0 +1,156 @@
+"""The documentation against the code: every ``docs/theory.md §n`` reference lands on a
+section of that document, the getting-started commands run and print what the pages
+show, and the site's sample outputs are what synth prints today."""
+
+import re
+import shlex
+from pathlib import Path
+
+import pytest
+
+from synth.cli import main
+
+ROOT = Path(__file__).parent.parent
+DOCS = ROOT / "docs"
+THEORY = DOCS / "theory.md"
+SAMPLES = DOCS / "samples"
+CITATION = re.compile(r"docs/theory\.md §(\d+)([a-z])?")
+
+
+def theory_sections() -> dict[int, str]:
+    """``{n: text of section n}`` from the ``## n. Title`` headings of docs/theory.md."""
+    text = THEORY.read_text()
+    heads = list(re.finditer(r"^## (\d+)\. .*$", text, flags=re.MULTILINE))
+    return {int(h.group(1)): text[h.start():(heads[i + 1].start() if i + 1 < len(heads)
+                                             else len(text))]
+            for i, h in enumerate(heads)}
+
+
+def citing_files():
+    for folder in ("synth", "tests", "benchmarks", "notebooks"):
+        for path in sorted((ROOT / folder).rglob("*")):
+            if path.suffix in {".py", ".ipynb", ".md"} and path.is_file():
+                yield path
+    yield ROOT / "README.md"
+
+
+def test_theory_has_sections_1_to_14_in_order():
+    assert list(theory_sections()) == list(range(1, 15))
+
+
+def test_every_theory_citation_lands_on_a_section():
+    sections = theory_sections()
+    cited = 0
+    for path in citing_files():
+        for match in CITATION.finditer(path.read_text()):
+            number, letter = int(match.group(1)), match.group(2)
+            assert number in sections, f"{path.name} cites missing docs/theory.md §{number}"
+            if letter:  # §5c: the section has an item "(c)"
+                assert f"**({letter})" in sections[number], f"{path.name}: §{number}{letter}"
+            cited += 1
+    assert cited >= 60  # the code cites the document throughout
+
+
+@pytest.mark.parametrize("number, needle", [
+    (2, "characteristic_quasipolynomials"), (3, "Printing error"), (5, "(c) The high-frequency"),
+    (6, "real roots of both polynomials"), (8, "Proven tail"), (10, "0.0887"),
+    (11, "Robust synthesis"), (11, "D-decomposition"), (11, "Zero exclusion")])
+def test_the_cited_sections_say_what_the_code_needs(number, needle):
+    assert needle in theory_sections()[number]
+
+
+def test_theory_check_values_match_the_tests():
+    """The Table I facts of §10 are the values tests/test_theory.py asserts."""
+    section = theory_sections()[10]
+    tested = (ROOT / "tests" / "test_theory.py").read_text()
+    for value in ["2.3983", "2830.04", "3142.71", "50.246", "252.159", "47.505", "220.389",
+                  "400.79", "62.04", "159.41", "0.0887", "0.559", "0.34598"]:
+        assert value in section
+        assert value in tested or value.rstrip("0") in tested, value
+
+
+def _sample(name: str) -> tuple[list[str], str]:
+    """A sample file's command line (argv after ``synth``) and the output it shows."""
+    first, _, output = (SAMPLES / f"{name}.txt").read_text().partition("\n")
+    argv = shlex.split(first.removeprefix("$ "))
+    assert argv[0] == "synth"
+    output = output.split("\n$ ", 1)[0]  # a written file's lines may follow
+    return argv[1:], output
+
+
+def _normalise(text: str) -> str:
+    """Wall-clock times vary from run to run; nothing else may."""
+    return re.sub(r"\b\d+(\.\d+)? s\b", "<time> s", text).rstrip()
+
+
+def _run(argv, capsys) -> tuple[int, str]:
+    """``synth argv`` in process; verify's 8 s deadline lifted, so that a loaded machine does
+    not turn a slow part inconclusive (the output is otherwise the same)."""
+    if argv[0] == "verify":
+        argv = [*argv, "--time-limit", "none"]
+    code = main(argv)
+    return code, capsys.readouterr().out
+
+
+def test_the_quick_start_is_the_readme_s():
+    page = (DOCS / "getting-started.md").read_text()
+    readme = (ROOT / "README.md").read_text()
+    install = "python3 -m venv .venv && . .venv/bin/activate && pip install ."
+    assert install in page and install in readme
+    assert "synth optimize --psi 0.3 --delay 1ms" in page
+    assert "synth optimize --psi 0.3 --delay 1ms" in readme
+
+
+@pytest.mark.parametrize("name", ["verify", "verify_env", "contact"])
+def test_fast_sample_outputs_are_current(name, capsys, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    argv, shown = _sample(name)
+    code, out = _run(argv, capsys)
+    assert code == 0
+    assert _normalise(out) == _normalise(shown)
+
+
+@pytest.mark.slow
+def test_getting_started_runs_and_prints_what_the_page_shows(capsys, tmp_path, monkeypatch):
+    """The tutorial's command, run as written: verified (exit 0), and every line the page
+    shows (gains, stiffness, the check and loop tables) is what synth prints."""
+    monkeypatch.chdir(tmp_path)
+    page = (DOCS / "getting-started.md").read_text()
+    commands = [line for block in re.findall(r"```sh\n(.*?)```", page, flags=re.DOTALL)
+                for line in block.splitlines() if line.startswith("synth ")]
+    assert commands == ["synth optimize --psi 0.3 --delay 1ms"]
+    code, out = _run(shlex.split(commands[0])[1:], capsys)
+    assert code == 0
+    assert '--8<-- "docs/samples/optimize.txt"' in page  # the output the page shows
+    argv, shown = _sample("optimize")
+    assert argv == shlex.split(commands[0])[1:]
+    assert _normalise(out) == _normalise(shown)
+    assert "2.5856 x Ks" in out and "**2.5856 times the" in page
+
+
+@pytest.fixture(scope="module")
+def headline(tmp_path_factory):
+    """The headline optimum's result file, as the sample pages made it."""
+    folder = tmp_path_factory.mktemp("headline")
+    assert main(["optimize", "--psi", "0.3", "--delay", "1ms", "--out",
+                 str(folder / "headline.json")]) == 0
+    return folder
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["verify_result", "contact_headline", "simulate"])
+def test_sample_outputs_of_the_headline_result_are_current(name, headline, capsys,
+                                                           monkeypatch):
+    monkeypatch.chdir(headline)
+    capsys.readouterr()
+    argv, shown = _sample(name)
+    code, out = _run(argv, capsys)
+    assert code == 0
+    assert _normalise(out) == _normalise(shown)
+
+
+def test_every_sample_is_made_by_the_regeneration_script():
+    script = (SAMPLES / "regenerate.sh").read_text()
+    for path in sorted(SAMPLES.glob("*.txt")):
+        argv, _ = _sample(path.stem)
+        assert f"run {path.stem} synth {' '.join(argv)}" in script, path.name
