@@ -154,3 +154,14 @@ def test_every_sample_is_made_by_the_regeneration_script():
     for path in sorted(SAMPLES.glob("*.txt")):
         argv, _ = _sample(path.stem)
         assert f"run {path.stem} synth {' '.join(argv)}" in script, path.name
+
+
+def test_no_reference_to_a_document_outside_the_repository():
+    """The theory, style and paper notes the code once cited are not in the repository;
+    every reference goes to docs/ instead."""
+    outside = [name + ".md" for name in ("THEORY", "STYLE", "paper")]
+    for path in [*citing_files(), *sorted((ROOT / "problems").glob("*.toml")),
+                 *sorted(DOCS.rglob("*.md")), ROOT / "RELIABILITY.md"]:
+        text = path.read_text()
+        for name in outside:
+            assert name not in text.replace("docs/theory.md", ""), f"{path.name}: {name}"

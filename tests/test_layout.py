@@ -1,5 +1,5 @@
-"""The pipeline's boundaries (STYLE.md): data flows core -> analysis -> synthesis -> outputs;
-the analysis side (and the core) never imports the synthesis side, so the verifier cannot
+"""The pipeline's boundaries (docs/architecture.md): data flows core -> analysis -> synthesis
+-> outputs; the analysis side (and the core) never imports the synthesis side, so the verifier cannot
 depend on the optimiser."""
 
 import ast
