@@ -1,6 +1,6 @@
 """The pipeline's boundaries (docs/architecture.md): data flows core -> analysis -> synthesis
--> outputs; the analysis side (and the core) never imports the synthesis side, so the verifier cannot
-depend on the optimiser."""
+-> outputs; the analysis side (and the core) never imports the synthesis side, so the
+verifier cannot depend on the optimiser."""
 
 import ast
 from pathlib import Path
