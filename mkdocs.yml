@@ -16,6 +16,7 @@ theme:
 nav:
   - Home: index.md
   - Getting started: getting-started.md
+  - 'Tutorial: datasheet to firmware': tutorial.md
   - Concepts: concepts.md
   - Commands:
       - verify: commands/verify.md

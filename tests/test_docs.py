@@ -165,3 +165,29 @@ def test_no_reference_to_a_document_outside_the_repository():
         text = path.read_text()
         for name in outside:
             assert name not in text.replace("docs/theory.md", ""), f"{path.name}: {name}"
+
+
+TUTORIAL_SAMPLES = ["tutorial_optimize", "tutorial_verify_box", "tutorial_robust",
+                    "tutorial_digital", "tutorial_export", "tutorial_simulate"]
+
+
+@pytest.mark.slow
+def test_the_tutorial_runs_as_written(capsys, tmp_path, monkeypatch):
+    """Every command of docs/tutorial.md, in order, in a fresh folder with the page's
+    problem file: the exit codes the page describes, and the outputs it shows."""
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "my_actuator.toml").write_text((SAMPLES / "my_actuator.toml").read_text())
+    page = (DOCS / "tutorial.md").read_text()
+    assert '--8<-- "docs/samples/my_actuator.toml"' in page
+    commands = [line for block in re.findall(r"```sh\n(.*?)```", page, flags=re.DOTALL)
+                for line in block.splitlines() if line.startswith("synth ")]
+    assert len(commands) == len(TUTORIAL_SAMPLES)
+    expected_exit = {"tutorial_verify_box": 1}  # the box fails before robust synthesis
+    for command, name in zip(commands, TUTORIAL_SAMPLES, strict=True):
+        assert f'docs/samples/{name}.txt' in page
+        argv, shown = _sample(name)
+        assert argv == shlex.split(command)[1:], name
+        code, out = _run(argv, capsys)
+        assert code == expected_exit.get(name, 0), name
+        assert _normalise(out) == _normalise(shown), name
+    assert (tmp_path / "knee_gains.h").exists() and (tmp_path / "weight.png").exists()

@@ -39,3 +39,13 @@ run plot synth plot bode --delay 0.1ms --out bode.png
 run contact synth contact --delay 0.1ms
 run contact_headline synth contact headline.json
 run simulate synth simulate headline.json --scenario weight
+
+# The tutorial: an actuator from datasheet to firmware (docs/tutorial.md)
+cp "$samples/my_actuator.toml" .
+run tutorial_optimize synth optimize my_actuator.toml --out continuous.json
+run tutorial_verify_box synth verify continuous.json --uncertain Jj=0.15:0.3
+run tutorial_robust synth optimize my_actuator.toml --uncertain Jj=0.15:0.3 --out robust.json
+run tutorial_digital synth optimize my_actuator.toml --sample-rate 4kHz --out firmware.json
+run tutorial_export synth export firmware.json --format c-header --out knee_gains.h
+show tutorial_export knee_gains.h 40 62
+run tutorial_simulate synth simulate firmware.json --scenario weight --step 50us --plot weight.png
