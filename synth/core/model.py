@@ -19,10 +19,24 @@ from .limits import CUTOFF_RANGE, DELAY_RANGE, PLANT_RANGE, check_gain, check_ma
 
 @dataclass(frozen=True)
 class Plant:
-    """SEA parameters reflected to the output side (paper Table I).
+    """SEA parameters reflected to the output side (paper eq. 1, Table I).
 
-    Jm : motor inertia [kg m^2]; Bm : motor damping [Nm s/rad];
-    Ks : spring stiffness [Nm/rad]; Jj : modelled joint inertia [kg m^2].
+    Parameters
+    ----------
+    Jm : float
+        Motor inertia [kg m^2], positive.
+    Bm : float
+        Motor viscous damping [Nm s/rad], non-negative.
+    Ks : float
+        Series spring stiffness [Nm/rad], positive.
+    Jj : float
+        Modelled joint (load) inertia [kg m^2], positive.
+
+    Raises
+    ------
+    InputError
+        A value that is not finite, has the wrong sign or lies outside the supported
+        range (:mod:`synth.core.limits`).
     """
 
     Jm: float
@@ -47,7 +61,16 @@ class Plant:
 class Gains:
     """FSF gains of eq. (2): ``tau_m = -(K1 + B1 s) th_m + (K2 + B2 s) th_s``.
 
-    K1, K2 in Nm/rad; B1, B2 in Nm s/rad.
+    Parameters
+    ----------
+    K1 : float
+        Motor-angle stiffness gain [Nm/rad].
+    B1 : float
+        Motor-velocity damping gain [Nm s/rad].
+    K2 : float
+        Spring-deflection gain [Nm/rad] (negative in a design stiffer than the spring).
+    B2 : float
+        Spring-deflection-rate gain [Nm s/rad].
     """
 
     K1: float
@@ -65,10 +88,16 @@ class Gains:
 
 @dataclass(frozen=True)
 class DesignModel:
-    """Design-model additions of eqs. (4)-(6): motor-torque delay and derivative filter.
+    """Design-model additions of eqs. (4)-(6): motor-torque delay and derivative filter
+    (docs/theory.md §2).
 
-    delay_s : input delay T [s] (0: none).
-    filter_cutoff_rad_s : cutoff wf of ``F(s) = wf / (s + wf)`` [rad/s] (None: F = 1).
+    Parameters
+    ----------
+    delay_s : float, default 0
+        Transport delay ``T`` of the motor torque [s] (0: none).
+    filter_cutoff_rad_s : float or None, default None
+        Cutoff ``wf`` of the derivative filter ``F(s) = wf / (s + wf)`` on both velocity
+        terms [rad/s] (None: no filter, ``F = 1``).
     """
 
     delay_s: float = 0.0

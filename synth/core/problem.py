@@ -48,14 +48,25 @@ TOP_LEVEL = {"name", "description", "uncertainty", *SCHEMA}
 
 @dataclass(frozen=True)
 class Requirements:
-    """What a design must meet.
+    """What a design must meet (docs/theory.md §3, §5, §6).
 
-    psi_rad : phase allowance ψ of Prop. 4, in ``[0, pi/2]`` [rad].
-    phase_margin_deg : phase margin enforced as the disk ``|1 + L| >= 2 sin(PM/2)`` [deg].
-    certificate : which ψ certificate is required: ``design`` (design-model joint port),
-        ``theorem3`` (corrected Theorem 3, nominal) or ``passive`` (Theorem 1).
-    joint_margin : required ``min |1 + L3|`` of the joint loop ``L3 = Jj s^2 A_d``, in
-        ``[0, 0.9]`` (0: not required); it keeps the joint mode damped.
+    Parameters
+    ----------
+    psi_rad : float, default 0.3
+        Phase allowance ψ of Prop. 4, in ``[0, pi/2]`` [rad]; ``eta(0.3) = 0.346``.
+    phase_margin_deg : float, default 30
+        Phase margin of L1 and L2 [deg], enforced as the disk ``|1 + L| >= 2 sin(PM/2)``.
+    certificate : {"design", "theorem3", "passive"}, default "design"
+        Which ψ certificate is required: the design-model joint port (exact delay),
+        the corrected Theorem 3 (nominal) or Theorem 1 (passivity).
+    joint_margin : float, default 0
+        Required ``min |1 + L3|`` of the joint loop ``L3 = Jj s^2 A_d``, in ``[0, 0.9]``
+        (0: not required); it keeps the joint mode damped (ζ ≈ 0.65 R).
+
+    Raises
+    ------
+    InputError
+        A value outside its range, or an unknown certificate.
     """
 
     psi_rad: float = 0.3
