@@ -11,8 +11,12 @@ trap 'rm -rf "$work"' EXIT
 cd "$work"
 
 run() {  # run NAME COMMAND...: the command line and its output into NAME.txt
+    # verify runs without its 8 s deadline, so that a loaded machine does not turn a slow
+    # part inconclusive; its output is otherwise the same (tests/test_docs.py does the same)
     local name=$1; shift
-    { echo "\$ $*"; "$@" 2>&1; } > "$samples/$name.txt"
+    local extra=()
+    [ "$2" = verify ] && extra=(--time-limit none)
+    { echo "\$ $*"; "$@" "${extra[@]}" 2>&1; } > "$samples/$name.txt"
 }
 show() {  # show NAME FILE FIRST LAST: lines FIRST..LAST of a written file, appended to NAME.txt
     { echo; echo "\$ sed -n $3,$4p $2"; sed -n "$3,$4p" "$2"; } >> "$samples/$1.txt"
@@ -41,7 +45,7 @@ run contact_headline synth contact headline.json
 run simulate synth simulate headline.json --scenario weight
 
 # The tutorial: an actuator from datasheet to firmware (docs/tutorial.md)
-cp "$samples/my_actuator.toml" .
+mkdir tutorial && cd tutorial && cp "$samples/my_actuator.toml" .
 run tutorial_optimize synth optimize my_actuator.toml --out continuous.json
 run tutorial_verify_box synth verify continuous.json --uncertain Jj=0.15:0.3
 run tutorial_robust synth optimize my_actuator.toml --uncertain Jj=0.15:0.3 --out robust.json
