@@ -8,7 +8,8 @@ constraint is linearised (first order) inside a trust region. Sequential convex
 programming from (a) the IPOPT optimum and (b) each pole-placement start; every end
 point goes to the verifier.
 
-Run: python benchmarks/bench_convex_path.py
+Run: pip install -e ".[bench]" && python benchmarks/bench_convex_path.py (cvxpy and clarabel
+are a benchmark extra: synth itself never imports them, tests/test_layout.py checks it)
 """
 
 import math

@@ -9,7 +9,7 @@ import statistics
 import time
 
 from synth.analysis.all_checks_interval import all_checks_intervals
-from synth.analysis.parameter_margins import of_verdict
+from synth.analysis.verdict_margins import of_verdict
 from synth.analysis.verify import verify
 from synth.core.model import DesignModel, Gains
 from synth.core.problem import Requirements, load_problem

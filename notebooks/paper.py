@@ -119,7 +119,7 @@ for point in points:
 # in closed form per grid frequency, then refined) and the check that ends each side.
 
 # %%
-from synth.analysis.parameter_margins import of_verdict
+from synth.analysis.verdict_margins import of_verdict
 from synth.outputs.report import format_parameter_margins
 from synth.synthesis.optimize import optimize
 

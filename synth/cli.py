@@ -8,12 +8,23 @@ it), 130 interrupted.
 from __future__ import annotations
 
 import argparse
-import difflib
 import json
 import math
 import os
 import sys
 
+from .cli_args import (
+    _check_out,
+    _digital_timing,
+    _parse_gains,
+    _parse_joint_margin,
+    _print_json,
+    environment_from,
+    refuse_uncertain,
+    resolve,
+    resolve_box,
+    resolve_sampled,
+)
 from .core.errors import InputError, SynthError
 
 VERIFY_TIME_LIMIT_S = 8.0  # default --time-limit of synth verify: answers within 10 s
@@ -26,121 +37,6 @@ class _Parser(argparse.ArgumentParser):
 
     def error(self, message: str):
         raise InputError(f"{self.prog}: {message} (see '{self.prog} --help')")
-
-
-def _parse_gains(text: str, base):
-    from .core.model import Gains
-
-    values = dict(base.as_dict()) if base is not None else {}
-    for item in text.split(","):
-        name, sep, value = item.partition("=")
-        name = name.strip()
-        if not sep:
-            raise InputError(f"--gains item {item!r}: expected NAME=VALUE, e.g. K1=69480")
-        if name not in ("K1", "B1", "K2", "B2"):
-            hint = difflib.get_close_matches(name.upper(), ["K1", "B1", "K2", "B2"], n=1)
-            raise InputError(f"--gains: unknown gain {name!r}"
-                             + (f"; did you mean {hint[0]!r}?" if hint else
-                                "; use K1, B1, K2, B2"))
-        try:
-            values[name] = float(value)
-        except ValueError:
-            raise InputError(f"--gains {name}={value!r}: not a number (SI: Nm/rad, Nm s/rad)"
-                             ) from None
-    missing = [k for k in ("K1", "B1", "K2", "B2") if k not in values]
-    if missing:
-        raise InputError(f"--gains: missing {', '.join(missing)} (the problem file has no gains)")
-    return Gains(**values)
-
-
-def resolve(args):
-    """Problem file plus command-line overrides: (problem, design, requirements)."""
-    from .core.model import DesignModel
-    from .core.problem import Requirements, load_problem
-    from .core.units import parse_angle, parse_frequency, parse_time
-
-    problem = load_problem(args.problem)
-    design = problem.design
-    if args.delay is not None:
-        design = DesignModel(parse_time(args.delay, "--delay"), design.filter_cutoff_rad_s)
-    if args.filter is not None:
-        cutoff = (None if args.filter.strip().lower() in ("none", "off")
-                  else parse_frequency(args.filter, "--filter"))
-        design = DesignModel(design.delay_s, cutoff)
-    req = problem.requirements
-    psi = req.psi_rad if args.psi is None else parse_angle(args.psi, "--psi")
-    if getattr(args, "efficiency", None) is not None:
-        if args.psi is not None:
-            raise InputError("give --psi or --efficiency, not both")
-        from .analysis.theory import psi_from_efficiency
-
-        try:
-            psi = psi_from_efficiency(float(args.efficiency))
-        except ValueError:
-            raise InputError(f"--efficiency {args.efficiency!r}: not a number in [-1, 1]"
-                             ) from None
-    margin = (req.phase_margin_deg if args.phase_margin is None
-              else math.degrees(parse_angle(args.phase_margin, "--phase-margin")))
-    certificate = args.certificate or req.certificate
-    joint = (req.joint_margin if args.joint_margin is None
-             else _parse_joint_margin(args.joint_margin, "--joint-margin"))
-    requirements = Requirements(psi, margin, certificate, joint)
-    return problem, design, requirements
-
-
-def resolve_box(args, problem, design):
-    """The uncertainty box: the problem file's ``[uncertainty]`` plus ``--uncertain`` items,
-    around the nominal values in force (after ``--delay`` and ``--filter``)."""
-    from .core.uncertainty import UncertaintyBox, box_from_arguments, box_from_table, nominal_values
-
-    base = None
-    if problem.uncertainty_table is not None:  # percentages around the values in force
-        base = box_from_table(problem.uncertainty_table, problem.source, problem.plant, design)
-    elif problem.uncertainty:  # a result file's stored box
-        base = UncertaintyBox(problem.uncertainty.ranges,
-                              nominal_values(problem.plant, design)).checked()
-    return box_from_arguments(getattr(args, "uncertain", []) or [], problem.plant, design, base)
-
-
-def _parse_joint_margin(text: str, flag: str) -> float:
-    from .core.problem import Requirements
-
-    try:
-        value = float(text)
-    except ValueError:
-        raise InputError(f"{flag} {text!r}: not a number (a disk radius around -1, e.g. "
-                         "0.1)") from None
-    return Requirements(joint_margin=value).joint_margin  # the range check
-
-
-def resolve_sampled(args, problem, design):
-    """The digital controller (``--sample-rate`` etc. over ``[design]``), or None."""
-    from .analysis.digital import sampled_design
-    from .core.units import parse_rate_hz
-
-    stored = problem.digital or {}
-    rate = stored.get("sample_rate_hz")
-    if args.sample_rate is not None:
-        rate = parse_rate_hz(args.sample_rate, "--sample-rate")
-    if rate is None:
-        if args.compute_delay is not None or args.velocity is not None:
-            raise InputError("--compute-delay and --velocity need --sample-rate (e.g. 1kHz)")
-        return None
-    return sampled_design(rate, *_digital_timing(args, problem), design)
-
-
-def _digital_timing(args, problem) -> tuple[float, str | None]:
-    """(computation delay [samples], velocity estimator or None for the default)."""
-    stored = problem.digital or {}
-    samples = stored.get("compute_delay_samples", 1.0)
-    if args.compute_delay is not None:
-        try:
-            samples = float(args.compute_delay)
-        except ValueError:
-            raise InputError(f"--compute-delay {args.compute_delay!r}: not a number of samples "
-                             "(e.g. 1 or 0.5)") from None
-    overridden = getattr(args, "filter", None) is not None  # a new filter: default estimator
-    return samples, args.velocity or (None if overridden else stored.get("velocity"))
 
 
 def _add_digital(parser: argparse.ArgumentParser) -> None:
@@ -196,12 +92,6 @@ def _time_limit_s(args) -> float | None:
     return seconds
 
 
-def _print_json(data: dict) -> None:
-    from .analysis.verify import json_safe
-
-    print(json.dumps(json_safe(data), indent=2, allow_nan=False))
-
-
 def cmd_verify(args) -> int:
     from .analysis.verify import verify
     from .outputs.report import format_verdict
@@ -215,11 +105,11 @@ def cmd_verify(args) -> int:
     sampled = resolve_sampled(args, problem, design)
     if args.cross_check and sampled is None:
         raise InputError("--cross-check needs --sample-rate (e.g. 2kHz)")
-    from .cli_contact import environment_from
 
     environment = environment_from(args, problem)
     verdict = verify(problem.plant, gains, design, requirements, environment=environment)
-    from .analysis.parameter_margins import MARGIN_NAMES, of_verdict
+    from .analysis.parameter_margins import MARGIN_NAMES
+    from .analysis.verdict_margins import of_verdict
     from .outputs.report import format_parameter_margins, format_robust
 
     margins = of_verdict(verdict, search=MARGIN_NAMES if args.search_margins else (),
@@ -303,16 +193,11 @@ def cmd_optimize(args) -> int:
     data = {"problem": problem.name, "problem_sha256": _sha256(problem.text),
             **result.to_dict()}
     if args.out and result.verdict is not None:
-        from .analysis.verify import json_safe
+        from .case import result_document
         from .outputs.files import json_text, write_atomic
 
         # wall times stay out of the file: the same inputs give the same bytes
-        stored = {k: v for k, v in data.items() if k != "verify_seconds"}
-        stored["solver"] = {k: v for k, v in data["solver"].items() if k != "seconds"}
-        if "robust" in data:
-            stored["robust"] = {k: v for k, v in data["robust"].items()
-                                if k != "robust_seconds"}
-        write_atomic(args.out, json_text(json_safe(stored)), args.force)
+        write_atomic(args.out, json_text(result_document(problem, result)), args.force)
     if args.json:
         _print_json(data)
     elif result.success:
@@ -358,22 +243,13 @@ def _sha256(text: str) -> str:
     return hashlib.sha256(text.encode("utf-8")).hexdigest()
 
 
-def _check_out(path: str | None, force: bool, suffixes: tuple[str, ...], what: str) -> None:
-    if path is None:
-        return
-    from .outputs.files import check_writable
-
-    if not path.endswith(suffixes):
-        raise InputError(f"{what} {path}: use a name ending in {' or '.join(suffixes)}")
-    check_writable(path, force)
-
-
 def cmd_sweep(args) -> int:
     import os
 
     from .core.budget import BudgetExceeded
     from .core.units import parse_angle, parse_frequency, parse_rate_hz, parse_time
-    from .synthesis.sweep import UNITS, chains_for, sweep, to_rows
+    from .outputs.sweep_table import sweep_rows as to_rows
+    from .synthesis.sweep import UNITS, chains_for, sweep
 
     problem, design, requirements = resolve(args)
     parameter = args.parameter.replace("-", "_")
@@ -388,7 +264,7 @@ def cmd_sweep(args) -> int:
              "joint_margin": _parse_joint_margin, "sample_rate": parse_rate_hz}[parameter]
     sampled = resolve_sampled(args, problem, design) if parameter != "sample_rate" else None
     if parameter == "sample_rate":
-        from .analysis.digital import sampled_design
+        from .core.sampling import sampled_design
 
         if args.sample_rate is not None:
             raise InputError("sweep sample-rate: give the rates with --from/--to, not "
@@ -496,7 +372,8 @@ def _write_sweep_table(path: str, problem, parameter: str, values: list[float],
     """The sweep's ``--out`` file (.json or .csv) with the given points, atomically."""
     from .analysis.verify import json_safe
     from .outputs.files import json_text, write_atomic
-    from .synthesis.sweep import UNITS, SweepPoint, to_rows
+    from .outputs.sweep_table import sweep_rows as to_rows
+    from .synthesis.sweep import UNITS, SweepPoint
 
     points = [SweepPoint(v, r) for v, r in zip(values, results, strict=True)]
     if path.endswith(".json"):
@@ -555,7 +432,8 @@ def _sweep_uncertainty(args, problem, design, requirements) -> int:
 
     from .analysis.verify import json_safe
     from .outputs.files import json_text, write_atomic
-    from .synthesis.robust_sweep import sweep_uncertainty, to_rows
+    from .outputs.sweep_table import uncertainty_sweep_rows as to_rows
+    from .synthesis.robust_sweep import sweep_uncertainty
 
     widths = np.linspace(low, high, args.steps)
     points = sweep_uncertainty(problem.plant, design, requirements, box, name, widths,
@@ -602,7 +480,7 @@ def _sweep_uncertainty(args, problem, design, requirements) -> int:
 
 
 def cmd_export(args) -> int:
-    from .outputs.export import render, table_from_result
+    from .case import export_text
     from .outputs.files import write_atomic
 
     _check_out(args.out, args.force, ("",), "--out")
@@ -615,10 +493,9 @@ def cmd_export(args) -> int:
         raise InputError(f"{args.result}: not a JSON result file ({err})") from None
     if not isinstance(data, dict):
         raise InputError(f"{args.result}: not a synth result file")
-    metadata, rows = table_from_result(data, args.result)
-    from .outputs.firmware import verified_controllers
+    from .outputs.export import table_from_result
 
-    results = [r for r in (data["points"] if "points" in data else [data]) if r.get("gains")]
+    table_from_result(data, args.result)  # a bad file is refused before the flags are read
     sampled_for = None
     if args.sample_rate is not None:
         from .core.model import DesignModel
@@ -632,10 +509,7 @@ def cmd_export(args) -> int:
             return resolve_sampled(args, problem, design)
     elif args.compute_delay is not None or args.velocity is not None or args.delay is not None:
         raise InputError("--compute-delay, --velocity and --delay need --sample-rate")
-    for row, controller in zip(rows, verified_controllers(results, args.result, sampled_for),
-                               strict=True):
-        row["digital_controller"] = controller
-    write_atomic(args.out, render(args.format, metadata, rows), args.force)
+    write_atomic(args.out, export_text(data, args.format, args.result, sampled_for), args.force)
     return 0
 
 
@@ -725,15 +599,6 @@ def plot_family(box) -> list[dict[str, float]]:
     """The box's points ``synth plot --uncertain`` draws: every vertex (at most 64, six
     parameters) and :data:`PLOT_SAMPLES` space-filling points (none for an empty box)."""
     return [*box.vertices(), *box.sample(PLOT_SAMPLES)] if box else []
-
-
-def refuse_uncertain(args, command: str, instead: str) -> None:
-    """One line (exit 2) instead of silently ignoring ``--uncertain`` in a command that
-    works on the nominal plant (a problem file's ``[uncertainty]`` is for the commands that
-    use it: verify, optimize, sweep uncertainty, plot)."""
-    if getattr(args, "uncertain", None):
-        raise InputError(f"synth {command} works on the nominal plant, not on a box: drop "
-                         f"--uncertain; {instead}")
 
 
 def build_parser() -> argparse.ArgumentParser:

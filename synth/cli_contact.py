@@ -5,6 +5,15 @@ from __future__ import annotations
 import math
 import sys
 
+from .cli_args import (
+    _check_out,
+    _parse_gains,
+    _print_json,
+    environment_from,
+    refuse_uncertain,
+    resolve,
+    resolve_sampled,
+)
 from .core.errors import InputError
 from .core.units import parse_with_unit
 
@@ -29,20 +38,10 @@ def _range(text: str, kind: str, what: str) -> tuple[float, float]:
 
 
 def _gains(args, problem):
-    from .cli import _parse_gains
-
     if args.gains is None and problem.gains is None:
         raise InputError(f"{problem.source}: has no [gains]; give --gains K1=...,B1=...,K2=...,"
                          "B2=...")
     return problem.gains if args.gains is None else _parse_gains(args.gains, problem.gains)
-
-
-def environment_from(args, problem):
-    """``--environment`` if given, else the problem file's ``[environment]`` (or None)."""
-    from .analysis.contact import parse_environment
-
-    text = getattr(args, "environment", None)
-    return parse_environment(text) if text is not None else problem.environment
 
 
 # -------------------------------------------------------------------- synth contact
@@ -52,7 +51,6 @@ def cmd_contact(args) -> int:
     import numpy as np
 
     from .analysis.contact import PROPOSITION4_NOTE, contact_map, format_contact_map
-    from .cli import _check_out, _print_json, refuse_uncertain, resolve
 
     problem, design, _ = resolve(args)
     refuse_uncertain(args, "contact", "for the box's stability use 'synth verify "
@@ -140,7 +138,6 @@ def _csv(rows: list[dict]) -> str:
 
 
 def cmd_simulate(args) -> int:
-    from .cli import _check_out, _print_json, refuse_uncertain, resolve
     from .core.model import stiffness
     from .core.units import parse_angle, parse_time
     from .outputs.simulate import Hardware, Scenario, Wall, format_summary, simulate, summarise
@@ -204,10 +201,8 @@ def cmd_simulate(args) -> int:
 def _firmware(args, problem, design):
     """The digital controller ``synth verify --sample-rate`` checks: ``--sample-rate``,
     ``--compute-delay`` and ``--estimator`` over a problem or result file's stored digital
-    settings (:func:`synth.cli.resolve_sampled`), or None (continuous)."""
+    settings (:func:`synth.cli_args.resolve_sampled`), or None (continuous)."""
     from types import SimpleNamespace
-
-    from .cli import resolve_sampled
 
     return resolve_sampled(SimpleNamespace(
         sample_rate=args.sample_rate, compute_delay=args.compute_delay,

@@ -4,6 +4,7 @@ one-line errors (exit 2) for bad digital settings."""
 import json
 
 import pytest
+from conftest import HEADLINE_TEXT as HEADLINE
 from numpy.testing import assert_allclose
 
 from synth.analysis.digital import sampled_design, verify_digital
@@ -11,8 +12,6 @@ from synth.cli import main
 from synth.core.model import DesignModel, Gains, Plant
 from synth.core.problem import bundled_problem_path
 
-HEADLINE = ("K1=57901.93161500674,B1=236.64813205372292,K2=-36653.03538768733,"
-            "B2=-172.64301900392195")
 PLANT = Plant(0.44, 17.9, 1180.0, 0.29)
 GAINS = Gains(57901.93161500674, 236.64813205372292, -36653.03538768733, -172.64301900392195)
 

@@ -7,6 +7,7 @@ import warnings
 
 import numpy as np
 import pytest
+from conftest import HEADLINE
 from numpy.testing import assert_allclose
 
 from synth.analysis.digital import (
@@ -24,8 +25,6 @@ from synth.core.errors import InputError
 from synth.core.model import DesignModel, Gains, Plant
 
 # the headline optimum: synth optimize --psi 0.3 --delay 1ms (issue 9)
-HEADLINE = Gains(57901.93161500674, 236.64813205372292, -36653.03538768733,
-                 -172.64301900392195)
 ISSUE_DIGITS = 5e-4  # the issue quotes three decimals
 MARGIN_RTOL = 1e-7
 

@@ -9,6 +9,7 @@ import warnings
 
 import numpy as np
 import pytest
+from conftest import HEADLINE
 from numpy.testing import assert_allclose
 
 from synth.analysis.digital import (
@@ -25,8 +26,6 @@ from synth.core import exact
 from synth.core.model import DesignModel, Gains, Plant
 from synth.core.problem import Requirements
 
-HEADLINE = Gains(57901.93161500674, 236.64813205372292, -36653.03538768733,
-                 -172.64301900392195)
 TABLE1 = Gains(69480.0, 1387.0, -41690.0, -1183.0)
 
 

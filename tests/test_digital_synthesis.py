@@ -5,6 +5,7 @@ checked digitally and compared."""
 import json
 
 import pytest
+from conftest import HEADLINE
 
 from synth.analysis.digital import sampled_design, verify_digital
 from synth.cli import main
@@ -127,8 +128,7 @@ def test_nlp_schur_rows_agree_with_the_exact_test():
     rows = [ca.Function("rows", [x], [schur_constraints(c0, C, x)])
             for c0, C in loops.schur_forms]
     rng = np.random.default_rng(5)
-    headline = np.array([57901.93161500674, 236.64813205372292, -36653.03538768733,
-                         -172.64301900392195])
+    headline = np.array(list(HEADLINE.as_dict().values()))
     seen = set()
     for scale in rng.uniform(0.3, 1.6, size=(25, 4)):
         gains = Gains(*(headline * scale))

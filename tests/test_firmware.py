@@ -10,14 +10,13 @@ import subprocess
 import numpy as np
 import pytest
 import yaml
+from conftest import HEADLINE_TEXT as HEADLINE
 from numpy.testing import assert_allclose
 
 from synth.analysis.digital import controller_step, sampled_design, velocity_estimator
 from synth.cli import main
 from synth.core.model import DesignModel, Gains
 
-HEADLINE = ("K1=57901.93161500674,B1=236.64813205372292,K2=-36653.03538768733,"
-            "B2=-172.64301900392195")
 GAINS = Gains(57901.93161500674, 236.64813205372292, -36653.03538768733, -172.64301900392195)
 MATCH = 1e-12
 

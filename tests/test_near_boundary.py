@@ -16,6 +16,7 @@ import itertools
 import math
 
 import numpy as np
+import pytest
 from scipy.optimize import minimize_scalar
 
 from synth.analysis.verify import FAIL, INCONCLUSIVE, PASS, verify
@@ -304,9 +305,21 @@ def test_design_psi_limit():
     assert done >= 3
 
 
+MAX_INCONCLUSIVE = 0.1  # of the verdicts 0.1 % off a boundary, per kind (0 of 118 today)
+
+
 def test_report_inconclusive_rate():
-    """Printed with ``pytest -s``; every case above was decided correctly or inconclusive."""
+    """Over the cases above (this session's): printed with ``pytest -s``. Each was decided
+    correctly or inconclusive (asserted where it was recorded); here, every kind of boundary
+    was reached with verdicts on both sides, and at most a tenth of them are
+    inconclusive: a verifier that answered "inconclusive" everywhere would pass the cases
+    above, not this."""
+    if not RESULTS:
+        pytest.skip("counts the verdicts of this file's other tests: run the whole file")
     for kind, statuses in sorted(RESULTS.items()):
         rate = statuses.count(INCONCLUSIVE) / len(statuses)
         print(f"near boundary: {kind}: {len(statuses)} verdicts, "
               f"{statuses.count(INCONCLUSIVE)} inconclusive ({100 * rate:.0f} %)")
+        assert len(statuses) >= 6, (kind, statuses)  # three crossings, both sides of each
+        assert {PASS, FAIL} <= set(statuses), (kind, statuses)
+        assert rate <= MAX_INCONCLUSIVE, (kind, statuses)

@@ -10,6 +10,7 @@ import math
 
 import numpy as np
 import pytest
+from conftest import HEADLINE
 from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 from numpy.testing import assert_allclose
@@ -18,7 +19,9 @@ from synth.analysis.all_checks_interval import (
     nearest_quadratic_failure,
     nearest_trigonometric_failure,
 )
-from synth.analysis.parameter_margins import MARGIN_NAMES, VERIFIER_BISECTION_TOLERANCE, of_verdict
+from synth.analysis.checks import STABILITY_KEYS, CheckKey
+from synth.analysis.parameter_margins import MARGIN_NAMES, VERIFIER_BISECTION_TOLERANCE
+from synth.analysis.verdict_margins import of_verdict
 from synth.analysis.verify import verify
 from synth.cli import main
 from synth.core.model import DesignModel, Gains, Plant
@@ -27,15 +30,12 @@ from synth.synthesis.optimize import pole_placement_gains
 
 PLANT = load_problem().plant
 TOLERANCE = VERIFIER_BISECTION_TOLERANCE  # of the bisection on the whole verifier
-HEADLINE = Gains(57901.93161500674, 236.64813205372292, -36653.03538768733, -172.64301900392195)
-STABILITY = [f"{kind} {name} {word}" for kind, word in (("nominal", "Hurwitz"),
-                                                         ("design", "stable"))
-             for name in ("denominator", "numerator", "joint")]
 
 
 def stability_holds(plant, gains, design) -> bool | None:
     """The plain verifier's stability checks: True (all pass), False (one fails), None."""
-    statuses = [c.status for c in verify(plant, gains, design).checks if c.name in STABILITY]
+    statuses = [c.status for c in verify(plant, gains, design).checks
+                if c.key in STABILITY_KEYS]
     if "fail" in statuses:
         return False
     return True if all(s == "pass" for s in statuses) else None
@@ -160,7 +160,7 @@ def outside_fails_with(verdict, name: str, q: float) -> set[str]:
     else:
         plant, design = dataclasses.replace(verdict.plant, **{name: q}), verdict.design
     at = verify(plant, verdict.gains, design, verdict.requirements)
-    return {c.name for c in at.failed()}
+    return at.failed_keys()
 
 
 def assert_ends_agree_with_the_verifier(verdict, margins, names=MARGIN_NAMES,
@@ -195,11 +195,11 @@ def test_fast_interval_on_the_headline_optimum_matches_the_verifier():
         for fast, slow in zip(margin.all_checks.bounds, margin.bisected_all, strict=True):
             assert abs(fast - slow) <= TOLERANCE * margin.nominal * (1 + 1e-9) + 1e-12
     ends = {name: (m.all_checks.low, m.all_checks.high) for name, m in margins.items()}
-    assert ends["Jm"][0].check == "margin L1: min |1 + L1|"
-    assert ends["delay"][1].check == "margin L1: min |1 + L1|"
-    assert ends["Jj"][0].check == "design joint port ψ-relaxed phase"
-    assert ends["Jm"][1].check == "design joint port ψ-relaxed phase"
-    assert ends["Bm"][1].check == "nominal joint Hurwitz"  # stability ends Bm above
+    assert ends["Jm"][0].check == CheckKey.MARGIN_L1
+    assert ends["delay"][1].check == CheckKey.MARGIN_L1
+    assert ends["Jj"][0].check == CheckKey.DESIGN_PSI
+    assert ends["Jm"][1].check == CheckKey.DESIGN_PSI
+    assert ends["Bm"][1].check == CheckKey.NOMINAL_JOINT  # stability ends Bm above
     assert ends["Bm"][1].value == margins["Bm"].stable[1]
     # 1.1 ms breaks both margins (issue 8): the delay's all-checks end lies below it
     assert 1e-3 < ends["delay"][1].value < 1.01e-3
@@ -214,7 +214,7 @@ def test_theorem1_ends_the_interval_where_its_closed_form_says():
     assert verdict.verified
     margins = of_verdict(verdict)
     bm, ks = margins["Bm"].all_checks.low, margins["Ks"].all_checks.low
-    assert bm.check == ks.check == "Theorem 1: actuator port passive"
+    assert bm.check == ks.check == CheckKey.THEOREM1
     assert bm.method == "bisection on the check"
     exact_bm = gains.B2 * gains.K1 / PLANT.Ks - gains.B1
     exact_ks = gains.B2 * gains.K1 / (PLANT.Bm + gains.B1)
@@ -231,7 +231,7 @@ def test_theorem3_bisected_on_its_own_check_agrees_with_the_verifier():
     assert verdict.verified
     margins = of_verdict(verdict)
     low = margins["Ks"].all_checks.low
-    assert low.check == "Theorem 3 (corrected) certificate"
+    assert low.check == CheckKey.THEOREM3
     assert low.method == "bisection on the check"
     assert_ends_agree_with_the_verifier(verdict, margins, ("Ks",))
 
@@ -241,7 +241,7 @@ def test_a_failing_verdict_gives_an_empty_interval_named_by_the_failing_check():
     assert not verdict.verified
     fast = of_verdict(verdict)["Jj"].all_checks
     assert fast.bounds == (PLANT.Jj, PLANT.Jj)
-    assert set(fast.fails_at_value) == {c.name for c in verdict.failed()}
+    assert set(fast.fails_at_value) == verdict.failed_keys()
 
 
 @settings(max_examples=12, deadline=None, derandomize=True,

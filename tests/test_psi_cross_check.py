@@ -16,6 +16,7 @@ import math
 
 import numpy as np
 import pytest
+from conftest import HEADLINE
 from numpy.testing import assert_allclose
 
 from synth.analysis.digital import (
@@ -27,12 +28,10 @@ from synth.analysis.digital import (
 )
 from synth.cli import main
 from synth.core.errors import InputError
-from synth.core.model import DesignModel, Gains, Plant, joint_response
+from synth.core.model import DesignModel, Plant, joint_response
 from synth.outputs.psi_cross_check import cross_check_psi, measured_admittance
 from synth.outputs.simulate import Hardware, Scenario
 
-HEADLINE = Gains(57901.93161500674, 236.64813205372292, -36653.03538768733,
-                 -172.64301900392195)
 GAINS_TEXT = ("K1=57901.93161500674,B1=236.64813205372292,K2=-36653.03538768733,"
               "B2=-172.64301900392195")
 PHASE_MATCH = 1e-7  # rad: time-domain projection against the closed form

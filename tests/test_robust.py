@@ -5,6 +5,7 @@ import json
 
 import numpy as np
 import pytest
+from conftest import HEADLINE
 from numpy.testing import assert_allclose
 
 from synth.analysis.delay import nyquist_rhp_count
@@ -26,7 +27,6 @@ from synth.core.uncertainty import box_from_arguments
 
 PROBLEM = load_problem()
 PLANT = PROBLEM.plant
-HEADLINE = Gains(57901.93161500674, 236.64813205372292, -36653.03538768733, -172.64301900392195)
 DAMPED = Gains(52148.62837567912, 251.37065282069634, -31306.381879212215, -191.36496751254558)
 TABLE1 = PROBLEM.gains
 MS = DesignModel(1e-3)

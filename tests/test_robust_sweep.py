@@ -11,6 +11,7 @@ from synth.cli import main
 from synth.core.model import DesignModel, Gains
 from synth.core.problem import Requirements
 from synth.core.uncertainty import UncertaintyBox, nominal_values
+from synth.outputs.sweep_table import uncertainty_sweep_rows
 from synth.synthesis import robust_sweep
 from synth.synthesis.sweep import SweepPoint
 
@@ -63,8 +64,8 @@ def test_widening_never_raises_the_optimum_and_repair_takes_the_wider_gains(
     for vertex in narrow_box.vertices():
         point_plant, design = narrow_box.model_at(vertex, plant, DELAY)
         assert verify(point_plant, Gains(**wide["gains"]), design, REQUIREMENTS).verified
-    rows = robust_sweep.to_rows("Jj", [SweepPoint(p["Jj_halfwidth_fraction"], p)
-                                       for p in document["points"]])
+    rows = uncertainty_sweep_rows("Jj", [SweepPoint(p["Jj_halfwidth_fraction"], p)
+                                         for p in document["points"]])
     assert rows[1]["Jj_low_kg_m2"] == pytest.approx(0.29 * 0.75)
     assert all(r["robust_verified"] for r in rows)
 

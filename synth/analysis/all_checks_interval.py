@@ -35,6 +35,7 @@ import numpy as np
 from ..core import budget
 from ..core.model import DesignModel, QuasiPolynomial, characteristic_quasipolynomials
 from . import theory
+from .checks import CHARACTERISTICS, PASS, CheckKey, display, display_of, stability_key
 from .margins import required_disk_radius
 from .parameter_margins import derivative_parts, family_tail_frequency
 
@@ -44,30 +45,25 @@ DELAY_STEP = 1.0  # rad of w T between grid neighbours, before the refinement
 RESOLVE_ROUNDS = 8  # grid halvings where a characteristic function moves fast
 REFINE_ROUNDS, REFINE_POINTS = 4, 17  # local refinement around the worst grid frequency
 BISECTION_TOLERANCE = 1e-4  # relative, for the checks bisected on their own function
-L1, L2 = "margin L1: min |1 + L1|", "margin L2: min |1 + L2|"
-L3 = "joint loop margin: min |1 + L3|"
-NOMINAL_PSI, DESIGN_PSI = "nominal joint port ψ-relaxed phase", "design joint port ψ-relaxed phase"
-THEOREM1, THEOREM3 = "Theorem 1: actuator port passive", "Theorem 3 (corrected) certificate"
-ENVIRONMENT = "coupled with environment stable"
-SHORT_NAMES = {L1: "L1 margin", L2: "L2 margin", L3: "L3 margin", NOMINAL_PSI: "nominal ψ",
-               DESIGN_PSI: "design ψ", THEOREM1: "Theorem 1", THEOREM3: "Theorem 3",
-               ENVIRONMENT: "environment"}
-STABILITY = {f"{kind} {name}": f"{kind} {name} {word}"
-             for kind, word in (("nominal", "Hurwitz"), ("design", "stable"))
-             for name in ("denominator", "numerator", "joint")}
+L1, L2, L3 = CheckKey.MARGIN_L1, CheckKey.MARGIN_L2, CheckKey.JOINT_MARGIN
+NOMINAL_PSI, DESIGN_PSI = CheckKey.NOMINAL_PSI, CheckKey.DESIGN_PSI
+THEOREM1, THEOREM3, ENVIRONMENT = CheckKey.THEOREM1, CheckKey.THEOREM3, CheckKey.ENVIRONMENT
+# parameter_margins names a stability limit "nominal joint" etc.: its check's key
+STABILITY = {f"{'nominal' if nominal else 'design'} {name}": stability_key(name, nominal)
+             for nominal in (True, False) for name in CHARACTERISTICS}
 
 
 @dataclass(frozen=True)
 class End:
     """One end of the all-checks interval (SI units).
 
-    ``check`` is the verifier's name of the check that fails just beyond it (None: the
+    ``check`` is the key of the verifier's check that fails just beyond it (None: the
     physical or searched limit); ``at_rad_s`` the frequency where it fails (None when the
     check is not frequency-wise); ``method`` how this end was found.
     """
 
     value: float
-    check: str | None
+    check: CheckKey | None
     at_rad_s: float | None
     method: str
 
@@ -82,8 +78,8 @@ class AllChecksInterval:
 
     low: End
     high: End
-    fails_at_value: tuple[str, ...] = ()
-    not_searched: tuple[str, ...] = ()
+    fails_at_value: tuple[CheckKey, ...] = ()  # keys of the checks failing at the value
+    not_searched: tuple[CheckKey, ...] = ()
     unknown: str = ""  # why the search could not finish (a budget, the deadline): inconclusive
 
     @property
@@ -92,11 +88,11 @@ class AllChecksInterval:
 
     def to_dict(self) -> dict:
         return {"low": self.low.value, "high": self.high.value, "method": METHOD,
-                "limited_by": [self.low.check, self.high.check],
+                "limited_by": [display_of(self.low.check), display_of(self.high.check)],
                 "at_rad_s": [self.low.at_rad_s, self.high.at_rad_s],
                 "end_methods": [self.low.method, self.high.method],
-                "fails_at_value": list(self.fails_at_value) or None,
-                "not_searched": list(self.not_searched) or None,
+                "fails_at_value": [display_of(k) for k in self.fails_at_value] or None,
+                "not_searched": [display_of(k) for k in self.not_searched] or None,
                 "inconclusive": self.unknown or None}
 
 
@@ -425,7 +421,7 @@ def _own_check(name, plant, gains, design, requirements, environment, certificat
     if name == ENVIRONMENT and environment is not None:
         from .contact import coupled_stability_check
 
-        return lambda p, d: coupled_stability_check(p, gains, d, environment).status == "pass"
+        return lambda p, d: coupled_stability_check(p, gains, d, environment).status == PASS
     return None
 
 
@@ -452,8 +448,8 @@ def all_checks_intervals(verdict, margins: dict, environment=None,
 def _all_checks_intervals(verdict, margins, environment, certificate_frequency):
     plant, gains, design, requirements = (verdict.plant, verdict.gains, verdict.design,
                                           verdict.requirements)
-    required = {c.name for c in verdict.checks if c.required}
-    failing = tuple(c.name for c in verdict.checks if c.required and c.status != "pass")
+    required = {c.key for c in verdict.checks if c.required}
+    failing = tuple(c.key for c in verdict.checks if c.required and c.status != PASS)
     natural = math.sqrt(plant.Ks / (plant.Jm + plant.Jj))
     models = {"nominal": DesignModel(), "design": design}
     quasi = {kind: characteristic_quasipolynomials(plant, gains, m) for kind, m in models.items()}
@@ -513,7 +509,7 @@ def _all_checks_intervals(verdict, margins, environment, certificate_frequency):
                                          "frequency grid + local refinement")
         not_searched = []
         structured = {*STABILITY.values(), L1, L2, L3, NOMINAL_PSI, DESIGN_PSI}
-        for check in sorted(required - structured):
+        for check in sorted(required - structured, key=display):  # the order shown
             passes = _own_check(check, plant, gains, design, requirements, environment,
                                 certificate_frequency)
             if passes is None:

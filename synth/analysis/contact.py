@@ -31,7 +31,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..core.errors import InputError
+from ..core.environment import Environment, parse_environment, parse_quantity  # noqa: F401
 from ..core.model import (
     DesignModel,
     Gains,
@@ -40,72 +40,12 @@ from ..core.model import (
     characteristic_quasipolynomials,
     stiffness,
 )
-from ..core.units import parse_with_unit
+from .checks import FAIL, INCONCLUSIVE, PASS, Check, CheckKey
 from .delay import nyquist_rhp_count, rightmost_roots, tail_frequency
 
 PROPOSITION4_NOTE = ("a spring with viscous damping (be > 0) is never psi-restricted-phase "
                      "near w = 0 (its phase tends to 0), so Proposition 4 does not cover it: "
                      "this map is what answers for such environments")
-
-_ENVIRONMENT_UNITS = {
-    "stiffness": ("Nm/rad", {"": 1.0, "nm/rad": 1.0, "knm/rad": 1e3}),
-    "damping": ("Nm s/rad", {"": 1.0, "nms/rad": 1.0, "nm*s/rad": 1.0, "nm s/rad": 1.0}),
-    "mass": ("kg m^2", {"": 1.0, "kgm2": 1.0, "kgm^2": 1.0, "kg m^2": 1.0, "kg m2": 1.0}),
-}
-
-
-@dataclass(frozen=True)
-class Environment:
-    """What the joint touches: ``S_e = me s^2 + be s + ke`` (a passive derivative impedance).
-
-    stiffness_nm_per_rad : ke [Nm/rad]; damping_nm_s_per_rad : be [Nm s/rad];
-    mass_kg_m2 : me, the environment's inertia about the joint axis [kg m^2].
-    """
-
-    stiffness_nm_per_rad: float = 0.0
-    damping_nm_s_per_rad: float = 0.0
-    mass_kg_m2: float = 0.0
-
-    def __post_init__(self):
-        for name, what in (("stiffness_nm_per_rad", "stiffness"),
-                           ("damping_nm_s_per_rad", "damping"), ("mass_kg_m2", "mass")):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value >= 0):
-                raise InputError(f"environment {what} = {value!r} must be non-negative and "
-                                 "finite (a passive environment)")
-
-    def describe(self) -> str:
-        return (f"ke {self.stiffness_nm_per_rad:g} Nm/rad, be {self.damping_nm_s_per_rad:g} "
-                f"Nm s/rad, me {self.mass_kg_m2:g} kg m^2")
-
-    def as_dict(self) -> dict[str, float]:
-        return {"stiffness_nm_per_rad": self.stiffness_nm_per_rad,
-                "damping_nm_s_per_rad": self.damping_nm_s_per_rad,
-                "mass_kg_m2": self.mass_kg_m2}
-
-
-def parse_environment(text: str, what: str = "--environment") -> Environment:
-    """``'stiffness=5000Nm/rad,damping=2,mass=0.5'`` (bare numbers are SI) to an Environment."""
-    values = {}
-    for item in str(text).split(","):
-        name, sep, value = item.partition("=")
-        name = name.strip().lower()
-        if not sep or name not in _ENVIRONMENT_UNITS:
-            raise InputError(f"{what} item {item.strip()!r}: expected stiffness=…, damping=…, "
-                             "mass=… (e.g. stiffness=5000Nm/rad,damping=2,mass=0.5)")
-        values[name] = parse_quantity(value, name, f"{what} {name}")
-    return Environment(values.get("stiffness", 0.0), values.get("damping", 0.0),
-                       values.get("mass", 0.0))
-
-
-def parse_quantity(text: str, kind: str, what: str) -> float:
-    """A stiffness, damping or mass with an optional unit (SI when bare), non-negative."""
-    shown, table = _ENVIRONMENT_UNITS[kind]
-    value = parse_with_unit(text, what, table, shown)
-    if value < 0:
-        raise InputError(f"{what} {text!r} must be non-negative and finite")
-    return value
-
 
 # ------------------------------------------------------------- coupled characteristic
 
@@ -142,8 +82,6 @@ def coupled_stability_check(plant: Plant, gains: Gains, design: DesignModel,
     Nyquist count and rightmost roots must agree (else inconclusive); the least damping
     ratio ``-Re s / |s|`` of the found roots is reported.
     """
-    from .verify import FAIL, INCONCLUSIVE, PASS, Check
-
     quasi = coupled_quasipolynomial(plant, gains, design, environment)
     count = nyquist_rhp_count(quasi)
     roots = rightmost_roots(quasi)
@@ -161,8 +99,8 @@ def coupled_stability_check(plant: Plant, gains: Gains, design: DesignModel,
                "rightmost_real": roots.rightmost_real,
                "rightmost_roots": [[r.real, r.imag] for r in roots.roots[:4]],
                "least_damping_ratio": zeta, "reason": count.reason}
-    return Check("coupled with environment stable", status, True, "Nyquist+roots", measured,
-                 f"0 with {environment.describe()}", details)
+    return Check.of(CheckKey.ENVIRONMENT, status, True, "Nyquist+roots", measured,
+                    f"0 with {environment.describe()}", details)
 
 
 # ---------------------------------------------------------------------- D-decomposition

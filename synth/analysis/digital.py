@@ -46,126 +46,33 @@ import flint
 import numpy as np
 
 from ..core import exact
-from ..core.errors import InputError
 from ..core.model import DesignModel, Gains, Plant
-from ..core.problem import Requirements
+from ..core.requirements import Requirements
+from ..core.sampling import (  # noqa: F401  (re-exported: the sampled design's old home)
+    MAX_DELAY_SAMPLES,
+    MAX_SAMPLE_RATE_HZ,
+    MIN_SAMPLE_RATE_HZ,
+    VELOCITY_ESTIMATORS,
+    Estimator,
+    SampledDesign,
+    VelocityEstimator,
+    sampled_design,
+    velocity_estimator,
+)
+from .checks import (
+    INCONCLUSIVE,
+    SUPERSEDED,
+    Check,
+    CheckedVerdict,
+    CheckKey,
+    digital_stability_key,
+    json_safe,
+    margin_key,
+    status_of,
+)
 from .margins import LoopMargins, required_disk_radius
-from .verify import FAIL, INCONCLUSIVE, PASS, Check, CheckedVerdict, json_safe
 
-VELOCITY_ESTIMATORS = ("backward", "tustin", "filtered")
-MAX_SAMPLE_RATE_HZ = 1e6  # beyond a real-time loop; also keeps z-polynomials well conditioned
-MIN_SAMPLE_RATE_HZ = 1.0
-MAX_DELAY_SAMPLES = 50  # d + T fs: the z-polynomials' degree grows with it (exact tests)
 LOOPS = ("denominator", "numerator", "joint")
-
-
-@dataclass(frozen=True)
-class SampledDesign:
-    """The digital controller's timing and velocity estimator.
-
-    sample_rate_hz : loop rate fs [Hz].
-    compute_delay_samples : d, samples from sampling to the torque update (real, >= 0).
-    velocity : ``backward`` ``(1 - z^-1)/Ts``, ``tustin`` ``(2/Ts)(z - 1)/(z + 1)``, or
-        ``filtered`` (Tustin of ``wf s / (s + wf)``, the design model's filtered derivative).
-    delay_s : transport delay T [s] on top of the computation delay.
-    filter_cutoff_rad_s : wf [rad/s] for ``filtered`` (required there, refused otherwise).
-    """
-
-    sample_rate_hz: float
-    compute_delay_samples: float = 1.0
-    velocity: str = "backward"
-    delay_s: float = 0.0
-    filter_cutoff_rad_s: float | None = None
-
-    def __post_init__(self):
-        fs, d = self.sample_rate_hz, self.compute_delay_samples
-        if not (math.isfinite(fs) and MIN_SAMPLE_RATE_HZ <= fs <= MAX_SAMPLE_RATE_HZ):
-            raise InputError(f"sample rate {fs!r} Hz must lie in [{MIN_SAMPLE_RATE_HZ:g} Hz, "
-                             f"{MAX_SAMPLE_RATE_HZ:g} Hz]")
-        if not (math.isfinite(d) and d >= 0):
-            raise InputError(f"computation delay {d!r} samples must be non-negative and finite")
-        if not (math.isfinite(self.delay_s) and self.delay_s >= 0):
-            raise InputError(f"delay {self.delay_s!r} s must be non-negative and finite")
-        if self.delay_samples > MAX_DELAY_SAMPLES:
-            raise InputError(f"computation plus transport delay is {self.delay_samples:.4g} "
-                             f"samples at {fs:g} Hz; at most {MAX_DELAY_SAMPLES} are supported")
-        if self.velocity not in VELOCITY_ESTIMATORS:
-            raise InputError(f"unknown velocity estimator {self.velocity!r}: use one of "
-                             f"{', '.join(VELOCITY_ESTIMATORS)}")
-        wf = self.filter_cutoff_rad_s
-        if self.velocity == "filtered":
-            if wf is None:
-                raise InputError("velocity estimator 'filtered' needs a filter cutoff "
-                                 "(--filter 200Hz)")
-            if not (math.isfinite(wf) and wf > 0):
-                raise InputError(f"filter cutoff {wf!r} rad/s must be positive")
-            if wf / (2 * math.pi) >= fs / 2:
-                raise InputError(f"sample rate {fs:g} Hz must exceed twice the filter cutoff "
-                                 f"{wf / (2 * math.pi):.6g} Hz")
-        elif wf is not None:
-            raise InputError(f"velocity estimator {self.velocity!r} has no filter; a filter "
-                             "cutoff needs --velocity filtered")
-
-    @property
-    def sample_period_s(self) -> float:
-        return 1.0 / self.sample_rate_hz
-
-    @property
-    def delay_samples(self) -> float:
-        """Total delay ``d + T fs`` from sampling to the torque update [samples]."""
-        return self.compute_delay_samples + self.delay_s * self.sample_rate_hz
-
-    @property
-    def equivalent_delay_s(self) -> float:
-        """Continuous equivalent of hold and computation, ``T + (d + 1/2) Ts`` [s]."""
-        return self.delay_s + (self.compute_delay_samples + 0.5) * self.sample_period_s
-
-    def continuous_equivalent(self) -> DesignModel:
-        """The design model (eqs. 4-6) with the equivalent delay: an approximation."""
-        return DesignModel(self.equivalent_delay_s, self.filter_cutoff_rad_s)
-
-
-def sampled_design(sample_rate_hz: float, compute_delay_samples: float = 1.0,
-                   velocity: str | None = None, design: DesignModel | None = None
-                   ) -> SampledDesign:
-    """A :class:`SampledDesign` on top of a continuous design model (its delay and filter).
-
-    ``velocity`` defaults to ``filtered`` when the design model has a filter cutoff,
-    else ``backward``.
-    """
-    design = design or DesignModel()
-    wf = design.filter_cutoff_rad_s
-    if velocity is None:
-        velocity = "backward" if wf is None else "filtered"
-    return SampledDesign(sample_rate_hz, compute_delay_samples, velocity, design.delay_s, wf)
-
-
-# ---------------------------------------------------------------- the discrete controller
-
-
-@dataclass(frozen=True)
-class VelocityEstimator:
-    """``v[k] = sum_i b[i] th[k-i] - sum_{i>=1} a[i] v[k-i]`` (``a[0] = 1``).
-
-    That is ``E(z) = b(z) / a(z)`` in powers of ``z^-1``; ``b`` in 1/s.
-    """
-
-    b: tuple[float, ...]
-    a: tuple[float, ...]
-
-
-def velocity_estimator(sampled: SampledDesign) -> VelocityEstimator:
-    """Difference-equation coefficients of the velocity estimator the firmware runs."""
-    Ts = sampled.sample_period_s
-    if sampled.velocity == "backward":
-        return VelocityEstimator((1 / Ts, -1 / Ts), (1.0,))
-    if sampled.velocity == "tustin":
-        return VelocityEstimator((2 / Ts, -2 / Ts), (1.0, 1.0))
-    from scipy.signal import bilinear
-
-    wf = sampled.filter_cutoff_rad_s
-    b, a = bilinear([wf, 0.0], [1.0, wf], fs=sampled.sample_rate_hz)
-    return VelocityEstimator((float(b[0] / a[0]), float(b[1] / a[0])), (1.0, float(a[1] / a[0])))
 
 
 class DigitalController:
@@ -180,7 +87,7 @@ class DigitalController:
     caller's: :class:`SampledDesign`.
     """
 
-    def __init__(self, gains: Gains, estimator: VelocityEstimator):
+    def __init__(self, gains: Gains, estimator: Estimator):
         self.gains, self.estimator = gains, estimator
         self._angles = [[0.0] * len(estimator.b) for _ in range(2)]  # newest first
         self._velocities = [[0.0] * (len(estimator.a) - 1) for _ in range(2)]
@@ -203,7 +110,7 @@ class DigitalController:
         return -(g.K1 * theta_m + g.B1 * v_m) + g.K2 * theta_s + g.B2 * v_s
 
 
-def controller_step(gains: Gains, estimator: VelocityEstimator, theta_m, theta_s):
+def controller_step(gains: Gains, estimator: Estimator, theta_m, theta_s):
     """The firmware's torque sequence ``u[k]`` for recorded samples ``th_m[k]``, ``th_s[k]``
     (zero initial state; :class:`DigitalController`): the reference the exported C code is
     tested against."""
@@ -693,15 +600,12 @@ class DigitalVerdict(CheckedVerdict):
                                "filter_cutoff_rad_s": s.filter_cutoff_rad_s,
                                "equivalent_delay_s": s.equivalent_delay_s},
             **self.data,
-            "checks": [{"name": c.name, "status": c.status, "required": c.required,
-                        "method": c.method, "measured": c.measured, "limit": c.limit,
-                        **c.details} for c in self.checks],
+            "checks": [c.to_dict() for c in self.checks],
             "verify_seconds": self.seconds,
         })
 
 
-def _status(ok: bool | None) -> str:
-    return INCONCLUSIVE if ok is None else (PASS if ok else FAIL)
+_status = status_of
 
 
 def hold_magnitude_error(omega_rad_s: float, sample_period_s: float) -> float:
@@ -751,8 +655,8 @@ def verify_digital(plant: Plant, gains: Gains, sampled: SampledDesign,
         stability[name] = {"degree": len(coefficients) - 1, "roots_outside": outside,
                            "schur": result.schur, "spectral_radius": radius,
                            "least_damping_ratio": zeta}
-        checks.append(Check(
-            f"digital {name} Schur stable", _status(result.schur), True, "exact Schur–Cohn",
+        checks.append(Check.of(
+            digital_stability_key(name), _status(result.schur), True, "exact Schur–Cohn",
             f"{outside if outside is not None else 'some on or'} outside |z| = 1, max |z| "
             f"{radius:.6f}, min zeta {zeta:.3g}", "0"))
     # The firmware runs one estimator per encoder; only -B1 v_m + B2 v_s reaches the motor,
@@ -761,8 +665,8 @@ def verify_digital(plant: Plant, gains: Gains, sampled: SampledDesign,
     estimator = velocity_estimator(sampled)
     poles = exact.schur_cohn(list(estimator.a) + [0.0] * (2 - len(estimator.a)))
     stability["velocity_estimator"] = {"schur": poles.schur, "a": list(estimator.a)}
-    checks.append(Check(
-        "velocity estimator poles inside |z| = 1 (hidden mode)", _status(poles.schur), True,
+    checks.append(Check.of(
+        CheckKey.ESTIMATOR_POLES, _status(poles.schur), True,
         "exact Schur–Cohn",
         "pole " + ", ".join(f"{0.0 - c:.6g}" for c in estimator.a[1:] or (0.0,))
         + ("" if poles.schur else " on or outside |z| = 1: never decays"), "|z| < 1"))
@@ -775,8 +679,8 @@ def verify_digital(plant: Plant, gains: Gains, sampled: SampledDesign,
         try:
             m = discrete_margins(loops[name])
         except ArithmeticError:  # root enclosures did not separate at 3392 bits
-            checks.append(Check(f"digital margin {label}: min |1 + {label}(z)|", INCONCLUSIVE,
-                                True, "exact on |z| = 1", "roots not separated", f">= {alpha:.4f}"))
+            checks.append(Check.of(margin_key(label, digital=True), INCONCLUSIVE, True,
+                                   "exact on |z| = 1", "roots not separated", f">= {alpha:.4f}"))
             nan = math.nan
             m = LoopMargins(nan, nan, nan, nan, nan, nan, nan)
         c = loop_margins(continuous[label])
@@ -792,8 +696,8 @@ def verify_digital(plant: Plant, gains: Gains, sampled: SampledDesign,
         if math.isnan(m.disk):
             continue
         stable = stability[name]["schur"]
-        checks.append(Check(
-            f"digital margin {label}: min |1 + {label}(z)|",
+        checks.append(Check.of(
+            margin_key(label, digital=True),
             _status(m.disk >= alpha and stable), True, "exact on |z| = 1",
             f"{m.disk:.4f} at {m.disk_at_rad_s:.5g} rad/s"
             + ("" if stable else " (closed loop not stable: no margin)"),
@@ -802,22 +706,22 @@ def verify_digital(plant: Plant, gains: Gains, sampled: SampledDesign,
     data["equivalent_delay"] = {"delay_s": sampled.equivalent_delay_s, "loops": equivalent}
 
     required_joint = requirements.joint_margin
-    name = "digital joint loop margin: min |1 + L3(z)|"
+    key = CheckKey.DIGITAL_JOINT_MARGIN
     limit = f">= {required_joint:.4f}" if required_joint > 0 else "not required"
     try:
         joint_loop = discrete_margins(digital_joint_loop(loops,
                                                          joint_loop_scale(plant, sampled)))
     except ArithmeticError as err:  # K1 = 0, or roots not separated at 3392 bits
         data["joint_loop"] = {"disk": None, "reason": str(err)}
-        checks.append(Check(name, INCONCLUSIVE, required_joint > 0, "exact on |z| = 1",
-                            f"n/a ({err})", limit))
+        checks.append(Check.of(key, INCONCLUSIVE, required_joint > 0, "exact on |z| = 1",
+                               f"n/a ({err})", limit))
     else:
         stable = stability["joint"]["schur"] and stability["denominator"]["schur"]
         data["joint_loop"] = {"disk": joint_loop.disk, "disk_at_rad_s": joint_loop.disk_at_rad_s,
                               "definition": "1 + L3(z) = chi_joint(z) / (c z^2 chi_den(z)), "
                                             "L3(1) = 0"}
-        checks.append(Check(
-            name, _status(joint_loop.disk >= required_joint and stable), required_joint > 0,
+        checks.append(Check.of(
+            key, _status(joint_loop.disk >= required_joint and stable), required_joint > 0,
             "exact on |z| = 1", f"{joint_loop.disk:.4f} at {joint_loop.disk_at_rad_s:.5g} rad/s"
             + ("" if stable else " (joint or motor loop not stable: no margin)"), limit))
 
@@ -839,8 +743,8 @@ def verify_digital(plant: Plant, gains: Gains, sampled: SampledDesign,
                                                        "fundamental: resolved grid + proven "
                                                        "tail",
                                  "approximation_error_rad": error}
-    checks.append(Check(  # informational: the issue's approximation, for comparison
-        "joint port ψ at the equivalent delay (approximation)", _status(ok), False,
+    checks.append(Check.of(  # informational: the issue's approximation, for comparison
+        CheckKey.EQUIVALENT_PSI, _status(ok), False,
         "approximation: grid+tail",
         f"needs ψ >= {dphase.psi_required:.4g} rad at {dphase.worst_rad_s:.5g} rad/s "
         f"(T_eq {sampled.equivalent_delay_s * 1e3:.4g} ms); the sampled-data fundamental "
@@ -853,18 +757,13 @@ def verify_digital(plant: Plant, gains: Gains, sampled: SampledDesign,
     else:
         fundamental_ok, why = (True if need <= psi - tolerance else False
                                if need > psi + tolerance else None), ""
-    checks.append(Check(  # required with the design certificate
-        "joint port ψ of the sampled-data fundamental (closed form)", _status(fundamental_ok),
+    checks.append(Check.of(  # required with the design certificate
+        CheckKey.FUNDAMENTAL_PSI, _status(fundamental_ok),
         requirements.certificate == "design", "closed form: grid+tail",
         f"needs ψ >= {need:.4g} rad at {fundamental.worst_rad_s:.5g} rad/s (grid to "
         f"{fundamental.w_high_rad_s:.4g} rad/s, beyond <= {fundamental.tail_psi:g} rad)" + why,
         f"ψ = {psi:.4g} rad"))
     return DigitalVerdict(sampled, checks, data, time.perf_counter() - start)
-
-
-SUPERSEDED = ("design denominator stable", "design numerator stable", "design joint stable",
-              "margin L1: min |1 + L1|", "margin L2: min |1 + L2|",
-              "design joint port ψ-relaxed phase", "joint loop margin: min |1 + L3|")
 
 
 def sampled_verdict(continuous, digital: DigitalVerdict, design: DesignModel):
@@ -880,7 +779,7 @@ def sampled_verdict(continuous, digital: DigitalVerdict, design: DesignModel):
     from .verify import Verdict
 
     checks = [replace(c, name=f"{c.name} [continuous, T_eq]", required=False)
-              if c.name in SUPERSEDED else c for c in continuous.checks]
+              if c.key in SUPERSEDED else c for c in continuous.checks]
     data = {**continuous.data, "margins": digital.data["margins"],
             "stability": digital.data["stability"],
             "continuous_equivalent_margins": continuous.data["margins"],

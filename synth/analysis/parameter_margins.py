@@ -20,10 +20,11 @@ interval on which the check keeps holding.
   in ``w``, isolated exactly) and ``exp(-jwT) = -P/C`` there, which gives every crossing
   delay ``T = (-arg(-P/C) + 2 pi k) / w``.
 
-:func:`of_verdict` adds, per parameter, the interval on which *every* required check
-passes, searched fast (:mod:`synth.analysis.all_checks_interval`: closed form per grid
-frequency, local refinement); on request also by :func:`bisect_on_verifier`, a 1-D
-bisection on the whole verifier (slow, independent). Both searched, not proven.
+:func:`synth.analysis.verdict_margins.of_verdict` adds, per parameter, the interval on which
+*every* required check passes, searched fast (:mod:`synth.analysis.all_checks_interval`:
+closed form per grid frequency, local refinement); on request also by
+:func:`bisect_on_verifier`, a 1-D bisection on the whole verifier (slow, independent).
+Both searched, not proven.
 """
 
 from __future__ import annotations
@@ -72,13 +73,10 @@ class Interval:
                 self.high if self.high is not None else self.high_limit)
 
 
-def _poly(coefficients) -> np.ndarray:
-    return np.atleast_1d(np.asarray(coefficients, dtype=float))
-
-
 def derivative_parts(plant: Plant, design: DesignModel, parameter: str, name: str,
                      quasi) -> tuple[np.ndarray, np.ndarray]:
-    """``(P1, C1)`` with ``p(s, q) = p(s, q0) + (q - q0) (P1 + exp(-sT) C1)`` (docs/theory.md §11)."""
+    """``(P1, C1)`` with ``p(s, q) = p(s, q0) + (q - q0) (P1 + exp(-sT) C1)``
+    (docs/theory.md §11)."""
     wf = design.filter_cutoff_rad_s
     F = np.array([1.0]) if wf is None else np.array([1.0, wf])
     s1, s2 = np.array([1.0, 0.0]), np.array([1.0, 0.0, 0.0])
@@ -392,49 +390,6 @@ def parameter_margins(plant: Plant, gains: Gains, design: DesignModel,
                                              lambda name=name: delay_crossings(design_quasi[name]))
     result["delay"] = _combine("delay", design.delay_s, checks)
     return result
-
-
-def of_verdict(verdict, search: tuple[str, ...] = (), environment=None,
-               certificate_frequency: float | None = None) -> dict[str, ParameterMargin]:
-    """Parameter margins of a verified (or not) gain set: the exact stability intervals and
-    the searched interval on which every required check passes
-    (:func:`synth.analysis.all_checks_interval.all_checks_intervals`); for the parameters
-    named in ``search`` also that interval by bisection on the whole verifier (slow).
-    ``environment`` and ``certificate_frequency`` as given to the verifier.
-    """
-    from dataclasses import replace
-
-    from .all_checks_interval import all_checks_intervals
-    from .verify import verify
-
-    stable = {}
-    for check in verdict.checks:
-        for name in CHARACTERISTICS:
-            if check.name in (f"nominal {name} Hurwitz", f"design {name} stable"):
-                stable[" ".join(check.name.split()[:2])] = check.status == "pass"
-    margins = parameter_margins(verdict.plant, verdict.gains, verdict.design, stable)
-    fast = all_checks_intervals(verdict, margins, environment, certificate_frequency)
-    margins = {name: replace(m, all_checks=fast[name]) for name, m in margins.items()}
-    plant, design = verdict.plant, verdict.design
-
-    for name, margin in margins.items():
-        if name not in search or margin.unknown or margin.stable[0] >= margin.stable[1]:
-            continue
-
-        def passes(q, name=name):
-            if name == "delay":
-                at_plant, at_design = plant, DesignModel(q, design.filter_cutoff_rad_s)
-            else:
-                at_plant, at_design = replace(plant, **{name: q}), design
-            return verify(at_plant, verdict.gains, at_design, verdict.requirements,
-                          certificate_frequency, environment).verified
-
-        if not verdict.verified:
-            margins[name] = replace(margin, bisected_all=(margin.nominal, margin.nominal))
-            continue
-        margins[name] = replace(margin, bisected_all=bisect_on_verifier(
-            passes, margin.nominal, margin.stable))
-    return margins
 
 
 def bisect_on_verifier(passes, value: float, stable: tuple[float, float],

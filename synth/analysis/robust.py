@@ -30,14 +30,15 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from ..core import budget
 from ..core.model import DesignModel, Gains, Plant, characteristic_quasipolynomials, margin_loops
-from ..core.problem import Requirements
+from ..core.requirements import Requirements
 from ..core.uncertainty import UncertaintyBox, shown_value
+from .checks import FAIL, PASS, Check, CheckedVerdict, CheckKey, robust_stability_key, stability_key
 from .delay import nyquist_rhp_count
 from .margins import joint_loop_margin, loop_margins, required_disk_radius
 from .parameter_margins import family_tail_frequency
@@ -241,6 +242,8 @@ class StabilityCertificate:
     reason: str = ""
     hull_distance: float | None = None  # normalised, of the whole box's hull (unsplit)
     hull_distance_at_rad_s: float | None = None
+    key: CheckKey | None = None  # the plain verifier's check of this characteristic
+    family: tuple[str, bool] = ("", False)  # (characteristic, nominal)
 
     def to_dict(self) -> dict:
         return {"status": self.status, "sub_boxes": self.boxes, "grid_points": self.grid_points,
@@ -265,6 +268,11 @@ def certify_stability(name: str, nominal: bool, box: UncertaintyBox, plant: Plan
                       ) -> StabilityCertificate:
     """Zero exclusion with box splitting (module docstring); assumes the nominal member
     of ``box`` is stable (the plain verifier checks it)."""
+    return replace(_certify_stability(name, nominal, box, plant, gains, design, max_boxes),
+                   key=stability_key(name, nominal), family=(name, nominal))
+
+
+def _certify_stability(name, nominal, box, plant, gains, design, max_boxes):
     label = f"{'nominal' if nominal else 'design'} {name}"
     relevant = [n for n in box.names if n in DEPENDS[name] and not (nominal and n in
                                                                     ("delay", "filter"))]
@@ -322,7 +330,17 @@ def certify_stability(name: str, nominal: bool, box: UncertaintyBox, plant: Plan
 # ------------------------------------------------------------------ searched worst cases
 
 
-METRICS = ("L1 disk", "L2 disk", "joint loop disk", "nominal psi needed", "design psi needed")
+# each searched metric (its name is its key in ``worst_case``) and what its limit is
+METRIC_KINDS = {"L1 disk": "disk", "L2 disk": "disk", "joint loop disk": "joint disk",
+                "nominal psi needed": "psi", "design psi needed": "psi",
+                "Theorem 3 psi needed": "psi", "Theorem 1 passive": "passive"}
+METRIC_KEYS = {"L1 disk": CheckKey.ROBUST_L1_DISK, "L2 disk": CheckKey.ROBUST_L2_DISK,
+               "joint loop disk": CheckKey.ROBUST_JOINT_DISK,
+               "nominal psi needed": CheckKey.ROBUST_NOMINAL_PSI,
+               "design psi needed": CheckKey.ROBUST_DESIGN_PSI,
+               "Theorem 3 psi needed": CheckKey.ROBUST_THEOREM3,
+               "Theorem 1 passive": CheckKey.ROBUST_THEOREM1}
+SEARCHED = "searched (vertices, Sobol sample, Nelder-Mead refinement)"
 
 
 def _metrics(plant: Plant, gains: Gains, design: DesignModel, requirements: Requirements,
@@ -379,15 +397,16 @@ class WorstCase:
         return {"worst": self.value, "limit": self.limit, "passes": self.passes,
                 "point": self.point, "at_rad_s": self.at_rad_s,
                 "evaluations": self.evaluations, "stopped_early": self.stopped or None,
-                "method": "searched (vertices, Sobol sample, Nelder-Mead refinement)"}
+                "method": SEARCHED}
 
 
 def _as_value(metric: str, slack: float, requirements: Requirements) -> tuple[float, float]:
-    if metric == "Theorem 1 passive":
+    kind = METRIC_KINDS[metric]
+    if kind == "passive":
         return (1.0 if slack >= 0 else 0.0), 1.0
-    if metric.endswith("psi needed"):
+    if kind == "psi":
         return requirements.psi_rad - slack, requirements.psi_rad
-    limit = (requirements.joint_margin if metric.startswith("joint")
+    limit = (requirements.joint_margin if kind == "joint disk"
              else required_disk_radius(math.radians(requirements.phase_margin_deg)))
     return slack + limit, limit
 
@@ -476,7 +495,7 @@ class RobustMargin:
 
 
 @dataclass
-class RobustVerdict:
+class RobustVerdict(CheckedVerdict):
     """The robust verifier's answer (see module docstring)."""
 
     box: UncertaintyBox
@@ -495,18 +514,29 @@ class RobustVerdict:
         return INCONCLUSIVE if INCONCLUSIVE in statuses else CERTIFIED
 
     @property
-    def verified(self) -> bool:
-        return (self.nominal_verified and self.stability_status == CERTIFIED
-                and all(w.passes and not w.stopped for w in self.worst.values()))
-
-    @property
-    def status(self) -> str:
-        if self.verified:
-            return "verified"
-        if (not self.nominal_verified or self.stability_status == COUNTEREXAMPLE
-                or any(w.fails for w in self.worst.values())):
-            return "not verified"
-        return "inconclusive"
+    def checks(self) -> list[Check]:
+        """The verdict as checks (the contract of every verdict, :class:`CheckedVerdict`):
+        the nominal point, the zero exclusion of each characteristic over the box, each
+        searched worst case; all required. ``verified`` only when each passes; "not
+        verified" when the nominal point fails, a counterexample is found or a worst case
+        is beyond its limit; else "inconclusive"."""
+        found = [Check.of(CheckKey.ROBUST_NOMINAL, PASS if self.nominal_verified else FAIL,
+                          True, "the verifier at the nominal point",
+                          "verified" if self.nominal_verified else "not verified", "verified")]
+        for c in self.stability:
+            status = {CERTIFIED: PASS, COUNTEREXAMPLE: FAIL}.get(c.status, INCONCLUSIVE)
+            measured = (f"{c.status}: {c.boxes} sub-boxes, {c.grid_points} frequencies"
+                        + (f" ({c.reason})" if c.reason else ""))
+            found.append(Check.of(robust_stability_key(*c.family), status, True,
+                                  "zero exclusion over the box (certified)", measured,
+                                  "no root crosses", {"certificate": c.to_dict()}))
+        for name, w in self.worst.items():
+            status = FAIL if w.fails else PASS if w.passes and not w.stopped else INCONCLUSIVE
+            found.append(Check.of(METRIC_KEYS[name], status, True, SEARCHED,
+                                  f"{w.value:.4g}" + (f" (stopped: {w.stopped})" if w.stopped
+                                                      else ""), f"{w.limit:.4g}",
+                                  {"worst_case": w.to_dict()}))
+        return found
 
     @property
     def worst_points(self) -> list[dict]:
@@ -625,11 +655,9 @@ def verify_robust(plant: Plant, gains: Gains, design: DesignModel,
     if counterexample is not None:
         at_plant, at_design = box.model_at(counterexample.counterexample, plant, design)
         check = verify(at_plant, gains, at_design, requirements)
-        failing = [c.name for c in check.failed()]
         confirmed = {"point": counterexample.counterexample, "verified": check.verified,
-                     "failed_checks": failing,
-                     "confirms": any(n in (f"{counterexample.name} Hurwitz",
-                                           f"{counterexample.name} stable") for n in failing)}
+                     "failed_checks": [c.name for c in check.failed()],
+                     "confirms": counterexample.key in check.failed_keys()}
     worst = search_worst_cases(box, plant, gains, design, requirements) if box.names else {}
     margin = (robust_margin(box, plant, gains, design, stability, margin_steps)
               if nominal.verified and margin_steps > 0 and box.names else None)

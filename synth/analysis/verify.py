@@ -14,7 +14,7 @@ import math
 import time
 from collections.abc import Iterator
 from contextlib import contextmanager
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -31,8 +31,20 @@ from ..core.model import (
     stiffness,
     stiffness_ratio,
 )
-from ..core.problem import Requirements
+from ..core.requirements import Requirements
 from . import theory
+from .checks import (  # noqa: F401  (Check, CheckedVerdict, json_safe: re-exported)
+    FAIL,
+    INCONCLUSIVE,
+    PASS,
+    Check,
+    CheckedVerdict,
+    CheckKey,
+    json_safe,
+    margin_key,
+    stability_key,
+    status_of,
+)
 from .delay import nyquist_rhp_count, rightmost_roots
 from .margins import (
     JOINT_TAIL_BOUND,
@@ -42,42 +54,6 @@ from .margins import (
     required_disk_radius,
 )
 from .relaxed_phase import design_psi_required, nominal_relaxed_phase
-
-PASS, FAIL, INCONCLUSIVE = "pass", "fail", "inconclusive"
-
-
-@dataclass(frozen=True)
-class Check:
-    """One named check: what was measured, against what limit, and the outcome."""
-
-    name: str
-    status: str  # pass | fail | inconclusive
-    required: bool
-    method: str  # exact | certified grid | grid
-    measured: str
-    limit: str
-    details: dict = field(default_factory=dict)
-
-
-class CheckedVerdict:
-    """What every verdict (continuous, digital) says from its ``checks``: verified only
-    when every required check passes; "not verified" when one fails."""
-
-    checks: list[Check]
-
-    @property
-    def verified(self) -> bool:
-        return all(c.status == PASS for c in self.checks if c.required)
-
-    @property
-    def status(self) -> str:
-        required = [c.status for c in self.checks if c.required]
-        if all(s == PASS for s in required):
-            return "verified"
-        return "not verified" if FAIL in required else "inconclusive"
-
-    def failed(self) -> list[Check]:
-        return [c for c in self.checks if c.required and c.status != PASS]
 
 
 @dataclass
@@ -109,29 +85,13 @@ class Verdict(CheckedVerdict):
                              "certificate": self.requirements.certificate,
                              "joint_margin": self.requirements.joint_margin},
             **self.data,
-            "checks": [{"name": c.name, "status": c.status, "required": c.required,
-                        "method": c.method, "measured": c.measured, "limit": c.limit,
-                        **c.details} for c in self.checks],
+            "checks": [c.to_dict() for c in self.checks],
             "verify_seconds": self.seconds,
         }
         return json_safe(result)
 
 
-def json_safe(value):
-    """Replace inf/nan by None and numpy scalars by Python ones, recursively."""
-    if isinstance(value, dict):
-        return {k: json_safe(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [json_safe(v) for v in value]
-    if isinstance(value, np.generic):
-        value = value.item()
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    return value
-
-
-def _status(ok: bool | None) -> str:
-    return INCONCLUSIVE if ok is None else (PASS if ok else FAIL)
+_status = status_of
 
 
 def _fmt(value: float, unit: str = "", digits: int = 4) -> str:
@@ -159,7 +119,7 @@ def _reason(err: BaseException) -> str:
 
 
 @contextmanager
-def _guarded(checks: list[Check], planned: list[tuple[str, bool]]) -> Iterator[None]:
+def _guarded(checks: list[Check], planned: list[tuple[CheckKey, bool]]) -> Iterator[None]:
     """Run one part of the verifier. If it hits a budget, the deadline or a numerical
     failure, its checks not yet recorded are "inconclusive" with the reason (never pass)
     and the other parts still run. Floating-point division by zero, overflow and invalid
@@ -172,13 +132,13 @@ def _guarded(checks: list[Check], planned: list[tuple[str, bool]]) -> Iterator[N
             yield
     except _RECOVERABLE as err:
         reason = _reason(err)
-        done = {c.name for c in checks[before:]}
+        done = {c.key for c in checks[before:]}
         kind = "time limit" if isinstance(err, budget.TimeLimitExceeded) else (
             "budget" if isinstance(err, budget.BudgetExceeded) else "numerical")
-        for name, required in planned:
-            if name not in done:
-                checks.append(Check(name, INCONCLUSIVE, required, "n/a",
-                                    f"inconclusive ({kind})", "-", {"reason": reason}))
+        for key, required in planned:
+            if key not in done:
+                checks.append(Check.of(key, INCONCLUSIVE, required, "n/a",
+                                       f"inconclusive ({kind})", "-", {"reason": reason}))
 
 
 def _least_damping(roots: np.ndarray) -> float:
@@ -220,44 +180,45 @@ def verify(plant: Plant, gains: Gains, design: DesignModel | None = None,
                            "denominator": denominator(plant, gains),
                            "joint": joint_characteristic(plant, gains)}
     for name, coefficients in nominal_polynomials.items():
-        with _guarded(checks, [(f"nominal {name} Hurwitz", True)]):
+        key = stability_key(name, nominal=True)
+        with _guarded(checks, [(key, True)]):
             routh = exact.routh_hurwitz(coefficients)
             roots = np.roots(coefficients)
             nominal[name] = {"hurwitz": routh.hurwitz, "rhp_roots": routh.rhp_roots,
                              "roots": [[r.real, r.imag] for r in roots]}
-            checks.append(Check(
-                f"nominal {name} Hurwitz", _status(routh.hurwitz), True, "exact Routh",
+            checks.append(Check.of(
+                key, _status(routh.hurwitz), True, "exact Routh",
                 f"{routh.rhp_roots if routh.rhp_roots is not None else 'some'} RHP",
                 "0", {"routh_first_column": routh.first_column_float}))
 
     # Theorem 1 and the passive band (eq. 10)
     passive = None
-    with _guarded(checks, [("Theorem 1: actuator port passive", certificate == "passive")]):
+    with _guarded(checks, [(CheckKey.THEOREM1, certificate == "passive")]):
         passive = theory.theorem1_passive(plant, gains)
         band = theory.passive_band(plant, gains)
         nominal["actuator_passive_band_rad_s"] = [list(b) for b in band]
-        checks.append(Check("Theorem 1: actuator port passive", _status(passive),
+        checks.append(Check.of(CheckKey.THEOREM1, _status(passive),
                             certificate == "passive", "exact",
                             "passive band " + (", ".join(f"[{_fmt(lo)}, {_fmt(hi)}]"
                                                          for lo, hi in band) or "empty")
                             + " rad/s", "eq. (10)"))
 
     # (b) exact nominal ψ-relaxed phase at the joint port
-    with _guarded(checks, [("nominal joint port ψ-relaxed phase", True)]):
+    with _guarded(checks, [(CheckKey.NOMINAL_PSI, True)]):
         phase = nominal_relaxed_phase(plant, gains, psi)
         nominal["psi_required"] = phase.psi_required
         nominal["psi_witness_rad_s"] = phase.witness_rad_s
-        checks.append(Check("nominal joint port ψ-relaxed phase", _status(phase.passed), True,
-                            "exact roots", f"needs ψ >= {_fmt(phase.psi_required, 'rad')}",
-                            f"ψ = {_fmt(psi, 'rad')}",
-                            {"witness_rad_s": phase.witness_rad_s}))
+        checks.append(Check.of(CheckKey.NOMINAL_PSI, _status(phase.passed), True,
+                               "exact roots", f"needs ψ >= {_fmt(phase.psi_required, 'rad')}",
+                               f"ψ = {_fmt(psi, 'rad')}",
+                               {"witness_rad_s": phase.witness_rad_s}))
 
     # Theorem 3, corrected
-    with _guarded(checks, [("Theorem 3 (corrected) certificate", certificate == "theorem3")]):
+    with _guarded(checks, [(CheckKey.THEOREM3, certificate == "theorem3")]):
         t3 = theory.theorem3(plant, gains, psi, certificate_frequency)
         data["theorem3"] = {"passed": t3.passed, "wc_rad_s": t3.wc,
                             "psi_required": t3.psi_required, "conditions": t3.conditions}
-        checks.append(Check("Theorem 3 (corrected) certificate", _status(t3.passed),
+        checks.append(Check.of(CheckKey.THEOREM3, _status(t3.passed),
                             certificate == "theorem3", "exact",
                             f"needs ψ >= {_fmt(t3.psi_required, 'rad')} at wc "
                             f"{_fmt(t3.wc, 'rad/s')}", f"ψ = {_fmt(psi, 'rad')}"))
@@ -265,7 +226,8 @@ def verify(plant: Plant, gains: Gains, design: DesignModel | None = None,
     # (c), (d) design-model stability: argument principle vs rightmost roots
     stability = data["stability"]
     for name, quasi in characteristic_quasipolynomials(plant, gains, design).items():
-        with _guarded(checks, [(f"design {name} stable", True)]):
+        key = stability_key(name, nominal=False)
+        with _guarded(checks, [(key, True)]):
             count = nyquist_rhp_count(quasi)
             roots = rightmost_roots(quasi)
             if count.rhp_roots is not None and count.rhp_roots == roots.rhp_roots:
@@ -285,30 +247,29 @@ def verify(plant: Plant, gains: Gains, design: DesignModel | None = None,
                         f"(Nyquist), {roots.rhp_roots} (roots), max Re "
                         f"{_fmt(roots.rightmost_real, '1/s')}, "
                         f"min zeta {_fmt(_least_damping(roots.roots), digits=3)}")
-            checks.append(Check(f"design {name} stable", status, True,
-                                "Nyquist+roots", measured,
-                                "0, methods agree", {"reason": count.reason}))
+            checks.append(Check.of(key, status, True, "Nyquist+roots", measured,
+                                   "0, methods agree", {"reason": count.reason}))
 
     # (e) margins of L1 and L2
     alpha = required_disk_radius(math.radians(requirements.phase_margin_deg))
     margins = data["margins"]
     for name, loop in margin_loops(plant, gains, design).items():
         margins[name] = dict(NO_MARGINS)
-        with _guarded(checks, [(f"margin {name}: min |1 + {name}|", True)]):
+        with _guarded(checks, [(margin_key(name), True)]):
             m: LoopMargins = loop_margins(loop)
             margins[name] = {"disk": m.disk, "disk_at_rad_s": m.disk_at_rad_s,
                              "phase_deg": m.phase_deg, "gain_db": m.gain_db,
                              "crossover_rad_s": m.crossover_rad_s,
                              "phase_crossover_rad_s": m.phase_crossover_rad_s,
                              "delay_margin_s": m.delay_margin_s}
-            checks.append(Check(
-                f"margin {name}: min |1 + {name}|", _status(m.disk >= alpha), True, "grid",
+            checks.append(Check.of(
+                margin_key(name), _status(m.disk >= alpha), True, "grid",
                 f"{m.disk:.4f} at {_fmt(m.disk_at_rad_s, 'rad/s')}",
                 f">= {alpha:.4f} (PM {requirements.phase_margin_deg:g} deg)"))
 
     # joint loop L3 = Jj s^2 A_d: disk margin, a requirement only when one is given
     required_joint = requirements.joint_margin
-    with _guarded(checks, [("joint loop margin: min |1 + L3|", required_joint > 0)]):
+    with _guarded(checks, [(CheckKey.JOINT_MARGIN, required_joint > 0)]):
         joint_loop = joint_loop_margin(plant, gains, design)
         if joint_loop is None:
             data["joint_loop"] = {"disk": None, "reason": "D_d(0) = 0 (K1 = 0): no low tail"}
@@ -321,13 +282,13 @@ def verify(plant: Plant, gains: Gains, design: DesignModel | None = None,
                                   "tail_bound": JOINT_TAIL_BOUND}
             joint_ok = joint_loop.disk >= required_joint
             measured = f"{joint_loop.disk:.4f} at {_fmt(joint_loop.disk_at_rad_s, 'rad/s')}"
-        checks.append(Check("joint loop margin: min |1 + L3|", _status(joint_ok),
-                            required_joint > 0, "grid+tail", measured,
-                            f">= {required_joint:.4f}" if required_joint > 0
-                            else "not required"))
+        checks.append(Check.of(CheckKey.JOINT_MARGIN, _status(joint_ok),
+                               required_joint > 0, "grid+tail", measured,
+                               f">= {required_joint:.4f}" if required_joint > 0
+                               else "not required"))
 
     # (f) design-model ψ-relaxed phase at the joint port
-    with _guarded(checks, [("design joint port ψ-relaxed phase", certificate == "design")]):
+    with _guarded(checks, [(CheckKey.DESIGN_PSI, certificate == "design")]):
         dphase = design_psi_required(plant, gains, design)
         data["design"] = {"psi_required": dphase.psi_required,
                           "worst_rad_s": dphase.worst_rad_s,
@@ -341,11 +302,11 @@ def verify(plant: Plant, gains: Gains, design: DesignModel | None = None,
             design_ok = False
         else:
             design_ok = None
-        checks.append(Check("design joint port ψ-relaxed phase", _status(design_ok),
-                            certificate == "design", "grid+tail",
-                            f"needs ψ >= {_fmt(dphase.psi_required, 'rad')} at "
-                            f"{_fmt(dphase.worst_rad_s, 'rad/s')}",
-                            f"ψ = {_fmt(psi, 'rad')}"))
+        checks.append(Check.of(CheckKey.DESIGN_PSI, _status(design_ok),
+                               certificate == "design", "grid+tail",
+                               f"needs ψ >= {_fmt(dphase.psi_required, 'rad')} at "
+                               f"{_fmt(dphase.worst_rad_s, 'rad/s')}",
+                               f"ψ = {_fmt(psi, 'rad')}"))
 
     if environment is not None:  # coupled stability with the given environment (contact.py)
         from .contact import coupled_stability_check

@@ -13,4 +13,4 @@ class InputError(SynthError, ValueError):
 
 
 class SolverError(SynthError, RuntimeError):
-    """A numerical back end (IPOPT, clarabel) failed in a way that is not the user's fault."""
+    """A numerical back end (IPOPT) failed in a way that is not the user's fault."""

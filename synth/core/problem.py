@@ -13,16 +13,17 @@ import tomllib
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
-from typing import TYPE_CHECKING
 
+from .environment import Environment
 from .errors import InputError
 from .model import DesignModel, Gains, Plant
+from .requirements import CERTIFICATES, MAX_JOINT_MARGIN, Requirements
+from .sampling import sampled_design
 from .uncertainty import UncertaintyBox, box_from_json, box_from_table
 
-if TYPE_CHECKING:
-    from ..analysis.contact import Environment
+__all__ = ["CERTIFICATES", "MAX_JOINT_MARGIN", "Problem", "Requirements", "bundled_problem_path",
+           "load_problem", "problem_from_result"]
 
-CERTIFICATES = ("design", "theorem3", "passive")
 
 SCHEMA: dict[str, dict[str, str]] = {
     "plant": {"Jm_kg_m2": "motor inertia", "Bm_nm_s_per_rad": "motor damping",
@@ -42,38 +43,7 @@ OPTIONAL = {("design", "filter_cutoff_hz"), ("design", "sample_rate_hz"),
             ("design", "compute_delay_samples"), ("design", "velocity"),
             ("requirements", "certificate"), ("requirements", "joint_margin"), ("gains", None),
             ("environment", None), *(("environment", key) for key in SCHEMA["environment"])}
-MAX_JOINT_MARGIN = 0.9  # below the proven 0.99 bound outside the joint loop's grid
 TOP_LEVEL = {"name", "description", "uncertainty", *SCHEMA}
-
-
-@dataclass(frozen=True)
-class Requirements:
-    """What a design must meet.
-
-    psi_rad : phase allowance ψ of Prop. 4, in ``[0, pi/2]`` [rad].
-    phase_margin_deg : phase margin enforced as the disk ``|1 + L| >= 2 sin(PM/2)`` [deg].
-    certificate : which ψ certificate is required: ``design`` (design-model joint port),
-        ``theorem3`` (corrected Theorem 3, nominal) or ``passive`` (Theorem 1).
-    joint_margin : required ``min |1 + L3|`` of the joint loop ``L3 = Jj s^2 A_d``, in
-        ``[0, 0.9]`` (0: not required); it keeps the joint mode damped.
-    """
-
-    psi_rad: float = 0.3
-    phase_margin_deg: float = 30.0
-    certificate: str = "design"
-    joint_margin: float = 0.0
-
-    def __post_init__(self):
-        if not (0.0 <= self.psi_rad <= math.pi / 2):
-            raise InputError(f"psi = {self.psi_rad!r} rad must lie in [0, pi/2]")
-        if not (0.0 < self.phase_margin_deg < 180.0):
-            raise InputError(f"phase margin {self.phase_margin_deg!r} deg must lie in (0, 180)")
-        if self.certificate not in CERTIFICATES:
-            raise InputError(f"certificate {self.certificate!r} is not one of "
-                             f"{', '.join(CERTIFICATES)}")
-        if not (0.0 <= self.joint_margin <= MAX_JOINT_MARGIN):
-            raise InputError(f"joint margin {self.joint_margin!r} must lie in "
-                             f"[0, {MAX_JOINT_MARGIN}] (a disk radius around -1; 0: none)")
 
 
 @dataclass(frozen=True)
@@ -222,8 +192,6 @@ def parse_problem(data: dict, label: str = "<problem>", text: str = "") -> Probl
     box = box_from_table(table, label, plant, design, check=False) if table is not None else None
     environment = None
     if "environment" in tables:
-        from ..analysis.contact import Environment
-
         numbers = {k: value("environment", k) for k in tables["environment"]}
         try:
             environment = Environment(**numbers)
@@ -237,8 +205,6 @@ def parse_problem(data: dict, label: str = "<problem>", text: str = "") -> Probl
 
 def _digital_settings(label: str, table: dict, design: DesignModel) -> dict | None:
     """``[design] sample_rate_hz`` etc., validated by building the sampled design."""
-    from ..analysis.digital import sampled_design
-
     keys = ("compute_delay_samples", "velocity")
     if "sample_rate_hz" not in table:
         if any(key in table for key in keys):

@@ -33,7 +33,6 @@ from .errors import InputError
 from .model import DesignModel, Plant
 
 PARAMETERS = ("Jm", "Bm", "Ks", "Jj", "delay", "filter")
-PLANT_PARAMETERS = ("Jm", "Bm", "Ks", "Jj")
 UNITS = {"Jm": "kg m^2", "Bm": "Nm s/rad", "Ks": "Nm/rad", "Jj": "kg m^2", "delay": "s",
          "filter": "rad/s"}
 FILE_KEYS = {"Jm_kg_m2": "Jm", "Bm_nm_s_per_rad": "Bm", "Ks_nm_per_rad": "Ks",

@@ -67,16 +67,6 @@ def parse_angle(text: str, what: str = "angle") -> float:
     return _scaled(text, what, ANGLE, "deg, rad")
 
 
-def parse_gain(text: str, what: str = "gain") -> float:
-    """Linear factor from ``'6dB'`` or a bare factor ``'2'``."""
-    value, unit = _split(text, what)
-    if unit.lower() == "db":
-        return 10 ** (value / 20)
-    if unit == "":
-        return value
-    raise InputError(f"unknown unit {unit!r} in {what} {text!r}: use dB or a bare factor")
-
-
 RATE_HZ = {"": 1.0, "hz": 1.0, "khz": 1e3, "rad/s": 1 / (2 * math.pi)}
 
 

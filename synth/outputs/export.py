@@ -12,8 +12,8 @@ import json
 import math
 import unicodedata
 
-from .. import __version__
 from ..core.errors import InputError
+from ..core.version import version
 
 FORMATS = ("csv", "json", "yaml", "c-header", "ros2")
 COLUMNS = ("K1_nm_per_rad", "B1_nm_s_per_rad", "K2_nm_per_rad", "B2_nm_s_per_rad",
@@ -155,7 +155,7 @@ def table_from_result(data: dict, label: str) -> tuple[dict, list[dict]]:
                              f"{', '.join(PLANT_KEYS)} with a finite number")
     problem = data.get("problem", first.get("problem"))
     sha = data.get("problem_sha256", first.get("problem_sha256"))
-    metadata = {"tool": f"synth {__version__}",
+    metadata = {"tool": f"synth {version()}",
                 "problem": None if problem is None else _encodable(str(problem)),
                 "problem_sha256": None if sha is None else _encodable(str(sha)),
                 "plant": first["plant"], "designs": len(rows)}

@@ -14,8 +14,8 @@ from ..core.errors import InputError
 
 def controller_from_verdict(digital: dict) -> dict:
     """The exported controller of a verified digital verdict (its ``to_dict()``)."""
-    from ..analysis.digital import sampled_design, velocity_estimator
     from ..core.model import DesignModel
+    from ..core.sampling import sampled_design, velocity_estimator
 
     s = digital["sampled_design"]
     sampled = sampled_design(s["sample_rate_hz"], s["compute_delay_samples"], s["velocity"],

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 
+from ..analysis.checks import display, display_of
 from ..analysis.theory import efficiency
 from ..core.model import stiffness, stiffness_ratio
 
@@ -78,11 +79,11 @@ def _relative(value: float, nominal: float) -> str:
 
 
 def _end_name(end) -> str:
-    from ..analysis.all_checks_interval import SHORT_NAMES
+    from ..analysis.checks import short
 
     if end.check is None:
         return "limit"
-    name = SHORT_NAMES.get(end.check, end.check.replace(" Hurwitz", "").replace(" stable", ""))
+    name = short(end.check)
     return name + (f" at {end.at_rad_s:.5g}" if end.at_rad_s else "")
 
 
@@ -114,11 +115,11 @@ def format_parameter_margins(margins: dict) -> str:
         fast = ["-", "", ""]
         if m.all_checks is not None:
             a, b = m.all_checks.bounds
-            not_searched |= set(m.all_checks.not_searched)
+            not_searched |= {display(k) for k in m.all_checks.not_searched}
             if m.all_checks.unknown:
                 fast = ["inconclusive", "", m.all_checks.unknown[:60]]
             elif m.all_checks.fails_at_value:
-                fast = ["none: fails at the value", "", m.all_checks.fails_at_value[0]]
+                fast = ["none: fails at the value", "", display_of(m.all_checks.fails_at_value[0])]
             else:
                 fast = [f"{shown(a)}{_relative(a, m.nominal)}",
                         f"{shown(b)}{_relative(b, m.nominal)}",

@@ -36,10 +36,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..analysis.contact import Environment
-from ..analysis.digital import DigitalController, SampledDesign, velocity_estimator
+from ..analysis.digital import DigitalController
+from ..core.environment import Environment
 from ..core.errors import InputError
 from ..core.model import DesignModel, Gains, Plant
+from ..core.sampling import SampledDesign, velocity_estimator
 
 SCENARIOS = ("weight", "step", "contact", "motion")
 MAX_STEPS = 1_000_000  # 1e6 rows x 12 signals x 8 bytes ~ 96 MB (and its CSV): the bound

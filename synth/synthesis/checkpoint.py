@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..core.errors import InputError
-from ..outputs.files import json_text, write_atomic
+from ..core.files import json_text, write_atomic
 
 FORMAT = "synth sweep checkpoint 1"
 

@@ -37,9 +37,8 @@ from ..analysis.digital import (
 from ..analysis.verify import verify
 from ..core import exact
 from ..core.model import DesignModel, Gains, Plant
-from ..core.problem import Requirements
+from ..core.requirements import Requirements
 from .formulation import DIGITAL_JOINT_FAMILIES, FAMILIES, SHARED_PARAMETERS, Formulation
-from .optimize import OptimizationResult, _optimize
 
 
 class DigitalLoops:
@@ -145,16 +144,3 @@ class DigitalLoops:
                             certificate_frequency)
         digital = verify_digital(self.plant, gains, self.sampled, self.requirements)
         return sampled_verdict(continuous, digital, self.design)
-
-
-def optimize_digital(plant: Plant, design: DesignModel, requirements: Requirements,
-                     sampled: SampledDesign, initial: list[Gains] | None = None,
-                     warm_start: Gains | None = None, max_rounds: int = 8,
-                     verbose: bool = False, polished: bool = True) -> OptimizationResult:
-    """Maximise the stiffness of the digital controller ``sampled`` (module docstring);
-    success only when the sampled-data verdict (:func:`synth.analysis.digital.sampled_verdict`)
-    is verified. ``polished``: finish with the polish (``optimize._polish``) on the digital
-    NLP, each step verified by the sampled-data verdict."""
-    loops = DigitalLoops(plant, design, requirements, sampled)
-    return _optimize(plant, loops.equivalent, requirements, initial, warm_start, max_rounds,
-                     verbose, None, digital=loops, polished=polished)

@@ -15,12 +15,14 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from ..analysis.checks import JOINT_STABILITY, WINDING, WORST_FREQUENCY
 from ..analysis.margins import required_disk_radius
 from ..analysis.verify import Verdict, verify
 from ..core import budget
 from ..core.errors import InputError, SolverError
 from ..core.model import DesignModel, Gains, Plant, stiffness_ratio
-from ..core.problem import Requirements
+from ..core.requirements import Requirements
+from ..core.sampling import SampledDesign
 from . import formulation, polish
 
 # IPOPT return_status -> synth's own status values
@@ -156,25 +158,9 @@ def _cached_build(plant, design, certificate, slots, verbose, schedule, schur_fo
 
 
 def violation_frequencies(verdict: Verdict) -> list[float]:
-    """Where the verifier saw the worst point of each failing check."""
-    found = []
-    for check in verdict.failed():
-        if check.name.startswith("digital margin"):  # a sampled-data verdict (digital.py)
-            found.append(verdict.data["margins"][check.name.split()[2].rstrip(":")]
-                         ["disk_at_rad_s"])
-        elif check.name.startswith("digital joint loop margin"):
-            found.append(verdict.data["joint_loop"].get("disk_at_rad_s"))
-        elif check.name.startswith("joint port ψ of the sampled-data fundamental"):
-            found.append(verdict.data["digital"]["design_equivalent"]["fundamental_worst_rad_s"])
-        elif check.name.startswith("margin"):
-            found.append(verdict.data["margins"][check.name.split()[1].rstrip(":")]
-                         ["disk_at_rad_s"])
-        elif check.name.startswith("joint loop margin"):
-            found.append(verdict.data["joint_loop"].get("disk_at_rad_s"))
-        elif check.name == "design joint port ψ-relaxed phase":
-            found.append(verdict.data["design"]["worst_rad_s"])
-        elif check.name == "nominal joint port ψ-relaxed phase":
-            found.append(verdict.data["nominal"].get("psi_witness_rad_s"))
+    """Where the verifier saw the worst point of each failing check (by its key)."""
+    found = [WORST_FREQUENCY[check.key](verdict.data) for check in verdict.failed()
+             if check.key in WORST_FREQUENCY]
     return [w for w in found if w is not None and math.isfinite(w) and w > 0]
 
 
@@ -202,12 +188,25 @@ def optimize(plant: Plant, design: DesignModel, requirements: Requirements,
     shrunk step by step while the result still verifies.
     """
     if sampled is not None:
-        from .digital_synthesis import optimize_digital
-
         return optimize_digital(plant, design, requirements, sampled, initial, warm_start,
                                 max_rounds, verbose, polished)
     return _optimize(plant, design, requirements, initial, warm_start, max_rounds, verbose,
                      target_stiffness, polished=polished)
+
+
+def optimize_digital(plant: Plant, design: DesignModel, requirements: Requirements,
+                     sampled: SampledDesign, initial: list[Gains] | None = None,
+                     warm_start: Gains | None = None, max_rounds: int = 8,
+                     verbose: bool = False, polished: bool = True) -> OptimizationResult:
+    """Maximise the stiffness of the digital controller ``sampled``
+    (:mod:`synth.synthesis.digital_synthesis`); success only when the sampled-data verdict
+    (:func:`synth.analysis.digital.sampled_verdict`) is verified. ``polished``: finish with
+    the polish (``_polish``) on the digital NLP, each step verified by that verdict."""
+    from .digital_synthesis import DigitalLoops
+
+    loops = DigitalLoops(plant, design, requirements, sampled)
+    return _optimize(plant, loops.equivalent, requirements, initial, warm_start, max_rounds,
+                     verbose, None, digital=loops, polished=polished)
 
 
 def _optimize(plant: Plant, design: DesignModel, requirements: Requirements,
@@ -296,13 +295,12 @@ def _optimize(plant: Plant, design: DesignModel, requirements: Requirements,
                 return OptimizationResult(True, gains, verdict, stats, certificate_frequency=wc)
             if best_failure is None:
                 best_failure = verdict
-            failed = {c.name for c in verdict.failed()}
-            if failed & {"design denominator stable", "design numerator stable",
-                         "digital denominator Schur stable", "digital numerator Schur stable"}:
+            failed = verdict.failed_keys()
+            if failed & WINDING:
                 break  # wrong winding of L1 or L2: no grid point repairs it; next candidate
             new = violation_frequencies(verdict)
             x_from = x
-            if (failed & {"design joint stable", "digital joint Schur stable"}
+            if (failed & JOINT_STABILITY
                     and joint_disk < JOINT_DISK):
                 # L3 crossed -1 between grid points: again from the stable start, with L3's
                 # closest approach on the grid and the disk switched on (a required disk
@@ -389,8 +387,7 @@ def _polish(plant: Plant, design: DesignModel, requirements: Requirements, grid:
 
     def refine(failed: Verdict) -> bool:
         new = violation_frequencies(failed)
-        if {"design joint stable", "digital joint Schur stable"} & {
-                c.name for c in failed.failed()}:
+        if JOINT_STABILITY & failed.failed_keys():
             new += [w for w in [failed.data["joint_loop"].get("disk_at_rad_s")] if w]
         grown = refined_grid(state["grid"], new)
         if not new or grown.size > MAX_GRID:

@@ -24,11 +24,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..analysis.checks import WINDING, CheckKey
 from ..analysis.margins import required_disk_radius
 from ..analysis.verify import Verdict, verify
 from ..core.errors import InputError
 from ..core.model import DesignModel, Gains, Plant
-from ..core.problem import Requirements
+from ..core.requirements import Requirements
 from ..core.uncertainty import UncertaintyBox
 from . import formulation, polish
 from .optimize import (
@@ -235,11 +236,11 @@ class ScenarioSynthesis:
             for index, verdict in enumerate(verdicts):
                 if verdict.verified:
                     continue
-                failed = {c.name for c in verdict.failed()}
-                if failed & {"design denominator stable", "design numerator stable"}:
+                failed = verdict.failed_keys()
+                if failed & WINDING:
                     return None, verdicts  # wrong winding of L1 or L2: no grid point repairs it
                 new = violation_frequencies(verdict)
-                if "design joint stable" in failed and self.joint_disk < JOINT_DISK:
+                if CheckKey.DESIGN_JOINT in failed and self.joint_disk < JOINT_DISK:
                     # as in optimize(): the joint-loop disk on, again from the stable start
                     if not self.joint_disk:
                         self.joint_disk = JOINT_DISK
@@ -313,7 +314,7 @@ class ScenarioSynthesis:
                 if verdict.verified:
                     continue
                 new = violation_frequencies(verdict)
-                if "design joint stable" in {c.name for c in verdict.failed()}:
+                if CheckKey.DESIGN_JOINT in verdict.failed_keys():
                     new += [w for w in [verdict.data["joint_loop"].get("disk_at_rad_s")] if w]
                 grown = refined_grid(self.grids[index], new)
                 if grown.size > MAX_GRID:

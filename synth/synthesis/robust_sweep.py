@@ -14,11 +14,10 @@ the wider's gains are verified over the narrower box and taken (monotone repair)
 from __future__ import annotations
 
 import itertools
-import math
 
 from ..core.model import DesignModel, Gains, Plant
-from ..core.problem import Requirements
-from ..core.uncertainty import JSON_KEYS, UNITS, UncertaintyBox
+from ..core.requirements import Requirements
+from ..core.uncertainty import UncertaintyBox
 from .sweep import SweepPoint, _gains, _map, _ratio, chains_for
 
 
@@ -98,26 +97,3 @@ def sweep_uncertainty(plant: Plant, design: DesignModel, requirements: Requireme
         if _ratio(again) > _ratio(results[narrow]):
             results[narrow] = again
     return [SweepPoint(w, r) for w, r in zip(widths, results, strict=True)]
-
-
-def to_rows(name: str, points: list[SweepPoint]) -> list[dict]:
-    """Flat rows for CSV: the half-width, the bounds of ``name``, the robust verdict, then
-    the export columns."""
-    from ..outputs.export import design_row
-
-    unit = UNITS[name].replace("/", "_per_").replace(" ", "_").replace("^", "")
-    rows = []
-    for point in points:
-        robust = point.result.get("robust") or {}
-        bounds = robust.get("uncertainty", {})
-        key = JSON_KEYS[name]
-        value = {**point.result.get("plant", {}), **point.result.get("design_model", {})}.get(
-            key, math.nan)  # a certain parameter: its value
-        low, high = bounds.get(key, (value, value))
-        row = design_row(point.result)
-        row.pop("uncertainty", None)  # the bounds are the columns before
-        row.pop("robust_verified", None)
-        rows.append({f"{name}_halfwidth_fraction": point.value, f"{name}_low_{unit}": low,
-                     f"{name}_high_{unit}": high,
-                     "robust_verified": bool(point.result.get("success")), **row})
-    return rows

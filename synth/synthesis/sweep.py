@@ -23,7 +23,7 @@ from ..analysis.verify import json_safe
 from ..core import budget
 from ..core.errors import InputError
 from ..core.model import DesignModel, Gains, Plant
-from ..core.problem import Requirements
+from ..core.requirements import Requirements
 
 UNITS = {"psi": "rad", "delay": "s", "filter": "rad/s", "joint_margin": "", "sample_rate": "Hz"}
 
@@ -44,7 +44,7 @@ def settings_at(parameter: str, value: float, design: DesignModel, requirements:
     if parameter == "joint_margin":
         return design, replace(requirements, joint_margin=value), sampled
     if parameter == "sample_rate":
-        from ..analysis.digital import sampled_design
+        from ..core.sampling import sampled_design
 
         samples, velocity = ((sampled.compute_delay_samples, sampled.velocity) if sampled
                              else (1.0, None))
@@ -52,7 +52,7 @@ def settings_at(parameter: str, value: float, design: DesignModel, requirements:
     design = (DesignModel(value, design.filter_cutoff_rad_s) if parameter == "delay"
               else DesignModel(design.delay_s, value))
     if sampled is not None:
-        from ..analysis.digital import SampledDesign
+        from ..core.sampling import SampledDesign
 
         velocity = "filtered" if parameter == "filter" else sampled.velocity
         sampled = SampledDesign(sampled.sample_rate_hz, sampled.compute_delay_samples,
@@ -66,7 +66,7 @@ def _solve_point(task):
     identical."""
     plant, design, requirements, sampled, warm_start, *rest = task
     from ..core.budget import time_limit_until
-    from ..outputs.files import json_text
+    from ..core.files import json_text
     from .optimize import optimize
 
     deadline, limit_s = rest[0] if rest else (None, None)
@@ -212,16 +212,3 @@ def _report(done: int, total: int, progress: bool) -> None:
         if done == total:
             sys.stderr.write("\n")
         sys.stderr.flush()
-
-
-def to_rows(parameter: str, points: list[SweepPoint]) -> list[dict]:
-    """Flat rows for CSV: the swept value, the verified flag, then the export columns."""
-    from ..outputs.export import design_row
-
-    unit = UNITS[parameter].replace("/", "_per_")
-    key = f"{parameter}_{unit}" if unit else parameter
-    rows = []
-    for point in points:
-        row = design_row(point.result)
-        rows.append({key: point.value, "verified": row["verified"], **row})
-    return rows

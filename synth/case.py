@@ -1,0 +1,241 @@
+"""One design question, assembled once: a problem file, the overrides in force, the
+uncertainty box, the digital controller and the environment.
+
+The command line, the notebook and the benchmarks all build their inputs here (``synth
+verify --delay 1ms`` is ``Case.load(delay="1ms")``), so the rules live in one place: an
+override replaces the file's value; a new derivative filter resets the velocity estimator
+to its default; the box is the file's ``[uncertainty]`` (percentages around the values in
+force, after the overrides) plus the ``uncertain`` items; the digital controller is the
+file's ``[design]`` timing under the overrides, or None.
+
+An override is a string with its unit, read exactly as the command-line flag of the same
+name (``delay="1ms"``, ``psi="17deg"``, ``sample_rate="2kHz"``), or a number in SI units
+(s, rad/s, rad, Hz; the phase margin in rad as on the command line). Errors name the flag.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+from .core.environment import Environment
+from .core.errors import InputError
+from .core.model import DesignModel, Gains, Plant
+from .core.problem import Problem, load_problem
+from .core.requirements import Requirements
+from .core.sampling import SampledDesign
+from .core.uncertainty import UncertaintyBox
+
+OVERRIDES = ("delay", "filter", "psi", "efficiency", "phase_margin", "certificate",
+             "joint_margin", "uncertain", "sample_rate", "compute_delay", "velocity",
+             "environment")
+
+
+def _text(value) -> str | None:
+    """An override as the text of its flag (a number as its exact repr, SI)."""
+    if value is None or isinstance(value, str):
+        return value
+    return repr(float(value))
+
+
+def design_with(design: DesignModel, delay=None, filter=None) -> DesignModel:
+    """``design`` with ``--delay`` and ``--filter`` (``none`` or ``off``: no filter)."""
+    from .core.units import parse_frequency, parse_time
+
+    delay, filter = _text(delay), _text(filter)
+    if delay is not None:
+        design = DesignModel(parse_time(delay, "--delay"), design.filter_cutoff_rad_s)
+    if filter is not None:
+        cutoff = (None if filter.strip().lower() in ("none", "off")
+                  else parse_frequency(filter, "--filter"))
+        design = DesignModel(design.delay_s, cutoff)
+    return design
+
+
+def parse_joint_margin(text, flag: str = "--joint-margin") -> float:
+    """A joint-loop disk radius, range-checked as :class:`Requirements` does."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise InputError(f"{flag} {text!r}: not a number (a disk radius around -1, e.g. "
+                         "0.1)") from None
+    return Requirements(joint_margin=value).joint_margin  # the range check
+
+
+def requirements_with(base: Requirements, psi=None, efficiency=None, phase_margin=None,
+                      certificate: str | None = None, joint_margin=None) -> Requirements:
+    """``base`` with ``--psi`` (or ``--efficiency``, Prop. 3), ``--phase-margin``,
+    ``--certificate`` and ``--joint-margin``."""
+    from .core.units import parse_angle
+
+    psi_text, margin_text = _text(psi), _text(phase_margin)
+    value = base.psi_rad if psi_text is None else parse_angle(psi_text, "--psi")
+    if efficiency is not None:
+        if psi_text is not None:
+            raise InputError("give --psi or --efficiency, not both")
+        from .analysis.theory import psi_from_efficiency
+
+        try:
+            value = psi_from_efficiency(float(efficiency))
+        except ValueError:
+            raise InputError(f"--efficiency {efficiency!r}: not a number in [-1, 1]") from None
+    margin = (base.phase_margin_deg if margin_text is None
+              else math.degrees(parse_angle(margin_text, "--phase-margin")))
+    joint = base.joint_margin if joint_margin is None else parse_joint_margin(joint_margin)
+    return Requirements(value, margin, certificate or base.certificate, joint)
+
+
+def box_for(problem: Problem, design: DesignModel, uncertain=()) -> UncertaintyBox:
+    """The problem file's ``[uncertainty]`` plus ``--uncertain`` items, around the nominal
+    values in force (after ``--delay`` and ``--filter``); an empty box when neither."""
+    from .core.uncertainty import box_from_arguments, box_from_table, nominal_values
+
+    base = None
+    if problem.uncertainty_table is not None:  # percentages around the values in force
+        base = box_from_table(problem.uncertainty_table, problem.source, problem.plant, design)
+    elif problem.uncertainty:  # a result file's stored box
+        base = UncertaintyBox(problem.uncertainty.ranges,
+                              nominal_values(problem.plant, design)).checked()
+    return box_from_arguments(list(uncertain or []), problem.plant, design, base)
+
+
+def digital_timing(problem: Problem, compute_delay=None, velocity: str | None = None,
+                   filter_overridden: bool = False) -> tuple[float, str | None]:
+    """(computation delay [samples], velocity estimator or None for the default): the
+    file's ``[design]`` timing under ``--compute-delay`` and ``--velocity``; a new filter
+    resets the estimator to its default."""
+    stored = problem.digital or {}
+    samples = stored.get("compute_delay_samples", 1.0)
+    if compute_delay is not None:
+        try:
+            samples = float(compute_delay)
+        except ValueError:
+            raise InputError(f"--compute-delay {compute_delay!r}: not a number of samples "
+                             "(e.g. 1 or 0.5)") from None
+    return samples, velocity or (None if filter_overridden else stored.get("velocity"))
+
+
+def sampled_for(problem: Problem, design: DesignModel, sample_rate=None, compute_delay=None,
+                velocity: str | None = None, filter_overridden: bool = False
+                ) -> SampledDesign | None:
+    """The digital controller (``--sample-rate`` etc. over the file's ``[design]``), or None
+    (continuous)."""
+    from .core.sampling import sampled_design
+    from .core.units import parse_rate_hz
+
+    stored = problem.digital or {}
+    rate = stored.get("sample_rate_hz")
+    if sample_rate is not None:
+        rate = parse_rate_hz(_text(sample_rate), "--sample-rate")
+    if rate is None:
+        if compute_delay is not None or velocity is not None:
+            raise InputError("--compute-delay and --velocity need --sample-rate (e.g. 1kHz)")
+        return None
+    return sampled_design(rate, *digital_timing(problem, compute_delay, velocity,
+                                                filter_overridden), design)
+
+
+def environment_for(problem: Problem, environment=None) -> Environment | None:
+    """``--environment`` (text or an :class:`Environment`) if given, else the file's."""
+    if environment is None:
+        return problem.environment
+    if isinstance(environment, Environment):
+        return environment
+    from .core.environment import parse_environment
+
+    return parse_environment(environment)
+
+
+@dataclass(frozen=True)
+class Case:
+    """A problem with the overrides in force (immutable; build it with :meth:`load`).
+
+    problem : the problem (or result) file as read; ``overrides`` the overrides given,
+    as ``(name, value)`` pairs; ``design`` and ``requirements`` the design model and the
+    requirements in force; ``box`` the uncertainty box (empty: none); ``sampled`` the
+    digital controller (None: continuous); ``environment`` what the joint touches (None:
+    free).
+    """
+
+    problem: Problem
+    design: DesignModel
+    requirements: Requirements
+    box: UncertaintyBox
+    sampled: SampledDesign | None = None
+    environment: Environment | None = None
+    overrides: tuple[tuple[str, object], ...] = ()
+
+    @classmethod
+    def load(cls, problem: str | Path | Problem | None = None, **overrides) -> Case:
+        """A problem file (path, bundled name, ``None`` for the bundled valkyrie problem,
+        or a :class:`~synth.core.problem.Problem`) with overrides named as the flags
+        (module docstring): delay, filter, psi, efficiency, phase_margin, certificate,
+        joint_margin, uncertain (a list of ``NAME=RANGE``), sample_rate, compute_delay,
+        velocity, environment."""
+        unknown = sorted(set(overrides) - set(OVERRIDES))
+        if unknown:
+            raise TypeError(f"unknown override {unknown[0]!r}: use {', '.join(OVERRIDES)}")
+        given = {k: v for k, v in overrides.items() if v is not None and v != []}
+        read = problem if isinstance(problem, Problem) else load_problem(problem)
+        design = design_with(read.design, given.get("delay"), given.get("filter"))
+        requirements = requirements_with(
+            read.requirements, given.get("psi"), given.get("efficiency"),
+            given.get("phase_margin"), given.get("certificate"), given.get("joint_margin"))
+        return cls(read, design, requirements, box_for(read, design, given.get("uncertain")),
+                   sampled_for(read, design, given.get("sample_rate"),
+                               given.get("compute_delay"), given.get("velocity"),
+                               given.get("filter") is not None),
+                   environment_for(read, given.get("environment")),
+                   tuple(sorted((k, tuple(v) if isinstance(v, list) else v)
+                                for k, v in given.items())))
+
+    @property
+    def plant(self) -> Plant:
+        return self.problem.plant
+
+    @property
+    def gains(self) -> Gains | None:
+        """The problem file's gains (None when it gives none)."""
+        return self.problem.gains
+
+    def document(self, result) -> dict:
+        """The result file of ``result`` for this case (:func:`result_document`)."""
+        return result_document(self.problem, result)
+
+
+def result_document(problem: Problem, result) -> dict:
+    """The result file ``synth optimize --out`` writes for ``result`` (an optimisation
+    result): the problem's name and hash, then the result, with the wall times left out so
+    the same inputs give the same bytes (:func:`synth.core.files.json_text` writes it)."""
+    import hashlib
+
+    from .analysis.checks import json_safe
+
+    data = {"problem": problem.name,
+            "problem_sha256": hashlib.sha256(problem.text.encode("utf-8")).hexdigest(),
+            **result.to_dict()}
+    stored = {k: v for k, v in data.items() if k != "verify_seconds"}
+    stored["solver"] = {k: v for k, v in data["solver"].items() if k != "seconds"}
+    if "robust" in data:
+        stored["robust"] = {k: v for k, v in data["robust"].items() if k != "robust_seconds"}
+    return json_safe(stored)
+
+
+def export_text(document: dict, fmt: str = "json", label: str = "result",
+                sampled_for=None) -> str:
+    """A gain table in ``fmt`` (:data:`synth.outputs.export.FORMATS`) from a result
+    document (:func:`result_document`, or a result file as read), as ``synth export``
+    writes it; a verified digital controller rides along in each row
+    (:func:`synth.outputs.firmware.verified_controllers`; ``sampled_for(problem)``
+    re-times it, as ``--sample-rate`` does)."""
+    from .outputs.export import render, table_from_result
+    from .outputs.firmware import verified_controllers
+
+    metadata, rows = table_from_result(document, label)
+    results = [r for r in (document["points"] if "points" in document else [document])
+               if r.get("gains")]
+    for row, controller in zip(rows, verified_controllers(results, label, sampled_for),
+                               strict=True):
+        row["digital_controller"] = controller
+    return render(fmt, metadata, rows)

@@ -1,0 +1,45 @@
+"""The CSV rows of a sweep (``synth sweep``) and of an uncertainty sweep
+(``synth sweep-uncertainty``): the swept value first, then the export columns of each
+point's result (:func:`synth.outputs.export.design_row`).
+"""
+
+from __future__ import annotations
+
+import math
+
+from ..core.uncertainty import JSON_KEYS, UNITS
+from ..synthesis.sweep import UNITS as SWEPT_UNITS
+from ..synthesis.sweep import SweepPoint
+from .export import design_row
+
+
+def sweep_rows(parameter: str, points: list[SweepPoint]) -> list[dict]:
+    """Flat rows for CSV: the swept value, the verified flag, then the export columns."""
+    unit = SWEPT_UNITS[parameter].replace("/", "_per_")
+    key = f"{parameter}_{unit}" if unit else parameter
+    rows = []
+    for point in points:
+        row = design_row(point.result)
+        rows.append({key: point.value, "verified": row["verified"], **row})
+    return rows
+
+
+def uncertainty_sweep_rows(name: str, points: list[SweepPoint]) -> list[dict]:
+    """Flat rows for CSV: the half-width, the bounds of ``name``, the robust verdict, then
+    the export columns."""
+    unit = UNITS[name].replace("/", "_per_").replace(" ", "_").replace("^", "")
+    rows = []
+    for point in points:
+        robust = point.result.get("robust") or {}
+        bounds = robust.get("uncertainty", {})
+        key = JSON_KEYS[name]
+        value = {**point.result.get("plant", {}), **point.result.get("design_model", {})}.get(
+            key, math.nan)  # a certain parameter: its value
+        low, high = bounds.get(key, (value, value))
+        row = design_row(point.result)
+        row.pop("uncertainty", None)  # the bounds are the columns before
+        row.pop("robust_verified", None)
+        rows.append({f"{name}_halfwidth_fraction": point.value, f"{name}_low_{unit}": low,
+                     f"{name}_high_{unit}": high,
+                     "robust_verified": bool(point.result.get("success")), **row})
+    return rows
