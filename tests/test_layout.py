@@ -1,4 +1,4 @@
-"""The package's layers and its import graph.
+"""The package's layers and its import graph (docs/architecture.md).
 
 Data flows core -> analysis -> synthesis -> outputs -> the front (``synth/__init__``, the
 CLI modules): a module imports only from its own layer or below, so the verifier (core,
