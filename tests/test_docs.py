@@ -191,3 +191,13 @@ def test_the_tutorial_runs_as_written(capsys, tmp_path, monkeypatch):
         assert code == expected_exit.get(name, 0), name
         assert _normalise(out) == _normalise(shown), name
     assert (tmp_path / "knee_gains.h").exists() and (tmp_path / "weight.png").exists()
+
+
+def test_the_api_reference_documents_every_public_name():
+    """Each name of ``synth.__all__`` has its own entry (``### `synth.NAME` ``)."""
+    import synth
+
+    page = (DOCS / "api.md").read_text()
+    for name in synth.__all__:
+        if name != "__version__":
+            assert f"### `synth.{name}`" in page, name
