@@ -201,3 +201,14 @@ def test_the_api_reference_documents_every_public_name():
     for name in synth.__all__:
         if name != "__version__":
             assert f"### `synth.{name}`" in page, name
+
+
+def test_the_python_example_is_the_readme_s():
+    """getting-started.md shows the README's script (tests/test_readme.py runs it)."""
+    def script(text, after):
+        section = text.split(after, 1)[1].split("\n## ", 1)[0]
+        return re.findall(r"```python\n(.*?)```", section, flags=re.DOTALL)
+
+    readme = script((ROOT / "README.md").read_text(), "\n## Python\n")
+    page = script((DOCS / "getting-started.md").read_text(), "\n## From Python\n")
+    assert len(readme) == 1 and page == readme
