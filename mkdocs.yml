@@ -19,6 +19,7 @@ nav:
   - 'Tutorial: datasheet to firmware': tutorial.md
   - Concepts: concepts.md
   - Commands:
+      - Overview: commands/index.md
       - verify: commands/verify.md
       - optimize: commands/optimize.md
       - sweep: commands/sweep.md
@@ -29,7 +30,9 @@ nav:
       - simulate: commands/simulate.md
   - Coming from MATLAB: matlab.md
   - The mathematics: theory.md
+  - Reliability: reliability.md
   - Architecture: architecture.md
+  - Benchmarks: benchmarks.md
   - Gallery: gallery.md
   - API reference: api.md
 
