@@ -91,10 +91,16 @@ def on_files(files, config):
         files.append(File(f"gallery/{name}.png", src_dir=str(root),
                           dest_dir=config["site_dir"],
                           use_directory_urls=config["use_directory_urls"]))
-    for name, (out, cached, process) in running.items():
-        _finish(name, out, process)
-        CACHE.mkdir(parents=True, exist_ok=True)
-        shutil.copyfile(out, cached)
+    try:
+        for name, (out, cached, process) in running.items():
+            _finish(name, out, process)
+            CACHE.mkdir(parents=True, exist_ok=True)
+            shutil.copyfile(out, cached)
+    finally:  # a failed figure stops the build: end the ones still drawing
+        for _, _, process in running.values():
+            if process.poll() is None:
+                process.kill()
+                process.wait()
     drawn = len(running)
     log.info("gallery: %d figures, %d drawn, %d from the cache", len(FIGURES), drawn,
              len(FIGURES) - drawn)
