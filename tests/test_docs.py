@@ -212,3 +212,28 @@ def test_the_python_example_is_the_readme_s():
     readme = script((ROOT / "README.md").read_text(), "\n## Python\n")
     page = script((DOCS / "getting-started.md").read_text(), "\n## From Python\n")
     assert len(readme) == 1 and page == readme
+
+
+def _gallery_hook():
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("gallery_hook", DOCS / "_hooks" / "gallery.py")
+    hook = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(hook)
+    return hook
+
+
+def test_the_gallery_page_shows_every_figure_with_its_command():
+    page = (DOCS / "gallery.md").read_text()
+    for name in _gallery_hook().FIGURES:
+        assert f"(gallery/{name}.png)" in page and f"{{{{ gallery-command {name} }}}}" in page
+
+
+def test_a_failing_gallery_figure_stops_the_build(tmp_path, monkeypatch):
+    hook = _gallery_hook()
+    monkeypatch.setattr(hook, "FIGURES", {"broken": ["plot", "bode", "--psi", "9",
+                                                     "--out", "{out}"]})
+    monkeypatch.setattr(hook, "CACHE", tmp_path / "cache")
+    with pytest.raises(RuntimeError, match="gallery figure 'broken' failed"):
+        hook.on_files([], {"site_dir": str(tmp_path / "site"), "use_directory_urls": True})
+    hook.on_post_build({})
