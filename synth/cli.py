@@ -170,6 +170,8 @@ def _add_common(parser: argparse.ArgumentParser) -> None:
                              "NAME one of Jm Bm Ks Jj delay filter, e.g. Jj=0.15:0.6, "
                              "Ks=±10%%, delay=0.5ms:1.2ms (adds to the file's [uncertainty])")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
+    parser.add_argument("--wide", action="store_true",
+                        help="print tables with their full rows (default: wrapped to 100 columns)")
     _add_time_limit(parser)
 
 
@@ -200,6 +202,28 @@ def _print_json(data: dict) -> None:
     from .analysis.verify import json_safe
 
     print(json.dumps(json_safe(data), indent=2, allow_nan=False))
+
+
+def _readiness(problem, verdict, design, requirements, digital=None, sampled=None, box=None,
+               environment=None, margins=None, robust=None):
+    """The hardware-readiness summary of a verdict (synth.analysis.readiness), with the price
+    of the remedies of a ``fragile`` one estimated (synth.synthesis.readiness_price)."""
+    from .analysis.readiness import readiness_of
+
+    result = readiness_of(verdict, problem.readiness, digital, box or None, environment,
+                          margins, robust)
+    if result.remedies:
+        from .synthesis.readiness_price import price_remedies
+
+        price_remedies(result, problem.plant, design, requirements, sampled)
+    return result
+
+
+def _wide(args) -> None:
+    if getattr(args, "wide", False):
+        from .outputs.report import set_wide
+
+        set_wide(True)
 
 
 def cmd_verify(args) -> int:
@@ -246,15 +270,20 @@ def cmd_verify(args) -> int:
             digital.data["psi_cross_check"] = {"skipped": str(err)}
     scope = ("the box is verified on the continuous design model; the digital verdict "
              "holds at the nominal plant only" if robust and digital else None)
+    readiness = _readiness(problem, verdict, design, requirements,
+                           digital.to_dict() if digital else None, sampled, box, environment,
+                           margins, robust.to_dict() if robust else None)
     if args.json:
         robust_data = {**robust.to_dict(), **({"scope": scope} if scope else {})
                        } if robust else None
         _print_json({"problem": problem.name, **verdict.to_dict(),
+                     "readiness": readiness.to_dict(),
                      "parameter_margins": {k: m.to_dict() for k, m in margins.items()},
                      **({"robust": robust_data} if robust else {}),
                      **({"digital": digital.to_dict()} if digital else {})})
     else:
-        print(format_verdict(verdict, f"synth verify: {problem.source}"))
+        _wide(args)
+        print(format_verdict(verdict, f"synth verify: {problem.source}", readiness, digital))
         if digital is not None:
             from .outputs.report import format_digital
 
@@ -302,6 +331,13 @@ def cmd_optimize(args) -> int:
                           sampled=sampled)
     data = {"problem": problem.name, "problem_sha256": _sha256(problem.text),
             **result.to_dict()}
+    readiness = None
+    if result.success:
+        robust_data = result.robust.to_dict() if box and result.robust is not None else None
+        readiness = _readiness(problem, result.verdict, design, requirements,
+                               result.verdict.data.get("digital"), sampled, box,
+                               robust=robust_data)
+        data["readiness"] = readiness.to_dict()
     if args.out and result.verdict is not None:
         from .analysis.verify import json_safe
         from .outputs.files import json_text, write_atomic
@@ -317,20 +353,23 @@ def cmd_optimize(args) -> int:
         _print_json(data)
     elif result.success:
         s = result.stats
-        print(format_verdict(result.verdict, f"synth optimize: {problem.source}"))
-        print(f"solver: IPOPT {s.status}, {s.iterations} iterations over {s.solves} solves "
-              f"({s.starts} starts available), grid {s.grid_points} frequencies, "
-              f"{s.exchange_rounds} exchange rounds, {s.seconds:.2f} s")
+        _wide(args)
+        print(format_verdict(result.verdict, f"synth optimize: {problem.source}", readiness))
+        from .outputs.report import fill
+
+        print(fill(f"solver: IPOPT {s.status}, {s.iterations} iterations over {s.solves} solves "
+                   f"({s.starts} starts available), grid {s.grid_points} frequencies, "
+                   f"{s.exchange_rounds} exchange rounds, {s.seconds:.2f} s"))
         if s.backoff is not None:  # polished (continuous, digital or robust optimisation)
-            print(polish_line(s))
+            print(fill(polish_line(s)))
         if result.certificate_frequency is not None:
             print(f"Theorem 3 certificate frequency wc = {result.certificate_frequency:.6g} rad/s")
         if box:
             from .outputs.report import format_robust
 
             print(format_robust(result.robust))
-            print(f"robust synthesis: {result.robust.status} over {box.describe()}; "
-                  f"{s.scenarios} scenarios, {s.scenario_rounds} scenario rounds")
+            print(fill(f"robust synthesis: {result.robust.status} over {box.describe()}; "
+                       f"{s.scenarios} scenarios, {s.scenario_rounds} scenario rounds"))
     elif box and result.robust is not None:  # which parameter corner breaks what
         from .outputs.report import format_robust
 

@@ -43,7 +43,7 @@ OPTIONAL = {("design", "filter_cutoff_hz"), ("design", "sample_rate_hz"),
             ("requirements", "certificate"), ("requirements", "joint_margin"), ("gains", None),
             ("environment", None), *(("environment", key) for key in SCHEMA["environment"])}
 MAX_JOINT_MARGIN = 0.9  # below the proven 0.99 bound outside the joint loop's grid
-TOP_LEVEL = {"name", "description", "uncertainty", *SCHEMA}
+TOP_LEVEL = {"name", "description", "uncertainty", "readiness", *SCHEMA}
 
 
 @dataclass(frozen=True)
@@ -91,6 +91,7 @@ class Problem:
     uncertainty: UncertaintyBox | None = None  # the [uncertainty] box, if the file has one
     uncertainty_table: dict | None = None  # its text, re-read around the values in force
     environment: Environment | None = None  # from [environment]; None when absent
+    readiness: object = None  # [readiness] grade thresholds (synth.analysis.readiness.Thresholds)
 
 
 def bundled_problem_path(name: str = "valkyrie"):
@@ -229,10 +230,15 @@ def parse_problem(data: dict, label: str = "<problem>", text: str = "") -> Probl
             environment = Environment(**numbers)
         except InputError as err:
             raise InputError(f"{label}: [environment]: {err}") from err
+    thresholds = None
+    if "readiness" in data:  # grade thresholds of synth.analysis.readiness
+        from ..analysis.readiness import Thresholds
+
+        thresholds = Thresholds.from_table(data["readiness"], label)
     return Problem(name, plant, gains, design, requirements, label, text,
                    _digital_settings(label, tables["design"], design), uncertainty=box,
                    uncertainty_table=table,
-                   environment=environment)
+                   environment=environment, readiness=thresholds)
 
 
 def _digital_settings(label: str, table: dict, design: DesignModel) -> dict | None:
@@ -308,5 +314,12 @@ def problem_from_result(data: dict, label: str, text: str = "") -> Problem:
     sampled = (data.get("digital") or {}).get("sampled_design")
     digital = None if not sampled else {key: sampled.get(key) for key in (
         "sample_rate_hz", "compute_delay_samples", "velocity")}
+    thresholds = None
+    stored = (data.get("readiness") or {}).get("thresholds") if isinstance(
+        data.get("readiness"), dict) else None
+    if stored is not None:  # the grade thresholds the result was graded with
+        from ..analysis.readiness import Thresholds
+
+        thresholds = Thresholds.from_table(stored, f"{label}: readiness.thresholds")
     return Problem(name, plant, gains, design, requirements, label, text, digital,
-                   uncertainty=box)
+                   uncertainty=box, readiness=thresholds)

@@ -3,26 +3,70 @@
 from __future__ import annotations
 
 import math
+import textwrap
 
 from ..analysis.theory import efficiency
 from ..core.model import stiffness, stiffness_ratio
 
+WIDTH = 100  # columns of terminal output; None (``--wide``): tables keep their full rows
+MIN_COLUMN = 8  # a wrapped column keeps at least this many characters
+
+
+def set_wide(wide: bool) -> None:
+    """``--wide``: tables print their full rows instead of wrapping to :data:`WIDTH`."""
+    global WIDTH
+    WIDTH = None if wide else 100
+
+
+def fill(text: str, indent: str = "") -> str:
+    """Prose wrapped to :data:`WIDTH` columns (unchanged with ``--wide``)."""
+    if WIDTH is None:
+        return indent + text
+    return textwrap.fill(text, WIDTH, initial_indent=indent,
+                         subsequent_indent=indent + "  ", break_on_hyphens=False)
+
 
 def _column_table(rows: list[list[str]]) -> str:
+    """Aligned columns under a rule; with :data:`WIDTH` set, the widest columns wrap
+    (continuation lines under the cell) until a line fits."""
     widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
-    lines = ["  ".join(cell.ljust(w) for cell, w in zip(row, widths, strict=True)).rstrip()
-             for row in rows]
-    lines.insert(1, "  ".join("-" * w for w in widths))
+    if WIDTH is not None:
+        while sum(widths) + 2 * (len(widths) - 1) > WIDTH:
+            widest = max(range(len(widths)), key=lambda i: widths[i])
+            if widths[widest] <= MIN_COLUMN:
+                break
+            widths[widest] -= 1
+    lines = []
+    for index, row in enumerate(rows):
+        cells = [textwrap.wrap(cell, w, break_on_hyphens=False) or [""]
+                 if len(cell) > w else [cell] for cell, w in zip(row, widths, strict=True)]
+        for k in range(max(len(c) for c in cells)):
+            lines.append("  ".join((c[k] if k < len(c) else "").ljust(w)
+                                   for c, w in zip(cells, widths, strict=True)).rstrip())
+        if index == 0:
+            lines.append("  ".join("-" * w for w in widths))
     return "\n".join(lines)
 
 
-def format_setup(verdict) -> str:
-    """Plant, gains, design model, requirements and the stiffness, with units."""
+def digital_setup(s: dict) -> str:
+    """The digital controller in one line: rate, hold, computation delay, estimator,
+    transport delay (a verdict's ``sampled_design``)."""
+    delay = f" + transport {s['delay_s'] * 1e3:g} ms" if s.get("delay_s") else ""
+    return (f"digital  {s['sample_rate_hz']:g} Hz (Ts {s['sample_period_s'] * 1e3:g} ms), ZOH, "
+            f"{s['compute_delay_samples']:g} sample(s) computation delay{delay}, velocity "
+            f"estimator {s['velocity']}; equivalent delay T + (d + 1/2) Ts = "
+            f"{s['equivalent_delay_s'] * 1e3:.4g} ms")
+
+
+def format_setup(verdict, digital: dict | None = None) -> str:
+    """Plant, gains, design model (and the digital controller), requirements and the
+    stiffness, with units."""
     p, g, d, r = verdict.plant, verdict.gains, verdict.design, verdict.requirements
     delay = f"delay {d.delay_s * 1e3:g} ms" if d.delay_s else "no delay"
     wf = d.filter_cutoff_rad_s
     filt = (f"derivative filter {wf:.6g} rad/s ({wf / (2 * math.pi):.6g} Hz)"
             if wf else "no derivative filter")
+    digital = digital or verdict.data.get("digital")
     gains = _column_table([
         ["gain", "value", "unit"],
         ["K1", f"{g.K1:.6g}", "Nm/rad"], ["B1", f"{g.B1:.6g}", "Nm s/rad"],
@@ -32,8 +76,10 @@ def format_setup(verdict) -> str:
         f"plant    Jm {p.Jm:g} kg m^2, Bm {p.Bm:g} Nm s/rad, Ks {p.Ks:g} Nm/rad, "
         f"Jj {p.Jj:g} kg m^2",
         f"design   {delay}, {filt}",
-        f"require  psi {r.psi_rad:g} rad (efficiency <= {efficiency(r.psi_rad):.3f}), "
-        f"phase margin {r.phase_margin_deg:g} deg, certificate {r.certificate}",
+        *([fill(digital_setup(digital["sampled_design"]))] if digital else []),
+        fill(f"require  psi {r.psi_rad:g} rad (efficiency <= {efficiency(r.psi_rad):.3f}), "
+             f"phase margin {r.phase_margin_deg:g} deg, certificate {r.certificate}"
+             + (f", joint margin {r.joint_margin:g}" if r.joint_margin else "")),
         "",
         gains,
         "",
@@ -41,8 +87,18 @@ def format_setup(verdict) -> str:
     ])
 
 
+def verdict_line(verdict) -> str:
+    """The headline: status, required checks passed, and the stiffness."""
+    required = [c for c in verdict.checks if c.required]
+    passed = sum(c.status == "pass" for c in required)
+    return fill(f"{verdict.status.upper()}: {passed} of {len(required)} required checks pass "
+                f"({len(verdict.checks)} checks, {verdict.seconds:.2f} s); stiffness "
+                f"{stiffness(verdict.plant, verdict.gains):.5g} Nm/rad = "
+                f"{stiffness_ratio(verdict.plant, verdict.gains):.4f} x Ks")
+
+
 def format_checks(verdict) -> str:
-    """One row per check, then the summary line."""
+    """One row per check, then the margins of L1 and L2."""
     rows = [["status", "req", "check", "measured", "limit", "method"]]
     for c in verdict.checks:
         rows.append([c.status.upper() if c.required and c.status != "pass" else c.status,
@@ -54,11 +110,7 @@ def format_checks(verdict) -> str:
                         _num(m["crossover_rad_s"], ".5g"), _num(m["gain_db"], ".1f"),
                         _num(m["phase_crossover_rad_s"], ".5g"),
                         _num(m["delay_margin_s"] * 1e3, ".4g")])
-    required = [c for c in verdict.checks if c.required]
-    passed = sum(c.status == "pass" for c in required)
-    summary = (f"{verdict.status.upper()}: {passed} of {len(required)} required checks pass "
-               f"({len(verdict.checks)} checks, {verdict.seconds:.2f} s)")
-    return _column_table(rows) + "\n\n" + _column_table(margins) + "\n\n" + summary
+    return _column_table(rows) + "\n\n" + _column_table(margins)
 
 
 def _num(value: float, spec: str) -> str:
@@ -67,8 +119,57 @@ def _num(value: float, spec: str) -> str:
     return "inf" if math.isinf(value) else format(value, spec)
 
 
-def format_verdict(verdict, title: str) -> str:
-    return f"{title}\n\n{format_setup(verdict)}\n\n{format_checks(verdict)}"
+def format_verdict(verdict, title: str, readiness=None, digital=None) -> str:
+    """The verdict (and the digital one) and the readiness summary first, then the setup
+    and the tables."""
+    head = [title, verdict_line(verdict)]
+    if digital is not None:
+        required = [c for c in digital.checks if c.required]
+        passed = sum(c.status == "pass" for c in required)
+        head.append(f"digital {digital.sampled.sample_rate_hz:g} Hz: {digital.status.upper()}: "
+                    f"{passed} of {len(required)} required digital checks pass")
+    if readiness is not None:
+        head.append(format_readiness(readiness))
+    setup = format_setup(verdict, digital.to_dict() if digital is not None else None)
+    return "\n".join(head) + f"\n\n{setup}\n\n{format_checks(verdict)}"
+
+
+def format_readiness(readiness) -> str:
+    """The hardware-readiness grade, its findings and, for ``fragile``, the remedies with
+    their estimated price (synth.analysis.readiness)."""
+    from ..analysis.readiness import percent
+
+    r = readiness
+    weakest = r.weakest
+    facts = []
+    if weakest is not None:
+        name, value, side, check = weakest
+        facts.append(f"smallest margin {name} {percent(value if side == 'high' else -value)}"
+                     + (f" ({check})" if check else ""))
+    if r.joint_damping_ratio is not None:
+        facts.append(f"joint zeta {r.joint_damping_ratio:.2g}")
+    if r.contact_ratio is not None:
+        facts.append("lossless contact stable at every stiffness searched"
+                     if math.isinf(r.contact_ratio) else
+                     f"lossless contact up to {r.contact_stiffness_nm_per_rad:.4g} Nm/rad "
+                     f"({r.contact_ratio:.3g} x Ks)")
+    if r.digital is not None:
+        facts.append(f"digital {r.digital['sample_rate_hz']:g} Hz {r.digital['status']}")
+    lines = [fill(f"readiness: {r.grade.upper()}: " + "; ".join(facts))]
+    lines += [fill(f"- {reason}", "  ") for reason in r.reasons]
+    for remedy in r.remedies:
+        price = remedy.price_note
+        if remedy.stiffness_ratio is not None and r.stiffness_ratio:
+            change = remedy.stiffness_ratio / r.stiffness_ratio - 1
+            price = (f"-> {remedy.stiffness_ratio:.4g} x Ks ({100 * change:+.3g} % stiffness), "
+                     + remedy.price_note)
+        lines.append(fill(f"to buy robustness: synth optimize ... {' '.join(remedy.flags)} "
+                          f"({remedy.why}); {price}", "  "))
+    if r.grade != "robust":
+        lines.append(fill("grade thresholds: README 'Hardware readiness'; a problem file "
+                          "sets them in [readiness]; scope of the margins: " + r.margin_scope,
+                          "  "))
+    return "\n".join(lines)
 
 
 def _relative(value: float, nominal: float) -> str:
@@ -142,7 +243,7 @@ def format_parameter_margins(margins: dict) -> str:
                        "tolerance 1e-3)" if bisected else ""))
     if not_searched:
         note += "; not followed by the search: " + ", ".join(sorted(not_searched))
-    return note + "\n" + _column_table(rows)
+    return fill(note) + "\n" + _column_table(rows)
 
 
 def format_robust(robust) -> str:
@@ -190,17 +291,12 @@ def format_robust(robust) -> str:
     failures = robust.failures()
     lines.append(f"ROBUST {status} ({robust.seconds:.2f} s)"
                  + (": " + "; ".join(failures) if failures else ""))
-    return "\n".join(lines)
+    return "\n".join(line if "\n" in line else fill(line) for line in lines)
 
 
 def format_digital(continuous, digital) -> str:
     """The digital verdict beside the continuous one: setup, checks, margins side by side."""
-    s = digital.sampled
-    delay = f" + transport {s.delay_s * 1e3:g} ms" if s.delay_s else ""
-    setup = (f"digital  {s.sample_rate_hz:g} Hz (Ts {s.sample_period_s * 1e3:g} ms), ZOH, "
-             f"{s.compute_delay_samples:g} sample(s) computation delay{delay}, velocity "
-             f"{s.velocity}; equivalent delay T + (d + 1/2) Ts = "
-             f"{s.equivalent_delay_s * 1e3:.4g} ms")
+    setup = fill(digital_setup(digital.to_dict()["sampled_design"]))
     rows = [["status", "req", "check", "measured", "limit", "method"]]
     for c in digital.checks:
         rows.append([c.status.upper() if c.required and c.status != "pass" else c.status,
@@ -222,4 +318,4 @@ def format_digital(continuous, digital) -> str:
                "(closed form: resolved grid + proven tail; --cross-check measures it in time); the "
                "equivalent-delay ψ is the issue's approximation, shown for comparison; the "
                "equivalent-delay disk error is (continuous at T_eq) - (exact digital).")
-    return "\n\n".join([setup, _column_table(rows), _column_table(side), summary])
+    return "\n\n".join([setup, _column_table(rows), _column_table(side), fill(summary)])

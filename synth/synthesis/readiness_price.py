@@ -1,0 +1,41 @@
+"""The price of the remedies a ``fragile`` readiness grade proposes (synth.analysis.readiness).
+
+A joint-loop disk (``--joint-margin``) is priced by one plain optimisation with it (a few
+seconds): the verified stiffness it reaches. An uncertainty box (``--uncertain``) needs a
+robust synthesis (minutes); it is not run here, and the remedy says so.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+from ..core import budget
+from ..core.errors import SynthError
+
+
+def price_remedies(readiness, plant, design, requirements, sampled=None) -> None:
+    """Fill in ``stiffness_ratio`` / ``price_note`` of ``readiness.remedies`` in place."""
+    from .optimize import optimize
+
+    priced = []
+    for remedy in readiness.remedies:
+        flag = remedy.flags[0]
+        if flag.startswith("--joint-margin"):
+            margin = float(flag.split()[1])
+            try:
+                result = optimize(plant, design, replace(requirements, joint_margin=margin),
+                                  sampled=sampled)
+            except (budget.BudgetExceeded, SynthError) as err:
+                priced.append(replace(remedy, price_note=f"not estimated ({err})"))
+                continue
+            if result.success:
+                priced.append(replace(remedy, stiffness_ratio=result.stiffness_ratio,
+                                      price_note="estimated by a plain optimisation with it "
+                                                 "(verified)"))
+            else:
+                priced.append(replace(remedy, price_note="no verified design with it: "
+                                      + result.diagnosis[:120]))
+        else:
+            priced.append(replace(remedy, price_note="not estimated: a robust synthesis "
+                                  "(synth optimize with these options) gives it"))
+    readiness.remedies = priced
