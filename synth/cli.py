@@ -675,6 +675,18 @@ def cmd_export(args) -> int:
                                strict=True):
         row["digital_controller"] = controller
     write_atomic(args.out, render(args.format, metadata, rows), args.force)
+    from .outputs.export import fragile_designs
+
+    grades = ", ".join(g["grade"] for g in metadata["readiness"])
+    controllers = sum(1 for row in rows if row.get("digital_controller"))
+    print(f"synth export: wrote {args.out} ({args.format}: {len(rows)} design(s), readiness "
+          f"{grades}" + (f", {controllers} verified digital controller(s)" if controllers
+                         else ", gain table only (continuous verdict)") + ")")
+    fragile = fragile_designs(metadata)
+    if fragile:
+        print(f"synth: warning: {args.out}: design(s) {', '.join(map(str, fragile))} graded "
+              "fragile (close to failing on the actuator); its header says why",
+              file=sys.stderr)
     return 0
 
 

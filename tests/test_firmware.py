@@ -223,3 +223,53 @@ def test_equivalent_delay_design_model_is_what_the_header_states(digital_result,
                  str(header)]) == 0
     equivalent = sampled_design(4000, 1.0, None, DesignModel(0.0)).equivalent_delay_s
     assert repr(equivalent) in header.read_text()
+
+
+INIT = r"""
+#include <stdio.h>
+#include "gains.h"
+int main(void)
+{
+    synth_controller_state_t started, zeroed = {0.0, 0.0, 0.0, 0.0};
+    const synth_controller_t *c = synth_controller(0);
+    double th_m = 0.3, th_s = 0.31;  /* the joint is not at 0 rad when the loop starts */
+    if (!c) return 1;
+    synth_controller_init(c, &started, th_m, th_s);
+    printf("%.17g\n", synth_controller_step(c, &started, th_m, th_s));
+    printf("%.17g\n", synth_controller_step(c, &zeroed, th_m, th_s));
+    return 0;
+}
+"""
+
+
+@pytest.mark.parametrize(("velocity", "cutoff_hz"), [("backward", None), ("tustin", None),
+                                                     ("filtered", 1000.0)])
+def test_c_init_starts_the_estimator_without_a_velocity_kick(velocity, cutoff_hz, tmp_path,
+                                                              capsys):
+    """After synth_controller_init at the current readings, the first torque is the
+    stiffness part alone (zero estimated velocity); a zeroed state instead puts the kick
+    B * b0 * th on the motor."""
+    compiler = _compiler()
+    extra = [] if cutoff_hz is None else ["--filter", f"{cutoff_hz}Hz"]
+    result = _result(tmp_path, capsys, "r.json", "--delay", "0", "--sample-rate", "4kHz",
+                     "--velocity", velocity, *extra)
+    if not json.loads(result.read_text())["digital"]["verified"]:
+        pytest.skip(f"{velocity}: not verified digitally at 4 kHz")
+    header = tmp_path / "gains.h"
+    assert main(["export", str(result), "--format", "c-header", "--out", str(header)]) == 0
+    source = tmp_path / "init.c"
+    source.write_text(INIT)
+    binary = tmp_path / "init"
+    build = subprocess.run([compiler, "-std=c99", "-Wall", "-Wextra", "-Werror",
+                            "-ffp-contract=off", "-I", str(tmp_path), str(source), "-o",
+                            str(binary)], capture_output=True, text=True, check=False)
+    assert build.returncode == 0, build.stderr
+    started, zeroed = (float(x) for x in subprocess.run(
+        [str(binary)], capture_output=True, text=True, check=True).stdout.split())
+    stiffness_only = -GAINS.K1 * 0.3 + GAINS.K2 * 0.31
+    assert started == pytest.approx(stiffness_only, rel=1e-12)
+    cutoff = None if cutoff_hz is None else 2 * np.pi * cutoff_hz
+    b0 = velocity_estimator(sampled_design(4000, 1.0, velocity, DesignModel(0.0, cutoff))).b[0]
+    kick = -GAINS.B1 * b0 * 0.3 + GAINS.B2 * b0 * 0.31
+    assert zeroed == pytest.approx(stiffness_only + kick, rel=1e-9)
+    assert abs(kick) > 100 * abs(stiffness_only) * 1e-3  # the kick the init removes is real

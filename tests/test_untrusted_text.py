@@ -71,7 +71,10 @@ def test_csv_comment_lines_stay_comments(tmp_path, result_text, index):
     text = _export(tmp_path, NAMES[index], result_text, "csv")
     lines = text.split("\n")[:-1]
     comments = [line for line in lines if line.startswith("#")]
-    assert len(comments) == 4  # tool, problem, sha, plant: nothing split or injected
+    # tool, problem, sha, plant, the readiness (Table I: robust, one line), the "no filter"
+    # convention: nothing split or injected
+    assert len(comments) == 6
+    assert comments[4].startswith("# readiness of design 0: robust")
     rows = list(csv.DictReader(line for line in lines if not line.startswith("#")))
     assert len(rows) == 1 and float(rows[0]["K1_nm_per_rad"]) == 69480.0
     assert all(ch.isprintable() or ch == " " for line in lines for ch in line)

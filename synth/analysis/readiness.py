@@ -354,7 +354,7 @@ def remedies(readiness: Readiness, requirements, low_margin: list[str], box) -> 
     if joint_short and requirements.joint_margin < JOINT_MARGIN_REMEDY:
         found.append(Remedy((f"--joint-margin {JOINT_MARGIN_REMEDY:g}",),
                             "keeps |1 + L3| >= 0.1: damps the joint mode"))
-    if low_margin and not any(r.startswith("digital") for r in readiness.reasons):
+    if low_margin and readiness.digital is None:  # no robust synthesis of a digital design
         width = t.robust_parameter_margin
         flags = []
         for name in low_margin:

@@ -10,6 +10,7 @@ import csv
 import io
 import json
 import math
+import textwrap
 import unicodedata
 
 from .. import __version__
@@ -19,7 +20,15 @@ FORMATS = ("csv", "json", "yaml", "c-header", "ros2")
 COLUMNS = ("K1_nm_per_rad", "B1_nm_s_per_rad", "K2_nm_per_rad", "B2_nm_s_per_rad",
            "stiffness_nm_per_rad", "stiffness_ratio", "psi_rad", "delay_s",
            "filter_cutoff_rad_s", "L1_disk", "L2_disk", "L1_phase_margin_deg",
-           "L2_phase_margin_deg", "L1_delay_margin_s", "verified")
+           "L2_phase_margin_deg", "L1_delay_margin_s", "L3_disk", "joint_least_damping_ratio",
+           "verified")
+FULL_PRECISION = ("K1_nm_per_rad", "B1_nm_s_per_rad", "K2_nm_per_rad", "B2_nm_s_per_rad")
+CSV_DIGITS = 6  # significant digits of the CSV's derived numbers (the gains stay exact)
+NO_FILTER = {  # the one representation of "no derivative filter" (and of any absent number)
+    "csv": "an empty cell", "json": "null", "yaml": "null", "ros2": ".nan",
+    "c-header": "0.0 (commented: none)"}
+COMMENT_WIDTH = 96  # columns of the readiness lines in a header comment
+GRADE = "readiness_grade"  # per design: robust | marginal | fragile (synth.analysis.readiness)
 
 
 def design_row(result: dict) -> dict:
@@ -41,8 +50,34 @@ def design_row(result: dict) -> dict:
         "joint_least_damping_ratio": ((result.get("stability") or {}).get("joint") or {}).get(
             "least_damping_ratio"),
         "verified": bool(result.get("verified")),
+        GRADE: _grade_of(result),
         **_robust_columns(result),
     }
+
+
+def _grade_of(result: dict) -> str | None:
+    readiness = result.get("readiness")
+    grade = readiness.get("grade") if isinstance(readiness, dict) else None
+    return grade if grade in ("robust", "marginal", "fragile") else None
+
+
+def readiness_of_result(result: dict, label: str) -> dict:
+    """The stored ``readiness`` of a result (``synth optimize --out``, ``synth verify
+    --json``), else graded now (:func:`synth.analysis.readiness.readiness_of`: the verifier,
+    the parameter margins and the contact search on the stored design, about a second)."""
+    stored = result.get("readiness")
+    if isinstance(stored, dict) and _grade_of(result) and isinstance(stored.get("reasons"),
+                                                                        list):
+        return stored
+    from ..analysis.readiness import readiness_of
+    from ..analysis.verify import verify
+    from ..core.problem import problem_from_result
+
+    problem = problem_from_result(result, label)
+    verdict = verify(problem.plant, problem.gains, problem.design, problem.requirements,
+                     environment=problem.environment)
+    digital = result.get("digital") if isinstance(result.get("digital"), dict) else None
+    return readiness_of(verdict, problem.readiness, digital, problem.uncertainty).to_dict()
 
 
 PLANT_KEYS = ("Jm_kg_m2", "Bm_nm_s_per_rad", "Ks_nm_per_rad", "Jj_kg_m2")
@@ -81,14 +116,14 @@ def _checked_row(row: dict, label: str) -> dict:
         row = {**row, "uncertainty": _checked_box(row["uncertainty"], label),
                "robust_verified": bool(row["robust_verified"])}
     for key, value in row.items():
-        if key in ("verified", "robust_verified", "uncertainty"):
+        if key in ("verified", "robust_verified", "uncertainty", GRADE):
             continue
         if value is not None and (isinstance(value, bool) or not isinstance(value, int | float)):
             raise InputError(f"{label}: {key} = {value!r} must be a number")
         if key[:2] in ("K1", "B1", "K2", "B2") and (value is None or not math.isfinite(value)):
             raise InputError(f"{label}: gain {key} = {value!r} must be a finite number")
-    return {k: v if k in ("verified", "robust_verified", "uncertainty") else _finite_or_none(v)
-            for k, v in row.items()}
+    return {k: v if k in ("verified", "robust_verified", "uncertainty", GRADE)
+            else _finite_or_none(v) for k, v in row.items()}
 
 
 def one_line(text: str, ascii_only: bool = False) -> str:
@@ -143,6 +178,9 @@ def table_from_result(data: dict, label: str) -> tuple[dict, list[dict]]:
     results = [_checked_result(r, label) for r in results]
     with_gains = [r for r in results if r.get("gains")]
     rows = [_checked_row(design_row(r), label) for r in with_gains]
+    readiness = [_checked_readiness(readiness_of_result(r, label)) for r in with_gains]
+    for row, graded in zip(rows, readiness, strict=True):
+        row[GRADE] = graded["grade"]
     if not rows:
         raise InputError(f"{label}: holds no design with gains to export")
     first = with_gains[0]
@@ -158,11 +196,47 @@ def table_from_result(data: dict, label: str) -> tuple[dict, list[dict]]:
     metadata = {"tool": f"synth {__version__}",
                 "problem": None if problem is None else _encodable(str(problem)),
                 "problem_sha256": None if sha is None else _encodable(str(sha)),
-                "plant": first["plant"], "designs": len(rows)}
+                "plant": first["plant"], "designs": len(rows), "readiness": readiness,
+                "no_filter": NO_FILTER}
+    fragile = fragile_designs(metadata)
+    if fragile:
+        metadata["warning"] = (f"design(s) {', '.join(map(str, fragile))} graded fragile: "
+                               "close to failing on the real actuator (see readiness)")
     if "robust_verified" in rows[0]:  # gains for a box of plants: say which
         metadata["uncertainty"] = data.get("uncertainty", rows[0]["uncertainty"])
         metadata["robust_verified"] = all(r.get("robust_verified") for r in rows)
     return metadata, rows
+
+
+def _checked_readiness(readiness: dict) -> dict:
+    """Grade and reasons of a readiness summary, as untrusted text (a result file's)."""
+    grade = readiness.get("grade")
+    reasons = readiness.get("reasons")
+    if grade not in ("robust", "marginal", "fragile") or not isinstance(reasons, list):
+        raise InputError("readiness: expected a grade robust/marginal/fragile and reasons")
+    return {"grade": grade, "reasons": [_encodable(str(r)) for r in reasons]}
+
+
+def readiness_lines(metadata: dict, ascii_only: bool = False) -> list[str]:
+    """The header's readiness lines: each design's grade and reasons, and a warning when
+    one is ``fragile`` (comment text: untrusted reasons made safe by :func:`one_line`)."""
+    lines = []
+    for index, graded in enumerate(metadata["readiness"]):
+        reasons = "; ".join(graded["reasons"]) or "every metric at its robust threshold"
+        text = one_line(f"readiness of design {index}: {graded['grade']}: {reasons}",
+                        ascii_only)
+        lines += textwrap.wrap(text, COMMENT_WIDTH, subsequent_indent="  ")
+    fragile = fragile_designs(metadata)
+    if fragile:
+        lines += textwrap.wrap(f"WARNING: design(s) {', '.join(map(str, fragile))} graded "
+                               "fragile: close to failing on the real actuator (see the "
+                               "reasons; synth optimize --joint-margin / --uncertain buy "
+                               "robustness)", COMMENT_WIDTH, subsequent_indent="  ")
+    return lines
+
+
+def fragile_designs(metadata: dict) -> list[int]:
+    return [i for i, graded in enumerate(metadata["readiness"]) if graded["grade"] == "fragile"]
 
 
 DIGITAL_COLUMNS = ("sample_rate_hz", "compute_delay_samples", "transport_delay_s",
@@ -198,7 +272,8 @@ def render(fmt: str, metadata: dict, rows: list[dict],
     if fmt == "yaml":
         import yaml
 
-        return yaml.safe_dump({"metadata": metadata, "designs": rows}, sort_keys=True)
+        return ("".join(f"# {line}\n" for line in readiness_lines(metadata))
+                + yaml.safe_dump({"metadata": metadata, "designs": rows}, sort_keys=True))
     if fmt == "ros2":
         import yaml
 
@@ -207,12 +282,16 @@ def render(fmt: str, metadata: dict, rows: list[dict],
         params.update({c: [r[c] if isinstance(r[c], str) else _number(r[c]) for r in rows]
                        for c in digital})
         params["verified"] = [r["verified"] for r in rows]
+        params[GRADE] = [r[GRADE] for r in rows]
         params["tool"] = metadata["tool"]
         params["problem_sha256"] = metadata["problem_sha256"] or ""
         if "uncertainty" in metadata:
             params["uncertainty"] = _describe_box(metadata["uncertainty"])
             params["robust_verified"] = [bool(r.get("robust_verified")) for r in rows]
-        return yaml.safe_dump({node: {"ros__parameters": params}}, sort_keys=True)
+        comments = [*readiness_lines(metadata), f"no filter: filter_cutoff_rad_s = "
+                    f"{NO_FILTER['ros2']} (as every absent number)"]
+        return ("".join(f"# {line}\n" for line in comments)
+                + yaml.safe_dump({node: {"ros__parameters": params}}, sort_keys=True))
     if fmt == "csv":
         out = io.StringIO()
         for key in ("tool", "problem", "problem_sha256"):
@@ -222,14 +301,32 @@ def render(fmt: str, metadata: dict, rows: list[dict],
         if "uncertainty" in metadata:
             out.write(f"# uncertainty: {_describe_box(metadata['uncertainty'])}; robust "
                       f"verified: {metadata['robust_verified']}\n")
-        writer = csv.DictWriter(out, fieldnames=[*COLUMNS, *digital], extrasaction="ignore",
-                                lineterminator="\n")
+        for line in readiness_lines(metadata):
+            out.write(f"# {line}\n")
+        out.write(f"# no filter: filter_cutoff_rad_s is {NO_FILTER['csv']} (as every absent "
+                  f"number); gains and estimator coefficients at full precision, other "
+                  f"numbers rounded to {CSV_DIGITS} significant digits\n")
+        robust = ["robust_verified"] if "uncertainty" in metadata else []
+        writer = csv.DictWriter(out, fieldnames=[*COLUMNS, GRADE, *robust, *digital],
+                                extrasaction="ignore", lineterminator="\n")
         writer.writeheader()
-        writer.writerows(_flat(rows, digital))
+        writer.writerows(_rounded(r) for r in _flat(rows, digital))
         return out.getvalue()
     if fmt == "c-header":
         return _c_header(metadata, rows, bool(digital))
     raise InputError(f"unknown format {fmt!r}: use one of {', '.join(FORMATS)}")
+
+
+def _rounded(row: dict) -> dict:
+    """A CSV row for people: derived numbers to :data:`CSV_DIGITS` significant digits; the
+    gains and the digital controller's coefficients (what firmware loads) unchanged."""
+    def shown(key, value):
+        if (key in FULL_PRECISION or key.startswith("digital_") or isinstance(value, bool)
+                or not isinstance(value, float)):
+            return value
+        return float(f"{value:.{CSV_DIGITS}g}")
+
+    return {k: shown(k, v) for k, v in row.items()}
 
 
 def _number(value) -> float:
@@ -254,18 +351,21 @@ def _c_header(metadata: dict, rows: list[dict], digital: bool) -> str:
            f"{metadata['robust_verified']}"] if "uncertainty" in metadata else []),
         " * Units: SI; K in Nm/rad, B in Nm s/rad. Controller (paper eq. 2):",
         " *   tau_m = -(K1 + B1 s) th_m + (K2 + B2 s) th_s",
+        f" * No filter: filter_cutoff_rad_s = {NO_FILTER['c-header']}, as every absent number.",
+        *[f" * {line}" for line in readiness_lines(metadata, ascii_only=True)],
         " */",
         "#ifndef SYNTH_GAINS_H", "#define SYNTH_GAINS_H", "",
         f"#define SYNTH_DESIGN_COUNT {len(rows)}", "",
         "typedef struct {",
         *[f"    double {f};" for f in fields],
         "    int verified;",
+        "    const char *readiness_grade; /* robust | marginal | fragile */",
         "} synth_design_t;", "",
         "static const synth_design_t synth_designs[SYNTH_DESIGN_COUNT] = {",
     ]
     for row in rows:
         values = ", ".join(_c_double(row[f]) for f in fields)
-        lines.append(f"    {{{values}, {1 if row['verified'] else 0}}},")
+        lines.append(f"    {{{values}, {1 if row['verified'] else 0}, \"{row[GRADE]}\"}},")
     lines += ["};", ""]
     if digital:
         from .firmware import c_controller

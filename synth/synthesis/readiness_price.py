@@ -1,8 +1,9 @@
 """The price of the remedies a ``fragile`` readiness grade proposes (synth.analysis.readiness).
 
-A joint-loop disk (``--joint-margin``) is priced by one plain optimisation with it (a few
-seconds): the verified stiffness it reaches. An uncertainty box (``--uncertain``) needs a
-robust synthesis (minutes); it is not run here, and the remedy says so.
+A joint-loop disk (``--joint-margin``) of a continuous design is priced by one plain
+optimisation with it (a few seconds): the verified stiffness it reaches. A digital design
+(a digital synthesis) and an uncertainty box (``--uncertain``, a robust synthesis) take
+minutes; they are not run here, and the remedy says so.
 """
 
 from __future__ import annotations
@@ -20,7 +21,10 @@ def price_remedies(readiness, plant, design, requirements, sampled=None) -> None
     priced = []
     for remedy in readiness.remedies:
         flag = remedy.flags[0]
-        if flag.startswith("--joint-margin"):
+        if flag.startswith("--joint-margin") and sampled is not None:
+            priced.append(replace(remedy, price_note="not estimated: a digital synthesis "
+                                  "(minutes; synth optimize --sample-rate with it gives it)"))
+        elif flag.startswith("--joint-margin"):
             margin = float(flag.split()[1])
             try:
                 result = optimize(plant, design, replace(requirements, joint_margin=margin),
