@@ -91,7 +91,7 @@ def test_export_formats(fmt, result_file, tmp_path):
         import csv
 
         row = next(csv.DictReader(line for line in text.splitlines() if not line.startswith("#")))
-        row = {k: float(v) for k, v in row.items() if k != "verified"}
+        row = {k: float(v) for k, v in row.items() if k not in ("verified", "readiness_grade")}
     else:
         if shutil.which("gcc") is None:
             pytest.skip("no C compiler")
