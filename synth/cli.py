@@ -291,16 +291,22 @@ def cmd_verify(args) -> int:
         if cross_check is not None:
             from .outputs.psi_cross_check import format_cross_check
 
-            print("\n" + format_cross_check(cross_check))
+            from .outputs.report import fit
+
+            print("\n" + fit(format_cross_check(cross_check)))
         if skipped:
-            print(f"\nnote: {skipped}")
+            from .outputs.report import fill
+
+            print("\n" + fill(f"note: {skipped}"))
         print()
         print(format_parameter_margins(margins))
         if robust:
             print()
             print(format_robust(robust))
         if scope:
-            print(f"note: {scope}")
+            from .outputs.report import fill
+
+            print(fill(f"note: {scope}"))
     passed = verdict.verified and (robust is None or robust.verified)
     return 0 if passed and (digital is None or digital.verified) else 1
 

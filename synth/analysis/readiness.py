@@ -19,7 +19,7 @@ The grade is the worst over these (:data:`GRADES`): each metric is ``fragile`` b
 ``fragile_*`` threshold, ``robust`` from its ``robust_*`` threshold and ``marginal`` in
 between (:class:`Thresholds`, overridable by a problem file's ``[readiness]`` table). An
 unverified verdict, a digital verdict that is not verified or a margin that could not be
-found caps the grade (fragile, fragile, marginal). For a ``fragile`` result
+found (or a metric that is inconclusive) caps the grade (fragile, fragile, marginal). For a ``fragile`` result
 :func:`assess` names the options that buy robustness (``--joint-margin``, ``--uncertain``);
 their price is estimated by the caller (the synthesis layer), never here: this module
 does not import the optimiser.
@@ -30,6 +30,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field, fields
 
+from ..core import budget
 from ..core.errors import InputError
 
 GRADES = ("robust", "marginal", "fragile")
@@ -234,6 +235,8 @@ def lossless_contact(plant, gains, design) -> tuple[float | None, str]:
     top = CONTACT_SEARCH_FACTOR * plant.Ks
     try:
         limit = lossless_limit(plant, gains, design, 0.0, top)
+    except budget.BudgetExceeded as err:
+        return None, f"inconclusive ({err})"
     except (ArithmeticError, ValueError) as err:
         return None, f"inconclusive ({type(err).__name__})"
     if limit.stiffness_nm_per_rad is not None:
@@ -301,8 +304,8 @@ def assess(verdict, parameter_margins: dict | None, thresholds: Thresholds | Non
     stability = ((digital or verdict.data).get("stability") or {}).get("joint") or {}
     zeta = stability.get("least_damping_ratio")
     zeta = None if zeta is None or not math.isfinite(zeta) else float(zeta)
-    zeta_grade = _grade(zeta, thresholds.fragile_joint_damping_ratio,
-                        thresholds.robust_joint_damping_ratio)
+    zeta_grade = "marginal" if zeta is None else _grade(
+        zeta, thresholds.fragile_joint_damping_ratio, thresholds.robust_joint_damping_ratio)
     if zeta_grade != "robust":
         text = ("joint damping ratio unknown" if zeta is None else
                 f"joint mode damping ratio {zeta:.2g} (rings)" if zeta_grade == "fragile"
@@ -311,10 +314,11 @@ def assess(verdict, parameter_margins: dict | None, thresholds: Thresholds | Non
     contact, note = lossless_contact(plant, gains, design) if verdict.verified else (None, "")
     ratio = None if contact is None else contact / plant.Ks
     if verdict.verified:
-        contact_grade = _grade(ratio, thresholds.fragile_contact_stiffness_ratio,
-                               thresholds.robust_contact_stiffness_ratio)
+        contact_grade = "marginal" if ratio is None else _grade(
+            ratio, thresholds.fragile_contact_stiffness_ratio,
+            thresholds.robust_contact_stiffness_ratio)
         if contact_grade != "robust":
-            text = ("stiffest lossless contact inconclusive" if ratio is None else
+            text = (f"stiffest lossless contact {note}" if ratio is None else
                     f"unstable against a lossless spring stiffer than {contact:.4g} Nm/rad "
                     f"({ratio:.3g} x Ks)")
             (fragile if contact_grade == "fragile" else marginal).append(text)

@@ -26,6 +26,13 @@ def fill(text: str, indent: str = "") -> str:
                          subsequent_indent=indent + "  ", break_on_hyphens=False)
 
 
+def fit(text: str) -> str:
+    """Text whose lines longer than :data:`WIDTH` are wrapped (tables are fitted already)."""
+    if WIDTH is None:
+        return text
+    return "\n".join(fill(line) if len(line) > WIDTH else line for line in text.split("\n"))
+
+
 def _column_table(rows: list[list[str]]) -> str:
     """Aligned columns under a rule; with :data:`WIDTH` set, the widest columns wrap
     (continuation lines under the cell) until a line fits."""
