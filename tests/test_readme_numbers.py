@@ -13,6 +13,7 @@ import re
 from pathlib import Path
 
 import pytest
+from test_readiness import DESIGN, JOINT, NOMINAL, PLANT, SMALL_BOX, WIDE_BOX
 
 from synth.analysis.contact import lossless_limit
 from synth.analysis.digital import sampled_design, verify_digital
@@ -22,7 +23,6 @@ from synth.analysis.theory import efficiency
 from synth.analysis.verify import verify
 from synth.core.model import DesignModel, stiffness_ratio
 from synth.core.problem import Requirements, load_problem
-from test_readiness import DESIGN, JOINT, NOMINAL, PLANT, SMALL_BOX, WIDE_BOX
 
 README = " ".join((Path(__file__).parent.parent / "README.md").read_text().split())
 
