@@ -167,7 +167,12 @@ TOML_VALUES = ["nan", "+inf", "-inf", "1e400", "-1e400", "1234567890123456789012
 @st.composite
 def malformed_problems(draw) -> str:
     kind = draw(st.sampled_from(["truncate", "value", "duplicate", "unicode", "bytes",
-                                 "table"]))
+                                 "table", "readiness"]))
+    if kind == "readiness":  # grade thresholds (synth.analysis.readiness.Thresholds)
+        key = draw(st.sampled_from(["robust_parameter_margin", "fragile_parameter_margin",
+                                    "robust_joint_damping_ratio", "fragile_contact_stiffness_ratio",
+                                    "robust_margin", ""]))
+        return GOOD + f"\n[readiness]\n{key or 'x'} = {draw(st.sampled_from(TOML_VALUES))}\n"
     if kind == "truncate":
         return GOOD[: draw(st.integers(0, len(GOOD)))]
     if kind == "value":
@@ -216,7 +221,17 @@ JSON_VALUES = ["NaN", "Infinity", "-Infinity", "1e999", "null", '"x"', "[]", "{}
 
 @st.composite
 def malformed_results(draw, text: str) -> str:
-    kind = draw(st.sampled_from(["truncate", "value", "duplicate", "unicode", "shape"]))
+    kind = draw(st.sampled_from(["truncate", "value", "duplicate", "unicode", "shape",
+                                 "readiness"]))
+    if kind == "readiness":  # a stored readiness summary: grade, reasons, thresholds
+        data = json.loads(text)
+        value = json.loads(draw(st.sampled_from(JSON_VALUES)).replace("NaN", '"NaN"'))
+        data["readiness"] = draw(st.sampled_from([
+            value, {"grade": value, "reasons": []}, {"grade": "fragile", "reasons": value},
+            {"grade": "robust", "reasons": ["*/ x\u2028"], "thresholds": value},
+            {"grade": "marginal", "reasons": [], "thresholds": {"robust_joint_damping_ratio":
+                                                                value}}]))
+        return json.dumps(data)
     if kind == "truncate":
         return text[: draw(st.integers(0, len(text)))]
     if kind == "value":
