@@ -220,10 +220,10 @@ def _readiness(problem, verdict, design, requirements, digital=None, sampled=Non
 
 
 def _wide(args) -> None:
-    if getattr(args, "wide", False):
-        from .outputs.report import set_wide
+    """``--wide`` for this command's tables (each command sets it: main() may run again)."""
+    from .outputs.report import set_wide
 
-        set_wide(True)
+    set_wide(bool(getattr(args, "wide", False)))
 
 
 def cmd_verify(args) -> int:

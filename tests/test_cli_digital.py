@@ -25,7 +25,7 @@ def run(capsys, *argv):
 
 def test_verify_prints_both_verdicts_side_by_side(capsys):
     code, out, err = run(capsys, "verify", "--gains", HEADLINE, "--delay", "0",
-                         "--sample-rate", "1kHz")
+                         "--sample-rate", "1kHz", "--wide")  # full rows: headers unwrapped
     assert code == 1 and err == ""  # L1 at 1 kHz, one sample late: disk 0.055
     assert "digital  1000 Hz" in out and "min|1+L| digital" in out
     assert "approximation" in out

@@ -261,7 +261,8 @@ def percent(fraction: float) -> str:
 def assess(verdict, parameter_margins: dict | None, thresholds: Thresholds | None = None,
            digital: dict | None = None, uncertainty=None,
            margin_scope: str = "the design model, one parameter at a time",
-           model=None, robust: dict | None = None) -> Readiness:
+           model=None, robust: dict | None = None, contact_search: bool = True
+           ) -> Readiness:
     """Grade a verdict (:func:`synth.analysis.verify.verify`, or a digital controller's
     :func:`synth.analysis.digital.sampled_verdict`).
 
@@ -272,6 +273,7 @@ def assess(verdict, parameter_margins: dict | None, thresholds: Thresholds | Non
         robust for (remedies then widen it rather than repeat it).
     model : the design model of the lossless-contact search (default: the verdict's).
     robust : the robust verdict's ``to_dict()`` over ``uncertainty`` (fragile unless verified).
+    contact_search : False when ``model`` does not verify (no contact limit is meaningful).
     """
     thresholds = thresholds or Thresholds()
     plant, gains, design = verdict.plant, verdict.gains, model or verdict.design
@@ -311,9 +313,10 @@ def assess(verdict, parameter_margins: dict | None, thresholds: Thresholds | Non
                 f"joint mode damping ratio {zeta:.2g} (rings)" if zeta_grade == "fragile"
                 else f"joint mode damping ratio {zeta:.2g}")
         (fragile if zeta_grade == "fragile" else marginal).append(text)
-    contact, note = lossless_contact(plant, gains, design) if verdict.verified else (None, "")
+    searched = verdict.verified and contact_search
+    contact, note = lossless_contact(plant, gains, design) if searched else (None, "")
     ratio = None if contact is None else contact / plant.Ks
-    if verdict.verified:
+    if searched:
         contact_grade = "marginal" if ratio is None else _grade(
             ratio, thresholds.fragile_contact_stiffness_ratio,
             thresholds.robust_contact_stiffness_ratio)
@@ -407,5 +410,6 @@ def readiness_of(verdict, thresholds: Thresholds | None = None, digital: dict | 
             scope += "; not computed: the continuous model at T_eq does not verify"
     elif parameter_margins is None:
         parameter_margins = of_verdict(verdict, environment=environment)
+    searchable = digital is None or parameter_margins is not None
     return assess(verdict, parameter_margins, thresholds, digital, uncertainty, scope, model,
-                  robust)
+                  robust, searchable)

@@ -33,13 +33,14 @@ def fit(text: str) -> str:
     return "\n".join(fill(line) if len(line) > WIDTH else line for line in text.split("\n"))
 
 
-def _column_table(rows: list[list[str]]) -> str:
+def _column_table(rows: list[list[str]], keep: tuple[int, ...] = ()) -> str:
     """Aligned columns under a rule; with :data:`WIDTH` set, the widest columns wrap
-    (continuation lines under the cell) until a line fits."""
+    (continuation lines under the cell) until a line fits, the columns ``keep`` last."""
     widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
     if WIDTH is not None:
         while sum(widths) + 2 * (len(widths) - 1) > WIDTH:
-            widest = max(range(len(widths)), key=lambda i: widths[i])
+            free = [i for i in range(len(widths)) if i not in keep and widths[i] > MIN_COLUMN]
+            widest = max(free or range(len(widths)), key=lambda i: widths[i])
             if widths[widest] <= MIN_COLUMN:
                 break
             widths[widest] -= 1
@@ -110,6 +111,7 @@ def format_checks(verdict) -> str:
     for c in verdict.checks:
         rows.append([c.status.upper() if c.required and c.status != "pass" else c.status,
                      "yes" if c.required else "-", c.name, c.measured, c.limit, c.method])
+    checks = _column_table(rows, keep=(0, 1, 2))
     margins = [["loop", "min|1+L|", "PM [deg]", "at [rad/s]", "GM [dB]", "at [rad/s]",
                 "delay margin [ms]"]]
     for name, m in verdict.data["margins"].items():
@@ -117,7 +119,7 @@ def format_checks(verdict) -> str:
                         _num(m["crossover_rad_s"], ".5g"), _num(m["gain_db"], ".1f"),
                         _num(m["phase_crossover_rad_s"], ".5g"),
                         _num(m["delay_margin_s"] * 1e3, ".4g")])
-    return _column_table(rows) + "\n\n" + _column_table(margins)
+    return checks + "\n\n" + _column_table(margins)
 
 
 def _num(value: float, spec: str) -> str:
@@ -325,4 +327,5 @@ def format_digital(continuous, digital) -> str:
                "(closed form: resolved grid + proven tail; --cross-check measures it in time); the "
                "equivalent-delay ψ is the issue's approximation, shown for comparison; the "
                "equivalent-delay disk error is (continuous at T_eq) - (exact digital).")
-    return "\n\n".join([setup, _column_table(rows), _column_table(side), fill(summary)])
+    return "\n\n".join([setup, _column_table(rows, keep=(0, 1, 2)), _column_table(side),
+                        fill(summary)])
