@@ -72,8 +72,8 @@ def test_csv_comment_lines_stay_comments(tmp_path, result_text, index):
     lines = text.split("\n")[:-1]
     comments = [line for line in lines if line.startswith("#")]
     # tool, problem, sha, plant, the readiness (Table I: robust, one line), the "no filter"
-    # convention: nothing split or injected
-    assert len(comments) == 6
+    # convention (two lines): nothing split or injected
+    assert len(comments) == 7
     assert comments[4].startswith("# readiness of design 0: robust")
     rows = list(csv.DictReader(line for line in lines if not line.startswith("#")))
     assert len(rows) == 1 and float(rows[0]["K1_nm_per_rad"]) == 69480.0

@@ -303,9 +303,11 @@ def render(fmt: str, metadata: dict, rows: list[dict],
                       f"verified: {metadata['robust_verified']}\n")
         for line in readiness_lines(metadata):
             out.write(f"# {line}\n")
-        out.write(f"# no filter: filter_cutoff_rad_s is {NO_FILTER['csv']} (as every absent "
-                  f"number); gains and estimator coefficients at full precision, other "
-                  f"numbers rounded to {CSV_DIGITS} significant digits\n")
+        for line in textwrap.wrap(f"no filter: filter_cutoff_rad_s is {NO_FILTER['csv']} (as "
+                                  "every absent number); gains and estimator coefficients at "
+                                  f"full precision, other numbers rounded to {CSV_DIGITS} "
+                                  "significant digits", COMMENT_WIDTH, subsequent_indent="  "):
+            out.write(f"# {line}\n")
         robust = ["robust_verified"] if "uncertainty" in metadata else []
         writer = csv.DictWriter(out, fieldnames=[*COLUMNS, GRADE, *robust, *digital],
                                 extrasaction="ignore", lineterminator="\n")
