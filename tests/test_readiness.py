@@ -217,10 +217,10 @@ def test_optimize_shows_fragile_first_with_a_priced_remedy(capsys):
     code = main(["optimize", "--psi", "0.3", "--delay", "1ms", "--joint-margin", "0.1",
                  "--json"])
     joint = json.loads(capsys.readouterr().out)
-    assert priced[0]["estimated_stiffness_ratio"] == pytest.approx(joint["stiffness_ratio"],
-                                                                    rel=1e-6)
+    estimate = priced[0]["estimated_stiffness_ratio"]  # verified, not polished: a bit lower
+    assert joint["stiffness_ratio"] * 0.99 <= estimate <= joint["stiffness_ratio"] * (1 + 1e-9)
     assert priced[0]["estimated_stiffness_loss_fraction"] == pytest.approx(
-        1 - joint["stiffness_ratio"] / data["stiffness_ratio"], rel=1e-6)
+        1 - estimate / data["stiffness_ratio"], rel=1e-9)
 
 
 @pytest.mark.slow

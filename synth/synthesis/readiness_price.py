@@ -1,7 +1,8 @@
 """The price of the remedies a ``fragile`` readiness grade proposes (synth.analysis.readiness).
 
 A joint-loop disk (``--joint-margin``) of a continuous design is priced by one plain
-optimisation with it (a few seconds): the verified stiffness it reaches. A digital design
+optimisation with it, verified but not polished (about a second): the stiffness it reaches,
+a little below the polished optimum ``synth optimize --joint-margin`` gives. A digital design
 (a digital synthesis) and an uncertainty box (``--uncertain``, a robust synthesis) take
 minutes; they are not run here, and the remedy says so.
 """
@@ -28,14 +29,14 @@ def price_remedies(readiness, plant, design, requirements, sampled=None) -> None
             margin = float(flag.split()[1])
             try:
                 result = optimize(plant, design, replace(requirements, joint_margin=margin),
-                                  sampled=sampled)
+                                  polished=False)  # quick: the polish adds the last 0.2 %
             except (budget.BudgetExceeded, SynthError) as err:
                 priced.append(replace(remedy, price_note=f"not estimated ({err})"))
                 continue
             if result.success:
                 priced.append(replace(remedy, stiffness_ratio=result.stiffness_ratio,
-                                      price_note="estimated by a plain optimisation with it "
-                                                 "(verified)"))
+                                      price_note="estimated by a verified optimisation with "
+                                                 "it, not polished"))
             else:
                 priced.append(replace(remedy, price_note="no verified design with it: "
                                       + result.diagnosis[:120]))
