@@ -14,8 +14,8 @@ import math
 import pytest
 
 from synth.analysis.contact import Environment, coupled_stability_check
-from synth.analysis.parameter_margins import of_verdict
 from synth.analysis.readiness import Thresholds, _grade, assess, readiness_of
+from synth.analysis.verdict_margins import of_verdict
 from synth.analysis.verify import verify
 from synth.cli import main
 from synth.core.errors import InputError

@@ -13,8 +13,8 @@ import math
 import textwrap
 import unicodedata
 
-from .. import __version__
 from ..core.errors import InputError
+from ..core.version import version
 
 FORMATS = ("csv", "json", "yaml", "c-header", "ros2")
 COLUMNS = ("K1_nm_per_rad", "B1_nm_s_per_rad", "K2_nm_per_rad", "B2_nm_s_per_rad",
@@ -178,7 +178,10 @@ def table_from_result(data: dict, label: str) -> tuple[dict, list[dict]]:
     results = [_checked_result(r, label) for r in results]
     with_gains = [r for r in results if r.get("gains")]
     rows = [_checked_row(design_row(r), label) for r in with_gains]
-    readiness = [_checked_readiness(readiness_of_result(r, label)) for r in with_gains]
+    readiness = []
+    for result in with_gains:  # graded once: the summary is kept in the document
+        result["readiness"] = readiness_of_result(result, label)
+        readiness.append(_checked_readiness(result["readiness"]))
     for row, graded in zip(rows, readiness, strict=True):
         row[GRADE] = graded["grade"]
     if not rows:
@@ -193,7 +196,7 @@ def table_from_result(data: dict, label: str) -> tuple[dict, list[dict]]:
                              f"{', '.join(PLANT_KEYS)} with a finite number")
     problem = data.get("problem", first.get("problem"))
     sha = data.get("problem_sha256", first.get("problem_sha256"))
-    metadata = {"tool": f"synth {__version__}",
+    metadata = {"tool": f"synth {version()}",
                 "problem": None if problem is None else _encodable(str(problem)),
                 "problem_sha256": None if sha is None else _encodable(str(sha)),
                 "plant": first["plant"], "designs": len(rows), "readiness": readiness,
