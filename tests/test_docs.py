@@ -237,3 +237,27 @@ def test_a_failing_gallery_figure_stops_the_build(tmp_path, monkeypatch):
     with pytest.raises(RuntimeError, match="gallery figure 'broken' failed"):
         hook.on_files([], {"site_dir": str(tmp_path / "site"), "use_directory_urls": True})
     hook.on_post_build({})
+
+
+def _joint_margin_table(text: str) -> list[str]:
+    lines = text.splitlines()
+    at = next(i for i, line in enumerate(lines) if line.startswith("| R | 0 (not required)"))
+    return lines[at:at + 4]
+
+
+def test_the_joint_margin_table_is_the_readme_s():
+    """Concepts shows the README's R table, whose numbers tests/test_readme_numbers.py
+    recomputes."""
+    assert _joint_margin_table((DOCS / "concepts.md").read_text()) == _joint_margin_table(
+        (ROOT / "README.md").read_text())
+
+
+def test_the_digital_headline_numbers_are_the_readme_s():
+    """The 1 kHz facts of the headline optimum on the verify page and in theory §12 are the
+    README's, which tests/test_readme_numbers.py recomputes."""
+    readme = " ".join((ROOT / "README.md").read_text().split())
+    l1, pm = re.search(r"no transport delay has `min\|1\+L1\| = (\d\.\d+)` \(PM (\d\.\d)°\)",
+                       readme).groups()
+    quote = f"\\min|1 + L_1| = {l1}$ (PM {pm}°)"
+    assert quote in (DOCS / "commands" / "verify.md").read_text()
+    assert quote in theory_sections()[12]
