@@ -79,8 +79,9 @@ def _sample(name: str) -> tuple[list[str], str]:
 
 
 def _normalise(text: str) -> str:
-    """Wall-clock times vary from run to run; nothing else may."""
-    return re.sub(r"\b\d+(\.\d+)? s\b", "<time> s", text).rstrip()
+    """Wall-clock times vary from run to run; nothing else may. (Whitespace is collapsed: a
+    time with one more digit can move where a 100-column line wraps.)"""
+    return " ".join(re.sub(r"\b\d+(\.\d+)? s\b", "<time> s", text).split())
 
 
 def _run(argv, capsys) -> tuple[int, str]:
@@ -261,3 +262,17 @@ def test_the_digital_headline_numbers_are_the_readme_s():
     quote = f"\\min|1 + L_1| = {l1}$ (PM {pm}°)"
     assert quote in (DOCS / "commands" / "verify.md").read_text()
     assert quote in theory_sections()[12]
+
+
+def test_every_excerpt_is_a_piece_of_its_sample():
+    """docs/samples/parts/*.txt are cut from the samples by parts.sh (run it after
+    regenerating)."""
+    script = (SAMPLES / "parts.sh").read_text()
+    parts = sorted((SAMPLES / "parts").glob("*.txt"))
+    assert parts
+    for part in parts:
+        line = next(line for line in script.splitlines()
+                    if line.split()[:2] in (["from", part.stem], ["between", part.stem],
+                                           ["row", part.stem]))
+        sample = (SAMPLES / f"{line.split()[2]}.txt").read_text()
+        assert part.read_text() in sample, part.name

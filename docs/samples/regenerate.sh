@@ -27,10 +27,10 @@ synth optimize --psi 0.3 --delay 1ms --out headline.json > /dev/null
 run verify synth verify --delay 0.1ms
 run verify_result synth verify headline.json
 run verify_robust synth verify headline.json --uncertain Jj=±5%
-run verify_digital synth verify headline.json --sample-rate 2kHz
+run verify_digital synth verify headline.json --sample-rate 2kHz --wide
 run verify_env synth verify --delay 0.1ms --environment stiffness=5000Nm/rad,damping=2,mass=0.5
 run optimize_robust synth optimize --psi 0.3 --delay 1ms --uncertain Jj=±5% --out robust.json
-run optimize_digital synth optimize --psi 0.3 --sample-rate 2kHz --out digital.json
+run optimize_digital synth optimize --psi 0.3 --sample-rate 2kHz --wide --out digital.json
 run sweep synth sweep psi --from 0.1 --to 0.5 --steps 5 --delay 1ms
 run export synth export headline.json --format c-header --out sea_gains.h
 show export sea_gains.h 1 40
@@ -49,7 +49,10 @@ mkdir tutorial && cd tutorial && cp "$samples/my_actuator.toml" .
 run tutorial_optimize synth optimize my_actuator.toml --out continuous.json
 run tutorial_verify_box synth verify continuous.json --uncertain Jj=0.15:0.3
 run tutorial_robust synth optimize my_actuator.toml --uncertain Jj=0.15:0.3 --out robust.json
-run tutorial_digital synth optimize my_actuator.toml --sample-rate 4kHz --out firmware.json
+run tutorial_digital synth optimize my_actuator.toml --sample-rate 4kHz --wide --out firmware.json
 run tutorial_export synth export firmware.json --format c-header --out knee_gains.h
 show tutorial_export knee_gains.h 40 62
 run tutorial_simulate synth simulate firmware.json --scenario weight --step 50us --plot weight.png
+
+# the excerpts the pages show in part
+bash "$samples/parts.sh"
