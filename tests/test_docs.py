@@ -90,7 +90,8 @@ def _run(argv, capsys) -> tuple[int, str]:
     if argv[0] == "verify":
         argv = [*argv, "--time-limit", "none"]
     code = main(argv)
-    return code, capsys.readouterr().out
+    captured = capsys.readouterr()
+    return code, captured.out + captured.err  # the samples hold both (2>&1)
 
 
 def test_the_quick_start_is_the_readme_s():
@@ -185,7 +186,8 @@ def test_the_tutorial_runs_as_written(capsys, tmp_path, monkeypatch):
     assert len(commands) == len(TUTORIAL_SAMPLES)
     expected_exit = {"tutorial_verify_box": 1}  # the box fails before robust synthesis
     for command, name in zip(commands, TUTORIAL_SAMPLES, strict=True):
-        assert f'docs/samples/{name}.txt' in page
+        assert (f'docs/samples/{name}.txt' in page
+                or f'docs/samples/parts/{name}_part.txt' in page), name
         argv, shown = _sample(name)
         assert argv == shlex.split(command)[1:], name
         code, out = _run(argv, capsys)
