@@ -213,6 +213,10 @@ def cmd_verify(args) -> int:
     gains = problem.gains if args.gains is None else _parse_gains(args.gains, problem.gains)
     box = resolve_box(args, problem, design)
     sampled = resolve_sampled(args, problem, design)
+    if box and sampled is not None:  # a member the firmware cannot run: exit 2 up front
+        from .analysis.robust_digital import check_box
+
+        check_box(box.with_width(), sampled, problem.plant, design)
     if args.cross_check and sampled is None:
         raise InputError("--cross-check needs --sample-rate (e.g. 2kHz)")
     from .cli_contact import environment_from
@@ -230,10 +234,16 @@ def cmd_verify(args) -> int:
 
         robust = verify_robust(problem.plant, gains, design, requirements, box,
                                environment=environment_from(args, problem))
+    robust_digital = None
     if sampled is not None:
         from .analysis.digital import verify_digital
 
         digital = verify_digital(problem.plant, gains, sampled, requirements)
+        if box:
+            from .analysis.robust_digital import verify_robust_digital
+
+            robust_digital = verify_robust_digital(problem.plant, gains, design, requirements,
+                                                   box, sampled)
     cross_check = skipped = None
     if args.cross_check:
         from .outputs.psi_cross_check import cross_check_psi
@@ -244,15 +254,13 @@ def cmd_verify(args) -> int:
         except InputError as err:  # no steady state to measure: the verdict still stands
             skipped = f"ψ cross-check skipped: {err}"
             digital.data["psi_cross_check"] = {"skipped": str(err)}
-    scope = ("the box is verified on the continuous design model; the digital verdict "
-             "holds at the nominal plant only" if robust and digital else None)
     if args.json:
-        robust_data = {**robust.to_dict(), **({"scope": scope} if scope else {})
-                       } if robust else None
         _print_json({"problem": problem.name, **verdict.to_dict(),
                      "parameter_margins": {k: m.to_dict() for k, m in margins.items()},
-                     **({"robust": robust_data} if robust else {}),
-                     **({"digital": digital.to_dict()} if digital else {})})
+                     **({"robust": robust.to_dict()} if robust else {}),
+                     **({"digital": digital.to_dict()} if digital else {}),
+                     **({"robust_digital": robust_digital.to_dict()} if robust_digital
+                        else {})})
     else:
         print(format_verdict(verdict, f"synth verify: {problem.source}"))
         if digital is not None:
@@ -270,9 +278,15 @@ def cmd_verify(args) -> int:
         if robust:
             print()
             print(format_robust(robust))
-        if scope:
-            print(f"note: {scope}")
+        if robust_digital:
+            from .outputs.report import format_robust_side_by_side
+
+            print()
+            print(format_robust(robust_digital))
+            print()
+            print(format_robust_side_by_side(robust, robust_digital))
     passed = verdict.verified and (robust is None or robust.verified)
+    passed = passed and (robust_digital is None or robust_digital.verified)
     return 0 if passed and (digital is None or digital.verified) else 1
 
 

@@ -38,6 +38,7 @@ aliasing ignored), with its error against the fundamental.
 
 from __future__ import annotations
 
+import functools
 import math
 import time
 from dataclasses import dataclass
@@ -215,6 +216,25 @@ def controller_step(gains: Gains, estimator: VelocityEstimator, theta_m, theta_s
 # ---------------------------------------------------------------- plant, exact ZOH
 
 
+def loop_matrices(Jm, Bm, Ks, Jj, loop: str):
+    """``(A, B, C_m, C_s, det(sI - A) Jm [Jj])`` of one loop (:data:`LOOPS`) as nested lists,
+    in whatever arithmetic the parameters carry (floats here, Arb balls for the certified
+    enclosures of :mod:`synth.analysis.robust_digital`); see :func:`plant_model`."""
+    if loop == "denominator":  # Jm th_m'' = u - Bm th_m' (+ tau_s, exogenous)
+        return ([[0.0, 1.0], [0.0, -Bm / Jm]], [0.0, 1 / Jm], [1.0, 0.0], [0.0, 0.0],
+                [Jm, Bm, 0.0])
+    if loop == "numerator":  # joint clamped: th_s = -th_m
+        return ([[0.0, 1.0], [-Ks / Jm, -Bm / Jm]], [0.0, 1 / Jm], [1.0, 0.0], [-1.0, 0.0],
+                [Jm, Bm, Ks])
+    # joint free with inertia Jj: states th_m, th_m', th_j, th_j'; th_s = th_j - th_m
+    A = [[0.0, 1.0, 0.0, 0.0],
+         [-Ks / Jm, -Bm / Jm, Ks / Jm, 0.0],
+         [0.0, 0.0, 0.0, 1.0],
+         [Ks / Jj, 0.0, -Ks / Jj, 0.0]]
+    characteristic = [Jm * Jj, Bm * Jj, Ks * (Jm + Jj), Bm * Ks, 0.0]
+    return A, [0.0, 1 / Jm, 0.0, 0.0], [1.0, 0.0, 0.0, 0.0], [-1.0, 0.0, 1.0, 0.0], characteristic
+
+
 def plant_model(plant: Plant, loop: str):
     """Continuous ``(A, B, C_m, C_s, det(sI - A))`` of one loop (:data:`LOOPS`).
 
@@ -222,22 +242,9 @@ def plant_model(plant: Plant, loop: str):
     ``C_s = 0`` when ``th_s`` is an input (joint free, no inertia: the spring torque
     enters from outside); ``det(sI - A)`` times ``Jm`` (or ``Jm Jj``), highest power first.
     """
-    Jm, Bm, Ks, Jj = plant.Jm, plant.Bm, plant.Ks, plant.Jj
-    if loop == "denominator":  # Jm th_m'' = u - Bm th_m' (+ tau_s, exogenous)
-        A = np.array([[0.0, 1.0], [0.0, -Bm / Jm]])
-        return A, np.array([0.0, 1 / Jm]), np.array([1.0, 0.0]), np.zeros(2), [Jm, Bm, 0.0]
-    if loop == "numerator":  # joint clamped: th_s = -th_m
-        A = np.array([[0.0, 1.0], [-Ks / Jm, -Bm / Jm]])
-        return (A, np.array([0.0, 1 / Jm]), np.array([1.0, 0.0]), np.array([-1.0, 0.0]),
-                [Jm, Bm, Ks])
-    # joint free with inertia Jj: states th_m, th_m', th_j, th_j'; th_s = th_j - th_m
-    A = np.array([[0.0, 1.0, 0.0, 0.0],
-                  [-Ks / Jm, -Bm / Jm, Ks / Jm, 0.0],
-                  [0.0, 0.0, 0.0, 1.0],
-                  [Ks / Jj, 0.0, -Ks / Jj, 0.0]])
-    characteristic = [Jm * Jj, Bm * Jj, Ks * (Jm + Jj), Bm * Ks, 0.0]
-    return (A, np.array([0.0, 1 / Jm, 0.0, 0.0]), np.array([1.0, 0.0, 0.0, 0.0]),
-            np.array([-1.0, 0.0, 1.0, 0.0]), characteristic)
+    A, B, C_m, C_s, characteristic = loop_matrices(plant.Jm, plant.Bm, plant.Ks, plant.Jj, loop)
+    return (np.array(A, float), np.array(B, float), np.array(C_m, float), np.array(C_s, float),
+            characteristic)
 
 
 def _held_input(A: np.ndarray, B: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
@@ -289,6 +296,7 @@ def _markov_numerator(Phi, gamma, C, den_phi) -> np.ndarray:
                      for j in range(1, m + 1)])
 
 
+@functools.lru_cache(maxsize=256)  # frozen arguments; the fundamental asks once per frequency
 def pulse_transfer(plant: Plant, sampled: SampledDesign, loop: str) -> PulseTransfer:
     """Exact ZOH discretisation with the delay ``tau = d Ts + T`` (module docstring).
 

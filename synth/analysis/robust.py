@@ -387,7 +387,7 @@ def _as_value(metric: str, slack: float, requirements: Requirements) -> tuple[fl
         return (1.0 if slack >= 0 else 0.0), 1.0
     if metric.endswith("psi needed"):
         return requirements.psi_rad - slack, requirements.psi_rad
-    limit = (requirements.joint_margin if metric.startswith("joint")
+    limit = (requirements.joint_margin if "joint" in metric
              else required_disk_radius(math.radians(requirements.phase_margin_deg)))
     return slack + limit, limit
 
@@ -396,19 +396,34 @@ def search_worst_cases(box: UncertaintyBox, plant: Plant, gains: Gains, design: 
                        requirements: Requirements, samples: int = 32, refine: int = 24
                        ) -> dict[str, WorstCase]:
     """Worst case of each required margin and ψ over ``box`` (searched; module docstring)."""
-    from scipy.optimize import minimize
-
     wanted = ["L1 disk", "L2 disk", "nominal psi needed"]
     if requirements.joint_margin > 0:
         wanted.append("joint loop disk")
     wanted.append({"design": "design psi needed", "theorem3": "Theorem 3 psi needed",
                    "passive": "Theorem 1 passive"}[requirements.certificate])
-    wanted = tuple(wanted)
+
+    def metrics(point, which):
+        at_plant, at_design = box.model_at(point, plant, design)
+        return _metrics(at_plant, gains, at_design, requirements, which)
+
+    return search_box(box, metrics, tuple(wanted), requirements, samples, refine)
+
+
+def search_box(box: UncertaintyBox, metrics, wanted: tuple[str, ...],
+               requirements: Requirements, samples: int = 32, refine: int = 24
+               ) -> dict[str, WorstCase]:
+    """The worst case of each ``wanted`` metric over ``box``, searched: the nominal point,
+    the vertices, ``samples`` scrambled Sobol points, then a bounded Nelder–Mead refinement
+    from each metric's worst point. ``metrics(point, which)`` returns ``{metric: (slack,
+    frequency)}`` for the metrics in ``which`` (slack >= 0 meets the requirement); the
+    continuous (:func:`search_worst_cases`) and the digital robust verifier
+    (:mod:`synth.analysis.robust_digital`) share this search."""
+    from scipy.optimize import minimize
+
     seen: list[tuple[dict, dict]] = []
 
     def evaluate(point, which=wanted):
-        at_plant, at_design = box.model_at(point, plant, design)
-        result = _metrics(at_plant, gains, at_design, requirements, which)
+        result = metrics(point, which)
         seen.append((point, result))
         return result
 
@@ -575,8 +590,15 @@ def certify_box(box: UncertaintyBox, plant: Plant, gains: Gains, design: DesignM
 
 def robust_margin(box: UncertaintyBox, plant: Plant, gains: Gains, design: DesignModel,
                   first: list[StabilityCertificate], steps: int = 4,
-                  max_boxes: int = 120) -> RobustMargin:
-    """Bisection on the scale factor ``k`` of the box (``robstab``'s stability margin)."""
+                  max_boxes: int = 120, certify=None) -> RobustMargin:
+    """Bisection on the scale factor ``k`` of the box (``robstab``'s stability margin).
+
+    ``certify(box, max_boxes)`` certifies a scaled box (default: :func:`certify_box` on the
+    continuous characteristics; the digital robust verifier passes its own)."""
+    if certify is None:
+        def certify(scaled, budget_boxes):
+            return certify_box(scaled, plant, gains, design, budget_boxes)
+
     def status(certificates):
         return next((c for c in certificates if c.status != CERTIFIED), None)
 
@@ -591,7 +613,7 @@ def robust_margin(box: UncertaintyBox, plant: Plant, gains: Gains, design: Desig
     for _ in range(steps):
         if budget.remaining_s() <= 0:
             break
-        failed = status(certify_box(box.scaled(k), plant, gains, design, max_boxes))
+        failed = status(certify(box.scaled(k), max_boxes))
         if failed is None:
             lower = k
         elif failed.status == COUNTEREXAMPLE:

@@ -150,20 +150,36 @@ def format_robust(robust) -> str:
     the robust stability margin, and which parameter corner breaks what."""
     from ..analysis.robust import describe_point
 
-    lines = [f"robust verification over the box: {robust.box.describe()}"]
-    rows = [["characteristic", "stability over the box", "hull distance", "sub-boxes",
-             "frequencies", "tail [rad/s]", "note"]]
+    sampled = getattr(robust, "sampled", None)  # a robust digital verdict
+    if sampled is None:
+        lines = [f"robust verification over the box: {robust.box.describe()}"]
+        rows = [["characteristic", "stability over the box", "hull distance", "sub-boxes",
+                 "frequencies", "tail [rad/s]", "note"]]
+    else:
+        lines = [f"robust digital verification ({sampled.sample_rate_hz:g} Hz, "
+                 f"{sampled.compute_delay_samples:g} sample(s) computation delay, velocity "
+                 f"{sampled.velocity}) over the box: {robust.box.describe()}"]
+        rows = [["characteristic", "Schur stability over the box", "-", "cells", "arcs",
+                 "Nyquist [rad/s]", "note"]]
     for c in robust.stability:
         note = c.reason
         if c.counterexample:
-            note = (f"{c.counterexample_rhp_roots} RHP roots at {describe_point(c.counterexample)}"
-                    + (" (confirmed by the plain verifier)" if robust.confirmed
-                       and robust.confirmed.get("confirms") else ""))
+            where = "RHP roots" if sampled is None else "roots on or outside |z| = 1"
+            count = "some" if c.counterexample_rhp_roots is None else c.counterexample_rhp_roots
+            note = (f"{count} {where} at {describe_point(c.counterexample)}"
+                    + (f" (confirmed by the plain {'' if sampled is None else 'digital '}"
+                       "verifier)" if robust.confirmed and robust.confirmed.get("confirms")
+                       else ""))
         distance = ("-" if c.hull_distance is None else
                     f"{c.hull_distance:.3g} at {c.hull_distance_at_rad_s:.5g} rad/s")
         rows.append([c.name, c.status, distance, str(c.boxes), str(c.grid_points),
                      _num(c.tail_from_rad_s, ".5g"), note])
-    if robust.stability:
+    if robust.stability and sampled is not None:
+        lines += ["stability: zero exclusion on |z| = 1 (Arb enclosures of the characteristic "
+                  "over parameter cells and arcs, interval ZOH exponentials, delay range split "
+                  "at whole samples); one exactly Schur-stable member per delay piece",
+                  _column_table(rows)]
+    elif robust.stability:
         lines += ["stability: zero exclusion (mapping theorem, box splitting, certified "
                   "frequency steps, proven tail); hull distance = min over w of dist(0, hull "
                   "of the whole box's vertex values) / largest vertex value", _column_table(rows)]
@@ -186,11 +202,54 @@ def format_robust(robust) -> str:
                  "modelled uncertainty" if m.lower > 0 else "not certified for any k tried")
         lines.append(f"robust stability margin (box scaled by k about the nominal point): "
                      f"{lower}; {upper}")
+    hidden = getattr(robust, "hidden", None)
+    if hidden:
+        lines.append(f"velocity estimator hidden mode over the box: largest pole modulus "
+                     f"{hidden['largest_pole_modulus']:.6g} "
+                     f"({'inside' if hidden['schur'] else 'ON OR OUTSIDE'} |z| = 1; "
+                     f"{hidden['method']})")
     status = robust.status.upper()
     failures = robust.failures()
-    lines.append(f"ROBUST {status} ({robust.seconds:.2f} s)"
+    lines.append(f"ROBUST {'DIGITAL ' if sampled is not None else ''}{status} "
+                 f"({robust.seconds:.2f} s)"
                  + (": " + "; ".join(failures) if failures else ""))
     return "\n".join(lines)
+
+
+def format_robust_side_by_side(continuous, digital) -> str:
+    """The continuous (design model) and the digital robust verdicts over one box, side by
+    side: stability per characteristic, each searched worst case, the margin, the verdict."""
+    def stability(verdict):
+        if verdict is None:
+            return "-"
+        return verdict.stability_status if verdict.stability else "not examined"
+
+    def margin(verdict):
+        m = verdict.margin if verdict is not None else None
+        if m is None:
+            return "-"
+        return f"k >= {m.lower:.3g}" + (f", unstable at {m.upper:.3g}" if m.upper else "")
+
+    s = digital.sampled
+    rows = [["over the box", "continuous design model", f"digital {s.sample_rate_hz:g} Hz"],
+            ["stability", stability(continuous), stability(digital)]]
+    pairs = (("L1 disk", "digital L1 disk"), ("L2 disk", "digital L2 disk"),
+             ("joint loop disk", "digital joint loop disk"),
+             ("design psi needed", "fundamental psi needed"))
+    for left, right in pairs:
+        a = continuous.worst.get(left) if continuous else None
+        b = digital.worst.get(right)
+        if a is None and b is None:
+            continue
+        rows.append([f"{left} / {right} (searched)",
+                     "-" if a is None else f"{a.value:.4g} ({'pass' if a.passes else 'FAIL'})",
+                     "-" if b is None else f"{b.value:.4g} ({'pass' if b.passes else 'FAIL'})"])
+    rows.append(["robust stability margin", margin(continuous), margin(digital)])
+    rows.append(["verdict", continuous.status.upper() if continuous else "-",
+                 digital.status.upper()])
+    both = (continuous is None or continuous.verified) and digital.verified
+    return ("robust verdicts side by side (exit 0 only when both verify)\n"
+            + _column_table(rows) + f"\nBOTH {'VERIFIED' if both else 'NOT BOTH VERIFIED'}")
 
 
 def format_digital(continuous, digital) -> str:

@@ -1,0 +1,582 @@
+"""Robust verification of the digital controller over an uncertainty box
+(docs/theory.md §12: robust × digital; the continuous counterpart is
+:mod:`synth.analysis.robust`, docs/theory.md §11; the sampled-data loops are
+:mod:`synth.analysis.digital`, paper eq. 2 run by the firmware, eq. 17's loops in ``z``).
+
+**Schur stability over the box, certified (interval matrix exponential + zero exclusion
+on the unit circle).** For one loop (denominator, numerator, joint: docs/theory.md §2)
+and one piece of the delay range on which the total delay ``tau = d Ts + T`` keeps the
+same whole number of samples ``n`` (``tau = n Ts + delta``, ``0 <= delta <= Ts``; the
+range is split at every multiple of ``Ts``, where the modified z-transform changes its
+structure), the characteristic polynomial of the sampled-data loop is
+
+    chi(z; q) = det [[z I - Phi, Gamma0 z + Gamma1], [-r(z), a(z) z^(n+1)]],
+
+``Phi = e^{A Ts}``, ``Gamma0 = int_0^{Ts-delta} e^{As} ds B``,
+``Gamma1 = e^{A (Ts-delta)} int_0^delta e^{As} ds B`` (the exact ZOH with the fractional
+delay, :func:`synth.analysis.digital.pulse_transfer`), the velocity estimator
+``E = b(z)/a(z)`` and ``r(z) = (K1 a + B1 b) C_m - (K2 a + B2 b) C_s``. (Expanding the
+bordered determinant, ``chi = a z^(n+1) det(zI - Phi) + r adj(zI - Phi)(Gamma0 z +
+Gamma1)``: the polynomial :func:`synth.analysis.digital.discrete_loops` builds, without
+ever forming its ill-conditioned coefficients.) Its leading coefficient is ``a0 = 1``
+for every member, so its roots move continuously with ``q = (Jm, Bm, Ks, Jj, T, wf)``.
+
+*Enclosure.* Over a sub-box ``Q`` (a cell) every parameter is an Arb ball
+(python-flint); ``Phi``, ``Gamma0``, ``Gamma1`` are Arb matrix exponentials of the Van
+Loan block ``[[A h, B h], [0, 0]]`` (``h`` itself a ball for an uncertain delay);
+ball arithmetic guarantees that each result contains the value of every member of the
+cell. For an arc ``theta in [t0, t1]`` the ball ``exp(j [t0, t1])`` contains every
+``e^{j theta}`` of the arc, and the Arb determinant of the bordered matrix then
+contains ``chi(e^{j theta}; q)`` for every ``theta`` of the arc and every ``q`` in
+``Q``.
+
+*Proof sketch (the discrete Frazer–Duncan argument).* Let one member of the piece be
+Schur stable (decided exactly, :func:`synth.core.exact.schur_cohn`), and let the arcs
+cover ``[0, pi]`` (coefficients are real: ``chi(conj z) = conj chi(z)``) with every
+enclosure excluding 0 on every cell of a partition of the piece. Were a member unstable,
+a path in the (connected) piece from the stable member to it would carry a root across
+``|z| = 1`` (the degree never drops), i.e. some member would have ``chi(e^{j theta}) =
+0``: excluded. So every member of the piece is Schur stable. Nothing is sampled:
+each arc and cell is an enclosure, and an arc is certified as a whole.
+
+*Splitting.* An arc whose enclosure holds 0 is halved while the enclosure at its
+midpoint (a point in ``theta``, the whole cell in ``q``) excludes 0; once that
+midpoint enclosure also holds 0 the parameter spread is to blame, and the cell is split
+along its widest relative range (:meth:`UncertaintyBox.widest`), the halves re-checked
+on the failing arcs only. The vertices and centre of a failing cell are checked
+exactly (Schur–Cohn on the member's rational polynomial): one with a root on or outside
+the unit circle is a *counterexample*, confirmed by the plain digital verdict
+(:func:`synth.analysis.digital.verify_digital`) at that plant. When the cell or arc
+budget runs out the answer is *inconclusive*, never a pass.
+
+**Margins and ψ, searched.** The digital L1, L2 disks (and the digital joint loop's when
+required) and ψ of the sampled-data fundamental (with the ``design`` certificate): the
+worst case over the box from the continuous verifier's search
+(:func:`synth.analysis.robust.search_box`: the nominal point, the vertices, a Sobol
+sample, Nelder–Mead refinement), labelled "searched". The velocity estimator's hidden
+mode depends on the box only through the filter cutoff, and its pole
+``(2 - wf Ts)/(2 + wf Ts)`` is monotone in ``wf``: decided exactly at the range's ends.
+
+**Robust stability margin.** The box scale factor of :func:`synth.analysis.robust.robust_margin`
+with this certificate: a certified lower bound and a counterexample upper bound.
+
+This module never imports the optimiser.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import flint
+import numpy as np
+
+from ..core import budget, exact
+from ..core.errors import InputError
+from ..core.model import DesignModel, Gains, Plant
+from ..core.problem import Requirements
+from ..core.uncertainty import UncertaintyBox
+from .digital import (LOOPS, MAX_DELAY_SAMPLES, SampledDesign, digital_joint_loop,
+                      discrete_loops, discrete_margins, fundamental_psi_required,
+                      joint_loop_scale, loop_matrices, velocity_estimator, verify_digital)
+from .margins import required_disk_radius
+from .robust import (CERTIFIED, COUNTEREXAMPLE, DEPENDS, INCONCLUSIVE, RobustVerdict,
+                     StabilityCertificate, describe_point, robust_margin, search_box)
+
+MAX_CELLS = 300  # parameter cells per loop (all delay pieces) before "inconclusive (budget)"
+MAX_ARCS = 6000  # arc enclosures per cell
+MIN_ARC = 1e-10  # rad: an arc this short that still fails is the parameter spread's fault
+INITIAL_ARCS = np.union1d(np.linspace(0.0, math.pi, 33), np.geomspace(1e-6, math.pi, 48))
+DIGITAL_METRICS = ("digital L1 disk", "digital L2 disk", "digital joint loop disk",
+                   "fundamental psi needed")
+
+
+def _ball(low: float, high: float | None = None) -> flint.arb:
+    """An Arb ball containing ``[low, high]`` (both floats exactly)."""
+    ball = flint.arb(low)
+    return ball if high is None or high == low else ball.union(flint.arb(high))
+
+
+def member_sampled(sampled: SampledDesign, design: DesignModel) -> SampledDesign:
+    """The digital controller at one member: its transport delay and filter cutoff."""
+    wf = design.filter_cutoff_rad_s if sampled.velocity == "filtered" else None
+    return SampledDesign(sampled.sample_rate_hz, sampled.compute_delay_samples,
+                         sampled.velocity, design.delay_s, wf)
+
+
+def check_box(box: UncertaintyBox, sampled: SampledDesign, plant: Plant,
+              design: DesignModel) -> None:
+    """Input errors of a digital box: a member the firmware cannot run (a filter cutoff at or
+    above half the sample rate, too many samples of delay) or a filter range with an
+    estimator that has none."""
+    if "filter" in box.names and sampled.velocity != "filtered":
+        raise InputError(f"--uncertain filter: velocity estimator {sampled.velocity!r} has no "
+                         "filter (use --velocity filtered)")
+    for corner in box.vertices() or [{}]:
+        try:
+            member_sampled(sampled, box.model_at(corner, plant, design)[1])
+        except InputError as err:
+            raise InputError(f"uncertainty box member {describe_point(corner)}: {err}"
+                             ) from None
+
+
+# ------------------------------------------------------------------ enclosures
+
+
+@dataclass
+class _Enclosure:
+    """Arb balls of one cell's bordered matrix ``B(z) = z X1 + X0 + a(z) z^(n+1) E``
+    (``E`` the corner unit matrix): ``Phi``, ``Gamma0``, ``Gamma1``, the estimator
+    ``a(z) = a[0] z + a[1]``, ``b(z)`` and the gains enter ``X1``, ``X0`` (module docstring)."""
+
+    X1: flint.acb_mat
+    X0: flint.acb_mat
+    corner: flint.acb_mat
+    a: tuple
+    n: int
+
+    def chi(self, z: flint.acb, precondition: bool = False) -> flint.acb:
+        """An enclosure of ``chi(z; q)`` for every ``q`` of the cell and ``z`` of the ball;
+        ``precondition``: as ``det(M P) / det(P)`` with ``P`` the inverse of ``M``'s midpoint
+        (a point matrix: ``M P`` is near the identity, so the elimination wraps less)."""
+        matrix = self.X1 * z + self.X0 + self.corner * ((self.a[0] * z + self.a[1])
+                                                       * z ** (self.n + 1))
+        if not precondition:
+            return matrix.det()
+        try:
+            point = matrix.mid().inv().mid()
+        except ZeroDivisionError:  # the midpoint matrix is singular: no preconditioner
+            return matrix.det()
+        return (matrix * point).det() / point.det()
+
+    def excludes_zero(self, z: flint.acb) -> bool:
+        """0 is outside the enclosure (plain, else preconditioned)."""
+        return _excludes_zero(self.chi(z)) or _excludes_zero(self.chi(z, True))
+
+
+def _bordered(Phi, gamma0, gamma1, C_m, C_s, a, b, gains) -> tuple:
+    """``(X1, X0, E)`` of ``B(z) = [[z I - Phi, Gamma0 z + Gamma1], [-r(z), a(z) z^(n+1)]]``
+    with ``r(z) = (K1 a + B1 b) C_m - (K2 a + B2 b) C_s``, linear in ``z``."""
+    K1, B1, K2, B2 = gains
+    size = len(Phi)
+    r1 = [(K1 * a[0] + B1 * b[0]) * C_m[j] - (K2 * a[0] + B2 * b[0]) * C_s[j]
+          for j in range(size)]
+    r0 = [(K1 * a[1] + B1 * b[1]) * C_m[j] - (K2 * a[1] + B2 * b[1]) * C_s[j]
+          for j in range(size)]
+    zero = flint.arb(0)
+    X1 = [[flint.arb(1 if i == j else 0) for j in range(size)] + [gamma0[i]]
+          for i in range(size)] + [[-v for v in r1] + [zero]]
+    X0 = [[-Phi[i][j] for j in range(size)] + [gamma1[i]] for i in range(size)]
+    X0.append([-v for v in r0] + [zero])
+    corner = [[zero] * (size + 1) for _ in range(size + 1)]
+    corner[size][size] = flint.arb(1)
+    return flint.acb_mat(X1), flint.acb_mat(X0), flint.acb_mat(corner)
+
+
+def _held(A: list, B: list, h: flint.arb) -> tuple[list, list]:
+    """Balls of ``(e^{A h}, int_0^h e^{As} ds B)`` (Van Loan block, Arb exponential)."""
+    size = len(A)
+    block = [[A[i][j] * h for j in range(size)] + [B[i] * h] for i in range(size)]
+    block.append([0] * (size + 1))
+    E = flint.arb_mat(block).exp()
+    return ([[E[i, j] for j in range(size)] for i in range(size)],
+            [E[i, size] for i in range(size)])
+
+
+def _estimator_balls(sampled: SampledDesign, wf: flint.arb | None, Ts: flint.arb):
+    """``(a, b)`` of ``E(z) = (b0 z + b1)/(a0 z + a1)``: the firmware's float coefficients
+    (:func:`velocity_estimator`), or balls of the Tustin filter over an uncertain cutoff."""
+    if wf is None:
+        est = velocity_estimator(sampled)
+        a = list(est.a) + [0.0] * (2 - len(est.a))
+        return tuple(flint.arb(x) for x in a), tuple(flint.arb(x) for x in est.b)
+    x = wf * Ts  # Tustin of wf s/(s + wf): 2 wf (z - 1) / ((2 + x) z - (2 - x))
+    gain = 2 * wf / (2 + x)
+    return (flint.arb(1), -(2 - x) / (2 + x)), (gain, -gain)
+
+
+def enclose(loop: str, cell: UncertaintyBox, gains: Gains, sampled: SampledDesign,
+            n: int) -> _Enclosure:
+    """The Arb enclosure of one cell (module docstring); parameters outside the cell's
+    ranges at their nominal values, ``n`` the delay piece's whole samples."""
+    def value(name):
+        if name in cell.ranges:
+            return _ball(*cell.ranges[name])
+        nominal = cell.nominal[name]
+        return None if nominal is None else _ball(nominal)
+
+    fs = flint.arb(sampled.sample_rate_hz)
+    Ts = 1 / fs
+    A, B, C_m, C_s, _ = loop_matrices(value("Jm"), value("Bm"), value("Ks"), value("Jj"), loop)
+    delta = (flint.arb(sampled.compute_delay_samples) + value("delay") * fs - n) * Ts
+    Phi, _ = _held(A, B, Ts)
+    late, gamma0 = _held(A, B, Ts - delta)
+    _, early = _held(A, B, delta)
+    size = len(A)
+    gamma1 = [sum((late[i][k] * early[k] for k in range(size)), flint.arb(0))
+              for i in range(size)]
+    wf = value("filter") if "filter" in cell.ranges else None
+    a, b = _estimator_balls(sampled, wf, Ts)
+    X1, X0, corner = _bordered(Phi, gamma0, gamma1, C_m, C_s, a, b, tuple(
+        flint.arb(g) for g in (gains.K1, gains.B1, gains.K2, gains.B2)))
+    return _Enclosure(X1, X0, corner, a, n)
+
+
+def _arc(t0: float, t1: float) -> flint.acb:
+    return (flint.acb(0, 1) * _ball(t0, t1)).exp()
+
+
+def _excludes_zero(value: flint.acb) -> bool:
+    return bool(value.real > 0 or value.real < 0 or value.imag > 0 or value.imag < 0)
+
+
+def _scan(enclosure: _Enclosure, arcs: list[tuple[float, float]]
+          ) -> tuple[list[tuple[float, float]], int, bool]:
+    """Arcs of ``arcs`` not certified on this cell: ``(failing, enclosures, budget hit)``."""
+    stack = list(reversed(arcs))
+    failing, count = [], 0
+    while stack:
+        t0, t1 = stack.pop()
+        count += 1
+        if count > MAX_ARCS:
+            return _merge([*failing, (t0, t1), *stack]), count, True
+        if count % 256 == 0:
+            budget.check("robust digital stability")
+        if enclosure.excludes_zero(_arc(t0, t1)):
+            continue
+        middle = 0.5 * (t0 + t1)
+        if t1 - t0 < MIN_ARC or not enclosure.excludes_zero(_arc(middle, middle)):
+            failing.append((t0, t1))
+            continue
+        stack += [(middle, t1), (t0, middle)]
+    return _merge(failing), count, False
+
+
+def _split_choice(loop: str, cell: UncertaintyBox, gains: Gains, sampled: SampledDesign,
+                  n: int, failing: list[tuple[float, float]]) -> str:
+    """The parameter whose spread widens the enclosure most at the failing arcs: the one
+    that, fixed at its midpoint, leaves the smallest enclosure radius there (ties: the
+    widest relative range, :meth:`UncertaintyBox.widest`)."""
+    if len(cell.names) == 1:
+        return cell.names[0]
+    points = [_arc(m, m) for m in (0.5 * (lo + hi) for lo, hi in failing[:4])]
+
+    def radius(name):
+        middle = 0.5 * sum(cell.ranges[name])
+        narrowed = enclose(loop, cell.with_range(name, middle, middle), gains, sampled, n)
+        return sum(float(abs(v.real).rad() + abs(v.imag).rad())
+                   / max(float(abs(v).mid()), 1e-300)
+                   for v in (narrowed.chi(z) for z in points))
+
+    widest = cell.widest()
+    return min(cell.names, key=lambda name: (radius(name), name != widest))
+
+
+def _merge(arcs: list[tuple[float, float]]) -> list[tuple[float, float]]:
+    merged: list[tuple[float, float]] = []
+    for lo, hi in sorted(arcs):
+        if merged and lo <= merged[-1][1]:
+            merged[-1] = (merged[-1][0], max(hi, merged[-1][1]))
+        else:
+            merged.append((lo, hi))
+    return merged
+
+
+# ------------------------------------------------------------------ exact members
+
+
+def schur_at(point: dict, loop: str, box: UncertaintyBox, plant: Plant, gains: Gains,
+             design: DesignModel, sampled: SampledDesign) -> tuple[bool, int | None]:
+    """``(Schur stable, roots on or outside |z| = 1)`` of one member's digital ``loop``,
+    exactly (Schur–Cohn on its rational polynomial, as the plain digital verdict)."""
+    at_plant, at_design = box.model_at(point, plant, design)
+    loops = discrete_loops(at_plant, gains, member_sampled(sampled, at_design))
+    result = exact.schur_cohn(list(reversed(loops[loop].characteristic.coeffs())))
+    return result.schur, result.outside_roots
+
+
+def delay_pieces(box: UncertaintyBox, sampled: SampledDesign
+                 ) -> list[tuple[UncertaintyBox, int]]:
+    """The box cut where ``d + T fs`` crosses a whole number, each piece with its ``n``."""
+    fs, d = sampled.sample_rate_hz, sampled.compute_delay_samples
+    if "delay" not in box.names:
+        samples = d + box.nominal["delay"] * fs
+        whole = round(samples)
+        n = whole if abs(samples - whole) <= 1e-9 * max(1.0, samples) else math.floor(samples)
+        return [(box, n)]
+    low, high = box.ranges["delay"]
+    cuts = [low] + [(k - d) / fs for k in range(math.floor(d + low * fs) + 1,
+                                                  math.ceil(d + high * fs))
+                    if low < (k - d) / fs < high] + [high]
+    pieces = []
+    for lo, hi in zip(cuts[:-1], cuts[1:], strict=True):
+        n = math.floor(d + 0.5 * (lo + hi) * fs)
+        pieces.append((box.with_range("delay", lo, hi), n))
+    return pieces
+
+
+def certify_loop(loop: str, box: UncertaintyBox, plant: Plant, gains: Gains,
+                 design: DesignModel, sampled: SampledDesign, max_cells: int = MAX_CELLS
+                 ) -> StabilityCertificate:
+    """Schur stability of the digital ``loop`` for every member of ``box`` (module
+    docstring): certified, a counterexample (exact) or inconclusive."""
+    label = f"digital {loop}"
+    Ts = sampled.sample_period_s
+    nyquist = math.pi / Ts
+    relevant = [n for n in box.names if n in DEPENDS[loop]]
+    if not relevant:
+        return StabilityCertificate(label, CERTIFIED, 0, 0, nyquist, reason="no uncertain "
+                                    "parameter enters it (the plain digital verdict decides)")
+    box = UncertaintyBox({n: box.ranges[n] for n in relevant}, box.nominal)
+    cells = arcs_checked = 0
+    pieces = delay_pieces(box, sampled)
+    for piece, n in pieces:
+        centre = {name: 0.5 * sum(piece.ranges[name]) for name in piece.names}
+        stable, outside = schur_at(centre, loop, box, plant, gains, design, sampled)
+        if not stable:
+            return StabilityCertificate(label, COUNTEREXAMPLE, cells, arcs_checked, nyquist,
+                                        centre, outside, reason="an unstable member")
+        initial = list(zip(INITIAL_ARCS[:-1], INITIAL_ARCS[1:], strict=True))
+        queue = [(piece, [(float(a), float(b)) for a, b in initial])]
+        while queue:
+            cell, arcs = queue.pop(0)
+            cells += 1
+            if cells > max_cells:
+                return StabilityCertificate(label, INCONCLUSIVE, cells, arcs_checked, nyquist,
+                                            reason=f"splitting budget ({max_cells} cells)")
+            try:
+                failing, count, hit = _scan(enclose(loop, cell, gains, sampled, n), arcs)
+            except budget.BudgetExceeded as err:
+                return StabilityCertificate(label, INCONCLUSIVE, cells, arcs_checked, nyquist,
+                                            reason=f"{err.kind}: {err}")
+            arcs_checked += count
+            if not failing:
+                continue
+            for point in [*cell.vertices(), {k: 0.5 * sum(cell.ranges[k]) for k in cell.names}]:
+                stable, outside = schur_at(point, loop, box, plant, gains, design, sampled)
+                if not stable:
+                    return StabilityCertificate(label, COUNTEREXAMPLE, cells, arcs_checked,
+                                                nyquist, point, outside,
+                                                failing_rad_s=failing[0][0] / Ts)
+            if hit:
+                return StabilityCertificate(label, INCONCLUSIVE, cells, arcs_checked, nyquist,
+                                            failing_rad_s=failing[0][0] / Ts,
+                                            reason=f"arc budget ({MAX_ARCS} per cell)")
+            name = _split_choice(loop, cell, gains, sampled, n, failing)
+            queue.extend((half, failing) for half in cell.split(name))
+    return StabilityCertificate(label, CERTIFIED, cells, arcs_checked, nyquist,
+                                reason=f"{len(pieces)} delay piece(s)" if len(pieces) > 1
+                                else "")
+
+
+def certify_digital_box(box: UncertaintyBox, plant: Plant, gains: Gains, design: DesignModel,
+                        sampled: SampledDesign, max_cells: int = MAX_CELLS
+                        ) -> list[StabilityCertificate]:
+    """:func:`certify_loop` for the three digital loops; stops at a counterexample."""
+    found = []
+    for loop in LOOPS:
+        certificate = certify_loop(loop, box, plant, gains, design, sampled, max_cells)
+        found.append(certificate)
+        if certificate.status == COUNTEREXAMPLE:
+            break
+    return found
+
+
+# ------------------------------------------------------------------ searched worst cases
+
+
+def digital_metrics(plant: Plant, gains: Gains, sampled: SampledDesign,
+                    requirements: Requirements, which) -> dict:
+    """Slack (>= 0 meets the requirement) and frequency of each wanted digital metric at one
+    member (:data:`DIGITAL_METRICS`); an unstable loop has no margin (disk 0), a margin the
+    root isolation could not decide is nan (neither passes nor fails)."""
+    alpha = required_disk_radius(math.radians(requirements.phase_margin_deg))
+    loops = discrete_loops(plant, gains, sampled)
+
+    def schur(name):
+        return exact.schur_cohn(list(reversed(loops[name].characteristic.coeffs()))).schur
+
+    def disk(name):
+        if not schur(name):
+            return 0.0, None
+        try:
+            m = discrete_margins(loops[name])
+        except ArithmeticError:
+            return math.nan, None
+        return m.disk, m.disk_at_rad_s
+
+    out, l2 = {}, None
+    for label, name in (("L1", "denominator"), ("L2", "numerator")):
+        key = f"digital {label} disk"
+        if key in which or (label == "L2" and "fundamental psi needed" in which):
+            value, at = disk(name)
+            if label == "L2":
+                l2 = value
+            if key in which:
+                out[key] = (value - alpha, at)
+    if "digital joint loop disk" in which:
+        if not (schur("joint") and schur("denominator")):
+            out["digital joint loop disk"] = (-requirements.joint_margin, None)
+        else:
+            try:
+                j = discrete_margins(digital_joint_loop(loops, joint_loop_scale(plant, sampled)))
+                out["digital joint loop disk"] = (j.disk - requirements.joint_margin,
+                                                  j.disk_at_rad_s)
+            except ArithmeticError:
+                out["digital joint loop disk"] = (math.nan, None)
+    if "fundamental psi needed" in which:
+        if not (l2 is not None and l2 > 0 and math.isfinite(l2)):
+            out["fundamental psi needed"] = (math.nan if l2 is None or math.isnan(l2)
+                                             else -math.inf, None)
+        else:
+            f = fundamental_psi_required(plant, gains, sampled, l2)
+            slack = requirements.psi_rad - f.psi_required
+            if f.tail_from_rad_s is None or not f.resolved:
+                slack = math.nan if slack >= 0 else slack
+            out["fundamental psi needed"] = (slack, f.worst_rad_s)
+    return out
+
+
+def search_digital_worst_cases(box: UncertaintyBox, plant: Plant, gains: Gains,
+                               design: DesignModel, sampled: SampledDesign,
+                               requirements: Requirements, samples: int = 16,
+                               refine: int = 12) -> dict:
+    """The digital margins' and the fundamental's ψ worst cases over ``box`` (searched)."""
+    wanted = ["digital L1 disk", "digital L2 disk"]
+    if requirements.joint_margin > 0:
+        wanted.append("digital joint loop disk")
+    if requirements.certificate == "design":
+        wanted.append("fundamental psi needed")
+
+    def metrics(point, which):
+        at_plant, at_design = box.model_at(point, plant, design)
+        return digital_metrics(at_plant, gains, member_sampled(sampled, at_design),
+                               requirements, which)
+
+    return search_box(box, metrics, tuple(wanted), requirements, samples, refine)
+
+
+def hidden_mode(box: UncertaintyBox, plant: Plant, design: DesignModel,
+                sampled: SampledDesign) -> dict:
+    """The velocity estimator's poles over the box, exactly: they depend on the filter
+    cutoff only, and the Tustin filter's pole ``(2 - wf Ts)/(2 + wf Ts)`` is monotone in
+    ``wf``, so its extremes are at the range's ends."""
+    ends = ([{"filter": v} for v in box.ranges["filter"]] if "filter" in box.names else [{}])
+    poles, schur = [], True
+    for point in ends:
+        est = velocity_estimator(member_sampled(sampled, box.model_at(point, plant, design)[1]))
+        result = exact.schur_cohn(list(est.a) + [0.0] * (2 - len(est.a)))
+        schur = schur and result.schur
+        poles.append(0.0 - (est.a[1] if len(est.a) > 1 else 0.0))
+    return {"schur": schur, "largest_pole_modulus": max(abs(p) for p in poles),
+            "poles_at_filter_ends": poles,
+            "method": "exact (pole monotone in the filter cutoff)"}
+
+
+# ------------------------------------------------------------------ the verdict
+
+
+@dataclass
+class RobustDigitalVerdict(RobustVerdict):
+    """The robust digital verifier's answer (module docstring); ``nominal_verified`` is the
+    plain digital verdict's at the nominal member."""
+
+    sampled: SampledDesign | None = None
+    hidden: dict = field(default_factory=dict)
+
+    @property
+    def verified(self) -> bool:
+        return super().verified and bool(self.hidden.get("schur", True))
+
+    @property
+    def status(self) -> str:
+        if self.verified:
+            return "verified"
+        if not self.hidden.get("schur", True):
+            return "not verified"
+        return super().status
+
+    def failures(self) -> list[str]:
+        lines = []
+        if not self.nominal_verified:
+            lines.append("the nominal member does not verify digitally (plain digital "
+                         "verdict): the box is not examined")
+        for c in self.stability:
+            if c.status == COUNTEREXAMPLE:
+                count = ("some" if c.counterexample_rhp_roots is None
+                         else c.counterexample_rhp_roots)
+                lines.append(f"{c.name} not Schur stable ({count} roots on or outside |z| = 1)"
+                             f" at {describe_point(c.counterexample)}")
+            elif c.status == INCONCLUSIVE:
+                lines.append(f"{c.name}: stability inconclusive ({c.reason})")
+        if not self.hidden.get("schur", True):
+            lines.append("velocity estimator pole on or outside |z| = 1 (hidden mode)")
+        for w in self.worst.values():
+            if w.stopped and not w.fails:
+                lines.append(f"{w.metric}: search stopped early ({w.stopped})")
+            if w.fails:
+                lines.append(f"{w.metric} {w.value:.4g} beyond its limit {w.limit:.4g} at "
+                             f"{describe_point(w.point)}"
+                             + (f", {w.at_rad_s:.5g} rad/s" if w.at_rad_s else ""))
+            elif not w.passes and not w.stopped:
+                lines.append(f"{w.metric}: undecided at some member (inconclusive)")
+        return lines
+
+    def to_dict(self) -> dict:
+        s = self.sampled
+        return {**super().to_dict(), "domain": "digital",
+                "sampled_design": {"sample_rate_hz": s.sample_rate_hz,
+                                   "compute_delay_samples": s.compute_delay_samples,
+                                   "velocity": s.velocity, "delay_s": s.delay_s,
+                                   "filter_cutoff_rad_s": s.filter_cutoff_rad_s},
+                "stability_method": "zero exclusion on |z| = 1: Arb enclosures (interval ZOH "
+                                    "matrix exponentials), cells and arcs split, delay range "
+                                    "split at whole samples",
+                "velocity_estimator_hidden_mode": self.hidden}
+
+
+def verify_robust_digital(plant: Plant, gains: Gains, design: DesignModel,
+                          requirements: Requirements, box: UncertaintyBox,
+                          sampled: SampledDesign, margin_steps: int = 3, samples: int = 16,
+                          refine: int = 12) -> RobustDigitalVerdict:
+    """Robust verification of the digital controller ``sampled`` over ``box`` (module
+    docstring). ``verified`` only when the nominal member verifies digitally, every
+    digital loop is certified Schur stable over the box, the estimator's hidden mode is
+    stable at every filter cutoff of the box and every searched worst case passes."""
+    start = time.perf_counter()
+    box = box.with_width()
+    check_box(box, sampled, plant, design)
+    nominal = verify_digital(plant, gains, sampled, requirements)
+    stability = (certify_digital_box(box, plant, gains, design, sampled)
+                 if nominal.verified else [])
+    confirmed = None
+    counterexample = next((c for c in stability if c.status == COUNTEREXAMPLE), None)
+    if counterexample is not None:
+        at_plant, at_design = box.model_at(counterexample.counterexample, plant, design)
+        check = verify_digital(at_plant, gains, member_sampled(sampled, at_design), requirements)
+        failing = [c.name for c in check.checks if c.required and c.status != "pass"]
+        confirmed = {"point": counterexample.counterexample, "verified": check.verified,
+                     "failed_checks": failing,
+                     "confirms": f"{counterexample.name} Schur stable" in failing}
+    worst = (search_digital_worst_cases(box, plant, gains, design, sampled, requirements,
+                                        samples, refine) if box.names else {})
+
+    def certify(scaled, cells):
+        try:
+            check_box(scaled, sampled, plant, design)
+        except InputError as err:
+            return [StabilityCertificate("digital box", INCONCLUSIVE, 0, 0, math.nan,
+                                         reason=str(err))]
+        return certify_digital_box(scaled, plant, gains, design, sampled, cells)
+
+    margin = (robust_margin(box, plant, gains, design, stability, margin_steps, 120, certify)
+              if nominal.verified and margin_steps > 0 and box.names else None)
+    return RobustDigitalVerdict(box, nominal.verified, stability, worst, margin, confirmed,
+                                time.perf_counter() - start, sampled,
+                                hidden_mode(box, plant, design, sampled))
+
+
+__all__ = ["MAX_DELAY_SAMPLES", "RobustDigitalVerdict", "certify_digital_box", "certify_loop",
+           "check_box", "delay_pieces", "digital_metrics", "enclose", "hidden_mode",
+           "member_sampled", "schur_at", "search_digital_worst_cases", "verify_robust_digital"]
