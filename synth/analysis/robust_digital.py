@@ -128,34 +128,78 @@ def check_box(box: UncertaintyBox, sampled: SampledDesign, plant: Plant,
 class _Enclosure:
     """Arb balls of one cell's bordered matrix ``B(z) = z X1 + X0 + a(z) z^(n+1) E``
     (``E`` the corner unit matrix): ``Phi``, ``Gamma0``, ``Gamma1``, the estimator
-    ``a(z) = a[0] z + a[1]``, ``b(z)`` and the gains enter ``X1``, ``X0`` (module docstring)."""
+    ``a(z) = a[0] z + a[1]``, ``b(z)`` and the gains enter ``X1``, ``X0`` (module docstring).
+    ``centre`` and ``slopes`` (set by :func:`mean_value_form`): the same at the cell's
+    centre, and the derivatives of ``B`` with respect to each parameter over the cell."""
 
     X1: flint.acb_mat
     X0: flint.acb_mat
     corner: flint.acb_mat
     a: tuple
     n: int
+    centre: _Enclosure | None = None
+    slopes: list = field(default_factory=list)  # (name, half-width ball, derivative of B)
 
-    def chi(self, z: flint.acb, precondition: bool = False) -> flint.acb:
-        """An enclosure of ``chi(z; q)`` for every ``q`` of the cell and ``z`` of the ball;
-        ``precondition``: as ``det(M P) / det(P)`` with ``P`` the inverse of ``M``'s midpoint
-        (a point matrix: ``M P`` is near the identity, so the elimination wraps less)."""
-        matrix = self.X1 * z + self.X0 + self.corner * ((self.a[0] * z + self.a[1])
-                                                       * z ** (self.n + 1))
-        if not precondition:
-            return matrix.det()
-        try:
-            point = matrix.mid().inv().mid()
-        except ZeroDivisionError:  # the midpoint matrix is singular: no preconditioner
-            return matrix.det()
-        return (matrix * point).det() / point.det()
+    def matrix(self, z: flint.acb) -> flint.acb_mat:
+        return self.X1 * z + self.X0 + self.corner * ((self.a[0] * z + self.a[1])
+                                                     * z ** (self.n + 1))
+
+    def chi(self, z: flint.acb) -> flint.acb:
+        """An enclosure of ``chi(z; q)`` for every ``q`` of the cell and ``z`` of the ball."""
+        return self.matrix(z).det()
 
     def excludes_zero(self, z: flint.acb) -> bool:
-        """0 is outside the enclosure (plain, else preconditioned)."""
-        return _excludes_zero(self.chi(z)) or _excludes_zero(self.chi(z, True))
+        """0 is outside the enclosure (plain, else the mean-value form)."""
+        return _excludes_zero(self.chi(z)) or (self.centre is not None
+                                                and self.mean_value_excludes(z))
+
+    def gradient(self, z: flint.acb) -> list[flint.acb]:
+        """Balls of ``d chi / d q_i`` over the cell and the arc: ``d det B = sum_j det(B with
+        column j replaced by that of dB)``."""
+        B = self.matrix(z)
+        size = B.nrows()
+        out = []
+        for _name, _radius, slope in self.slopes:
+            dB = slope.matrix(z)
+            total = flint.acb(0)
+            for j in range(size):
+                if all(dB[i, j] == 0 for i in range(size)):
+                    continue  # a column that does not move contributes exactly 0
+                M = flint.acb_mat(B)
+                for i in range(size):
+                    M[i, j] = dB[i, j]
+                total += M.det()
+            out.append(total)
+        return out
+
+    def mean_value_excludes(self, z: flint.acb) -> bool:
+        """The mean-value form: for any ``u != 0``, ``Re(conj(u) chi(q)) >= Re(conj(u)
+        chi(q_c)) - sum_i r_i |Re(conj(u) d chi/d q_i)|`` over the cell (``r_i`` the half
+        widths about the centre ``q_c``); 0 is excluded when that bound is positive for one
+        ``u``, tried in the direction of ``chi(q_c)`` and perpendicular to each slope."""
+        centre = self.centre.chi(z)
+        slopes = self.gradient(z)
+        radii = [radius for _name, radius, _slope in self.slopes]
+        c = complex(float(centre.real.mid()), float(centre.imag.mid()))
+        if c == 0:
+            return False
+        angles = [math.atan2(c.imag, c.real)]
+        for d in slopes:
+            m = complex(float(d.real.mid()), float(d.imag.mid()))
+            if m != 0:
+                normal = math.atan2(m.imag, m.real) + math.pi / 2
+                angles += [normal, normal + math.pi]
+        for angle in angles:
+            u = flint.acb(math.cos(angle), -math.sin(angle))  # conj(u), exactly these floats
+            bound = (u * centre).real
+            for r, d in zip(radii, slopes, strict=True):
+                bound -= r * abs((u * d).real)
+            if bound > 0:
+                return True
+        return False
 
 
-def _bordered(Phi, gamma0, gamma1, C_m, C_s, a, b, gains) -> tuple:
+def _bordered(Phi, gamma0, gamma1, C_m, C_s, a, b, gains, identity: bool = True) -> tuple:
     """``(X1, X0, E)`` of ``B(z) = [[z I - Phi, Gamma0 z + Gamma1], [-r(z), a(z) z^(n+1)]]``
     with ``r(z) = (K1 a + B1 b) C_m - (K2 a + B2 b) C_s``, linear in ``z``."""
     K1, B1, K2, B2 = gains
@@ -165,7 +209,7 @@ def _bordered(Phi, gamma0, gamma1, C_m, C_s, a, b, gains) -> tuple:
     r0 = [(K1 * a[1] + B1 * b[1]) * C_m[j] - (K2 * a[1] + B2 * b[1]) * C_s[j]
           for j in range(size)]
     zero = flint.arb(0)
-    X1 = [[flint.arb(1 if i == j else 0) for j in range(size)] + [gamma0[i]]
+    X1 = [[flint.arb(1 if i == j and identity else 0) for j in range(size)] + [gamma0[i]]
           for i in range(size)] + [[-v for v in r1] + [zero]]
     X0 = [[-Phi[i][j] for j in range(size)] + [gamma1[i]] for i in range(size)]
     X0.append([-v for v in r0] + [zero])
@@ -182,6 +226,90 @@ def _held(A: list, B: list, h: flint.arb) -> tuple[list, list]:
     E = flint.arb_mat(block).exp()
     return ([[E[i, j] for j in range(size)] for i in range(size)],
             [E[i, size] for i in range(size)])
+
+
+def _parts(value) -> tuple[flint.arb, flint.arb]:
+    """(value, derivative) of an entry: a float, an Arb ball or a first-order Arb series."""
+    if isinstance(value, flint.arb_series):
+        c = value.coeffs()
+        return (c[0] if c else flint.arb(0)), (c[1] if len(c) > 1 else flint.arb(0))
+    return flint.arb(value), flint.arb(0)
+
+
+def _held_slope(A, dA, B, dB, h, dh) -> tuple:
+    """``(e^{A h}, G, d e^{A h}, dG)`` with ``G = int_0^h e^{As} ds B`` and ``d`` the derivative
+    along one parameter: the Fréchet derivative of the exponential of the Van Loan block
+    ``X`` is the upper right block of ``exp([[X, dX], [0, X]])``."""
+    size = len(A)
+    m = size + 1
+    X = [[A[i][j] * h for j in range(size)] + [B[i] * h] for i in range(size)] + [[0] * m]
+    dX = ([[dA[i][j] * h + A[i][j] * dh for j in range(size)] + [dB[i] * h + B[i] * dh]
+           for i in range(size)] + [[0] * m])
+    # the derivative is linear in dX: scale it by a power of two to the size of X (a large
+    # dX would make the exponential square many times and wrap the balls)
+    size_dX = max((abs(float(flint.arb(v).mid())) + float(flint.arb(v).rad()))
+                  for row in dX for v in row)
+    size_X = max(1.0, max((abs(float(flint.arb(v).mid())) for row in X for v in row)))
+    scale = 2.0 ** -math.ceil(math.log2(size_dX / size_X)) if size_dX > size_X else 1.0
+    dX = [[v * scale for v in row] for row in dX]
+    E = flint.arb_mat([X[i] + dX[i] for i in range(m)] + [[0] * m + X[i] for i in range(m)]
+                      ).exp()
+    return ([[E[i, j] for j in range(size)] for i in range(size)],
+            [E[i, size] for i in range(size)],
+            [[E[i, m + j] / scale for j in range(size)] for i in range(size)],
+            [E[i, m + size] / scale for i in range(size)])
+
+
+def mean_value_form(enclosure: _Enclosure, loop: str, cell: UncertaintyBox, gains: Gains,
+                    sampled: SampledDesign, n: int) -> _Enclosure:
+    """``enclosure`` with its centre enclosure and the derivative of the bordered matrix
+    along each of the cell's parameters, enclosed over the whole cell (for
+    :meth:`_Enclosure.mean_value_excludes`)."""
+    if enclosure.centre is not None or not cell.names:
+        return enclosure
+    centre = {name: 0.5 * (low + high) for name, (low, high) in cell.ranges.items()}
+    point = cell
+    for name, value in centre.items():
+        point = point.with_range(name, value, value)
+    enclosure.centre = enclose(loop, point, gains, sampled, n)
+    fs = flint.arb(sampled.sample_rate_hz)
+    Ts = 1 / fs
+    K = tuple(flint.arb(g) for g in (gains.K1, gains.B1, gains.K2, gains.B2))
+    for name in cell.names:
+        low, high = cell.ranges[name]
+        radius = flint.arb(max(high - centre[name], centre[name] - low))
+        radius = radius + radius * flint.arb(0, 1e-15)  # the float subtraction's rounding
+
+        def value(key, name=name):
+            if key in cell.ranges:
+                ball = _ball(*cell.ranges[key])
+                return flint.arb_series([ball, 1], prec=2) if key == name else ball
+            nominal = cell.nominal[key]
+            return None if nominal is None else _ball(nominal)
+
+        A, B, C_m, C_s, _ = loop_matrices(value("Jm"), value("Bm"), value("Ks"), value("Jj"),
+                                          loop)
+        A0 = [[_parts(v)[0] for v in row] for row in A]
+        dA = [[_parts(v)[1] for v in row] for row in A]
+        B0, dB = [_parts(v)[0] for v in B], [_parts(v)[1] for v in B]
+        delay = _parts(value("delay"))
+        delta = (flint.arb(sampled.compute_delay_samples) + delay[0] * fs - n) * Ts
+        d_delta = delay[1] * fs * Ts
+        Phi, _, dPhi, _ = _held_slope(A0, dA, B0, dB, Ts, flint.arb(0))
+        late, gamma0, d_late, d_gamma0 = _held_slope(A0, dA, B0, dB, Ts - delta, -d_delta)
+        _, early, _, d_early = _held_slope(A0, dA, B0, dB, delta, d_delta)
+        size = len(A)
+        d_gamma1 = [sum((d_late[i][k] * early[k] + late[i][k] * d_early[k]
+                         for k in range(size)), flint.arb(0)) for i in range(size)]
+        if "filter" in cell.ranges:
+            a, b = _estimator_balls(sampled, value("filter"), Ts)
+            da, db = tuple(_parts(v)[1] for v in a), tuple(_parts(v)[1] for v in b)
+        else:
+            da = db = (flint.arb(0), flint.arb(0))
+        X1, X0, corner = _bordered(dPhi, d_gamma0, d_gamma1, C_m, C_s, da, db, K,
+                                   identity=False)
+        enclosure.slopes.append((name, radius, _Enclosure(X1, X0, corner, da, n)))
+    return enclosure
 
 
 def _estimator_balls(sampled: SampledDesign, wf: flint.arb | None, Ts: flint.arb):
@@ -231,7 +359,7 @@ def _excludes_zero(value: flint.acb) -> bool:
     return bool(value.real > 0 or value.real < 0 or value.imag > 0 or value.imag < 0)
 
 
-def _scan(enclosure: _Enclosure, arcs: list[tuple[float, float]]
+def _scan(enclosure: _Enclosure, arcs: list[tuple[float, float]], refine=None
           ) -> tuple[list[tuple[float, float]], int, bool]:
     """Arcs of ``arcs`` not certified on this cell: ``(failing, enclosures, budget hit)``."""
     stack = list(reversed(arcs))
@@ -245,6 +373,10 @@ def _scan(enclosure: _Enclosure, arcs: list[tuple[float, float]]
             budget.check("robust digital stability")
         if enclosure.excludes_zero(_arc(t0, t1)):
             continue
+        if enclosure.centre is None and refine is not None:
+            refine(enclosure)  # the mean-value form, built once per cell when first needed
+            if enclosure.excludes_zero(_arc(t0, t1)):
+                continue
         middle = 0.5 * (t0 + t1)
         if t1 - t0 < MIN_ARC or not enclosure.excludes_zero(_arc(middle, middle)):
             failing.append((t0, t1))
@@ -253,24 +385,18 @@ def _scan(enclosure: _Enclosure, arcs: list[tuple[float, float]]
     return _merge(failing), count, False
 
 
-def _split_choice(loop: str, cell: UncertaintyBox, gains: Gains, sampled: SampledDesign,
-                  n: int, failing: list[tuple[float, float]]) -> str:
-    """The parameter whose spread widens the enclosure most at the failing arcs: the one
-    that, fixed at its midpoint, leaves the smallest enclosure radius there (ties: the
-    widest relative range, :meth:`UncertaintyBox.widest`)."""
-    if len(cell.names) == 1:
-        return cell.names[0]
-    points = [_arc(m, m) for m in (0.5 * (lo + hi) for lo, hi in failing[:4])]
-
-    def radius(name):
-        middle = 0.5 * sum(cell.ranges[name])
-        narrowed = enclose(loop, cell.with_range(name, middle, middle), gains, sampled, n)
-        return sum(float(abs(v.real).rad() + abs(v.imag).rad())
-                   / max(float(abs(v).mid()), 1e-300)
-                   for v in (narrowed.chi(z) for z in points))
-
-    widest = cell.widest()
-    return min(cell.names, key=lambda name: (radius(name), name != widest))
+def _split_choice(enclosure: _Enclosure, cell: UncertaintyBox,
+                  failing: list[tuple[float, float]]) -> str:
+    """The parameter whose spread moves ``chi`` most at the failing arcs, ``r_i |d chi/d
+    q_i|`` (the mean-value form's slopes; without them the widest relative range)."""
+    if len(cell.names) == 1 or not enclosure.slopes:
+        return cell.widest()
+    weight = dict.fromkeys(cell.names, 0.0)
+    for lo, hi in failing[:4]:
+        z = _arc(0.5 * (lo + hi), 0.5 * (lo + hi))
+        for (name, radius, _), d in zip(enclosure.slopes, enclosure.gradient(z), strict=True):
+            weight[name] += float(radius.mid()) * float(abs(d).mid())
+    return max(cell.names, key=lambda name: weight[name])
 
 
 def _merge(arcs: list[tuple[float, float]]) -> list[tuple[float, float]]:
@@ -346,7 +472,10 @@ def certify_loop(loop: str, box: UncertaintyBox, plant: Plant, gains: Gains,
                 return StabilityCertificate(label, INCONCLUSIVE, cells, arcs_checked, nyquist,
                                             reason=f"splitting budget ({max_cells} cells)")
             try:
-                failing, count, hit = _scan(enclose(loop, cell, gains, sampled, n), arcs)
+                budget.check("robust digital stability")
+                enclosure = enclose(loop, cell, gains, sampled, n)
+                failing, count, hit = _scan(enclosure, arcs, lambda e, cell=cell: mean_value_form(
+                    e, loop, cell, gains, sampled, n))
             except budget.BudgetExceeded as err:
                 return StabilityCertificate(label, INCONCLUSIVE, cells, arcs_checked, nyquist,
                                             reason=f"{err.kind}: {err}")
@@ -363,7 +492,7 @@ def certify_loop(loop: str, box: UncertaintyBox, plant: Plant, gains: Gains,
                 return StabilityCertificate(label, INCONCLUSIVE, cells, arcs_checked, nyquist,
                                             failing_rad_s=failing[0][0] / Ts,
                                             reason=f"arc budget ({MAX_ARCS} per cell)")
-            name = _split_choice(loop, cell, gains, sampled, n, failing)
+            name = _split_choice(enclosure, cell, failing)
             queue.extend((half, failing) for half in cell.split(name))
     return StabilityCertificate(label, CERTIFIED, cells, arcs_checked, nyquist,
                                 reason=f"{len(pieces)} delay piece(s)" if len(pieces) > 1
