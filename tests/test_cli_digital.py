@@ -31,17 +31,19 @@ def test_verify_prints_both_verdicts_side_by_side(capsys):
     assert "approximation" in out
 
 
-def test_verify_uncertain_with_sample_rate_states_what_the_box_covers(capsys):
+def test_verify_uncertain_with_sample_rate_verifies_the_box_digitally_too(capsys):
     code, out, _ = run(capsys, "verify", "--gains", HEADLINE, "--delay", "0",
                        "--sample-rate", "2kHz", "--uncertain", "Jj=±2%", "--json")
     data = json.loads(out)
-    assert "continuous design model" in data["robust"]["scope"]
-    assert "nominal plant only" in data["robust"]["scope"]
+    assert "scope" not in data["robust"]  # the box is no longer the continuous model's only
+    assert data["robust_digital"]["domain"] == "digital"
     again, out, _ = run(capsys, "verify", "--gains", HEADLINE, "--delay", "0",
                         "--sample-rate", "2kHz", "--uncertain", "Jj=±2%")
     assert again == code == (0 if data["robust"]["verified"] and data["digital"]["verified"]
-                             and data["verified"] else 1)
-    assert "note: the box is verified on the continuous design model" in out
+                             and data["robust_digital"]["verified"] and data["verified"]
+                             else 1)
+    assert "robust verdicts side by side" in out
+    assert "continuous design model; the digital verdict" not in out
 
 
 def test_json_digital_key_matches_the_library(capsys):

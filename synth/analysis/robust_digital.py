@@ -39,11 +39,22 @@ a path in the (connected) piece from the stable member to it would carry a root 
 0``: excluded. So every member of the piece is Schur stable. Nothing is sampled:
 each arc and cell is an enclosure, and an arc is certified as a whole.
 
+*Mean-value form.* A plain enclosure wraps the value set of a cell (nearly a segment
+for a small cell) in a rectangle. Where it fails, the cell's centre ``q_c`` and the
+derivatives ``d chi/d q_i`` over the whole cell are enclosed (the derivative of the
+bordered determinant column by column; the derivatives of ``Phi``, ``Gamma0``,
+``Gamma1`` as the Fréchet derivative of the Van Loan exponential, the upper right block
+of ``exp([[X, dX], [0, X]])``, the parameter derivatives of ``A`` from first-order Arb
+series). For any ``u != 0`` the mean value theorem applied to ``Re(conj(u) chi)`` gives
+``Re(conj(u) chi(q)) >= Re(conj(u) chi(q_c)) - sum_i r_i |Re(conj(u) d chi/d q_i)|``
+(``r_i`` the half widths), so a positive right-hand side excludes 0: the separating
+direction of the continuous hull test (docs/theory.md §11), here with a proven bound.
+
 *Splitting.* An arc whose enclosure holds 0 is halved while the enclosure at its
 midpoint (a point in ``theta``, the whole cell in ``q``) excludes 0; once that
 midpoint enclosure also holds 0 the parameter spread is to blame, and the cell is split
-along its widest relative range (:meth:`UncertaintyBox.widest`), the halves re-checked
-on the failing arcs only. The vertices and centre of a failing cell are checked
+along the parameter that moves ``chi`` most there (``r_i |d chi/d q_i|``), the halves
+re-checked on the failing arcs only. The vertices and centre of a failing cell are checked
 exactly (Schur–Cohn on the member's rational polynomial): one with a root on or outside
 the unit circle is a *counterexample*, confirmed by the plain digital verdict
 (:func:`synth.analysis.digital.verify_digital`) at that plant. When the cell or arc
@@ -453,7 +464,7 @@ def certify_loop(loop: str, box: UncertaintyBox, plant: Plant, gains: Gains,
     relevant = [n for n in box.names if n in DEPENDS[loop]]
     if not relevant:
         return StabilityCertificate(label, CERTIFIED, 0, 0, nyquist, reason="no uncertain "
-                                    "parameter enters it (the plain digital verdict decides)")
+                                    "parameter enters it (plain verdict)")
     box = UncertaintyBox({n: box.ranges[n] for n in relevant}, box.nominal)
     cells = arcs_checked = 0
     pieces = delay_pieces(box, sampled)

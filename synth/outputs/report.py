@@ -158,26 +158,28 @@ def format_robust(robust) -> str:
     else:
         lines = [f"robust digital verification ({sampled.sample_rate_hz:g} Hz, "
                  f"{sampled.compute_delay_samples:g} sample(s) computation delay, velocity "
-                 f"{sampled.velocity}) over the box: {robust.box.describe()}"]
-        rows = [["characteristic", "Schur stability over the box", "-", "cells", "arcs",
-                 "Nyquist [rad/s]", "note"]]
+                 f"{sampled.velocity})", f"over the box: {robust.box.describe()}"]
+        rows = [["characteristic", "Schur stable over the box", "cells", "arcs", "note"]]
     for c in robust.stability:
         note = c.reason
         if c.counterexample:
-            where = "RHP roots" if sampled is None else "roots on or outside |z| = 1"
+            where = "RHP roots" if sampled is None else "roots |z| >= 1"
             count = "some" if c.counterexample_rhp_roots is None else c.counterexample_rhp_roots
             note = (f"{count} {where} at {describe_point(c.counterexample)}"
-                    + (f" (confirmed by the plain {'' if sampled is None else 'digital '}"
-                       "verifier)" if robust.confirmed and robust.confirmed.get("confirms")
-                       else ""))
+                    + ((" (confirmed by the plain verifier)" if sampled is None
+                        else " (confirmed, plain digital)")
+                       if robust.confirmed and robust.confirmed.get("confirms") else ""))
+        if sampled is not None:
+            rows.append([c.name, c.status, str(c.boxes), str(c.grid_points), note])
+            continue
         distance = ("-" if c.hull_distance is None else
                     f"{c.hull_distance:.3g} at {c.hull_distance_at_rad_s:.5g} rad/s")
         rows.append([c.name, c.status, distance, str(c.boxes), str(c.grid_points),
                      _num(c.tail_from_rad_s, ".5g"), note])
     if robust.stability and sampled is not None:
-        lines += ["stability: zero exclusion on |z| = 1 (Arb enclosures of the characteristic "
-                  "over parameter cells and arcs, interval ZOH exponentials, delay range split "
-                  "at whole samples); one exactly Schur-stable member per delay piece",
+        lines += ["stability: zero exclusion on |z| = 1 (Arb enclosures of the characteristic",
+                  "  over parameter cells and arcs: interval ZOH exponentials, mean-value form;",
+                  "  delay range split at whole samples; one exact Schur-stable member each)",
                   _column_table(rows)]
     elif robust.stability:
         lines += ["stability: zero exclusion (mapping theorem, box splitting, certified "
@@ -204,10 +206,9 @@ def format_robust(robust) -> str:
                      f"{lower}; {upper}")
     hidden = getattr(robust, "hidden", None)
     if hidden:
-        lines.append(f"velocity estimator hidden mode over the box: largest pole modulus "
-                     f"{hidden['largest_pole_modulus']:.6g} "
-                     f"({'inside' if hidden['schur'] else 'ON OR OUTSIDE'} |z| = 1; "
-                     f"{hidden['method']})")
+        lines.append(f"velocity estimator hidden mode: largest pole modulus "
+                     f"{hidden['largest_pole_modulus']:.6g} over the box "
+                     f"({'inside' if hidden['schur'] else 'ON OR OUTSIDE'} |z| = 1, exact)")
     status = robust.status.upper()
     failures = robust.failures()
     lines.append(f"ROBUST {'DIGITAL ' if sampled is not None else ''}{status} "
@@ -233,15 +234,15 @@ def format_robust_side_by_side(continuous, digital) -> str:
     s = digital.sampled
     rows = [["over the box", "continuous design model", f"digital {s.sample_rate_hz:g} Hz"],
             ["stability", stability(continuous), stability(digital)]]
-    pairs = (("L1 disk", "digital L1 disk"), ("L2 disk", "digital L2 disk"),
-             ("joint loop disk", "digital joint loop disk"),
-             ("design psi needed", "fundamental psi needed"))
-    for left, right in pairs:
+    pairs = (("L1 disk", "digital L1 disk", "L1 disk"), ("L2 disk", "digital L2 disk", "L2 disk"),
+             ("joint loop disk", "digital joint loop disk", "joint loop disk"),
+             ("design psi needed", "fundamental psi needed", "ψ needed (design / fundamental)"))
+    for left, right, label in pairs:
         a = continuous.worst.get(left) if continuous else None
         b = digital.worst.get(right)
         if a is None and b is None:
             continue
-        rows.append([f"{left} / {right} (searched)",
+        rows.append([f"{label}, searched",
                      "-" if a is None else f"{a.value:.4g} ({'pass' if a.passes else 'FAIL'})",
                      "-" if b is None else f"{b.value:.4g} ({'pass' if b.passes else 'FAIL'})"])
     rows.append(["robust stability margin", margin(continuous), margin(digital)])
@@ -249,7 +250,8 @@ def format_robust_side_by_side(continuous, digital) -> str:
                  digital.status.upper()])
     both = (continuous is None or continuous.verified) and digital.verified
     return ("robust verdicts side by side (exit 0 only when both verify)\n"
-            + _column_table(rows) + f"\nBOTH {'VERIFIED' if both else 'NOT BOTH VERIFIED'}")
+            + _column_table(rows) + "\n"
+            + ("both robust verdicts VERIFIED" if both else "NOT both robust verdicts verified"))
 
 
 def format_digital(continuous, digital) -> str:
