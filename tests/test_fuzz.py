@@ -300,3 +300,48 @@ def test_the_five_inputs_of_issue_11(capsys, case):
     argv, codes = ISSUE_INPUTS[case]
     code, out, err, _ = run_cli(capsys, ["verify", *argv], limit_s=10.0)
     assert code in codes, (out, err)
+
+
+# ------------------------------------------------------------------ robust x digital
+
+uncertain_items = st.lists(st.one_of(
+    st.builds(lambda p: f"Jj=±{p!r}%", st.floats(-5.0, 120.0)),
+    st.builds(lambda p: f"Ks=±{p!r}%", st.floats(0.0, 60.0)),
+    st.builds(lambda p: f"Jm=±{p!r}%", st.floats(0.0, 30.0)),
+    st.builds(lambda lo, hi: f"delay={lo!r}ms:{hi!r}ms", st.floats(-0.5, 0.2),
+              st.floats(0.0, 5.0)),
+    st.builds(lambda lo, hi: f"filter={lo!r}Hz:{hi!r}Hz", st.floats(1.0, 300.0),
+              st.floats(300.0, 5e4))), min_size=1, max_size=3)
+
+
+@campaign(10)
+@given(plant=plants, gain=gains, rate=st.one_of(magnitude(0.1, 1e7), st.sampled_from([1e3, 2e3])),
+       compute=st.floats(0.0, 3.0), items=uncertain_items, cutoff=filters,
+       velocity=st.sampled_from([None, "backward", "tustin", "filtered"]))
+def test_verify_uncertain_with_sample_rate(capsys, workdir, plant, gain, rate, compute, items,
+                                           cutoff, velocity):
+    """``synth verify --uncertain ... --sample-rate ...`` (the robust digital verdict beside
+    the continuous one) on the whole input space: exit 0/1 with both robust verdicts in the
+    JSON and the exit code their conjunction, or one line and exit 2, within the limit."""
+    path = workdir / "robust_digital.toml"
+    path.write_text(problem_text(plant))
+    argv = ["verify", str(path), "--json", "--time-limit", f"{TIME_LIMIT_S}s",
+            "--gains", ",".join(f"{n}={v!r}" for n, v in zip(("K1", "B1", "K2", "B2"), gain,
+                                                              strict=True)),
+            f"--sample-rate={rate!r}Hz", f"--compute-delay={compute!r}",
+            "--filter", "none" if cutoff is None else f"{cutoff!r}"]
+    if velocity is not None:
+        argv += ["--velocity", velocity]
+    for item in items:
+        argv += ["--uncertain", item]
+    code, out, err, _ = run_cli(capsys, argv)
+    if code == 1 and not out:  # the time limit ended the run before any verdict
+        assert err.count("\n") == 1 and "time limit" in err, (argv, err)
+    elif code in (0, 1):
+        data = json.loads(out)
+        digital = data["robust_digital"]
+        assert digital["status"] in ("verified", "not verified", "inconclusive")
+        assert digital["domain"] == "digital"
+        both = (data["verified"] and data["digital"]["verified"] and data["robust"]["verified"]
+                and digital["verified"])
+        assert (code == 0) is bool(both)

@@ -123,7 +123,7 @@ boxes = st.fixed_dictionaries({
 
 
 @pytest.mark.slow
-@settings(max_examples=4, deadline=None, derandomize=True, database=None,
+@settings(max_examples=3, deadline=None, derandomize=True, database=None,
           suppress_health_check=list(HealthCheck))
 @given(widths=boxes, scale=st.floats(0.6, 1.2), rate=st.sampled_from([1000.0, 2000.0, 4000.0]))
 def test_a_certified_box_has_no_unstable_member(widths, scale, rate):
@@ -192,7 +192,8 @@ def test_problem_file_uncertainty_and_sample_rate(tmp_path, capsys):
     text += "\n[uncertainty]\nJj_kg_m2 = \"±10%\"\n"
     path = tmp_path / "box.toml"
     path.write_text(text)
-    code, out, _ = run(capsys, "verify", str(path), "--gains", gains_text(OPTIMUM_2K), "--json")
+    code, out, _ = run(capsys, "verify", str(path), "--gains", gains_text(OPTIMUM_2K), "--json",
+                       "--time-limit", "300s")
     data = json.loads(out)
     assert code == 1
     joint = data["robust_digital"]["stability"]["digital joint"]

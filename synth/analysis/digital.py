@@ -312,7 +312,7 @@ def pulse_transfer(plant: Plant, sampled: SampledDesign, loop: str) -> PulseTran
     gamma1 = late @ early
     characteristic = np.trim_zeros(np.asarray(characteristic, float), "b")
     integrators = len(A) - (len(characteristic) - 1)
-    stable_part = np.real(np.poly(np.exp(np.roots(characteristic) * Ts)))
+    stable_part = np.atleast_1d(np.real(np.poly(np.exp(np.roots(characteristic) * Ts))))
     den_phi = np.polymul(stable_part, np.poly(np.ones(integrators)))
 
     def numerator(C):
