@@ -140,14 +140,17 @@ def _csv(rows: list[dict]) -> str:
 
 
 def cmd_simulate(args) -> int:
-    from .cli import _check_out, _print_json, refuse_uncertain, resolve
+    from .cli import _check_out, _print_json, resolve, resolve_box
     from .core.model import stiffness
     from .core.units import parse_angle, parse_time
     from .outputs.simulate import Hardware, Scenario, Wall, format_summary, simulate, summarise
 
     problem, design, _ = resolve(args)
-    refuse_uncertain(args, "simulate", "to simulate another plant of the box, give "
-                     "its values in a problem file")
+    # the family runs with --uncertain (on top of the file's [uncertainty]); without it, the
+    # nominal plant only
+    box = resolve_box(args, problem, design).with_width() if args.uncertain else None
+    if not 1 <= args.samples <= 4096:
+        raise InputError(f"--samples {args.samples}: give 1 to 4096 members of the box")
     gains = _gains(args, problem)
     _check_out(args.out, args.force, (".csv",), "--out")
     _check_out(args.plot, args.force, (".png", ".svg", ".pdf"), "--plot")
@@ -178,26 +181,48 @@ def cmd_simulate(args) -> int:
         encoder_resolution_rad=None if args.encoder is None
         else parse_angle(args.encoder, "--encoder"),
         digital=_firmware(args, problem, design))
+    if box and hardware.digital is not None:  # a member the firmware cannot run: exit 2
+        from .analysis.robust_digital import check_box
+
+        check_box(box, hardware.digital, problem.plant, design)
     result = simulate(problem.plant, gains, design, scenario, hardware,
                       progress=sys.stderr.isatty() and not args.json)
     summary = summarise(result)
     k = stiffness(problem.plant, gains)
     summary["expected_stiffness_nm_per_rad"] = k
+    members = family = None
+    if box:
+        from .outputs.simulate_family import family_summary, simulate_family
+
+        members = simulate_family(problem.plant, gains, design, scenario, hardware, box,
+                                  args.samples)
+        family = family_summary(box, members)
+        summary["family"] = family
     if args.out:
         from .outputs.files import write_atomic
 
         header = ",".join(result.signals)
         body = "\n".join(",".join(f"{v:.10g}" for v in row) for row in result.rows())
         write_atomic(args.out, header + "\n" + body + "\n", args.force)
-    if args.plot:
+    if args.plot and members:
+        from .outputs.simulate_family import family_plot
+
+        family_plot(result, members, k, args.plot, args.force)
+    elif args.plot:
         from .outputs.contact_plots import simulation_plot
 
         simulation_plot(result, k, args.plot, args.force)
     if args.json:
         _print_json({"problem": problem.name, **summary, "energies_j": result.energies_j})
     else:
-        print(format_summary(summary, f"synth simulate {args.scenario}: {problem.source}, "
+        print(format_summary({k_: v for k_, v in summary.items() if k_ != "family"},
+                             f"synth simulate {args.scenario}: {problem.source}, "
                              f"expected stiffness {k:.6g} Nm/rad"))
+        if family is not None:
+            from .outputs.simulate_family import format_family
+
+            print()
+            print(format_family(family))
     return 0
 
 
@@ -259,6 +284,9 @@ def add_commands(commands, add_common) -> None:
                                    "contact with a wall")
     add_common(simulate)
     simulate.add_argument("--gains", help="K1=...,B1=...,K2=...,B2=... (default: the file's)")
+    simulate.add_argument("--samples", type=int, default=32,
+                          help="with --uncertain: members of the box simulated (vertices, "
+                               "then Sobol points; default 32)")
     simulate.add_argument("--scenario", default="weight",
                           help="weight (placed and removed, Fig. 4), step or contact")
     simulate.add_argument("--duration", default="2s", help="run length (default 2s)")

@@ -61,10 +61,13 @@ def contact_map_plot(result, path: str, force: bool = False) -> dict:
 
 
 def simulation_plot(result, joint_stiffness_nm_per_rad: float, path: str,
-                    force: bool = False) -> dict:
+                    force: bool = False, underlay=None) -> dict:
     """Fig. 4 style: joint angle; load torque against ``k th_j`` and the spring torque;
-    motor torque; port power."""
+    motor torque; port power. ``underlay(axes)`` draws behind (an uncertainty box's
+    members: :mod:`synth.outputs.simulate_family`)."""
     plt, figure, axes = _figure(4)
+    if underlay is not None:
+        underlay(axes)
     s = result.signals
     t = s["time_s"]
     axes[0].plot(t, 1e3 * s["joint_angle_rad"], label="joint angle θj")
