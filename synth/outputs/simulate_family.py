@@ -22,7 +22,11 @@ from .simulate import SUSTAINED_AMPLITUDE_RAD, SUSTAINED_DECAY_PER_S, simulate, 
 def family_points(box: UncertaintyBox, samples: int) -> list[dict[str, float]]:
     """``samples`` members: the vertices while they fit, then Sobol points."""
     vertices = box.vertices() if 2 ** len(box.names) <= samples else []
-    return [*vertices, *box.sample(samples - len(vertices), seed=1)]
+    missing = samples - len(vertices)
+    if missing <= 0:
+        return vertices
+    drawn = box.sample(2 ** math.ceil(math.log2(missing)), seed=1)  # Sobol: a power of 2
+    return [*vertices, *drawn[:missing]]
 
 
 def simulate_family(plant, gains, design, scenario, hardware, box: UncertaintyBox,
