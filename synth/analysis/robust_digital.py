@@ -97,6 +97,7 @@ from .robust import (CERTIFIED, COUNTEREXAMPLE, DEPENDS, INCONCLUSIVE, RobustVer
 
 MAX_CELLS = 300  # parameter cells per loop (all delay pieces) before "inconclusive (budget)"
 MAX_ARCS = 6000  # arc enclosures per cell
+MARGIN_CELLS = 40  # cells per loop for each scaled box of the robust stability margin
 MIN_ARC = 1e-10  # rad: an arc this short that still fails is the parameter spread's fault
 INITIAL_ARCS = np.union1d(np.linspace(0.0, math.pi, 33), np.geomspace(1e-6, math.pi, 48))
 DIGITAL_METRICS = ("digital L1 disk", "digital L2 disk", "digital joint loop disk",
@@ -710,7 +711,8 @@ def verify_robust_digital(plant: Plant, gains: Gains, design: DesignModel,
                                          reason=str(err))]
         return certify_digital_box(scaled, plant, gains, design, sampled, cells)
 
-    margin = (robust_margin(box, plant, gains, design, stability, margin_steps, 120, certify)
+    margin = (robust_margin(box, plant, gains, design, stability, margin_steps,
+                            MARGIN_CELLS, certify)
               if nominal.verified and margin_steps > 0 and box.names else None)
     return RobustDigitalVerdict(box, nominal.verified, stability, worst, margin, confirmed,
                                 time.perf_counter() - start, sampled,
