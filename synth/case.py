@@ -229,6 +229,12 @@ def export_text(document: dict, fmt: str = "json", label: str = "result",
     writes it; a verified digital controller rides along in each row
     (:func:`synth.outputs.firmware.verified_controllers`; ``sampled_for(problem)``
     re-times it, as ``--sample-rate`` does)."""
+    return export_document(document, fmt, label, sampled_for)[0]
+
+
+def export_document(document: dict, fmt: str = "json", label: str = "result",
+                    sampled_for=None) -> tuple[str, dict, list[dict]]:
+    """:func:`export_text` with the table it rendered: ``(text, metadata, rows)``."""
     from .outputs.export import render, table_from_result
     from .outputs.firmware import verified_controllers
 
@@ -238,4 +244,4 @@ def export_text(document: dict, fmt: str = "json", label: str = "result",
     for row, controller in zip(rows, verified_controllers(results, label, sampled_for),
                                strict=True):
         row["digital_controller"] = controller
-    return render(fmt, metadata, rows)
+    return render(fmt, metadata, rows), metadata, rows
