@@ -4,6 +4,7 @@ one-line errors (exit 2) for bad digital settings."""
 import json
 
 import pytest
+from conftest import HEADLINE_TEXT as HEADLINE
 from numpy.testing import assert_allclose
 
 from synth.analysis.digital import sampled_design, verify_digital
@@ -11,8 +12,6 @@ from synth.cli import main
 from synth.core.model import DesignModel, Gains, Plant
 from synth.core.problem import bundled_problem_path
 
-HEADLINE = ("K1=57901.93161500674,B1=236.64813205372292,K2=-36653.03538768733,"
-            "B2=-172.64301900392195")
 PLANT = Plant(0.44, 17.9, 1180.0, 0.29)
 GAINS = Gains(57901.93161500674, 236.64813205372292, -36653.03538768733, -172.64301900392195)
 
@@ -25,7 +24,7 @@ def run(capsys, *argv):
 
 def test_verify_prints_both_verdicts_side_by_side(capsys):
     code, out, err = run(capsys, "verify", "--gains", HEADLINE, "--delay", "0",
-                         "--sample-rate", "1kHz")
+                         "--sample-rate", "1kHz", "--wide")  # full rows: headers unwrapped
     assert code == 1 and err == ""  # L1 at 1 kHz, one sample late: disk 0.055
     assert "digital  1000 Hz" in out and "min|1+L| digital" in out
     assert "approximation" in out

@@ -92,8 +92,10 @@ from .digital import (LOOPS, MAX_DELAY_SAMPLES, SampledDesign, digital_joint_loo
                       discrete_loops, discrete_margins, fundamental_psi_required,
                       joint_loop_scale, loop_matrices, velocity_estimator, verify_digital)
 from .margins import required_disk_radius
-from .robust import (CERTIFIED, COUNTEREXAMPLE, DEPENDS, INCONCLUSIVE, RobustVerdict,
-                     StabilityCertificate, describe_point, robust_margin, search_box)
+from .checks import FAIL, PASS, Check, CheckKey, digital_stability_key
+from .robust import (CERTIFIED, COUNTEREXAMPLE, DEPENDS, INCONCLUSIVE, METRIC_KINDS, SEARCHED,
+                     RobustVerdict, StabilityCertificate, describe_point, robust_margin,
+                     search_box)
 
 MAX_CELLS = 300  # parameter cells per loop (all delay pieces) before "inconclusive (budget)"
 MAX_ARCS = 6000  # arc enclosures per cell
@@ -102,6 +104,15 @@ MIN_ARC = 1e-10  # rad: an arc this short that still fails is the parameter spre
 INITIAL_ARCS = np.union1d(np.linspace(0.0, math.pi, 33), np.geomspace(1e-6, math.pi, 48))
 DIGITAL_METRICS = ("digital L1 disk", "digital L2 disk", "digital joint loop disk",
                    "fundamental psi needed")
+METRIC_KINDS.update({"digital L1 disk": "disk", "digital L2 disk": "disk",
+                     "digital joint loop disk": "joint disk", "fundamental psi needed": "psi"})
+WORST_KEYS = {"digital L1 disk": CheckKey.ROBUST_DIGITAL_L1_DISK,
+              "digital L2 disk": CheckKey.ROBUST_DIGITAL_L2_DISK,
+              "digital joint loop disk": CheckKey.ROBUST_DIGITAL_JOINT_DISK,
+              "fundamental psi needed": CheckKey.ROBUST_DIGITAL_FUNDAMENTAL_PSI}
+ROBUST_SCHUR = {"denominator": CheckKey.ROBUST_DIGITAL_DENOMINATOR,
+                "numerator": CheckKey.ROBUST_DIGITAL_NUMERATOR,
+                "joint": CheckKey.ROBUST_DIGITAL_JOINT}
 
 
 def _ball(low: float, high: float | None = None) -> flint.arb:
@@ -459,6 +470,13 @@ def certify_loop(loop: str, box: UncertaintyBox, plant: Plant, gains: Gains,
                  ) -> StabilityCertificate:
     """Schur stability of the digital ``loop`` for every member of ``box`` (module
     docstring): certified, a counterexample (exact) or inconclusive."""
+    from dataclasses import replace
+
+    return replace(_certify_loop(loop, box, plant, gains, design, sampled, max_cells),
+                   key=digital_stability_key(loop), family=(loop, False))
+
+
+def _certify_loop(loop, box, plant, gains, design, sampled, max_cells):
     label = f"digital {loop}"
     Ts = sampled.sample_period_s
     nyquist = math.pi / Ts
@@ -627,16 +645,34 @@ class RobustDigitalVerdict(RobustVerdict):
     hidden: dict = field(default_factory=dict)
 
     @property
-    def verified(self) -> bool:
-        return super().verified and bool(self.hidden.get("schur", True))
-
-    @property
-    def status(self) -> str:
-        if self.verified:
-            return "verified"
-        if not self.hidden.get("schur", True):
-            return "not verified"
-        return super().status
+    def checks(self) -> list[Check]:
+        """The verdict as checks (:class:`CheckedVerdict`), all required: the nominal member's
+        plain digital verdict, the certified Schur stability of each digital loop over the
+        box, the estimator's hidden mode (exact) and each searched worst case."""
+        found = [Check.of(CheckKey.ROBUST_DIGITAL_NOMINAL,
+                          PASS if self.nominal_verified else FAIL, True,
+                          "the plain digital verdict at the nominal member",
+                          "verified" if self.nominal_verified else "not verified", "verified")]
+        for c in self.stability:
+            status = {CERTIFIED: PASS, COUNTEREXAMPLE: FAIL}.get(c.status, INCONCLUSIVE)
+            measured = (f"{c.status}: {c.boxes} cells, {c.grid_points} arcs"
+                        + (f" ({c.reason})" if c.reason else ""))
+            found.append(Check.of(ROBUST_SCHUR.get(c.family[0], CheckKey.ROBUST_DIGITAL_JOINT),
+                                  status, True, "zero exclusion on |z| = 1 (certified)",
+                                  measured, "no root crosses |z| = 1",
+                                  {"certificate": c.to_dict()}))
+        if self.hidden:
+            found.append(Check.of(CheckKey.ROBUST_DIGITAL_ESTIMATOR,
+                                  PASS if self.hidden["schur"] else FAIL, True, "exact",
+                                  f"largest pole modulus {self.hidden['largest_pole_modulus']:.6g}",
+                                  "|z| < 1"))
+        for name, w in self.worst.items():
+            status = FAIL if w.fails else PASS if w.passes and not w.stopped else INCONCLUSIVE
+            found.append(Check.of(WORST_KEYS[name], status, True, SEARCHED,
+                                  f"{w.value:.4g}" + (f" (stopped: {w.stopped})" if w.stopped
+                                                      else ""), f"{w.limit:.4g}",
+                                  {"worst_case": w.to_dict()}))
+        return found
 
     def failures(self) -> list[str]:
         lines = []
@@ -696,10 +732,9 @@ def verify_robust_digital(plant: Plant, gains: Gains, design: DesignModel,
     if counterexample is not None:
         at_plant, at_design = box.model_at(counterexample.counterexample, plant, design)
         check = verify_digital(at_plant, gains, member_sampled(sampled, at_design), requirements)
-        failing = [c.name for c in check.checks if c.required and c.status != "pass"]
         confirmed = {"point": counterexample.counterexample, "verified": check.verified,
-                     "failed_checks": failing,
-                     "confirms": f"{counterexample.name} Schur stable" in failing}
+                     "failed_checks": [c.name for c in check.failed()],
+                     "confirms": counterexample.key in check.failed_keys()}
     worst = (search_digital_worst_cases(box, plant, gains, design, sampled, requirements,
                                         samples, refine) if box.names else {})
 
