@@ -551,7 +551,7 @@ def cmd_export(args) -> int:
         raise InputError(f"{args.result}: not a synth result file")
     from .outputs.export import table_from_result
 
-    table_from_result(data, args.result)  # a bad file is refused before the flags are read
+    metadata, _ = table_from_result(data, args.result)  # a bad file is refused first
     sampled_for = None
     if args.sample_rate is not None:
         from .core.model import DesignModel
@@ -565,15 +565,12 @@ def cmd_export(args) -> int:
             return resolve_sampled(args, problem, design)
     elif args.compute_delay is not None or args.velocity is not None or args.delay is not None:
         raise InputError("--compute-delay, --velocity and --delay need --sample-rate")
-    text, metadata, rows = export_document(data, args.format, args.result, sampled_for)
-    write_atomic(args.out, text, args.force)
+    write_atomic(args.out, export_text(data, args.format, args.result, sampled_for), args.force)
     from .outputs.export import fragile_designs
 
     grades = ", ".join(g["grade"] for g in metadata["readiness"])
-    controllers = sum(1 for row in rows if row.get("digital_controller"))
-    print(f"synth export: wrote {args.out} ({args.format}: {len(rows)} design(s), readiness "
-          f"{grades}" + (f", {controllers} verified digital controller(s)" if controllers
-                         else ", gain table only (continuous verdict)") + ")")
+    print(f"synth export: wrote {args.out} ({args.format}: {len(metadata['readiness'])} "
+          f"design(s), readiness {grades})")
     fragile = fragile_designs(metadata)
     if fragile:
         print(f"synth: warning: {args.out}: design(s) {', '.join(map(str, fragile))} graded "

@@ -15,11 +15,12 @@ from pathlib import Path
 import pytest
 from test_readiness import DESIGN, JOINT, NOMINAL, PLANT, SMALL_BOX, WIDE_BOX
 
+from synth.analysis.checks import CheckKey
 from synth.analysis.contact import lossless_limit
 from synth.analysis.digital import sampled_design, verify_digital
-from synth.analysis.parameter_margins import of_verdict
 from synth.analysis.readiness import readiness_of
 from synth.analysis.theory import efficiency
+from synth.analysis.verdict_margins import of_verdict
 from synth.analysis.verify import verify
 from synth.core.model import DesignModel, stiffness_ratio
 from synth.core.problem import Requirements, load_problem
@@ -117,9 +118,10 @@ def test_headline_parameter_margins(headline):
     agrees(jm_low, fast["Jm"].low.value / plant.Jm - 1, 100)
     agrees(jm_high, fast["Jm"].high.value / plant.Jm - 1, 100)
     agrees(delay, fast["delay"].high.value / 1e-3 - 1, 100)
-    assert fast["Jj"].low.check.startswith("design joint port ψ")
-    assert fast["Jm"].low.check.startswith("margin L1")
-    assert fast["delay"].high.check.startswith("margin L1")
+    assert fast["Jj"].low.check == CheckKey.DESIGN_PSI
+    assert fast["Jm"].low.check == CheckKey.MARGIN_L1
+    assert fast["Jm"].high.check == CheckKey.DESIGN_PSI
+    assert fast["delay"].high.check == CheckKey.MARGIN_L1
 
 
 @pytest.mark.slow
@@ -150,7 +152,7 @@ def test_headline_digital_margins(headline):
     assert "With the 1 ms as transport on top of that, L1 at 1 kHz is unstable" in README
     late = verify_digital(plant, result.gains, sampled_design(1000, 1.0, None, DesignModel(1e-3)),
                           Requirements())
-    assert any(c.name == "digital denominator Schur stable" and c.status == "fail"
+    assert any(c.key == CheckKey.DIGITAL_DENOMINATOR and c.status == "fail"
                for c in late.checks)
 
 

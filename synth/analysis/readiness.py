@@ -18,8 +18,8 @@ collects what the analysis layer already measures and grades it:
 The grade is the worst over these (:data:`GRADES`): each metric is ``fragile`` below its
 ``fragile_*`` threshold, ``robust`` from its ``robust_*`` threshold and ``marginal`` in
 between (:class:`Thresholds`, overridable by a problem file's ``[readiness]`` table). An
-unverified verdict, a digital verdict that is not verified or a margin that could not be
-found (or a metric that is inconclusive) caps the grade (fragile, fragile, marginal). For a ``fragile`` result
+unverified verdict, a digital verdict that is not verified or a metric that could not be
+found (inconclusive) caps the grade (fragile, fragile, marginal). For a ``fragile`` result
 :func:`assess` names the options that buy robustness (``--joint-margin``, ``--uncertain``);
 their price is estimated by the caller (the synthesis layer), never here: this module
 does not import the optimiser.
@@ -28,73 +28,15 @@ does not import the optimiser.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field
 
 from ..core import budget
-from ..core.errors import InputError
+from ..core.thresholds import Thresholds
 
 GRADES = ("robust", "marginal", "fragile")
 CONTACT_SEARCH_FACTOR = 100.0  # lossless springs searched up to 100 Ks (synth contact's range)
 JOINT_MARGIN_REMEDY = 0.1  # the --joint-margin suggested when the joint rings or loses contact
 MARGIN_PARAMETERS = ("Jm", "Bm", "Ks", "Jj", "delay")
-
-
-@dataclass(frozen=True)
-class Thresholds:
-    """Grade thresholds (dimensionless). A metric below ``fragile_*`` is fragile, from
-    ``robust_*`` on robust, marginal in between.
-
-    parameter_margin : the smallest relative change of Jm, Bm, Ks, Jj or the delay (either
-        side) on which every required check still holds: 1 % / 10 % (an actuator's
-        inertia and damping are rarely known better than ten percent).
-    joint_damping_ratio : the joint mode's least damping ratio zeta: 0.02 / 0.1 (below
-        0.02 a joint rings for tens of periods).
-    contact_stiffness_ratio : the stiffest lossless spring the joint touches stably, over
-        Ks: 1 / 3 (fragile when it cannot hold a spring as stiff as its own).
-    """
-
-    fragile_parameter_margin: float = 0.01
-    robust_parameter_margin: float = 0.10
-    fragile_joint_damping_ratio: float = 0.02
-    robust_joint_damping_ratio: float = 0.10
-    fragile_contact_stiffness_ratio: float = 1.0
-    robust_contact_stiffness_ratio: float = 3.0
-
-    def __post_init__(self):
-        for f in fields(self):
-            value = getattr(self, f.name)
-            if isinstance(value, bool) or not isinstance(value, int | float) or not (
-                    math.isfinite(value) and value >= 0):
-                raise InputError(f"{f.name} = {value!r} must be a non-negative finite number")
-        for metric in ("parameter_margin", "joint_damping_ratio", "contact_stiffness_ratio"):
-            low, high = getattr(self, f"fragile_{metric}"), getattr(self, f"robust_{metric}")
-            if low > high:
-                raise InputError(f"fragile_{metric} = {low!r} exceeds robust_{metric} = "
-                                 f"{high!r}")
-
-    @classmethod
-    def from_table(cls, table, label: str) -> Thresholds:
-        """A problem file's ``[readiness]`` table (keys as the fields; missing keys keep
-        their default), validated: one-line :class:`InputError` naming file and key."""
-        if not isinstance(table, dict):
-            raise InputError(f"{label}: readiness must be a table [readiness]")
-        known = [f.name for f in fields(cls)]
-        for key in table:
-            if key not in known:
-                import difflib
-
-                hint = difflib.get_close_matches(key, known, n=1)
-                raise InputError(f"{label}: unknown key in [readiness] {key!r}"
-                                 + (f"; did you mean {hint[0]!r}?" if hint
-                                    else f"; expected one of {known}"))
-        try:
-            return cls(**{k: (float(v) if isinstance(v, int) and not isinstance(v, bool)
-                              else v) for k, v in table.items()})
-        except InputError as err:
-            raise InputError(f"{label}: [readiness] {err}") from None
-
-    def as_dict(self) -> dict[str, float]:
-        return {f.name: getattr(self, f.name) for f in fields(self)}
 
 
 def _grade(value: float | None, fragile: float, robust: float) -> str:
@@ -116,8 +58,10 @@ class Margin:
     nominal: float
     low: float | None
     high: float | None
-    low_check: str | None
+    low_check: str | None  # the short display name of the check ending each side
     high_check: str | None
+    low_key: object = None  # its synth.analysis.checks.CheckKey (None: a limit)
+    high_key: object = None
     inconclusive: str = ""
 
     @property
@@ -131,30 +75,32 @@ class Margin:
 
 
 def margins_from(parameter_margins: dict) -> dict[str, Margin]:
-    """The relative all-checks intervals of :func:`synth.analysis.parameter_margins.of_verdict`."""
-    from .all_checks_interval import SHORT_NAMES
+    """The relative all-checks intervals of :func:`synth.analysis.verdict_margins.of_verdict`."""
+    from .checks import CheckKey, short
 
-    def short(check):
+    def short_name(check):
         if check is None:
             return None
-        return SHORT_NAMES.get(check, check.replace(" Hurwitz", "").replace(" stable", ""))
+        return short(check) if isinstance(check, CheckKey) else str(check)
 
     result = {}
     for name, m in parameter_margins.items():
         a = m.all_checks
         if m.unknown or a is None or a.unknown:
             result[name] = Margin(name, m.nominal, None, None, None, None,
-                                  m.unknown or (a.unknown if a else "not searched"))
+                                  inconclusive=m.unknown or (a.unknown if a else "not searched"))
         elif a.fails_at_value:
-            result[name] = Margin(name, m.nominal, 0.0, 0.0, short(a.fails_at_value[0]),
-                                  short(a.fails_at_value[0]))
+            result[name] = Margin(name, m.nominal, 0.0, 0.0, short_name(a.fails_at_value[0]),
+                                  short_name(a.fails_at_value[0]), a.fails_at_value[0],
+                                  a.fails_at_value[0])
         elif not m.nominal:  # no delay at all: no relative margin
             result[name] = Margin(name, m.nominal, None, None, None, None,
-                                  "nominal value 0: no relative margin")
+                                  inconclusive="nominal value 0: no relative margin")
         else:
             low, high = a.bounds
             result[name] = Margin(name, m.nominal, low / m.nominal - 1, high / m.nominal - 1,
-                                  short(a.low.check), short(a.high.check))
+                                  short_name(a.low.check), short_name(a.high.check),
+                                  a.low.check, a.high.check)
     return result
 
 
@@ -213,6 +159,8 @@ class Readiness:
                 "ended_by": weakest[3]},
             "parameter_margins_relative": {
                 name: {"low": m.low, "high": m.high, "ended_by": [m.low_check, m.high_check],
+                       "ended_by_key": [None if k is None else str(k)
+                                        for k in (m.low_key, m.high_key)],
                        "inconclusive": m.inconclusive or None}
                 for name, m in self.margins.items()},
             "parameter_margins_scope": self.margin_scope,
@@ -266,7 +214,7 @@ def assess(verdict, parameter_margins: dict | None, thresholds: Thresholds | Non
     """Grade a verdict (:func:`synth.analysis.verify.verify`, or a digital controller's
     :func:`synth.analysis.digital.sampled_verdict`).
 
-    parameter_margins : :func:`synth.analysis.parameter_margins.of_verdict` of the model the
+    parameter_margins : :func:`synth.analysis.verdict_margins.of_verdict` of the model the
         margins are measured on (None: not available; the grade is then at most marginal).
     digital : the digital verdict's ``to_dict()`` when the design has a sample rate.
     uncertainty : the :class:`~synth.core.uncertainty.UncertaintyBox` the gains were made
@@ -392,7 +340,7 @@ def readiness_of(verdict, thresholds: Thresholds | None = None, digital: dict | 
     loop's. ``parameter_margins`` (of ``verdict``) are reused when given.
     """
     from ..core.model import DesignModel
-    from .parameter_margins import of_verdict
+    from .verdict_margins import of_verdict
     from .verify import verify
 
     scope = "the design model, one parameter at a time, the others at their values"

@@ -200,7 +200,7 @@ def parse_problem(data: dict, label: str = "<problem>", text: str = "") -> Probl
             raise InputError(f"{label}: [environment]: {err}") from err
     thresholds = None
     if "readiness" in data:  # grade thresholds of synth.analysis.readiness
-        from ..analysis.readiness import Thresholds
+        from .thresholds import Thresholds
 
         thresholds = Thresholds.from_table(data["readiness"], label)
     return Problem(name, plant, gains, design, requirements, label, text,
@@ -284,7 +284,7 @@ def problem_from_result(data: dict, label: str, text: str = "") -> Problem:
     stored = (data.get("readiness") or {}).get("thresholds") if isinstance(
         data.get("readiness"), dict) else None
     if stored is not None:  # the grade thresholds the result was graded with
-        from ..analysis.readiness import Thresholds
+        from .thresholds import Thresholds
 
         thresholds = Thresholds.from_table(stored, f"{label}: readiness.thresholds")
     return Problem(name, plant, gains, design, requirements, label, text, digital,

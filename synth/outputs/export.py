@@ -178,7 +178,10 @@ def table_from_result(data: dict, label: str) -> tuple[dict, list[dict]]:
     results = [_checked_result(r, label) for r in results]
     with_gains = [r for r in results if r.get("gains")]
     rows = [_checked_row(design_row(r), label) for r in with_gains]
-    readiness = [_checked_readiness(readiness_of_result(r, label)) for r in with_gains]
+    readiness = []
+    for result in with_gains:  # graded once: the summary is kept in the document
+        result["readiness"] = readiness_of_result(result, label)
+        readiness.append(_checked_readiness(result["readiness"]))
     for row, graded in zip(rows, readiness, strict=True):
         row[GRADE] = graded["grade"]
     if not rows:
