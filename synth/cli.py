@@ -536,7 +536,7 @@ def _sweep_uncertainty(args, problem, design, requirements) -> int:
 
 
 def cmd_export(args) -> int:
-    from .case import export_document
+    from .case import export_text
     from .outputs.files import write_atomic
 
     _check_out(args.out, args.force, ("",), "--out")
