@@ -12,8 +12,13 @@ from hypothesis import strategies as st
 
 from synth.analysis.digital import sampled_design, verify_digital
 from synth.analysis.robust import CERTIFIED, COUNTEREXAMPLE, certify_stability
-from synth.analysis.robust_digital import (certify_digital_box, certify_loop, delay_pieces,
-                                           schur_at, verify_robust_digital)
+from synth.analysis.robust_digital import (
+    certify_digital_box,
+    certify_loop,
+    delay_pieces,
+    schur_at,
+    verify_robust_digital,
+)
 from synth.cli import main
 from synth.core.model import DesignModel, Gains, Plant
 from synth.core.problem import Requirements, bundled_problem_path

@@ -333,7 +333,10 @@ def _certify_stability(name, nominal, box, plant, gains, design, max_boxes):
 # each searched metric (its name is its key in ``worst_case``) and what its limit is
 METRIC_KINDS = {"L1 disk": "disk", "L2 disk": "disk", "joint loop disk": "joint disk",
                 "nominal psi needed": "psi", "design psi needed": "psi",
-                "Theorem 3 psi needed": "psi", "Theorem 1 passive": "passive"}
+                "Theorem 3 psi needed": "psi", "Theorem 1 passive": "passive",
+                # the digital robust verifier's (synth.analysis.robust_digital)
+                "digital L1 disk": "disk", "digital L2 disk": "disk",
+                "digital joint loop disk": "joint disk", "fundamental psi needed": "psi"}
 METRIC_KEYS = {"L1 disk": CheckKey.ROBUST_L1_DISK, "L2 disk": CheckKey.ROBUST_L2_DISK,
                "joint loop disk": CheckKey.ROBUST_JOINT_DISK,
                "nominal psi needed": CheckKey.ROBUST_NOMINAL_PSI,

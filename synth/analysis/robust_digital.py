@@ -76,6 +76,7 @@ This module never imports the optimiser.
 
 from __future__ import annotations
 
+import itertools
 import math
 import time
 from dataclasses import dataclass, field
@@ -88,14 +89,33 @@ from ..core.errors import InputError
 from ..core.model import DesignModel, Gains, Plant
 from ..core.problem import Requirements
 from ..core.uncertainty import UncertaintyBox
-from .digital import (LOOPS, MAX_DELAY_SAMPLES, SampledDesign, digital_joint_loop,
-                      discrete_loops, discrete_margins, fundamental_psi_required,
-                      joint_loop_scale, loop_matrices, velocity_estimator, verify_digital)
-from .margins import required_disk_radius
 from .checks import FAIL, PASS, Check, CheckKey, digital_stability_key
-from .robust import (CERTIFIED, COUNTEREXAMPLE, DEPENDS, INCONCLUSIVE, METRIC_KINDS, SEARCHED,
-                     RobustVerdict, StabilityCertificate, describe_point, robust_margin,
-                     search_box)
+from .digital import (
+    LOOPS,
+    MAX_DELAY_SAMPLES,
+    SampledDesign,
+    digital_joint_loop,
+    discrete_loops,
+    discrete_margins,
+    fundamental_psi_required,
+    joint_loop_scale,
+    loop_matrices,
+    velocity_estimator,
+    verify_digital,
+)
+from .margins import required_disk_radius
+from .robust import (
+    CERTIFIED,
+    COUNTEREXAMPLE,
+    DEPENDS,
+    INCONCLUSIVE,
+    SEARCHED,
+    RobustVerdict,
+    StabilityCertificate,
+    describe_point,
+    robust_margin,
+    search_box,
+)
 
 MAX_CELLS = 300  # parameter cells per loop (all delay pieces) before "inconclusive (budget)"
 MAX_ARCS = 6000  # arc enclosures per cell
@@ -104,8 +124,6 @@ MIN_ARC = 1e-10  # rad: an arc this short that still fails is the parameter spre
 INITIAL_ARCS = np.union1d(np.linspace(0.0, math.pi, 33), np.geomspace(1e-6, math.pi, 48))
 DIGITAL_METRICS = ("digital L1 disk", "digital L2 disk", "digital joint loop disk",
                    "fundamental psi needed")
-METRIC_KINDS.update({"digital L1 disk": "disk", "digital L2 disk": "disk",
-                     "digital joint loop disk": "joint disk", "fundamental psi needed": "psi"})
 WORST_KEYS = {"digital L1 disk": CheckKey.ROBUST_DIGITAL_L1_DISK,
               "digital L2 disk": CheckKey.ROBUST_DIGITAL_L2_DISK,
               "digital joint loop disk": CheckKey.ROBUST_DIGITAL_JOINT_DISK,
@@ -272,7 +290,7 @@ def _held_slope(A, dA, B, dB, h, dh) -> tuple:
     # dX would make the exponential square many times and wrap the balls)
     size_dX = max((abs(float(flint.arb(v).mid())) + float(flint.arb(v).rad()))
                   for row in dX for v in row)
-    size_X = max(1.0, max((abs(float(flint.arb(v).mid())) for row in X for v in row)))
+    size_X = max(1.0, max(abs(float(flint.arb(v).mid())) for row in X for v in row))
     scale = 2.0 ** -math.ceil(math.log2(size_dX / size_X)) if size_dX > size_X else 1.0
     dX = [[v * scale for v in row] for row in dX]
     E = flint.arb_mat([X[i] + dX[i] for i in range(m)] + [[0] * m + X[i] for i in range(m)]
@@ -318,8 +336,8 @@ def mean_value_form(enclosure: _Enclosure, loop: str, cell: UncertaintyBox, gain
         delay = _parts(value("delay"))
         delta = (flint.arb(sampled.compute_delay_samples) + delay[0] * fs - n) * Ts
         d_delta = delay[1] * fs * Ts
-        Phi, _, dPhi, _ = _held_slope(A0, dA, B0, dB, Ts, flint.arb(0))
-        late, gamma0, d_late, d_gamma0 = _held_slope(A0, dA, B0, dB, Ts - delta, -d_delta)
+        _, _, dPhi, _ = _held_slope(A0, dA, B0, dB, Ts, flint.arb(0))
+        late, _, d_late, d_gamma0 = _held_slope(A0, dA, B0, dB, Ts - delta, -d_delta)
         _, early, _, d_early = _held_slope(A0, dA, B0, dB, delta, d_delta)
         size = len(A)
         d_gamma1 = [sum((d_late[i][k] * early[k] + late[i][k] * d_early[k]
@@ -459,7 +477,7 @@ def delay_pieces(box: UncertaintyBox, sampled: SampledDesign
                                                   math.ceil(d + high * fs))
                     if low < (k - d) / fs < high] + [high]
     pieces = []
-    for lo, hi in zip(cuts[:-1], cuts[1:], strict=True):
+    for lo, hi in itertools.pairwise(cuts):
         n = math.floor(d + 0.5 * (lo + hi) * fs)
         pieces.append((box.with_range("delay", lo, hi), n))
     return pieces
@@ -493,7 +511,7 @@ def _certify_loop(loop, box, plant, gains, design, sampled, max_cells):
         if not stable:
             return StabilityCertificate(label, COUNTEREXAMPLE, cells, arcs_checked, nyquist,
                                         centre, outside, reason="an unstable member")
-        initial = list(zip(INITIAL_ARCS[:-1], INITIAL_ARCS[1:], strict=True))
+        initial = list(itertools.pairwise(INITIAL_ARCS))
         queue = [(piece, [(float(a), float(b)) for a, b in initial])]
         while queue:
             cell, arcs = queue.pop(0)
@@ -504,8 +522,8 @@ def _certify_loop(loop, box, plant, gains, design, sampled, max_cells):
             try:
                 budget.check("robust digital stability")
                 enclosure = enclose(loop, cell, gains, sampled, n)
-                failing, count, hit = _scan(enclosure, arcs, lambda e, cell=cell: mean_value_form(
-                    e, loop, cell, gains, sampled, n))
+                failing, count, hit = _scan(enclosure, arcs, lambda e, cell=cell, n=n:
+                                            mean_value_form(e, loop, cell, gains, sampled, n))
             except budget.BudgetExceeded as err:
                 return StabilityCertificate(label, INCONCLUSIVE, cells, arcs_checked, nyquist,
                                             reason=f"{err.kind}: {err}")
