@@ -44,7 +44,7 @@ def main() -> None:
     sampled = sampled_design(2000, 1.0, None, DESIGN)
     requirements = Requirements(0.3, joint_margin=0.1)
     print(f"box {box.describe()}; 2 kHz, 1 sample computation delay, backward velocity")
-    print(f"{'path':<44}{'status':<16}{'wall [s]':>10}{'cpu [s]':>10}")
+    print(f"{'path':<52}{'status':<16}{'wall [s]':>10}{'cpu [s]':>10}")
     runs = [
         ("continuous robust verification (full)",
          lambda: verify_robust(PLANT, GAINS, DESIGN, requirements, box)),
@@ -64,16 +64,16 @@ def main() -> None:
             label = f"{label} ({cells} cells)"
         else:
             status = result.status
-        print(f"{label:<44}{status:<16}{wall:>10.2f}{cpu:>10.2f}")
+        print(f"{label:<52}{status:<16}{wall:>10.2f}{cpu:>10.2f}")
     scenario = Scenario("weight")
     hardware = Hardware(digital=sampled)
     _, wall, cpu = timed(lambda: simulate(PLANT, GAINS, DESIGN, scenario, hardware))
-    print(f"{'one nominal simulation (2 s weight, 2 kHz)':<44}{'-':<16}{wall:>10.2f}{cpu:>10.2f}")
+    print(f"{'one nominal simulation (2 s weight, 2 kHz)':<52}{'-':<16}{wall:>10.2f}{cpu:>10.2f}")
     members, wall, cpu = timed(lambda: simulate_family(PLANT, GAINS, DESIGN, scenario, hardware,
                                                        box, 32))
     summary = family_summary(box, members)
     stiffness = summary["rendered_stiffness_range_nm_per_rad"]
-    print(f"{'32-member simulation family':<44}{'-':<16}{wall:>10.2f}{cpu:>10.2f}")
+    print(f"{'32-member simulation family':<52}{'-':<16}{wall:>10.2f}{cpu:>10.2f}")
     print(f"family: rendered stiffness {stiffness['low']:.6g} to {stiffness['high']:.6g} Nm/rad, "
           f"worst overshoot {summary['worst_overshoot_percent']['value']:.3g} %, "
           f"{len(summary['growing_oscillation'])} growing oscillation(s)")
