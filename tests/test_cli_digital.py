@@ -22,6 +22,7 @@ def run(capsys, *argv):
     return code, out, err
 
 
+@pytest.mark.slow
 def test_verify_prints_both_verdicts_side_by_side(capsys):
     code, out, err = run(capsys, "verify", "--gains", HEADLINE, "--delay", "0",
                          "--sample-rate", "1kHz", "--wide")  # full rows: headers unwrapped
@@ -30,6 +31,7 @@ def test_verify_prints_both_verdicts_side_by_side(capsys):
     assert "approximation" in out
 
 
+@pytest.mark.slow
 def test_verify_uncertain_with_sample_rate_states_what_the_box_covers(capsys):
     code, out, _ = run(capsys, "verify", "--gains", HEADLINE, "--delay", "0",
                        "--sample-rate", "2kHz", "--uncertain", "Jj=±2%", "--json")
@@ -43,6 +45,7 @@ def test_verify_uncertain_with_sample_rate_states_what_the_box_covers(capsys):
     assert "note: the box is verified on the continuous design model" in out
 
 
+@pytest.mark.slow
 def test_json_digital_key_matches_the_library(capsys):
     code, out, _ = run(capsys, "verify", "--gains", HEADLINE, "--delay", "0",
                        "--sample-rate", "2kHz", "--compute-delay", "1", "--velocity",
@@ -58,6 +61,7 @@ def test_json_digital_key_matches_the_library(capsys):
     assert code == (0 if data["verified"] and digital["verified"] else 1)
 
 
+@pytest.mark.slow
 def test_problem_file_digital_keys(tmp_path, capsys):
     text = bundled_problem_path().read_text().replace(
         "delay_s = 1.0e-4", "delay_s = 0.0\nsample_rate_hz = 2000.0\n"

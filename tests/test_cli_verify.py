@@ -143,6 +143,7 @@ def test_bad_arguments_exit_2_with_one_line(case, capsys):
     assert err.count("\n") == 1 and expected in err, err
 
 
+@pytest.mark.slow
 def test_console_script_has_no_traceback(tmp_path):
     """The installed entry point, in a fresh process."""
     bad = tmp_path / "bad.toml"
@@ -153,6 +154,7 @@ def test_console_script_has_no_traceback(tmp_path):
     assert "Traceback" not in result.stderr and result.stderr.count("\n") == 1
 
 
+@pytest.mark.slow
 def test_result_file_round_trip(tmp_path, capsys):
     code, out, _ = run(capsys, "verify", "--json", "--psi", "0.25")
     path = Path(tmp_path / "result.json")

@@ -62,6 +62,7 @@ def test_just_inside_and_outside(plant, table1, limit, factor, expected):
     assert roots.rhp_roots == expected  # second, independent method
 
 
+@pytest.mark.slow
 def test_check_value_by_bisection_on_rightmost_roots(plant, table1, limit):
     """Brute force, no D-decomposition: bisect ke where the rightmost root crosses 0."""
     low, high = 5000.0, 8000.0
@@ -140,6 +141,7 @@ def test_parse_environment_units():
             parse_environment(bad)
 
 
+@pytest.mark.slow
 def test_verify_adds_a_required_coupled_check(plant, table1, limit):
     inside = verify(plant, table1, T01, environment=Environment(5000.0, 2.0, 0.5))
     check = inside.checks[-1]
@@ -157,6 +159,7 @@ def run(capsys, *argv):
     return code, out, err
 
 
+@pytest.mark.slow
 def test_cli_verify_environment_and_problem_table(capsys, tmp_path):
     code, out, _ = run(capsys, "verify", "--environment", "stiffness=8000Nm/rad", "--json")
     data = json.loads(out)
@@ -177,6 +180,7 @@ def test_cli_verify_environment_and_problem_table(capsys, tmp_path):
     assert code == 2 and "did you mean 'stiffness_nm_per_rad'" in err
 
 
+@pytest.mark.slow
 def test_cli_contact_outputs(capsys, tmp_path):
     figure, table, data = tmp_path / "map.png", tmp_path / "map.csv", tmp_path / "map.json"
     code, out, _ = run(capsys, "contact", "--mass", "0:1", "--masses", "2", "--out", str(figure),

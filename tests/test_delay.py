@@ -47,6 +47,7 @@ def test_no_delay_matches_polynomial_roots(plant, table1):
         assert nyquist_rhp_count(quasi).rhp_roots == expected
 
 
+@pytest.mark.slow
 def test_filter_quasi_polynomials_reduce_to_nominal(plant, table1):
     """With F = wf/(s+wf), wf -> large, the roots approach the unfiltered ones."""
     plain = characteristic_quasipolynomials(plant, table1, DesignModel(1e-4))
@@ -73,6 +74,7 @@ def test_root_on_the_axis_is_inconclusive_not_a_guess():
     assert count.rhp_roots is None and "imaginary axis" in count.reason
 
 
+@pytest.mark.slow
 def test_nyquist_count_ends_on_a_root_on_the_axis():
     """At the delay where the headline optimum's design denominator has a root on the
     imaginary axis (its D-decomposition crossing, 2.1350406873662815 ms), the certified

@@ -58,6 +58,7 @@ def test_issue_numbers_are_not_with_the_transport_delay_on_top(valkyrie):
     assert verdict.data["stability"]["denominator"]["spectral_radius"] > 1
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(("rate_hz", "velocity", "cutoff_hz"), [
     (1000, "backward", None), (2000, "tustin", None), (4000, "backward", None),
     (2000, "filtered", 300.0)])
@@ -131,6 +132,7 @@ def test_fractional_delay_matches_a_twice_faster_zoh(valkyrie, loop):
                         atol=1e-9 * np.abs(expected[row]).max() + 1e-300)
 
 
+@pytest.mark.slow
 def test_converges_to_the_continuous_verdict(valkyrie):
     """d = 0, fs -> infinity: the digital disk margins approach the continuous ones at the
     O(Ts) rate of hold and backward difference (error halves per doubling), Richardson

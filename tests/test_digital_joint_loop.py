@@ -62,6 +62,7 @@ def test_disk_is_the_minimum_on_a_dense_circle(valkyrie, rate_hz, compute_delay,
     assert_allclose(coarse[0], 1.0, atol=1e-6)  # L3(1) = 0, as L3(0) = 0 in continuous time
 
 
+@pytest.mark.slow
 def test_disk_agrees_with_python_control(valkyrie):
     import control
 
@@ -75,6 +76,7 @@ def test_disk_agrees_with_python_control(valkyrie):
     assert_allclose(discrete_margins(loop).disk, sm, rtol=1e-6)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(("gains", "delay_s"), [(HEADLINE, 1e-3), (TABLE1, 1e-4)])
 def test_converges_to_the_continuous_joint_loop_margin(valkyrie, gains, delay_s):
     """d = 0: the error to margins.joint_loop_margin halves per doubling of fs (O(Ts))."""
@@ -114,6 +116,7 @@ def test_nlp_joint_rows_are_the_digital_joint_loop(valkyrie):
         assert_allclose(np.abs(joint / den), expected, rtol=1e-6)
 
 
+@pytest.mark.slow
 def test_cli_optimize_digital_joint_margin(tmp_path, capsys):
     out = tmp_path / "joint.json"
     assert main(["optimize", "--sample-rate", "2kHz", "--joint-margin", "0.1", "--psi", "0.3",

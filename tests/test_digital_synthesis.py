@@ -23,6 +23,7 @@ def digital_optimum():
     return sampled, optimize(PROBLEM.plant, PROBLEM.design, REQUIREMENTS, sampled=sampled)
 
 
+@pytest.mark.slow
 def test_digital_optimum_passes_the_digital_verification(digital_optimum):
     sampled, result = digital_optimum
     assert result.success
@@ -34,6 +35,7 @@ def test_digital_optimum_passes_the_digital_verification(digital_optimum):
     assert data["digital"]["verified"] and data["design_model"]["delay_s"] == 1e-4
 
 
+@pytest.mark.slow
 def test_digital_optimum_meets_psi_measured_in_time(digital_optimum):
     """The NLP's ψ rows are the sampled-data fundamental's: the optimum's joint port,
     driven by sinusoids in the time-domain simulation (module psi_cross_check), needs no
@@ -51,6 +53,7 @@ def test_digital_optimum_meets_psi_measured_in_time(digital_optimum):
     assert not required["joint port ψ at the equivalent delay (approximation)"]
 
 
+@pytest.mark.slow
 def test_continuous_optimum_at_the_equivalent_delay_checked_digitally(digital_optimum):
     """Reported, pass or fail; if it passes it cannot be stiffer than the digital optimum."""
     sampled, result = digital_optimum
@@ -63,6 +66,7 @@ def test_continuous_optimum_at_the_equivalent_delay_checked_digitally(digital_op
         assert any(c.name.startswith("digital margin") for c in check.failed())
 
 
+@pytest.mark.slow
 def test_cli_optimize_sample_rate_and_its_result_reverifies(tmp_path, capsys):
     out = tmp_path / "digital.json"
     assert main(["optimize", "--psi", "0.3", "--sample-rate", "2kHz", "--out", str(out)]) == 0
@@ -79,6 +83,7 @@ def test_cli_optimize_sample_rate_and_its_result_reverifies(tmp_path, capsys):
     assert fresh.verified
 
 
+@pytest.mark.slow
 def test_sample_rate_sweep_buys_stiffness(capsys):
     assert main(["sweep", "sample-rate", "--from", "500Hz", "--to", "2kHz", "--steps", "2",
                  "--workers", "1", "--json"]) == 0
@@ -141,6 +146,7 @@ def test_nlp_schur_rows_agree_with_the_exact_test():
     assert seen == {True, False}  # both outcomes exercised
 
 
+@pytest.mark.slow
 def test_digital_optimum_is_polished_with_the_digital_verdict(digital_optimum):
     """The polish shrinks the back-off on the digital NLP; every kept step is re-verified
     by the sampled-data verdict, so the result verifies afresh and is no less stiff than

@@ -12,6 +12,7 @@ from synth.core import exact
 from synth.core.model import Gains, Plant, joint_admittance
 
 
+@pytest.mark.slow
 @settings(max_examples=300, deadline=None)
 @given(roots=st.lists(st.tuples(st.floats(-50, 50), st.floats(0, 50)), min_size=1, max_size=3),
        real_roots=st.lists(st.floats(-50, 50), max_size=2))
@@ -49,6 +50,7 @@ def _sampled_psi(plant, gains):
     return float(np.max(np.where((a > 0) & (a < math.pi), math.pi - a, 0.0)))
 
 
+@pytest.mark.slow
 @settings(max_examples=40, deadline=None)
 @given(K1=st.floats(5e3, 1e5), B1=st.floats(50, 2e3), K2=st.floats(-6e4, 2e4),
        B2=st.floats(-1.5e3, 500), psi=st.floats(0.0, 1.5))
@@ -73,6 +75,7 @@ def test_exact_test_reports_a_witness(plant, table1):
     assert nominal_relaxed_phase(plant, table1, 0.09).passed is True
 
 
+@pytest.mark.slow
 @settings(max_examples=300, deadline=None)
 @given(roots=st.lists(st.tuples(st.floats(0.0, 3.0), st.floats(0.0, math.pi)), min_size=1,
                       max_size=4),

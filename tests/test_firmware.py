@@ -177,6 +177,7 @@ def test_other_formats_carry_the_controller(fmt, digital_result, tmp_path):
     assert b0 == expected.b[0] and rate == 4000.0
 
 
+@pytest.mark.slow
 def test_continuous_only_result_gets_no_controller(continuous_result, tmp_path):
     header = tmp_path / "gains.h"
     assert main(["export", str(continuous_result), "--format", "c-header", "--out",
@@ -184,6 +185,7 @@ def test_continuous_only_result_gets_no_controller(continuous_result, tmp_path):
     assert "synth_controller_step" not in header.read_text()
 
 
+@pytest.mark.slow
 def test_refuses_a_controller_that_fails_at_the_given_rate(continuous_result, tmp_path,
                                                            capsys):
     """The 1 ms optimum's gains at 1 kHz, one sample late, 1 ms transport on top: refused."""
@@ -195,6 +197,7 @@ def test_refuses_a_controller_that_fails_at_the_given_rate(continuous_result, tm
     assert not header.exists()
 
 
+@pytest.mark.slow
 def test_verifies_at_the_given_rate_then_exports(continuous_result, tmp_path):
     header = tmp_path / "gains.h"
     assert main(["export", str(continuous_result), "--format", "c-header", "--out",
@@ -210,6 +213,7 @@ def test_refuses_a_stored_failed_digital_verdict(tmp_path, capsys):
     assert code == 2 and "digital verdict is not verified" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_digital_options_need_a_sample_rate(continuous_result, tmp_path, capsys):
     code = main(["export", str(continuous_result), "--format", "json", "--out",
                  str(tmp_path / "x.json"), "--compute-delay", "1"])
@@ -241,6 +245,7 @@ int main(void)
 """
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(("velocity", "cutoff_hz"), [("backward", None), ("tustin", None),
                                                      ("filtered", 1000.0)])
 def test_c_init_starts_the_estimator_without_a_velocity_kick(velocity, cutoff_hz, tmp_path,

@@ -83,6 +83,7 @@ def workdir(tmp_path_factory):
     return tmp_path_factory.mktemp("fuzz")
 
 
+@pytest.mark.slow
 @campaign(40)
 @given(plant=plants, gain=gains, delay=delays, cutoff=filters, psi=psis,
        margin=phase_margins, joint=joint_margins, unit=st.sampled_from(["", "s", "ms", "us"]))
@@ -103,6 +104,7 @@ def test_verify_cli_on_the_whole_input_space(capsys, workdir, plant, gain, delay
         assert data["status"] in ("verified", "not verified", "inconclusive")
 
 
+@pytest.mark.slow
 @campaign(30)
 @given(plant=plants, gain=gains, delay=handled_delays, cutoff=filters,
        psi=st.floats(0.0, math.pi / 2), certificate=st.sampled_from(["design", "theorem3",
@@ -139,6 +141,7 @@ def test_api_values_outside_the_ranges_are_one_line_input_errors(value, which):
         assert "\n" not in str(err)
 
 
+@pytest.mark.slow
 @campaign(6)
 @given(plant=plants, delay=delays, cutoff=filters, psi=psis, margin=phase_margins,
        certificate=st.sampled_from(["design", "theorem3", "passive"]))
@@ -195,6 +198,7 @@ def malformed_problems(draw) -> str:
     return draw(st.binary(max_size=200)).decode("latin-1")
 
 
+@pytest.mark.slow
 @campaign(120)
 @given(text=malformed_problems())
 def test_malformed_problem_files(capsys, workdir, text):
@@ -257,6 +261,7 @@ def malformed_results(draw, text: str) -> str:
                                  '{"points": [{"gains": 1}]}', '{"plant": []}']))
 
 
+@pytest.mark.slow
 @campaign(100)
 @given(data=st.data(), fmt=st.sampled_from(["csv", "json", "yaml", "c-header", "ros2"]))
 def test_malformed_result_files(capsys, workdir, result_json, data, fmt):
@@ -309,6 +314,7 @@ ISSUE_INPUTS = {
 }
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("case", sorted(ISSUE_INPUTS))
 def test_the_five_inputs_of_issue_11(capsys, case):
     """Each a verdict, an inconclusive or a one-line error, within the default limit."""

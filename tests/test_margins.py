@@ -20,6 +20,7 @@ FILTER_200HZ = 2 * math.pi * 200
 FRAGILE = Gains(22332.85435257908, 130.31905550082737, -11410.355102608926, -83.67873104682218)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("cutoff", [None, FILTER_200HZ])
 def test_margins_without_delay_match_python_control(plant, table1, cutoff):
     control = pytest.importorskip("control")
@@ -43,6 +44,7 @@ def one_plus_joint_loop(plant, gains, design, w):
     return np.abs(quasi["joint"](s) / (plant.Ks * quasi["denominator"](s)))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("case", ["table1 0.1 ms", "fragile 1 ms + 200 Hz"])
 def test_joint_loop_margin_against_dense_sampling(plant, table1, case):
     gains, design = ((table1, DesignModel(1e-4)) if case.startswith("table1")
@@ -58,6 +60,7 @@ def test_joint_loop_margin_against_dense_sampling(plant, table1, case):
     assert outside.any() and sampled[outside].min() >= JOINT_TAIL_BOUND  # the proven tails
 
 
+@pytest.mark.slow
 @settings(max_examples=40, deadline=None)
 @given(K1=st.floats(10.0, 1e5), B1=st.floats(-17.0, 2e3), K2=st.floats(-5e4, 5e4),
        B2=st.floats(-2e3, 2e3), delay_s=st.sampled_from([0.0, 1e-4, 1e-3]),

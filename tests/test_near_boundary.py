@@ -183,6 +183,7 @@ def _brute_design_psi(plant: Plant, gains: Gains, delay_s: float) -> float:
 # ------------------------------------------------------------------ the cases
 
 
+@pytest.mark.slow
 def test_nominal_joint_stability_crossing():
     """Bisection on one gain to where the nominal joint polynomial loses stability."""
     from synth.core.model import joint_characteristic
@@ -209,6 +210,7 @@ def test_nominal_joint_stability_crossing():
     assert done >= 10
 
 
+@pytest.mark.slow
 def test_delay_stability_crossing():
     """Bisection on the motor-loop gains (K1, B1) at 1 ms to where the design-model
     denominator (the L1 loop) loses stability, against the box-contour oracle."""
@@ -233,6 +235,7 @@ def test_delay_stability_crossing():
     assert done >= 4
 
 
+@pytest.mark.slow
 def test_margin_limit():
     """Bisection on all four gains at 0.5 ms to where min |1 + L1| equals the disk of a
     30 deg phase margin, against brute-force sampling."""
@@ -257,6 +260,7 @@ def test_margin_limit():
     assert done >= 3
 
 
+@pytest.mark.slow
 def test_psi_limit():
     """Bisection on B2 to where the nominal joint port needs exactly ψ = 0.3 rad, against
     dense sampling of python-control's frequency response."""
@@ -283,6 +287,7 @@ def test_psi_limit():
     assert done >= 3
 
 
+@pytest.mark.slow
 def test_design_psi_limit():
     """Bisection on K2 at 0.5 ms to where the design-model joint port needs exactly
     ψ = 0.3 rad (the grid-and-tail check), against dense sampling of eqs. (4)-(6)."""

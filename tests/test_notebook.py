@@ -7,6 +7,7 @@ import pytest
 NOTEBOOK = Path(__file__).parent.parent / "notebooks" / "paper.ipynb"
 
 
+@pytest.mark.slow
 def test_notebook_is_paired_with_its_script():
     jupytext = pytest.importorskip("jupytext")
     notebook = jupytext.read(NOTEBOOK)
@@ -14,6 +15,7 @@ def test_notebook_is_paired_with_its_script():
     assert [c.source for c in notebook.cells] == [c.source for c in script.cells]
 
 
+@pytest.mark.slow
 @pytest.mark.filterwarnings("ignore")
 def test_notebook_runs():
     nbformat = pytest.importorskip("nbformat")
