@@ -52,6 +52,7 @@ def test_theorem3_certificate_is_verified_and_conservative():
     assert t3.stiffness_ratio <= design.stiffness_ratio * (1 + 1e-3)
 
 
+@pytest.mark.slow
 def test_joint_margin_trades_stiffness_for_a_damped_joint():
     design, free = DesignModel(1e-3), optimized(1e-3, 0.3)
     requirements = Requirements(0.3, 30.0, "design", joint_margin=0.1)
@@ -69,6 +70,7 @@ def test_with_a_derivative_filter():
     assert result.stiffness_ratio > 1.0
 
 
+@pytest.mark.slow
 def test_cli_optimize_json_round_trip(tmp_path, capsys):
     out = tmp_path / "result.json"
     code = main(["optimize", "--psi", "0.3", "--delay", "1ms", "--json", "--out", str(out)])
@@ -86,6 +88,7 @@ def test_cli_optimize_json_round_trip(tmp_path, capsys):
     assert "exists" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_impossible_settings_exit_1_with_a_diagnosis(capsys):
     code = main(["optimize", "--psi", "0", "--delay", "1ms"])
     err = capsys.readouterr().err
@@ -98,6 +101,7 @@ def test_nominal_model_is_refused(capsys):
     assert "needs a delay or a derivative filter" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_efficiency_sets_psi(capsys):
     code = main(["optimize", "--efficiency", "0.35", "--delay", "1ms", "--json"])
     data = json.loads(capsys.readouterr().out)

@@ -25,6 +25,7 @@ HEADLINE = (DesignModel(1e-3), Requirements(0.3, 30.0, "design"))
 FILTERED = (DesignModel(1e-3, 2 * math.pi * 200), Requirements(0.3, 30.0, "design"))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(("design", "requirements"), [HEADLINE, FILTERED],
                          ids=["1 ms", "1 ms + 200 Hz filter"])
 def test_polished_optimum_is_verified_and_no_lower(design, requirements):
@@ -66,6 +67,7 @@ def _headline_pieces(grid):
     return form, solve, verify_candidate, judged
 
 
+@pytest.mark.slow
 def test_a_step_that_fails_verification_is_not_kept():
     # on the coarse first grid and without exchange rounds, the continuum between grid
     # points is tight: once the back-off is small, the L1 margin or the ψ needed fails
@@ -138,6 +140,7 @@ def test_toy_polish_refuses_an_unverified_start():
                SimpleNamespace(verified=False), 2e-3)
 
 
+@pytest.mark.slow
 def test_cli_reports_the_polish(capsys):
     assert main(["optimize", "--psi", "0.3", "--delay", "1ms"]) == 0
     out = capsys.readouterr().out

@@ -96,6 +96,7 @@ def headline_checks():
     return checks
 
 
+@pytest.mark.slow
 def test_cross_check_on_the_headline_optimum(headline_checks):
     for data, check in headline_checks.values():
         stated = data["design_equivalent"]
@@ -153,6 +154,7 @@ def test_motion_scenario_and_digital_hardware_refuse_bad_input():
         Hardware(sample_rate_hz=1000.0, digital=sampled_design(2000))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(("compute_delay", "transport_s"), [(1.0, 0.0), (1.5, 1e-4)])
 def test_simulated_firmware_obeys_the_verified_joint_characteristic(valkyrie, compute_delay,
                                                                     transport_s):

@@ -77,6 +77,7 @@ def test_design_model_certified_where_the_nominal_joint_is_not():
     assert not verify(plant, HEADLINE, MS).verified
 
 
+@pytest.mark.slow
 def test_a_box_with_a_crossing_gives_a_confirmed_counterexample():
     b = box(MS, "Jj=±10%")
     robust = verify_robust(PLANT, HEADLINE, MS, Requirements(), b, margin_steps=2)
@@ -91,6 +92,7 @@ def test_a_box_with_a_crossing_gives_a_confirmed_counterexample():
     assert robust.margin.upper is not None and robust.margin.upper <= 1.0
 
 
+@pytest.mark.slow
 def test_joint_margin_optimum_acceptance(capsys):
     """Issue acceptance: stability certified on Jj in [0.8, 1.5] x 0.29, the design-model ψ
     needed rises to about 0.419 at the low corner (0.2995 at the nominal value)."""

@@ -85,6 +85,7 @@ class _Answer:
         return {"verified": self.verified, "status": self.status}
 
 
+@pytest.mark.slow
 def test_worst_points_become_scenarios_and_only_a_robust_verdict_succeeds(plant, monkeypatch):
     import synth.analysis.robust
 
@@ -106,6 +107,7 @@ def test_worst_points_become_scenarios_and_only_a_robust_verdict_succeeds(plant,
     assert "already scenarios" in failed.diagnosis and "\n" not in failed.diagnosis
 
 
+@pytest.mark.slow
 def test_robust_polish_keeps_only_robust_verified_points_and_never_loses(plant):
     """Issue 8 item 6 for robust synthesis: the polished result is robust-verified (checked
     again by a fresh run of the robust verifier), no less stiff than the unpolished one, and
@@ -124,6 +126,7 @@ def test_robust_polish_keeps_only_robust_verified_points_and_never_loses(plant):
     assert fine.robust.verified and fine.verdict.gains == fine.gains
 
 
+@pytest.mark.slow
 def test_robust_polish_step_failing_only_over_the_box_keeps_the_robust_verified_point(
         plant, monkeypatch):
     """The robust verifier passes the scenario exchange's gains and fails every polish step

@@ -124,6 +124,7 @@ def test_energy_bookkeeping_with_a_passive_environment(plant, table1, design):
     assert_allclose(s["port_energy_j"][-1], e["port"], rtol=0, atol=1e-3 * scale)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("factor", [0.9, 1.1])
 def test_decays_inside_and_grows_outside_the_contact_boundary(plant, table1, factor):
     design = DesignModel(1e-4)
@@ -209,6 +210,7 @@ def run(capsys, *argv):
     return code, out, err
 
 
+@pytest.mark.slow
 def test_cli_simulate_outputs(capsys, tmp_path):
     table, figure = tmp_path / "run.csv", tmp_path / "run.png"
     code, out, _ = run(capsys, "simulate", "--scenario", "weight", "--duration", "1s",
@@ -240,6 +242,7 @@ def test_cli_simulate_bad_input_one_line(capsys, argv):
     assert code == 2 and out == "" and err.count("\n") == 1 and err.startswith("synth: error:")
 
 
+@pytest.mark.slow
 def test_coulomb_friction_sustains_an_oscillation_proportional_to_its_level(plant, table1):
     """A relay-like nonlinearity in a linear loop: the limit cycle's amplitude scales with
     the friction level and its frequency does not (describing-function argument)."""
@@ -267,6 +270,7 @@ def test_a_passive_actuator_has_no_friction_limit_cycle(plant):
     assert coulomb_limit_cycles(plant, Gains(500.0, 20.0, 0.0, 0.0), DesignModel()) == []
 
 
+@pytest.mark.slow
 def test_cli_simulate_runs_the_firmware_a_digital_result_was_verified_with(capsys, tmp_path):
     """A result verified at 4 kHz with half a sample of computation and the filtered
     estimator: ``synth simulate RESULT`` runs that firmware (its stored timing), and the

@@ -27,6 +27,7 @@ def _ratios(points):
     return [p.result["stiffness_ratio"] if p.result["success"] else -math.inf for p in points]
 
 
+@pytest.mark.slow
 def test_psi_sweep_is_monotone_and_verified():
     points = sweep(PROBLEM.plant, DESIGN, REQUIREMENTS, "psi", [0.15, 0.3, 0.45], workers=2)
     ratios = _ratios(points)
@@ -34,12 +35,14 @@ def test_psi_sweep_is_monotone_and_verified():
     assert ratios == sorted(ratios)
 
 
+@pytest.mark.slow
 def test_delay_sweep_is_monotone():
     points = sweep(PROBLEM.plant, DESIGN, REQUIREMENTS, "delay", [5e-4, 1e-3, 2e-3])
     ratios = _ratios(points)
     assert ratios == sorted(ratios, reverse=True)
 
 
+@pytest.mark.slow
 def test_joint_margin_sweep_trades_stiffness_for_damping(capsys):
     margins = [0.0, 0.1, 0.2]
     points = sweep(PROBLEM.plant, DESIGN, REQUIREMENTS, "joint_margin", margins)
@@ -54,6 +57,7 @@ def test_joint_margin_sweep_trades_stiffness_for_damping(capsys):
     assert "[0, 0.9]" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_dask_local_cluster_equals_process_pool():
     distributed = pytest.importorskip("dask.distributed")
     values = [0.2, 0.4]
@@ -74,6 +78,7 @@ def result_file(tmp_path_factory):
     return path
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("fmt", ["csv", "json", "yaml", "c-header", "ros2"])
 def test_export_formats(fmt, result_file, tmp_path):
     out = tmp_path / f"gains.{fmt}"
@@ -105,6 +110,7 @@ def test_export_formats(fmt, result_file, tmp_path):
         assert row[key] == gains[name]  # same gains, exactly
 
 
+@pytest.mark.slow
 def test_export_is_deterministic_and_refuses_overwrite(result_file, tmp_path, capsys):
     first, second = tmp_path / "a.yaml", tmp_path / "b.yaml"
     for out in (first, second):
@@ -174,6 +180,7 @@ def test_commands_on_the_nominal_plant_refuse_uncertain(command, capsys):
     assert "works on the nominal plant" in err and "\n" not in err
 
 
+@pytest.mark.slow
 def test_cli_sweep_writes_json_csv_and_plot(tmp_path, capsys):
     out, table, figure = tmp_path / "s.json", tmp_path / "s.csv", tmp_path / "s.png"
     argv = ["sweep", "psi", "--from", "0.2", "--to", "0.4", "--steps", "2", "--delay", "1ms",
@@ -189,6 +196,7 @@ def test_cli_sweep_writes_json_csv_and_plot(tmp_path, capsys):
     capsys.readouterr()
 
 
+@pytest.mark.slow
 def test_schedule_reaches_each_target_with_a_verified_margin(tmp_path, capsys):
     out = tmp_path / "schedule.json"
     code = main(["schedule", "--stiffness", "1500:2500", "--steps", "2", "--delay", "1ms",
@@ -215,6 +223,7 @@ def test_plots_are_byte_reproducible(suffix, tmp_path):
     assert first.read_bytes() == second.read_bytes()
 
 
+@pytest.mark.slow
 def test_optimize_out_is_byte_reproducible(tmp_path, capsys):
     first, second = tmp_path / "a.json", tmp_path / "b.json"
     for out in (first, second):

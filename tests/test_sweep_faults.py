@@ -79,6 +79,7 @@ def test_resume_refuses_another_sweep_and_a_missing_checkpoint(reference, tmp_pa
     assert "not a sweep checkpoint" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_killed_dask_worker_costs_only_its_point(reference):
     """SIGKILL a worker while it solves a point: the scheduler reruns that task alone, and
     the sweep finishes with the same verified frontier."""
