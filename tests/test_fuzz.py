@@ -300,3 +300,29 @@ def test_the_five_inputs_of_issue_11(capsys, case):
     argv, codes = ISSUE_INPUTS[case]
     code, out, err, _ = run_cli(capsys, ["verify", *argv], limit_s=10.0)
     assert code in codes, (out, err)
+
+
+@campaign(40)
+@given(coefficients=st.lists(st.floats(-1e6, 1e6), min_size=1, max_size=6),
+       denominator=st.lists(st.floats(-1e6, 1e6), min_size=1, max_size=6),
+       jj=st.one_of(st.none(), st.floats(-1.0, 10.0)))
+def test_fuzz_plant_models_end_in_a_plant_or_one_line(coefficients, denominator, jj):
+    """Any SISO model: a Plant whose clamped-joint response is the model's, or one-line
+    InputError (python-control's own constructor may refuse first: not our input)."""
+    import control
+    import numpy as np
+
+    from synth.outputs.lti import plant_from_lti
+
+    try:
+        model = control.tf(coefficients, denominator)
+    except (ValueError, ZeroDivisionError, np.linalg.LinAlgError):
+        return
+    try:
+        read = plant_from_lti(model, jj)
+    except InputError as err:
+        assert "\n" not in str(err)
+        return
+    s = 0.7j * math.sqrt(read.Ks / read.Jm)
+    expected = complex(np.ravel(model(s))[0])
+    assert abs(1 / (read.Jm * s * s + read.Bm * s + read.Ks) - expected) <= 1e-6 * abs(expected)
