@@ -635,7 +635,14 @@ def cmd_export(args) -> int:
     for row, controller in zip(rows, verified_controllers(results, args.result, sampled_for),
                                strict=True):
         row["digital_controller"] = controller
-    write_atomic(args.out, render(args.format, metadata, rows), args.force)
+    joints = None
+    if args.format == "ros2":
+        from .outputs.ros2_control import joint_names
+
+        joints = joint_names(args.joint, len(rows))
+    elif args.joint is not None:
+        raise InputError("--joint names the joints of --format ros2 only")
+    write_atomic(args.out, render(args.format, metadata, rows, joints=joints), args.force)
     return 0
 
 
@@ -793,7 +800,13 @@ def build_parser() -> argparse.ArgumentParser:
     export = commands.add_parser("export", help="gain table for hardware from a result file")
     export.add_argument("result", help="a .json from synth optimize --out or synth sweep --out")
     export.add_argument("--format", required=True,
-                        choices=("csv", "json", "yaml", "c-header", "ros2"))
+                        choices=("csv", "json", "yaml", "c-header", "ros2", "ros2-flat",
+                                 "ros2-schema"),
+                        help="ros2: the ros2_control layout (joints, gains: <joint>: {k1, "
+                             "b1, k2, b2, ...}); ros2-schema: its generate_parameter_library "
+                             "declaration; ros2-flat: one array per column")
+    export.add_argument("--joint", help="ROS joint name(s) for --format ros2, one per design, "
+                                        "comma-separated (default sea_joint)")
     export.add_argument("--out", required=True, help="file to write")
     _add_digital(export)
     export.add_argument("--delay", help="transport delay on top of the computation delay "

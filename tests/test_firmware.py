@@ -159,7 +159,7 @@ def test_no_torque_buffer_below_one_sample(tmp_path, capsys):
     assert "no torque buffer is needed" in text
 
 
-@pytest.mark.parametrize("fmt", ["json", "yaml", "csv", "ros2"])
+@pytest.mark.parametrize("fmt", ["json", "yaml", "csv", "ros2-flat"])
 def test_other_formats_carry_the_controller(fmt, digital_result, tmp_path):
     out = tmp_path / f"gains.{fmt}"
     assert main(["export", str(digital_result), "--format", fmt, "--out", str(out)]) == 0

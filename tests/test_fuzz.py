@@ -243,7 +243,8 @@ def malformed_results(draw, text: str) -> str:
 
 
 @campaign(100)
-@given(data=st.data(), fmt=st.sampled_from(["csv", "json", "yaml", "c-header", "ros2"]))
+@given(data=st.data(), fmt=st.sampled_from(["csv", "json", "yaml", "c-header", "ros2",
+                                            "ros2-flat", "ros2-schema"]))
 def test_malformed_result_files(capsys, workdir, result_json, data, fmt):
     text = data.draw(malformed_results(result_json))
     path = workdir / "result.json"

@@ -74,7 +74,7 @@ def result_file(tmp_path_factory):
     return path
 
 
-@pytest.mark.parametrize("fmt", ["csv", "json", "yaml", "c-header", "ros2"])
+@pytest.mark.parametrize("fmt", ["csv", "json", "yaml", "c-header", "ros2-flat"])
 def test_export_formats(fmt, result_file, tmp_path):
     out = tmp_path / f"gains.{fmt}"
     assert main(["export", str(result_file), "--format", fmt, "--out", str(out)]) == 0
@@ -84,7 +84,7 @@ def test_export_formats(fmt, result_file, tmp_path):
         row = json.loads(text)["designs"][0]
     elif fmt == "yaml":
         row = yaml.safe_load(text)["designs"][0]
-    elif fmt == "ros2":
+    elif fmt == "ros2-flat":
         params = yaml.safe_load(text)["sea_joint_controller"]["ros__parameters"]
         row = {k: v[0] for k, v in params.items() if isinstance(v, list)}
     elif fmt == "csv":

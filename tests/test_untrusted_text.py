@@ -78,11 +78,11 @@ def test_csv_comment_lines_stay_comments(tmp_path, result_text, index):
 
 
 @pytest.mark.parametrize("index", range(len(NAMES)))
-@pytest.mark.parametrize("fmt", ["yaml", "ros2", "json"])
+@pytest.mark.parametrize("fmt", ["yaml", "ros2-flat", "json"])
 def test_yaml_and_json_parse_and_keep_the_name(tmp_path, result_text, index, fmt):
     text = _export(tmp_path, NAMES[index], result_text, fmt)
     data = json.loads(text) if fmt == "json" else yaml.safe_load(text)
-    if fmt == "ros2":
+    if fmt == "ros2-flat":
         params = data["sea_joint_controller"]["ros__parameters"]
         assert params["K1_nm_per_rad"] == [69480.0]
         return

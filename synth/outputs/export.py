@@ -15,7 +15,7 @@ import unicodedata
 from .. import __version__
 from ..core.errors import InputError
 
-FORMATS = ("csv", "json", "yaml", "c-header", "ros2")
+FORMATS = ("csv", "json", "yaml", "c-header", "ros2", "ros2-flat", "ros2-schema")
 COLUMNS = ("K1_nm_per_rad", "B1_nm_s_per_rad", "K2_nm_per_rad", "B2_nm_s_per_rad",
            "stiffness_nm_per_rad", "stiffness_ratio", "psi_rad", "delay_s",
            "filter_cutoff_rad_s", "L1_disk", "L2_disk", "L1_phase_margin_deg",
@@ -185,8 +185,12 @@ def _flat(rows: list[dict], digital: tuple[str, ...]) -> list[dict]:
 
 
 def render(fmt: str, metadata: dict, rows: list[dict],
-           node: str = "sea_joint_controller") -> str:
+           node: str = "sea_joint_controller", joints: list[str] | None = None) -> str:
     """The file's text in ``fmt`` (one of :data:`FORMATS`).
+
+    ``ros2`` is the ros2_control layout (per-joint maps, ``joints`` names them; see
+    :mod:`synth.outputs.ros2_control`), ``ros2-schema`` its generate_parameter_library
+    declaration, ``ros2-flat`` one array per column (one element per design).
 
     Rows with a ``digital_controller`` (:mod:`synth.outputs.firmware`: verified digitally) also
     get its sample rate, delays and velocity-estimator coefficients (C: a step function).
@@ -199,7 +203,15 @@ def render(fmt: str, metadata: dict, rows: list[dict],
         import yaml
 
         return yaml.safe_dump({"metadata": metadata, "designs": rows}, sort_keys=True)
-    if fmt == "ros2":
+    if fmt in ("ros2", "ros2-schema"):
+        import yaml
+
+        from .ros2_control import joint_names, parameter_schema, ros2_control_parameters
+
+        tree = (parameter_schema(node) if fmt == "ros2-schema" else ros2_control_parameters(
+            metadata, rows, node, joints or joint_names(None, len(rows))))
+        return yaml.safe_dump(tree, sort_keys=False)
+    if fmt == "ros2-flat":
         import yaml
 
         rows = _flat(rows, digital)
