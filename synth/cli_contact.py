@@ -160,7 +160,9 @@ def cmd_simulate(args) -> int:
     scenario_options = {"kind": args.scenario,
                         "duration_s": parse_time(args.duration, "--duration"),
                         "step_s": parse_time(args.step, "--step"),
-                        "load_torque_nm": parse_torque(args.load, "--load"),
+                        "load_torque_nm": parse_torque(
+                            args.load or ("0" if args.scenario == "track" else "10Nm"),
+                            "--load"),
                         "on_s": parse_time(args.on, "--on"), "off_s": parse_time(args.off, "--off"),
                         "ramp_s": parse_time(args.ramp, "--ramp"), "wall": wall,
                         "initial_velocity_rad_s": parse_velocity(
@@ -168,6 +170,12 @@ def cmd_simulate(args) -> int:
                             "--velocity")}
     if environment is not None:
         scenario_options["environment"] = environment
+    if args.trajectory is not None:
+        from .outputs.trajectory import parse_trajectory
+
+        if args.scenario != "track":
+            raise InputError("--trajectory needs --scenario track")
+        scenario_options["trajectory"] = parse_trajectory(args.trajectory)
     scenario = Scenario(**scenario_options)
     hardware = Hardware(
         coulomb_friction_nm=parse_torque(args.friction, "--friction"),
@@ -260,11 +268,16 @@ def add_commands(commands, add_common) -> None:
     add_common(simulate)
     simulate.add_argument("--gains", help="K1=...,B1=...,K2=...,B2=... (default: the file's)")
     simulate.add_argument("--scenario", default="weight",
-                          help="weight (placed and removed, Fig. 4), step or contact")
+                          help="weight (placed and removed, Fig. 4), step, contact or track "
+                               "(follow --trajectory with eq. 7's feed-forward)")
+    simulate.add_argument("--trajectory", help="track: move,amplitude=0.5rad,duration=1s"
+                          "[,start=0.1s] (C^4 point-to-point) or sine,amplitude=0.05rad,"
+                          "frequency=2Hz; --load is then the constant external torque tau_j^d "
+                          "(default 0)")
     simulate.add_argument("--duration", default="2s", help="run length (default 2s)")
     simulate.add_argument("--step", default="100us", help="fixed step (default 100us)")
-    simulate.add_argument("--load", default="10Nm", help="weight/step torque at the joint "
-                          "(default 10Nm)")
+    simulate.add_argument("--load", help="weight/step torque at the joint (default 10Nm; "
+                          "track: 0)")
     simulate.add_argument("--on", default="0.5s", help="load placed at (default 0.5s)")
     simulate.add_argument("--off", default="1.5s", help="weight removed at (default 1.5s)")
     simulate.add_argument("--ramp", default="0s", help="load ramp time (default 0s)")

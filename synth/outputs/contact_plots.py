@@ -68,10 +68,14 @@ def simulation_plot(result, joint_stiffness_nm_per_rad: float, path: str,
     s = result.signals
     t = s["time_s"]
     axes[0].plot(t, 1e3 * s["joint_angle_rad"], label="joint angle θj")
+    if "desired_joint_angle_rad" in s:  # track: eq. (7) feed-forward
+        axes[0].plot(t, 1e3 * s["desired_joint_angle_rad"], "k--", linewidth=1.0,
+                     label="desired θj^d")
     axes[0].set_ylabel("θj [mrad]")
     axes[1].plot(t, s["load_torque_nm"], "k--", label="load torque")
-    axes[1].plot(t, joint_stiffness_nm_per_rad * s["joint_angle_rad"],
-                 label=f"k θj (k = {joint_stiffness_nm_per_rad:.4g} Nm/rad)")
+    if "desired_joint_angle_rad" not in s:  # k th_j against the load: a load scenario's
+        axes[1].plot(t, joint_stiffness_nm_per_rad * s["joint_angle_rad"],
+                     label=f"k θj (k = {joint_stiffness_nm_per_rad:.4g} Nm/rad)")
     axes[1].plot(t, s["spring_torque_nm"], alpha=0.7, label="spring torque Ks θs")
     axes[1].set_ylabel("torque [Nm]")
     axes[2].plot(t, s["motor_torque_nm"], label="motor torque τm (applied)")
@@ -84,5 +88,8 @@ def simulation_plot(result, joint_stiffness_nm_per_rad: float, path: str,
     for axis in axes:
         axis.grid(True, alpha=0.3)
         axis.legend(fontsize=8, loc="upper right")
+    labels = [line.get_label() for line in axes[0].get_lines()]
     _save(plt, figure, path, force)
-    return {"time_s": t, "joint_angle_rad": s["joint_angle_rad"]}
+    return {"time_s": t, "joint_angle_rad": s["joint_angle_rad"],
+            "desired_joint_angle_rad": s.get("desired_joint_angle_rad"),
+            "angle_labels": labels}

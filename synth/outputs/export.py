@@ -283,6 +283,9 @@ def _c_header(metadata: dict, rows: list[dict], digital: bool) -> str:
         from .firmware import c_controller
 
         lines += c_controller(rows, _c_double)
+    from .firmware import c_feedforward
+
+    lines += c_feedforward(metadata, rows, _c_double)
     lines += ["/* Accessor (keeps the tables referenced under -Wall). */",
               "static inline const synth_design_t *synth_design(int index)",
               "{", "    return (index >= 0 && index < SYNTH_DESIGN_COUNT) ? "

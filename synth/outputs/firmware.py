@@ -149,3 +149,47 @@ def c_output_buffer(rows: list[dict]) -> list[str]:
         "                                     synth_torque_buffer_t *b, double u)",
         "{", "    int n = synth_whole_delay(c);", "    if (n < 1) return;",
         "    b->pending[b->next % n] = u;", "    b->next = (b->next % n + 1) % n;", "}", ""]
+
+
+def c_feedforward(metadata: dict, rows: list[dict], c_double) -> list[str]:
+    """C99 lines: eq. (7)'s feed-forward coefficients per design and the function that
+    takes the desired trajectory's derivatives (:mod:`synth.outputs.trajectory`)."""
+    from ..core.model import Gains, Plant
+    from .trajectory import feedforward_coefficients
+
+    p = metadata["plant"]
+    plant = Plant(p["Jm_kg_m2"], p["Bm_nm_s_per_rad"], p["Ks_nm_per_rad"], p["Jj_kg_m2"])
+    lines = [
+        "/* Feed-forward of eq. (7) (paper Sec. II-C): for a desired joint angle th_d(t)",
+        " * (four times differentiable) and the external torque tau_d(t) the load applies",
+        " * at the joint (tau_j of eq. 1, twice differentiable), add",
+        " *   u_ff = a0 th + a1 th' + a2 th'' + a3 th''' + a4 th''''",
+        " *          - (b0 tau + b1 tau' + b2 tau'')   [Nm]",
+        " * to the FSF torque of eq. (2) (the discrete controller's, when exported): the",
+        " * nominal model then follows th_d exactly; with delay and sampling it tracks",
+        " * with an error that synth simulate --scenario track reports. th_d[k], tau_d[k]:",
+        " * the k-th time",
+        " * derivatives at the sampling instant [rad/s^k, Nm/s^k]. Eq. (7) prints +b for",
+        " * the torque the joint exerts on its environment (-tau_j). */",
+        "typedef struct { double a[5]; double b[3]; } synth_feedforward_t;", "",
+        "static const synth_feedforward_t synth_feedforwards[SYNTH_DESIGN_COUNT] = {",
+    ]
+    for row in rows:
+        gains = Gains(row["K1_nm_per_rad"], row["B1_nm_s_per_rad"], row["K2_nm_per_rad"],
+                      row["B2_nm_s_per_rad"])
+        a, b = feedforward_coefficients(plant, gains)
+        lines.append(f"    {{{{{', '.join(c_double(v) for v in a)}}}, "
+                     f"{{{', '.join(c_double(v) for v in b)}}}}},")
+    lines += ["};", "",
+              "static inline double synth_feedforward(const synth_feedforward_t *f,",
+              "                                       const double th_d[5], "
+              "const double tau_d[3])",
+              "{",
+              "    return f->a[0] * th_d[0] + f->a[1] * th_d[1] + f->a[2] * th_d[2]",
+              "           + f->a[3] * th_d[3] + f->a[4] * th_d[4]",
+              "           - (f->b[0] * tau_d[0] + f->b[1] * tau_d[1] + f->b[2] * tau_d[2]);",
+              "}", "",
+              "static inline const synth_feedforward_t *synth_feedforward_of(int index)",
+              "{", "    return (index >= 0 && index < SYNTH_DESIGN_COUNT) ? "
+              "&synth_feedforwards[index] : 0;", "}", ""]
+    return lines

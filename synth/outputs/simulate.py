@@ -29,6 +29,7 @@ Karnopp model).
 
 from __future__ import annotations
 
+import itertools
 import math
 import sys
 from collections import deque
@@ -40,8 +41,9 @@ from ..analysis.contact import Environment
 from ..analysis.digital import DigitalController, SampledDesign, velocity_estimator
 from ..core.errors import InputError
 from ..core.model import DesignModel, Gains, Plant
+from .trajectory import Trajectory
 
-SCENARIOS = ("weight", "step", "contact", "motion")
+SCENARIOS = ("weight", "step", "contact", "motion", "track")
 MAX_STEPS = 1_000_000  # 1e6 rows x 12 signals x 8 bytes ~ 96 MB (and its CSV): the bound
 SUSTAINED_AMPLITUDE_RAD = 1e-9  # below: numerical noise of a settled response
 SUSTAINED_DECAY_PER_S = 0.05  # slower decay than this over the window: sustained
@@ -92,6 +94,7 @@ class Scenario:
     environment: Environment = field(default_factory=Environment)
     motion_frequency_rad_s: float = 0.0
     motion_amplitude_rad: float = 1e-3
+    trajectory: Trajectory | None = None  # ``track``: the desired joint angle (eq. 7)
 
     def __post_init__(self):
         if self.kind not in SCENARIOS:
@@ -118,6 +121,12 @@ class Scenario:
                              f"({self.on_s:g} s + ramp {self.ramp_s:g} s)")
         if self.kind == "contact" and self.wall is None:
             raise InputError("the contact scenario needs a wall (stiffness, damping, position)")
+        if self.kind == "track":
+            if self.trajectory is None:
+                raise InputError("the track scenario needs a trajectory (e.g. --trajectory "
+                                 "move,amplitude=0.5rad,duration=1s)")
+            if self.wall is not None:
+                raise InputError("the track scenario has no wall (use contact)")
         if self.kind == "motion":
             w, a = self.motion_frequency_rad_s, self.motion_amplitude_rad
             if not (math.isfinite(w) and w > 0 and math.isfinite(a) and a != 0):
@@ -128,9 +137,12 @@ class Scenario:
                                  "environment")
 
     def load(self, t: float) -> float:
-        """Load torque at the joint [Nm] at time ``t`` [s] (0 for ``contact``, ``motion``)."""
+        """Load torque at the joint [Nm] at time ``t`` [s] (0 for ``contact``, ``motion``;
+        ``track``: the constant external torque ``tau_j^d`` from ``t = 0``)."""
         if self.kind in ("contact", "motion"):
             return 0.0
+        if self.kind == "track":
+            return self.load_torque_nm
 
         def rise(start):
             if t < start:
@@ -202,7 +214,7 @@ class Simulation:
     controller_continuous: bool
 
     def rows(self):
-        columns = [self.signals[name] for name in SIGNALS]
+        columns = list(self.signals.values())  # SIGNALS, then a scenario's own (track)
         return zip(*columns, strict=True)
 
 
@@ -277,15 +289,18 @@ def _energy_weights(plant, scenario, hardware, A, B, in_contact: bool) -> np.nda
 ENERGY_NAMES = ("port", "environment_damper", "wall_damper", "motor_damping", "motor_work")
 
 
-def _step_maps(A, B, Q, tau):
+def _step_maps(A, B, Q, tau, S=None):
     """Exact maps over a held interval ``tau``: ``x+ = Phi [x; z]`` and energies
-    ``zeta' W_i zeta`` (Van Loan, 1978)."""
+    ``zeta' W_i zeta`` (Van Loan, 1978); ``S``: the inputs' own dynamics ``z' = S z``
+    (the ``track`` scenario's trajectory generator; None: held)."""
     from scipy.linalg import expm
 
     n, m = A.shape[0], B.shape[1]
     size = n + m
     M = np.zeros((size, size))
     M[:n, :n], M[:n, n:] = A, B
+    if S is not None:
+        M[n:, n:] = S
     weights = []
     for q in Q:
         block = np.zeros((2 * size, 2 * size))
@@ -328,22 +343,42 @@ def simulate(plant: Plant, gains: Gains, design: DesignModel, scenario: Scenario
     fraction = T / h - whole
     if fraction < 1e-9:
         fraction = 0.0
+    track = _Tracking(plant, gains, scenario) if scenario.kind == "track" else None
     modes = {}
+    pieces = ([(fraction * h, 1), ((1 - fraction) * h, 0)] if fraction else [(h, 0)])
     for contact in ((False, True) if scenario.wall else (False,)):
         A, B, K = _matrices(plant, gains, design, scenario, hardware, contact)
+        if track is not None:  # the generator's state joins the inputs (exact feed-forward)
+            B = track.widened(B, continuous)
         if continuous:
             A = A + np.outer(B[:, 0], K)
         Q = _energy_weights(plant, scenario, hardware, A, B, contact)
         if continuous:  # motor work is K x w_m then: fold the command into the weights
-            lift = np.eye(A.shape[0] + 4)
+            lift = np.eye(A.shape[0] + B.shape[1])
             lift[A.shape[0], :A.shape[0]] = K
+            if track is not None:
+                lift[A.shape[0], A.shape[0] + 3:] = track.input_row(continuous)
             Q = np.array([lift.T @ q @ lift for q in Q])
-        pieces = ([(fraction * h, 1), ((1 - fraction) * h, 0)] if fraction else [(h, 0)])
-        modes[contact] = (K, [(lag, *_step_maps(A, B, Q, tau)) for tau, lag in pieces])
+        modes[contact] = (K, A, B, Q)
+    cache = {}
+
+    def maps(contact: bool, S, tau: float):
+        """``(Phi, W)`` over ``tau`` (cached: the pieces of a step repeat)."""
+        key = (contact, None if S is None else S.tobytes(), tau)
+        if key not in cache:
+            _, A, B, Q = modes[contact]
+            cache[key] = _step_maps(A, B, Q, tau, S)
+        return cache[key]
+
     n = modes[False][0].size
     x = np.zeros(n)
     x[3] = (scenario.motion_amplitude_rad * scenario.motion_frequency_rad_s
             if scenario.kind == "motion" else scenario.initial_velocity_rad_s)
+    if track is not None:
+        x[:4] = track.initial_state()
+        if n == 6:  # filtered velocities at their values
+            x[4], x[5] = x[1], x[3] - x[1]
+        extra = np.zeros((steps + 1, 2))
     out = np.zeros((steps + 1, len(SIGNALS)))
     energies = np.zeros(len(ENERGY_NAMES))
     buffer = deque([0.0] * (whole + 2), maxlen=whole + 2)  # commands, newest first
@@ -360,17 +395,23 @@ def simulate(plant: Plant, gains: Gains, design: DesignModel, scenario: Scenario
         wall = scenario.wall
         contact = bool(wall and x[2] > wall.position_rad and (wall.stiffness_nm_per_rad * (
             x[2] - wall.position_rad) + wall.damping_nm_s_per_rad * x[3]) > 0)
-        K, pieces = modes[contact]
+        K = modes[contact][0]
+        feedforward = 0.0 if track is None else track.feedforward(t)
         if not continuous and k % ticks == 0:
+            limit = hardware.torque_limit_nm
             if firmware is not None:
-                command = _firmware_command(firmware, x, resolution, hardware.torque_limit_nm)
+                command = _firmware_command(firmware, x, resolution, None)
             else:
                 command = _control(gains, K, x, resolution, previous_angles, filtered, wf,
-                                   ticks * h, hardware.torque_limit_nm)
+                                   ticks * h, None)
+            command += feedforward  # eq. (7), sampled with the measurements
+            if limit is not None:
+                command = float(np.clip(command, -limit, limit))
             if resolution is not None:
                 previous_angles = np.round(x[[0, 2]] / resolution) * resolution
         buffer.appendleft(command)
-        applied = float(K @ x) if continuous else buffer[whole + (1 if fraction else 0)]
+        applied = (float(K @ x) + feedforward if continuous
+                   else buffer[whole + (1 if fraction else 0)])
         spring = plant.Ks * (x[2] - x[0])
         friction = 0.0
         if coulomb > 0:  # stick if friction within +-Fc can stop the motor over the step
@@ -383,22 +424,87 @@ def simulate(plant: Plant, gains: Gains, design: DesignModel, scenario: Scenario
         out[k, 1:11] = [x[2], x[0], x[3], x[1], spring, applied, friction, load, port,
                         port * x[3]]
         out[k, 11] = energies[0]
+        if track is not None:
+            extra[k] = [track.trajectory.derivatives(t)[0], feedforward]
         if k == steps:
             break
-        for lag, Phi, W in pieces:
+        start = t
+        for tau, lag in pieces:
             motor = 0.0 if continuous else buffer[whole + lag]
-            zeta = np.concatenate([x, [motor, friction, load, 1.0]])
-            energies += np.einsum("i,kij,j->k", zeta, W, zeta)
-            x = Phi @ zeta
+            for begin, span in ([(start, tau)] if track is None
+                                else track.segments(start, tau)):
+                generator, S = (None, None) if track is None else track.generator(begin)
+                Phi, W = maps(contact, S, span)
+                zeta = np.concatenate([x, [motor, friction, load, 1.0],
+                                       [] if generator is None else generator])
+                energies += np.einsum("i,kij,j->k", zeta, W, zeta)
+                x = Phi @ zeta
+            start += tau
         if progress and k % report_every == 0:
             print(f"\rsimulating {100 * k / steps:3.0f} %", end="", file=sys.stderr, flush=True)
     if progress:
         print("\rsimulating 100 %", file=sys.stderr)
     out[:, 0] = np.arange(steps + 1) * h
     method = _method_text(design, hardware, h, continuous)
-    return Simulation({name: out[:, i] for i, name in enumerate(SIGNALS)},
+    signals = {name: out[:, i] for i, name in enumerate(SIGNALS)}
+    if track is not None:
+        signals["desired_joint_angle_rad"] = extra[:, 0]
+        signals["feedforward_torque_nm"] = extra[:, 1]
+        method += ("; eq. (7) feed-forward " + ("integrated exactly (trajectory generator)"
+                                                if continuous else "sampled with the controller"))
+    return Simulation(signals,
                       dict(zip(ENERGY_NAMES, energies.tolist(), strict=True)), scenario,
                       hardware, method, continuous)
+
+
+class _Tracking:
+    """The ``track`` scenario: eq. (7)'s feed-forward of a :class:`Trajectory` with the
+    constant external torque ``tau_j^d = load_torque_nm`` (module
+    :mod:`synth.outputs.trajectory`). The generator's state ``g`` (``g' = S g``) is appended
+    to the inputs; in continuous time the feed-forward ``a . G g - b0 tau_j^d`` drives the
+    motor through ``B``, exactly."""
+
+    def __init__(self, plant, gains, scenario):
+        from .trajectory import feedforward_coefficients, initial_state
+
+        self.trajectory = scenario.trajectory
+        self.plant, self.torque = plant, scenario.load_torque_nm
+        a, b = feedforward_coefficients(plant, gains)
+        self.a, self.constant = a, -float(b[0]) * self.torque
+        self._initial_state = initial_state
+        _, _, G = self.trajectory.generator(self.trajectory.start_s)
+        self.row = a @ G  # feed-forward per generator state
+
+    def widened(self, B, continuous: bool):
+        B = np.hstack([B, np.zeros((B.shape[0], self.row.size))])
+        if continuous:
+            B[:, 4:] += np.outer(B[:, 0], self.row)
+            B[:, 3] += B[:, 0] * self.constant
+        return B
+
+    def input_row(self, continuous: bool) -> np.ndarray:
+        """Motor-torque weights on ``[1, g]`` (the energy lift in continuous time)."""
+        return np.concatenate([[self.constant], self.row])
+
+    def feedforward(self, t: float) -> float:
+        return float(self.a @ self.trajectory.derivatives(t)) + self.constant
+
+    def segments(self, start: float, span: float) -> list[tuple[float, float]]:
+        """``[(begin, span)]`` of one held piece, split where the generator switches (the
+        move's start and end), so that each segment is integrated exactly."""
+        cuts = [c for c in self.trajectory.switches() if start < c < start + span]
+        edges = [start, *cuts, start + span]
+        return [(a, b - a) for a, b in itertools.pairwise(edges)]
+
+    def generator(self, t: float):
+        g, S, _ = self.trajectory.generator(t)
+        size = 4 + g.size
+        full = np.zeros((size, size))
+        full[4:, 4:] = S
+        return g, full
+
+    def initial_state(self) -> np.ndarray:
+        return self._initial_state(self.plant, self.trajectory.derivatives(0.0), self.torque)
 
 
 def _firmware_command(firmware: DigitalController, x, resolution, limit) -> float:
@@ -489,6 +595,15 @@ def summarise(result: Simulation) -> dict:
                "energy_delivered_to_environment_j": -result.energies_j["port"],
                "peak_motor_torque_nm": float(np.max(np.abs(s["motor_torque_nm"]))),
                "peak_spring_torque_nm": float(np.max(np.abs(s["spring_torque_nm"])))}
+    if sc.kind == "track":  # the error from the desired angle is what should settle
+        error = angle - s["desired_joint_angle_rad"]
+        summary["tracking_error_max_rad"] = float(np.max(np.abs(error)))
+        summary["tracking_error_rms_rad"] = float(np.sqrt(np.mean(error**2)))
+        summary["tracking_error_final_rad"] = float(error[-1])
+        summary["desired_peak_rad"] = float(np.max(np.abs(s["desired_joint_angle_rad"])))
+        summary["peak_feedforward_torque_nm"] = float(np.max(np.abs(
+            s["feedforward_torque_nm"])))
+        angle = error
     if sc.wall is not None:
         touching = angle > sc.wall.position_rad
         summary["wall_contacts"] = int(np.sum(np.diff(touching.astype(int)) == 1)
@@ -539,7 +654,12 @@ def summarise(result: Simulation) -> dict:
 
 def format_summary(summary: dict, title: str) -> str:
     """The summary as a two-column table with units."""
-    labels = [("rendered_stiffness_nm_per_rad", "rendered stiffness", "Nm/rad", ".6g"),
+    labels = [("desired_peak_rad", "desired angle, peak", "rad", ".4g"),
+              ("tracking_error_max_rad", "tracking error, max", "rad", ".3g"),
+              ("tracking_error_rms_rad", "tracking error, RMS", "rad", ".3g"),
+              ("tracking_error_final_rad", "tracking error at the end", "rad", ".3g"),
+              ("peak_feedforward_torque_nm", "peak feed-forward torque (eq. 7)", "Nm", ".4g"),
+              ("rendered_stiffness_nm_per_rad", "rendered stiffness", "Nm/rad", ".6g"),
               ("overshoot_percent", "overshoot", "%", ".3g"),
               ("settling_time_s", "settling time (2 %)", "s", ".4g"),
               ("oscillation_amplitude_rad", "sustained oscillation amplitude", "rad", ".3g"),
