@@ -442,7 +442,8 @@ def cmd_sweep(args) -> int:
     if args.plot:
         from .outputs.plots import sweep_plot
 
-        sweep_plot(parameter, points, problem, design, requirements, args.plot, args.force)
+        sweep_plot(parameter, points, problem, design, requirements, args.plot, args.force,
+                   title=_sweep_title(problem, design, requirements, parameter))
     if args.json:
         _print_json({"points": rows})
     else:
@@ -457,6 +458,15 @@ def cmd_sweep(args) -> int:
                   f"{shown['joint_least_damping_ratio'] or math.nan:10.4f}  "
                   f"{'yes' if row['verified'] else 'no'}")
     return 0 if all(r["verified"] for r in rows) else 1
+
+
+def _sweep_title(problem, design, requirements, parameter: str) -> str:
+    """A sweep figure's title: the problem and the settings held fixed."""
+    from .outputs.plots import design_caption
+
+    return design_caption(f"synth sweep {parameter}: {problem.source}", None,
+                          None if parameter == "delay" else design,
+                          None if parameter == "psi" else requirements.psi_rad)
 
 
 def _check_workers(workers: int) -> None:
@@ -714,14 +724,16 @@ def cmd_plot(args) -> int:
     family = [box.model_at(point, problem.plant, design) for point in plot_family(box)]
     from .outputs import plots
 
+    title = plots.design_caption(problem.source, gains, design, requirements.psi_rad)
     if args.kind == "bode":
         plots.bode_plot(problem.plant, gains, design, requirements.psi_rad, args.out, args.force,
-                        family)
+                        family, title=title)
     else:
         from .analysis.margins import required_disk_radius
 
         alpha = required_disk_radius(math.radians(requirements.phase_margin_deg))
-        plots.nyquist_plot(problem.plant, gains, design, alpha, args.out, args.force, family)
+        plots.nyquist_plot(problem.plant, gains, design, alpha, args.out, args.force, family,
+                           title=title)
     return 0
 
 

@@ -81,7 +81,7 @@ def cmd_contact(args) -> int:
     result = contact_map(problem.plant, gains, design, masses, stiffness_range, damping_range,
                          queries)
     for out in outs:
-        _write_map(result, out, args.force, problem)
+        _write_map(result, out, args.force, problem, gains, design)
     summary = _map_summary(result)
     if args.json:
         _print_json({"problem": problem.name, **summary, "note": PROPOSITION4_NOTE})
@@ -110,14 +110,16 @@ def _map_summary(result) -> dict:
     }
 
 
-def _write_map(result, out: str, force: bool, problem) -> None:
+def _write_map(result, out: str, force: bool, problem, gains=None, design=None) -> None:
     from .analysis.verify import json_safe
     from .outputs.files import json_text, write_atomic
 
     if out.endswith((".png", ".svg", ".pdf")):
         from .outputs.contact_plots import contact_map_plot
+        from .outputs.plots import design_caption
 
-        contact_map_plot(result, out, force)
+        contact_map_plot(result, out, force, title=design_caption(
+            f"synth contact: {problem.source}", gains, design))
     elif out.endswith(".json"):
         write_atomic(out, json_text(json_safe({"problem": problem.name, **_map_summary(result),
                                                "boundary": result.rows()})), force)
@@ -199,8 +201,12 @@ def cmd_simulate(args) -> int:
         write_atomic(args.out, header + "\n" + body + "\n", args.force)
     if args.plot:
         from .outputs.contact_plots import simulation_plot
+        from .outputs.plots import design_caption
 
-        simulation_plot(result, k, args.plot, args.force)
+        rate = hardware.controller_rate_hz
+        simulation_plot(result, k, args.plot, args.force, title=design_caption(
+            f"synth simulate {args.scenario}: {problem.source}", gains,
+            design if hardware.digital is None else None, None, rate))
     if args.json:
         _print_json({"problem": problem.name, **summary, "energies_j": result.energies_j})
     else:

@@ -37,9 +37,59 @@ def _figure(rows: int = 1):
     return plt, figure, axes
 
 
-def _save(plt, figure, path: str, force: bool) -> None:
+FIGURE_SIZE_IN = (7.0, 6.4)  # the two- and three-panel figures and the Nyquist plot
+
+
+def design_caption(source: str, gains: Gains | None, design: DesignModel | None = None,
+                   psi: float | None = None, sample_rate_hz: float | None = None) -> str:
+    """The design a figure shows, for its title: the file, the gains, the delay (or the
+    sample rate) and ψ."""
+    parts = [str(source)]
+    if gains is not None:
+        parts.append(", ".join(f"{n} = {v:.5g}" for n, v in gains.as_dict().items()))
+    timing = []
+    if design is not None:
+        timing.append(f"delay {design.delay_s * 1e3:g} ms")
+        if design.filter_cutoff_rad_s is not None:
+            timing.append(f"filter {design.filter_cutoff_rad_s / (2 * math.pi):.4g} Hz")
+    if sample_rate_hz is not None:
+        timing.append(f"sampled at {sample_rate_hz:g} Hz")
+    if psi is not None:
+        timing.append(f"ψ = {psi:g} rad")
+    lines = [": ".join(parts[:1] + parts[1:2])]
+    if timing:
+        lines.append(", ".join(timing))
+    return "\n".join(lines)
+
+
+def _title(figure, title: str | None) -> None:
+    """The design's caption above the panels (the layout engine keeps it close)."""
+    if title:
+        figure.set_layout_engine("constrained")
+        figure.suptitle(title, fontsize=9)
+
+
+def layout(figure) -> dict:
+    """What a test inspects of a drawn figure: its size [in], title, and per axes its title
+    and the display boxes of the axes and its legend."""
+    figure.canvas.draw()
+    renderer = figure.canvas.get_renderer()
+    title = figure._suptitle.get_text() if figure._suptitle is not None else ""
+    axes = []
+    for axis in figure.axes:
+        legend = axis.get_legend()
+        axes.append({"title": axis.get_title(), "box": axis.get_window_extent(renderer),
+                     "legend": None if legend is None else legend.get_window_extent(renderer),
+                     "ylabel": axis.get_ylabel()})
+    legends = [legend.get_window_extent(renderer) for legend in figure.legends]
+    return {"size_in": tuple(figure.get_size_inches()), "title": title, "axes": axes,
+            "figure_legends": legends}
+
+
+def _save(plt, figure, path: str, force: bool) -> dict:
     import io
 
+    drawn = layout(figure)
     suffix = Path(path).suffix.lower().lstrip(".")
     buffer = io.BytesIO()
     metadata = {"png": {"Software": None}, "svg": {"Date": None},
@@ -47,10 +97,11 @@ def _save(plt, figure, path: str, force: bool) -> None:
     figure.savefig(buffer, format=suffix, metadata=metadata, bbox_inches="tight")
     plt.close(figure)
     write_atomic(path, buffer.getvalue(), force)
+    return drawn
 
 
 def sweep_plot(parameter: str, points, problem, design, requirements, path: str,
-               force: bool = False, swept: str | None = None) -> dict:
+               force: bool = False, swept: str | None = None, title: str | None = None) -> dict:
     """Verified stiffness ratio against the swept value, passive limit and Table I marked
     (``parameter`` ``uncertainty``: the robust-verified optimum against the half-width of
     ``swept``'s range, in % of its nominal value)."""
@@ -66,16 +117,19 @@ def sweep_plot(parameter: str, points, problem, design, requirements, path: str,
     axes.axhline(1.0, color="k", linestyle="--", label="passive limit (k = Ks)")
     if problem.gains is not None and not swept:  # Table I is not a robust design
         axes.axhline(stiffness_ratio(problem.plant, problem.gains), color="tab:red",
-                     linestyle=":", label="paper Table I design")
+                     linestyle=":", label=f"{problem.name} gains (file's delay "
+                     f"{problem.design.delay_s * 1e3:g} ms)")
     names = {"psi": "phase allowance ψ", "delay": "delay T", "filter": "filter cutoff",
              "joint_margin": "joint-loop margin min|1 + L3|", "sample_rate": "sample rate fs",
              "uncertainty": f"{swept} range half-width ±"}
     axes.set_xlabel(f"{names[parameter]} [{unit}]")
     axes.set_ylabel("stiffness k / Ks [-]")
     axes.grid(True, which="both", alpha=0.3)
-    axes.legend()
-    _save(plt, figure, path, force)
-    return {"x": x, "ratio": y}
+    axes.legend(fontsize=8)
+    _title(figure, title)
+    drawn = _save(plt, figure, path, force)
+    return {"x": x, "ratio": y, "layout": drawn,
+            "labels": [line.get_label() for line in axes.get_lines()]}
 
 
 def bode_data(plant: Plant, gains: Gains, design: DesignModel, omega=None) -> dict:
@@ -93,22 +147,27 @@ FAMILY_STYLE = {"color": "0.55", "linewidth": 0.6, "alpha": 0.6}  # the box's pl
 
 
 def bode_plot(plant: Plant, gains: Gains, design: DesignModel, psi: float, path: str,
-              force: bool = False, family: list[tuple[Plant, DesignModel]] = ()) -> dict:
-    """Fig. 3 style: magnitude and phase of A_d and Y_d, spring compliance 1/Ks, nominal
-    poles (x) and zeros (o) of A, the allowed band [-pi - psi, 0] shaded on the phase.
+              force: bool = False, family: list[tuple[Plant, DesignModel]] = (),
+              title: str | None = None) -> dict:
+    """Fig. 3 style: magnitude of A_d and Y_d with the spring compliance 1/Ks and the nominal
+    poles (x) and zeros (o) of A; the phase of each port in its own panel: the actuator
+    port against the passive band [-pi, 0], the joint port with the ψ-relaxed band
+    [-pi - psi, 0] shaded (ψ constrains the joint port only, Sec. III).
 
     ``family``: plants and design models of an uncertainty box (``synth plot --uncertain``,
     as Robust Control Toolbox's ``bode`` of a sampled uncertain model), drawn behind the
     nominal curves as thin grey joint-port ``Y_d`` lines; their data is under ``family``."""
     data = bode_data(plant, gains, design)
-    plt, figure, (magnitude, phase) = _figure(2)
+    plt, figure, (magnitude, phase, joint_phase) = _figure(3)
+    figure.set_size_inches(*FIGURE_SIZE_IN)
     w = data["omega_rad_s"]
     data["family"] = [bode_data(member, gains, member_design, w)
                       for member, member_design in family]
     for index, member in enumerate(data["family"]):
         label = {"label": f"joint port Y_d, {len(family)} plants of the box"} if not index else {}
         magnitude.loglog(w, np.abs(member["joint"]), **FAMILY_STYLE, **label)
-        phase.semilogx(w, np.degrees(member["joint_phase_rad"]), **FAMILY_STYLE, **label)
+        joint_phase.semilogx(w, np.degrees(member["joint_phase_rad"]), **FAMILY_STYLE,
+                             **label)
     magnitude.loglog(w, np.abs(data["actuator"]), label="actuator port A_d")
     magnitude.loglog(w, np.abs(data["joint"]), "--", label="joint port Y_d")
     magnitude.axhline(1 / plant.Ks, color="k", linestyle=":", label="spring 1/Ks")
@@ -121,25 +180,37 @@ def bode_plot(plant: Plant, gains: Gains, design: DesignModel, psi: float, path:
     magnitude.legend(fontsize=8)
     magnitude.grid(True, which="both", alpha=0.3)
     phase.semilogx(w, np.degrees(data["actuator_phase_rad"]), label="actuator port A_d")
-    phase.semilogx(w, np.degrees(data["joint_phase_rad"]), "--", label="joint port Y_d")
-    phase.axhspan(-180 - math.degrees(psi), 0, color="tab:green", alpha=0.12,
-                  label=f"allowed [-180° - ψ, 0°], ψ = {psi:g} rad")
-    phase.set_ylabel("phase [deg]")
-    phase.set_xlabel("frequency ω [rad/s]")
-    phase.legend(fontsize=8)
+    for edge in (0.0, -180.0):
+        phase.axhline(edge, color="k", linewidth=0.6, linestyle=":")
+    phase.set_ylabel("A_d phase [deg]")
+    phase.legend(fontsize=8, loc="lower left")
     phase.grid(True, which="both", alpha=0.3)
-    _save(plt, figure, path, force)
+    joint_phase.semilogx(w, np.degrees(data["joint_phase_rad"]), "--", color="tab:orange",
+                         label="joint port Y_d")
+    joint_phase.axhspan(-180 - math.degrees(psi), 0, color="tab:green", alpha=0.12,
+                        label=f"allowed [-180° - ψ, 0°], ψ = {psi:g} rad")
+    joint_phase.set_ylabel("Y_d phase [deg]")
+    joint_phase.set_xlabel("frequency ω [rad/s]")
+    joint_phase.legend(fontsize=8, loc="lower left")
+    joint_phase.grid(True, which="both", alpha=0.3)
+    _title(figure, title)
+    data["bands"] = {name: [p.get_label() for p in axis.patches]
+                     for name, axis in (("magnitude", magnitude), ("actuator_phase", phase),
+                                        ("joint_phase", joint_phase))}
+    data["layout"] = _save(plt, figure, path, force)
     return data
 
 
 def nyquist_plot(plant: Plant, gains: Gains, design: DesignModel, alpha: float, path: str,
-                 force: bool = False, family: list[tuple[Plant, DesignModel]] = ()) -> dict:
+                 force: bool = False, family: list[tuple[Plant, DesignModel]] = (),
+                 title: str | None = None) -> dict:
     """Both test loops L1, L2 (eq. 17, exact delay) with the margin disk |1 + L| < alpha;
     ``family`` (an uncertainty box's plants) adds their L1 and L2 as thin grey lines, data
     under ``family``."""
     from ..analysis.margins import loop_grid
 
     plt, figure, axes = _figure()
+    figure.set_size_inches(*FIGURE_SIZE_IN)  # the Bode plot's size
     data = {"family": []}
     for index, (member, member_design) in enumerate(family):
         loops = {}
@@ -170,6 +241,8 @@ def nyquist_plot(plant: Plant, gains: Gains, design: DesignModel, alpha: float, 
     axes.set_ylim(-2.5, 2.5)
     axes.set_aspect("equal")
     axes.grid(True, alpha=0.3)
-    axes.legend(fontsize=8)
-    _save(plt, figure, path, force)
+    # the legend below the axes, outside the data
+    axes.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.12), ncol=3)
+    _title(figure, title)
+    data["layout"] = _save(plt, figure, path, force)
     return data
