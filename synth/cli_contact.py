@@ -119,7 +119,8 @@ def _write_map(result, out: str, force: bool, problem, gains=None, design=None) 
         from .outputs.plots import design_caption
 
         contact_map_plot(result, out, force, title=design_caption(
-            f"synth contact: {problem.source}", gains, design))
+            f"synth contact: {problem.source}", gains, design),
+            model=None if gains is None else (problem.plant, gains, design))
     elif out.endswith(".json"):
         write_atomic(out, json_text(json_safe({"problem": problem.name, **_map_summary(result),
                                                "boundary": result.rows()})), force)

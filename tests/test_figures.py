@@ -101,3 +101,66 @@ def test_weight_plot_units_follow_the_signals(tmp_path):
     data = simulation_plot(result, 2830.0, str(tmp_path / "w.png"))
     assert data["units"][0] == "µrad" and data["units"][1] == "mNm"
     assert data["contact_intervals_s"] == []
+
+
+@pytest.fixture(scope="module")
+def optimum_map(tmp_path_factory):
+    """The contact map of the maximum-stiffness optimum at 1 ms (issue 15's example)."""
+    from synth.analysis.contact import contact_map
+    from synth.outputs.contact_plots import contact_map_plot
+
+    gains = Gains(57901.93161500674, 236.64813205372292, -36653.03538768733,
+                  -172.64301900392195)
+    design = DesignModel(1e-3)
+    result = contact_map(PROBLEM.plant, gains, design, [0.0])
+    path = tmp_path_factory.mktemp("map") / "map.png"
+    data = contact_map_plot(result, str(path), title="map",
+                            model=(PROBLEM.plant, gains, design))
+    return result, data, gains, design
+
+
+def test_contact_fill_follows_the_exact_boundary(optimum_map):
+    """Cells three fill cells left and right of boundary points with be < 0.15 carry the
+    certified RHP count of that very point (computed afresh), on both sides."""
+    from synth.analysis.contact import Environment, coupled_rhp_count
+
+    _, data, gains, design = optimum_map
+    panel = data[0.0]
+    x_edges, y_edges, filled = panel["fill"]
+    ke, be = panel["stiffness_nm_per_rad"], panel["damping_nm_s_per_rad"]
+    low = np.flatnonzero((be > 0.01) & (be < 0.15) & (ke > 0))
+    assert low.size > 10  # the dense curve resolves the region of the old coarse block
+    checked = 0
+    for index in low[:: max(1, low.size // 3)][:3]:
+        row = np.searchsorted(y_edges, be[index]) - 1
+        column = np.searchsorted(x_edges, ke[index]) - 1
+        for side in (-3, 3):
+            value = filled[row, column + side]
+            assert np.isfinite(value)
+            k = np.sqrt(x_edges[column + side] * x_edges[column + side + 1])
+            b = 0.5 * (y_edges[row] + y_edges[row + 1])
+            certified = coupled_rhp_count(PROBLEM.plant, gains, design, Environment(k, b, 0.0))
+            assert value == certified, (k, b, value, certified)
+            checked += 1
+    assert checked == 6
+
+
+def test_contact_curve_is_smooth_and_the_view_holds_ke_star(optimum_map):
+    from synth.outputs.contact_plots import CURVE_STEP
+
+    result, data, _, _ = optimum_map
+    panel = data[0.0]
+    limit = result.limits[0.0].stiffness_nm_per_rad
+    assert panel["xlim"][0] < limit / 2 and panel["xlim"][1] > limit * 2
+    ke, be = panel["stiffness_nm_per_rad"], panel["damping_nm_s_per_rad"]
+    inside = ((ke > panel["xlim"][0]) & (ke < panel["xlim"][1]) & (be > panel["ylim"][0])
+              & (be < panel["ylim"][1]))
+    x = np.log10(ke[inside])
+    y = np.arcsinh(be[inside] / (result.damping_range[1] * 1e-3))  # the asinh scale
+    x = (x - x.min()) / np.ptp(x)
+    y = (y - y.min()) / np.ptp(y)
+    step = np.hypot(np.diff(x), np.diff(y))
+    assert np.max(step) < 4 * CURVE_STEP  # resolved (in this curve's own box)
+    turn = np.abs(np.angle(np.exp(1j * np.diff(np.arctan2(np.diff(y), np.diff(x))))))
+    assert np.max(turn) < 0.3  # no kink anywhere, the linear-to-log switch included
+    assert data["layout"]["title"] == "map"

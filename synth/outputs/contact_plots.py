@@ -28,28 +28,139 @@ def scaled_unit(values, unit: str) -> tuple[float, str]:
     return 1.0, unit
 
 
-def contact_map_plot(result, path: str, force: bool = False, title: str | None = None) -> dict:
+FILL_CELLS = (480, 360)  # raster of the region fill (x, y) in the axes' scale coordinates
+CURVE_STEP = 0.5 / FILL_CELLS[0]  # the drawn boundary's longest step, fraction of an axis
+
+
+def _scale_coordinates(axis, ke, be):
+    """Points in the axes' scale coordinates (log ke, asinh be) as fractions of the view."""
+    x = axis.xaxis.get_transform().transform(np.asarray(ke, float))
+    y = axis.yaxis.get_transform().transform(np.asarray(be, float))
+    (x0, x1), (y0, y1) = (axis.xaxis.get_transform().transform(np.array(axis.get_xlim())),
+                          axis.yaxis.get_transform().transform(np.array(axis.get_ylim())))
+    return (x - x0) / (x1 - x0), (y - y0) / (y1 - y0)
+
+
+def _dense_curve(axis, omega, ke, be, evaluate):
+    """The boundary refined in frequency until no drawn step is longer than CURVE_STEP of
+    the view (``evaluate(w) -> (ke, be)`` on the exact curve; None: linear in the view),
+    so that the symlog switch and fast turns show no kink."""
+    for _ in range(12):
+        with np.errstate(invalid="ignore", divide="ignore"):
+            x, y = _scale_coordinates(axis, np.where(ke > 0, ke, np.nan), be)
+        step = np.hypot(np.diff(x), np.diff(y))
+        near = ((np.abs(x[:-1] - 0.5) < 1) | (np.abs(x[1:] - 0.5) < 1)) & (
+            (np.abs(y[:-1] - 0.5) < 1) | (np.abs(y[1:] - 0.5) < 1))
+        long = np.flatnonzero(near & (step > CURVE_STEP) & np.isfinite(step))
+        if not long.size:
+            break
+        parts = np.ceil(step[long] / CURVE_STEP).astype(int).clip(2, 64)
+        new = np.concatenate([np.geomspace(omega[i], omega[i + 1], p + 1)[1:-1]
+                              for i, p in zip(long, parts, strict=True)])
+        if evaluate is None:
+            extra_ke = np.interp(new, omega, ke)
+            extra_be = np.interp(new, omega, be)
+        else:
+            extra_ke, extra_be = evaluate(new)
+        order = np.argsort(np.concatenate([omega, new]), kind="stable")
+        omega = np.concatenate([omega, new])[order]
+        ke = np.concatenate([ke, extra_ke])[order]
+        be = np.concatenate([be, extra_be])[order]
+    return omega, ke, be
+
+
+def region_fill(axis, ke, be, grid):
+    """The region shading computed on the boundary itself: the view rasterised at
+    :data:`FILL_CELLS`, the cells the (dense) boundary passes through form a barrier, and
+    each connected part of the rest takes the certified RHP count of the map's grid points
+    inside it (the majority; none inside: left blank). Returns ``(x_edges, y_edges,
+    counts)`` in data coordinates (``nan``: barrier or no count)."""
+    from scipy import ndimage
+
+    nx, ny = FILL_CELLS
+    barrier = np.zeros((ny, nx), dtype=bool)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        x, y = _scale_coordinates(axis, np.where(ke > 0, ke, np.nan), be)
+    inside = np.isfinite(x) & np.isfinite(y) & (x >= 0) & (x < 1) & (y >= 0) & (y < 1)
+    barrier[(y[inside] * ny).astype(int), (x[inside] * nx).astype(int)] = True
+    labels, number = ndimage.label(~barrier)
+    ke_grid, be_grid, counts = grid
+    gx, gy = _scale_coordinates(axis, ke_grid.ravel(), be_grid.ravel())
+    ok = (gx >= 0) & (gx < 1) & (gy >= 0) & (gy < 1) & (counts.ravel() >= 0)
+    at = labels[(gy[ok] * ny).astype(int), (gx[ok] * nx).astype(int)]
+    values = counts.ravel()[ok]
+    shade = np.full(number + 1, np.nan)
+    for label in np.unique(at[at > 0]):
+        found, times = np.unique(values[at == label], return_counts=True)
+        shade[label] = found[np.argmax(times)]
+    filled = shade[labels]
+    filled[barrier] = np.nan
+    forward = axis.xaxis.get_transform(), axis.yaxis.get_transform()
+    (x0, x1), (y0, y1) = (forward[0].transform(np.array(axis.get_xlim())),
+                          forward[1].transform(np.array(axis.get_ylim())))
+    x_edges = forward[0].inverted().transform(np.linspace(x0, x1, nx + 1))
+    y_edges = forward[1].inverted().transform(np.linspace(y0, y1, ny + 1))
+    return x_edges, y_edges, filled
+
+
+def _view(result, mass) -> tuple[tuple[float, float], tuple[float, float]]:
+    """Axis ranges: the searched ranges, widened until ke*, the boundary's crossings of
+    be = 0 and its turning point (largest be) are inside, and its be over that ke range
+    (up to 100 times the searched be)."""
+    ke_low, ke_high = result.stiffness_range
+    be_low, be_high = result.damping_range
+    limit = result.limits[mass].stiffness_nm_per_rad
+    marks = [k for k in (limit, *result.limits[mass].scan.crossings) if k and k > 0]
+    _, ke, be = result.curves[mass]
+    hump = (ke > 0) & (ke <= 100 * ke_high) & (be > 0) & np.isfinite(be)
+    if np.any(hump):  # the boundary's largest damping (where it turns back)
+        marks.append(float(ke[hump][np.argmax(be[hump])]))
+    if marks:
+        ke_low, ke_high = min(ke_low, min(marks) / 3), max(ke_high, max(marks) * 3)
+    shown = (ke >= ke_low) & (ke <= ke_high) & np.isfinite(be)
+    if np.any(shown):
+        be_high = min(max(be_high, 1.1 * float(np.max(be[shown]))), 100 * be_high)
+    return (ke_low, ke_high), (be_low, be_high)
+
+
+def contact_map_plot(result, path: str, force: bool = False, title: str | None = None,
+                     model=None) -> dict:
     """The ``(ke, be)`` plane per environment inertia: the exact D-decomposition boundary,
-    regions shaded and labelled with their certified RHP root counts, the stiffest
-    lossless spring marked (log ``ke`` axis; ``be`` symmetric-log so ``be = 0`` shows)."""
+    regions shaded (:func:`region_fill`, on the boundary itself) and labelled with their
+    certified RHP root counts, the stiffest lossless spring marked (log ``ke`` axis; ``be``
+    on an asinh scale so ``be = 0`` shows). ``model`` = ``(plant, gains, design)`` refines the
+    drawn boundary on the exact curve (else linearly)."""
     plt, figure, _ = _figure()
     plt.close(figure)
     masses = result.masses_kg_m2
     figure, axes = plt.subplots(1, len(masses), figsize=(4.2 * len(masses), 3.8),
-                                sharey=True, squeeze=False)
-    ke_low, ke_high = result.stiffness_range
-    be_low, be_high = result.damping_range
-    threshold = max(be_high * 1e-3, 1e-6)
+                                sharey=False, squeeze=False)
+    be_high_searched = result.damping_range[1]
+    threshold = max(be_high_searched * 1e-3, 1e-6)
     data = {}
     for axis, mass in zip(axes[0], masses, strict=True):
-        ke_grid, be_grid, counts = result.grids[mass]
-        shade = np.where(counts == 0, 0.0, np.where(counts > 0, 1.0, 0.5))
-        axis.pcolormesh(ke_grid, be_grid, shade, cmap="RdYlGn_r", vmin=0, vmax=1,
-                        alpha=0.25, shading="nearest")
+        (ke_low, ke_high), (be_low, be_high) = _view(result, mass)
+        axis.set_xscale("log")
+        # asinh: linear near be = 0, logarithmic beyond, and smooth in between (symlog's
+        # switch from linear to log bends every curve that crosses it)
+        axis.set_yscale("asinh", linear_width=threshold)
+        axis.set_xlim(ke_low, ke_high)
+        axis.set_ylim(be_low, be_high)
         omega, ke, be = result.curves[mass]
-        visible = (ke > 0) & (ke <= ke_high * 1.5)
-        ke_shown = np.where(visible, ke, np.nan)
-        axis.plot(ke_shown, be, "k-", linewidth=1.2, label="boundary (exact)")
+        evaluate = None
+        if model is not None:
+            from ..analysis.contact import boundary_curve
+
+            def evaluate(w, mass=mass):
+                return boundary_curve(*model, mass, w)
+        omega, ke, be = _dense_curve(axis, omega, ke, be, evaluate)
+        x_edges, y_edges, filled = region_fill(axis, ke, be, result.grids[mass])
+        shade = np.where(filled == 0, 0.0, np.where(filled > 0, 1.0, np.nan))
+        axis.pcolormesh(x_edges, y_edges, np.ma.masked_invalid(shade), cmap="RdYlGn_r",
+                        vmin=0, vmax=1, alpha=0.25, shading="flat")
+        visible = ke > 0
+        axis.plot(np.where(visible, ke, np.nan), be, "k-", linewidth=1.2,
+                  label="boundary (exact)")
         for region in result.regions[mass]:
             count = region["rhp_roots"]
             axis.annotate(f"{'?' if count is None else count} RHP",
@@ -59,19 +170,17 @@ def contact_map_plot(result, path: str, force: bool = False, title: str | None =
         limit = result.limits[mass]
         if limit.stiffness_nm_per_rad is not None:
             axis.plot([limit.stiffness_nm_per_rad], [0.0], "rv", markersize=8,
-                      label=f"ke* = {limit.stiffness_nm_per_rad:.5g} Nm/rad")
+                      clip_on=False, label=f"ke* = {limit.stiffness_nm_per_rad:.5g} Nm/rad")
         axis.axvline(result.joint_stiffness_nm_per_rad, color="tab:blue", linestyle=":",
                      label=f"joint k = {result.joint_stiffness_nm_per_rad:.4g} Nm/rad")
-        axis.set_xscale("log")
-        axis.set_yscale("symlog", linthresh=threshold)
-        axis.set_xlim(ke_low, ke_high)
-        axis.set_ylim(be_low, be_high)
         axis.set_xlabel("environment stiffness ke [Nm/rad]")
         axis.set_title(f"me = {mass:g} kg m²", fontsize=10)
         axis.grid(True, which="both", alpha=0.3)
         axis.legend(fontsize=7, loc="upper left")
         data[mass] = {"omega_rad_s": omega, "stiffness_nm_per_rad": ke,
-                      "damping_nm_s_per_rad": be}
+                      "damping_nm_s_per_rad": be,
+                      "fill": (x_edges, y_edges, filled),
+                      "xlim": axis.get_xlim(), "ylim": axis.get_ylim()}
     axes[0][0].set_ylabel("environment damping be [Nm s/rad]")
     _title(figure, title)
     data["layout"] = _save(plt, figure, path, force)
