@@ -117,7 +117,8 @@ def test_nested_layout_loads_and_matches_the_schema(results, tmp_path, which):
     else:
         assert gains["sample_rate_hz"] == 0.0 and gains["velocity_estimator"] == ""
         assert check["digitally_verified"] is False
-        assert gains["filter_cutoff_rad_s"] == 0.0  # no filter
+        assert math.isnan(gains["filter_cutoff_rad_s"])  # no filter: .nan, as ros2-flat
+        assert check["readiness_grade"] in ("robust", "marginal", "fragile")
 
 
 def test_schema_validation_can_fail(results, tmp_path):

@@ -14,8 +14,8 @@ from ..core.errors import InputError
 
 def controller_from_verdict(digital: dict) -> dict:
     """The exported controller of a verified digital verdict (its ``to_dict()``)."""
-    from ..analysis.digital import sampled_design, velocity_estimator
     from ..core.model import DesignModel
+    from ..core.sampling import sampled_design, velocity_estimator
 
     s = digital["sampled_design"]
     sampled = sampled_design(s["sample_rate_hz"], s["compute_delay_samples"], s["velocity"],
@@ -95,8 +95,19 @@ def c_controller(rows: list[dict], c_double) -> list[str]:
         values = ", ".join(c_double(gains[f] if f in gains else c[f]) for f in CONTROLLER_FIELDS)
         lines.append(f"    {{{values}, \"{c['velocity']}\"}},")
     lines += ["};", "",
+              "/* Start (or restart) the estimator from the current encoder readings th_m, th_s",
+              " * [rad]: the first synth_controller_step() at these readings then estimates zero",
+              " * velocity (every estimator here has b0 + b1 = 0) instead of the kick",
+              " * b0 * th that a zeroed state gives when the joint is not at 0 rad. */",
+              "static inline void synth_controller_init(const synth_controller_t *c,",
+              "                                         synth_controller_state_t *s,",
+              "                                         double th_m, double th_s)",
+              "{",
+              "    (void)c;",
+              "    s->th_m_prev = th_m; s->th_s_prev = th_s; s->v_m_prev = 0.0; s->v_s_prev = 0.0;",
+              "}", "",
               "/* One controller period: the motor torque u[k] [Nm] from th_m[k], th_s[k] [rad].",
-              " * Start from a zeroed state. */",
+              " * Start from synth_controller_init() at the first readings. */",
               "static inline double synth_controller_step(const synth_controller_t *c,",
               "                                           synth_controller_state_t *s,",
               "                                           double th_m, double th_s)",

@@ -18,10 +18,11 @@ with a ``joints`` list and one map per joint (as ``joint_trajectory_controller``
 and ``--format ros2-schema`` the same parameters declared in the generate_parameter_library
 YAML style (``type``, ``default_value``, ``description`` with the unit, ``validation``;
 ``__map_joints`` for the per-joint maps), so that a C++ controller generated from it
-validates what it loads. Conventions: SI units; ``0.0`` means "none" for a filter cutoff
-and a sample rate (continuous controller); ``.nan`` means "not available" (a margin not
-computed, a delay margin that is infinite). The gains are the FSF gains of eq. (2),
-``tau_m = -(K1 + B1 s) th_m + (K2 + B2 s) th_s`` (paper Sec. II-A).
+validates what it loads. Conventions: SI units; ``.nan`` means "none" or "not available"
+(no filter, as in every ROS 2 export; a margin not computed, a delay margin that is
+infinite); a sample rate of ``0.0`` means a controller verified in continuous time only.
+The gains are the FSF gains of eq. (2), ``tau_m = -(K1 + B1 s) th_m + (K2 + B2 s) th_s``
+(paper Sec. II-A).
 """
 
 from __future__ import annotations
@@ -42,7 +43,7 @@ GAIN_FIELDS = (
     ("b2", "double", "B2_nm_s_per_rad", "FSF gain B2 on the spring deflection rate "
      "[Nm s/rad] (eq. 2)", None),
     ("filter_cutoff_rad_s", "double", "filter_cutoff_rad_s", "derivative-filter cutoff wf of "
-     "F = wf/(s + wf) [rad/s] (eq. 5); 0.0: no filter", {"gt_eq<>": [0.0]}),
+     "F = wf/(s + wf) [rad/s] (eq. 5); .nan: no filter", None),
     ("sample_rate_hz", "double", None, "verified controller rate fs [Hz]; 0.0: verified in "
      "continuous time only (no discrete controller)", {"gt_eq<>": [0.0]}),
     ("compute_delay_samples", "double", None, "verified computation delay d [samples] from "
@@ -58,6 +59,9 @@ GAIN_FIELDS = (
 )
 VERIFICATION_FIELDS = (
     ("verified", "bool", "verified", "every required check of synth verify held", None),
+    ("readiness_grade", "string", "readiness_grade", "hardware readiness: robust, marginal or "
+     "fragile (synth's documented thresholds)",
+     {"one_of<>": [["robust", "marginal", "fragile", ""]]}),
     ("stiffness_nm_per_rad", "double", "stiffness_nm_per_rad", "low-frequency stiffness "
      "k = K1 Ks / (Ks + K1 + K2) [Nm/rad]", None),
     ("stiffness_ratio", "double", "stiffness_ratio", "k / Ks [-]", None),
@@ -84,6 +88,7 @@ DIGITAL_KEYS = {"sample_rate_hz": "sample_rate_hz",
                 "estimator_b0": "estimator_b0", "estimator_b1": "estimator_b1",
                 "estimator_a1": "estimator_a1", "digitally_verified": "digitally_verified"}
 REQUIRED = ("k1", "b1", "k2", "b2")
+ROW_KEYS = {name: key for name, _, key, _, _ in (*GAIN_FIELDS, *VERIFICATION_FIELDS) if key}
 JOINT_NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
 
 
@@ -123,7 +128,7 @@ def _joint_maps(row: dict) -> tuple[dict, dict]:
                 raw = row.get(key)
             elif name in DIGITAL_KEYS:
                 raw = digital.get(DIGITAL_KEYS[name])
-            if name in ("filter_cutoff_rad_s", "sample_rate_hz", "compute_delay_samples",
+            if name in ("sample_rate_hz", "compute_delay_samples",
                         "transport_delay_s") and raw is None:
                 raw = 0.0  # none / continuous only
             if name.startswith("estimator_") and raw is None:

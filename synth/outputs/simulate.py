@@ -37,10 +37,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..analysis.contact import Environment
-from ..analysis.digital import DigitalController, SampledDesign, velocity_estimator
+from ..analysis.digital import DigitalController
+from ..core.environment import Environment
 from ..core.errors import InputError
 from ..core.model import DesignModel, Gains, Plant
+from ..core.sampling import SampledDesign, velocity_estimator
 from .trajectory import Trajectory
 
 SCENARIOS = ("weight", "step", "contact", "motion", "track")
