@@ -15,7 +15,7 @@ from test_readiness import NOMINAL, SMALL_BOX, WIDE_BOX, gains_text
 from synth.cli import main
 from synth.outputs.export import COLUMNS, GRADE, NO_FILTER
 
-FORMATS = ("csv", "json", "yaml", "c-header", "ros2")
+FORMATS = ("csv", "json", "yaml", "c-header", "ros2", "ros2-flat")
 
 
 @pytest.fixture(scope="module")
@@ -49,9 +49,16 @@ def fields(text: str, fmt: str) -> dict:
         return next(csv.DictReader(line for line in text.splitlines() if not line.startswith("#")))
     if fmt in ("json", "yaml"):
         return (json.loads(text) if fmt == "json" else yaml.safe_load(text))["designs"][0]
-    if fmt == "ros2":
+    if fmt == "ros2-flat":
         params = yaml.safe_load(text)["sea_joint_controller"]["ros__parameters"]
         return {k: v[0] for k, v in params.items() if isinstance(v, list)}
+    if fmt == "ros2":  # the ros2_control layout: the first joint's maps, by column name
+        from synth.outputs.ros2_control import ROW_KEYS
+
+        params = yaml.safe_load(text)["sea_joint_controller"]["ros__parameters"]
+        joint = params["joints"][0]
+        nested = {**params["gains"][joint], **params["verification"][joint]}
+        return {ROW_KEYS[k]: v for k, v in nested.items() if k in ROW_KEYS}
     struct = text[text.index("typedef struct {"):text.index("} synth_design_t;")]
     names = re.findall(r"(?:double|int|const char \*)\s*(\w+);", struct)
     row = text[text.index("synth_designs[SYNTH_DESIGN_COUNT] = {"):].splitlines()[1]
@@ -108,7 +115,7 @@ def test_one_documented_no_filter(results, fmt, tmp_path, capsys):
     text, _, _ = export(results["nominal"], fmt, tmp_path, capsys)
     value = fields(text, fmt)["filter_cutoff_rad_s"]
     expected = {"csv": "", "json": None, "yaml": None, "c-header": "0.0"}
-    if fmt == "ros2":
+    if fmt in ("ros2", "ros2-flat"):
         assert value != value  # nan
         assert f"filter_cutoff_rad_s = {NO_FILTER['ros2']}" in text
     else:
@@ -116,7 +123,7 @@ def test_one_documented_no_filter(results, fmt, tmp_path, capsys):
     if fmt in ("json", "yaml"):
         data = json.loads(text) if fmt == "json" else yaml.safe_load(text)
         assert data["metadata"]["no_filter"] == NO_FILTER
-    elif fmt != "ros2":
+    elif not fmt.startswith("ros2"):
         assert NO_FILTER[fmt] in text
 
 

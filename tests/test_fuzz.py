@@ -263,7 +263,8 @@ def malformed_results(draw, text: str) -> str:
 
 @pytest.mark.slow
 @campaign(100)
-@given(data=st.data(), fmt=st.sampled_from(["csv", "json", "yaml", "c-header", "ros2"]))
+@given(data=st.data(), fmt=st.sampled_from(["csv", "json", "yaml", "c-header", "ros2",
+                                            "ros2-flat", "ros2-schema"]))
 def test_malformed_result_files(capsys, workdir, result_json, data, fmt):
     text = data.draw(malformed_results(result_json))
     path = workdir / "result.json"
@@ -366,3 +367,29 @@ def test_verify_uncertain_with_sample_rate(capsys, workdir, plant, gain, rate, c
         both = (data["verified"] and data["digital"]["verified"] and data["robust"]["verified"]
                 and digital["verified"])
         assert (code == 0) is bool(both)
+
+
+@campaign(40)
+@given(coefficients=st.lists(st.floats(-1e6, 1e6), min_size=1, max_size=6),
+       denominator=st.lists(st.floats(-1e6, 1e6), min_size=1, max_size=6),
+       jj=st.one_of(st.none(), st.floats(-1.0, 10.0)))
+def test_fuzz_plant_models_end_in_a_plant_or_one_line(coefficients, denominator, jj):
+    """Any SISO model: a Plant whose clamped-joint response is the model's, or one-line
+    InputError (python-control's own constructor may refuse first: not our input)."""
+    import control
+    import numpy as np
+
+    from synth.outputs.lti import plant_from_lti
+
+    try:
+        model = control.tf(coefficients, denominator)
+    except (ValueError, ZeroDivisionError, np.linalg.LinAlgError):
+        return
+    try:
+        read = plant_from_lti(model, jj)
+    except InputError as err:
+        assert "\n" not in str(err)
+        return
+    s = 0.7j * math.sqrt(read.Ks / read.Jm)
+    expected = complex(np.ravel(model(s))[0])
+    assert abs(1 / (read.Jm * s * s + read.Bm * s + read.Ks) - expected) <= 1e-6 * abs(expected)

@@ -115,10 +115,11 @@ def family_plot(nominal, members, joint_stiffness_nm_per_rad: float, path: str,
     lines behind the nominal one (as ``synth plot --uncertain`` draws a box)."""
     from .contact_plots import simulation_plot
 
-    def underlay(axes):
+    def underlay(axes, angle_factor):
         for index, (_, result, _) in enumerate(members):
             label = {"label": f"θj, {len(members)} plants of the box"} if not index else {}
-            axes[0].plot(result.signals["time_s"], 1e3 * result.signals["joint_angle_rad"],
+            axes[0].plot(result.signals["time_s"],
+                         angle_factor * result.signals["joint_angle_rad"],
                          color="0.6", linewidth=0.5, zorder=0, **label)
 
     return simulation_plot(nominal, joint_stiffness_nm_per_rad, path, force, underlay)
