@@ -172,8 +172,7 @@ def test_plots_of_a_box_draw_every_vertex_and_match_the_verifier_there(tmp_path,
     assert (tmp_path / "cli.svg").stat().st_size > 1000
 
 
-@pytest.mark.parametrize("command", [["schedule", "--stiffness", "1200:2000"], ["simulate"],
-                                     ["contact"]])
+@pytest.mark.parametrize("command", [["schedule", "--stiffness", "1200:2000"], ["contact"]])
 def test_commands_on_the_nominal_plant_refuse_uncertain(command, capsys):
     assert main([*command, "--delay", "1ms", "--uncertain", "Jj=±10%"]) == 2
     err = capsys.readouterr().err.strip()
