@@ -374,7 +374,8 @@ def cmd_sweep(args) -> int:
     if args.plot:
         from .outputs.plots import sweep_plot
 
-        sweep_plot(parameter, points, problem, design, requirements, args.plot, args.force)
+        sweep_plot(parameter, points, problem, design, requirements, args.plot, args.force,
+                   title=_sweep_title(problem, design, requirements, parameter))
     if args.json:
         _print_json({"points": rows})
     else:
@@ -389,6 +390,15 @@ def cmd_sweep(args) -> int:
                   f"{shown['joint_least_damping_ratio'] or math.nan:10.4f}  "
                   f"{'yes' if row['verified'] else 'no'}")
     return 0 if all(r["verified"] for r in rows) else 1
+
+
+def _sweep_title(problem, design, requirements, parameter: str) -> str:
+    """A sweep figure's title: the problem and the settings held fixed."""
+    from .outputs.plots import design_caption
+
+    return design_caption(f"synth sweep {parameter}: {problem.source}", None,
+                          None if parameter == "delay" else design,
+                          None if parameter == "psi" else requirements.psi_rad)
 
 
 def _check_workers(workers: int) -> None:
@@ -565,7 +575,15 @@ def cmd_export(args) -> int:
             return resolve_sampled(args, problem, design)
     elif args.compute_delay is not None or args.velocity is not None or args.delay is not None:
         raise InputError("--compute-delay, --velocity and --delay need --sample-rate")
-    write_atomic(args.out, export_text(data, args.format, args.result, sampled_for), args.force)
+    joints = None
+    if args.format == "ros2":
+        from .outputs.ros2_control import joint_names
+
+        joints = joint_names(args.joint, metadata["designs"])
+    elif args.joint is not None:
+        raise InputError("--joint names the joints of --format ros2 only")
+    write_atomic(args.out, export_text(data, args.format, args.result, sampled_for, joints),
+                 args.force)
     from .outputs.export import fragile_designs
 
     grades = ", ".join(g["grade"] for g in metadata["readiness"])
@@ -647,14 +665,16 @@ def cmd_plot(args) -> int:
     family = [box.model_at(point, problem.plant, design) for point in plot_family(box)]
     from .outputs import plots
 
+    title = plots.design_caption(problem.source, gains, design, requirements.psi_rad)
     if args.kind == "bode":
         plots.bode_plot(problem.plant, gains, design, requirements.psi_rad, args.out, args.force,
-                        family)
+                        family, title=title)
     else:
         from .analysis.margins import required_disk_radius
 
         alpha = required_disk_radius(math.radians(requirements.phase_margin_deg))
-        plots.nyquist_plot(problem.plant, gains, design, alpha, args.out, args.force, family)
+        plots.nyquist_plot(problem.plant, gains, design, alpha, args.out, args.force, family,
+                           title=title)
     return 0
 
 
@@ -724,7 +744,13 @@ def build_parser() -> argparse.ArgumentParser:
     export = commands.add_parser("export", help="gain table for hardware from a result file")
     export.add_argument("result", help="a .json from synth optimize --out or synth sweep --out")
     export.add_argument("--format", required=True,
-                        choices=("csv", "json", "yaml", "c-header", "ros2"))
+                        choices=("csv", "json", "yaml", "c-header", "ros2", "ros2-flat",
+                                 "ros2-schema"),
+                        help="ros2: the ros2_control layout (joints, gains: <joint>: {k1, "
+                             "b1, k2, b2, ...}); ros2-schema: its generate_parameter_library "
+                             "declaration; ros2-flat: one array per column")
+    export.add_argument("--joint", help="ROS joint name(s) for --format ros2, one per design, "
+                                        "comma-separated (default sea_joint)")
     export.add_argument("--out", required=True, help="file to write")
     _add_digital(export)
     export.add_argument("--delay", help="transport delay on top of the computation delay "
