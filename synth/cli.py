@@ -77,12 +77,32 @@ def _add_time_limit(parser: argparse.ArgumentParser, default: str = "none") -> N
                              "verify reports what it could not finish as inconclusive")
 
 
+def _file_has_box(path: str | None) -> bool:
+    """Whether a problem file has an ``[uncertainty]`` table or a result file a stored box
+    (robust verification then gets the robust default time limit); any unreadable file is
+    left to the loader's one-line error."""
+    if not path:
+        return False
+    try:
+        import json
+        import tomllib
+        from pathlib import Path
+
+        text = Path(path).read_text(encoding="utf-8")
+        data = json.loads(text) if str(path).endswith(".json") else tomllib.loads(text)
+        return isinstance(data, dict) and bool(
+            data.get("uncertainty") or (data.get("robust") or {}).get("uncertainty"))
+    except (OSError, ValueError, UnicodeDecodeError, AttributeError):
+        return False
+
+
 def _time_limit_s(args) -> float | None:
     """Seconds of ``--time-limit`` (None: no limit); verify defaults to VERIFY_TIME_LIMIT_S."""
     text = getattr(args, "time_limit", None)
     if text is None:
         if args.command == "verify":
-            return ROBUST_TIME_LIMIT_S if getattr(args, "uncertain", None) else VERIFY_TIME_LIMIT_S
+            robust = getattr(args, "uncertain", None) or _file_has_box(args.problem)
+            return ROBUST_TIME_LIMIT_S if robust else VERIFY_TIME_LIMIT_S
         return None
     if text.strip().lower() in ("none", "off", "inf"):
         return None

@@ -197,8 +197,8 @@ def test_problem_file_uncertainty_and_sample_rate(tmp_path, capsys):
     text += "\n[uncertainty]\nJj_kg_m2 = \"±10%\"\n"
     path = tmp_path / "box.toml"
     path.write_text(text)
-    code, out, _ = run(capsys, "verify", str(path), "--gains", gains_text(OPTIMUM_2K), "--json",
-                       "--time-limit", "300s")
+    # the file's box gets the robust default time limit, as --uncertain does
+    code, out, _ = run(capsys, "verify", str(path), "--gains", gains_text(OPTIMUM_2K), "--json")
     data = json.loads(out)
     assert code == 1
     joint = data["robust_digital"]["stability"]["digital joint"]
@@ -230,3 +230,16 @@ def test_box_without_a_stable_member_is_not_verified_with_its_reason(capsys):
     assert not digital["nominal_verified"]
     assert any("nominal member does not verify" in line for line in digital["failures"])
     assert not digital["velocity_estimator_hidden_mode"]["schur"]
+
+
+def test_a_file_with_a_box_gets_the_robust_time_limit(tmp_path):
+    from synth.cli import ROBUST_TIME_LIMIT_S, VERIFY_TIME_LIMIT_S, _time_limit_s, build_parser
+
+    boxed, plain, broken = (tmp_path / name for name in ("box.toml", "plain.toml", "bad.toml"))
+    text = bundled_problem_path().read_text()
+    boxed.write_text(text + "\n[uncertainty]\nJj_kg_m2 = \"±10%\"\n")
+    plain.write_text(text)
+    broken.write_text("[uncertainty\n")
+    limits = [_time_limit_s(build_parser().parse_args(["verify", str(p)]))
+              for p in (boxed, plain, broken)]
+    assert limits == [ROBUST_TIME_LIMIT_S, VERIFY_TIME_LIMIT_S, VERIFY_TIME_LIMIT_S]
