@@ -342,3 +342,27 @@ def test_fuzz_plant_models_end_in_a_plant_or_one_line(coefficients, denominator,
     s = 0.7j * math.sqrt(read.Ks / read.Jm)
     expected = complex(np.ravel(model(s))[0])
     assert abs(1 / (read.Jm * s * s + read.Bm * s + read.Ks) - expected) <= 1e-6 * abs(expected)
+
+
+@campaign(80)
+@given(text=st.one_of(
+    st.text(max_size=60),
+    st.builds(lambda kind, items: ",".join([kind, *items]),
+              st.sampled_from(["move", "sine", "MOVE", "jump", ""]),
+              st.lists(st.builds(lambda k, v: f"{k}={v}",
+                                 st.sampled_from(["amplitude", "duration", "frequency",
+                                                  "start", "x"]),
+                                 st.sampled_from(["0.5rad", "-1", "2Hz", "1s", "nan", "1e999",
+                                                  "0", "3deg", "-2s", ""])),
+                       max_size=4))))
+def test_fuzz_trajectories_parse_or_refuse_in_one_line(text):
+    """``--trajectory`` text: a Trajectory whose derivatives are finite, or one line."""
+    from synth.outputs.trajectory import parse_trajectory
+
+    try:
+        trajectory = parse_trajectory(text)
+    except InputError as err:
+        assert "\n" not in str(err)
+        return
+    for t in (0.0, trajectory.start_s + 0.3 * min(trajectory.rate, 1.0), 5.0):
+        assert all(math.isfinite(v) for v in trajectory.derivatives(t))
