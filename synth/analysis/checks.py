@@ -65,6 +65,16 @@ class CheckKey(StrEnum):
     ROBUST_DESIGN_PSI = "robust_worst_design_psi"
     ROBUST_THEOREM3 = "robust_worst_theorem3_psi"
     ROBUST_THEOREM1 = "robust_worst_theorem1"
+    # the robust digital verifier over a box (synth.analysis.robust_digital)
+    ROBUST_DIGITAL_NOMINAL = "robust_digital_nominal_verified"
+    ROBUST_DIGITAL_DENOMINATOR = "robust_digital_denominator_schur"
+    ROBUST_DIGITAL_NUMERATOR = "robust_digital_numerator_schur"
+    ROBUST_DIGITAL_JOINT = "robust_digital_joint_schur"
+    ROBUST_DIGITAL_ESTIMATOR = "robust_digital_estimator_poles"
+    ROBUST_DIGITAL_L1_DISK = "robust_digital_worst_l1_disk"
+    ROBUST_DIGITAL_L2_DISK = "robust_digital_worst_l2_disk"
+    ROBUST_DIGITAL_JOINT_DISK = "robust_digital_worst_joint_disk"
+    ROBUST_DIGITAL_FUNDAMENTAL_PSI = "robust_digital_worst_fundamental_psi"
 
 
 K = CheckKey
@@ -106,6 +116,15 @@ DISPLAY: dict[CheckKey, str] = {
     K.ROBUST_DESIGN_PSI: "worst design ψ needed over the box",
     K.ROBUST_THEOREM3: "worst Theorem 3 ψ needed over the box",
     K.ROBUST_THEOREM1: "Theorem 1 passive over the whole box",
+    K.ROBUST_DIGITAL_NOMINAL: "nominal member verified digitally",
+    K.ROBUST_DIGITAL_DENOMINATOR: "digital denominator Schur stable over the box",
+    K.ROBUST_DIGITAL_NUMERATOR: "digital numerator Schur stable over the box",
+    K.ROBUST_DIGITAL_JOINT: "digital joint Schur stable over the box",
+    K.ROBUST_DIGITAL_ESTIMATOR: "velocity estimator poles inside |z| = 1 over the box",
+    K.ROBUST_DIGITAL_L1_DISK: "worst digital L1 disk over the box",
+    K.ROBUST_DIGITAL_L2_DISK: "worst digital L2 disk over the box",
+    K.ROBUST_DIGITAL_JOINT_DISK: "worst digital joint loop disk over the box",
+    K.ROBUST_DIGITAL_FUNDAMENTAL_PSI: "worst fundamental ψ needed over the box",
 }
 _NOMINAL = dict(zip(CHARACTERISTICS, (K.NOMINAL_DENOMINATOR, K.NOMINAL_NUMERATOR,
                                       K.NOMINAL_JOINT), strict=True))
@@ -139,7 +158,12 @@ _ROBUST_STABILITY = {
     (False, "numerator"): K.ROBUST_DESIGN_NUMERATOR, (False, "joint"): K.ROBUST_DESIGN_JOINT}
 ROBUST_KEYS = frozenset((K.ROBUST_NOMINAL, *_ROBUST_STABILITY.values(), K.ROBUST_L1_DISK,
                          K.ROBUST_L2_DISK, K.ROBUST_JOINT_DISK, K.ROBUST_NOMINAL_PSI,
-                         K.ROBUST_DESIGN_PSI, K.ROBUST_THEOREM3, K.ROBUST_THEOREM1))
+                         K.ROBUST_DESIGN_PSI, K.ROBUST_THEOREM3, K.ROBUST_THEOREM1,
+                         K.ROBUST_DIGITAL_NOMINAL, K.ROBUST_DIGITAL_DENOMINATOR,
+                         K.ROBUST_DIGITAL_NUMERATOR, K.ROBUST_DIGITAL_JOINT,
+                         K.ROBUST_DIGITAL_ESTIMATOR, K.ROBUST_DIGITAL_L1_DISK,
+                         K.ROBUST_DIGITAL_L2_DISK, K.ROBUST_DIGITAL_JOINT_DISK,
+                         K.ROBUST_DIGITAL_FUNDAMENTAL_PSI))
 
 
 def robust_stability_key(characteristic: str, nominal: bool) -> CheckKey:

@@ -198,10 +198,12 @@ def contact_intervals(time_s, joint_angle_rad, position_rad: float) -> list[tupl
 
 
 def simulation_plot(result, joint_stiffness_nm_per_rad: float, path: str,
-                    force: bool = False, title: str | None = None) -> dict:
+                    force: bool = False, underlay=None, title: str | None = None) -> dict:
     """Fig. 4 style: joint angle; load torque against ``k th_j`` and the spring torque;
     motor torque; port power. A wall is drawn at its position and the contact intervals
-    are shaded on every panel; each panel's unit is chosen by its signals' magnitude."""
+    are shaded on every panel; each panel's unit is chosen by its signals' magnitude.
+    ``underlay(axes, angle_factor)`` draws behind, the joint angle scaled by
+    ``angle_factor`` (an uncertainty box's members: :mod:`synth.outputs.simulate_family`)."""
     plt, figure, axes = _figure(4)
     s = result.signals
     t = s["time_s"]
@@ -211,6 +213,8 @@ def simulation_plot(result, joint_stiffness_nm_per_rad: float, path: str,
     if wall is not None:
         angles.append(np.array([wall.position_rad]))
     factor, unit = scaled_unit(np.concatenate(angles), "rad")
+    if underlay is not None:
+        underlay(axes, factor)
     axes[0].plot(t, factor * s["joint_angle_rad"], label="joint angle θj")
     if "desired_joint_angle_rad" in s:  # track: eq. (7) feed-forward
         axes[0].plot(t, factor * s["desired_joint_angle_rad"], "k--", linewidth=1.0,
