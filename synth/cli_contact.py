@@ -213,18 +213,20 @@ def cmd_simulate(args) -> int:
         header = ",".join(result.signals)
         body = "\n".join(",".join(f"{v:.10g}" for v in row) for row in result.rows())
         write_atomic(args.out, header + "\n" + body + "\n", args.force)
-    if args.plot and members:
-        from .outputs.simulate_family import family_plot
-
-        family_plot(result, members, k, args.plot, args.force)
-    elif args.plot:
-        from .outputs.contact_plots import simulation_plot
+    if args.plot:
         from .outputs.plots import design_caption
 
         rate = hardware.controller_rate_hz
-        simulation_plot(result, k, args.plot, args.force, title=design_caption(
-            f"synth simulate {args.scenario}: {problem.source}", gains,
-            design if hardware.digital is None else None, None, rate))
+        title = design_caption(f"synth simulate {args.scenario}: {problem.source}", gains,
+                               design if hardware.digital is None else None, None, rate)
+    if args.plot and members:
+        from .outputs.simulate_family import family_plot
+
+        family_plot(result, members, k, args.plot, args.force, title=title)
+    elif args.plot:
+        from .outputs.contact_plots import simulation_plot
+
+        simulation_plot(result, k, args.plot, args.force, title=title)
     if args.json:
         _print_json({"problem": problem.name, **summary, "energies_j": result.energies_j})
     else:

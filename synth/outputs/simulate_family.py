@@ -110,7 +110,7 @@ def format_family(summary: dict) -> str:
 
 
 def family_plot(nominal, members, joint_stiffness_nm_per_rad: float, path: str,
-                force: bool = False) -> dict:
+                force: bool = False, title: str | None = None) -> dict:
     """The nominal simulation's figure with the members' joint angles drawn as thin grey
     lines behind the nominal one (as ``synth plot --uncertain`` draws a box)."""
     from .contact_plots import simulation_plot
@@ -122,4 +122,5 @@ def family_plot(nominal, members, joint_stiffness_nm_per_rad: float, path: str,
                          angle_factor * result.signals["joint_angle_rad"],
                          color="0.6", linewidth=0.5, zorder=0, **label)
 
-    return simulation_plot(nominal, joint_stiffness_nm_per_rad, path, force, underlay)
+    return simulation_plot(nominal, joint_stiffness_nm_per_rad, path, force, underlay,
+                           title=title)
