@@ -198,31 +198,100 @@ def _scenario(plant: Plant, design: DesignModel, requirements: Requirements,
 # ------------------------------------------------------------------ stability regions
 
 
+def _range_table(values: np.ndarray, op) -> list[np.ndarray]:
+    """Sparse table for O(1) range ``op`` (``np.maximum``/``np.minimum``) queries."""
+    table = [values]
+    step = 1
+    while 2 * step <= values.size:
+        previous = table[-1]
+        table.append(op(previous[:-step], previous[step:]))
+        step *= 2
+    return table
+
+
+def _range_query(table: list[np.ndarray], op, a: np.ndarray, b: np.ndarray, empty: float
+                 ) -> np.ndarray:
+    """``op`` over ``values[a:b]`` for each pair (``empty`` where ``a >= b``)."""
+    length = np.maximum(b - a, 1)
+    level = np.floor(np.log2(length)).astype(int)
+    result = np.full(a.shape, empty)
+    for k in np.unique(level):
+        sel = (level == k) & (b > a)
+        if sel.any():
+            row = table[k]
+            result[sel] = op(row[a[sel]], row[b[sel] - (1 << k)])
+    return result
+
+
 @dataclass(frozen=True)
 class LoopRegion:
     """The region of one motor loop's gain plane inside its first D-decomposition arc.
 
-    ``polygon`` (M, 2): the arc ``1 + L(jw) = 0`` solved for the loop's gain pair
-    ``(K, B)`` from ``w = 0+`` to its return to the ``w = 0`` line ``K = k0`` (L1:
-    ``k0 = 0``; L2: ``k0 = -Ks``), closed along that line. ``lo``, ``hi``: its bounding box.
+    The arc ``1 + L(jw) = 0``, solved for the loop's gain pair ``(K, B)`` from ``w = 0+``
+    to its return to the ``w = 0`` line ``K = k0`` (L1: ``k0 = 0``; L2: ``k0 = -Ks``),
+    has ``K`` rising then falling (checked), so the region is
+    ``{k0 <= K <= K_max, lower(K) <= B <= upper(K)}`` with the two branches sampled at
+    ``k_lower``/``b_lower`` and ``k_upper``/``b_upper`` (K increasing); ``pad`` bounds
+    the branches' deviation from their chords.
     """
 
-    polygon: np.ndarray
+    k_lower: np.ndarray
+    b_lower: np.ndarray
+    k_upper: np.ndarray
+    b_upper: np.ndarray
     k0: float
     return_rad_s: float
+    pad: float
 
     @property
     def lo(self) -> np.ndarray:
-        return self.polygon.min(axis=0)
+        return np.array([self.k0, min(self.b_lower.min(), self.b_upper.min()) - self.pad])
 
     @property
     def hi(self) -> np.ndarray:
-        return self.polygon.max(axis=0)
+        return np.array([self.k_lower[-1], max(self.b_lower.max(), self.b_upper.max())
+                         + self.pad])
 
-    def path(self):
-        from matplotlib.path import Path
+    def path(self) -> LoopRegion:  # the tests below take the region itself
+        return self
 
-        return Path(self.polygon, closed=True)
+    def contains(self, y: np.ndarray) -> np.ndarray:
+        """(N,) points y (N,2) inside the region."""
+        k, b = y[:, 0], y[:, 1]
+        inside = (k > self.k0) & (k < self.k_lower[-1])
+        return (inside & (b >= np.interp(k, self.k_lower, self.b_lower) - self.pad)
+                & (b <= np.interp(k, self.k_upper, self.b_upper) + self.pad))
+
+    def outside(self, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+        """(N,) True where the box ``[lo, hi]`` (N,2) does not meet the region."""
+        k_lo = np.maximum(lo[:, 0], self.k0)
+        k_hi = np.minimum(hi[:, 0], self.k_lower[-1])
+        empty = k_lo > k_hi
+        k_lo, k_hi = np.minimum(k_lo, k_hi), k_hi
+        tables = _tables(self)
+        top = self._extreme(self.k_upper, self.b_upper, tables[0], np.maximum, k_lo, k_hi,
+                            -np.inf)
+        bottom = self._extreme(self.k_lower, self.b_lower, tables[1], np.minimum, k_lo, k_hi,
+                               np.inf)
+        return empty | (lo[:, 1] > top + self.pad) | (hi[:, 1] < bottom - self.pad)
+
+    @staticmethod
+    def _extreme(k, b, table, op, k_lo, k_hi, empty):
+        a = np.searchsorted(k, k_lo, side="right")
+        z = np.searchsorted(k, k_hi, side="left")
+        inner = _range_query(table, op, a, z, empty)
+        return op(op(inner, np.interp(k_lo, k, b)), np.interp(k_hi, k, b))
+
+
+_TABLES: dict[int, tuple] = {}
+
+
+def _tables(region: LoopRegion) -> tuple:
+    key = id(region)
+    if key not in _TABLES:
+        _TABLES[key] = (_range_table(region.b_upper, np.maximum),
+                        _range_table(region.b_lower, np.minimum), region)
+    return _TABLES[key]
 
 
 def loop_region(plant: Plant, design: DesignModel, loop: str) -> LoopRegion:
@@ -254,24 +323,19 @@ def loop_region(plant: Plant, design: DesignModel, loop: str) -> LoopRegion:
     w = np.concatenate([np.geomspace(1e-6 * scale, 0.05 * w_return, ARC_POINTS // 4),
                         np.linspace(0.05 * w_return, w_return, ARC_POINTS)[1:]])
     points = arc(w)
-    points[-1, 0] = min(points[-1, 0], k0)
-    polygon = np.vstack([[k0, points[0, 1]], points, [k0, points[-1, 1]]])
-    return LoopRegion(polygon, k0, w_return)
+    k, b = points[:, 0], points[:, 1]
+    peak = int(k.argmax())
+    if not (np.all(np.diff(k[:peak + 1]) > 0) and np.all(np.diff(k[peak:]) < 0)):
+        raise ValueError(f"the D-decomposition arc of {loop} is not single-peaked in K")
+    chord = np.abs(b[1:-1] - 0.5 * (b[:-2] + b[2:]))
+    pad = 2 * float(chord.max()) + SAFETY * float(np.abs(b).max())
+    return LoopRegion(k[:peak + 1], b[:peak + 1], k[peak:][::-1], b[peak:][::-1], k0,
+                      w_return, pad)
 
 
 def _outside(region: LoopRegion, path, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
-    """(N,) True where the box ``[lo, hi]`` (N,2) does not meet the region (polygon)."""
-    from matplotlib.transforms import Bbox
-
-    corners = np.concatenate([lo, hi, np.stack([lo[:, 0], hi[:, 1]], -1),
-                              np.stack([hi[:, 0], lo[:, 1]], -1)])
-    inside = path.contains_points(corners).reshape(4, -1).any(axis=0)
-    result = ~inside
-    for index in np.nonzero(result)[0]:
-        box = Bbox([lo[index], hi[index]])
-        if path.intersects_bbox(box, filled=True):
-            result[index] = False
-    return result
+    """(N,) True where the box ``[lo, hi]`` (N,2) does not meet the region."""
+    return region.outside(lo, hi)
 
 
 # ------------------------------------------------------------------ the branch and bound
@@ -372,7 +436,7 @@ def _point_feasible(scenarios: list[Scenario], paths: list, x: np.ndarray) -> np
             ok &= ~((im_w.at(x) > 0) & (g.at(x) > 0)).any(axis=1)
         if sc.joint_disk is not None:
             ok &= (sc.joint_disk.at(x) >= 0).all(axis=1)
-        ok &= path1.contains_points(x[:, :2]) & path2.contains_points(x[:, 2:])
+        ok &= path1.contains(x[:, :2]) & path2.contains(x[:, 2:])
         ok &= ~_routh_infeasible(sc, x, x)
     return ok
 
