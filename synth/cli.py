@@ -291,6 +291,9 @@ def cmd_optimize(args) -> int:
     if box and sampled is not None:
         raise InputError("--uncertain with --sample-rate: robust synthesis of a digital "
                          "controller is not supported yet; design for one or the other")
+    if getattr(args, "bound", False) and (box or sampled is not None):
+        raise InputError("synth optimize --bound: the bound is for the continuous nominal "
+                         "problem; drop --uncertain and --sample-rate")
     if box:
         from .synthesis.robust_optimize import optimize_robust
 
@@ -302,6 +305,12 @@ def cmd_optimize(args) -> int:
                           sampled=sampled)
     data = {"problem": problem.name, "problem_sha256": _sha256(problem.text),
             **result.to_dict()}
+    bound = None
+    if getattr(args, "bound", False) and result.success:
+        from .cli_bound import compute_bound
+
+        bound = compute_bound(problem.plant, design, requirements, result.gains)
+        data["bound"] = bound.to_dict()
     if args.out and result.verdict is not None:
         from .analysis.verify import json_safe
         from .outputs.files import json_text, write_atomic
@@ -331,6 +340,10 @@ def cmd_optimize(args) -> int:
             print(format_robust(result.robust))
             print(f"robust synthesis: {result.robust.status} over {box.describe()}; "
                   f"{s.scenarios} scenarios, {s.scenario_rounds} scenario rounds")
+        if bound is not None:
+            from .cli_bound import bound_lines
+
+            print("\n".join(bound_lines(bound)))
     elif box and result.robust is not None:  # which parameter corner breaks what
         from .outputs.report import format_robust
 
@@ -434,6 +447,10 @@ def cmd_sweep(args) -> int:
               f"finished and saved in {args.out}; run the same command with --resume to "
               "continue", file=sys.stderr)
         return 130 if isinstance(err, KeyboardInterrupt) else 1
+    if getattr(args, "bound", False):
+        from .cli_bound import sweep_bounds
+
+        sweep_bounds(points, problem.plant, parameter, design, requirements, sampled)
     rows = to_rows(parameter, points)
     if args.out:
         _write_sweep_table(args.out, problem, parameter, values, [p.result for p in points],
@@ -823,6 +840,13 @@ def build_parser() -> argparse.ArgumentParser:
     from .cli_contact import add_commands
 
     add_commands(commands, _add_common)
+    from . import cli_bound
+
+    cli_bound.add_commands(commands, _add_common)
+    optimize.add_argument("--bound", action="store_true", help="also compute the certified "
+                          "upper bound and report optimum / bound (synth bound)")
+    sweep.add_argument("--bound", action="store_true", help="also bound each point: the "
+                       "certified band between the verified frontier and the upper bound")
     return parser
 
 

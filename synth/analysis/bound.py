@@ -59,6 +59,7 @@ SAFETY = 1e-9  # relative margin of every infeasibility test (rounding is ~1e-15
 ARC_POINTS = 6000  # samples of the first D-decomposition arc of each loop
 BATCH = 256  # boxes split per step of the branch and bound (vectorised tests)
 DEFAULT_GAP = 0.005  # the relative gap at which one branch and bound stops
+INITIAL_GRID = 10  # log-spaced frequencies added to the optimum's active ones
 MAX_BOXES = 400_000  # open boxes at most (memory), else the bound reached is reported
 
 
@@ -370,6 +371,33 @@ def _domain(scenarios: list[Scenario], alpha: float) -> tuple[np.ndarray, np.nda
     return lo, hi
 
 
+def _tighten_plane(disks: _Disks, region: LoopRegion, lo: np.ndarray, hi: np.ndarray,
+                   depth: int = 9) -> tuple[np.ndarray, np.ndarray]:
+    """The bounding box of the cells of ``[lo, hi]`` (one loop's gain plane) that survive
+    the disk and region tests after ``depth`` rounds of quartering: every feasible pair
+    lies in a surviving cell, so the box is a valid (smaller) domain."""
+    cells_lo, cells_hi = lo[None].copy(), hi[None].copy()
+    for _ in range(depth):
+        mid = 0.5 * (cells_lo + cells_hi)
+        parts_lo, parts_hi = [], []
+        for a in (0, 1):
+            for b in (0, 1):
+                l = np.stack([np.where(a, mid[:, 0], cells_lo[:, 0]),
+                              np.where(b, mid[:, 1], cells_lo[:, 1])], -1)
+                h = np.stack([np.where(a, cells_hi[:, 0], mid[:, 0]),
+                              np.where(b, cells_hi[:, 1], mid[:, 1])], -1)
+                parts_lo.append(l)
+                parts_hi.append(h)
+        cells_lo, cells_hi = np.concatenate(parts_lo), np.concatenate(parts_hi)
+        bad = disks.all_corners_inside(cells_lo, cells_hi) | region.outside(cells_lo, cells_hi)
+        cells_lo, cells_hi = cells_lo[~bad], cells_hi[~bad]
+        if not cells_lo.size:
+            return lo, lo  # nothing feasible
+        if cells_lo.shape[0] > 200_000:
+            break
+    return cells_lo.min(axis=0), cells_hi.max(axis=0)
+
+
 def _routh_infeasible(sc: Scenario, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
     """(N,) True where the nominal joint quartic cannot be Hurwitz on the box (intervals)."""
     p = sc.plant
@@ -454,8 +482,14 @@ def branch_and_bound(scenarios: list[Scenario], alpha: float, incumbent: float =
     plant = scenarios[0].plant
     paths = [(sc.regions[0].path(), sc.regions[1].path()) for sc in scenarios]
     lo, hi = _domain(scenarios, alpha)
-    width = hi - lo
-    best, maximiser = incumbent, None
+    for sc in scenarios:
+        lo[:2], hi[:2] = _tighten_plane(sc.disks[0], sc.regions[0], lo[:2], hi[:2])
+        lo[2:], hi[2:] = _tighten_plane(sc.disks[1], sc.regions[1], lo[2:], hi[2:])
+    width = np.maximum(hi - lo, 1e-300)
+    if np.any(hi <= lo):
+        return BranchAndBound(incumbent, incumbent, None, 0, 0, True,
+                              time.perf_counter() - start)
+    best, maximiser, point_best = incumbent, None, -math.inf
 
     def upper(l, h):
         return h[:, 0] / (plant.Ks + l[:, 2])
@@ -505,8 +539,9 @@ def branch_and_bound(scenarios: list[Scenario], alpha: float, incumbent: float =
             if feasible.any():
                 values = _ratio(plant, mid[feasible])
                 k = int(values.argmax())
-                if values[k] > best or maximiser is None and values[k] >= best * (1 - 1e-3):
-                    best, maximiser = max(best, float(values[k])), mid[feasible][k]
+                if values[k] > point_best:
+                    point_best, maximiser = float(values[k]), mid[feasible][k]
+                    best = max(best, point_best)
             keep = ub > best
             push(cl[keep], ch[keep], ub[keep])
     bound = max(best, -heap[0][0]) if heap else best
@@ -659,14 +694,14 @@ def stiffness_bound(plant: Plant, design: DesignModel, requirements: Requirement
     w = set(frequencies or [])
     if optimum is not None:
         w |= set(active_frequencies(plant, optimum, design, requirements))
-    if not w:
+    if not frequencies:
         scale = math.sqrt(plant.Ks / plant.Jm)
         top = 2 / design.delay_s if design.delay_s > 0 else 30 * scale
-        w = set(np.geomspace(0.3 * scale, top, 8).tolist())
+        w |= set(np.geomspace(0.2 * scale, top, INITIAL_GRID).tolist())
     bound, rounds, last = math.inf, [], None
     maximiser = maximiser_ratio = None
     maximiser_verified = improved = False
-    time_limited = False
+    time_limited = tight = False
     for _ in range(max_rounds):
         remaining = limit - (time.perf_counter() - start)
         if remaining <= 0:
@@ -675,7 +710,11 @@ def stiffness_bound(plant: Plant, design: DesignModel, requirements: Requirement
         grid = np.array(sorted(w))
         scs = [_scenario(p, d, requirements, grid, r)
                for (p, d), r in zip(models, regions, strict=True)]
-        result = branch_and_bound(scs, alpha, incumbent, gap, remaining)
+        # while the bound is far from the incumbent, a coarse closure finds the maximiser
+        # whose violations add frequencies; the gap asked tightens as the bound falls
+        far = bound / incumbent - 1 if incumbent > 0 and math.isfinite(bound) else 0.2
+        round_gap = gap if tight else max(gap, min(0.05, far / 4))
+        result = branch_and_bound(scs, alpha, incumbent, round_gap, remaining)
         if not result.closed and time.perf_counter() - start >= limit:
             time_limited = True
         bound = min(bound, result.bound)
@@ -696,7 +735,12 @@ def stiffness_bound(plant: Plant, design: DesignModel, requirements: Requirement
                 new = [f for f in violation_frequencies(verdict) if f not in w]
         if best_gains is not None and bound <= incumbent * (1 + gap):
             break
-        if not new or time_limited:
+        if time_limited:
+            break
+        if not new:
+            if round_gap > gap:  # closed loosely: the same frequencies, the gap asked
+                tight = True
+                continue
             break
         if len(rounds) >= 3 and rounds[-1]["bound_stiffness_ratio"] >= (
                 rounds[-3]["bound_stiffness_ratio"] * (1 - 1e-4)):

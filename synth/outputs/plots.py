@@ -63,6 +63,12 @@ def sweep_plot(parameter: str, points, problem, design, requirements, path: str,
                   for p in points])
     axes.plot(x, y, "o-", label="synth, robust-verified optimum" if swept
               else "synth, verified optimum")
+    bound = np.array([p.result.get("bound_stiffness_ratio") or np.nan for p in points],
+                     dtype=float)
+    if np.isfinite(bound).any():  # synth sweep --bound: the certified band (docs/theory.md §14)
+        axes.plot(x, bound, "v--", color="tab:green", label="upper bound (any gains)")
+        axes.fill_between(x, y, bound, color="tab:green", alpha=0.2,
+                          label="certified band: optimum to bound")
     axes.axhline(1.0, color="k", linestyle="--", label="passive limit (k = Ks)")
     if problem.gains is not None and not swept:  # Table I is not a robust design
         axes.axhline(stiffness_ratio(problem.plant, problem.gains), color="tab:red",
@@ -75,7 +81,7 @@ def sweep_plot(parameter: str, points, problem, design, requirements, path: str,
     axes.grid(True, which="both", alpha=0.3)
     axes.legend()
     _save(plt, figure, path, force)
-    return {"x": x, "ratio": y}
+    return {"x": x, "ratio": y, "bound": bound}
 
 
 def bode_data(plant: Plant, gains: Gains, design: DesignModel, omega=None) -> dict:

@@ -1,0 +1,148 @@
+"""``synth bound``: a certified upper bound on the stiffness any gains can reach, and the
+optimum's gap to it (docs/theory.md §14). Also the ``--bound`` helpers of ``synth optimize``
+and ``synth sweep``."""
+
+from __future__ import annotations
+
+import math
+import sys
+
+from .core.errors import InputError
+
+BOUND_TIME_S = 120.0  # the bound's own time limit when --time-limit gives none (or more)
+
+
+def add_commands(commands, add_common) -> None:
+    """Register ``bound`` on the top-level subparsers."""
+    bound = commands.add_parser("bound", help="certified upper bound on the stiffness any "
+                                "gains can reach, and the optimum's gap to it")
+    add_common(bound)
+    bound.add_argument("--gap", default="0.5%", help="relative gap at which the branch and "
+                       "bound stops, e.g. 0.5%% or 0.005 (default 0.5%%)")
+    from .cli import _add_digital
+
+    _add_digital(bound)
+    bound.set_defaults(handler=cmd_bound)
+
+
+def _parse_gap(text: str) -> float:
+    stripped = text.strip()
+    try:
+        value = float(stripped[:-1]) / 100 if stripped.endswith("%") else float(stripped)
+    except ValueError:
+        raise InputError(f"--gap {text!r}: expected a fraction such as 0.5% or 0.005") from None
+    if not (math.isfinite(value) and 1e-6 <= value <= 0.5):
+        raise InputError(f"--gap {text!r}: use 0.0001% to 50%")
+    return value
+
+
+def compute_bound(plant, design, requirements, optimum=None, gap: float | None = None):
+    """The bound (:func:`synth.analysis.bound.stiffness_bound`) within the time left."""
+    from .analysis.bound import DEFAULT_GAP, stiffness_bound
+    from .core import budget
+
+    if design.is_nominal:
+        raise InputError("synth bound needs a delay or a derivative filter: the nominal model "
+                         "alone puts no upper bound on the gains (give --delay or --filter)")
+    return stiffness_bound(plant, design, requirements, optimum=optimum,
+                           gap=DEFAULT_GAP if gap is None else gap,
+                           time_limit_s=max(min(budget.remaining_s() - 0.5, BOUND_TIME_S), 0.0))
+
+
+def bound_lines(result) -> list[str]:
+    """The terminal report of a bound (lines <= 100 columns)."""
+    lines = [f"upper bound: k/Ks <= {result.bound:.5g} ({result.bound * result.plant.Ks:.6g} "
+             f"Nm/rad) for every gain set meeting the requirements"]
+    if result.optimum is not None:
+        gap = result.gap
+        lines.append(f"optimum / bound = {result.optimum:.5g} / {result.bound:.5g} = "
+                     f"{result.optimum / result.bound:.5f} (gap {100 * gap:.3g} %)")
+    if not result.closed:
+        lines.append("not closed: " + ("time limit reached; " if result.time_limited else "")
+                     + "this is the best bound reached, not a tighter claim")
+    shown = ", ".join(f"{w:.4g}" for w in result.frequencies[:12])
+    more = f" (+{len(result.frequencies) - 12} more)" if len(result.frequencies) > 12 else ""
+    lines.append(f"frequencies [rad/s] ({len(result.frequencies)}): {shown}{more}")
+    if result.maximiser is not None:
+        g = result.maximiser
+        lines.append(f"bound's maximiser: K1 {g.K1:.6g}, B1 {g.B1:.6g}, K2 {g.K2:.6g}, "
+                     f"B2 {g.B2:.6g} (k/Ks {result.maximiser_ratio:.5g}): "
+                     + ("verified" if result.maximiser_verified else "not verified"))
+    if result.improved:
+        lines.append("the maximiser verifies and is stiffer than the optimiser's result: it is "
+                     "the optimum returned")
+    lines.append(f"time {result.seconds:.1f} s, {len(result.rounds)} rounds")
+    wrapped = _wrap("rests on: " + result.rests_on)
+    lines += [wrapped[0], *("  " + line for line in wrapped[1:])]
+    return lines
+
+
+def _wrap(text: str, width: int = 96) -> list[str]:
+    import textwrap
+
+    return textwrap.wrap(text, width)
+
+
+def cmd_bound(args) -> int:
+    from .analysis.verify import verify
+    from .cli import _print_json, resolve, resolve_box, resolve_sampled
+    from .core.budget import BudgetExceeded
+
+    problem, design, requirements = resolve(args)
+    gap = _parse_gap(args.gap)
+    if resolve_box(args, problem, design):
+        raise InputError("synth bound --uncertain is not supported yet: bound the nominal "
+                         "problem (each scenario's requirements are necessary, so the nominal "
+                         "bound also bounds the robust problem)")
+    if resolve_sampled(args, problem, design) is not None:
+        raise InputError("synth bound --sample-rate is not supported yet: the continuous "
+                         "design model's bound is computed without it")
+    if design.is_nominal:
+        raise InputError("synth bound needs a delay or a derivative filter: the nominal model "
+                         "alone puts no upper bound on the gains (give --delay or --filter)")
+    optimum, source = None, "none"
+    if problem.gains is not None and verify(problem.plant, problem.gains, design,
+                                            requirements).verified:
+        optimum, source = problem.gains, "the problem's gains (verified)"
+    else:
+        from .synthesis.optimize import optimize
+
+        try:
+            found = optimize(problem.plant, design, requirements)
+            if found.success:
+                optimum, source = found.gains, "synth optimize (verified)"
+        except BudgetExceeded:
+            source = "none (the optimiser ran out of time)"
+    result = compute_bound(problem.plant, design, requirements, optimum, gap)
+    data = {"problem": problem.name, "optimum_source": source, **result.to_dict()}
+    if args.json:
+        _print_json(data)
+    else:
+        print(f"synth bound: {problem.source}")
+        print(f"optimum from {source}")
+        print("\n".join(bound_lines(result)))
+    return 0 if result.closed and result.optimum is not None else 1
+
+
+def sweep_bounds(points, plant, parameter, design, requirements, sampled=None) -> None:
+    """``synth sweep --bound``: each verified point's bound into its result (keys
+    ``bound_stiffness_ratio``, ``bound_gap``, ``bound``), for the table and the band."""
+    from .synthesis.sweep import settings_at
+
+    if sampled is not None:
+        raise InputError("synth sweep --bound with a digital controller is not supported yet")
+    from .core.model import Gains
+
+    for point in points:
+        result = point.result
+        if not result.get("success"):
+            continue
+        point_design, point_requirements, _ = settings_at(parameter, point.value, design,
+                                                          requirements)
+        gains = Gains(**result["gains"])
+        bound = compute_bound(plant, point_design, point_requirements, gains)
+        result["bound"] = bound.to_dict()
+        result["bound_stiffness_ratio"] = bound.bound
+        result["bound_gap"] = bound.gap
+        print(f"bound at {parameter} = {point.value:.6g}: {bound.bound:.5g} "
+              f"(gap {100 * (bound.gap or math.nan):.3g} %)", file=sys.stderr)
