@@ -353,6 +353,7 @@ class BranchAndBound:
     open_boxes: int
     closed: bool  # stopped at the target gap
     seconds: float
+    stopped: str = "gap"  # gap | time | boxes
 
 
 def _domain(scenarios: list[Scenario], alpha: float) -> tuple[np.ndarray, np.ndarray]:
@@ -505,15 +506,18 @@ def branch_and_bound(scenarios: list[Scenario], alpha: float, incumbent: float =
             counter += 1
 
     push(lo[None], hi[None], upper(lo[None], hi[None]))
-    closed = False
+    closed, stopped = False, "gap"
     while heap:
         top = -heap[0][0]
         if top <= best * (1 + gap):
             closed = True
             break
-        if time.perf_counter() - start > time_limit_s or len(heap) > MAX_BOXES:
+        if time.perf_counter() - start > time_limit_s or budget.remaining_s() < 0.2:
+            stopped = "time"  # the caller's limit or deadline: report the bound reached
             break
-        budget.check("the stiffness bound's branch and bound")
+        if len(heap) > MAX_BOXES:
+            stopped = "boxes"
+            break
         taken = [heapq.heappop(heap) for _ in range(min(BATCH, len(heap)))]
         l = np.array([t[2] for t in taken])
         h = np.array([t[3] for t in taken])
@@ -546,7 +550,7 @@ def branch_and_bound(scenarios: list[Scenario], alpha: float, incumbent: float =
             push(cl[keep], ch[keep], ub[keep])
     bound = max(best, -heap[0][0]) if heap else best
     return BranchAndBound(bound, best, maximiser, processed, len(heap), closed,
-                          time.perf_counter() - start)
+                          time.perf_counter() - start, stopped)
 
 
 # ------------------------------------------------------------------ the adaptive bound
@@ -704,9 +708,9 @@ def stiffness_bound(plant: Plant, design: DesignModel, requirements: Requirement
     time_limited = tight = False
     for _ in range(max_rounds):
         remaining = limit - (time.perf_counter() - start)
-        if remaining <= 0:
+        if remaining <= 0 and rounds:
             time_limited = True
-            break
+            break  # (a first round always runs: its first box alone gives a valid bound)
         grid = np.array(sorted(w))
         scs = [_scenario(p, d, requirements, grid, r)
                for (p, d), r in zip(models, regions, strict=True)]
@@ -715,7 +719,7 @@ def stiffness_bound(plant: Plant, design: DesignModel, requirements: Requirement
         far = bound / incumbent - 1 if incumbent > 0 and math.isfinite(bound) else 0.2
         round_gap = gap if tight else max(gap, min(0.05, far / 4))
         result = branch_and_bound(scs, alpha, incumbent, round_gap, remaining)
-        if not result.closed and time.perf_counter() - start >= limit:
+        if result.stopped == "time":
             time_limited = True
         bound = min(bound, result.bound)
         rounds.append({"frequencies": len(grid), "bound_stiffness_ratio": result.bound,
