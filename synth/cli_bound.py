@@ -36,8 +36,31 @@ def _parse_gap(text: str) -> float:
     return value
 
 
-def compute_bound(plant, design, requirements, optimum=None, gap: float | None = None):
-    """The bound (:func:`synth.analysis.bound.stiffness_bound`) within the time left."""
+def _robust(plant, design, requirements, box) -> dict:
+    """The robust bound's scenarios (the box's vertices: each one's requirements are
+    necessary) and its checks: a maximiser is robust-verified by the robust verifier, after
+    every scenario's own verdict (a failing one gives the frequencies to add)."""
+    from .analysis.robust import verify_robust
+    from .analysis.verify import verify
+
+    points = [p for p in box.with_width().vertices() if p != box.nominal_point()]
+    scenarios = [box.model_at(p, plant, design) for p in points]
+
+    def verify_point(gains):
+        for at_plant, at_design in [(plant, design), *scenarios]:
+            verdict = verify(at_plant, gains, at_design, requirements)
+            if not verdict.verified:
+                return False, verdict
+        return verify_robust(plant, gains, design, requirements, box).verified, verdict
+
+    return {"points": points, "scenarios": scenarios, "verify_point": verify_point,
+            "verify": lambda gains: verify_point(gains)[0]}
+
+
+def compute_bound(plant, design, requirements, optimum=None, gap: float | None = None,
+                  scenarios=None, verify_point=None):
+    """The bound (:func:`synth.analysis.bound.stiffness_bound`) within the time left;
+    ``scenarios`` and ``verify_point``: the robust bound (:func:`_robust`)."""
     from .analysis.bound import DEFAULT_GAP, stiffness_bound
     from .core import budget
 
@@ -46,7 +69,8 @@ def compute_bound(plant, design, requirements, optimum=None, gap: float | None =
                          "alone puts no upper bound on the gains (give --delay or --filter)")
     return stiffness_bound(plant, design, requirements, optimum=optimum,
                            gap=DEFAULT_GAP if gap is None else gap,
-                           time_limit_s=max(min(budget.remaining_s() - 0.5, BOUND_TIME_S), 0.0))
+                           time_limit_s=max(min(budget.remaining_s() - 0.5, BOUND_TIME_S), 0.0),
+                           scenarios=scenarios, verify_point=verify_point)
 
 
 def bound_lines(result) -> list[str]:
@@ -90,36 +114,50 @@ def cmd_bound(args) -> int:
 
     problem, design, requirements = resolve(args)
     gap = _parse_gap(args.gap)
-    if resolve_box(args, problem, design):
-        raise InputError("synth bound --uncertain is not supported yet: bound the nominal "
-                         "problem (each scenario's requirements are necessary, so the nominal "
-                         "bound also bounds the robust problem)")
+    box = resolve_box(args, problem, design)
     if resolve_sampled(args, problem, design) is not None:
         raise InputError("synth bound --sample-rate is not supported yet: the continuous "
                          "design model's bound is computed without it")
     if design.is_nominal:
         raise InputError("synth bound needs a delay or a derivative filter: the nominal model "
                          "alone puts no upper bound on the gains (give --delay or --filter)")
+    robust = _robust(problem.plant, design, requirements, box) if box else None
     optimum, source = None, "none"
-    if problem.gains is not None and verify(problem.plant, problem.gains, design,
-                                            requirements).verified:
+    check = robust["verify"] if robust else (
+        lambda g: verify(problem.plant, g, design, requirements).verified)
+    if problem.gains is not None and check(problem.gains) is True:
         optimum, source = problem.gains, "the problem's gains (verified)"
     else:
-        from .synthesis.optimize import optimize
-
         try:
-            found = optimize(problem.plant, design, requirements)
+            if box:
+                from .synthesis.robust_optimize import optimize_robust
+
+                found = optimize_robust(problem.plant, design, requirements, box)
+            else:
+                from .synthesis.optimize import optimize
+
+                found = optimize(problem.plant, design, requirements)
             if found.success:
-                optimum, source = found.gains, "synth optimize (verified)"
+                optimum = found.gains
+                source = "synth optimize" + (" --uncertain (robust-verified)" if box
+                                             else " (verified)")
         except BudgetExceeded:
             source = "none (the optimiser ran out of time)"
-    result = compute_bound(problem.plant, design, requirements, optimum, gap)
+    result = compute_bound(problem.plant, design, requirements, optimum, gap,
+                           robust["scenarios"] if robust else None,
+                           robust["verify_point"] if robust else None)
     data = {"problem": problem.name, "optimum_source": source, **result.to_dict()}
+    if box:
+        data["uncertainty"] = box.to_dict()
+        data["scenarios"] = robust["points"]
     if args.json:
         _print_json(data)
     else:
         print(f"synth bound: {problem.source}")
         print(f"optimum from {source}")
+        if box:
+            print(f"robust: the requirements at the nominal plant and the {len(robust['points'])}"
+                  f" vertices of {box.describe()}")
         print("\n".join(bound_lines(result)))
     return 0 if result.closed and result.optimum is not None else 1
 

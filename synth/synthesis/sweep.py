@@ -223,5 +223,8 @@ def to_rows(parameter: str, points: list[SweepPoint]) -> list[dict]:
     rows = []
     for point in points:
         row = design_row(point.result)
+        if "bound_stiffness_ratio" in point.result:  # synth sweep --bound (docs/theory.md §14)
+            row["bound_stiffness_ratio"] = point.result["bound_stiffness_ratio"]
+            row["bound_gap"] = point.result["bound_gap"]
         rows.append({key: point.value, "verified": row["verified"], **row})
     return rows
