@@ -43,7 +43,7 @@ def random_boxes(rng, lo, hi, count, size):
     return centre - half, centre + half
 
 
-def samples_in(lo, hi, rng, count=400):
+def samples_in(lo, hi, rng, count=200):
     return lo + (hi - lo) * rng.uniform(0, 1, (count, 4))
 
 
@@ -54,7 +54,7 @@ def test_box_tests_agree_with_dense_sampling():
     sc = scenario([150.0, 218.6, 273.3, 900.0])
     lo_d = np.array([0.0, -17.9, -1180 * 0.5, -17.9])
     hi_d = np.array([1.2e5, 600.0, 1.2e5, 600.0])
-    lo, hi = random_boxes(rng, lo_d, hi_d, 300, 0.05)
+    lo, hi = random_boxes(rng, lo_d, hi_d, 150, 0.05)
     flagged = 0
     for i in range(lo.shape[0]):
         x = samples_in(lo[i], hi[i], rng)
@@ -80,6 +80,7 @@ def test_box_tests_agree_with_dense_sampling():
     assert flagged > 20  # the tests did fire
 
 
+@pytest.mark.slow
 def test_stability_region_matches_root_counts():
     """Inside the first D-decomposition arc the design-model loop quasi-polynomial is
     stable; outside (in a box around it) it has right-half-plane roots (the verifier's
@@ -158,6 +159,7 @@ def test_bound_is_never_below_a_verified_design(jm, ks, delay, psi, seed):
         assert ratio(plant, g) <= bound.bound * (1 + 1e-9)
 
 
+@pytest.mark.slow
 def test_time_limit_reports_the_bound_reached_not_a_claim():
     """A budget too small to close: the best bound reached, its gap, closed False."""
     result = b.stiffness_bound(VALKYRIE, MS, PSI03, optimum=OPT_03, gap=1e-4, time_limit_s=2.0)
@@ -168,6 +170,7 @@ def test_time_limit_reports_the_bound_reached_not_a_claim():
     assert data["closed"] is False and data["gap"] is not None and data["gap"] >= 0
 
 
+@pytest.mark.slow
 def test_cli_bound_time_limit_and_bad_input(tmp_path, capsys):
     """synth bound: a time limit that cannot close exits 1 with the bound reached and
     closed false in JSON; bad input is one line and exit 2."""

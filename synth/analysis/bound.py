@@ -111,6 +111,13 @@ class _Quadratic:
     def upper(self, mid: np.ndarray, half: np.ndarray) -> np.ndarray:
         return -_Quadratic(-self.c, -self.g, -self.Q).lower(mid, half)
 
+    def magnitude(self, mid: np.ndarray, half: np.ndarray) -> np.ndarray:
+        """(N, F) the sum of the terms' absolute values over each box: the scale of the
+        rounding errors in the bounds above (their tests ask SAFETY times this)."""
+        a = np.abs(mid) + half
+        return (np.abs(self.c)[None] + a @ np.abs(self.g).T
+                + np.einsum("ni,fij,nj->nf", a, np.abs(self.Q), a))
+
 
 def _product(a: tuple, b: tuple) -> tuple[_Quadratic, _Quadratic]:
     """Re and Im of ``(a0 + A x) conj(b0 + B x)`` as real quadratics."""
@@ -174,8 +181,8 @@ def _scenario(plant: Plant, design: DesignModel, requirements: Requirements,
     disks = (_Disks(den0, den[:, :2], alpha**2 * np.abs(den0)**2 * (1 - SAFETY)),
              _Disks(num0, num[:, 2:], alpha**2 * np.abs(num0)**2 * (1 - SAFETY)))
     psi = requirements.psi_rad
-    cones = []
-    for family in (forms, nominal):
+    cones = []  # the design-model cone is required by the design certificate only
+    for family in ((forms, nominal) if requirements.certificate == "design" else (nominal,)):
         n, j = family["numerator"], family["joint"]
         scale = (np.abs(n[0]) + np.abs(n[1]).sum(axis=1)) * (np.abs(j[0]) + np.abs(j[1]).sum(
             axis=1))
@@ -314,7 +321,7 @@ def loop_region(plant: Plant, design: DesignModel, loop: str) -> LoopRegion:
 
     scale = math.sqrt(plant.Ks / plant.Jm)
     top = 1e3 * scale if design.delay_s == 0 else max(40 / design.delay_s, 10 * scale)
-    w = np.geomspace(1e-6 * scale, top, 200_000)
+    w = np.geomspace(1e-6 * scale, top, 20_000)
     points = arc(w)
     below = points[:, 0] - k0
     crossing = np.nonzero((below[1:] <= 0) & (below[:-1] > 0) & (w[1:] > 1e-3 * scale))[0]
@@ -437,13 +444,16 @@ def _infeasible(scenarios: list[Scenario], paths: list, lo: np.ndarray, hi: np.n
         for im_w, g in sc.cones:
             todo = ~out
             if todo.any():
-                both = ((im_w.lower(mid[todo], half[todo]) > SAFETY)
-                        & (g.lower(mid[todo], half[todo]) > SAFETY)).any(axis=1)
+                m, h = mid[todo], half[todo]
+                both = ((im_w.lower(m, h) > SAFETY * im_w.magnitude(m, h))
+                        & (g.lower(m, h) > SAFETY * g.magnitude(m, h))).any(axis=1)
                 out[np.nonzero(todo)[0][both]] = True
         if sc.joint_disk is not None:
             todo = ~out
             if todo.any():
-                bad = (sc.joint_disk.upper(mid[todo], half[todo]) < -SAFETY).any(axis=1)
+                m, h = mid[todo], half[todo]
+                bad = (sc.joint_disk.upper(m, h)
+                       < -SAFETY * sc.joint_disk.magnitude(m, h)).any(axis=1)
                 out[np.nonzero(todo)[0][bad]] = True
         for region, path, cols in ((sc.regions[0], path1, slice(0, 2)),
                                    (sc.regions[1], path2, slice(2, 4))):
