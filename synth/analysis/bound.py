@@ -646,22 +646,6 @@ def _minima(w: np.ndarray, slack: np.ndarray, count: int) -> list[float]:
     return [float(w[i]) for i in index]
 
 
-def violation_frequencies(verdict) -> list[float]:
-    """Where the verifier saw the worst point of each failing frequency-domain check."""
-    found = []
-    for check in verdict.failed():
-        if check.name.startswith("margin"):
-            found.append(verdict.data["margins"][check.name.split()[1].rstrip(":")]
-                         ["disk_at_rad_s"])
-        elif check.name.startswith("joint loop margin"):
-            found.append(verdict.data["joint_loop"].get("disk_at_rad_s"))
-        elif check.name == "design joint port ψ-relaxed phase":
-            found.append(verdict.data["design"]["worst_rad_s"])
-        elif check.name == "nominal joint port ψ-relaxed phase":
-            found.append(verdict.data["nominal"].get("psi_witness_rad_s"))
-    return [float(w) for w in found if w is not None and math.isfinite(w) and w > 0]
-
-
 def _gains(x: np.ndarray) -> Gains:
     return Gains(float(x[0]), float(x[1]), float(x[2] - x[0]), float(x[3] - x[1]))
 
@@ -683,7 +667,7 @@ def stiffness_bound(plant: Plant, design: DesignModel, requirements: Requirement
     the gap is within ``gap``, no frequency is new, the gap stops shrinking, or the time
     is up; the smallest bound of all rounds is returned (each is valid).
     """
-    from .verify import verify
+    from .verify import verify, violation_frequencies
 
     if design.is_nominal:
         raise ValueError("the nominal model puts no upper bound on the gains: give a delay "

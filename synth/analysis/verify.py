@@ -355,3 +355,28 @@ def verify(plant: Plant, gains: Gains, design: DesignModel | None = None,
     data["nominal"] = nominal
     return Verdict(plant, gains, design, requirements, checks, data,
                    time.perf_counter() - start)
+
+
+def violation_frequencies(verdict: Verdict) -> list[float]:
+    """Where the verifier saw the worst point of each failing frequency-domain check
+    (continuous or sampled-data verdict): the frequencies an exchange method adds (the
+    optimiser's, and the stiffness bound's, synth.analysis.bound)."""
+    found = []
+    for check in verdict.failed():
+        if check.name.startswith("digital margin"):  # a sampled-data verdict (digital.py)
+            found.append(verdict.data["margins"][check.name.split()[2].rstrip(":")]
+                         ["disk_at_rad_s"])
+        elif check.name.startswith("digital joint loop margin"):
+            found.append(verdict.data["joint_loop"].get("disk_at_rad_s"))
+        elif check.name.startswith("joint port ψ of the sampled-data fundamental"):
+            found.append(verdict.data["digital"]["design_equivalent"]["fundamental_worst_rad_s"])
+        elif check.name.startswith("margin"):
+            found.append(verdict.data["margins"][check.name.split()[1].rstrip(":")]
+                         ["disk_at_rad_s"])
+        elif check.name.startswith("joint loop margin"):
+            found.append(verdict.data["joint_loop"].get("disk_at_rad_s"))
+        elif check.name == "design joint port ψ-relaxed phase":
+            found.append(verdict.data["design"]["worst_rad_s"])
+        elif check.name == "nominal joint port ψ-relaxed phase":
+            found.append(verdict.data["nominal"].get("psi_witness_rad_s"))
+    return [w for w in found if w is not None and math.isfinite(w) and w > 0]

@@ -16,7 +16,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from ..analysis.margins import required_disk_radius
-from ..analysis.verify import Verdict, verify
+from ..analysis.verify import Verdict, verify, violation_frequencies
 from ..core import budget
 from ..core.errors import InputError, SolverError
 from ..core.model import DesignModel, Gains, Plant, stiffness_ratio
@@ -153,29 +153,6 @@ def _cached_build(plant, design, certificate, slots, verbose, schedule, schur_fo
     return formulation.build(plant, design, certificate, slots=slots, verbose=verbose,
                              target_stiffness=schedule, schur_forms=schur_forms,
                              digital_joint=digital_joint)
-
-
-def violation_frequencies(verdict: Verdict) -> list[float]:
-    """Where the verifier saw the worst point of each failing check."""
-    found = []
-    for check in verdict.failed():
-        if check.name.startswith("digital margin"):  # a sampled-data verdict (digital.py)
-            found.append(verdict.data["margins"][check.name.split()[2].rstrip(":")]
-                         ["disk_at_rad_s"])
-        elif check.name.startswith("digital joint loop margin"):
-            found.append(verdict.data["joint_loop"].get("disk_at_rad_s"))
-        elif check.name.startswith("joint port ψ of the sampled-data fundamental"):
-            found.append(verdict.data["digital"]["design_equivalent"]["fundamental_worst_rad_s"])
-        elif check.name.startswith("margin"):
-            found.append(verdict.data["margins"][check.name.split()[1].rstrip(":")]
-                         ["disk_at_rad_s"])
-        elif check.name.startswith("joint loop margin"):
-            found.append(verdict.data["joint_loop"].get("disk_at_rad_s"))
-        elif check.name == "design joint port ψ-relaxed phase":
-            found.append(verdict.data["design"]["worst_rad_s"])
-        elif check.name == "nominal joint port ψ-relaxed phase":
-            found.append(verdict.data["nominal"].get("psi_witness_rad_s"))
-    return [w for w in found if w is not None and math.isfinite(w) and w > 0]
 
 
 def refined_grid(grid: np.ndarray, frequencies: list[float]) -> np.ndarray:
