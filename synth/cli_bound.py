@@ -58,7 +58,7 @@ def _robust(plant, design, requirements, box) -> dict:
 
 
 def compute_bound(plant, design, requirements, optimum=None, gap: float | None = None,
-                  scenarios=None, verify_point=None):
+                  scenarios=None, verify_point=None, sampled=None):
     """The bound (:func:`synth.analysis.bound.stiffness_bound`) within the time left;
     ``scenarios`` and ``verify_point``: the robust bound (:func:`_robust`)."""
     from .analysis.bound import DEFAULT_GAP, stiffness_bound
@@ -70,7 +70,7 @@ def compute_bound(plant, design, requirements, optimum=None, gap: float | None =
     return stiffness_bound(plant, design, requirements, optimum=optimum,
                            gap=DEFAULT_GAP if gap is None else gap,
                            time_limit_s=max(min(budget.remaining_s() - 0.5, BOUND_TIME_S), 0.0),
-                           scenarios=scenarios, verify_point=verify_point)
+                           scenarios=scenarios, verify_point=verify_point, sampled=sampled)
 
 
 def bound_lines(result) -> list[str]:
@@ -93,8 +93,9 @@ def bound_lines(result) -> list[str]:
                      f"B2 {g.B2:.6g} (k/Ks {result.maximiser_ratio:.5g}): "
                      + ("verified" if result.maximiser_verified else "not verified"))
     if result.improved:
-        lines.append("the maximiser verifies and is stiffer than the optimiser's result: it is "
-                     "the optimum returned")
+        lines.append(f"the maximiser verifies and is stiffer than the given optimum "
+                     f"({result.given_optimum:.6g}): it is the optimum returned "
+                     f"({result.optimum:.6g})")
     lines.append(f"time {result.seconds:.1f} s, {len(result.rounds)} rounds")
     wrapped = _wrap("rests on: " + result.rests_on)
     lines += [wrapped[0], *("  " + line for line in wrapped[1:])]
@@ -115,16 +116,26 @@ def cmd_bound(args) -> int:
     problem, design, requirements = resolve(args)
     gap = _parse_gap(args.gap)
     box = resolve_box(args, problem, design)
-    if resolve_sampled(args, problem, design) is not None:
-        raise InputError("synth bound --sample-rate is not supported yet: the continuous "
-                         "design model's bound is computed without it")
+    sampled = resolve_sampled(args, problem, design)
+    if sampled is not None and box:
+        raise InputError("synth bound: --uncertain with --sample-rate is not supported yet; "
+                         "bound one or the other")
     if design.is_nominal:
         raise InputError("synth bound needs a delay or a derivative filter: the nominal model "
                          "alone puts no upper bound on the gains (give --delay or --filter)")
     robust = _robust(problem.plant, design, requirements, box) if box else None
     optimum, source = None, "none"
-    check = robust["verify"] if robust else (
-        lambda g: verify(problem.plant, g, design, requirements).verified)
+    def check(gains) -> bool:
+        if robust:
+            return robust["verify"](gains)
+        if sampled is not None:
+            from .analysis.digital import sampled_verdict, verify_digital
+
+            return sampled_verdict(
+                verify(problem.plant, gains, sampled.continuous_equivalent(), requirements),
+                verify_digital(problem.plant, gains, sampled, requirements), design).verified
+        return verify(problem.plant, gains, design, requirements).verified
+
     if problem.gains is not None and check(problem.gains) is True:
         optimum, source = problem.gains, "the problem's gains (verified)"
     else:
@@ -136,7 +147,7 @@ def cmd_bound(args) -> int:
             else:
                 from .synthesis.optimize import optimize
 
-                found = optimize(problem.plant, design, requirements)
+                found = optimize(problem.plant, design, requirements, sampled=sampled)
             if found.success:
                 optimum = found.gains
                 source = "synth optimize" + (" --uncertain (robust-verified)" if box
@@ -145,8 +156,12 @@ def cmd_bound(args) -> int:
             source = "none (the optimiser ran out of time)"
     result = compute_bound(problem.plant, design, requirements, optimum, gap,
                            robust["scenarios"] if robust else None,
-                           robust["verify_point"] if robust else None)
+                           robust["verify_point"] if robust else None, sampled)
     data = {"problem": problem.name, "optimum_source": source, **result.to_dict()}
+    if sampled is not None:
+        data["sampled_design"] = {"sample_rate_hz": sampled.sample_rate_hz,
+                                  "compute_delay_samples": sampled.compute_delay_samples,
+                                  "velocity": sampled.velocity}
     if box:
         data["uncertainty"] = box.to_dict()
         data["scenarios"] = robust["points"]
@@ -155,6 +170,9 @@ def cmd_bound(args) -> int:
     else:
         print(f"synth bound: {problem.source}")
         print(f"optimum from {source}")
+        if sampled is not None:
+            print(f"digital: {sampled.sample_rate_hz:g} Hz, the discrete loops on the unit "
+                  "circle and the sampled-data fundamental's ψ")
         if box:
             print(f"robust: the requirements at the nominal plant and the {len(robust['points'])}"
                   f" vertices of {box.describe()}")

@@ -170,16 +170,29 @@ class Scenario:
     regions: tuple  # LoopRegion of L1, L2
 
 
+TO_GAINS = np.array([[1.0, 0, 0, 0], [0, 1.0, 0, 0], [-1.0, 0, 1.0, 0], [0, -1.0, 0, 1.0]])
+# (K1, B1, K2, B2) = TO_GAINS @ (K1, B1, Kp2, Bp2)
+
+
 def _scenario(plant: Plant, design: DesignModel, requirements: Requirements,
-              frequencies: np.ndarray, regions: tuple) -> Scenario:
+              frequencies: np.ndarray, regions: tuple, sampled=None) -> Scenario:
+    """The sampled requirements of one plant; with ``sampled`` (a digital controller) the
+    digital loops' unit-circle disks and the sampled-data fundamental's ψ cone replace the
+    design model's (:mod:`synth.analysis.digital`; no joint disk), the nominal checks stay."""
     w = np.asarray(frequencies, dtype=float)
     alpha = required_disk_radius(math.radians(requirements.phase_margin_deg))
     forms = _basis_forms(plant, design, w)
     nominal = _basis_forms(plant, DesignModel(), w)
-    den0, den = forms["denominator"]
-    num0, num = forms["numerator"]
-    disks = (_Disks(den0, den[:, :2], alpha**2 * np.abs(den0)**2 * (1 - SAFETY)),
-             _Disks(num0, num[:, 2:], alpha**2 * np.abs(num0)**2 * (1 - SAFETY)))
+    disks = []
+    for loop in ("L1", "L2"):
+        p0, p = _plane_forms(plant, design, loop, sampled)(w)
+        disks.append(_Disks(p0, p, alpha**2 * np.abs(p0)**2 * (1 - SAFETY)))
+    disks = tuple(disks)
+    if sampled is not None:
+        from .digital import fundamental_forms
+
+        (n0, N), (d0, D) = fundamental_forms(plant, sampled, w)
+        forms = {"numerator": (n0, N @ TO_GAINS), "joint": (d0, D @ TO_GAINS)}
     psi = requirements.psi_rad
     cones = []  # the design-model cone is required by the design certificate only
     for family in ((forms, nominal) if requirements.certificate == "design" else (nominal,)):
@@ -192,7 +205,7 @@ def _scenario(plant: Plant, design: DesignModel, requirements: Requirements,
                        re_w.Q * math.sin(psi) + im_w.Q * math.cos(psi))
         cones.append((im_w, g))
     joint_disk = None
-    if requirements.joint_margin > 0:
+    if requirements.joint_margin > 0 and sampled is None:
         j, d = forms["joint"], forms["denominator"]
         d = (plant.Ks * d[0], plant.Ks * d[1])
         jj, dd = _product(j, j)[0], _product(d, d)[0]
@@ -302,18 +315,36 @@ def _tables(region: LoopRegion) -> tuple:
     return _TABLES[key]
 
 
-def loop_region(plant: Plant, design: DesignModel, loop: str) -> LoopRegion:
+def _plane_forms(plant: Plant, design: DesignModel, loop: str, sampled=None):
+    """``forms(w) -> (a0, A)``: the loop's characteristic value ``a0 + A @ (K, B)`` in its
+    gain plane (L1: ``(K1, B1)``, L2: ``(Kp2, Bp2)``); with ``sampled`` the digital loop's
+    ``1 + L(e^{jw Ts})`` (:func:`synth.analysis.digital.digital_loop_forms`)."""
+    columns = slice(0, 2) if loop == "L1" else slice(2, 4)
+    if sampled is not None:
+        from .digital import digital_loop_forms
+
+        def forms(w):
+            A = digital_loop_forms(plant, sampled, w)[loop][:, columns]
+            return np.ones(A.shape[0], dtype=complex), A
+        return forms
+    name = "denominator" if loop == "L1" else "numerator"
+
+    def forms(w):
+        a0, A = _basis_forms(plant, design, w)[name]
+        return a0, A[:, columns]
+    return forms
+
+
+def loop_region(plant: Plant, design: DesignModel, loop: str, sampled=None) -> LoopRegion:
     """The first D-decomposition arc of L1 (``loop = "L1"``, gains ``(K1, B1)``) or L2
     (``(Kp2, Bp2)``), docs/theory.md §11: at each ``w`` the gain pair with
-    ``1 + L(jw) = 0`` solves two real linear equations."""
-    name = "denominator" if loop == "L1" else "numerator"
-    columns = slice(0, 2) if loop == "L1" else slice(2, 4)
+    ``1 + L(jw) = 0`` solves two real linear equations (with ``sampled``: the digital loop
+    on the unit circle, ``w`` up to the Nyquist frequency)."""
     k0 = 0.0 if loop == "L1" else -plant.Ks
+    plane = _plane_forms(plant, design, loop, sampled)
 
     def arc(w):
-        forms = _basis_forms(plant, design, w)
-        a0, A = forms[name]
-        A = A[:, columns]
+        a0, A = plane(w)
         matrix = np.stack([np.stack([A[:, 0].real, A[:, 1].real], -1),
                            np.stack([A[:, 0].imag, A[:, 1].imag], -1)], axis=1)
         rhs = np.stack([-a0.real, -a0.imag], -1)
@@ -321,6 +352,8 @@ def loop_region(plant: Plant, design: DesignModel, loop: str) -> LoopRegion:
 
     scale = math.sqrt(plant.Ks / plant.Jm)
     top = 1e3 * scale if design.delay_s == 0 else max(40 / design.delay_s, 10 * scale)
+    if sampled is not None:
+        top = math.pi / sampled.sample_period_s * (1 - 1e-9)
     w = np.geomspace(1e-6 * scale, top, 20_000)
     points = arc(w)
     below = points[:, 0] - k0
@@ -390,11 +423,11 @@ def _tighten_plane(disks: _Disks, region: LoopRegion, lo: np.ndarray, hi: np.nda
         parts_lo, parts_hi = [], []
         for a in (0, 1):
             for b in (0, 1):
-                l = np.stack([np.where(a, mid[:, 0], cells_lo[:, 0]),
+                low = np.stack([np.where(a, mid[:, 0], cells_lo[:, 0]),
                               np.where(b, mid[:, 1], cells_lo[:, 1])], -1)
                 h = np.stack([np.where(a, cells_hi[:, 0], mid[:, 0]),
                               np.where(b, cells_hi[:, 1], mid[:, 1])], -1)
-                parts_lo.append(l)
+                parts_lo.append(low)
                 parts_hi.append(h)
         cells_lo, cells_hi = np.concatenate(parts_lo), np.concatenate(parts_hi)
         bad = disks.all_corners_inside(cells_lo, cells_hi) | region.outside(cells_lo, cells_hi)
@@ -502,17 +535,17 @@ def branch_and_bound(scenarios: list[Scenario], alpha: float, incumbent: float =
                               time.perf_counter() - start)
     best, maximiser, point_best = incumbent, None, -math.inf
 
-    def upper(l, h):
-        return h[:, 0] / (plant.Ks + l[:, 2])
+    def upper(low, high):
+        return high[:, 0] / (plant.Ks + low[:, 2])
 
     heap: list = []
     counter = 0
     processed = 0
 
-    def push(l, h, ub):
+    def push(low, high, ub):
         nonlocal counter
-        for i in range(l.shape[0]):
-            heapq.heappush(heap, (-ub[i], counter, l[i], h[i]))
+        for i in range(low.shape[0]):
+            heapq.heappush(heap, (-ub[i], counter, low[i], high[i]))
             counter += 1
 
     push(lo[None], hi[None], upper(lo[None], hi[None]))
@@ -529,17 +562,17 @@ def branch_and_bound(scenarios: list[Scenario], alpha: float, incumbent: float =
             stopped = "boxes"
             break
         taken = [heapq.heappop(heap) for _ in range(min(BATCH, len(heap)))]
-        l = np.array([t[2] for t in taken])
+        lows = np.array([t[2] for t in taken])
         h = np.array([t[3] for t in taken])
         # split each box in the dimension widest relative to the domain; K1 and Kp2
         # decide the objective, so they weigh double
-        rel = (h - l) / width * np.array([2.0, 1.0, 2.0, 1.0])
+        rel = (h - lows) / width * np.array([2.0, 1.0, 2.0, 1.0])
         dim = rel.argmax(axis=1)
-        cut = 0.5 * (l[np.arange(len(l)), dim] + h[np.arange(len(l)), dim])
-        h1, l2 = h.copy(), l.copy()
-        h1[np.arange(len(l)), dim] = cut
-        l2[np.arange(len(l)), dim] = cut
-        cl, ch = np.concatenate([l, l2]), np.concatenate([h1, h])
+        cut = 0.5 * (lows[np.arange(len(lows)), dim] + h[np.arange(len(lows)), dim])
+        h1, l2 = h.copy(), lows.copy()
+        h1[np.arange(len(lows)), dim] = cut
+        l2[np.arange(len(lows)), dim] = cut
+        cl, ch = np.concatenate([lows, l2]), np.concatenate([h1, h])
         processed += cl.shape[0]
         ub = upper(cl, ch)
         keep = ub > best
@@ -579,6 +612,7 @@ class StiffnessBound:
     maximiser_ratio: float | None
     maximiser_verified: bool
     improved: bool  # the maximiser verified and beats the given optimum
+    given_optimum: float | None = None  # the stiffness ratio of the optimum given
     rounds: list[dict] = field(default_factory=list)
     seconds: float = 0.0
     time_limited: bool = False
@@ -607,6 +641,7 @@ class StiffnessBound:
             "maximiser_stiffness_ratio": self.maximiser_ratio,
             "maximiser_verified": self.maximiser_verified,
             "improved_optimum": self.improved,
+            "given_optimum_stiffness_ratio": self.given_optimum,
             "rounds": self.rounds,
             "bound_seconds": self.seconds,
             "rests_on": self.rests_on,
@@ -620,14 +655,16 @@ RESTS_ON = ("the requirements at the listed frequencies (L1, L2 disks; design an
 
 
 def active_frequencies(plant: Plant, gains: Gains, design: DesignModel,
-                       requirements: Requirements, count: int = 3) -> list[float]:
+                       requirements: Requirements, count: int = 3, sampled=None) -> list[float]:
     """Frequencies [rad/s] where ``gains`` sit closest to each sampled requirement: the
     local minima of the normalised slack of the L1, L2 disks and the design ψ cone on a
     fine grid (the optimum's active frequencies)."""
     scale = math.sqrt(plant.Ks / (plant.Jm + plant.Jj))
     top = 20 / design.delay_s if design.delay_s > 0 else 1e3 * scale
+    if sampled is not None:
+        top = min(top, math.pi / sampled.sample_period_s * (1 - 1e-9))
     w = np.geomspace(0.05 * scale, top, 4000)
-    sc = _scenario(plant, design, requirements, w, (None, None))
+    sc = _scenario(plant, design, requirements, w, (None, None), sampled)
     x = np.array([[gains.K1, gains.B1, gains.K1 + gains.K2, gains.B1 + gains.B2]])
     found = []
     for disk, cols in ((sc.disks[0], slice(0, 2)), (sc.disks[1], slice(2, 4))):
@@ -654,7 +691,7 @@ def stiffness_bound(plant: Plant, design: DesignModel, requirements: Requirement
                     optimum: Gains | None = None, frequencies: list[float] | None = None,
                     gap: float = DEFAULT_GAP, time_limit_s: float | None = None,
                     max_rounds: int = 8, scenarios: list[tuple[Plant, DesignModel]] | None = None,
-                    verify_point=None) -> StiffnessBound:
+                    verify_point=None, sampled=None) -> StiffnessBound:
     """An upper bound on ``k / Ks`` over every gain set meeting ``requirements`` on
     ``design`` (see module doc).
 
@@ -665,7 +702,10 @@ def stiffness_bound(plant: Plant, design: DesignModel, requirements: Requirement
     ``verify_point(gains) -> (verified, verdict)`` checks a maximiser (default: the
     verifier on ``plant, design``). Rounds add the maximiser's violation frequencies until
     the gap is within ``gap``, no frequency is new, the gap stops shrinking, or the time
-    is up; the smallest bound of all rounds is returned (each is valid).
+    is up; the smallest bound of all rounds is returned (each is valid). ``sampled`` (a
+    :class:`~synth.analysis.digital.SampledDesign`): the digital controller's bound (its
+    loops on the unit circle, the sampled-data fundamental's ψ; checked by the sampled-data
+    verdict); not with ``scenarios``.
     """
     from .verify import verify, violation_frequencies
 
@@ -677,11 +717,21 @@ def stiffness_bound(plant: Plant, design: DesignModel, requirements: Requirement
     limit = min(limit, budget.remaining_s())
     alpha = required_disk_radius(math.radians(requirements.phase_margin_deg))
     models = [(plant, design), *(scenarios or [])]
-    regions = [(loop_region(p, d, "L1"), loop_region(p, d, "L2")) for p, d in models]
+    if sampled is not None and scenarios:
+        raise ValueError("a digital bound over an uncertainty box is not supported")
+    regions = [(loop_region(p, d, "L1", sampled), loop_region(p, d, "L2", sampled))
+               for p, d in models]
 
     def check(gains: Gains):
         if verify_point is not None:
             return verify_point(gains)
+        if sampled is not None:
+            from .digital import sampled_verdict, verify_digital
+
+            verdict = sampled_verdict(
+                verify(plant, gains, sampled.continuous_equivalent(), requirements),
+                verify_digital(plant, gains, sampled, requirements), design)
+            return verdict.verified, verdict
         verdict = verify(plant, gains, design, requirements)
         return verdict.verified, verdict
 
@@ -689,12 +739,23 @@ def stiffness_bound(plant: Plant, design: DesignModel, requirements: Requirement
     if optimum is not None:
         incumbent = optimum.K1 / (plant.Ks + optimum.K1 + optimum.K2)
     given = incumbent if optimum is not None else None
+    original = given
+    rests_on = RESTS_ON
+    if sampled is not None:
+        rests_on = rests_on.replace("(L1, L2 disks; design and nominal ψ cones; joint disk "
+                                    "if required)", "(the digital L1, L2 disks on the unit "
+                                    "circle; the sampled-data fundamental's and the nominal ψ "
+                                    "cones)")
+    if scenarios:
+        rests_on = f"at the nominal plant and {len(scenarios)} scenario plants: " + rests_on
     w = set(frequencies or [])
     if optimum is not None:
-        w |= set(active_frequencies(plant, optimum, design, requirements))
+        w |= set(active_frequencies(plant, optimum, design, requirements, sampled=sampled))
     if not frequencies:
         scale = math.sqrt(plant.Ks / plant.Jm)
         top = 2 / design.delay_s if design.delay_s > 0 else 30 * scale
+        if sampled is not None:
+            top = min(top, 0.9 * math.pi / sampled.sample_period_s)
         w |= set(np.geomspace(0.2 * scale, top, INITIAL_GRID).tolist())
     bound, rounds, last = math.inf, [], None
     maximiser = maximiser_ratio = None
@@ -706,7 +767,7 @@ def stiffness_bound(plant: Plant, design: DesignModel, requirements: Requirement
             time_limited = True
             break  # (a first round always runs: its first box alone gives a valid bound)
         grid = np.array(sorted(w))
-        scs = [_scenario(p, d, requirements, grid, r)
+        scs = [_scenario(p, d, requirements, grid, r, sampled)
                for (p, d), r in zip(models, regions, strict=True)]
         # while the bound is far from the incumbent, a coarse closure finds the maximiser
         # whose violations add frequencies; the gap asked tightens as the bound falls
@@ -748,5 +809,7 @@ def stiffness_bound(plant: Plant, design: DesignModel, requirements: Requirement
     optimum_ratio = incumbent if best_gains is not None else None
     return StiffnessBound(bound, optimum_ratio, best_gains,
                           bool(last and last.closed), sorted(float(f) for f in w), maximiser,
-                          maximiser_ratio, maximiser_verified, improved, rounds,
-                          time.perf_counter() - start, time_limited, RESTS_ON, plant)
+                          maximiser_ratio, maximiser_verified, improved,
+                          given_optimum=original, rounds=rounds,
+                          seconds=time.perf_counter() - start, time_limited=time_limited,
+                          rests_on=rests_on, plant=plant)

@@ -367,6 +367,30 @@ def discrete_loops(plant: Plant, gains: Gains, sampled: SampledDesign) -> dict[s
     return loops
 
 
+def digital_loop_forms(plant: Plant, sampled: SampledDesign, omega) -> dict[str, np.ndarray]:
+    """``A`` with ``L = A @ [K1, B1, K2, B2]`` at each ``omega`` [rad/s] on the unit circle
+    (``z = e^{j omega Ts}``): ``L1 = (K1 + B1 E(z)) G_den(z)``,
+    ``L2 = (K1 + K2 + (B1 + B2) E(z)) G_num(z)``, ``G`` the exact ZOH pulse transfer
+    functions with the delays, ``E`` the velocity estimator (the optimiser's digital rows and
+    the stiffness bound's digital disks)."""
+    omega = np.asarray(omega, dtype=float)
+    z = np.exp(1j * omega * sampled.sample_period_s)
+    estimator = velocity_estimator(sampled)
+    b, a = estimator.b, estimator.a
+    E = (b[0] + b[1] / z) / (a[0] + (a[1] / z if len(a) > 1 else 0.0))
+
+    def transfer(name: str) -> np.ndarray:
+        pulse = pulse_transfer(plant, sampled, name)
+        den = np.polyval(pulse.stable_part, z) * (z - 1) ** pulse.integrators * (
+            z ** pulse.delay_order)
+        return np.polyval(pulse.num_m, z) / den
+
+    g_den, g_num = transfer("denominator"), transfer("numerator")
+    zero = np.zeros_like(z)
+    return {"L1": np.stack([g_den, E * g_den, zero, zero], axis=1),
+            "L2": np.stack([g_num, E * g_num, g_num, E * g_num], axis=1)}
+
+
 def joint_loop_scale(plant: Plant, sampled: SampledDesign) -> flint.fmpq:
     """``c = num_m,joint(1) / num_m,denominator(1)`` (exact rational): the ratio of the joint
     and denominator characteristic polynomials at ``z = 1`` (both are ``K1 a(1)`` times

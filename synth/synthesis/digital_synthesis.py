@@ -27,6 +27,7 @@ import numpy as np
 from ..analysis.digital import (
     LOOPS,
     SampledDesign,
+    digital_loop_forms,
     fundamental_forms,
     joint_loop_scale,
     pulse_transfer,
@@ -71,21 +72,10 @@ class DigitalLoops:
             C[len(c0) - len(column):, g] = column
         return tuple(c0), tuple(map(tuple, C))
 
-    def _transfer(self, name: str, z: np.ndarray) -> np.ndarray:
-        pulse = self.pulses[name]
-        den = np.polyval(pulse.stable_part, z) * (z - 1) ** pulse.integrators * (
-            z ** pulse.delay_order)
-        return np.polyval(pulse.num_m, z) / den
-
     def forms(self, omega: np.ndarray) -> dict[str, np.ndarray]:
-        """``A`` with ``L = A @ [K1, B1, K2, B2]`` at each ``omega`` [rad/s]."""
-        z = np.exp(1j * omega * self.sampled.sample_period_s)
-        b, a = self.estimator.b, self.estimator.a
-        estimator = (b[0] + b[1] / z) / (a[0] + (a[1] / z if len(a) > 1 else 0.0))
-        g_den, g_num = self._transfer("denominator", z), self._transfer("numerator", z)
-        zero = np.zeros_like(z)
-        return {"L1": np.stack([g_den, estimator * g_den, zero, zero], axis=1),
-                "L2": np.stack([g_num, estimator * g_num, g_num, estimator * g_num], axis=1)}
+        """``A`` with ``L = A @ [K1, B1, K2, B2]`` at each ``omega`` [rad/s]
+        (:func:`synth.analysis.digital.digital_loop_forms`)."""
+        return digital_loop_forms(self.plant, self.sampled, omega)
 
     def joint_forms(self, omega: np.ndarray) -> dict[str, tuple[np.ndarray, np.ndarray]]:
         """``(a0, A)`` of ``chi_J(z)`` and ``c z^2 chi_D(z)`` at each ``omega`` [rad/s], each
