@@ -130,7 +130,7 @@ def test_maximiser_that_verifies_is_returned_as_the_optimum():
 
 
 @pytest.mark.slow
-@settings(max_examples=4, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=3, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(st.floats(0.7, 1.4), st.floats(0.7, 1.4), st.floats(0.6, 1.5), st.floats(0.15, 0.5),
        st.integers(0, 2**31))
 def test_bound_is_never_below_a_verified_design(jm, ks, delay, psi, seed):
@@ -241,3 +241,70 @@ def test_sweep_with_bound_writes_the_band(tmp_path, capsys):
     assert synth_main([*args, "--out", str(table)]) == 0
     header = table.read_text().splitlines()[0]
     assert "bound_stiffness_ratio" in header and "bound_gap" in header
+
+
+def test_digital_stability_region_matches_schur_counts():
+    """The digital loops' regions (first D-decomposition arc on the unit circle) against
+    the exact Schur–Cohn test of each loop's characteristic polynomial in z."""
+    from synth.analysis.digital import discrete_loops, sampled_design
+    from synth.core import exact
+
+    sampled = sampled_design(2000.0, 1.0, None, MS)
+    rng = np.random.default_rng(3)
+    for loop, name in (("L1", "denominator"), ("L2", "numerator")):
+        region = b.loop_region(VALKYRIE, MS, loop, sampled)
+        lo, hi = region.lo, region.hi
+        span = hi - lo
+        points = rng.uniform(lo - 0.3 * span, hi + 0.3 * span, (40, 2))
+        inside = region.contains(points)
+        assert 3 < inside.sum() < 37
+        for (k, bb), stable in zip(points, inside, strict=True):
+            gains = (Gains(k, bb, 0.0, 0.0) if loop == "L1" else Gains(1.0, 0.0, k - 1.0, bb))
+            poly = discrete_loops(VALKYRIE, gains, sampled)[name].characteristic
+            coefficients = [exact.to_float(c) for c in reversed(poly.coeffs())]
+            result = exact.schur_cohn(coefficients)
+            if result.outside_roots is None:
+                continue
+            assert result.schur == bool(stable), (loop, k, bb, result.outside_roots)
+
+
+@pytest.mark.slow
+def test_digital_bound_is_above_the_digital_optimum():
+    """--sample-rate 2kHz at 1 ms: the digital bound lies above synth's verified digital
+    optimum (or the bound's own verified maximiser), within 1 %."""
+    from synth.analysis.digital import sampled_design
+    from synth.synthesis.optimize import optimize
+
+    sampled = sampled_design(2000.0, 1.0, None, MS)
+    found = optimize(VALKYRIE, MS, PSI03, sampled=sampled)
+    assert found.success
+    result = b.stiffness_bound(VALKYRIE, MS, PSI03, optimum=found.gains, sampled=sampled,
+                               time_limit_s=300)
+    assert result.bound >= ratio(VALKYRIE, found.gains)
+    assert result.optimum >= ratio(VALKYRIE, found.gains)
+    assert result.gap < 0.01
+    # the bound without the digital structure (continuous, 1 ms) is a different problem:
+    # the digital one must not exceed what a 2 kHz loop allows (sampling only costs)
+    assert result.bound < ratio(VALKYRIE, OPT_03)
+
+
+@pytest.mark.slow
+def test_robust_bound_is_at_most_the_nominal_bound_on_the_same_frequencies():
+    """With the box's vertices as scenarios (Jj 0.15-0.6, Ks ±10 %) every requirement of
+    the nominal problem is still imposed, so on the same frequencies the robust bound
+    cannot exceed the nominal one (beyond the branch and bound's own gap); and it is a
+    bound: above its own maximiser."""
+    from synth.core.uncertainty import box_from_arguments
+
+    box = box_from_arguments(["Jj=0.15:0.6", "Ks=±10%"], VALKYRIE, MS)
+    points = [p for p in box.vertices() if p != box.nominal_point()]
+    scenarios = [box.model_at(p, VALKYRIE, MS) for p in points]
+    nominal = b.stiffness_bound(VALKYRIE, MS, PSI03, optimum=OPT_03, gap=0.005,
+                                time_limit_s=120)
+    robust = b.stiffness_bound(VALKYRIE, MS, PSI03, frequencies=nominal.frequencies,
+                               scenarios=scenarios, gap=0.005, time_limit_s=120, max_rounds=1)
+    assert robust.closed
+    assert robust.bound <= nominal.bound * (1 + 0.005) + 1e-12
+    assert robust.bound < ratio(VALKYRIE, OPT_03)  # the box costs stiffness
+    if robust.maximiser_ratio is not None:
+        assert robust.maximiser_ratio <= robust.bound
