@@ -291,9 +291,6 @@ def cmd_optimize(args) -> int:
     if box and sampled is not None:
         raise InputError("--uncertain with --sample-rate: robust synthesis of a digital "
                          "controller is not supported yet; design for one or the other")
-    if getattr(args, "bound", False) and (box or sampled is not None):
-        raise InputError("synth optimize --bound: the bound is for the continuous nominal "
-                         "problem; drop --uncertain and --sample-rate")
     if box:
         from .synthesis.robust_optimize import optimize_robust
 
@@ -307,9 +304,11 @@ def cmd_optimize(args) -> int:
             **result.to_dict()}
     bound = None
     if getattr(args, "bound", False) and result.success:
-        from .cli_bound import compute_bound
+        from .cli_bound import compute_bound, robust_bound_inputs
 
-        bound = compute_bound(problem.plant, design, requirements, result.gains)
+        bound = compute_bound(problem.plant, design, requirements, result.gains,
+                              **robust_bound_inputs(problem.plant, design, requirements, box),
+                              sampled=sampled)
         data["bound"] = bound.to_dict()
     if args.out and result.verdict is not None:
         from .analysis.verify import json_safe

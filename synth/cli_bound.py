@@ -57,6 +57,14 @@ def _robust(plant, design, requirements, box) -> dict:
             "verify": lambda gains: verify_point(gains)[0]}
 
 
+def robust_bound_inputs(plant, design, requirements, box) -> dict:
+    """``scenarios`` and ``verify_point`` of :func:`compute_bound` for a box (none without)."""
+    if not box:
+        return {}
+    robust = _robust(plant, design, requirements, box)
+    return {"scenarios": robust["scenarios"], "verify_point": robust["verify_point"]}
+
+
 def compute_bound(plant, design, requirements, optimum=None, gap: float | None = None,
                   scenarios=None, verify_point=None, sampled=None):
     """The bound (:func:`synth.analysis.bound.stiffness_bound`) within the time left;
@@ -183,20 +191,18 @@ def cmd_bound(args) -> int:
 def sweep_bounds(points, plant, parameter, design, requirements, sampled=None) -> None:
     """``synth sweep --bound``: each verified point's bound into its result (keys
     ``bound_stiffness_ratio``, ``bound_gap``, ``bound``), for the table and the band."""
-    from .synthesis.sweep import settings_at
-
-    if sampled is not None:
-        raise InputError("synth sweep --bound with a digital controller is not supported yet")
     from .core.model import Gains
+    from .synthesis.sweep import settings_at
 
     for point in points:
         result = point.result
         if not result.get("success"):
             continue
-        point_design, point_requirements, _ = settings_at(parameter, point.value, design,
-                                                          requirements)
+        point_design, point_requirements, point_sampled = settings_at(
+            parameter, point.value, design, requirements, sampled)
         gains = Gains(**result["gains"])
-        bound = compute_bound(plant, point_design, point_requirements, gains)
+        bound = compute_bound(plant, point_design, point_requirements, gains,
+                              sampled=point_sampled)
         result["bound"] = bound.to_dict()
         result["bound_stiffness_ratio"] = bound.bound
         result["bound_gap"] = bound.gap

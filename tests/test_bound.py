@@ -308,3 +308,15 @@ def test_robust_bound_is_at_most_the_nominal_bound_on_the_same_frequencies():
     assert robust.bound < ratio(VALKYRIE, OPT_03)  # the box costs stiffness
     if robust.maximiser_ratio is not None:
         assert robust.maximiser_ratio <= robust.bound
+
+
+@pytest.mark.slow
+def test_optimize_with_bound_reports_optimum_over_bound(capsys):
+    """synth optimize --bound: JSON key bound with the gap; the text says optimum / bound."""
+    assert synth_main(["optimize", "--delay", "1ms", "--psi", "0.3", "--bound", "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    bound = data["bound"]
+    assert bound["bound_stiffness_ratio"] >= data["stiffness_ratio"]
+    assert bound["optimum_stiffness_ratio"] >= data["stiffness_ratio"]
+    assert 0 <= bound["gap"] < 0.01
+    assert bound["frequencies_rad_s"] and bound["rests_on"]
