@@ -34,6 +34,14 @@ objective bound ``K1_hi / (Ks + Kp2_lo)`` falls below the best known value. The 
 the best known value is. Floats with a relative safety margin of ``SAFETY`` (far beyond
 the rounding error of the frequency data) decide each test.
 
+Digital controllers (``sampled``): the digital loops ``L1(z)``, ``L2(z)`` are affine in
+the gains on the unit circle (:func:`synth.analysis.digital.digital_loop_forms`), so their
+disks and D-decomposition regions take the same form, and the sampled-data joint port's
+fundamental (:func:`synth.analysis.digital.fundamental_forms`) gives the ψ cone; the
+nominal checks stay continuous, as in the sampled-data verdict. Robust (``scenarios``):
+each further plant's requirements are necessary too (the box's vertices), the objective
+stays the nominal plant's (docs/theory.md §11, robust synthesis).
+
 The frequencies are chosen adaptively: the active ones of a given (verified) optimum
 first, then the frequencies where the bound's maximiser violates the continuous
 requirements (the verifier's worst points), until the gap stops shrinking or the budget
