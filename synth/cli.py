@@ -342,7 +342,7 @@ def cmd_optimize(args) -> int:
         if bound is not None:
             from .cli_bound import bound_lines
 
-            print("\n".join(bound_lines(bound)))
+            print("\n".join(bound_lines(bound, returned=False)))
     elif box and result.robust is not None:  # which parameter corner breaks what
         from .outputs.report import format_robust
 

@@ -81,8 +81,9 @@ def compute_bound(plant, design, requirements, optimum=None, gap: float | None =
                            scenarios=scenarios, verify_point=verify_point, sampled=sampled)
 
 
-def bound_lines(result) -> list[str]:
-    """The terminal report of a bound (lines <= 100 columns)."""
+def bound_lines(result, returned: bool = True) -> list[str]:
+    """The terminal report of a bound (lines <= 100 columns); ``returned``: an improved
+    optimum is the command's result (synth bound), else only reported (synth optimize)."""
     lines = [f"upper bound: k/Ks <= {result.bound:.5g} ({result.bound * result.plant.Ks:.6g} "
              f"Nm/rad) for every gain set meeting the requirements"]
     if result.optimum is not None:
@@ -102,8 +103,9 @@ def bound_lines(result) -> list[str]:
                      + ("verified" if result.maximiser_verified else "not verified"))
     if result.improved:
         lines.append(f"the maximiser verifies and is stiffer than the given optimum "
-                     f"({result.given_optimum:.6g}): it is the optimum returned "
-                     f"({result.optimum:.6g})")
+                     f"({result.given_optimum:.6g}): "
+                     + (f"it is the optimum returned ({result.optimum:.6g})" if returned else
+                        f"k/Ks {result.optimum:.6g}, gains in JSON bound.optimum_gains"))
     lines.append(f"time {result.seconds:.1f} s, {len(result.rounds)} rounds")
     wrapped = _wrap("rests on: " + result.rests_on)
     lines += [wrapped[0], *("  " + line for line in wrapped[1:])]
