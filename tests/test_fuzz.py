@@ -157,6 +157,29 @@ def test_optimize_cli_ends_within_its_time_limit(capsys, workdir, plant, delay, 
         assert err.count("\n") == 1, err
 
 
+@campaign(6)
+@given(plant=plants, delay=delays, cutoff=filters, psi=psis, margin=phase_margins,
+       gap=st.one_of(st.sampled_from(["0.5%", "1e-3", "abc", "0", "-1%", "nan", "80%"]),
+                     st.text(max_size=6)))
+def test_bound_cli_ends_within_its_time_limit(capsys, workdir, plant, delay, cutoff, psi,
+                                              margin, gap):
+    """synth bound through the CLI: exit 0/1/2 in its limit; a closed bound (exit 0)
+    lies above its verified optimum; an open one says closed false."""
+    path = workdir / "bound.toml"
+    path.write_text(problem_text(plant))
+    argv = ["bound", str(path), "--json", "--time-limit", "2s", f"--delay={delay!r}",
+            f"--psi={psi!r}", f"--phase-margin={margin!r}deg", f"--gap={gap}",
+            "--filter", "none" if cutoff is None else f"{cutoff!r}"]
+    code, out, err, _ = run_cli(capsys, argv, limit_s=2.0)
+    if out:
+        data = json.loads(out)
+        if code == 0:
+            assert data["closed"] and data["bound_stiffness_ratio"] >= data[
+                "optimum_stiffness_ratio"]
+        else:
+            assert not data["closed"] or data["optimum_stiffness_ratio"] is None
+
+
 # ------------------------------------------------------------------ malformed files
 
 TOML_VALUES = ["nan", "+inf", "-inf", "1e400", "-1e400", "123456789012345678901234567890",
