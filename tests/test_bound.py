@@ -226,19 +226,18 @@ def test_nominal_model_is_refused():
 
 @pytest.mark.slow
 def test_sweep_with_bound_writes_the_band(tmp_path, capsys):
-    """synth sweep psi --bound: every verified point carries its bound (JSON and CSV),
-    the bound lies above the point's optimum, and the plot is written."""
-    out, plot, table = tmp_path / "s.json", tmp_path / "s.png", tmp_path / "s.csv"
+    """synth sweep psi --bound: every verified point carries its bound (the table and the
+    JSON rows), the bound lies above the point's optimum, and the plot is written."""
+    plot, table = tmp_path / "s.png", tmp_path / "s.csv"
     args = ["sweep", "psi", "--from", "0.3", "--to", "0.4", "--steps", "2", "--delay", "1ms",
-            "--workers", "1", "--bound"]
-    assert synth_main([*args, "--out", str(out), "--plot", str(plot)]) == 0
-    points = json.loads(out.read_text())["points"]
-    assert len(points) == 2
-    for point in points:
-        assert point["bound_stiffness_ratio"] >= point["stiffness_ratio"]
-        assert 0 <= point["bound_gap"] < 0.01
+            "--workers", "1", "--bound", "--json", "--out", str(table), "--plot", str(plot)]
+    assert synth_main(args) == 0
+    rows = json.loads(capsys.readouterr().out)["points"]
+    assert len(rows) == 2
+    for row in rows:
+        assert row["bound_stiffness_ratio"] >= row["stiffness_ratio"]
+        assert 0 <= row["bound_gap"] < 0.01
     assert plot.stat().st_size > 0
-    assert synth_main([*args, "--out", str(table)]) == 0
     header = table.read_text().splitlines()[0]
     assert "bound_stiffness_ratio" in header and "bound_gap" in header
 
