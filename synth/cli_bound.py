@@ -9,7 +9,15 @@ import sys
 
 from .core.errors import InputError
 
-BOUND_TIME_S = 120.0  # the bound's own time limit when --time-limit gives none (or more)
+BOUND_TIME_S = 120.0  # the bound's own time limit when --time-limit gives none
+
+
+def _bound_time_s() -> float:
+    """What is left of --time-limit (less half a second for the report), else BOUND_TIME_S."""
+    from .core import budget
+
+    left = budget.remaining_s()
+    return BOUND_TIME_S if math.isinf(left) else max(left - 0.5, 0.0)
 
 
 def add_commands(commands, add_common) -> None:
@@ -70,14 +78,13 @@ def compute_bound(plant, design, requirements, optimum=None, gap: float | None =
     """The bound (:func:`synth.analysis.bound.stiffness_bound`) within the time left;
     ``scenarios`` and ``verify_point``: the robust bound (:func:`_robust`)."""
     from .analysis.bound import DEFAULT_GAP, stiffness_bound
-    from .core import budget
 
     if design.is_nominal:
         raise InputError("synth bound needs a delay or a derivative filter: the nominal model "
                          "alone puts no upper bound on the gains (give --delay or --filter)")
     return stiffness_bound(plant, design, requirements, optimum=optimum,
                            gap=DEFAULT_GAP if gap is None else gap,
-                           time_limit_s=max(min(budget.remaining_s() - 0.5, BOUND_TIME_S), 0.0),
+                           time_limit_s=_bound_time_s(),
                            scenarios=scenarios, verify_point=verify_point, sampled=sampled)
 
 
