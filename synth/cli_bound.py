@@ -78,14 +78,18 @@ def compute_bound(plant, design, requirements, optimum=None, gap: float | None =
     """The bound (:func:`synth.analysis.bound.stiffness_bound`) within the time left;
     ``scenarios`` and ``verify_point``: the robust bound (:func:`_robust`)."""
     from .analysis.bound import DEFAULT_GAP, stiffness_bound
+    from .core.errors import SynthError
 
     if design.is_nominal:
         raise InputError("synth bound needs a delay or a derivative filter: the nominal model "
                          "alone puts no upper bound on the gains (give --delay or --filter)")
-    return stiffness_bound(plant, design, requirements, optimum=optimum,
-                           gap=DEFAULT_GAP if gap is None else gap,
-                           time_limit_s=_bound_time_s(),
-                           scenarios=scenarios, verify_point=verify_point, sampled=sampled)
+    try:
+        return stiffness_bound(plant, design, requirements, optimum=optimum,
+                               gap=DEFAULT_GAP if gap is None else gap,
+                               time_limit_s=_bound_time_s(), scenarios=scenarios,
+                               verify_point=verify_point, sampled=sampled)
+    except ValueError as err:  # the structure the bound needs does not hold here (exit 1)
+        raise SynthError(f"no bound: {err}") from err
 
 
 def bound_lines(result, returned: bool = True) -> list[str]:
@@ -98,8 +102,8 @@ def bound_lines(result, returned: bool = True) -> list[str]:
         lines.append(f"optimum / bound = {result.optimum:.5g} / {result.bound:.5g} = "
                      f"{result.optimum / result.bound:.5f} (gap {100 * gap:.3g} %)")
     if not result.closed:
-        lines.append("not closed: " + ("time limit reached; " if result.time_limited else "")
-                     + "this is the best bound reached, not a tighter claim")
+        lines.append(f"not closed to the target gap {100 * result.target_gap:.3g} % "
+                     f"({result.reason}): this is the best bound reached, no tighter claim")
     shown = ", ".join(f"{w:.4g}" for w in result.frequencies[:12])
     more = f" (+{len(result.frequencies) - 12} more)" if len(result.frequencies) > 12 else ""
     lines.append(f"frequencies [rad/s] ({len(result.frequencies)}): {shown}{more}")

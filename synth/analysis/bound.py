@@ -614,7 +614,7 @@ class StiffnessBound:
     bound: float  # upper bound on k / Ks over every gain set meeting the requirements
     optimum: float | None  # the verified stiffness ratio it is compared with
     optimum_gains: Gains | None
-    closed: bool  # the last branch and bound reached its target gap
+    closed: bool  # the gap to the verified optimum is within the target gap
     frequencies: list[float]  # rad/s, the finite set the bound holds on
     maximiser: Gains | None  # the bound's own maximiser (last round)
     maximiser_ratio: float | None
@@ -626,6 +626,8 @@ class StiffnessBound:
     time_limited: bool = False
     rests_on: str = ""
     plant: Plant | None = None
+    target_gap: float = DEFAULT_GAP
+    reason: str = ""  # why the rounds ended
 
     @property
     def gap(self) -> float | None:
@@ -643,6 +645,8 @@ class StiffnessBound:
             "optimum_gains": self.optimum_gains.as_dict() if self.optimum_gains else None,
             "gap": self.gap,
             "closed": self.closed,
+            "target_gap": self.target_gap,
+            "stopped_because": self.reason,
             "time_limited": self.time_limited,
             "frequencies_rad_s": self.frequencies,
             "maximiser_gains": self.maximiser.as_dict() if self.maximiser else None,
@@ -746,8 +750,7 @@ def stiffness_bound(plant: Plant, design: DesignModel, requirements: Requirement
     incumbent, best_gains = 0.0, optimum
     if optimum is not None:
         incumbent = optimum.K1 / (plant.Ks + optimum.K1 + optimum.K2)
-    given = incumbent if optimum is not None else None
-    original = given
+    original = incumbent if optimum is not None else None
     rests_on = RESTS_ON
     if sampled is not None:
         rests_on = rests_on.replace("(L1, L2 disks; design and nominal ψ cones; joint disk "
@@ -765,14 +768,15 @@ def stiffness_bound(plant: Plant, design: DesignModel, requirements: Requirement
         if sampled is not None:
             top = min(top, 0.9 * math.pi / sampled.sample_period_s)
         w |= set(np.geomspace(0.2 * scale, top, INITIAL_GRID).tolist())
-    bound, rounds, last = math.inf, [], None
+    bound, rounds = math.inf, []
     maximiser = maximiser_ratio = None
     maximiser_verified = improved = False
     time_limited = tight = False
+    used, reason = [], f"{max_rounds} rounds"
     for _ in range(max_rounds):
         remaining = limit - (time.perf_counter() - start)
         if remaining <= 0 and rounds:
-            time_limited = True
+            time_limited, reason = True, "time limit"
             break  # (a first round always runs: its first box alone gives a valid bound)
         grid = np.array(sorted(w))
         scs = [_scenario(p, d, requirements, grid, r, sampled)
@@ -784,11 +788,11 @@ def stiffness_bound(plant: Plant, design: DesignModel, requirements: Requirement
         result = branch_and_bound(scs, alpha, incumbent, round_gap, remaining)
         if result.stopped == "time":
             time_limited = True
-        bound = min(bound, result.bound)
+        if result.bound < bound:
+            bound, used = result.bound, grid.tolist()
         rounds.append({"frequencies": len(grid), "bound_stiffness_ratio": result.bound,
                        "boxes": result.boxes, "open_boxes": result.open_boxes,
                        "closed": result.closed, "seconds": result.seconds})
-        last = result
         new: list[float] = []
         if result.maximiser is not None:
             candidate = _gains(result.maximiser)
@@ -796,28 +800,38 @@ def stiffness_bound(plant: Plant, design: DesignModel, requirements: Requirement
             ok, verdict = check(candidate)
             maximiser, maximiser_ratio, maximiser_verified = candidate, ratio, ok
             if ok and ratio > incumbent:
-                incumbent, best_gains, improved = ratio, candidate, given is not None
-                given = ratio if given is None else given
+                incumbent, best_gains, improved = ratio, candidate, original is not None
             elif not ok:
                 new = [f for f in violation_frequencies(verdict) if f not in w]
         if best_gains is not None and bound <= incumbent * (1 + gap):
+            reason = "gap reached"
             break
         if time_limited:
+            reason = "time limit"
+            break
+        if result.stopped == "boxes":
+            reason = f"more than {MAX_BOXES} open boxes"
             break
         if not new:
             if round_gap > gap:  # closed loosely: the same frequencies, the gap asked
                 tight = True
                 continue
+            reason = ("no verified optimum to compare with" if best_gains is None else
+                      "the bound's maximiser gives no new frequency" if not maximiser_verified
+                      else "the relaxation's gap on these frequencies")
             break
         if len(rounds) >= 3 and rounds[-1]["bound_stiffness_ratio"] >= (
                 rounds[-3]["bound_stiffness_ratio"] * (1 - 1e-4)):
-            break  # the bound stopped shrinking
+            reason = "the bound stopped shrinking"
+            break
         for f in new:
             w |= {f * k for k in (0.98, 1.0, 1.02)}
     optimum_ratio = incumbent if best_gains is not None else None
+    closed = best_gains is not None and bound <= incumbent * (1 + gap)
     return StiffnessBound(bound, optimum_ratio, best_gains,
-                          bool(last and last.closed), sorted(float(f) for f in w), maximiser,
+                          closed, sorted(float(f) for f in used), maximiser,
                           maximiser_ratio, maximiser_verified, improved,
                           given_optimum=original, rounds=rounds,
                           seconds=time.perf_counter() - start, time_limited=time_limited,
-                          rests_on=rests_on, plant=plant)
+                          rests_on=rests_on, plant=plant, target_gap=gap,
+                          reason=reason)
