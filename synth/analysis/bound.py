@@ -402,6 +402,7 @@ class BranchAndBound:
     closed: bool  # stopped at the target gap
     seconds: float
     stopped: str = "gap"  # gap | time | boxes
+    open: tuple | None = None  # (lo, hi, domain width) of the boxes left open
 
 
 def _domain(scenarios: list[Scenario], alpha: float) -> tuple[np.ndarray, np.ndarray]:
@@ -526,21 +527,31 @@ def _ratio(plant: Plant, x: np.ndarray) -> np.ndarray:
 
 
 def branch_and_bound(scenarios: list[Scenario], alpha: float, incumbent: float = 0.0,
-                     gap: float = DEFAULT_GAP, time_limit_s: float = math.inf
-                     ) -> BranchAndBound:
+                     gap: float = DEFAULT_GAP, time_limit_s: float = math.inf,
+                     boxes: tuple | None = None) -> BranchAndBound:
     """The largest ``K1 / (Ks + Kp2)`` of the first scenario's plant over the gains meeting
-    every scenario's sampled requirements, bounded from above (see module doc)."""
+    every scenario's sampled requirements, bounded from above (see module doc).
+
+    Boxes are discarded by their objective bound only below ``incumbent`` (a verified
+    design, feasible for every frequency set), so the boxes left open (``open``) remain a
+    valid cover of the feasible gains when frequencies are added: ``boxes`` continues
+    from them (a further round). The search stops when the best open box is within ``gap``
+    of the best point meeting the sampled requirements (or of the incumbent)."""
     start = time.perf_counter()
     plant = scenarios[0].plant
     paths = [(sc.regions[0].path(), sc.regions[1].path()) for sc in scenarios]
-    lo, hi = _domain(scenarios, alpha)
-    for sc in scenarios:
-        lo[:2], hi[:2] = _tighten_plane(sc.disks[0], sc.regions[0], lo[:2], hi[:2])
-        lo[2:], hi[2:] = _tighten_plane(sc.disks[1], sc.regions[1], lo[2:], hi[2:])
-    width = np.maximum(hi - lo, 1e-300)
-    if np.any(hi <= lo):
-        return BranchAndBound(incumbent, incumbent, None, 0, 0, True,
-                              time.perf_counter() - start)
+    if boxes is None:
+        lo, hi = _domain(scenarios, alpha)
+        for sc in scenarios:
+            lo[:2], hi[:2] = _tighten_plane(sc.disks[0], sc.regions[0], lo[:2], hi[:2])
+            lo[2:], hi[2:] = _tighten_plane(sc.disks[1], sc.regions[1], lo[2:], hi[2:])
+        if np.any(hi <= lo):
+            return BranchAndBound(incumbent, incumbent, None, 0, 0, True,
+                                  time.perf_counter() - start)
+        width = np.maximum(hi - lo, 1e-300)
+        start_lo, start_hi = lo[None], hi[None]
+    else:
+        start_lo, start_hi, width = boxes
     best, maximiser, point_best = incumbent, None, -math.inf
 
     def upper(low, high):
@@ -556,7 +567,10 @@ def branch_and_bound(scenarios: list[Scenario], alpha: float, incumbent: float =
             heapq.heappush(heap, (-ub[i], counter, low[i], high[i]))
             counter += 1
 
-    push(lo[None], hi[None], upper(lo[None], hi[None]))
+    if start_lo.shape[0]:
+        bad = _infeasible(scenarios, paths, start_lo, start_hi)
+        start_lo, start_hi = start_lo[~bad], start_hi[~bad]
+    push(start_lo, start_hi, upper(start_lo, start_hi))
     closed, stopped = False, "gap"
     while heap:
         top = -heap[0][0]
@@ -583,7 +597,7 @@ def branch_and_bound(scenarios: list[Scenario], alpha: float, incumbent: float =
         cl, ch = np.concatenate([lows, l2]), np.concatenate([h1, h])
         processed += cl.shape[0]
         ub = upper(cl, ch)
-        keep = ub > best
+        keep = ub > incumbent
         cl, ch, ub = cl[keep], ch[keep], ub[keep]
         if cl.size:
             bad = _infeasible(scenarios, paths, cl, ch)
@@ -597,11 +611,12 @@ def branch_and_bound(scenarios: list[Scenario], alpha: float, incumbent: float =
                 if values[k] > point_best:
                     point_best, maximiser = float(values[k]), mid[feasible][k]
                     best = max(best, point_best)
-            keep = ub > best
-            push(cl[keep], ch[keep], ub[keep])
-    bound = max(best, -heap[0][0]) if heap else best
+            push(cl, ch, ub)
+    bound = max(incumbent, -heap[0][0]) if heap else incumbent
+    open_boxes = (np.array([t[2] for t in heap]).reshape(-1, 4),
+                  np.array([t[3] for t in heap]).reshape(-1, 4), width)
     return BranchAndBound(bound, best, maximiser, processed, len(heap), closed,
-                          time.perf_counter() - start, stopped)
+                          time.perf_counter() - start, stopped, open_boxes)
 
 
 # ------------------------------------------------------------------ the adaptive bound
@@ -772,7 +787,7 @@ def stiffness_bound(plant: Plant, design: DesignModel, requirements: Requirement
     maximiser = maximiser_ratio = None
     maximiser_verified = improved = False
     time_limited = tight = False
-    used, reason = [], f"{max_rounds} rounds"
+    used, reason, carried = [], f"{max_rounds} rounds", None
     for _ in range(max_rounds):
         remaining = limit - (time.perf_counter() - start)
         if remaining <= 0 and rounds:
@@ -785,7 +800,8 @@ def stiffness_bound(plant: Plant, design: DesignModel, requirements: Requirement
         # whose violations add frequencies; the gap asked tightens as the bound falls
         far = bound / incumbent - 1 if incumbent > 0 and math.isfinite(bound) else 0.2
         round_gap = gap if tight else max(gap, min(0.05, far / 4))
-        result = branch_and_bound(scs, alpha, incumbent, round_gap, remaining)
+        result = branch_and_bound(scs, alpha, incumbent, round_gap, remaining, carried)
+        carried = result.open
         if result.stopped == "time":
             time_limited = True
         if result.bound < bound:
