@@ -302,7 +302,7 @@ def test_robust_bound_is_at_most_the_nominal_bound_on_the_same_frequencies():
                                 time_limit_s=120)
     robust = b.stiffness_bound(VALKYRIE, MS, PSI03, frequencies=nominal.frequencies,
                                scenarios=scenarios, gap=0.005, time_limit_s=120, max_rounds=1)
-    assert robust.closed
+    assert robust.rounds[-1]["closed"]  # the branch and bound reached its gap
     assert robust.bound <= nominal.bound * (1 + 0.005) + 1e-12
     assert robust.bound < ratio(VALKYRIE, OPT_03)  # the box costs stiffness
     if robust.maximiser_ratio is not None:

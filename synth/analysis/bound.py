@@ -615,7 +615,7 @@ def branch_and_bound(scenarios: list[Scenario], alpha: float, incumbent: float =
     bound = max(incumbent, -heap[0][0]) if heap else incumbent
     open_boxes = (np.array([t[2] for t in heap]).reshape(-1, 4),
                   np.array([t[3] for t in heap]).reshape(-1, 4), width)
-    return BranchAndBound(bound, best, maximiser, processed, len(heap), closed,
+    return BranchAndBound(float(bound), best, maximiser, processed, len(heap), closed,
                           time.perf_counter() - start, stopped, open_boxes)
 
 
@@ -843,7 +843,7 @@ def stiffness_bound(plant: Plant, design: DesignModel, requirements: Requirement
         for f in new:
             w |= {f * k for k in (0.98, 1.0, 1.02)}
     optimum_ratio = incumbent if best_gains is not None else None
-    closed = best_gains is not None and bound <= incumbent * (1 + gap)
+    closed = bool(best_gains is not None and bound <= incumbent * (1 + gap))
     return StiffnessBound(bound, optimum_ratio, best_gains,
                           closed, sorted(float(f) for f in used), maximiser,
                           maximiser_ratio, maximiser_verified, improved,
