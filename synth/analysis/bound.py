@@ -60,7 +60,7 @@ import numpy as np
 
 from ..core import budget
 from ..core.model import DesignModel, Gains, Plant, characteristic_quasipolynomials
-from ..core.problem import Requirements
+from ..core.requirements import Requirements
 from .margins import required_disk_radius
 
 SAFETY = 1e-9  # relative margin of every infeasibility test (rounding is ~1e-15)

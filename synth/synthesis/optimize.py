@@ -15,12 +15,14 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from ..analysis.checks import JOINT_STABILITY, WINDING
 from ..analysis.margins import required_disk_radius
 from ..analysis.verify import Verdict, verify, violation_frequencies
 from ..core import budget
 from ..core.errors import InputError, SolverError
 from ..core.model import DesignModel, Gains, Plant, stiffness_ratio
-from ..core.problem import Requirements
+from ..core.requirements import Requirements
+from ..core.sampling import SampledDesign
 from . import formulation, polish
 
 # IPOPT return_status -> synth's own status values
@@ -179,12 +181,25 @@ def optimize(plant: Plant, design: DesignModel, requirements: Requirements,
     shrunk step by step while the result still verifies.
     """
     if sampled is not None:
-        from .digital_synthesis import optimize_digital
-
         return optimize_digital(plant, design, requirements, sampled, initial, warm_start,
                                 max_rounds, verbose, polished)
     return _optimize(plant, design, requirements, initial, warm_start, max_rounds, verbose,
                      target_stiffness, polished=polished)
+
+
+def optimize_digital(plant: Plant, design: DesignModel, requirements: Requirements,
+                     sampled: SampledDesign, initial: list[Gains] | None = None,
+                     warm_start: Gains | None = None, max_rounds: int = 8,
+                     verbose: bool = False, polished: bool = True) -> OptimizationResult:
+    """Maximise the stiffness of the digital controller ``sampled``
+    (:mod:`synth.synthesis.digital_synthesis`); success only when the sampled-data verdict
+    (:func:`synth.analysis.digital.sampled_verdict`) is verified. ``polished``: finish with
+    the polish (``_polish``) on the digital NLP, each step verified by that verdict."""
+    from .digital_synthesis import DigitalLoops
+
+    loops = DigitalLoops(plant, design, requirements, sampled)
+    return _optimize(plant, loops.equivalent, requirements, initial, warm_start, max_rounds,
+                     verbose, None, digital=loops, polished=polished)
 
 
 def _optimize(plant: Plant, design: DesignModel, requirements: Requirements,
@@ -273,13 +288,12 @@ def _optimize(plant: Plant, design: DesignModel, requirements: Requirements,
                 return OptimizationResult(True, gains, verdict, stats, certificate_frequency=wc)
             if best_failure is None:
                 best_failure = verdict
-            failed = {c.name for c in verdict.failed()}
-            if failed & {"design denominator stable", "design numerator stable",
-                         "digital denominator Schur stable", "digital numerator Schur stable"}:
+            failed = verdict.failed_keys()
+            if failed & WINDING:
                 break  # wrong winding of L1 or L2: no grid point repairs it; next candidate
             new = violation_frequencies(verdict)
             x_from = x
-            if (failed & {"design joint stable", "digital joint Schur stable"}
+            if (failed & JOINT_STABILITY
                     and joint_disk < JOINT_DISK):
                 # L3 crossed -1 between grid points: again from the stable start, with L3's
                 # closest approach on the grid and the disk switched on (a required disk
@@ -366,8 +380,7 @@ def _polish(plant: Plant, design: DesignModel, requirements: Requirements, grid:
 
     def refine(failed: Verdict) -> bool:
         new = violation_frequencies(failed)
-        if {"design joint stable", "digital joint Schur stable"} & {
-                c.name for c in failed.failed()}:
+        if JOINT_STABILITY & failed.failed_keys():
             new += [w for w in [failed.data["joint_loop"].get("disk_at_rad_s")] if w]
         grown = refined_grid(state["grid"], new)
         if not new or grown.size > MAX_GRID:
