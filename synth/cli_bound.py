@@ -20,16 +20,14 @@ def _bound_time_s() -> float:
     return BOUND_TIME_S if math.isinf(left) else max(left - 0.5, 0.0)
 
 
-def add_commands(commands, add_common) -> None:
+def add_commands(commands, add_common, add_digital) -> None:
     """Register ``bound`` on the top-level subparsers."""
     bound = commands.add_parser("bound", help="certified upper bound on the stiffness any "
                                 "gains can reach, and the optimum's gap to it")
     add_common(bound)
     bound.add_argument("--gap", default="0.5%", help="relative gap at which the branch and "
                        "bound stops, e.g. 0.5%% or 0.005 (default 0.5%%)")
-    from .cli import _add_digital
-
-    _add_digital(bound)
+    add_digital(bound)
     bound.set_defaults(handler=cmd_bound)
 
 
@@ -131,7 +129,7 @@ def _wrap(text: str, width: int = 96) -> list[str]:
 
 def cmd_bound(args) -> int:
     from .analysis.verify import verify
-    from .cli import _print_json, resolve, resolve_box, resolve_sampled
+    from .cli_args import _print_json, resolve, resolve_box, resolve_sampled
     from .core.budget import BudgetExceeded
 
     problem, design, requirements = resolve(args)

@@ -170,7 +170,7 @@ def test_bound_cli_ends_within_its_time_limit(capsys, workdir, plant, delay, cut
     argv = ["bound", str(path), "--json", "--time-limit", "2s", f"--delay={delay!r}",
             f"--psi={psi!r}", f"--phase-margin={margin!r}deg", f"--gap={gap}",
             "--filter", "none" if cutoff is None else f"{cutoff!r}"]
-    code, out, err, _ = run_cli(capsys, argv, limit_s=2.0)
+    code, out, _, _ = run_cli(capsys, argv, limit_s=2.0)
     if out:
         data = json.loads(out)
         if code == 0:
