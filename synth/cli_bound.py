@@ -111,7 +111,7 @@ def bound_lines(result, returned: bool = True) -> list[str]:
                      f"B2 {g.B2:.6g} (k/Ks {result.maximiser_ratio:.5g}): "
                      + ("verified" if result.maximiser_verified else "not verified"))
     if result.improved:
-        lines.append(f"the maximiser verifies and is stiffer than the given optimum "
+        lines.append(f"the maximiser verifies and beats the given optimum "
                      f"({result.given_optimum:.6g}): "
                      + (f"it is the optimum returned ({result.optimum:.6g})" if returned else
                         f"k/Ks {result.optimum:.6g}, gains in JSON bound.optimum_gains"))
