@@ -193,8 +193,8 @@ def cmd_bound(args) -> int:
             print(f"digital: {sampled.sample_rate_hz:g} Hz, the discrete loops on the unit "
                   "circle and the sampled-data fundamental's ψ")
         if box:
-            print(f"robust: the requirements at the nominal plant and the {len(robust['points'])}"
-                  f" vertices of {box.describe()}")
+            print(f"robust: the requirements at the nominal plant and the box's "
+                  f"{len(robust['points'])} vertices,\n  {box.describe()}")
         print("\n".join(bound_lines(result)))
     return 0 if result.closed and result.optimum is not None else 1
 
