@@ -66,6 +66,8 @@ def _add_common(parser: argparse.ArgumentParser) -> None:
                              "NAME one of Jm Bm Ks Jj delay filter, e.g. Jj=0.15:0.6, "
                              "Ks=±10%%, delay=0.5ms:1.2ms (adds to the file's [uncertainty])")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
+    parser.add_argument("--wide", action="store_true",
+                        help="print tables with their full rows (default: wrapped to 100 columns)")
     _add_time_limit(parser)
 
 
@@ -92,6 +94,28 @@ def _time_limit_s(args) -> float | None:
     return seconds
 
 
+def _readiness(problem, verdict, design, requirements, digital=None, sampled=None, box=None,
+               environment=None, margins=None, robust=None):
+    """The hardware-readiness summary of a verdict (synth.analysis.readiness), with the price
+    of the remedies of a ``fragile`` one estimated (synth.synthesis.readiness_price)."""
+    from .analysis.readiness import readiness_of
+
+    result = readiness_of(verdict, problem.readiness, digital, box or None, environment,
+                          margins, robust)
+    if result.remedies:
+        from .synthesis.readiness_price import price_remedies
+
+        price_remedies(result, problem.plant, design, requirements, sampled)
+    return result
+
+
+def _wide(args) -> None:
+    """``--wide`` for this command's tables (each command sets it: main() may run again)."""
+    from .outputs.report import set_wide
+
+    set_wide(bool(getattr(args, "wide", False)))
+
+
 def cmd_verify(args) -> int:
     from .analysis.verify import verify
     from .outputs.report import format_verdict
@@ -103,6 +127,10 @@ def cmd_verify(args) -> int:
     gains = problem.gains if args.gains is None else _parse_gains(args.gains, problem.gains)
     box = resolve_box(args, problem, design)
     sampled = resolve_sampled(args, problem, design)
+    if box and sampled is not None:  # a member the firmware cannot run: exit 2 up front
+        from .analysis.robust_digital import check_box
+
+        check_box(box.with_width(), sampled, problem.plant, design)
     if args.cross_check and sampled is None:
         raise InputError("--cross-check needs --sample-rate (e.g. 2kHz)")
 
@@ -120,10 +148,16 @@ def cmd_verify(args) -> int:
 
         robust = verify_robust(problem.plant, gains, design, requirements, box,
                                environment=environment_from(args, problem))
+    robust_digital = None
     if sampled is not None:
         from .analysis.digital import verify_digital
 
         digital = verify_digital(problem.plant, gains, sampled, requirements)
+        if box:
+            from .analysis.robust_digital import verify_robust_digital
+
+            robust_digital = verify_robust_digital(problem.plant, gains, design, requirements,
+                                                   box, sampled)
     cross_check = skipped = None
     if args.cross_check:
         from .outputs.psi_cross_check import cross_check_psi
@@ -134,35 +168,47 @@ def cmd_verify(args) -> int:
         except InputError as err:  # no steady state to measure: the verdict still stands
             skipped = f"ψ cross-check skipped: {err}"
             digital.data["psi_cross_check"] = {"skipped": str(err)}
-    scope = ("the box is verified on the continuous design model; the digital verdict "
-             "holds at the nominal plant only" if robust and digital else None)
+    readiness = _readiness(problem, verdict, design, requirements,
+                           digital.to_dict() if digital else None, sampled, box, environment,
+                           margins, robust.to_dict() if robust else None)
     if args.json:
-        robust_data = {**robust.to_dict(), **({"scope": scope} if scope else {})
-                       } if robust else None
         _print_json({"problem": problem.name, **verdict.to_dict(),
+                     "readiness": readiness.to_dict(),
                      "parameter_margins": {k: m.to_dict() for k, m in margins.items()},
-                     **({"robust": robust_data} if robust else {}),
-                     **({"digital": digital.to_dict()} if digital else {})})
+                     **({"robust": robust.to_dict()} if robust else {}),
+                     **({"digital": digital.to_dict()} if digital else {}),
+                     **({"robust_digital": robust_digital.to_dict()} if robust_digital
+                        else {})})
     else:
-        print(format_verdict(verdict, f"synth verify: {problem.source}"))
+        _wide(args)
+        print(format_verdict(verdict, f"synth verify: {problem.source}", readiness, digital))
         if digital is not None:
             from .outputs.report import format_digital
 
             print("\n" + format_digital(verdict, digital))
         if cross_check is not None:
             from .outputs.psi_cross_check import format_cross_check
+            from .outputs.report import fit
 
-            print("\n" + format_cross_check(cross_check))
+            print("\n" + fit(format_cross_check(cross_check)))
         if skipped:
-            print(f"\nnote: {skipped}")
+            from .outputs.report import fill
+
+            print("\n" + fill(f"note: {skipped}"))
         print()
         print(format_parameter_margins(margins))
         if robust:
             print()
             print(format_robust(robust))
-        if scope:
-            print(f"note: {scope}")
+        if robust_digital:
+            from .outputs.report import format_robust_side_by_side
+
+            print()
+            print(format_robust(robust_digital))
+            print()
+            print(format_robust_side_by_side(robust, robust_digital))
     passed = verdict.verified and (robust is None or robust.verified)
+    passed = passed and (robust_digital is None or robust_digital.verified)
     return 0 if passed and (digital is None or digital.verified) else 1
 
 
@@ -192,6 +238,13 @@ def cmd_optimize(args) -> int:
                           sampled=sampled)
     data = {"problem": problem.name, "problem_sha256": _sha256(problem.text),
             **result.to_dict()}
+    readiness = None
+    if result.success:
+        robust_data = result.robust.to_dict() if box and result.robust is not None else None
+        readiness = _readiness(problem, result.verdict, design, requirements,
+                               result.verdict.data.get("digital"), sampled, box,
+                               robust=robust_data)
+        data["readiness"] = readiness.to_dict()
     bound = None
     if getattr(args, "bound", False) and result.success:
         from .cli_bound import compute_bound, robust_bound_inputs
@@ -210,20 +263,23 @@ def cmd_optimize(args) -> int:
         _print_json(data)
     elif result.success:
         s = result.stats
-        print(format_verdict(result.verdict, f"synth optimize: {problem.source}"))
-        print(f"solver: IPOPT {s.status}, {s.iterations} iterations over {s.solves} solves "
-              f"({s.starts} starts available), grid {s.grid_points} frequencies, "
-              f"{s.exchange_rounds} exchange rounds, {s.seconds:.2f} s")
+        _wide(args)
+        print(format_verdict(result.verdict, f"synth optimize: {problem.source}", readiness))
+        from .outputs.report import fill
+
+        print(fill(f"solver: IPOPT {s.status}, {s.iterations} iterations over {s.solves} solves "
+                   f"({s.starts} starts available), grid {s.grid_points} frequencies, "
+                   f"{s.exchange_rounds} exchange rounds, {s.seconds:.2f} s"))
         if s.backoff is not None:  # polished (continuous, digital or robust optimisation)
-            print(polish_line(s))
+            print(fill(polish_line(s)))
         if result.certificate_frequency is not None:
             print(f"Theorem 3 certificate frequency wc = {result.certificate_frequency:.6g} rad/s")
         if box:
             from .outputs.report import format_robust
 
             print(format_robust(result.robust))
-            print(f"robust synthesis: {result.robust.status} over {box.describe()}; "
-                  f"{s.scenarios} scenarios, {s.scenario_rounds} scenario rounds")
+            print(fill(f"robust synthesis: {result.robust.status} over {box.describe()}; "
+                       f"{s.scenarios} scenarios, {s.scenario_rounds} scenario rounds"))
         if bound is not None:
             from .cli_bound import bound_lines
 
@@ -334,7 +390,8 @@ def cmd_sweep(args) -> int:
     if args.plot:
         from .outputs.plots import sweep_plot
 
-        sweep_plot(parameter, points, problem, design, requirements, args.plot, args.force)
+        sweep_plot(parameter, points, problem, design, requirements, args.plot, args.force,
+                   title=_sweep_title(problem, design, requirements, parameter))
     if args.json:
         _print_json({"points": rows})
     else:
@@ -349,6 +406,15 @@ def cmd_sweep(args) -> int:
                   f"{shown['joint_least_damping_ratio'] or math.nan:10.4f}  "
                   f"{'yes' if row['verified'] else 'no'}")
     return 0 if all(r["verified"] for r in rows) else 1
+
+
+def _sweep_title(problem, design, requirements, parameter: str) -> str:
+    """A sweep figure's title: the problem and the settings held fixed."""
+    from .outputs.plots import design_caption
+
+    return design_caption(f"synth sweep {parameter}: {problem.source}", None,
+                          None if parameter == "delay" else design,
+                          None if parameter == "psi" else requirements.psi_rad)
 
 
 def _check_workers(workers: int) -> None:
@@ -511,7 +577,7 @@ def cmd_export(args) -> int:
         raise InputError(f"{args.result}: not a synth result file")
     from .outputs.export import table_from_result
 
-    table_from_result(data, args.result)  # a bad file is refused before the flags are read
+    metadata, _ = table_from_result(data, args.result)  # a bad file is refused first
     sampled_for = None
     if args.sample_rate is not None:
         from .core.model import DesignModel
@@ -525,7 +591,25 @@ def cmd_export(args) -> int:
             return resolve_sampled(args, problem, design)
     elif args.compute_delay is not None or args.velocity is not None or args.delay is not None:
         raise InputError("--compute-delay, --velocity and --delay need --sample-rate")
-    write_atomic(args.out, export_text(data, args.format, args.result, sampled_for), args.force)
+    joints = None
+    if args.format == "ros2":
+        from .outputs.ros2_control import joint_names
+
+        joints = joint_names(args.joint, metadata["designs"])
+    elif args.joint is not None:
+        raise InputError("--joint names the joints of --format ros2 only")
+    write_atomic(args.out, export_text(data, args.format, args.result, sampled_for, joints),
+                 args.force)
+    from .outputs.export import fragile_designs
+
+    grades = ", ".join(g["grade"] for g in metadata["readiness"])
+    print(f"synth export: wrote {args.out} ({args.format}: {len(metadata['readiness'])} "
+          f"design(s), readiness {grades})")
+    fragile = fragile_designs(metadata)
+    if fragile:
+        print(f"synth: warning: {args.out}: design(s) {', '.join(map(str, fragile))} graded "
+              "fragile (close to failing on the actuator); its header says why",
+              file=sys.stderr)
     return 0
 
 
@@ -597,14 +681,16 @@ def cmd_plot(args) -> int:
     family = [box.model_at(point, problem.plant, design) for point in plot_family(box)]
     from .outputs import plots
 
+    title = plots.design_caption(problem.source, gains, design, requirements.psi_rad)
     if args.kind == "bode":
         plots.bode_plot(problem.plant, gains, design, requirements.psi_rad, args.out, args.force,
-                        family)
+                        family, title=title)
     else:
         from .analysis.margins import required_disk_radius
 
         alpha = required_disk_radius(math.radians(requirements.phase_margin_deg))
-        plots.nyquist_plot(problem.plant, gains, design, alpha, args.out, args.force, family)
+        plots.nyquist_plot(problem.plant, gains, design, alpha, args.out, args.force, family,
+                           title=title)
     return 0
 
 
@@ -674,7 +760,13 @@ def build_parser() -> argparse.ArgumentParser:
     export = commands.add_parser("export", help="gain table for hardware from a result file")
     export.add_argument("result", help="a .json from synth optimize --out or synth sweep --out")
     export.add_argument("--format", required=True,
-                        choices=("csv", "json", "yaml", "c-header", "ros2"))
+                        choices=("csv", "json", "yaml", "c-header", "ros2", "ros2-flat",
+                                 "ros2-schema"),
+                        help="ros2: the ros2_control layout (joints, gains: <joint>: {k1, "
+                             "b1, k2, b2, ...}); ros2-schema: its generate_parameter_library "
+                             "declaration; ros2-flat: one array per column")
+    export.add_argument("--joint", help="ROS joint name(s) for --format ros2, one per design, "
+                                        "comma-separated (default sea_joint)")
     export.add_argument("--out", required=True, help="file to write")
     _add_digital(export)
     export.add_argument("--delay", help="transport delay on top of the computation delay "
