@@ -102,9 +102,9 @@ def bound_lines(result, returned: bool = True) -> list[str]:
     if not result.closed:
         lines.append(f"not closed to the target gap {100 * result.target_gap:.3g} % "
                      f"({result.reason}): this is the best bound reached, no tighter claim")
-    shown = ", ".join(f"{w:.4g}" for w in result.frequencies[:12])
-    more = f" (+{len(result.frequencies) - 12} more)" if len(result.frequencies) > 12 else ""
-    lines.append(f"frequencies [rad/s] ({len(result.frequencies)}): {shown}{more}")
+    shown = ", ".join(f"{w:.4g}" for w in result.frequencies)
+    wrapped = _wrap(f"frequencies [rad/s] ({len(result.frequencies)}): {shown}")
+    lines += [wrapped[0], *("  " + line for line in wrapped[1:])]
     if result.maximiser is not None:
         g = result.maximiser
         lines.append(f"bound's maximiser: K1 {g.K1:.6g}, B1 {g.B1:.6g}, K2 {g.K2:.6g}, "
@@ -116,9 +116,12 @@ def bound_lines(result, returned: bool = True) -> list[str]:
                      + (f"it is the optimum returned ({result.optimum:.6g})" if returned else
                         f"k/Ks {result.optimum:.6g}, gains in JSON bound.optimum_gains"))
     lines.append(f"time {result.seconds:.1f} s, {len(result.rounds)} rounds")
-    wrapped = _wrap("rests on: " + result.rests_on)
-    lines += [wrapped[0], *("  " + line for line in wrapped[1:])]
-    return lines
+    lines.append("rests on: " + result.rests_on)
+    folded = []
+    for line in lines:  # terminal lines stay within 100 columns
+        wrapped = _wrap(line)
+        folded += [wrapped[0], *("  " + part for part in wrapped[1:])]
+    return folded
 
 
 def _wrap(text: str, width: int = 96) -> list[str]:
