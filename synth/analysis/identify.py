@@ -1,0 +1,532 @@
+"""Plant identification from bench records (paper Sec. VI-A, Fig. 5; docs/theory.md §13).
+
+1. **Empirical frequency responses** per record (Welch cross-spectra, Hann segments of
+   ``N/8`` samples rounded down to a power of two, 50 % overlap, linear detrend): with an
+   excitation column ``r`` the indirect estimate ``G = S_ry / S_ru`` (unbiased under
+   feedback, docs/theory.md §13), else the direct ``S_uy / S_uu``. Coherence
+   ``γ² = γ²_ry γ²_ru`` says where to trust a bin; its variance is taken as
+   ``(1 - γ²) / (n γ²) |G|²`` (``n`` segments). Pairs: ``th_m/tau_m`` and
+   ``th_s/tau_m`` (clamped, free), ``tau_j/th_s = Ks`` (clamped and output-driven, when a
+   load cell is logged: the paper's spring test). Excited bins with ``γ² <``
+   :data:`COHERENCE_MIN` are dropped (and reported); of the rest every second bin enters
+   the fit (neighbouring Hann bins are correlated, -2/3: counting them as independent
+   would understate the standard errors).
+2. **Model**: eq. (1) with the delay of eq. (4), ``(Jm s² + Bm s) th_m = Ks th_s +
+   e^{-sT} tau_m``, clamped (``th_j = 0``) or free (``tau_j = 0``, inertia ``Jj``). The
+   logged command is held between samples: the model is the exact zero-order-hold pulse
+   transfer function at the record's own sample period with the fractional delay ``T``
+   (the modified z-transform of :mod:`synth.analysis.digital`), not a continuous model
+   with the hold folded into ``T`` (which biases ``T`` by ``Ts/2``).
+3. **Fit**: weighted complex least squares (``scipy.optimize.least_squares``) on
+   ``(log Jm, log Bm, log Ks, log Jj, T)`` over every record at once (repeats pooled),
+   from a start found by linear least squares on ``1/G`` (``Jm s² + Bm s + Ks``, with
+   ``Ks Jj s²/(Jj s² + Ks)`` from the free ``th_s/th_m`` ratio) and the residual phase
+   slope for ``T``.
+4. **Confidence**: ``cov = s² (Jᵀ J)^{-1}`` (``s²`` from the weighted residuals), and with
+   three or more repeats the spread of per-repeat fits (standard error of the mean,
+   Student-t quantile); the larger is used per parameter. The box is
+   ``estimate ± q SE`` at the requested confidence.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..core.errors import InputError
+from ..core.model import Plant
+from ..core.records import Record
+
+PARAMETERS = ("Jm", "Bm", "Ks", "Jj", "delay")
+UNITS = {"Jm": "kg m^2", "Bm": "Nm s/rad", "Ks": "Nm/rad", "Jj": "kg m^2", "delay": "s"}
+COHERENCE_MIN = 0.8  # bins below are dropped
+EXCITED_FRACTION = 1e-4  # input PSD below this fraction of its peak: not excited
+MIN_SEGMENTS = 4
+MAX_DELAY_SAMPLES = 20  # the delay's upper bound in the fit
+VARIANCE_FLOOR = 1e-5  # (1 - γ²)/γ² never below: keeps weights finite where γ² -> 1
+MIN_REPEATS_FOR_SPREAD = 3
+UNDETERMINED_RELATIVE_SE = 0.2  # relative standard error above: "not determined"
+STRUCTURE_LAG1 = 0.5  # lag-1 correlation of residuals along frequency above: structured
+
+
+@dataclass
+class Response:
+    """One empirical frequency response of one record."""
+
+    source: str
+    kind: str
+    pair: str  # "th_m/tau_m", "th_s/tau_m" or "tau_j/th_s"
+    freqs_hz: np.ndarray
+    values: np.ndarray  # complex
+    coherence: np.ndarray
+    segments: int
+    sample_rate_hz: float
+    repeat: int
+    used: np.ndarray = field(default=None)  # bins entering the fit
+    dropped: list[tuple[float, float]] = field(default_factory=list)
+
+    @property
+    def sigma(self) -> np.ndarray:
+        """Standard deviation of each complex bin (real and imaginary parts each)."""
+        g = np.clip(self.coherence, 1e-6, 1.0)
+        relative = np.maximum((1 - g) / g, VARIANCE_FLOOR) / (2 * self.segments)
+        return np.sqrt(relative) * np.abs(self.values)
+
+
+def _segment_length(n: int) -> int:
+    return 2 ** int(math.floor(math.log2(max(n // MIN_SEGMENTS, 8))))
+
+
+def _bands(freqs: np.ndarray, mask: np.ndarray) -> list[tuple[float, float]]:
+    """Contiguous runs of ``mask`` as (low, high) frequency pairs."""
+    runs, start = [], None
+    for i, flag in enumerate(mask):
+        if flag and start is None:
+            start = i
+        if (not flag or i == len(mask) - 1) and start is not None:
+            end = i if flag else i - 1
+            runs.append((float(freqs[start]), float(freqs[end])))
+            start = None
+    return runs
+
+
+def _pairs(record: Record) -> list[tuple[str, str, str]]:
+    """(pair name, input column, output column)."""
+    pairs = []
+    if record.kind in ("clamped", "free"):
+        pairs += [("th_m/tau_m", "tau_m_nm", "th_m_rad"), ("th_s/tau_m", "tau_m_nm", "th_s_rad")]
+    if record.kind in ("clamped", "output-driven") and record.has("tau_j_nm"):
+        pairs.append(("tau_j/th_s", "th_s_rad", "tau_j_nm"))
+    return pairs
+
+
+def _excitation_check(record: Record, name: str, signal: np.ndarray) -> None:
+    scale = float(np.max(np.abs(signal))) or 1.0
+    if float(np.std(signal)) <= 1e-12 * scale or np.ptp(signal) == 0:
+        raise InputError(f"{record.source}: not identifiable: the excitation {name!r} is "
+                         "constant (no input to estimate a response from)")
+
+
+def frequency_responses(record: Record, repeat: int = 0) -> list[Response]:
+    """The empirical frequency responses of one record (module docstring, step 1)."""
+    from scipy.signal import csd, welch
+
+    fs = record.sample_rate_hz
+    n = len(record["t_s"])
+    nperseg = _segment_length(n)
+    segments = max(1, 2 * (n // nperseg) - 1)
+    reference = record["r"] if record.has("r") else None
+    if reference is not None:
+        _excitation_check(record, "r", reference)
+    kw = dict(fs=fs, window="hann", nperseg=nperseg, detrend="linear")
+    out = []
+    for pair, u_name, y_name in _pairs(record):
+        u, y = record[u_name], record[y_name]
+        if reference is None:
+            _excitation_check(record, u_name, u)
+        if np.ptp(y) == 0:
+            raise InputError(f"{record.source}: not identifiable: {y_name!r} is constant "
+                             f"(no response to {u_name!r})")
+        x = reference if reference is not None else u
+        f, Sxx = welch(x, **kw)
+        _, Suu = welch(u, **kw)
+        _, Syy = welch(y, **kw)
+        _, Sxu = csd(x, u, **kw)
+        _, Sxy = csd(x, y, **kw)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            if reference is None:
+                G = Sxy / Sxx
+                gamma = np.abs(Sxy) ** 2 / (Sxx * Syy)
+            else:
+                G = Sxy / Sxu
+                gamma = (np.abs(Sxy) ** 2 / (Sxx * Syy)) * (np.abs(Sxu) ** 2 / (Sxx * Suu))
+        gamma = np.nan_to_num(gamma, nan=0.0, posinf=0.0)
+        G = np.nan_to_num(G, nan=0.0, posinf=0.0, neginf=0.0)
+        excited = (Sxx >= EXCITED_FRACTION * Sxx.max()) & (f >= 2 * fs / nperseg)
+        if not excited.any():
+            raise InputError(f"{record.source}: record too short for its lowest frequency: "
+                             f"the excitation lies below {2 * fs / nperseg:.3g} Hz, the lowest "
+                             f"frequency {n / fs:.3g} s resolves with {MIN_SEGMENTS} segments; "
+                             f"record at least {MIN_SEGMENTS * 2 / max(f[1], 1e-9):.3g} s")
+        _too_short(record, x, fs, nperseg)
+        used = excited & (gamma >= COHERENCE_MIN) & (np.abs(G) > 0)
+        used_fit = used & (np.arange(len(f)) % 2 == 0)  # Hann bins +-1 apart correlate
+        response = Response(record.source, record.kind, pair, f, G, gamma, segments, fs,
+                            repeat, used_fit, _bands(f, excited & ~used))
+        out.append(response)
+    return out
+
+
+def _too_short(record: Record, x: np.ndarray, fs: float, nperseg: int) -> None:
+    """Most of the excitation's power below the lowest resolved frequency: refused."""
+    spectrum = np.abs(np.fft.rfft(x - np.mean(x))) ** 2
+    freqs = np.fft.rfftfreq(len(x), 1 / fs)
+    lowest = 2 * fs / nperseg
+    below = spectrum[freqs < lowest].sum()
+    if below > 0.5 * spectrum.sum():
+        peak = freqs[int(np.argmax(spectrum))]
+        needed = MIN_SEGMENTS * 2 / max(peak, fs / len(x))
+        raise InputError(f"{record.source}: record too short for its lowest frequency: "
+                         f"{below / spectrum.sum():.0%} of the excitation lies below "
+                         f"{lowest:.3g} Hz (its peak near {peak:.3g} Hz needs a record of at "
+                         f"least {needed:.3g} s, this one is {len(x) / fs:.3g} s)")
+
+
+# ---------------------------------------------------------------- the exact sampled model
+
+
+def pulse_response(plant: Plant, kind: str, delay_s: float, sample_rate_hz: float,
+                   freqs_hz: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(th_m/tau_m, th_s/tau_m)`` of the exact ZOH pulse transfer function with the
+    fractional delay at ``freqs_hz`` (docs/theory.md §13; ``clamped`` or ``free``)."""
+    from .digital import _held_input, plant_model
+
+    loop = "numerator" if kind == "clamped" else "joint"
+    A, B, C_m, C_s, _ = plant_model(plant, loop)
+    Ts = 1.0 / sample_rate_hz
+    whole = int(math.floor(delay_s / Ts + 1e-12))
+    delta = delay_s - whole * Ts
+    Phi, full = _held_input(A, B, Ts)
+    if delta > 1e-15:
+        Phi_late, new = _held_input(A, B, Ts - delta)
+        _, early = _held_input(A, B, delta)
+        old = Phi_late @ early
+    else:
+        new, old = full, np.zeros_like(full)
+    z = np.exp(2j * np.pi * np.asarray(freqs_hz) * Ts)
+    eye = np.eye(len(A))
+    M = z[:, None, None] * eye - Phi[None]
+    rhs = (new[None, :] + old[None, :] / z[:, None]) * z[:, None] ** (-whole)
+    X = np.linalg.solve(M, rhs[..., None])[..., 0]
+    return X @ C_m, X @ C_s
+
+
+def _plant(values) -> Plant:
+    return Plant(*(float(v) for v in values[:4]))
+
+
+def model_values(params: np.ndarray, group: list[Response], cache=None) -> list[np.ndarray]:
+    """Model of each response in ``group`` at ``params = [Jm, Bm, Ks, Jj, T]``."""
+    plant = _plant(params)
+    out = []
+    memo = {} if cache is None else cache
+    for response in group:
+        if response.pair == "tau_j/th_s":
+            out.append(np.full(len(response.freqs_hz), params[2], complex))
+            continue
+        key = (response.kind, response.sample_rate_hz, len(response.freqs_hz),
+               float(response.freqs_hz[-1]))
+        if key not in memo:
+            memo[key] = pulse_response(plant, response.kind, float(params[4]),
+                                       response.sample_rate_hz, response.freqs_hz)
+        m, s = memo[key]
+        out.append(m if response.pair == "th_m/tau_m" else s)
+    return out
+
+
+# ---------------------------------------------------------------- start and fit
+
+
+def _start(responses: list[Response]) -> np.ndarray:
+    """Linear least squares on ``1/G`` (module docstring, step 3); no user input."""
+    ratio = []
+    for r in responses:
+        if r.kind == "free" and r.pair == "th_s/tau_m":
+            partner = next((p for p in responses if p.source == r.source
+                            and p.pair == "th_m/tau_m"), None)
+            if partner is None:
+                continue
+            mask = r.used & partner.used
+            w2 = (2 * np.pi * r.freqs_hz[mask]) ** 2
+            values = np.real(w2 * (partner.values[mask] / r.values[mask] + 1))  # Ks/Jj
+            ratio.extend(values[np.isfinite(values) & (values > 0)])
+    ks_over_jj = float(np.median(ratio)) if ratio else None
+    rows, rhs, weights = [], [], []
+    for r in responses:
+        if r.pair != "th_m/tau_m":
+            continue
+        mask = r.used & (r.freqs_hz <= r.sample_rate_hz / 20)
+        if mask.sum() < 3:
+            mask = r.used
+        s = 2j * np.pi * r.freqs_hz[mask]
+        inverse = 1 / r.values[mask]
+        if r.kind == "clamped":
+            third = np.ones_like(s)
+        else:
+            if ks_over_jj is None:
+                continue
+            third = s**2 / (s**2 + ks_over_jj)
+        rows.append(np.stack([s**2, s, third], axis=1))
+        rhs.append(inverse)
+        weights.append(np.abs(r.values[mask]) * np.sqrt(np.clip(r.coherence[mask], 0, 1)))
+    ks_rows = [r for r in responses if r.pair == "tau_j/th_s"]
+    if not rows:
+        raise InputError("not identifiable: Jm and Bm need a 'clamped' or 'free' experiment "
+                         "excited through the motor command (tau_m_nm)")
+    X, y, w = np.concatenate(rows), np.concatenate(rhs), np.concatenate(weights)
+    Xr = np.concatenate([X.real, X.imag]) * np.concatenate([w, w])[:, None]
+    yr = np.concatenate([y.real, y.imag]) * np.concatenate([w, w])
+    solution, *_ = np.linalg.lstsq(Xr, yr, rcond=None)
+    Jm, Bm, Ks = (float(v) for v in solution)
+    if ks_rows and not (Ks > 0):
+        Ks = float(np.median(np.concatenate([np.real(r.values[r.used]) for r in ks_rows])))
+    Jm, Bm, Ks = abs(Jm) or 1e-3, abs(Bm) or 1e-3, abs(Ks) or 1.0
+    Jj = Ks / ks_over_jj if ks_over_jj else 0.1 * Jm
+    # delay from the phase of the data against the delay-free sampled model
+    num, den = 0.0, 0.0
+    params = np.array([Jm, Bm, Ks, Jj, 0.0])
+    for r, model in zip(responses, model_values(params, responses), strict=True):
+        if r.pair == "tau_j/th_s":
+            continue
+        phase = np.angle(r.values[r.used] / model[r.used])
+        w = 2 * np.pi * r.freqs_hz[r.used]
+        num += float(np.sum(-phase * w))
+        den += float(np.sum(w * w))
+    fs = min(r.sample_rate_hz for r in responses)
+    T = min(max(num / den if den else 0.0, 0.0), 0.5 * MAX_DELAY_SAMPLES / fs)
+    return np.array([Jm, Bm, Ks, Jj, T])
+
+
+def _residuals(theta: np.ndarray, group: list[Response], has_jj: bool) -> np.ndarray:
+    params = _params(theta, has_jj)
+    parts = []
+    for response, model in zip(group, model_values(params, group), strict=True):
+        mask = response.used
+        e = (response.values[mask] - model[mask]) / response.sigma[mask]
+        parts.extend([e.real, e.imag])
+    return np.concatenate(parts)
+
+
+def _params(theta: np.ndarray, has_jj: bool) -> np.ndarray:
+    Jm, Bm, Ks = np.exp(theta[:3])
+    Jj = math.exp(theta[3]) if has_jj else 1.0
+    return np.array([Jm, Bm, Ks, Jj, theta[-1]])
+
+
+@dataclass
+class Fit:
+    params: np.ndarray  # Jm, Bm, Ks, Jj, T
+    theta: np.ndarray
+    jacobian: np.ndarray
+    residuals: np.ndarray
+    at_bound: bool
+
+
+def fit_group(group: list[Response], start: np.ndarray | None = None) -> Fit:
+    """Least-squares fit of the exact sampled model to ``group`` (module docstring)."""
+    from scipy.optimize import least_squares
+
+    has_jj = any(r.kind == "free" for r in group)
+    start = _start(group) if start is None else start
+    fs = min(r.sample_rate_hz for r in group)
+    upper = MAX_DELAY_SAMPLES / fs
+    theta0 = [math.log(start[0]), math.log(max(start[1], 1e-9)), math.log(start[2])]
+    if has_jj:
+        theta0.append(math.log(start[3]))
+    theta0.append(min(max(start[4], 0.0), upper * 0.999))
+    lower_b = [-np.inf] * (len(theta0) - 1) + [0.0]
+    upper_b = [np.inf] * (len(theta0) - 1) + [upper]
+    theta0[-1] = min(max(theta0[-1], 1e-9 * upper), upper * 0.999)
+    result = least_squares(_residuals, theta0, args=(group, has_jj), bounds=(lower_b, upper_b),
+                           x_scale="jac", method="trf", xtol=1e-12, ftol=1e-12, gtol=1e-12,
+                           max_nfev=400)
+    T = float(result.x[-1])
+    at_bound = T <= 1e-6 * upper or T >= upper * (1 - 1e-6)
+    return Fit(_params(result.x, has_jj), result.x, result.jac, result.fun, at_bound)
+
+
+# ---------------------------------------------------------------- the identification
+
+
+@dataclass
+class Identification:
+    """Estimates, standard errors, correlations, the box, warnings, and the data."""
+
+    estimates: dict[str, float]
+    standard_errors: dict[str, float]
+    jacobian_se: dict[str, float]
+    repeat_se: dict[str, float | None]
+    correlation: dict[str, dict[str, float]]
+    box: dict[str, tuple[float, float]]
+    confidence: float
+    quantile: float
+    repeats: int
+    per_repeat: list[dict[str, float]]
+    warnings: list[str]
+    responses: list[Response]
+    sample_rate_hz: float
+    records: int
+    reduced_chi2: float
+    kinds: dict[str, int]
+
+    def plant(self) -> Plant:
+        e = self.estimates
+        return Plant(e["Jm"], e["Bm"], e["Ks"], e["Jj"])
+
+    def to_dict(self) -> dict:
+        return {"estimates": self.estimates, "standard_errors": self.standard_errors,
+                "jacobian_standard_errors": self.jacobian_se,
+                "repeat_standard_errors": self.repeat_se, "correlation": self.correlation,
+                "box": {k: list(v) for k, v in self.box.items()}, "confidence": self.confidence,
+                "quantile": self.quantile, "repeats": self.repeats,
+                "per_repeat": self.per_repeat, "warnings": self.warnings,
+                "sample_rate_hz": self.sample_rate_hz, "records": self.records,
+                "kinds": self.kinds, "reduced_chi2": self.reduced_chi2, "units": UNITS}
+
+
+def _check_kinds(records: list[Record]) -> dict[str, int]:
+    kinds = {k: sum(r.kind == k for r in records) for k in ("clamped", "free", "output-driven")}
+    given = ", ".join(f"{k} ({n})" for k, n in kinds.items() if n) or "none"
+    if not kinds["free"]:
+        raise InputError(f"Jj is not determined by these experiments (given: {given}): add a "
+                         "'free' experiment (joint inertia attached, output free, excited "
+                         "through the motor command)")
+    rates = {round(r.sample_rate_hz, 6) for r in records}
+    if len(rates) > 1:
+        raise InputError(f"records at different sample rates ({', '.join(f'{r:g} Hz' for r in sorted(rates))}): "
+                         "the hold is modelled at one rate; resample or identify them separately")
+    return kinds
+
+
+def identify(records: list[Record], confidence: float = 0.95) -> Identification:
+    """Identify Jm, Bm, Ks, Jj and the delay from bench records (module docstring)."""
+    from scipy.stats import norm
+    from scipy.stats import t as student
+
+    if not 0.5 <= confidence < 1:
+        raise InputError(f"--confidence {confidence!r}: must lie in [0.5, 1), e.g. 0.95")
+    if not records:
+        raise InputError("no records given")
+    kinds = _check_kinds(records)
+    index = {k: 0 for k in kinds}
+    responses: list[Response] = []
+    for record in records:
+        responses += frequency_responses(record, repeat=index[record.kind])
+        index[record.kind] += 1
+    warnings = []
+    for r in responses:
+        if r.used.sum() < 5:
+            raise InputError(f"{r.source}: not identifiable: {r.pair} has {int(r.used.sum())} "
+                             f"bins with coherence >= {COHERENCE_MIN} (the response is buried "
+                             "in noise, or nothing was excited)")
+        if r.dropped:
+            bands = ", ".join(f"{lo:.3g}-{hi:.3g} Hz" for lo, hi in r.dropped[:4])
+            more = f" and {len(r.dropped) - 4} more" if len(r.dropped) > 4 else ""
+            warnings.append(f"{_short(r.source)} {r.pair}: low coherence (< {COHERENCE_MIN}) "
+                            f"bins dropped: {bands}{more}")
+    for record in records:
+        if record.closed_loop and not record.has("r"):
+            warnings.append(f"{_short(record.source)}: feedback ran without an 'r' column: the "
+                            "direct estimate is biased where sensor noise feeds back")
+    fit = fit_group(responses)
+    params = fit.params
+    m, p = len(fit.residuals), len(fit.theta)
+    chi2 = float(fit.residuals @ fit.residuals) / max(m - p, 1)
+    J = fit.jacobian
+    try:
+        cov_theta = np.linalg.inv(J.T @ J) * chi2
+    except np.linalg.LinAlgError:
+        cov_theta = np.full((p, p), np.inf)
+    names = ["Jm", "Bm", "Ks", "Jj", "delay"]
+    # theta: logs for Jm, Bm, Ks, Jj; T linear
+    scale = np.array([params[0], params[1], params[2], params[3], 1.0])
+    se_j = np.sqrt(np.abs(np.diag(cov_theta))) * scale
+    with np.errstate(invalid="ignore", divide="ignore"):
+        d = np.sqrt(np.abs(np.diag(cov_theta)))
+        corr = cov_theta / np.outer(d, d)
+    repeats = max(kinds.values())
+    per_repeat = []
+    se_r = [None] * 5
+    dof = None
+    if repeats >= MIN_REPEATS_FOR_SPREAD:
+        for i in range(repeats):
+            group = _repeat_group(responses, i)
+            try:
+                per_repeat.append(dict(zip(names, (float(v) for v in fit_group(
+                    group, params).params), strict=True)))
+            except (InputError, ValueError, np.linalg.LinAlgError):
+                continue
+        if len(per_repeat) >= MIN_REPEATS_FOR_SPREAD:
+            values = np.array([[e[n] for n in names] for e in per_repeat])
+            se_r = list(np.std(values, axis=0, ddof=1) / math.sqrt(len(per_repeat)))
+            dof = len(per_repeat) - 1
+    se = []
+    for k in range(5):
+        se.append(max(se_j[k], se_r[k]) if se_r[k] is not None else se_j[k])
+    q_normal = float(norm.ppf(0.5 + confidence / 2))
+    q_t = float(student.ppf(0.5 + confidence / 2, dof)) if dof else q_normal
+    estimates = dict(zip(names, (float(v) for v in params), strict=True))
+    box = {}
+    for k, name in enumerate(names):
+        q = q_t if se_r[k] is not None and se_r[k] >= se_j[k] else q_normal
+        low, high = params[k] - q * se[k], params[k] + q * se[k]
+        floor = 0.0 if name == "delay" else params[k] * 1e-3
+        box[name] = (max(float(low), floor), float(high))
+    for k, name in enumerate(names):
+        relative = se[k] / abs(params[k]) if params[k] else math.inf
+        if name != "delay" and relative > UNDETERMINED_RELATIVE_SE:
+            warnings.append(f"{name} is not determined by the data: relative standard error "
+                            f"{relative:.0%} (near-singular Jacobian); excite where it acts")
+    if fit.at_bound:
+        upper = MAX_DELAY_SAMPLES / records[0].sample_rate_hz
+        warnings.append(f"delay estimate {params[4] * 1e3:.4g} ms is at a bound of the search "
+                        f"[0, {upper * 1e3:.4g} ms]: the delay is not determined; check the "
+                        "logged command's timing")
+    warnings += _structure_warnings(responses, params)
+    correlation = {a: {b: float(corr[i, j]) for j, b in enumerate(names)}
+                   for i, a in enumerate(names)}
+    return Identification(estimates, dict(zip(names, map(float, se), strict=True)),
+                          dict(zip(names, map(float, se_j), strict=True)),
+                          dict(zip(names, (None if v is None else float(v) for v in se_r),
+                                   strict=True)),
+                          correlation, box, confidence, q_normal, repeats, per_repeat, warnings,
+                          responses, records[0].sample_rate_hz, len(records), chi2, kinds)
+
+
+def _count(responses, kind) -> int:
+    return len({r.source for r in responses if r.kind == kind})
+
+
+def _repeat_group(responses: list[Response], i: int) -> list[Response]:
+    """Repeat ``i``: the ``i``-th record of each kind (cycling through shorter kinds)."""
+    group = []
+    for kind in ("clamped", "free", "output-driven"):
+        count = _count(responses, kind)
+        if count:
+            group += [r for r in responses if r.kind == kind and r.repeat == i % count]
+    return group
+
+
+def _short(source: str) -> str:
+    return source.rsplit("/", 1)[-1]
+
+
+def _structure_warnings(responses: list[Response], params: np.ndarray) -> list[str]:
+    """Residual structure the linear model does not explain (lag-1 correlation along
+    frequency of the normalised residuals, pooled over the repeats of each pair)."""
+    warnings = []
+    by_pair: dict[tuple[str, str], list[float]] = {}
+    chi: dict[tuple[str, str], list[float]] = {}
+    for r, model in zip(responses, model_values(params, responses), strict=True):
+        mask = r.used
+        e = (r.values[mask] - model[mask]) / r.sigma[mask]
+        key = (r.kind, r.pair)
+        if len(e) > 10:
+            x = np.concatenate([e.real, e.imag])
+            a, b = e.real, e.imag
+            lag = (np.sum(a[1:] * a[:-1]) + np.sum(b[1:] * b[:-1])) / max(np.sum(a * a)
+                                                                          + np.sum(b * b), 1e-300)
+            by_pair.setdefault(key, []).append(float(lag))
+            chi.setdefault(key, []).append(float(np.mean(x * x)))
+    for (kind, pair), lags in by_pair.items():
+        lag = float(np.median(lags))
+        c = float(np.median(chi[(kind, pair)]))
+        if lag > STRUCTURE_LAG1 and c > 2.0:
+            warnings.append(f"{kind} {pair}: residuals are structured (lag-1 correlation "
+                            f"{lag:.2f} along frequency, mean squared normalised residual "
+                            f"{c:.3g}): the linear model does not explain the data (Coulomb "
+                            "friction or another nonlinearity, cf. Fig. 5 b); the box may not "
+                            "contain the true parameters")
+    return warnings
