@@ -244,6 +244,12 @@ def cmd_verify(args) -> int:
         except InputError as err:  # no steady state to measure: the verdict still stands
             skipped = f"ψ cross-check skipped: {err}"
             digital.data["psi_cross_check"] = {"skipped": str(err)}
+    measured = None
+    if getattr(args, "measured", None):
+        from .cli_identify import measured_check
+
+        measured = measured_check(args, problem, gains, design, requirements, sampled, verdict,
+                                  digital)
     scope = ("the box is verified on the continuous design model; the digital verdict "
              "holds at the nominal plant only" if robust and digital else None)
     if args.json:
@@ -252,7 +258,8 @@ def cmd_verify(args) -> int:
         _print_json({"problem": problem.name, **verdict.to_dict(),
                      "parameter_margins": {k: m.to_dict() for k, m in margins.items()},
                      **({"robust": robust_data} if robust else {}),
-                     **({"digital": digital.to_dict()} if digital else {})})
+                     **({"digital": digital.to_dict()} if digital else {}),
+                     **({"measured": measured[0].to_dict()} if measured else {})})
     else:
         print(format_verdict(verdict, f"synth verify: {problem.source}"))
         if digital is not None:
@@ -272,7 +279,11 @@ def cmd_verify(args) -> int:
             print(format_robust(robust))
         if scope:
             print(f"note: {scope}")
+        if measured:
+            print("\n" + measured[1])
     passed = verdict.verified and (robust is None or robust.verified)
+    if measured and measured[0].psi_pooled_rad > requirements.psi_rad:
+        return 1  # the data need more ψ than allowed
     return 0 if passed and (digital is None or digital.verified) else 1
 
 
@@ -823,6 +834,10 @@ def build_parser() -> argparse.ArgumentParser:
     from .cli_contact import add_commands
 
     add_commands(commands, _add_common)
+    from . import cli_identify
+
+    cli_identify.add_verify_measured(verify)
+    cli_identify.add_commands(commands)
     return parser
 
 

@@ -411,11 +411,7 @@ def identify(records: list[Record], confidence: float = 0.95) -> Identification:
             raise InputError(f"{r.source}: not identifiable: {r.pair} has {int(r.used.sum())} "
                              f"bins with coherence >= {COHERENCE_MIN} (the response is buried "
                              "in noise, or nothing was excited)")
-        if r.dropped:
-            bands = ", ".join(f"{lo:.3g}-{hi:.3g} Hz" for lo, hi in r.dropped[:4])
-            more = f" and {len(r.dropped) - 4} more" if len(r.dropped) > 4 else ""
-            warnings.append(f"{_short(r.source)} {r.pair}: low coherence (< {COHERENCE_MIN}) "
-                            f"bins dropped: {bands}{more}")
+    warnings += _dropped_warnings(responses)
     for record in records:
         if record.closed_loop and not record.has("r"):
             warnings.append(f"{_short(record.source)}: feedback ran without an 'r' column: the "
@@ -483,6 +479,31 @@ def identify(records: list[Record], confidence: float = 0.95) -> Identification:
                                    strict=True)),
                           correlation, box, confidence, q_normal, repeats, per_repeat, warnings,
                           responses, records[0].sample_rate_hz, len(records), chi2, kinds)
+
+
+def _dropped_warnings(responses: list[Response]) -> list[str]:
+    """One line per measured pair: the excited bands dropped for low coherence, merged over
+    the repeats (with how many records dropped them)."""
+    out = []
+    for key in sorted({(r.kind, r.pair) for r in responses}):
+        rows = [r for r in responses if (r.kind, r.pair) == key]
+        bands = sorted(b for r in rows for b in r.dropped)
+        if not bands:
+            continue
+        step = float(rows[0].freqs_hz[1])
+        merged: list[list[float]] = []
+        for low, high in bands:
+            if merged and low <= merged[-1][1] + 1.5 * step:
+                merged[-1][1] = max(merged[-1][1], high)
+            else:
+                merged.append([low, high])
+        hit = sum(1 for r in rows if r.dropped)
+        text = ", ".join(f"{lo:.3g} Hz" if hi - lo < step / 2 else f"{lo:.3g}-{hi:.3g} Hz"
+                         for lo, hi in merged[:5])
+        more = f" and {len(merged) - 5} more bands" if len(merged) > 5 else ""
+        out.append(f"{key[0]} {key[1]}: low-coherence bins (< {COHERENCE_MIN}) dropped in "
+                   f"{hit} of {len(rows)} records: {text}{more}")
+    return out
 
 
 def _count(responses, kind) -> int:
