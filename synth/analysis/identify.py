@@ -48,7 +48,8 @@ MAX_DELAY_SAMPLES = 20  # the delay's upper bound in the fit
 VARIANCE_FLOOR = 1e-5  # (1 - γ²)/γ² never below: keeps weights finite where γ² -> 1
 MIN_REPEATS_FOR_SPREAD = 3
 UNDETERMINED_RELATIVE_SE = 0.2  # relative standard error above: "not determined"
-STRUCTURE_LAG1 = 0.5  # lag-1 correlation of residuals along frequency above: structured
+STRUCTURE_LAG1 = 0.5
+SEARCH_DECADES_SPAN = 1e3  # the fit keeps Jm, Bm, Ks, Jj within this factor of the start  # lag-1 correlation of residuals along frequency above: structured
 
 
 @dataclass
@@ -292,7 +293,11 @@ def _start(responses: list[Response]) -> np.ndarray:
 def _residuals(theta: np.ndarray, group: list[Response], has_jj: bool) -> np.ndarray:
     params = _params(theta, has_jj)
     parts = []
-    for response, model in zip(group, model_values(params, group), strict=True):
+    try:
+        models = model_values(params, group)
+    except (InputError, np.linalg.LinAlgError):  # outside the handled plant range
+        return np.full(sum(2 * int(r.used.sum()) for r in group), 1e6)
+    for response, model in zip(group, models, strict=True):
         mask = response.used
         e = (response.values[mask] - model[mask]) / response.sigma[mask]
         parts.extend([e.real, e.imag])
@@ -326,8 +331,9 @@ def fit_group(group: list[Response], start: np.ndarray | None = None) -> Fit:
     if has_jj:
         theta0.append(math.log(start[3]))
     theta0.append(min(max(start[4], 0.0), upper * 0.999))
-    lower_b = [-np.inf] * (len(theta0) - 1) + [0.0]
-    upper_b = [np.inf] * (len(theta0) - 1) + [upper]
+    span = math.log(SEARCH_DECADES_SPAN)  # each parameter within a factor of the start
+    lower_b = [v - span for v in theta0[:-1]] + [0.0]
+    upper_b = [v + span for v in theta0[:-1]] + [upper]
     theta0[-1] = min(max(theta0[-1], 1e-9 * upper), upper * 0.999)
     result = least_squares(_residuals, theta0, args=(group, has_jj), bounds=(lower_b, upper_b),
                            x_scale="jac", method="trf", xtol=1e-12, ftol=1e-12, gtol=1e-12,
@@ -471,6 +477,14 @@ def identify(records: list[Record], confidence: float = 0.95) -> Identification:
                         f"[0, {upper * 1e3:.4g} ms]: the delay is not determined; check the "
                         "logged command's timing")
     warnings += _structure_warnings(responses, params)
+    friction = coulomb_estimate(records, params)
+    if friction is not None:
+        Fc, t_stat, Bm_with = friction
+        warnings.append(f"Coulomb friction: the time-domain torque balance finds Fc = "
+                        f"{Fc:.3g} Nm (t = {t_stat:.0f}; Bm {Bm_with:.4g} Nm s/rad beside it): the "
+                        f"linear model absorbs it into Bm ({params[1]:.4g} Nm s/rad) and the box "
+                        "may not contain the true parameters (cf. Fig. 5 b: excite harder, or "
+                        "compensate friction)")
     correlation = {a: {b: float(corr[i, j]) for j, b in enumerate(names)}
                    for i, a in enumerate(names)}
     return Identification(estimates, dict(zip(names, map(float, se), strict=True)),
@@ -522,6 +536,52 @@ def _repeat_group(responses: list[Response], i: int) -> list[Response]:
 
 def _short(source: str) -> str:
     return source.rsplit("/", 1)[-1]
+
+
+FRICTION_T_MIN = 8.0  # t-statistic of the sign(velocity) term above: friction reported
+FRICTION_FRACTION_MIN = 0.01  # and Fc above this fraction of the command's rms
+
+
+def coulomb_estimate(records: list[Record], params: np.ndarray
+                     ) -> tuple[float, float, float] | None:
+    """Coulomb friction in the motor's torque balance, ``Jm th_m'' - Ks th_s - tau(t - T -
+    Ts/2) = -Bm th_m' - Fc sign(th_m') + c`` (eq. 1 in time; signals low-passed with one
+    zero-phase filter, which keeps the linear relation), regressed over the clamped and free
+    records: ``(Fc, t-statistic, Bm)`` when Fc is significant, else None."""
+    from scipy.signal import butter, filtfilt
+
+    Jm, _, Ks, _, T = params
+    rows, rhs, scale = [], [], []
+    for record in records:
+        if record.kind not in ("clamped", "free"):
+            continue
+        fs = record.sample_rate_hz
+        b, a = butter(4, min(0.1, 200.0 / (fs / 2)))
+        th_m = filtfilt(b, a, record["th_m_rad"])
+        th_s = filtfilt(b, a, record["th_s_rad"])
+        tau = filtfilt(b, a, record["tau_m_nm"])
+        t = np.arange(len(th_m)) / fs
+        v = np.gradient(th_m) * fs
+        acc = np.gradient(v) * fs
+        delayed = np.interp(t - T - 0.5 / fs, t, tau, left=0.0)
+        keep = slice(len(t) // 20, len(t) - len(t) // 20)
+        y = Jm * acc - Ks * th_s - delayed
+        rows.append(np.column_stack([v[keep], np.sign(v[keep]), np.ones_like(v[keep])]))
+        rhs.append(y[keep])
+        scale.append(float(np.std(record["tau_m_nm"])))
+    if not rows:
+        return None
+    X, y = np.concatenate(rows), np.concatenate(rhs)
+    coef, *_ = np.linalg.lstsq(X, y, rcond=None)
+    resid = y - X @ coef
+    dof = max(len(y) - 3, 1)
+    cov = np.linalg.pinv(X.T @ X) * float(resid @ resid) / dof
+    Fc, se = -float(coef[1]), math.sqrt(max(float(cov[1, 1]), 1e-300))
+    # neighbouring samples of filtered signals are correlated: count one per filter length
+    t_stat = Fc / se / math.sqrt(10.0)
+    if t_stat > FRICTION_T_MIN and Fc > FRICTION_FRACTION_MIN * max(scale):
+        return Fc, t_stat, -float(coef[0])
+    return None
 
 
 def _structure_warnings(responses: list[Response], params: np.ndarray) -> list[str]:

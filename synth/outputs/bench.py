@@ -86,6 +86,10 @@ def _excitation(settings: BenchSettings, n: int, rms: float, rng) -> np.ndarray:
     freqs = np.fft.rfftfreq(n, 1 / settings.sample_rate_hz)
     spectrum = np.zeros(len(freqs), complex)
     inside = (freqs >= settings.band_hz[0]) & (freqs <= settings.band_hz[1])
+    if not inside.any():
+        raise InputError(f"bench band {settings.band_hz[0]:g}-{settings.band_hz[1]:g} Hz holds "
+                         f"no frequency of a {settings.duration_s:g} s record (resolution "
+                         f"{1 / settings.duration_s:g} Hz): lengthen it or widen the band")
     spectrum[inside] = np.exp(2j * np.pi * rng.random(inside.sum()))
     signal = np.fft.irfft(spectrum, n)
     return signal * rms / np.std(signal)

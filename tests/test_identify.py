@@ -1,0 +1,253 @@
+"""Identification from bench records (issue 18; paper Sec. VI-A, Fig. 5; docs/theory.md §13):
+the record format, the test bench, ``synth identify``, ``synth new`` and ``verify --measured``."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from synth.analysis.identify import PARAMETERS, frequency_responses, identify, pulse_response
+from synth.cli import main
+from synth.core.errors import InputError
+from synth.core.model import Gains, Plant
+from synth.core.problem import load_problem
+from synth.core.records import parse_record, record_text
+from synth.outputs.bench import BenchSettings, experiment, write_experiments
+
+TABLE1 = Plant(0.44, 17.9, 1180.0, 0.29)
+SMALL = Plant(0.05, 2.0, 350.0, 0.06)
+LARGE = Plant(4.0, 150.0, 15000.0, 3.0)  # a hip-sized actuator (our choice)
+GAINS = Gains(69480.0, 1387.0, -41690.0, -1183.0)
+
+
+def _records(plant, kinds=("clamped", "free"), repeats=2, **settings):
+    out = []
+    for kind in kinds:
+        for i in range(repeats):
+            s = BenchSettings(**{"seed": 17 * i + len(kind), **settings})
+            cols = experiment(plant, kind, s)
+            out.append(parse_record(record_text(cols, kind, (s.gains or Gains(0, 0, 0, 0))
+                                                .as_dict()), f"{kind}-{i}.csv"))
+    return out
+
+
+def _truth(plant, delay):
+    return {"Jm": plant.Jm, "Bm": plant.Bm, "Ks": plant.Ks, "Jj": plant.Jj, "delay": delay}
+
+
+def _one_line_exit_2(capsys, argv, *fragments):
+    code = main(argv)
+    _, err = capsys.readouterr()
+    assert code == 2, err
+    assert err.count("\n") == 1 and err.startswith("synth: "), err
+    for fragment in fragments:
+        assert fragment in err, err
+    return err
+
+
+# ------------------------------------------------------------------ the sampled model
+
+
+def test_pulse_response_matches_the_hold_formula_at_low_frequency():
+    """docs/theory.md §13 check: below fs/10 the exact pulse transfer function is the
+    continuous model times e^{-jw Ts/2} sinc(w Ts/2) (aliasing aside) to within 1 %."""
+    fs, T = 2000.0, 1.3e-4
+    f = np.linspace(2, 150, 40)
+    m, s = pulse_response(TABLE1, "clamped", T, fs, f)
+    w = 2 * np.pi * f
+    sj = 1j * w
+    Ts = 1 / fs
+    approx = (np.exp(-sj * T) * np.exp(-sj * Ts / 2) * np.sinc(w * Ts / 2 / np.pi)
+              / (TABLE1.Jm * sj**2 + TABLE1.Bm * sj + TABLE1.Ks))
+    assert np.max(np.abs(m / approx - 1)) < 0.01
+    assert np.max(np.abs(np.angle(m / approx))) < 2e-3
+    np.testing.assert_allclose(s, -m, rtol=1e-12)  # clamped: th_s = -th_m
+
+
+def test_free_ratio_is_independent_of_motor_and_delay():
+    """Free joint: th_s/th_m = -Jj s^2/(Jj s^2 + Ks) sampled (docs/theory.md §13)."""
+    f = np.linspace(1, 60, 30)
+    m1, s1 = pulse_response(TABLE1, "free", 1e-4, 2000.0, f)
+    m2, s2 = pulse_response(Plant(0.9, 40.0, 1180.0, 0.29), "free", 7e-4, 2000.0, f)
+    np.testing.assert_allclose(s1 / m1, s2 / m2, rtol=1e-6)
+
+
+# ------------------------------------------------------------------ round trips
+
+
+@pytest.mark.parametrize("plant", [TABLE1, SMALL, LARGE], ids=["table1", "small", "large"])
+def test_round_trip_within_one_percent_at_40_db(plant):
+    delay = 6e-4  # 1.2 samples at 2 kHz: the fractional split is exercised
+    result = identify(_records(plant, delay_s=delay, snr_db=40.0))
+    truth = _truth(plant, delay)
+    for name in PARAMETERS:
+        assert abs(result.estimates[name] / truth[name] - 1) < 0.01, (name, result.estimates)
+    assert 0.5 < result.reduced_chi2 < 2.0  # the weights describe the noise
+
+
+def test_indirect_estimate_under_feedback():
+    """Clamped and free tests with a motor position loop running on noisy, quantised
+    angles: with r logged the indirect estimate identifies the plant (docs/theory.md §13)."""
+    loop = Gains(0.3 * TABLE1.Ks, 5.0, 0.0, 0.0)
+    records = _records(TABLE1, repeats=1, gains=loop, duration_s=10.0, snr_db=40.0)
+    result = identify(records)
+    for name in ("Jm", "Bm", "Ks", "Jj"):
+        assert abs(result.estimates[name] / getattr(TABLE1, name) - 1) < 0.01, result.estimates
+    # the same data without r: the direct estimate is flagged
+    bare = [parse_record(record_text({k: v for k, v in r.columns.items() if k != "r"}, r.kind,
+                                     r.gains), r.source) for r in records]
+    assert any("without an 'r' column" in w for w in identify(bare).warnings)
+
+
+def test_friction_warns_and_the_box_holds_or_the_warning_says_so():
+    records = _records(TABLE1, repeats=2, coulomb_nm=2.0, duration_s=10.0, snr_db=40.0)
+    result = identify(records)
+    truth = _truth(TABLE1, 1e-4)
+    inside = all(lo <= truth[n] <= hi for n, (lo, hi) in result.box.items())
+    flagged = [w for w in result.warnings if "Coulomb friction" in w]
+    assert flagged, result.warnings
+    assert inside or any("may not contain the true parameters" in w for w in flagged)
+    assert not inside  # at 2 Nm the linear Bm is far off: the warning is what saves the user
+    # the same bench without friction raises no such warning
+    clean = identify(_records(TABLE1, repeats=2, duration_s=10.0, snr_db=40.0))
+    assert not any("Coulomb" in w or "structured" in w for w in clean.warnings)
+
+
+def test_problem_file_loads_and_states_its_box(tmp_path):
+    folder = tmp_path / "records"
+    paths = []
+    for kind in ("clamped", "free"):
+        paths += write_experiments(TABLE1, kind, folder, 1, BenchSettings(duration_s=8.0))
+    out = tmp_path / "act.toml"
+    assert main(["identify", *map(str, paths), "--out", str(out), "--plot",
+                 str(tmp_path / "fit.png")]) == 0
+    problem = load_problem(out)
+    assert problem.digital["sample_rate_hz"] == 2000.0
+    assert problem.uncertainty is not None
+    assert set(problem.uncertainty.names) == {"Jm", "Bm", "Ks", "Jj", "delay"}
+    text = out.read_text()
+    assert "95% box" in text and "Largest correlations" in text
+    assert (tmp_path / "fit.png").stat().st_size > 10_000
+    cont = tmp_path / "cont.toml"
+    assert main(["identify", *map(str, paths), "--out", str(cont), "--design",
+                 "continuous"]) == 0
+    continuous = load_problem(cont)
+    assert continuous.digital is None
+    # the hold is Ts/2 of equivalent delay: not folded into the identified T
+    assert continuous.design.delay_s == pytest.approx(problem.design.delay_s + 0.25e-3)
+
+
+# ------------------------------------------------------------------ synth new
+
+
+def test_new_reflects_through_the_gear_ratio(tmp_path, capsys):
+    out = tmp_path / "new.toml"
+    assert main(["new", "--rotor-inertia", "32g cm^2", "--gear-ratio", "160",
+                 "--motor-damping", "0.7mNm s/rad", "--spring-rate", "1180Nm/rad",
+                 "--link-inertia", "0.15:0.6kg m^2", "--controller-rate", "2kHz",
+                 "--out", str(out)]) == 0
+    problem = load_problem(out)
+    # by hand: 32 g cm^2 = 3.2e-6 kg m^2; 160^2 = 25600
+    assert problem.plant.Jm == pytest.approx(25600 * 3.2e-6, rel=1e-12)  # 0.08192
+    assert problem.plant.Bm == pytest.approx(25600 * 0.7e-3, rel=1e-12)  # 17.92
+    assert problem.plant.Ks == 1180.0
+    assert problem.plant.Jj == pytest.approx(0.375)
+    assert problem.uncertainty.ranges["Jj"] == (0.15, 0.6)
+    assert problem.digital["sample_rate_hz"] == 2000.0
+    text = out.read_text()
+    assert "Jm = N^2 J_rotor" in text and "Bm = N^2 b_motor" in text
+    _one_line_exit_2(capsys, ["new", "--rotor-inertia", "1kg", "--gear-ratio", "10",
+                              "--motor-damping", "0", "--spring-rate", "1", "--link-inertia",
+                              "1", "--out", str(tmp_path / "x.toml")], "unknown unit")
+
+
+# ------------------------------------------------------------------ bad input
+
+
+def _write(path: Path, text: str) -> str:
+    path.write_text(text)
+    return str(path)
+
+
+@pytest.fixture(scope="module")
+def good_text():
+    cols = experiment(TABLE1, "clamped", BenchSettings(duration_s=4.0))
+    return record_text(cols, "clamped")
+
+
+def test_record_round_trip(good_text):
+    record = parse_record(good_text, "r.csv")
+    assert record.kind == "clamped" and record.sample_rate_hz == pytest.approx(2000.0)
+    assert set(record.columns) == {"t_s", "tau_m_nm", "th_m_rad", "th_s_rad", "tau_j_nm", "r"}
+
+
+def test_bad_records_are_one_line_exit_2(tmp_path, capsys, good_text):
+    lines = good_text.splitlines()
+    header_index = next(i for i, line in enumerate(lines) if line.startswith("t_s"))
+
+    def variant(name, change):
+        copy = list(lines)
+        change(copy)
+        return _write(tmp_path / f"{name}.csv", "\n".join(copy) + "\n")
+
+    misspelt = variant("misspelt", lambda c: c.__setitem__(
+        header_index, c[header_index].replace("th_m_rad", "th_m_rads")))
+    _one_line_exit_2(capsys, ["identify", misspelt], "did you mean 'th_m_rad'")
+    missing = variant("missing", lambda c: c.__setitem__(
+        header_index, c[header_index].replace("th_s_rad", "tau_j_nm_x")))
+    _one_line_exit_2(capsys, ["identify", missing], "did you mean")
+
+    def nan(c):
+        c[header_index + 5] = "nan," + c[header_index + 5].split(",", 1)[1]
+    _one_line_exit_2(capsys, ["identify", variant("nan", nan)], "must be finite")
+
+    def inf(c):
+        parts = c[header_index + 9].split(",")
+        parts[2] = "inf"
+        c[header_index + 9] = ",".join(parts)
+    _one_line_exit_2(capsys, ["identify", variant("inf", inf)], "must be finite")
+
+    def backwards(c):
+        c[header_index + 3], c[header_index + 4] = c[header_index + 4], c[header_index + 3]
+    _one_line_exit_2(capsys, ["identify", variant("back", backwards)], "time not increasing")
+
+    def jitter(c):
+        parts = c[header_index + 20].split(",")
+        parts[0] = repr(float(parts[0]) + 1e-4)
+        c[header_index + 20] = ",".join(parts)
+    _one_line_exit_2(capsys, ["identify", variant("jitter", jitter)], "non-uniform sampling",
+                     "tolerance")
+    kind = variant("kind", lambda c: c.__setitem__(0, "# experiment: clampd"))
+    _one_line_exit_2(capsys, ["identify", kind], "did you mean 'clamped'")
+
+
+def test_identifiability_errors(tmp_path, capsys):
+    n = 4000
+    t = np.arange(n) / 2000.0
+    flat = {"t_s": t, "tau_m_nm": np.full(n, 3.0), "th_m_rad": np.sin(t), "th_s_rad": np.cos(t)}
+    path = _write(tmp_path / "flat.csv", record_text(flat, "clamped"))
+    free = _write(tmp_path / "free.csv", record_text(flat, "free"))
+    _one_line_exit_2(capsys, ["identify", path, free], "not identifiable", "constant")
+    clamped_only = write_experiments(TABLE1, "clamped", tmp_path / "c", 1,
+                                     BenchSettings(duration_s=4.0))
+    _one_line_exit_2(capsys, ["identify", *map(str, clamped_only)], "Jj is not determined",
+                     "add a 'free' experiment")
+    slow = BenchSettings(duration_s=2.0, band_hz=(0.5, 1.0))
+    short = write_experiments(TABLE1, "clamped", tmp_path / "s", 1, slow)
+    short += write_experiments(TABLE1, "free", tmp_path / "s", 1, slow)
+    _one_line_exit_2(capsys, ["identify", *map(str, short)], "record too short")
+
+
+def test_frequency_responses_mark_the_coherent_band():
+    record = _records(TABLE1, kinds=("clamped",), repeats=1, duration_s=8.0,
+                      band_hz=(1.0, 60.0))[0]
+    responses = frequency_responses(record)
+    pair = next(r for r in responses if r.pair == "th_m/tau_m")
+    used = pair.freqs_hz[pair.used]
+    assert used.min() >= 1.0 and used.max() <= 61.0
+    assert math.isclose(pair.sample_rate_hz, 2000.0)
+    with pytest.raises(InputError):
+        identify([record])
