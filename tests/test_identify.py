@@ -78,6 +78,7 @@ def test_free_ratio_is_independent_of_motor_and_delay():
 # ------------------------------------------------------------------ round trips
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("plant", [TABLE1, SMALL, LARGE], ids=["table1", "small", "large"])
 def test_round_trip_within_one_percent_at_40_db(plant):
     delay = 6e-4  # 1.2 samples at 2 kHz: the fractional split is exercised
@@ -88,6 +89,7 @@ def test_round_trip_within_one_percent_at_40_db(plant):
     assert 0.5 < result.reduced_chi2 < 2.0  # the weights describe the noise
 
 
+@pytest.mark.slow
 def test_indirect_estimate_under_feedback():
     """Clamped and free tests with a motor position loop running on noisy, quantised
     angles: with r logged the indirect estimate identifies the plant (docs/theory.md §13)."""
@@ -102,6 +104,7 @@ def test_indirect_estimate_under_feedback():
     assert any("without an 'r' column" in w for w in identify(bare).warnings)
 
 
+@pytest.mark.slow
 def test_friction_warns_and_the_box_holds_or_the_warning_says_so():
     records = _records(TABLE1, repeats=2, coulomb_nm=2.0, duration_s=10.0, snr_db=40.0)
     result = identify(records)
@@ -116,6 +119,7 @@ def test_friction_warns_and_the_box_holds_or_the_warning_says_so():
     assert not any("Coulomb" in w or "structured" in w for w in clean.warnings)
 
 
+@pytest.mark.slow
 def test_problem_file_loads_and_states_its_box(tmp_path):
     folder = tmp_path / "records"
     paths = []
@@ -251,3 +255,92 @@ def test_frequency_responses_mark_the_coherent_band():
     assert math.isclose(pair.sample_rate_hz, 2000.0)
     with pytest.raises(InputError):
         identify([record])
+
+
+# ------------------------------------------------------------------ slow acceptance
+
+
+@pytest.mark.slow
+def test_coverage_of_the_95_percent_intervals():
+    """Over 50 seeded noise realisations the 95 % intervals hold the truth in >= 90 % of
+    runs, for each parameter (a coverage test of the standard errors)."""
+    delay = 6e-4
+    truth = _truth(TABLE1, delay)
+    hits = dict.fromkeys(PARAMETERS, 0)
+    runs = 50
+    for seed in range(runs):
+        records = []
+        for kind in ("clamped", "free"):
+            for i in range(3):
+                s = BenchSettings(seed=1000 * seed + 10 * i + len(kind), duration_s=8.0,
+                                  delay_s=delay)
+                records.append(parse_record(record_text(experiment(TABLE1, kind, s), kind),
+                                            f"{kind}-{i}.csv"))
+        box = identify(records).box
+        for name in PARAMETERS:
+            hits[name] += box[name][0] <= truth[name] <= box[name][1]
+    assert all(count >= 0.9 * runs for count in hits.values()), hits
+
+
+@pytest.mark.slow
+def test_measured_psi_reproduces_the_model(tmp_path, capsys):
+    """Output-driven records with the Table I gains running (4 kHz firmware: at 2 kHz the
+    digital denominator loop is unstable): the measured ψ matches the model's ψ needed over
+    the same band within the repeats' spread (Fig. 5 d)."""
+    import json
+
+    settings = BenchSettings(sample_rate_hz=4000.0, duration_s=5.0, gains=GAINS)
+    paths = write_experiments(TABLE1, "output-driven", tmp_path, 3, settings)
+    code = main(["verify", "--sample-rate", "4kHz", "--compute-delay", "0", "--json",
+                 "--measured", *map(str, paths), "--measured-plot",
+                 str(tmp_path / "measured.png")])
+    data = json.loads(capsys.readouterr().out)
+    measured = data["measured"]
+    assert measured["label"] == "measured"
+    per_repeat = measured["per_repeat_psi_rad"]
+    spread = max(measured["psi_spread_rad"], 1e-4)
+    model = measured["model_psi_over_band_rad"]
+    assert min(per_repeat) - 3 * spread <= model <= max(per_repeat) + 3 * spread, measured
+    assert abs(measured["psi_needed_rad"] - model) <= 3 * spread, measured
+    assert measured["psi_needed_rad"] < 0.3  # within the allowance: the exit code is the model's
+    assert code == (0 if data["verified"] and data["digital"]["verified"] else 1)
+    assert (tmp_path / "measured.png").stat().st_size > 10_000
+
+
+@pytest.mark.slow
+def test_pipeline_bench_identify_optimize_verify_export(tmp_path, capsys):
+    """bench -> identify -> optimize (robust over the written box) -> verify -> export; a
+    plant drawn from the box passes the plain verifier."""
+    import json
+
+    from synth.analysis.verify import verify
+    from synth.core.model import DesignModel
+
+    paths = []
+    for kind in ("clamped", "free"):
+        assert main(["bench", "--experiment", kind, "--repeats", "3", "--duration", "8s",
+                     "--out", str(tmp_path / "records"), "--seed", "5"]) == 0
+    paths = sorted(map(str, (tmp_path / "records").glob("*.csv")))
+    capsys.readouterr()
+    problem_path = tmp_path / "actuator.toml"
+    # the continuous design model: robust synthesis with --sample-rate is not available
+    assert main(["identify", *paths, "--out", str(problem_path), "--design",
+                 "continuous"]) == 0
+    result_path = tmp_path / "result.json"
+    assert main(["optimize", str(problem_path), "--out", str(result_path)]) == 0
+    result = json.loads(result_path.read_text())
+    assert result["robust"]["verified"] is True
+    capsys.readouterr()
+    assert main(["verify", str(result_path), "--json"]) == 0
+    verdict = json.loads(capsys.readouterr().out)
+    assert verdict["robust"]["verified"] is True
+    problem = load_problem(problem_path)
+    rng = np.random.default_rng(3)
+    point = problem.uncertainty.from_unit(rng.random(len(problem.uncertainty.names)))
+    plant, design = problem.uncertainty.model_at(point, problem.plant, problem.design)
+    g = result["gains"]
+    gains = Gains(g["K1"], g["B1"], g["K2"], g["B2"])
+    assert verify(plant, gains, DesignModel(design.delay_s), problem.requirements).verified
+    out = tmp_path / "gains.csv"
+    assert main(["export", str(result_path), "--format", "csv", "--out", str(out)]) == 0
+    assert out.read_text().strip()

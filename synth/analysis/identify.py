@@ -110,32 +110,59 @@ def _excitation_check(record: Record, name: str, signal: np.ndarray) -> None:
                          "constant (no input to estimate a response from)")
 
 
+def segment_spectra(signals: dict[str, np.ndarray], fs: float, nperseg: int
+                    ) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    """Welch's segments, once per signal: Hann-windowed, linearly detrended, 50 % overlap;
+    returns the frequencies [Hz] and each signal's DFT per segment (``segments x bins``).
+    Cross-spectra are ``mean(conj(X) Y)`` over segments (common scale factors cancel in
+    every ratio and coherence used here)."""
+    step = nperseg // 2
+    n = len(next(iter(signals.values())))
+    starts = np.arange(0, n - nperseg + 1, step)
+    index = starts[:, None] + np.arange(nperseg)[None, :]
+    t = np.arange(nperseg) - (nperseg - 1) / 2
+    window = np.hanning(nperseg + 1)[:-1] if nperseg > 1 else np.ones(1)
+    out = {}
+    for name, x in signals.items():
+        seg = x[index]
+        seg = seg - seg.mean(axis=1, keepdims=True)
+        seg = seg - (seg @ t / (t @ t))[:, None] * t[None, :]
+        out[name] = np.fft.rfft(seg * window, axis=1)
+    return np.fft.rfftfreq(nperseg, 1 / fs), out
+
+
+def cross(spectra: dict[str, np.ndarray], a: str, b: str) -> np.ndarray:
+    """``S_ab`` averaged over the segments (unnormalised)."""
+    return np.mean(np.conj(spectra[a]) * spectra[b], axis=0)
+
+
 def frequency_responses(record: Record, repeat: int = 0) -> list[Response]:
     """The empirical frequency responses of one record (module docstring, step 1)."""
-    from scipy.signal import csd, welch
-
     fs = record.sample_rate_hz
     n = len(record["t_s"])
     nperseg = _segment_length(n)
-    segments = max(1, 2 * (n // nperseg) - 1)
     reference = record["r"] if record.has("r") else None
     if reference is not None:
         _excitation_check(record, "r", reference)
-    kw = dict(fs=fs, window="hann", nperseg=nperseg, detrend="linear")
+    pairs = _pairs(record)
+    names = {c for _, u, y in pairs for c in (u, y)} | ({"r"} if reference is not None else set())
+    f, spectra = segment_spectra({c: record[c] for c in names}, fs, nperseg)
+    segments = len(next(iter(spectra.values())))
     out = []
-    for pair, u_name, y_name in _pairs(record):
+    for pair, u_name, y_name in pairs:
         u, y = record[u_name], record[y_name]
         if reference is None:
             _excitation_check(record, u_name, u)
         if np.ptp(y) == 0:
             raise InputError(f"{record.source}: not identifiable: {y_name!r} is constant "
                              f"(no response to {u_name!r})")
-        x = reference if reference is not None else u
-        f, Sxx = welch(x, **kw)
-        _, Suu = welch(u, **kw)
-        _, Syy = welch(y, **kw)
-        _, Sxu = csd(x, u, **kw)
-        _, Sxy = csd(x, y, **kw)
+        x_name = "r" if reference is not None else u_name
+        x = record[x_name]
+        Sxx = cross(spectra, x_name, x_name).real
+        Suu = cross(spectra, u_name, u_name).real
+        Syy = cross(spectra, y_name, y_name).real
+        Sxu = cross(spectra, x_name, u_name)
+        Sxy = cross(spectra, x_name, y_name)
         with np.errstate(divide="ignore", invalid="ignore"):
             if reference is None:
                 G = Sxy / Sxx
@@ -213,18 +240,32 @@ def model_values(params: np.ndarray, group: list[Response], cache=None) -> list[
     plant = _plant(params)
     out = []
     memo = {} if cache is None else cache
+    needed: dict[tuple, np.ndarray] = {}  # per grid: the bins any response uses
+    for response in group:
+        key = _grid_key(response)
+        needed[key] = needed.get(key, np.zeros(len(response.freqs_hz), bool)) | response.used
     for response in group:
         if response.pair == "tau_j/th_s":
             out.append(np.full(len(response.freqs_hz), params[2], complex))
             continue
-        key = (response.kind, response.sample_rate_hz, len(response.freqs_hz),
-               float(response.freqs_hz[-1]))
+        key = _grid_key(response)
         if key not in memo:
-            memo[key] = pulse_response(plant, response.kind, float(params[4]),
-                                       response.sample_rate_hz, response.freqs_hz)
+            mask = needed[key]
+            m = np.zeros(len(mask), complex)
+            s = np.zeros(len(mask), complex)
+            if mask.any():
+                m[mask], s[mask] = pulse_response(plant, response.kind, float(params[4]),
+                                                  response.sample_rate_hz,
+                                                  response.freqs_hz[mask])
+            memo[key] = (m, s)
         m, s = memo[key]
         out.append(m if response.pair == "th_m/tau_m" else s)
     return out
+
+
+def _grid_key(response: Response) -> tuple:
+    return (response.kind, response.sample_rate_hz, len(response.freqs_hz),
+            float(response.freqs_hz[-1]))
 
 
 # ---------------------------------------------------------------- start and fit

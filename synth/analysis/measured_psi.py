@@ -19,7 +19,7 @@ from ..core.errors import InputError
 from ..core.model import Gains, Plant
 from ..core.records import Record
 from .digital import psi_needed
-from .identify import COHERENCE_MIN, _excitation_check, _segment_length
+from .identify import COHERENCE_MIN, _excitation_check, _segment_length, cross, segment_spectra
 
 
 @dataclass
@@ -56,22 +56,21 @@ class MeasuredPsi:
 
 def actuator_port(record: Record, Ks: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``(freqs_hz, A, coherence)`` of one output-driven record (Welch, indirect with r)."""
-    from scipy.signal import csd, welch
-
     if record.kind != "output-driven":
         raise InputError(f"{record.source}: --measured takes output-driven experiments, this "
                          f"one is {record.kind!r}")
     theta = record["th_m_rad"] + record["th_s_rad"]
     tau = record["tau_j_nm"] if record.has("tau_j_nm") else Ks * record["th_s_rad"]
-    x = record["r"] if record.has("r") else tau
-    _excitation_check(record, "r" if record.has("r") else "tau_j_nm", x)
-    kw = dict(fs=record.sample_rate_hz, window="hann", nperseg=_segment_length(len(theta)),
-              detrend="linear")
-    f, Sxx = welch(x, **kw)
-    _, Stt = welch(tau, **kw)
-    _, Syy = welch(theta, **kw)
-    _, Sxt = csd(x, tau, **kw)
-    _, Sxy = csd(x, theta, **kw)
+    x_name = "r" if record.has("r") else "tau"
+    _excitation_check(record, "r" if record.has("r") else "tau_j_nm",
+                      record["r"] if record.has("r") else tau)
+    signals = {"theta": theta, "tau": tau, **({"r": record["r"]} if record.has("r") else {})}
+    f, spectra = segment_spectra(signals, record.sample_rate_hz, _segment_length(len(theta)))
+    Sxx = cross(spectra, x_name, x_name).real
+    Stt = cross(spectra, "tau", "tau").real
+    Syy = cross(spectra, "theta", "theta").real
+    Sxt = cross(spectra, x_name, "tau")
+    Sxy = cross(spectra, x_name, "theta")
     with np.errstate(divide="ignore", invalid="ignore"):
         A = Sxy / Sxt
         gamma = np.abs(Sxy) ** 2 / (Sxx * Syy)

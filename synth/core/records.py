@@ -148,12 +148,8 @@ def parse_record(text: str, source: str = "<record>") -> Record:
                              "Nm s/rad)") from None
         if not math.isfinite(gains[key]):
             raise InputError(f"{source}: header {key}: {raw!r} must be finite")
-    body = "\n".join(lines[index + 1:])
-    try:
-        data = np.loadtxt(io.StringIO(body), delimiter=",", ndmin=2, dtype=float)
-    except ValueError as err:
-        raise InputError(f"{source}: a data row is not {len(names)} numbers ({str(err)[:80]})"
-                         ) from None
+    rows = [line for line in lines[index + 1:] if line.strip()]
+    data = _numbers(rows, len(names), source)
     if data.size == 0:
         raise InputError(f"{source}: no data rows")
     if data.shape[1] != len(names):
@@ -166,6 +162,33 @@ def parse_record(text: str, source: str = "<record>") -> Record:
                          "every sample must be finite")
     columns = {name: data[:, i].copy() for i, name in enumerate(names)}
     return _checked(Record(source, kind, columns, gains, 0.0, header))
+
+
+def _numbers(rows: list[str], width: int, source: str) -> np.ndarray:
+    """The data rows as a ``(rows, width)`` array: numpy's C parser on the whole text, and
+    row-by-row parsing (for the message) when it does not read every value."""
+    import warnings
+
+    if not rows:
+        return np.zeros((0, width))
+    text = ",".join(rows)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        flat = np.fromstring(text, dtype=float, sep=",")
+    if flat.size == len(rows) * width and all(row.count(",") == width - 1 for row in rows):
+        return flat.reshape(len(rows), width)
+    for number, row in enumerate(rows, start=1):
+        parts = row.split(",")
+        if len(parts) != width:
+            raise InputError(f"{source}: data row {number} has {len(parts)} values, the header "
+                             f"names {width} columns")
+        for part in parts:
+            try:
+                float(part)
+            except ValueError:
+                raise InputError(f"{source}: data row {number}: {part.strip()[:30]!r} is not a "
+                                 "number") from None
+    raise InputError(f"{source}: the data rows could not be read as numbers")
 
 
 def _checked(record: Record) -> Record:
