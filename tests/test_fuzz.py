@@ -300,3 +300,57 @@ def test_the_five_inputs_of_issue_11(capsys, case):
     argv, codes = ISSUE_INPUTS[case]
     code, out, err, _ = run_cli(capsys, ["verify", *argv], limit_s=10.0)
     assert code in codes, (out, err)
+
+
+# ------------------------------------------------------------------ bench records (issue 18)
+
+RECORD_VALUES = ["nan", "inf", "-inf", "1e400", "", "x", "0x10", "1,2", "--1", "1e-320", "0"]
+
+
+@st.composite
+def malformed_records(draw) -> str:
+    """A valid bench record (synth.core.records) with one thing broken."""
+    import numpy as np
+
+    n = draw(st.integers(0, 300))
+    t = np.arange(n) / 1000.0
+    rng = np.random.default_rng(draw(st.integers(0, 1000)))
+    rows = [f"{a:.17g},{b:.17g},{c:.17g},{d:.17g}" for a, b, c, d in zip(
+        t, rng.standard_normal(n), rng.standard_normal(n), rng.standard_normal(n))]
+    header = ["# experiment: " + draw(st.sampled_from(["clamped", "free", "output-driven",
+                                                       "clampd", ""])),
+              "# K1: " + draw(st.sampled_from(["0", "1e3", "nan", "x"]))]
+    names = draw(st.sampled_from(["t_s,tau_m_nm,th_m_rad,th_s_rad",
+                                  "t_s,tau_m_nm,th_m_rads,th_s_rad", "t_s,tau_m_nm,th_m_rad",
+                                  "t_s,t_s,th_m_rad,th_s_rad", ""]))
+    kind = draw(st.sampled_from(["value", "row", "swap", "none", "text"]))
+    if kind == "value" and rows:
+        i = draw(st.integers(0, len(rows) - 1))
+        parts = rows[i].split(",")
+        parts[draw(st.integers(0, 3))] = draw(st.sampled_from(RECORD_VALUES))
+        rows[i] = ",".join(parts)
+    elif kind == "row" and rows:
+        rows.insert(draw(st.integers(0, len(rows))), draw(st.sampled_from(["1,2", "", "#", ","])))
+    elif kind == "swap" and len(rows) > 2:
+        rows[0], rows[1] = rows[1], rows[0]
+    elif kind == "text":
+        return draw(st.text(max_size=200))
+    return "\n".join(header + [names] + rows) + "\n"
+
+
+@campaign(80)
+@given(text=malformed_records(), second=st.sampled_from(["clamped", "free"]))
+def test_malformed_bench_records(capsys, workdir, text, second):
+    """synth identify on broken records: exit 2 with one line (or 0/1), never a traceback."""
+    path = workdir / "bad_record.csv"
+    path.write_bytes(text.encode("utf-8", "surrogatepass"))
+    other = workdir / "other_record.csv"
+    if not other.exists():
+        from synth.core.model import Plant
+        from synth.core.records import record_text
+        from synth.outputs.bench import BenchSettings, experiment
+
+        columns = experiment(Plant(0.44, 17.9, 1180.0, 0.29), "free", BenchSettings(
+            duration_s=2.0))
+        other.write_text(record_text(columns, "free"))
+    run_cli(capsys, ["identify", str(path), str(other)], limit_s=30.0)

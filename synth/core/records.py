@@ -174,7 +174,10 @@ def _numbers(rows: list[str], width: int, source: str) -> np.ndarray:
     text = ",".join(rows)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        flat = np.fromstring(text, dtype=float, sep=",")
+        try:
+            flat = np.fromstring(text, dtype=float, sep=",")
+        except ValueError:  # newer numpy: unmatched data is an error, not a warning
+            flat = np.zeros(0)
     if flat.size == len(rows) * width and all(row.count(",") == width - 1 for row in rows):
         return flat.reshape(len(rows), width)
     for number, row in enumerate(rows, start=1):
