@@ -109,7 +109,10 @@ def initial_scenarios(box: UncertaintyBox) -> list[dict[str, float]]:
 
 
 def _add_distinct(points: list[dict], point: dict, box: UncertaintyBox) -> bool:
-    """Append ``point`` unless it is (within :data:`SAME_POINT`) one of ``points``."""
+    """Append ``point`` unless it is (within :data:`SAME_POINT`) one of ``points``; a
+    parameter the point does not name (a worst point found over fewer parameters) is at its
+    nominal value."""
+    point = {**box.nominal_point(), **point}
     unit = box.to_unit(point)
     if any(np.max(np.abs(box.to_unit(p) - unit)) < SAME_POINT for p in points):
         return False
