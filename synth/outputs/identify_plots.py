@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..analysis.identify import Identification, model_values
+from ..analysis.identify import Identification, model_values, pulse_response
 
 
 def fit_plot(result: Identification, path: str, force: bool = False) -> None:
@@ -38,10 +38,18 @@ def fit_plot(result: Identification, path: str, force: bool = False) -> None:
                            alpha=0.6)
             resid.semilogx(f, np.abs(r.values[keep] - m[keep]) / np.abs(m[keep]), ".", ms=2,
                            color=color, alpha=0.6)
-        r, m = rows[0]
-        f = r.freqs_hz[1:]
-        mag.loglog(f, np.abs(m[1:]), "r-", lw=1.2, label="identified model")
-        phase.semilogx(f, np.degrees(np.angle(m[1:])), "r-", lw=1.2)
+        r = rows[0][0]
+        used = np.concatenate([row.freqs_hz[row.used] for row, _ in rows])
+        f = np.geomspace(max(used.min() / 1.5, r.freqs_hz[1]), min(used.max() * 1.5,
+                                                                    0.5 * r.sample_rate_hz), 400)
+        if r.pair == "tau_j/th_s":
+            line = np.full(len(f), params[2], complex)
+        else:
+            m_line, s_line = pulse_response(result.plant(), r.kind, float(params[4]),
+                                            r.sample_rate_hz, f)
+            line = m_line if r.pair == "th_m/tau_m" else s_line
+        mag.loglog(f, np.abs(line), "r-", lw=1.2, label="identified model")
+        phase.semilogx(f, np.degrees(np.angle(line)), "r-", lw=1.2)
         mag.set_title(f"{key[0]}: {key[1]}", fontsize=9)
         mag.legend(fontsize=7)
         mag.set_ylabel("magnitude (SI)")
