@@ -232,6 +232,9 @@ def test_identifiability_errors(tmp_path, capsys):
     n = 4000
     t = np.arange(n) / 2000.0
     flat = {"t_s": t, "tau_m_nm": np.full(n, 3.0), "th_m_rad": np.sin(t), "th_s_rad": np.cos(t)}
+    lacking = {k: v for k, v in flat.items() if k != "th_s_rad"}
+    _one_line_exit_2(capsys, ["identify", _write(tmp_path / "lack.csv", record_text(
+        lacking, "clamped"))], "missing column 'th_s_rad'")
     path = _write(tmp_path / "flat.csv", record_text(flat, "clamped"))
     free = _write(tmp_path / "free.csv", record_text(flat, "free"))
     _one_line_exit_2(capsys, ["identify", path, free], "not identifiable", "constant")

@@ -553,7 +553,7 @@ def _dropped_warnings(responses: list[Response]) -> list[str]:
             else:
                 merged.append([low, high])
         hit = sum(1 for r in rows if r.dropped)
-        text = ", ".join(f"{lo:.3g} Hz" if hi - lo < step / 2 else f"{lo:.3g}-{hi:.3g} Hz"
+        text = ", ".join(f"{lo:.4g} Hz" if hi - lo < step / 2 else f"{lo:.4g}-{hi:.4g} Hz"
                          for lo, hi in merged[:5])
         more = f" and {len(merged) - 5} more bands" if len(merged) > 5 else ""
         out.append(f"{key[0]} {key[1]}: low-coherence bins (< {COHERENCE_MIN}) dropped in "
