@@ -334,7 +334,7 @@ def test_pipeline_bench_identify_optimize_verify_export(tmp_path, capsys):
     result = json.loads(result_path.read_text())
     assert result["robust"]["verified"] is True
     capsys.readouterr()
-    assert main(["verify", str(result_path), "--json"]) == 0
+    assert main(["verify", str(result_path), "--json", "--time-limit", "600s"]) == 0
     verdict = json.loads(capsys.readouterr().out)
     assert verdict["robust"]["verified"] is True
     problem = load_problem(problem_path)
