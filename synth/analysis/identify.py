@@ -67,17 +67,34 @@ class Response:
     repeat: int
     used: np.ndarray = field(default=None)  # bins entering the fit
     dropped: list[tuple[float, float]] = field(default_factory=list)
+    _sigma: np.ndarray | None = field(default=None, repr=False)
 
     @property
     def sigma(self) -> np.ndarray:
-        """Standard deviation of each complex bin (real and imaginary parts each)."""
-        g = np.clip(self.coherence, 1e-6, 1.0)
-        relative = np.maximum((1 - g) / g, VARIANCE_FLOOR) / (2 * self.segments)
-        return np.sqrt(relative) * np.abs(self.values)
+        """Standard deviation of each complex bin (real and imaginary parts each), from
+        ``|G|`` and ``γ²`` smoothed over neighbouring bins: a weight taken from the bin's own
+        value would favour the bins that happen to read low (a bias)."""
+        if self._sigma is None:
+            g = np.clip(_smoothed(self.coherence), 1e-6, 1.0)
+            relative = np.maximum((1 - g) / g, VARIANCE_FLOOR) / (2 * self.segments)
+            magnitude = np.exp(_smoothed(np.log(np.maximum(np.abs(self.values), 1e-300))))
+            self._sigma = np.sqrt(relative) * magnitude
+        return self._sigma
+
+
+SMOOTHING_BINS = 7  # the weights' running median
+
+
+def _smoothed(values: np.ndarray) -> np.ndarray:
+    from scipy.ndimage import median_filter
+
+    return median_filter(values, size=SMOOTHING_BINS, mode="nearest")
 
 
 def _segment_length(n: int) -> int:
-    return 2 ** int(math.floor(math.log2(max(n // MIN_SEGMENTS, 8))))
+    """``n / MIN_SEGMENTS`` rounded to the nearest power of two (longer segments leak less;
+    at least ``MIN_SEGMENTS - 1`` half-overlapping segments remain)."""
+    return 2 ** int(round(math.log2(max(n // MIN_SEGMENTS, 8))))
 
 
 def _bands(freqs: np.ndarray, mask: np.ndarray) -> list[tuple[float, float]]:
