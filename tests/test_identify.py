@@ -255,7 +255,7 @@ def test_frequency_responses_mark_the_coherent_band():
     pair = next(r for r in responses if r.pair == "th_m/tau_m")
     used = pair.freqs_hz[pair.used]
     step = pair.freqs_hz[1]  # a bin within one resolution of the band edge leaks in
-    assert used.min() >= 1.0 - step and used.max() <= 60.0 + step
+    assert used.min() >= 1.0 - 2 * step and used.max() <= 60.0 + 2 * step  # Hann main lobe
     assert math.isclose(pair.sample_rate_hz, 2000.0)
     with pytest.raises(InputError):
         identify([record])
