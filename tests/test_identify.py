@@ -348,3 +348,11 @@ def test_pipeline_bench_identify_optimize_verify_export(tmp_path, capsys):
     out = tmp_path / "gains.csv"
     assert main(["export", str(result_path), "--format", "csv", "--out", str(out)]) == 0
     assert out.read_text().strip()
+
+
+def test_delay_at_its_bound_is_reported():
+    """A plant without delay: the estimate sits at the search's lower bound, and says so."""
+    result = identify(_records(TABLE1, repeats=1, duration_s=6.0, delay_s=0.0))
+    assert result.estimates["delay"] < 3 * result.standard_errors["delay"]
+    assert any("a bound of the search" in w for w in result.warnings), result.warnings
+    assert result.box["delay"][0] == 0.0

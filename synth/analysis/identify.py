@@ -529,11 +529,11 @@ def identify(records: list[Record], confidence: float = 0.95) -> Identification:
         if name != "delay" and relative > UNDETERMINED_RELATIVE_SE:
             warnings.append(f"{name} is not determined by the data: relative standard error "
                             f"{relative:.0%} (near-singular Jacobian); excite where it acts")
-    if fit.at_bound:
-        upper = MAX_DELAY_SAMPLES / records[0].sample_rate_hz
-        warnings.append(f"delay estimate {params[4] * 1e3:.4g} ms is at a bound of the search "
-                        f"[0, {upper * 1e3:.4g} ms]: the delay is not determined; check the "
-                        "logged command's timing")
+    upper = MAX_DELAY_SAMPLES / records[0].sample_rate_hz
+    if fit.at_bound or min(params[4], upper - params[4]) < 3 * se[4]:
+        warnings.append(f"delay estimate {params[4] * 1e3:.4g} ms (± {se[4] * 1e3:.2g} ms) is "
+                        f"at, or within 3 standard errors of, a bound of the search [0, "
+                        f"{upper * 1e3:.4g} ms]: check the logged command's timing")
     warnings += _structure_warnings(responses, params)
     friction = coulomb_estimate(records, params)
     if friction is not None:
