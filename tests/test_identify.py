@@ -355,5 +355,5 @@ def test_delay_at_its_bound_is_reported():
     result = identify(_records(TABLE1, repeats=1, duration_s=6.0, delay_s=0.0))
     assert result.estimates["delay"] < 3 * result.standard_errors["delay"]
     assert any("a bound of the search" in w for w in result.warnings), result.warnings
-    assert result.box["delay"][0] <= result.estimates["delay"] - 2 * result.standard_errors[
-        "delay"] + 1e-12 or result.box["delay"][0] == 0.0  # clipped at 0, never negative
+    low = result.estimates["delay"] - result.quantile * result.standard_errors["delay"]
+    assert result.box["delay"][0] == pytest.approx(max(low, 0.0), abs=1e-12)  # never negative
