@@ -34,7 +34,7 @@ def cmd_bench(args) -> int:
             hint = difflib.get_close_matches(kind, KINDS, n=1)
             raise InputError(f"--experiment {kind!r}: not one of {', '.join(KINDS)}"
                              + (f"; did you mean {hint[0]!r}?" if hint else ""))
-    low, sep, high = args.band.partition(":")
+    low, _sep, high = args.band.partition(":")
     try:
         band = (float(low.lower().removesuffix("hz")), float(high.lower().removesuffix("hz")))
     except ValueError:
@@ -98,8 +98,9 @@ def cmd_identify(args) -> int:
         from pathlib import Path
 
         text = problem_text(result, args.design, Path(args.out).stem)
-        from .core.problem import parse_problem
         import tomllib
+
+        from .core.problem import parse_problem
 
         parse_problem(tomllib.loads(text), args.out, text)  # it must load: checked first
         write_atomic(args.out, text, args.force)
@@ -134,8 +135,9 @@ def cmd_new(args) -> int:
     text, values = datasheet_problem(args.rotor_inertia, args.gear_ratio, args.motor_damping,
                                      args.spring_rate, args.link_inertia, args.controller_rate,
                                      args.delay, Path(args.out).stem)
-    from .core.problem import parse_problem
     import tomllib
+
+    from .core.problem import parse_problem
 
     parse_problem(tomllib.loads(text), args.out, text)
     write_atomic(args.out, text, args.force)

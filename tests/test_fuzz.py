@@ -316,7 +316,8 @@ def malformed_records(draw) -> str:
     t = np.arange(n) / 1000.0
     rng = np.random.default_rng(draw(st.integers(0, 1000)))
     rows = [f"{a:.17g},{b:.17g},{c:.17g},{d:.17g}" for a, b, c, d in zip(
-        t, rng.standard_normal(n), rng.standard_normal(n), rng.standard_normal(n))]
+        t, rng.standard_normal(n), rng.standard_normal(n), rng.standard_normal(n),
+        strict=True)]
     header = ["# experiment: " + draw(st.sampled_from(["clamped", "free", "output-driven",
                                                        "clampd", ""])),
               "# K1: " + draw(st.sampled_from(["0", "1e3", "nan", "x"]))]
@@ -335,7 +336,7 @@ def malformed_records(draw) -> str:
         rows[0], rows[1] = rows[1], rows[0]
     elif kind == "text":
         return draw(st.text(max_size=200))
-    return "\n".join(header + [names] + rows) + "\n"
+    return "\n".join([*header, names, *rows]) + "\n"
 
 
 @campaign(80)

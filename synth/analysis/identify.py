@@ -48,8 +48,8 @@ MAX_DELAY_SAMPLES = 20  # the delay's upper bound in the fit
 VARIANCE_FLOOR = 1e-5  # (1 - γ²)/γ² never below: keeps weights finite where γ² -> 1
 MIN_REPEATS_FOR_SPREAD = 3
 UNDETERMINED_RELATIVE_SE = 0.2  # relative standard error above: "not determined"
-STRUCTURE_LAG1 = 0.5
-SEARCH_DECADES_SPAN = 1e3  # the fit keeps Jm, Bm, Ks, Jj within this factor of the start  # lag-1 correlation of residuals along frequency above: structured
+STRUCTURE_LAG1 = 0.5  # lag-1 correlation of residuals along frequency above: structured
+SEARCH_DECADES_SPAN = 1e3  # the fit keeps Jm, Bm, Ks, Jj within this factor of the start
 
 
 @dataclass
@@ -94,7 +94,7 @@ def _smoothed(values: np.ndarray) -> np.ndarray:
 def _segment_length(n: int) -> int:
     """``n / MIN_SEGMENTS`` rounded to the nearest power of two (longer segments leak less;
     at least ``MIN_SEGMENTS - 1`` half-overlapping segments remain)."""
-    return 2 ** int(round(math.log2(max(n // MIN_SEGMENTS, 8))))
+    return 2 ** round(math.log2(max(n // MIN_SEGMENTS, 8)))
 
 
 def _bands(freqs: np.ndarray, mask: np.ndarray) -> list[tuple[float, float]]:
@@ -231,7 +231,7 @@ def pulse_response(plant: Plant, kind: str, delay_s: float, sample_rate_hz: floa
     loop = "numerator" if kind == "clamped" else "joint"
     A, B, C_m, C_s, _ = plant_model(plant, loop)
     Ts = 1.0 / sample_rate_hz
-    whole = int(math.floor(delay_s / Ts + 1e-12))
+    whole = math.floor(delay_s / Ts + 1e-12)
     delta = delay_s - whole * Ts
     Phi, full = _held_input(A, B, Ts)
     if delta > 1e-15:
@@ -449,7 +449,8 @@ def _check_kinds(records: list[Record]) -> dict[str, int]:
                          "through the motor command)")
     rates = {round(r.sample_rate_hz, 6) for r in records}
     if len(rates) > 1:
-        raise InputError(f"records at different sample rates ({', '.join(f'{r:g} Hz' for r in sorted(rates))}): "
+        listed = ", ".join(f"{r:g} Hz" for r in sorted(rates))
+        raise InputError(f"records at different sample rates ({listed}): "
                          "the hold is modelled at one rate; resample or identify them separately")
     return kinds
 

@@ -29,7 +29,8 @@ SHOWN_STIFFNESS = "Nm/rad, kNm/rad, Nm/deg"
 
 def _positive(value: float, what: str, allow_zero: bool = False) -> float:
     if not (value > 0 or (allow_zero and value == 0)):
-        raise InputError(f"{what} = {value!r} must be {'non-negative' if allow_zero else 'positive'}")
+        need = "non-negative" if allow_zero else "positive"
+        raise InputError(f"{what} = {value!r} must be {need}")
     return value
 
 

@@ -123,10 +123,10 @@ def _ramp_input(A, B, Ts: float):
 def _run(plant: Plant, kind: str, settings: BenchSettings, r: np.ndarray, gains: Gains,
          noise: dict[str, float], rng) -> dict[str, np.ndarray]:
     fs = settings.sample_rate_hz
-    Ts, n = 1 / fs, len(r)
+    Ts = 1 / fs
     loop = {"clamped": "numerator", "free": "joint", "output-driven": "denominator"}[kind]
     A, B, C_m, C_s, _ = plant_model(plant, loop)
-    whole = int(math.floor(settings.delay_s * fs + 1e-9))
+    whole = math.floor(settings.delay_s * fs + 1e-9)
     delta = settings.delay_s - whole * Ts
     if delta < 1e-12 * Ts:
         delta = 0.0
@@ -193,8 +193,8 @@ def _loop(plant, kind, settings, r, gains, noise, rng, closed, Phi, G_old, G_new
     driven = kind == "output-driven"
     r_list = r.tolist()
     for k in range(n):
-        m_true = sum(c * v for c, v in zip(cm, x))
-        s_true = r_list[k] / Ks if driven else sum(c * v for c, v in zip(cs, x))
+        m_true = sum(c * v for c, v in zip(cm, x, strict=False))
+        s_true = r_list[k] / Ks if driven else sum(c * v for c, v in zip(cs, x, strict=False))
         m_meas = m_true + noise_m[k]
         s_meas = s_true + noise_s[k]
         if qm:
@@ -208,19 +208,19 @@ def _loop(plant, kind, settings, r, gains, noise, rng, closed, Phi, G_old, G_new
         tau[k] = u
         commands[k + whole + 1] = u
         old, new = commands[k], commands[k + 1]  # u[k-whole-1], u[k-whole]
-        step = [sum(a * v for a, v in zip(row, x)) + go * old + gn * new
-                for row, go, gn in zip(Phi_l, g_old, g_new)]
+        step = [sum(a * v for a, v in zip(row, x, strict=False)) + go * old + gn * new
+                for row, go, gn in zip(Phi_l, g_old, g_new, strict=False)]
         if driven:
             following = r_list[k + 1] if k + 1 < n else r_list[k]
             slope = following - r_list[k]
-            step = [v + a * r_list[k] + b * slope for v, a, b in zip(step, w0, w1)]
+            step = [v + a * r_list[k] + b * slope for v, a, b in zip(step, w0, w1, strict=False)]
         if Fc:
             velocity = x[1]
             active = new if delta == 0 else old
             spring = r_list[k] if driven else Ks * s_true
             stick = -(active + spring - Bm * velocity + Jm * velocity * fs)
             f = min(max(stick, -Fc), Fc)
-            step = [v + g * f for v, g in zip(step, g_full)]
+            step = [v + g * f for v, g in zip(step, g_full, strict=False)]
         x = step
         if not abs(x[0]) < 1e6:
             raise InputError(f"bench {kind} experiment diverged at t = {k / fs:.4g} s: the "
@@ -243,7 +243,7 @@ def experiment(plant: Plant, kind: str, settings: BenchSettings | None = None
     if kind not in KINDS:
         raise InputError(f"bench experiment {kind!r} is not one of {', '.join(KINDS)}")
     rng = np.random.default_rng(settings.seed)
-    n = int(round(settings.duration_s * settings.sample_rate_hz))
+    n = round(settings.duration_s * settings.sample_rate_hz)
     gains = settings.gains
     if gains is None:
         gains = Gains(0.0, 0.0, 0.0, 0.0)

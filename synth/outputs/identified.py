@@ -46,7 +46,8 @@ def problem_text(result: Identification, design: str = "digital", name: str = "i
                   "compute_delay_samples = 0.0  # the logged command is the one applied: "
                   "delay_s holds it all"]
     else:
-        lines += [f"delay_s = {float(e['delay'] + half)!r}  # equivalent delay: identified transport "
+        lines += [f"delay_s = {float(e['delay'] + half)!r}  # equivalent delay: identified "
+                  "transport "
                   f"delay {e['delay']:.6g} s + the hold's Ts/2 = {half:.6g} s"]
     lines += ["", "[requirements]             # defaults: set your own", "psi_rad = 0.3",
               "phase_margin_deg = 30.0", 'certificate = "design"', "",
@@ -74,7 +75,8 @@ def format_summary(result: Identification, title: str) -> str:
     """The terminal report (lines within 100 columns)."""
     from ..analysis.identify import UNITS
 
-    out = [title, f"{result.records} records ({', '.join(f'{k} {n}' for k, n in result.kinds.items() if n)}),"
+    kinds = ", ".join(f"{k} {n}" for k, n in result.kinds.items() if n)
+    out = [title, f"{result.records} records ({kinds}),"
            f" {result.sample_rate_hz:g} Hz; reduced chi^2 {result.reduced_chi2:.3g}",
            f"{'parameter':10} {'estimate':>13} {'std error':>11} {'rel':>7}  "
            f"{result.confidence:.0%} interval"]
