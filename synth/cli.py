@@ -8,12 +8,23 @@ it), 130 interrupted.
 from __future__ import annotations
 
 import argparse
-import difflib
 import json
 import math
 import os
 import sys
 
+from .cli_args import (
+    _check_out,
+    _digital_timing,
+    _parse_gains,
+    _parse_joint_margin,
+    _print_json,
+    environment_from,
+    refuse_uncertain,
+    resolve,
+    resolve_box,
+    resolve_sampled,
+)
 from .core.errors import InputError, SynthError
 
 VERIFY_TIME_LIMIT_S = 8.0  # default --time-limit of synth verify: answers within 10 s
@@ -26,121 +37,6 @@ class _Parser(argparse.ArgumentParser):
 
     def error(self, message: str):
         raise InputError(f"{self.prog}: {message} (see '{self.prog} --help')")
-
-
-def _parse_gains(text: str, base):
-    from .core.model import Gains
-
-    values = dict(base.as_dict()) if base is not None else {}
-    for item in text.split(","):
-        name, sep, value = item.partition("=")
-        name = name.strip()
-        if not sep:
-            raise InputError(f"--gains item {item!r}: expected NAME=VALUE, e.g. K1=69480")
-        if name not in ("K1", "B1", "K2", "B2"):
-            hint = difflib.get_close_matches(name.upper(), ["K1", "B1", "K2", "B2"], n=1)
-            raise InputError(f"--gains: unknown gain {name!r}"
-                             + (f"; did you mean {hint[0]!r}?" if hint else
-                                "; use K1, B1, K2, B2"))
-        try:
-            values[name] = float(value)
-        except ValueError:
-            raise InputError(f"--gains {name}={value!r}: not a number (SI: Nm/rad, Nm s/rad)"
-                             ) from None
-    missing = [k for k in ("K1", "B1", "K2", "B2") if k not in values]
-    if missing:
-        raise InputError(f"--gains: missing {', '.join(missing)} (the problem file has no gains)")
-    return Gains(**values)
-
-
-def resolve(args):
-    """Problem file plus command-line overrides: (problem, design, requirements)."""
-    from .core.model import DesignModel
-    from .core.problem import Requirements, load_problem
-    from .core.units import parse_angle, parse_frequency, parse_time
-
-    problem = load_problem(args.problem)
-    design = problem.design
-    if args.delay is not None:
-        design = DesignModel(parse_time(args.delay, "--delay"), design.filter_cutoff_rad_s)
-    if args.filter is not None:
-        cutoff = (None if args.filter.strip().lower() in ("none", "off")
-                  else parse_frequency(args.filter, "--filter"))
-        design = DesignModel(design.delay_s, cutoff)
-    req = problem.requirements
-    psi = req.psi_rad if args.psi is None else parse_angle(args.psi, "--psi")
-    if getattr(args, "efficiency", None) is not None:
-        if args.psi is not None:
-            raise InputError("give --psi or --efficiency, not both")
-        from .analysis.theory import psi_from_efficiency
-
-        try:
-            psi = psi_from_efficiency(float(args.efficiency))
-        except ValueError:
-            raise InputError(f"--efficiency {args.efficiency!r}: not a number in [-1, 1]"
-                             ) from None
-    margin = (req.phase_margin_deg if args.phase_margin is None
-              else math.degrees(parse_angle(args.phase_margin, "--phase-margin")))
-    certificate = args.certificate or req.certificate
-    joint = (req.joint_margin if args.joint_margin is None
-             else _parse_joint_margin(args.joint_margin, "--joint-margin"))
-    requirements = Requirements(psi, margin, certificate, joint)
-    return problem, design, requirements
-
-
-def resolve_box(args, problem, design):
-    """The uncertainty box: the problem file's ``[uncertainty]`` plus ``--uncertain`` items,
-    around the nominal values in force (after ``--delay`` and ``--filter``)."""
-    from .core.uncertainty import UncertaintyBox, box_from_arguments, box_from_table, nominal_values
-
-    base = None
-    if problem.uncertainty_table is not None:  # percentages around the values in force
-        base = box_from_table(problem.uncertainty_table, problem.source, problem.plant, design)
-    elif problem.uncertainty:  # a result file's stored box
-        base = UncertaintyBox(problem.uncertainty.ranges,
-                              nominal_values(problem.plant, design)).checked()
-    return box_from_arguments(getattr(args, "uncertain", []) or [], problem.plant, design, base)
-
-
-def _parse_joint_margin(text: str, flag: str) -> float:
-    from .core.problem import Requirements
-
-    try:
-        value = float(text)
-    except ValueError:
-        raise InputError(f"{flag} {text!r}: not a number (a disk radius around -1, e.g. "
-                         "0.1)") from None
-    return Requirements(joint_margin=value).joint_margin  # the range check
-
-
-def resolve_sampled(args, problem, design):
-    """The digital controller (``--sample-rate`` etc. over ``[design]``), or None."""
-    from .analysis.digital import sampled_design
-    from .core.units import parse_rate_hz
-
-    stored = problem.digital or {}
-    rate = stored.get("sample_rate_hz")
-    if args.sample_rate is not None:
-        rate = parse_rate_hz(args.sample_rate, "--sample-rate")
-    if rate is None:
-        if args.compute_delay is not None or args.velocity is not None:
-            raise InputError("--compute-delay and --velocity need --sample-rate (e.g. 1kHz)")
-        return None
-    return sampled_design(rate, *_digital_timing(args, problem), design)
-
-
-def _digital_timing(args, problem) -> tuple[float, str | None]:
-    """(computation delay [samples], velocity estimator or None for the default)."""
-    stored = problem.digital or {}
-    samples = stored.get("compute_delay_samples", 1.0)
-    if args.compute_delay is not None:
-        try:
-            samples = float(args.compute_delay)
-        except ValueError:
-            raise InputError(f"--compute-delay {args.compute_delay!r}: not a number of samples "
-                             "(e.g. 1 or 0.5)") from None
-    overridden = getattr(args, "filter", None) is not None  # a new filter: default estimator
-    return samples, args.velocity or (None if overridden else stored.get("velocity"))
 
 
 def _add_digital(parser: argparse.ArgumentParser) -> None:
@@ -170,6 +66,8 @@ def _add_common(parser: argparse.ArgumentParser) -> None:
                              "NAME one of Jm Bm Ks Jj delay filter, e.g. Jj=0.15:0.6, "
                              "Ks=±10%%, delay=0.5ms:1.2ms (adds to the file's [uncertainty])")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
+    parser.add_argument("--wide", action="store_true",
+                        help="print tables with their full rows (default: wrapped to 100 columns)")
     _add_time_limit(parser)
 
 
@@ -196,10 +94,26 @@ def _time_limit_s(args) -> float | None:
     return seconds
 
 
-def _print_json(data: dict) -> None:
-    from .analysis.verify import json_safe
+def _readiness(problem, verdict, design, requirements, digital=None, sampled=None, box=None,
+               environment=None, margins=None, robust=None):
+    """The hardware-readiness summary of a verdict (synth.analysis.readiness), with the price
+    of the remedies of a ``fragile`` one estimated (synth.synthesis.readiness_price)."""
+    from .analysis.readiness import readiness_of
 
-    print(json.dumps(json_safe(data), indent=2, allow_nan=False))
+    result = readiness_of(verdict, problem.readiness, digital, box or None, environment,
+                          margins, robust)
+    if result.remedies:
+        from .synthesis.readiness_price import price_remedies
+
+        price_remedies(result, problem.plant, design, requirements, sampled)
+    return result
+
+
+def _wide(args) -> None:
+    """``--wide`` for this command's tables (each command sets it: main() may run again)."""
+    from .outputs.report import set_wide
+
+    set_wide(bool(getattr(args, "wide", False)))
 
 
 def cmd_verify(args) -> int:
@@ -213,13 +127,17 @@ def cmd_verify(args) -> int:
     gains = problem.gains if args.gains is None else _parse_gains(args.gains, problem.gains)
     box = resolve_box(args, problem, design)
     sampled = resolve_sampled(args, problem, design)
+    if box and sampled is not None:  # a member the firmware cannot run: exit 2 up front
+        from .analysis.robust_digital import check_box
+
+        check_box(box.with_width(), sampled, problem.plant, design)
     if args.cross_check and sampled is None:
         raise InputError("--cross-check needs --sample-rate (e.g. 2kHz)")
-    from .cli_contact import environment_from
 
     environment = environment_from(args, problem)
     verdict = verify(problem.plant, gains, design, requirements, environment=environment)
-    from .analysis.parameter_margins import MARGIN_NAMES, of_verdict
+    from .analysis.parameter_margins import MARGIN_NAMES
+    from .analysis.verdict_margins import of_verdict
     from .outputs.report import format_parameter_margins, format_robust
 
     margins = of_verdict(verdict, search=MARGIN_NAMES if args.search_margins else (),
@@ -230,10 +148,16 @@ def cmd_verify(args) -> int:
 
         robust = verify_robust(problem.plant, gains, design, requirements, box,
                                environment=environment_from(args, problem))
+    robust_digital = None
     if sampled is not None:
         from .analysis.digital import verify_digital
 
         digital = verify_digital(problem.plant, gains, sampled, requirements)
+        if box:
+            from .analysis.robust_digital import verify_robust_digital
+
+            robust_digital = verify_robust_digital(problem.plant, gains, design, requirements,
+                                                   box, sampled)
     cross_check = skipped = None
     if args.cross_check:
         from .outputs.psi_cross_check import cross_check_psi
@@ -250,38 +174,50 @@ def cmd_verify(args) -> int:
 
         measured = measured_check(args, problem, gains, design, requirements, sampled, verdict,
                                   digital)
-    scope = ("the box is verified on the continuous design model; the digital verdict "
-             "holds at the nominal plant only" if robust and digital else None)
+    readiness = _readiness(problem, verdict, design, requirements,
+                           digital.to_dict() if digital else None, sampled, box, environment,
+                           margins, robust.to_dict() if robust else None)
     if args.json:
-        robust_data = {**robust.to_dict(), **({"scope": scope} if scope else {})
-                       } if robust else None
         _print_json({"problem": problem.name, **verdict.to_dict(),
+                     "readiness": readiness.to_dict(),
                      "parameter_margins": {k: m.to_dict() for k, m in margins.items()},
-                     **({"robust": robust_data} if robust else {}),
+                     **({"robust": robust.to_dict()} if robust else {}),
                      **({"digital": digital.to_dict()} if digital else {}),
+                     **({"robust_digital": robust_digital.to_dict()} if robust_digital
+                        else {}),
                      **({"measured": measured[0].to_dict()} if measured else {})})
     else:
-        print(format_verdict(verdict, f"synth verify: {problem.source}"))
+        _wide(args)
+        print(format_verdict(verdict, f"synth verify: {problem.source}", readiness, digital))
         if digital is not None:
             from .outputs.report import format_digital
 
             print("\n" + format_digital(verdict, digital))
         if cross_check is not None:
             from .outputs.psi_cross_check import format_cross_check
+            from .outputs.report import fit
 
-            print("\n" + format_cross_check(cross_check))
+            print("\n" + fit(format_cross_check(cross_check)))
         if skipped:
-            print(f"\nnote: {skipped}")
+            from .outputs.report import fill
+
+            print("\n" + fill(f"note: {skipped}"))
         print()
         print(format_parameter_margins(margins))
         if robust:
             print()
             print(format_robust(robust))
-        if scope:
-            print(f"note: {scope}")
+        if robust_digital:
+            from .outputs.report import format_robust_side_by_side
+
+            print()
+            print(format_robust(robust_digital))
+            print()
+            print(format_robust_side_by_side(robust, robust_digital))
         if measured:
             print("\n" + measured[1])
     passed = verdict.verified and (robust is None or robust.verified)
+    passed = passed and (robust_digital is None or robust_digital.verified)
     if measured and measured[0].psi_pooled_rad > requirements.psi_rad:
         return 1  # the data need more ψ than allowed
     return 0 if passed and (digital is None or digital.verified) else 1
@@ -313,35 +249,40 @@ def cmd_optimize(args) -> int:
                           sampled=sampled)
     data = {"problem": problem.name, "problem_sha256": _sha256(problem.text),
             **result.to_dict()}
+    readiness = None
+    if result.success:
+        robust_data = result.robust.to_dict() if box and result.robust is not None else None
+        readiness = _readiness(problem, result.verdict, design, requirements,
+                               result.verdict.data.get("digital"), sampled, box,
+                               robust=robust_data)
+        data["readiness"] = readiness.to_dict()
     if args.out and result.verdict is not None:
-        from .analysis.verify import json_safe
+        from .case import result_document
         from .outputs.files import json_text, write_atomic
 
         # wall times stay out of the file: the same inputs give the same bytes
-        stored = {k: v for k, v in data.items() if k != "verify_seconds"}
-        stored["solver"] = {k: v for k, v in data["solver"].items() if k != "seconds"}
-        if "robust" in data:
-            stored["robust"] = {k: v for k, v in data["robust"].items()
-                                if k != "robust_seconds"}
-        write_atomic(args.out, json_text(json_safe(stored)), args.force)
+        write_atomic(args.out, json_text(result_document(problem, result)), args.force)
     if args.json:
         _print_json(data)
     elif result.success:
         s = result.stats
-        print(format_verdict(result.verdict, f"synth optimize: {problem.source}"))
-        print(f"solver: IPOPT {s.status}, {s.iterations} iterations over {s.solves} solves "
-              f"({s.starts} starts available), grid {s.grid_points} frequencies, "
-              f"{s.exchange_rounds} exchange rounds, {s.seconds:.2f} s")
+        _wide(args)
+        print(format_verdict(result.verdict, f"synth optimize: {problem.source}", readiness))
+        from .outputs.report import fill
+
+        print(fill(f"solver: IPOPT {s.status}, {s.iterations} iterations over {s.solves} solves "
+                   f"({s.starts} starts available), grid {s.grid_points} frequencies, "
+                   f"{s.exchange_rounds} exchange rounds, {s.seconds:.2f} s"))
         if s.backoff is not None:  # polished (continuous, digital or robust optimisation)
-            print(polish_line(s))
+            print(fill(polish_line(s)))
         if result.certificate_frequency is not None:
             print(f"Theorem 3 certificate frequency wc = {result.certificate_frequency:.6g} rad/s")
         if box:
             from .outputs.report import format_robust
 
             print(format_robust(result.robust))
-            print(f"robust synthesis: {result.robust.status} over {box.describe()}; "
-                  f"{s.scenarios} scenarios, {s.scenario_rounds} scenario rounds")
+            print(fill(f"robust synthesis: {result.robust.status} over {box.describe()}; "
+                       f"{s.scenarios} scenarios, {s.scenario_rounds} scenario rounds"))
     elif box and result.robust is not None:  # which parameter corner breaks what
         from .outputs.report import format_robust
 
@@ -369,22 +310,13 @@ def _sha256(text: str) -> str:
     return hashlib.sha256(text.encode("utf-8")).hexdigest()
 
 
-def _check_out(path: str | None, force: bool, suffixes: tuple[str, ...], what: str) -> None:
-    if path is None:
-        return
-    from .outputs.files import check_writable
-
-    if not path.endswith(suffixes):
-        raise InputError(f"{what} {path}: use a name ending in {' or '.join(suffixes)}")
-    check_writable(path, force)
-
-
 def cmd_sweep(args) -> int:
     import os
 
     from .core.budget import BudgetExceeded
     from .core.units import parse_angle, parse_frequency, parse_rate_hz, parse_time
-    from .synthesis.sweep import UNITS, chains_for, sweep, to_rows
+    from .outputs.sweep_table import sweep_rows as to_rows
+    from .synthesis.sweep import UNITS, chains_for, sweep
 
     problem, design, requirements = resolve(args)
     parameter = args.parameter.replace("-", "_")
@@ -399,7 +331,7 @@ def cmd_sweep(args) -> int:
              "joint_margin": _parse_joint_margin, "sample_rate": parse_rate_hz}[parameter]
     sampled = resolve_sampled(args, problem, design) if parameter != "sample_rate" else None
     if parameter == "sample_rate":
-        from .analysis.digital import sampled_design
+        from .core.sampling import sampled_design
 
         if args.sample_rate is not None:
             raise InputError("sweep sample-rate: give the rates with --from/--to, not "
@@ -453,7 +385,8 @@ def cmd_sweep(args) -> int:
     if args.plot:
         from .outputs.plots import sweep_plot
 
-        sweep_plot(parameter, points, problem, design, requirements, args.plot, args.force)
+        sweep_plot(parameter, points, problem, design, requirements, args.plot, args.force,
+                   title=_sweep_title(problem, design, requirements, parameter))
     if args.json:
         _print_json({"points": rows})
     else:
@@ -468,6 +401,15 @@ def cmd_sweep(args) -> int:
                   f"{shown['joint_least_damping_ratio'] or math.nan:10.4f}  "
                   f"{'yes' if row['verified'] else 'no'}")
     return 0 if all(r["verified"] for r in rows) else 1
+
+
+def _sweep_title(problem, design, requirements, parameter: str) -> str:
+    """A sweep figure's title: the problem and the settings held fixed."""
+    from .outputs.plots import design_caption
+
+    return design_caption(f"synth sweep {parameter}: {problem.source}", None,
+                          None if parameter == "delay" else design,
+                          None if parameter == "psi" else requirements.psi_rad)
 
 
 def _check_workers(workers: int) -> None:
@@ -507,7 +449,8 @@ def _write_sweep_table(path: str, problem, parameter: str, values: list[float],
     """The sweep's ``--out`` file (.json or .csv) with the given points, atomically."""
     from .analysis.verify import json_safe
     from .outputs.files import json_text, write_atomic
-    from .synthesis.sweep import UNITS, SweepPoint, to_rows
+    from .outputs.sweep_table import sweep_rows as to_rows
+    from .synthesis.sweep import UNITS, SweepPoint
 
     points = [SweepPoint(v, r) for v, r in zip(values, results, strict=True)]
     if path.endswith(".json"):
@@ -566,7 +509,8 @@ def _sweep_uncertainty(args, problem, design, requirements) -> int:
 
     from .analysis.verify import json_safe
     from .outputs.files import json_text, write_atomic
-    from .synthesis.robust_sweep import sweep_uncertainty, to_rows
+    from .outputs.sweep_table import uncertainty_sweep_rows as to_rows
+    from .synthesis.robust_sweep import sweep_uncertainty
 
     widths = np.linspace(low, high, args.steps)
     points = sweep_uncertainty(problem.plant, design, requirements, box, name, widths,
@@ -613,7 +557,7 @@ def _sweep_uncertainty(args, problem, design, requirements) -> int:
 
 
 def cmd_export(args) -> int:
-    from .outputs.export import render, table_from_result
+    from .case import export_text
     from .outputs.files import write_atomic
 
     _check_out(args.out, args.force, ("",), "--out")
@@ -626,10 +570,9 @@ def cmd_export(args) -> int:
         raise InputError(f"{args.result}: not a JSON result file ({err})") from None
     if not isinstance(data, dict):
         raise InputError(f"{args.result}: not a synth result file")
-    metadata, rows = table_from_result(data, args.result)
-    from .outputs.firmware import verified_controllers
+    from .outputs.export import table_from_result
 
-    results = [r for r in (data["points"] if "points" in data else [data]) if r.get("gains")]
+    metadata, _ = table_from_result(data, args.result)  # a bad file is refused first
     sampled_for = None
     if args.sample_rate is not None:
         from .core.model import DesignModel
@@ -643,10 +586,25 @@ def cmd_export(args) -> int:
             return resolve_sampled(args, problem, design)
     elif args.compute_delay is not None or args.velocity is not None or args.delay is not None:
         raise InputError("--compute-delay, --velocity and --delay need --sample-rate")
-    for row, controller in zip(rows, verified_controllers(results, args.result, sampled_for),
-                               strict=True):
-        row["digital_controller"] = controller
-    write_atomic(args.out, render(args.format, metadata, rows), args.force)
+    joints = None
+    if args.format == "ros2":
+        from .outputs.ros2_control import joint_names
+
+        joints = joint_names(args.joint, metadata["designs"])
+    elif args.joint is not None:
+        raise InputError("--joint names the joints of --format ros2 only")
+    write_atomic(args.out, export_text(data, args.format, args.result, sampled_for, joints),
+                 args.force)
+    from .outputs.export import fragile_designs
+
+    grades = ", ".join(g["grade"] for g in metadata["readiness"])
+    print(f"synth export: wrote {args.out} ({args.format}: {len(metadata['readiness'])} "
+          f"design(s), readiness {grades})")
+    fragile = fragile_designs(metadata)
+    if fragile:
+        print(f"synth: warning: {args.out}: design(s) {', '.join(map(str, fragile))} graded "
+              "fragile (close to failing on the actuator); its header says why",
+              file=sys.stderr)
     return 0
 
 
@@ -718,14 +676,16 @@ def cmd_plot(args) -> int:
     family = [box.model_at(point, problem.plant, design) for point in plot_family(box)]
     from .outputs import plots
 
+    title = plots.design_caption(problem.source, gains, design, requirements.psi_rad)
     if args.kind == "bode":
         plots.bode_plot(problem.plant, gains, design, requirements.psi_rad, args.out, args.force,
-                        family)
+                        family, title=title)
     else:
         from .analysis.margins import required_disk_radius
 
         alpha = required_disk_radius(math.radians(requirements.phase_margin_deg))
-        plots.nyquist_plot(problem.plant, gains, design, alpha, args.out, args.force, family)
+        plots.nyquist_plot(problem.plant, gains, design, alpha, args.out, args.force, family,
+                           title=title)
     return 0
 
 
@@ -736,15 +696,6 @@ def plot_family(box) -> list[dict[str, float]]:
     """The box's points ``synth plot --uncertain`` draws: every vertex (at most 64, six
     parameters) and :data:`PLOT_SAMPLES` space-filling points (none for an empty box)."""
     return [*box.vertices(), *box.sample(PLOT_SAMPLES)] if box else []
-
-
-def refuse_uncertain(args, command: str, instead: str) -> None:
-    """One line (exit 2) instead of silently ignoring ``--uncertain`` in a command that
-    works on the nominal plant (a problem file's ``[uncertainty]`` is for the commands that
-    use it: verify, optimize, sweep uncertainty, plot)."""
-    if getattr(args, "uncertain", None):
-        raise InputError(f"synth {command} works on the nominal plant, not on a box: drop "
-                         f"--uncertain; {instead}")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -804,7 +755,13 @@ def build_parser() -> argparse.ArgumentParser:
     export = commands.add_parser("export", help="gain table for hardware from a result file")
     export.add_argument("result", help="a .json from synth optimize --out or synth sweep --out")
     export.add_argument("--format", required=True,
-                        choices=("csv", "json", "yaml", "c-header", "ros2"))
+                        choices=("csv", "json", "yaml", "c-header", "ros2", "ros2-flat",
+                                 "ros2-schema"),
+                        help="ros2: the ros2_control layout (joints, gains: <joint>: {k1, "
+                             "b1, k2, b2, ...}); ros2-schema: its generate_parameter_library "
+                             "declaration; ros2-flat: one array per column")
+    export.add_argument("--joint", help="ROS joint name(s) for --format ros2, one per design, "
+                                        "comma-separated (default sea_joint)")
     export.add_argument("--out", required=True, help="file to write")
     _add_digital(export)
     export.add_argument("--delay", help="transport delay on top of the computation delay "

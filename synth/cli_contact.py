@@ -5,6 +5,16 @@ from __future__ import annotations
 import math
 import sys
 
+from .cli_args import (
+    _check_out,
+    _parse_gains,
+    _print_json,
+    environment_from,
+    refuse_uncertain,
+    resolve,
+    resolve_box,
+    resolve_sampled,
+)
 from .core.errors import InputError
 from .core.units import parse_with_unit
 
@@ -29,20 +39,10 @@ def _range(text: str, kind: str, what: str) -> tuple[float, float]:
 
 
 def _gains(args, problem):
-    from .cli import _parse_gains
-
     if args.gains is None and problem.gains is None:
         raise InputError(f"{problem.source}: has no [gains]; give --gains K1=...,B1=...,K2=...,"
                          "B2=...")
     return problem.gains if args.gains is None else _parse_gains(args.gains, problem.gains)
-
-
-def environment_from(args, problem):
-    """``--environment`` if given, else the problem file's ``[environment]`` (or None)."""
-    from .analysis.contact import parse_environment
-
-    text = getattr(args, "environment", None)
-    return parse_environment(text) if text is not None else problem.environment
 
 
 # -------------------------------------------------------------------- synth contact
@@ -52,7 +52,6 @@ def cmd_contact(args) -> int:
     import numpy as np
 
     from .analysis.contact import PROPOSITION4_NOTE, contact_map, format_contact_map
-    from .cli import _check_out, _print_json, refuse_uncertain, resolve
 
     problem, design, _ = resolve(args)
     refuse_uncertain(args, "contact", "for the box's stability use 'synth verify "
@@ -81,7 +80,7 @@ def cmd_contact(args) -> int:
     result = contact_map(problem.plant, gains, design, masses, stiffness_range, damping_range,
                          queries)
     for out in outs:
-        _write_map(result, out, args.force, problem)
+        _write_map(result, out, args.force, problem, gains, design)
     summary = _map_summary(result)
     if args.json:
         _print_json({"problem": problem.name, **summary, "note": PROPOSITION4_NOTE})
@@ -110,14 +109,17 @@ def _map_summary(result) -> dict:
     }
 
 
-def _write_map(result, out: str, force: bool, problem) -> None:
+def _write_map(result, out: str, force: bool, problem, gains=None, design=None) -> None:
     from .analysis.verify import json_safe
     from .outputs.files import json_text, write_atomic
 
     if out.endswith((".png", ".svg", ".pdf")):
         from .outputs.contact_plots import contact_map_plot
+        from .outputs.plots import design_caption
 
-        contact_map_plot(result, out, force)
+        contact_map_plot(result, out, force, title=design_caption(
+            f"synth contact: {problem.source}", gains, design),
+            model=None if gains is None else (problem.plant, gains, design))
     elif out.endswith(".json"):
         write_atomic(out, json_text(json_safe({"problem": problem.name, **_map_summary(result),
                                                "boundary": result.rows()})), force)
@@ -140,14 +142,16 @@ def _csv(rows: list[dict]) -> str:
 
 
 def cmd_simulate(args) -> int:
-    from .cli import _check_out, _print_json, refuse_uncertain, resolve
     from .core.model import stiffness
     from .core.units import parse_angle, parse_time
     from .outputs.simulate import Hardware, Scenario, Wall, format_summary, simulate, summarise
 
     problem, design, _ = resolve(args)
-    refuse_uncertain(args, "simulate", "to simulate another plant of the box, give "
-                     "its values in a problem file")
+    # the family runs with --uncertain (on top of the file's [uncertainty]); without it, the
+    # nominal plant only
+    box = resolve_box(args, problem, design).with_width() if args.uncertain else None
+    if not 1 <= args.samples <= 4096:
+        raise InputError(f"--samples {args.samples}: give 1 to 4096 members of the box")
     gains = _gains(args, problem)
     _check_out(args.out, args.force, (".csv",), "--out")
     _check_out(args.plot, args.force, (".png", ".svg", ".pdf"), "--plot")
@@ -160,7 +164,9 @@ def cmd_simulate(args) -> int:
     scenario_options = {"kind": args.scenario,
                         "duration_s": parse_time(args.duration, "--duration"),
                         "step_s": parse_time(args.step, "--step"),
-                        "load_torque_nm": parse_torque(args.load, "--load"),
+                        "load_torque_nm": parse_torque(
+                            args.load or ("0" if args.scenario == "track" else "10Nm"),
+                            "--load"),
                         "on_s": parse_time(args.on, "--on"), "off_s": parse_time(args.off, "--off"),
                         "ramp_s": parse_time(args.ramp, "--ramp"), "wall": wall,
                         "initial_velocity_rad_s": parse_velocity(
@@ -168,6 +174,12 @@ def cmd_simulate(args) -> int:
                             "--velocity")}
     if environment is not None:
         scenario_options["environment"] = environment
+    if args.trajectory is not None:
+        from .outputs.trajectory import parse_trajectory
+
+        if args.scenario != "track":
+            raise InputError("--trajectory needs --scenario track")
+        scenario_options["trajectory"] = parse_trajectory(args.trajectory)
     scenario = Scenario(**scenario_options)
     hardware = Hardware(
         coulomb_friction_nm=parse_torque(args.friction, "--friction"),
@@ -178,36 +190,60 @@ def cmd_simulate(args) -> int:
         encoder_resolution_rad=None if args.encoder is None
         else parse_angle(args.encoder, "--encoder"),
         digital=_firmware(args, problem, design))
+    if box and hardware.digital is not None:  # a member the firmware cannot run: exit 2
+        from .analysis.robust_digital import check_box
+
+        check_box(box, hardware.digital, problem.plant, design)
     result = simulate(problem.plant, gains, design, scenario, hardware,
                       progress=sys.stderr.isatty() and not args.json)
     summary = summarise(result)
     k = stiffness(problem.plant, gains)
     summary["expected_stiffness_nm_per_rad"] = k
+    members = family = None
+    if box:
+        from .outputs.simulate_family import family_summary, simulate_family
+
+        members = simulate_family(problem.plant, gains, design, scenario, hardware, box,
+                                  args.samples)
+        family = family_summary(box, members)
+        summary["family"] = family
     if args.out:
         from .outputs.files import write_atomic
 
         header = ",".join(result.signals)
         body = "\n".join(",".join(f"{v:.10g}" for v in row) for row in result.rows())
         write_atomic(args.out, header + "\n" + body + "\n", args.force)
-    if args.plot:
-        from .outputs.contact_plots import simulation_plot
+    if args.plot and members:
+        from .outputs.simulate_family import family_plot
 
-        simulation_plot(result, k, args.plot, args.force)
+        family_plot(result, members, k, args.plot, args.force)
+    elif args.plot:
+        from .outputs.contact_plots import simulation_plot
+        from .outputs.plots import design_caption
+
+        rate = hardware.controller_rate_hz
+        simulation_plot(result, k, args.plot, args.force, title=design_caption(
+            f"synth simulate {args.scenario}: {problem.source}", gains,
+            design if hardware.digital is None else None, None, rate))
     if args.json:
         _print_json({"problem": problem.name, **summary, "energies_j": result.energies_j})
     else:
-        print(format_summary(summary, f"synth simulate {args.scenario}: {problem.source}, "
+        print(format_summary({k_: v for k_, v in summary.items() if k_ != "family"},
+                             f"synth simulate {args.scenario}: {problem.source}, "
                              f"expected stiffness {k:.6g} Nm/rad"))
+        if family is not None:
+            from .outputs.simulate_family import format_family
+
+            print()
+            print(format_family(family))
     return 0
 
 
 def _firmware(args, problem, design):
     """The digital controller ``synth verify --sample-rate`` checks: ``--sample-rate``,
     ``--compute-delay`` and ``--estimator`` over a problem or result file's stored digital
-    settings (:func:`synth.cli.resolve_sampled`), or None (continuous)."""
+    settings (:func:`synth.cli_args.resolve_sampled`), or None (continuous)."""
     from types import SimpleNamespace
-
-    from .cli import resolve_sampled
 
     return resolve_sampled(SimpleNamespace(
         sample_rate=args.sample_rate, compute_delay=args.compute_delay,
@@ -259,12 +295,20 @@ def add_commands(commands, add_common) -> None:
                                    "contact with a wall")
     add_common(simulate)
     simulate.add_argument("--gains", help="K1=...,B1=...,K2=...,B2=... (default: the file's)")
+    simulate.add_argument("--samples", type=int, default=32,
+                          help="with --uncertain: members of the box simulated (vertices, "
+                               "then Sobol points; default 32)")
     simulate.add_argument("--scenario", default="weight",
-                          help="weight (placed and removed, Fig. 4), step or contact")
+                          help="weight (placed and removed, Fig. 4), step, contact or track "
+                               "(follow --trajectory with eq. 7's feed-forward)")
+    simulate.add_argument("--trajectory", help="track: move,amplitude=0.5rad,duration=1s"
+                          "[,start=0.1s] (C^4 point-to-point) or sine,amplitude=0.05rad,"
+                          "frequency=2Hz; --load is then the constant external torque tau_j^d "
+                          "(default 0)")
     simulate.add_argument("--duration", default="2s", help="run length (default 2s)")
     simulate.add_argument("--step", default="100us", help="fixed step (default 100us)")
-    simulate.add_argument("--load", default="10Nm", help="weight/step torque at the joint "
-                          "(default 10Nm)")
+    simulate.add_argument("--load", help="weight/step torque at the joint (default 10Nm; "
+                          "track: 0)")
     simulate.add_argument("--on", default="0.5s", help="load placed at (default 0.5s)")
     simulate.add_argument("--off", default="1.5s", help="weight removed at (default 1.5s)")
     simulate.add_argument("--ramp", default="0s", help="load ramp time (default 0s)")

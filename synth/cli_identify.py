@@ -18,7 +18,7 @@ def _records(paths: list[str]):
 
 
 def cmd_bench(args) -> int:
-    from .cli import _parse_gains
+    from .cli_args import _parse_gains
     from .cli_contact import parse_torque
     from .core.problem import load_problem
     from .core.records import KINDS
@@ -109,7 +109,7 @@ def cmd_identify(args) -> int:
 
         fit_plot(result, args.plot, args.force)
     if args.json:
-        from .cli import _print_json
+        from .cli_args import _print_json
 
         _print_json({**result.to_dict(), "out": args.out, "plot": args.plot})
     else:

@@ -4,6 +4,7 @@ one-line errors (exit 2) for bad digital settings."""
 import json
 
 import pytest
+from conftest import HEADLINE_TEXT as HEADLINE
 from numpy.testing import assert_allclose
 
 from synth.analysis.digital import sampled_design, verify_digital
@@ -11,8 +12,6 @@ from synth.cli import main
 from synth.core.model import DesignModel, Gains, Plant
 from synth.core.problem import bundled_problem_path
 
-HEADLINE = ("K1=57901.93161500674,B1=236.64813205372292,K2=-36653.03538768733,"
-            "B2=-172.64301900392195")
 PLANT = Plant(0.44, 17.9, 1180.0, 0.29)
 GAINS = Gains(57901.93161500674, 236.64813205372292, -36653.03538768733, -172.64301900392195)
 
@@ -23,27 +22,32 @@ def run(capsys, *argv):
     return code, out, err
 
 
+@pytest.mark.slow
 def test_verify_prints_both_verdicts_side_by_side(capsys):
     code, out, err = run(capsys, "verify", "--gains", HEADLINE, "--delay", "0",
-                         "--sample-rate", "1kHz")
+                         "--sample-rate", "1kHz", "--wide")  # full rows: headers unwrapped
     assert code == 1 and err == ""  # L1 at 1 kHz, one sample late: disk 0.055
     assert "digital  1000 Hz" in out and "min|1+L| digital" in out
     assert "approximation" in out
 
 
-def test_verify_uncertain_with_sample_rate_states_what_the_box_covers(capsys):
+@pytest.mark.slow
+def test_verify_uncertain_with_sample_rate_verifies_the_box_digitally_too(capsys):
     code, out, _ = run(capsys, "verify", "--gains", HEADLINE, "--delay", "0",
                        "--sample-rate", "2kHz", "--uncertain", "Jj=±2%", "--json")
     data = json.loads(out)
-    assert "continuous design model" in data["robust"]["scope"]
-    assert "nominal plant only" in data["robust"]["scope"]
+    assert "scope" not in data["robust"]  # the box is no longer the continuous model's only
+    assert data["robust_digital"]["domain"] == "digital"
     again, out, _ = run(capsys, "verify", "--gains", HEADLINE, "--delay", "0",
                         "--sample-rate", "2kHz", "--uncertain", "Jj=±2%")
     assert again == code == (0 if data["robust"]["verified"] and data["digital"]["verified"]
-                             and data["verified"] else 1)
-    assert "note: the box is verified on the continuous design model" in out
+                             and data["robust_digital"]["verified"] and data["verified"]
+                             else 1)
+    assert "robust verdicts side by side" in out
+    assert "continuous design model; the digital verdict" not in out
 
 
+@pytest.mark.slow
 def test_json_digital_key_matches_the_library(capsys):
     code, out, _ = run(capsys, "verify", "--gains", HEADLINE, "--delay", "0",
                        "--sample-rate", "2kHz", "--compute-delay", "1", "--velocity",
@@ -59,6 +63,7 @@ def test_json_digital_key_matches_the_library(capsys):
     assert code == (0 if data["verified"] and digital["verified"] else 1)
 
 
+@pytest.mark.slow
 def test_problem_file_digital_keys(tmp_path, capsys):
     text = bundled_problem_path().read_text().replace(
         "delay_s = 1.0e-4", "delay_s = 0.0\nsample_rate_hz = 2000.0\n"

@@ -7,6 +7,7 @@ import warnings
 
 import numpy as np
 import pytest
+from conftest import HEADLINE
 from numpy.testing import assert_allclose
 
 from synth.analysis.digital import (
@@ -24,8 +25,6 @@ from synth.core.errors import InputError
 from synth.core.model import DesignModel, Gains, Plant
 
 # the headline optimum: synth optimize --psi 0.3 --delay 1ms (issue 9)
-HEADLINE = Gains(57901.93161500674, 236.64813205372292, -36653.03538768733,
-                 -172.64301900392195)
 ISSUE_DIGITS = 5e-4  # the issue quotes three decimals
 MARGIN_RTOL = 1e-7
 
@@ -59,6 +58,7 @@ def test_issue_numbers_are_not_with_the_transport_delay_on_top(valkyrie):
     assert verdict.data["stability"]["denominator"]["spectral_radius"] > 1
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(("rate_hz", "velocity", "cutoff_hz"), [
     (1000, "backward", None), (2000, "tustin", None), (4000, "backward", None),
     (2000, "filtered", 300.0)])
@@ -132,6 +132,7 @@ def test_fractional_delay_matches_a_twice_faster_zoh(valkyrie, loop):
                         atol=1e-9 * np.abs(expected[row]).max() + 1e-300)
 
 
+@pytest.mark.slow
 def test_converges_to_the_continuous_verdict(valkyrie):
     """d = 0, fs -> infinity: the digital disk margins approach the continuous ones at the
     O(Ts) rate of hold and backward difference (error halves per doubling), Richardson

@@ -16,6 +16,7 @@ import itertools
 import math
 
 import numpy as np
+import pytest
 from scipy.optimize import minimize_scalar
 
 from synth.analysis.verify import FAIL, INCONCLUSIVE, PASS, verify
@@ -182,6 +183,7 @@ def _brute_design_psi(plant: Plant, gains: Gains, delay_s: float) -> float:
 # ------------------------------------------------------------------ the cases
 
 
+@pytest.mark.slow
 def test_nominal_joint_stability_crossing():
     """Bisection on one gain to where the nominal joint polynomial loses stability."""
     from synth.core.model import joint_characteristic
@@ -208,6 +210,7 @@ def test_nominal_joint_stability_crossing():
     assert done >= 10
 
 
+@pytest.mark.slow
 def test_delay_stability_crossing():
     """Bisection on the motor-loop gains (K1, B1) at 1 ms to where the design-model
     denominator (the L1 loop) loses stability, against the box-contour oracle."""
@@ -232,6 +235,7 @@ def test_delay_stability_crossing():
     assert done >= 4
 
 
+@pytest.mark.slow
 def test_margin_limit():
     """Bisection on all four gains at 0.5 ms to where min |1 + L1| equals the disk of a
     30 deg phase margin, against brute-force sampling."""
@@ -256,6 +260,7 @@ def test_margin_limit():
     assert done >= 3
 
 
+@pytest.mark.slow
 def test_psi_limit():
     """Bisection on B2 to where the nominal joint port needs exactly ψ = 0.3 rad, against
     dense sampling of python-control's frequency response."""
@@ -282,6 +287,7 @@ def test_psi_limit():
     assert done >= 3
 
 
+@pytest.mark.slow
 def test_design_psi_limit():
     """Bisection on K2 at 0.5 ms to where the design-model joint port needs exactly
     ψ = 0.3 rad (the grid-and-tail check), against dense sampling of eqs. (4)-(6)."""
@@ -304,9 +310,21 @@ def test_design_psi_limit():
     assert done >= 3
 
 
+MAX_INCONCLUSIVE = 0.1  # of the verdicts 0.1 % off a boundary, per kind (0 of 118 today)
+
+
 def test_report_inconclusive_rate():
-    """Printed with ``pytest -s``; every case above was decided correctly or inconclusive."""
+    """Over the cases above (this session's): printed with ``pytest -s``. Each was decided
+    correctly or inconclusive (asserted where it was recorded); here, every kind of boundary
+    was reached with verdicts on both sides, and at most a tenth of them are
+    inconclusive: a verifier that answered "inconclusive" everywhere would pass the cases
+    above, not this."""
+    if not RESULTS:
+        pytest.skip("counts the verdicts of this file's other tests: run the whole file")
     for kind, statuses in sorted(RESULTS.items()):
         rate = statuses.count(INCONCLUSIVE) / len(statuses)
         print(f"near boundary: {kind}: {len(statuses)} verdicts, "
               f"{statuses.count(INCONCLUSIVE)} inconclusive ({100 * rate:.0f} %)")
+        assert len(statuses) >= 6, (kind, statuses)  # three crossings, both sides of each
+        assert {PASS, FAIL} <= set(statuses), (kind, statuses)
+        assert rate <= MAX_INCONCLUSIVE, (kind, statuses)

@@ -5,6 +5,7 @@ import json
 
 import numpy as np
 import pytest
+from conftest import HEADLINE
 from numpy.testing import assert_allclose
 
 from synth.analysis.delay import nyquist_rhp_count
@@ -26,7 +27,6 @@ from synth.core.uncertainty import box_from_arguments
 
 PROBLEM = load_problem()
 PLANT = PROBLEM.plant
-HEADLINE = Gains(57901.93161500674, 236.64813205372292, -36653.03538768733, -172.64301900392195)
 DAMPED = Gains(52148.62837567912, 251.37065282069634, -31306.381879212215, -191.36496751254558)
 TABLE1 = PROBLEM.gains
 MS = DesignModel(1e-3)
@@ -77,6 +77,7 @@ def test_design_model_certified_where_the_nominal_joint_is_not():
     assert not verify(plant, HEADLINE, MS).verified
 
 
+@pytest.mark.slow
 def test_a_box_with_a_crossing_gives_a_confirmed_counterexample():
     b = box(MS, "Jj=±10%")
     robust = verify_robust(PLANT, HEADLINE, MS, Requirements(), b, margin_steps=2)
@@ -91,6 +92,7 @@ def test_a_box_with_a_crossing_gives_a_confirmed_counterexample():
     assert robust.margin.upper is not None and robust.margin.upper <= 1.0
 
 
+@pytest.mark.slow
 def test_joint_margin_optimum_acceptance(capsys):
     """Issue acceptance: stability certified on Jj in [0.8, 1.5] x 0.29, the design-model ψ
     needed rises to about 0.419 at the low corner (0.2995 at the nominal value)."""

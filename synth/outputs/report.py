@@ -3,26 +3,79 @@
 from __future__ import annotations
 
 import math
+import textwrap
 
+from ..analysis.checks import display, display_of
 from ..analysis.theory import efficiency
 from ..core.model import stiffness, stiffness_ratio
 
+WIDTH = 100  # columns of terminal output; None (``--wide``): tables keep their full rows
+MIN_COLUMN = 8  # a wrapped column keeps at least this many characters
 
-def _column_table(rows: list[list[str]]) -> str:
+
+def set_wide(wide: bool) -> None:
+    """``--wide``: tables print their full rows instead of wrapping to :data:`WIDTH`."""
+    global WIDTH
+    WIDTH = None if wide else 100
+
+
+def fill(text: str, indent: str = "") -> str:
+    """Prose wrapped to :data:`WIDTH` columns (unchanged with ``--wide``)."""
+    if WIDTH is None:
+        return indent + text
+    return textwrap.fill(text, WIDTH, initial_indent=indent,
+                         subsequent_indent=indent + "  ", break_on_hyphens=False)
+
+
+def fit(text: str) -> str:
+    """Text whose lines longer than :data:`WIDTH` are wrapped (tables are fitted already)."""
+    if WIDTH is None:
+        return text
+    return "\n".join(fill(line) if len(line) > WIDTH else line for line in text.split("\n"))
+
+
+def _column_table(rows: list[list[str]], keep: tuple[int, ...] = ()) -> str:
+    """Aligned columns under a rule; with :data:`WIDTH` set, the widest columns wrap
+    (continuation lines under the cell) until a line fits, the columns ``keep`` last."""
     widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
-    lines = ["  ".join(cell.ljust(w) for cell, w in zip(row, widths, strict=True)).rstrip()
-             for row in rows]
-    lines.insert(1, "  ".join("-" * w for w in widths))
+    if WIDTH is not None:
+        while sum(widths) + 2 * (len(widths) - 1) > WIDTH:
+            free = [i for i in range(len(widths)) if i not in keep and widths[i] > MIN_COLUMN]
+            widest = max(free or range(len(widths)), key=lambda i: widths[i])
+            if widths[widest] <= MIN_COLUMN:
+                break
+            widths[widest] -= 1
+    lines = []
+    for index, row in enumerate(rows):
+        cells = [textwrap.wrap(cell, w, break_on_hyphens=False) or [""]
+                 if len(cell) > w else [cell] for cell, w in zip(row, widths, strict=True)]
+        for k in range(max(len(c) for c in cells)):
+            lines.append("  ".join((c[k] if k < len(c) else "").ljust(w)
+                                   for c, w in zip(cells, widths, strict=True)).rstrip())
+        if index == 0:
+            lines.append("  ".join("-" * w for w in widths))
     return "\n".join(lines)
 
 
-def format_setup(verdict) -> str:
-    """Plant, gains, design model, requirements and the stiffness, with units."""
+def digital_setup(s: dict) -> str:
+    """The digital controller in one line: rate, hold, computation delay, estimator,
+    transport delay (a verdict's ``sampled_design``)."""
+    delay = f" + transport {s['delay_s'] * 1e3:g} ms" if s.get("delay_s") else ""
+    return (f"digital  {s['sample_rate_hz']:g} Hz (Ts {s['sample_period_s'] * 1e3:g} ms), ZOH, "
+            f"{s['compute_delay_samples']:g} sample(s) computation delay{delay}, velocity "
+            f"estimator {s['velocity']}; equivalent delay T + (d + 1/2) Ts = "
+            f"{s['equivalent_delay_s'] * 1e3:.4g} ms")
+
+
+def format_setup(verdict, digital: dict | None = None) -> str:
+    """Plant, gains, design model (and the digital controller), requirements and the
+    stiffness, with units."""
     p, g, d, r = verdict.plant, verdict.gains, verdict.design, verdict.requirements
     delay = f"delay {d.delay_s * 1e3:g} ms" if d.delay_s else "no delay"
     wf = d.filter_cutoff_rad_s
     filt = (f"derivative filter {wf:.6g} rad/s ({wf / (2 * math.pi):.6g} Hz)"
             if wf else "no derivative filter")
+    digital = digital or verdict.data.get("digital")
     gains = _column_table([
         ["gain", "value", "unit"],
         ["K1", f"{g.K1:.6g}", "Nm/rad"], ["B1", f"{g.B1:.6g}", "Nm s/rad"],
@@ -32,8 +85,10 @@ def format_setup(verdict) -> str:
         f"plant    Jm {p.Jm:g} kg m^2, Bm {p.Bm:g} Nm s/rad, Ks {p.Ks:g} Nm/rad, "
         f"Jj {p.Jj:g} kg m^2",
         f"design   {delay}, {filt}",
-        f"require  psi {r.psi_rad:g} rad (efficiency <= {efficiency(r.psi_rad):.3f}), "
-        f"phase margin {r.phase_margin_deg:g} deg, certificate {r.certificate}",
+        *([fill(digital_setup(digital["sampled_design"]))] if digital else []),
+        fill(f"require  psi {r.psi_rad:g} rad (efficiency <= {efficiency(r.psi_rad):.3f}), "
+             f"phase margin {r.phase_margin_deg:g} deg, certificate {r.certificate}"
+             + (f", joint margin {r.joint_margin:g}" if r.joint_margin else "")),
         "",
         gains,
         "",
@@ -41,12 +96,23 @@ def format_setup(verdict) -> str:
     ])
 
 
+def verdict_line(verdict) -> str:
+    """The headline: status, required checks passed, and the stiffness."""
+    required = [c for c in verdict.checks if c.required]
+    passed = sum(c.status == "pass" for c in required)
+    return fill(f"{verdict.status.upper()}: {passed} of {len(required)} required checks pass "
+                f"({len(verdict.checks)} checks, {verdict.seconds:.2f} s); stiffness "
+                f"{stiffness(verdict.plant, verdict.gains):.5g} Nm/rad = "
+                f"{stiffness_ratio(verdict.plant, verdict.gains):.4f} x Ks")
+
+
 def format_checks(verdict) -> str:
-    """One row per check, then the summary line."""
+    """One row per check, then the margins of L1 and L2."""
     rows = [["status", "req", "check", "measured", "limit", "method"]]
     for c in verdict.checks:
         rows.append([c.status.upper() if c.required and c.status != "pass" else c.status,
                      "yes" if c.required else "-", c.name, c.measured, c.limit, c.method])
+    checks = _column_table(rows, keep=(0, 1, 2))
     margins = [["loop", "min|1+L|", "PM [deg]", "at [rad/s]", "GM [dB]", "at [rad/s]",
                 "delay margin [ms]"]]
     for name, m in verdict.data["margins"].items():
@@ -54,11 +120,7 @@ def format_checks(verdict) -> str:
                         _num(m["crossover_rad_s"], ".5g"), _num(m["gain_db"], ".1f"),
                         _num(m["phase_crossover_rad_s"], ".5g"),
                         _num(m["delay_margin_s"] * 1e3, ".4g")])
-    required = [c for c in verdict.checks if c.required]
-    passed = sum(c.status == "pass" for c in required)
-    summary = (f"{verdict.status.upper()}: {passed} of {len(required)} required checks pass "
-               f"({len(verdict.checks)} checks, {verdict.seconds:.2f} s)")
-    return _column_table(rows) + "\n\n" + _column_table(margins) + "\n\n" + summary
+    return checks + "\n\n" + _column_table(margins)
 
 
 def _num(value: float, spec: str) -> str:
@@ -67,8 +129,57 @@ def _num(value: float, spec: str) -> str:
     return "inf" if math.isinf(value) else format(value, spec)
 
 
-def format_verdict(verdict, title: str) -> str:
-    return f"{title}\n\n{format_setup(verdict)}\n\n{format_checks(verdict)}"
+def format_verdict(verdict, title: str, readiness=None, digital=None) -> str:
+    """The verdict (and the digital one) and the readiness summary first, then the setup
+    and the tables."""
+    head = [title, verdict_line(verdict)]
+    if digital is not None:
+        required = [c for c in digital.checks if c.required]
+        passed = sum(c.status == "pass" for c in required)
+        head.append(f"digital {digital.sampled.sample_rate_hz:g} Hz: {digital.status.upper()}: "
+                    f"{passed} of {len(required)} required digital checks pass")
+    if readiness is not None:
+        head.append(format_readiness(readiness))
+    setup = format_setup(verdict, digital.to_dict() if digital is not None else None)
+    return "\n".join(head) + f"\n\n{setup}\n\n{format_checks(verdict)}"
+
+
+def format_readiness(readiness) -> str:
+    """The hardware-readiness grade, its findings and, for ``fragile``, the remedies with
+    their estimated price (synth.analysis.readiness)."""
+    from ..analysis.readiness import percent
+
+    r = readiness
+    weakest = r.weakest
+    facts = []
+    if weakest is not None:
+        name, value, side, check = weakest
+        facts.append(f"smallest margin {name} {percent(value if side == 'high' else -value)}"
+                     + (f" ({check})" if check else ""))
+    if r.joint_damping_ratio is not None:
+        facts.append(f"joint zeta {r.joint_damping_ratio:.2g}")
+    if r.contact_ratio is not None:
+        facts.append("lossless contact stable at every stiffness searched"
+                     if math.isinf(r.contact_ratio) else
+                     f"lossless contact up to {r.contact_stiffness_nm_per_rad:.4g} Nm/rad "
+                     f"({r.contact_ratio:.3g} x Ks)")
+    if r.digital is not None:
+        facts.append(f"digital {r.digital['sample_rate_hz']:g} Hz {r.digital['status']}")
+    lines = [fill(f"readiness: {r.grade.upper()}: " + "; ".join(facts))]
+    lines += [fill(f"- {reason}", "  ") for reason in r.reasons]
+    for remedy in r.remedies:
+        price = remedy.price_note
+        if remedy.stiffness_ratio is not None and r.stiffness_ratio:
+            change = remedy.stiffness_ratio / r.stiffness_ratio - 1
+            price = (f"-> {remedy.stiffness_ratio:.4g} x Ks ({100 * change:+.3g} % stiffness), "
+                     + remedy.price_note)
+        lines.append(fill(f"to buy robustness: synth optimize ... {' '.join(remedy.flags)} "
+                          f"({remedy.why}); {price}", "  "))
+    if r.grade != "robust":
+        lines.append(fill("grade thresholds: README 'Hardware readiness'; a problem file "
+                          "sets them in [readiness]; scope of the margins: " + r.margin_scope,
+                          "  "))
+    return "\n".join(lines)
 
 
 def _relative(value: float, nominal: float) -> str:
@@ -78,11 +189,11 @@ def _relative(value: float, nominal: float) -> str:
 
 
 def _end_name(end) -> str:
-    from ..analysis.all_checks_interval import SHORT_NAMES
+    from ..analysis.checks import short
 
     if end.check is None:
         return "limit"
-    name = SHORT_NAMES.get(end.check, end.check.replace(" Hurwitz", "").replace(" stable", ""))
+    name = short(end.check)
     return name + (f" at {end.at_rad_s:.5g}" if end.at_rad_s else "")
 
 
@@ -114,11 +225,11 @@ def format_parameter_margins(margins: dict) -> str:
         fast = ["-", "", ""]
         if m.all_checks is not None:
             a, b = m.all_checks.bounds
-            not_searched |= set(m.all_checks.not_searched)
+            not_searched |= {display(k) for k in m.all_checks.not_searched}
             if m.all_checks.unknown:
                 fast = ["inconclusive", "", m.all_checks.unknown[:60]]
             elif m.all_checks.fails_at_value:
-                fast = ["none: fails at the value", "", m.all_checks.fails_at_value[0]]
+                fast = ["none: fails at the value", "", display_of(m.all_checks.fails_at_value[0])]
             else:
                 fast = [f"{shown(a)}{_relative(a, m.nominal)}",
                         f"{shown(b)}{_relative(b, m.nominal)}",
@@ -142,7 +253,7 @@ def format_parameter_margins(margins: dict) -> str:
                        "tolerance 1e-3)" if bisected else ""))
     if not_searched:
         note += "; not followed by the search: " + ", ".join(sorted(not_searched))
-    return note + "\n" + _column_table(rows)
+    return fill(note) + "\n" + _column_table(rows)
 
 
 def format_robust(robust) -> str:
@@ -150,20 +261,38 @@ def format_robust(robust) -> str:
     the robust stability margin, and which parameter corner breaks what."""
     from ..analysis.robust import describe_point
 
-    lines = [f"robust verification over the box: {robust.box.describe()}"]
-    rows = [["characteristic", "stability over the box", "hull distance", "sub-boxes",
-             "frequencies", "tail [rad/s]", "note"]]
+    sampled = getattr(robust, "sampled", None)  # a robust digital verdict
+    if sampled is None:
+        lines = [f"robust verification over the box: {robust.box.describe()}"]
+        rows = [["characteristic", "stability over the box", "hull distance", "sub-boxes",
+                 "frequencies", "tail [rad/s]", "note"]]
+    else:
+        lines = [f"robust digital verification ({sampled.sample_rate_hz:g} Hz, "
+                 f"{sampled.compute_delay_samples:g} sample(s) computation delay, velocity "
+                 f"{sampled.velocity})", f"over the box: {robust.box.describe()}"]
+        rows = [["characteristic", "Schur stable over the box", "cells", "arcs", "note"]]
     for c in robust.stability:
         note = c.reason
         if c.counterexample:
-            note = (f"{c.counterexample_rhp_roots} RHP roots at {describe_point(c.counterexample)}"
-                    + (" (confirmed by the plain verifier)" if robust.confirmed
-                       and robust.confirmed.get("confirms") else ""))
+            where = "RHP roots" if sampled is None else "roots |z| >= 1"
+            count = "some" if c.counterexample_rhp_roots is None else c.counterexample_rhp_roots
+            note = (f"{count} {where} at {describe_point(c.counterexample)}"
+                    + ((" (confirmed by the plain verifier)" if sampled is None
+                        else " (confirmed, plain digital)")
+                       if robust.confirmed and robust.confirmed.get("confirms") else ""))
+        if sampled is not None:
+            rows.append([c.name, c.status, str(c.boxes), str(c.grid_points), note])
+            continue
         distance = ("-" if c.hull_distance is None else
                     f"{c.hull_distance:.3g} at {c.hull_distance_at_rad_s:.5g} rad/s")
         rows.append([c.name, c.status, distance, str(c.boxes), str(c.grid_points),
                      _num(c.tail_from_rad_s, ".5g"), note])
-    if robust.stability:
+    if robust.stability and sampled is not None:
+        lines += ["stability: zero exclusion on |z| = 1 (Arb enclosures of the characteristic",
+                  "  over parameter cells and arcs: interval ZOH exponentials, mean-value form;",
+                  "  delay range split at whole samples; one exact Schur-stable member each)",
+                  _column_table(rows)]
+    elif robust.stability:
         lines += ["stability: zero exclusion (mapping theorem, box splitting, certified "
                   "frequency steps, proven tail); hull distance = min over w of dist(0, hull "
                   "of the whole box's vertex values) / largest vertex value", _column_table(rows)]
@@ -186,21 +315,59 @@ def format_robust(robust) -> str:
                  "modelled uncertainty" if m.lower > 0 else "not certified for any k tried")
         lines.append(f"robust stability margin (box scaled by k about the nominal point): "
                      f"{lower}; {upper}")
+    hidden = getattr(robust, "hidden", None)
+    if hidden:
+        lines.append(f"velocity estimator hidden mode: largest pole modulus "
+                     f"{hidden['largest_pole_modulus']:.6g} over the box "
+                     f"({'inside' if hidden['schur'] else 'ON OR OUTSIDE'} |z| = 1, exact)")
     status = robust.status.upper()
     failures = robust.failures()
-    lines.append(f"ROBUST {status} ({robust.seconds:.2f} s)"
+    lines.append(f"ROBUST {'DIGITAL ' if sampled is not None else ''}{status} "
+                 f"({robust.seconds:.2f} s)"
                  + (": " + "; ".join(failures) if failures else ""))
-    return "\n".join(lines)
+    return "\n".join(line if "\n" in line else fill(line) for line in lines)
+
+
+def format_robust_side_by_side(continuous, digital) -> str:
+    """The continuous (design model) and the digital robust verdicts over one box, side by
+    side: stability per characteristic, each searched worst case, the margin, the verdict."""
+    def stability(verdict):
+        if verdict is None:
+            return "-"
+        return verdict.stability_status if verdict.stability else "not examined"
+
+    def margin(verdict):
+        m = verdict.margin if verdict is not None else None
+        if m is None:
+            return "-"
+        return f"k >= {m.lower:.3g}" + (f", unstable at {m.upper:.3g}" if m.upper else "")
+
+    s = digital.sampled
+    rows = [["over the box", "continuous design model", f"digital {s.sample_rate_hz:g} Hz"],
+            ["stability", stability(continuous), stability(digital)]]
+    pairs = (("L1 disk", "digital L1 disk", "L1 disk"), ("L2 disk", "digital L2 disk", "L2 disk"),
+             ("joint loop disk", "digital joint loop disk", "joint loop disk"),
+             ("design psi needed", "fundamental psi needed", "ψ needed (design / fundamental)"))
+    for left, right, label in pairs:
+        a = continuous.worst.get(left) if continuous else None
+        b = digital.worst.get(right)
+        if a is None and b is None:
+            continue
+        rows.append([f"{label}, searched",
+                     "-" if a is None else f"{a.value:.4g} ({'pass' if a.passes else 'FAIL'})",
+                     "-" if b is None else f"{b.value:.4g} ({'pass' if b.passes else 'FAIL'})"])
+    rows.append(["robust stability margin", margin(continuous), margin(digital)])
+    rows.append(["verdict", continuous.status.upper() if continuous else "-",
+                 digital.status.upper()])
+    both = (continuous is None or continuous.verified) and digital.verified
+    return ("robust verdicts side by side (exit 0 only when both verify)\n"
+            + _column_table(rows) + "\n"
+            + ("both robust verdicts VERIFIED" if both else "NOT both robust verdicts verified"))
 
 
 def format_digital(continuous, digital) -> str:
     """The digital verdict beside the continuous one: setup, checks, margins side by side."""
-    s = digital.sampled
-    delay = f" + transport {s.delay_s * 1e3:g} ms" if s.delay_s else ""
-    setup = (f"digital  {s.sample_rate_hz:g} Hz (Ts {s.sample_period_s * 1e3:g} ms), ZOH, "
-             f"{s.compute_delay_samples:g} sample(s) computation delay{delay}, velocity "
-             f"{s.velocity}; equivalent delay T + (d + 1/2) Ts = "
-             f"{s.equivalent_delay_s * 1e3:.4g} ms")
+    setup = fill(digital_setup(digital.to_dict()["sampled_design"]))
     rows = [["status", "req", "check", "measured", "limit", "method"]]
     for c in digital.checks:
         rows.append([c.status.upper() if c.required and c.status != "pass" else c.status,
@@ -222,4 +389,5 @@ def format_digital(continuous, digital) -> str:
                "(closed form: resolved grid + proven tail; --cross-check measures it in time); the "
                "equivalent-delay ψ is the issue's approximation, shown for comparison; the "
                "equivalent-delay disk error is (continuous at T_eq) - (exact digital).")
-    return "\n\n".join([setup, _column_table(rows), _column_table(side), summary])
+    return "\n\n".join([setup, _column_table(rows, keep=(0, 1, 2)), _column_table(side),
+                        fill(summary)])
