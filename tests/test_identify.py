@@ -266,8 +266,9 @@ def test_frequency_responses_mark_the_coherent_band():
 
 @pytest.mark.slow
 @pytest.mark.xfail(strict=False, reason="acceptance not yet met: Bm's 95 % interval held the "
-                   "truth in 44 of 50 runs (8 s records) and 36 of 50 (20 s): a leakage bias "
-                   "of the Welch estimate (~0.1 % in Bm) that the standard errors do not carry")
+                   "truth in 44 of 50 runs (8 s records, weights from each bin's own |G|) and "
+                   "36 of 50 (20 s records, smoothed weights): a bias of ~0.1 % in Bm (Welch "
+                   "leakage) that the standard errors do not carry")
 def test_coverage_of_the_95_percent_intervals():
     """Over 50 seeded noise realisations the 95 % intervals hold the truth in >= 90 % of
     runs, for each parameter (a coverage test of the standard errors)."""
