@@ -265,9 +265,9 @@ def test_frequency_responses_mark_the_coherent_band():
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=False, reason="acceptance not yet met: Bm's 95 % interval held the "
-                   "truth in 44 of 50 runs (8 s records, weights from each bin's own |G|) and "
-                   "36 of 50 (20 s records, smoothed weights): a bias of ~0.1 % in Bm (Welch "
+@pytest.mark.xfail(strict=False, reason="acceptance not yet met: with 8 s records the 95 % "
+                   "intervals held the truth in Jm 48, Bm 44, Ks 48, Jj 49, delay 48 of 50 "
+                   "runs (Bm 88 %; 36 of 50 with 20 s records): a ~0.1 % bias in Bm (Welch "
                    "leakage) that the standard errors do not carry")
 def test_coverage_of_the_95_percent_intervals():
     """Over 50 seeded noise realisations the 95 % intervals hold the truth in >= 90 % of
