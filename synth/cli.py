@@ -188,6 +188,12 @@ def cmd_verify(args) -> int:
         except InputError as err:  # no steady state to measure: the verdict still stands
             skipped = f"ψ cross-check skipped: {err}"
             digital.data["psi_cross_check"] = {"skipped": str(err)}
+    measured = None
+    if getattr(args, "measured", None):
+        from .cli_identify import measured_check
+
+        measured = measured_check(args, problem, gains, design, requirements, sampled, verdict,
+                                  digital)
     readiness = _readiness(problem, verdict, design, requirements,
                            digital.to_dict() if digital else None, sampled, box, environment,
                            margins, robust.to_dict() if robust else None)
@@ -198,7 +204,8 @@ def cmd_verify(args) -> int:
                      **({"robust": robust.to_dict()} if robust else {}),
                      **({"digital": digital.to_dict()} if digital else {}),
                      **({"robust_digital": robust_digital.to_dict()} if robust_digital
-                        else {})})
+                        else {}),
+                     **({"measured": measured[0].to_dict()} if measured else {})})
     else:
         _wide(args)
         print(format_verdict(verdict, f"synth verify: {problem.source}", readiness, digital))
@@ -227,8 +234,12 @@ def cmd_verify(args) -> int:
             print(format_robust(robust_digital))
             print()
             print(format_robust_side_by_side(robust, robust_digital))
+        if measured:
+            print("\n" + measured[1])
     passed = verdict.verified and (robust is None or robust.verified)
     passed = passed and (robust_digital is None or robust_digital.verified)
+    if measured and measured[0].psi_pooled_rad > requirements.psi_rad:
+        return 1  # the data need more ψ than allowed
     return 0 if passed and (digital is None or digital.verified) else 1
 
 
@@ -823,6 +834,10 @@ def build_parser() -> argparse.ArgumentParser:
                           "upper bound and report optimum / bound (synth bound)")
     sweep.add_argument("--bound", action="store_true", help="also bound each point: the "
                        "certified band between the verified frontier and the upper bound")
+    from . import cli_identify
+
+    cli_identify.add_verify_measured(verify)
+    cli_identify.add_commands(commands)
     return parser
 
 
