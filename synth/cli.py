@@ -188,6 +188,12 @@ def cmd_verify(args) -> int:
         except InputError as err:  # no steady state to measure: the verdict still stands
             skipped = f"ψ cross-check skipped: {err}"
             digital.data["psi_cross_check"] = {"skipped": str(err)}
+    measured = None
+    if getattr(args, "measured", None):
+        from .cli_identify import measured_check
+
+        measured = measured_check(args, problem, gains, design, requirements, sampled, verdict,
+                                  digital)
     readiness = _readiness(problem, verdict, design, requirements,
                            digital.to_dict() if digital else None, sampled, box, environment,
                            margins, robust.to_dict() if robust else None)
@@ -198,7 +204,8 @@ def cmd_verify(args) -> int:
                      **({"robust": robust.to_dict()} if robust else {}),
                      **({"digital": digital.to_dict()} if digital else {}),
                      **({"robust_digital": robust_digital.to_dict()} if robust_digital
-                        else {})})
+                        else {}),
+                     **({"measured": measured[0].to_dict()} if measured else {})})
     else:
         _wide(args)
         print(format_verdict(verdict, f"synth verify: {problem.source}", readiness, digital))
@@ -227,8 +234,12 @@ def cmd_verify(args) -> int:
             print(format_robust(robust_digital))
             print()
             print(format_robust_side_by_side(robust, robust_digital))
+        if measured:
+            print("\n" + measured[1])
     passed = verdict.verified and (robust is None or robust.verified)
     passed = passed and (robust_digital is None or robust_digital.verified)
+    if measured and measured[0].psi_pooled_rad > requirements.psi_rad:
+        return 1  # the data need more ψ than allowed
     return 0 if passed and (digital is None or digital.verified) else 1
 
 
@@ -265,6 +276,14 @@ def cmd_optimize(args) -> int:
                                result.verdict.data.get("digital"), sampled, box,
                                robust=robust_data)
         data["readiness"] = readiness.to_dict()
+    bound = None
+    if getattr(args, "bound", False) and result.success:
+        from .cli_bound import compute_bound, robust_bound_inputs
+
+        bound = compute_bound(problem.plant, design, requirements, result.gains,
+                              **robust_bound_inputs(problem.plant, design, requirements, box),
+                              sampled=sampled)
+        data["bound"] = bound.to_dict()
     if args.out and result.verdict is not None:
         from .case import result_document
         from .outputs.files import json_text, write_atomic
@@ -292,6 +311,10 @@ def cmd_optimize(args) -> int:
             print(format_robust(result.robust))
             print(fill(f"robust synthesis: {result.robust.status} over {box.describe()}; "
                        f"{s.scenarios} scenarios, {s.scenario_rounds} scenario rounds"))
+        if bound is not None:
+            from .cli_bound import bound_lines
+
+            print("\n".join(bound_lines(bound, returned=False)))
     elif box and result.robust is not None:  # which parameter corner breaks what
         from .outputs.report import format_robust
 
@@ -386,6 +409,10 @@ def cmd_sweep(args) -> int:
               f"finished and saved in {args.out}; run the same command with --resume to "
               "continue", file=sys.stderr)
         return 130 if isinstance(err, KeyboardInterrupt) else 1
+    if getattr(args, "bound", False):
+        from .cli_bound import sweep_bounds
+
+        sweep_bounds(points, problem.plant, parameter, design, requirements, sampled)
     rows = to_rows(parameter, points)
     if args.out:
         _write_sweep_table(args.out, problem, parameter, values, [p.result for p in points],
@@ -800,6 +827,17 @@ def build_parser() -> argparse.ArgumentParser:
     from .cli_contact import add_commands
 
     add_commands(commands, _add_common)
+    from . import cli_bound
+
+    cli_bound.add_commands(commands, _add_common, _add_digital)
+    optimize.add_argument("--bound", action="store_true", help="also compute the certified "
+                          "upper bound and report optimum / bound (synth bound)")
+    sweep.add_argument("--bound", action="store_true", help="also bound each point: the "
+                       "certified band between the verified frontier and the upper bound")
+    from . import cli_identify
+
+    cli_identify.add_verify_measured(verify)
+    cli_identify.add_commands(commands)
     return parser
 
 

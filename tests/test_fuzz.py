@@ -160,6 +160,29 @@ def test_optimize_cli_ends_within_its_time_limit(capsys, workdir, plant, delay, 
         assert err.count("\n") == 1, err
 
 
+@campaign(6)
+@given(plant=plants, delay=delays, cutoff=filters, psi=psis, margin=phase_margins,
+       gap=st.one_of(st.sampled_from(["0.5%", "1e-3", "abc", "0", "-1%", "nan", "80%"]),
+                     st.text(max_size=6)))
+def test_bound_cli_ends_within_its_time_limit(capsys, workdir, plant, delay, cutoff, psi,
+                                              margin, gap):
+    """synth bound through the CLI: exit 0/1/2 in its limit; a closed bound (exit 0)
+    lies above its verified optimum; an open one says closed false."""
+    path = workdir / "bound.toml"
+    path.write_text(problem_text(plant))
+    argv = ["bound", str(path), "--json", "--time-limit", "2s", f"--delay={delay!r}",
+            f"--psi={psi!r}", f"--phase-margin={margin!r}deg", f"--gap={gap}",
+            "--filter", "none" if cutoff is None else f"{cutoff!r}"]
+    code, out, _, _ = run_cli(capsys, argv, limit_s=2.0)
+    if out:
+        data = json.loads(out)
+        if code == 0:
+            assert data["closed"] and data["bound_stiffness_ratio"] >= data[
+                "optimum_stiffness_ratio"]
+        else:
+            assert not data["closed"] or data["optimum_stiffness_ratio"] is None
+
+
 # ------------------------------------------------------------------ malformed files
 
 TOML_VALUES = ["nan", "+inf", "-inf", "1e400", "-1e400", "123456789012345678901234567890",
@@ -417,3 +440,58 @@ def test_fuzz_trajectories_parse_or_refuse_in_one_line(text):
         return
     for t in (0.0, trajectory.start_s + 0.3 * min(trajectory.rate, 1.0), 5.0):
         assert all(math.isfinite(v) for v in trajectory.derivatives(t))
+
+
+# ------------------------------------------------------------------ bench records (issue 18)
+
+RECORD_VALUES = ["nan", "inf", "-inf", "1e400", "", "x", "0x10", "1,2", "--1", "1e-320", "0"]
+
+
+@st.composite
+def malformed_records(draw) -> str:
+    """A valid bench record (synth.core.records) with one thing broken."""
+    import numpy as np
+
+    n = draw(st.integers(0, 300))
+    t = np.arange(n) / 1000.0
+    rng = np.random.default_rng(draw(st.integers(0, 1000)))
+    rows = [f"{a:.17g},{b:.17g},{c:.17g},{d:.17g}" for a, b, c, d in zip(
+        t, rng.standard_normal(n), rng.standard_normal(n), rng.standard_normal(n),
+        strict=True)]
+    header = ["# experiment: " + draw(st.sampled_from(["clamped", "free", "output-driven",
+                                                       "clampd", ""])),
+              "# K1: " + draw(st.sampled_from(["0", "1e3", "nan", "x"]))]
+    names = draw(st.sampled_from(["t_s,tau_m_nm,th_m_rad,th_s_rad",
+                                  "t_s,tau_m_nm,th_m_rads,th_s_rad", "t_s,tau_m_nm,th_m_rad",
+                                  "t_s,t_s,th_m_rad,th_s_rad", ""]))
+    kind = draw(st.sampled_from(["value", "row", "swap", "none", "text"]))
+    if kind == "value" and rows:
+        i = draw(st.integers(0, len(rows) - 1))
+        parts = rows[i].split(",")
+        parts[draw(st.integers(0, 3))] = draw(st.sampled_from(RECORD_VALUES))
+        rows[i] = ",".join(parts)
+    elif kind == "row" and rows:
+        rows.insert(draw(st.integers(0, len(rows))), draw(st.sampled_from(["1,2", "", "#", ","])))
+    elif kind == "swap" and len(rows) > 2:
+        rows[0], rows[1] = rows[1], rows[0]
+    elif kind == "text":
+        return draw(st.text(max_size=200))
+    return "\n".join([*header, names, *rows]) + "\n"
+
+
+@campaign(80)
+@given(text=malformed_records(), second=st.sampled_from(["clamped", "free"]))
+def test_malformed_bench_records(capsys, workdir, text, second):
+    """synth identify on broken records: exit 2 with one line (or 0/1), never a traceback."""
+    path = workdir / "bad_record.csv"
+    path.write_bytes(text.encode("utf-8", "surrogatepass"))
+    other = workdir / "other_record.csv"
+    if not other.exists():
+        from synth.core.model import Plant
+        from synth.core.records import record_text
+        from synth.outputs.bench import BenchSettings, experiment
+
+        columns = experiment(Plant(0.44, 17.9, 1180.0, 0.29), "free", BenchSettings(
+            duration_s=2.0))
+        other.write_text(record_text(columns, "free"))
+    run_cli(capsys, ["identify", str(path), str(other)], limit_s=30.0)
