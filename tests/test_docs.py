@@ -278,3 +278,14 @@ def test_every_excerpt_is_a_piece_of_its_sample():
                                            ["row", part.stem]))
         sample = (SAMPLES / f"{line.split()[2]}.txt").read_text()
         assert part.read_text() in sample, part.name
+
+
+def test_the_commands_overview_is_the_readme_s():
+    """docs/commands/index.md shows the README's command table (pipes in code cells
+    unescaped, the reliability link pointing into the site)."""
+    def rows(text):
+        table = text.split("| command | what it does |", 1)[1].split("\n\n", 1)[0]
+        return [line.replace("\\|", "|") for line in table.splitlines()]
+
+    assert rows((DOCS / "commands" / "index.md").read_text()) == rows(
+        (ROOT / "README.md").read_text())
