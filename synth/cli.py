@@ -18,14 +18,95 @@ from .core.errors import InputError, SynthError
 
 VERIFY_TIME_LIMIT_S = 8.0  # default --time-limit of synth verify: answers within 10 s
 ROBUST_TIME_LIMIT_S = 120.0  # the same with --uncertain (robust verification searches a box)
+# default --time-limit of each command [s] (RELIABILITY.md); with --uncertain, ROBUST_LIMITS
+TIME_LIMITS_S = {"verify": VERIFY_TIME_LIMIT_S, "contact": 7.0, "simulate": 7.0, "plot": 30.0,
+                 "export": 60.0, "optimize": 600.0, "schedule": 900.0, "sweep": 3600.0}
+ROBUST_LIMITS_S = {"verify": ROBUST_TIME_LIMIT_S, "optimize": 1800.0, "plot": 60.0}
 EXIT_INTERNAL_ERROR = 3
+
+EXAMPLES = {
+    "verify": ["synth verify", "synth verify r.json --sample-rate 2kHz",
+               "synth verify --gains K1=69480,B1=239,K2=-1180,B2=1.5 --delay 1ms",
+               "synth verify r.json --uncertain Jj=±10% --uncertain delay=0.9ms:1.1ms"],
+    "optimize": ["synth optimize --psi 0.3 --delay 1ms --out r.json",
+                 "synth optimize --psi 0.3 --delay 1ms --joint-margin 0.1",
+                 "synth optimize --sample-rate 2kHz --delay 1ms"],
+    "sweep": ["synth sweep delay --from 0.1ms --to 2ms --steps 10 --out s.csv",
+              "synth sweep filter --from 50Hz --to 500Hz --steps 8",
+              "synth sweep uncertainty --param Jj --from 0% --to 50% --steps 6"],
+    "export": ["synth export r.json --format c-header --out gains.h",
+               "synth export r.json --format ros2 --out gains.yaml --sample-rate 2kHz"],
+    "schedule": ["synth schedule --stiffness 1200:2800 --steps 5 --out sched.json"],
+    "plot": ["synth plot bode r.json --out bode.png",
+             "synth plot nyquist r.json --out nyquist.svg --uncertain Ks=±10%"],
+    "contact": ["synth contact r.json --out map.png",
+                "synth contact r.json --mass 0:0.5 --at-stiffness 5000,20000"],
+    "simulate": ["synth simulate r.json --scenario weight --load 10Nm",
+                 "synth simulate r.json --scenario contact --wall stiffness=5000,damping=2",
+                 "synth simulate r.json --sample-rate 2kHz --friction 1.5Nm --encoder 1e-4rad"],
+}
 
 
 class _Parser(argparse.ArgumentParser):
-    """argparse with one-line errors (exit code 2, no usage dump)."""
+    """argparse with one-line errors (exit code 2, no usage dump) and did-you-mean hints
+    for mistyped options and commands."""
+
+    argv: list[str] | None = None  # the command line being parsed (for the hints)
+    commands: dict[str, argparse.ArgumentParser] | None = None
 
     def error(self, message: str):
-        raise InputError(f"{self.prog}: {message} (see '{self.prog} --help')")
+        raise InputError(f"{message}{self._hint(message)} (see '{self._help_for()} --help')")
+
+    def _help_for(self) -> str:
+        sub = self._subcommand()
+        return sub.prog if sub is not None else self.prog
+
+    def _subcommand(self) -> argparse.ArgumentParser | None:
+        if not self.commands:
+            return None
+        return next((self.commands[a] for a in self.argv or [] if a in self.commands), None)
+
+    def _hint(self, message: str) -> str:
+        import re
+
+        choice = re.search(r"invalid choice: '([^']*)' \(choose from (.*)\)", message)
+        if choice:
+            options = re.findall(r"'([^']*)'", choice.group(2))
+            close = difflib.get_close_matches(choice.group(1), options, n=1, cutoff=0.6)
+            return f"; did you mean {close[0]!r}?" if close else ""
+        unknown = re.match(r"unrecognized arguments: (.*)", message)
+        if unknown:
+            parser = self._subcommand() or self
+            known = [o for action in parser._actions for o in action.option_strings]
+            for word in unknown.group(1).split():
+                if word.startswith("-"):
+                    close = difflib.get_close_matches(word.partition("=")[0], known, n=1,
+                                                      cutoff=0.6)
+                    if close:
+                        return f"; did you mean {close[0]!r}?"
+        return ""
+
+
+def _space_before_unit(argv: list[str]) -> None:
+    """Refuse ``--delay 1 ms`` (argparse would take ``ms`` as a stray argument): one line
+    saying ``write 1ms``."""
+    import re
+
+    from .core.units import UNIT_TABLE
+
+    units = {u.lower() for row in UNIT_TABLE for u in row[1].replace("(", " ").replace(
+        ")", " ").split()} | {"nms/rad", "s/rad", "m^2", "kg"}
+    number = re.compile(r"^[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?$")
+    for i in range(1, len(argv)):
+        word, before = argv[i], argv[i - 1]
+        if word.lower() not in units:
+            continue
+        flag, value = (before.partition("=")[0], before.partition("=")[2]) if (
+            before.startswith("--") and "=" in before) else (argv[i - 2] if i >= 2 else "",
+                                                             before)
+        if flag.startswith("-") and number.match(value):
+            raise InputError(f"{flag} {value} {word}: write {value}{word} (no space between "
+                             "the number and its unit)")
 
 
 def _parse_gains(text: str, base):
@@ -47,9 +128,15 @@ def _parse_gains(text: str, base):
         except ValueError:
             raise InputError(f"--gains {name}={value!r}: not a number (SI: Nm/rad, Nm s/rad)"
                              ) from None
-    missing = [k for k in ("K1", "B1", "K2", "B2") if k not in values]
-    if missing:
+    given = [name for name in ("K1", "B1", "K2", "B2")
+             if name in {i.partition("=")[0].strip() for i in text.split(",")}]
+    missing = [k for k in ("K1", "B1", "K2", "B2") if k not in given]
+    if missing and base is None:
         raise InputError(f"--gains: missing {', '.join(missing)} (the problem file has no gains)")
+    if missing:  # never mix typed gains with the file's silently
+        stored = ",".join(f"{k}={values[k]:.10g}" for k in missing)
+        raise InputError(f"--gains gives {', '.join(given)} only: give all four; the file's "
+                         f"others are {stored}")
     return Gains(**values)
 
 
@@ -65,7 +152,7 @@ def resolve(args):
         design = DesignModel(parse_time(args.delay, "--delay"), design.filter_cutoff_rad_s)
     if args.filter is not None:
         cutoff = (None if args.filter.strip().lower() in ("none", "off")
-                  else parse_frequency(args.filter, "--filter"))
+                  else parse_frequency(args.filter, "--filter", bare=False))
         design = DesignModel(design.delay_s, cutoff)
     req = problem.requirements
     psi = req.psi_rad if args.psi is None else parse_angle(args.psi, "--psi")
@@ -80,7 +167,7 @@ def resolve(args):
             raise InputError(f"--efficiency {args.efficiency!r}: not a number in [-1, 1]"
                              ) from None
     margin = (req.phase_margin_deg if args.phase_margin is None
-              else math.degrees(parse_angle(args.phase_margin, "--phase-margin")))
+              else math.degrees(parse_angle(args.phase_margin, "--phase-margin", bare=False)))
     certificate = args.certificate or req.certificate
     joint = (req.joint_margin if args.joint_margin is None
              else _parse_joint_margin(args.joint_margin, "--joint-margin"))
@@ -157,9 +244,11 @@ def _add_common(parser: argparse.ArgumentParser) -> None:
                         help="problem file (.toml) or result file (.json); default: the "
                              "bundled valkyrie problem (paper Table I)")
     parser.add_argument("--delay", help="input delay T, e.g. 1ms, 100us, 0.001 (s)")
-    parser.add_argument("--filter", help="derivative-filter cutoff, e.g. 200Hz, 1256rad/s, none")
+    parser.add_argument("--filter", help="derivative-filter cutoff, e.g. 200Hz, 1256rad/s, none "
+                                         "(write the unit: a bare number is refused)")
     parser.add_argument("--psi", help="phase allowance ψ, e.g. 0.3 (rad) or 17deg")
-    parser.add_argument("--phase-margin", help="phase margin of L1 and L2, e.g. 30deg")
+    parser.add_argument("--phase-margin", help="phase margin of L1 and L2, e.g. 30deg (write "
+                                               "the unit: a bare number is refused)")
     parser.add_argument("--certificate", choices=("design", "theorem3", "passive"),
                         help="which ψ certificate must hold (default: the problem file's)")
     parser.add_argument("--joint-margin",
@@ -173,19 +262,25 @@ def _add_common(parser: argparse.ArgumentParser) -> None:
     _add_time_limit(parser)
 
 
-def _add_time_limit(parser: argparse.ArgumentParser, default: str = "none") -> None:
+def _add_time_limit(parser: argparse.ArgumentParser) -> None:
+    command = parser.prog.split()[-1]
+    default = f"{TIME_LIMITS_S[command]:g} s"
+    if command in ROBUST_LIMITS_S:
+        default += f", {ROBUST_LIMITS_S[command]:g} s with --uncertain"
     parser.add_argument("--time-limit", default=None,
                         help=f"wall-clock limit, e.g. 30s, 2.5 (s) or none (default: {default}); "
-                             "verify reports what it could not finish as inconclusive")
+                             "what could not finish is reported as inconclusive or one line, "
+                             "exit 1")
 
 
 def _time_limit_s(args) -> float | None:
-    """Seconds of ``--time-limit`` (None: no limit); verify defaults to VERIFY_TIME_LIMIT_S."""
+    """Seconds of ``--time-limit`` (None: no limit); the default is the command's
+    :data:`TIME_LIMITS_S` (:data:`ROBUST_LIMITS_S` with ``--uncertain``)."""
     text = getattr(args, "time_limit", None)
     if text is None:
-        if args.command == "verify":
-            return ROBUST_TIME_LIMIT_S if getattr(args, "uncertain", None) else VERIFY_TIME_LIMIT_S
-        return None
+        if getattr(args, "uncertain", None) and args.command in ROBUST_LIMITS_S:
+            return ROBUST_LIMITS_S[args.command]
+        return TIME_LIMITS_S.get(args.command)
     if text.strip().lower() in ("none", "off", "inf"):
         return None
     from .core.units import parse_time
@@ -204,6 +299,7 @@ def _print_json(data: dict) -> None:
 
 def cmd_verify(args) -> int:
     from .analysis.verify import verify
+    from .core.budget import BudgetExceeded
     from .outputs.report import format_verdict
 
     problem, design, requirements = resolve(args)
@@ -241,7 +337,8 @@ def cmd_verify(args) -> int:
         try:
             cross_check = cross_check_psi(problem.plant, gains, sampled, digital.data)
             digital.data["psi_cross_check"] = cross_check.to_dict()
-        except InputError as err:  # no steady state to measure: the verdict still stands
+        except (InputError, BudgetExceeded) as err:  # nothing to measure, or no time left:
+            # the verdict still stands
             skipped = f"ψ cross-check skipped: {err}"
             digital.data["psi_cross_check"] = {"skipped": str(err)}
     scope = ("the box is verified on the continuous design model; the digital verdict "
@@ -384,7 +481,10 @@ def cmd_sweep(args) -> int:
     if args.uncertain or problem.uncertainty:
         raise InputError(f"synth sweep {args.parameter}: sweeps one plant; for a box use "
                          "'synth sweep uncertainty --param NAME' or 'synth optimize --uncertain'")
-    parse = {"psi": parse_angle, "delay": parse_time, "filter": parse_frequency,
+    def parse_cutoff(text, what):
+        return parse_frequency(text, what, bare=False)
+
+    parse = {"psi": parse_angle, "delay": parse_time, "filter": parse_cutoff,
              "joint_margin": _parse_joint_margin, "sample_rate": parse_rate_hz}[parameter]
     sampled = resolve_sampled(args, problem, design) if parameter != "sample_rate" else None
     if parameter == "sample_rate":
@@ -644,7 +744,7 @@ def cmd_schedule(args) -> int:
 
     import numpy as np
 
-    from .synthesis.schedule import schedule
+    from .synthesis.schedule import MAXIMUM_NOTE, schedule
 
     problem, design, requirements = resolve(args)
     refuse_uncertain(args, "schedule", "for one gain set robust over a box use "
@@ -677,14 +777,17 @@ def cmd_schedule(args) -> int:
         document = {"problem": problem.name, "problem_sha256": _sha256(problem.text),
                     "parameter": "stiffness", "unit": "Nm/rad",
                     "maximum_stiffness_nm_per_rad": best["stiffness_nm_per_rad"],
-                    "points": points}
+                    "maximum_note": MAXIMUM_NOTE, "points": points}
         write_atomic(args.out, json_text(json_safe(document)), args.force)
     if args.json:
         _print_json({"maximum_stiffness_nm_per_rad": best["stiffness_nm_per_rad"],
-                     "points": points})
+                     "maximum_note": MAXIMUM_NOTE, "points": points})
     else:
         print(f"maximum verified stiffness {best['stiffness_nm_per_rad']:.6g} Nm/rad "
               f"({best['stiffness_ratio']:.4f} x Ks)")
+        import textwrap
+
+        print(textwrap.fill(f"note: {MAXIMUM_NOTE}", 100))
         print("target [Nm/rad]  guaranteed PM [deg]  min|1+L1|  min|1+L2|  verified")
         for point in points:
             ok = point.get("verified")
@@ -736,10 +839,42 @@ def refuse_uncertain(args, command: str, instead: str) -> None:
                          f"--uncertain; {instead}")
 
 
+def _version() -> str:
+    from importlib import metadata
+
+    try:
+        return metadata.version("synth-sea")
+    except metadata.PackageNotFoundError:  # run from a source tree without installing
+        from . import __version__
+
+        return __version__
+
+
+class _Commands(argparse._SubParsersAction):
+    """Sub-commands with their examples as the help epilog (text kept as written)."""
+
+    def add_parser(self, name, **kwargs):
+        examples = "\n".join(f"  {line}" for line in EXAMPLES.get(name, []))
+        kwargs.setdefault("epilog", "examples:\n" + examples + "\n\nunits and the rule for "
+                          "bare numbers: synth --help" if examples else None)
+        kwargs.setdefault("formatter_class", argparse.RawDescriptionHelpFormatter)
+        return super().add_parser(name, **kwargs)
+
+
 def build_parser() -> argparse.ArgumentParser:
+    from .core.units import unit_table
+
     parser = _Parser(prog="synth", description="Verified FSF gain synthesis for series "
-                     "elastic actuators (phase-relaxed passivity, Thomas et al.).")
+                     "elastic actuators (phase-relaxed passivity, Thomas et al.).",
+                     formatter_class=argparse.RawDescriptionHelpFormatter,
+                     epilog=unit_table() + "\n\nexamples:\n  synth optimize --psi 0.3 "
+                     "--delay 1ms --out r.json\n  synth verify r.json\n  synth export r.json "
+                     "--format c-header --out gains.h\n\nexit codes: 0 verified, 1 not "
+                     "verified / inconclusive / time limit, 2 bad input, 3 a bug in synth")
+    parser.add_argument("--version", action="version", version=f"synth {_version()}")
+    parser.register("action", "parsers", _Commands)
     commands = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    parser.commands = commands.choices
     verify = commands.add_parser("verify", help="verify a gain set (exact and certified checks)")
     _add_common(verify)
     verify.add_argument("--gains", help="K1=...,B1=...,K2=...,B2=... in Nm/rad and Nm s/rad "
@@ -827,15 +962,28 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    import warnings
+
+    with warnings.catch_warnings():  # no numpy warning reaches the user: inside synth a
+        warnings.simplefilter("error", RuntimeWarning)  # RuntimeWarning is an error
+        return _main(argv)
+
+
+def _main(argv: list[str] | None) -> int:
     from .core.budget import BudgetExceeded, time_limit
 
     try:
-        args = build_parser().parse_args(argv)
+        parser = build_parser()
+        parser.argv = list(sys.argv[1:] if argv is None else argv)
+        for sub in parser.commands.values():
+            sub.argv = parser.argv
+        _space_before_unit(parser.argv)
+        args = parser.parse_args(parser.argv)
         with time_limit(_time_limit_s(args)):
             return args.handler(args)
     except BudgetExceeded as err:  # outside verify, which reports it as inconclusive
-        print(f"synth: {err}; no result (raise --time-limit, or see RELIABILITY.md)",
-              file=sys.stderr)
+        hint = "" if "--time-limit" in str(err) else " (raise --time-limit, or see RELIABILITY.md)"
+        print(f"synth: {err}; no result{hint}", file=sys.stderr)
         return 1
     except (InputError, SynthError) as err:
         code = 2 if isinstance(err, InputError) else 1

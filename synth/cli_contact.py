@@ -11,13 +11,14 @@ from .core.units import parse_with_unit
 
 def parse_torque(text: str, what: str) -> float:
     """Torque in Nm from ``'1.5Nm'`` or ``'1.5'``."""
-    return parse_with_unit(text, what, {"": 1.0, "nm": 1.0}, "Nm")
+    return parse_with_unit(text, what, {"": 1.0, "nm": 1.0, "mnm": 1e-3}, "Nm, mNm")
 
 
 def parse_velocity(text: str, what: str) -> float:
-    """Angular velocity in rad/s from ``'1rad/s'``, ``'30deg/s'`` or ``'1'``."""
-    return parse_with_unit(text, what, {"": 1.0, "rad/s": 1.0, "deg/s": math.pi / 180},
-                           "rad/s, deg/s")
+    """Angular velocity in rad/s from ``'1rad/s'``, ``'30deg/s'``, ``'10rpm'`` or ``'1'``."""
+    return parse_with_unit(text, what, {"": 1.0, "rad/s": 1.0, "mrad/s": 1e-3,
+                                        "deg/s": math.pi / 180, "rpm": math.pi / 30},
+                           "rad/s, mrad/s, deg/s, rpm")
 
 
 def _range(text: str, kind: str, what: str) -> tuple[float, float]:
@@ -84,11 +85,16 @@ def cmd_contact(args) -> int:
         _write_map(result, out, args.force, problem)
     summary = _map_summary(result)
     if args.json:
-        _print_json({"problem": problem.name, **summary, "note": PROPOSITION4_NOTE})
+        _print_json({"problem": problem.name, **summary, "complete": result.complete,
+                     "note": PROPOSITION4_NOTE})
     else:
         print(format_contact_map(result, f"synth contact: {problem.source}, delay "
                                  f"{design.delay_s * 1e3:g} ms"))
-    return 0
+    if not result.complete:
+        print(f"synth: the contact map is partly inconclusive ({len(result.not_counted())} "
+              "parts not counted: budget, time limit or an undecided count); see the lines "
+              "'inconclusive:'", file=sys.stderr)
+    return 0 if result.complete else 1
 
 
 def _map_summary(result) -> dict:
@@ -107,6 +113,7 @@ def _map_summary(result) -> dict:
                            for m, queries in result.damping.items() for k, scan in queries],
         "regions": [{"mass_kg_m2": m, **r} for m, regions in result.regions.items()
                     for r in regions],
+        "inconclusive": result.not_counted(),
     }
 
 
@@ -143,8 +150,21 @@ def cmd_simulate(args) -> int:
     from .cli import _check_out, _print_json, refuse_uncertain, resolve
     from .core.model import stiffness
     from .core.units import parse_angle, parse_time
-    from .outputs.simulate import Hardware, Scenario, Wall, format_summary, simulate, summarise
+    from .outputs.simulate import (
+        Hardware,
+        Scenario,
+        SimulationDiverged,
+        Wall,
+        format_summary,
+        grows,
+        simulate,
+        summarise,
+    )
 
+    if args.velocity is not None and args.velocity.strip()[:1] in set("+-.0123456789"):
+        raise InputError(f"--velocity {args.velocity!r}: --velocity is the velocity estimator "
+                         "in every command (backward | tustin | filtered); the initial joint "
+                         f"velocity is --initial-velocity {args.velocity}")
     problem, design, _ = resolve(args)
     refuse_uncertain(args, "simulate", "to simulate another plant of the box, give "
                      "its values in a problem file")
@@ -164,8 +184,8 @@ def cmd_simulate(args) -> int:
                         "on_s": parse_time(args.on, "--on"), "off_s": parse_time(args.off, "--off"),
                         "ramp_s": parse_time(args.ramp, "--ramp"), "wall": wall,
                         "initial_velocity_rad_s": parse_velocity(
-                            args.velocity or ("0.5" if args.scenario == "contact" else "0"),
-                            "--velocity")}
+                            args.initial_velocity or ("0.5" if args.scenario == "contact"
+                                                      else "0"), "--initial-velocity")}
     if environment is not None:
         scenario_options["environment"] = environment
     scenario = Scenario(**scenario_options)
@@ -178,9 +198,18 @@ def cmd_simulate(args) -> int:
         encoder_resolution_rad=None if args.encoder is None
         else parse_angle(args.encoder, "--encoder"),
         digital=_firmware(args, problem, design))
-    result = simulate(problem.plant, gains, design, scenario, hardware,
-                      progress=sys.stderr.isatty() and not args.json)
+    try:
+        result = simulate(problem.plant, gains, design, scenario, hardware,
+                          progress=sys.stderr.isatty() and not args.json)
+    except SimulationDiverged as err:  # no figures to report, no files written
+        print(f"synth: {err}", file=sys.stderr)
+        return 1
     summary = summarise(result)
+    for key in ("port_energy_j", "peak_motor_torque_nm", "peak_spring_torque_nm"):
+        if not math.isfinite(summary[key]):  # never a summary of n/a with exit 0
+            print(f"synth: the run's {key.replace('_', ' ')} could not be computed "
+                  f"({summary[key]}): the run left the floating-point range", file=sys.stderr)
+            return 1
     k = stiffness(problem.plant, gains)
     summary["expected_stiffness_nm_per_rad"] = k
     if args.out:
@@ -198,6 +227,11 @@ def cmd_simulate(args) -> int:
     else:
         print(format_summary(summary, f"synth simulate {args.scenario}: {problem.source}, "
                              f"expected stiffness {k:.6g} Nm/rad"))
+    if grows(summary):
+        print(f"synth: the run grows at {summary['growth_per_s']:.3g} 1/s at its end "
+              f"(amplitude {summary['oscillation_amplitude_rad']:.3g} rad, peak motor torque "
+              f"{summary['peak_motor_torque_nm']:.3g} Nm): unstable", file=sys.stderr)
+        return 1
     return 0
 
 
@@ -211,7 +245,7 @@ def _firmware(args, problem, design):
 
     return resolve_sampled(SimpleNamespace(
         sample_rate=args.sample_rate, compute_delay=args.compute_delay,
-        velocity=args.estimator, filter=args.filter), problem, design)
+        velocity=args.velocity, filter=args.filter), problem, design)
 
 
 def _parse_wall(text: str, parse_angle):
@@ -233,6 +267,10 @@ def _parse_wall(text: str, parse_angle):
 
 
 # ------------------------------------------------------------------------ parsers
+
+# the scenarios synth simulate runs from the command line (the library's ``motion``
+# scenario, a prescribed joint angle, is what synth verify --cross-check runs)
+CLI_SCENARIOS = ("weight", "step", "contact")
 
 
 def add_commands(commands, add_common) -> None:
@@ -259,8 +297,10 @@ def add_commands(commands, add_common) -> None:
                                    "contact with a wall")
     add_common(simulate)
     simulate.add_argument("--gains", help="K1=...,B1=...,K2=...,B2=... (default: the file's)")
-    simulate.add_argument("--scenario", default="weight",
-                          help="weight (placed and removed, Fig. 4), step or contact")
+    simulate.add_argument("--scenario", default="weight", choices=CLI_SCENARIOS,
+                          help="weight: a load torque placed at --on and removed at --off "
+                          "(Fig. 4); step: placed at --on and held; contact: the joint, moving "
+                          "at --initial-velocity, meets --wall (default weight)")
     simulate.add_argument("--duration", default="2s", help="run length (default 2s)")
     simulate.add_argument("--step", default="100us", help="fixed step (default 100us)")
     simulate.add_argument("--load", default="10Nm", help="weight/step torque at the joint "
@@ -270,8 +310,8 @@ def add_commands(commands, add_common) -> None:
     simulate.add_argument("--ramp", default="0s", help="load ramp time (default 0s)")
     simulate.add_argument("--wall", help="contact wall stiffness=…,damping=…,position=… "
                           "(default stiffness 10 Ks at 0 rad)")
-    simulate.add_argument("--velocity", help="initial joint velocity (default 0.5rad/s for "
-                          "contact, else 0)")
+    simulate.add_argument("--initial-velocity", help="initial joint velocity, e.g. 0.5rad/s "
+                          "(default 0.5rad/s for contact, else 0)")
     simulate.add_argument("--environment", help="bilateral environment stiffness=…,damping=…,"
                           "mass=… attached throughout (default: the problem file's "
                           "[environment], if any)")
@@ -283,8 +323,10 @@ def add_commands(commands, add_common) -> None:
     simulate.add_argument("--sample-rate", help="digital controller rate, e.g. 2kHz: runs the "
                           "firmware synth verify --sample-rate checks (ZOH, backward-"
                           "difference or filtered velocity, computation delay)")
-    simulate.add_argument("--estimator", help="the firmware's velocity estimator: backward | "
-                          "tustin | filtered (default: the result file's, else as synth verify)")
+    simulate.add_argument("--velocity", "--estimator", dest="velocity",
+                          help="the firmware's velocity estimator, as in synth verify: "
+                          "backward | tustin | filtered (default: the result file's, else as "
+                          "synth verify; needs --sample-rate)")
     simulate.add_argument("--compute-delay", help="samples from sampling to the torque update "
                           "(default 1; needs --sample-rate)")
     simulate.add_argument("--out", help="signals CSV")

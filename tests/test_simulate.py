@@ -220,7 +220,8 @@ def test_cli_simulate_outputs(capsys, tmp_path):
     assert len(table.read_text().splitlines()) == 1 + 10001
     assert_allclose(data["rendered_stiffness_nm_per_rad"], data["expected_stiffness_nm_per_rad"],
                     rtol=1e-2)
-    code, out, _ = run(capsys, "simulate", "--scenario", "contact", "--velocity", "0.2rad/s",
+    code, out, _ = run(capsys, "simulate", "--scenario", "contact", "--initial-velocity",
+                       "0.2rad/s",
                        "--wall", "stiffness=20kNm/rad,damping=5,position=0.1deg",
                        "--duration", "0.3s", "--friction", "1.5Nm")
     assert code == 0 and "energy out of the port" in out and "method: fixed step" in out

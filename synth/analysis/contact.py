@@ -25,12 +25,14 @@ once, by the certified count.
 
 from __future__ import annotations
 
+import functools
 import itertools
 import math
 from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..core import budget
 from ..core.errors import InputError
 from ..core.model import (
     DesignModel,
@@ -43,12 +45,20 @@ from ..core.model import (
 from ..core.units import parse_with_unit
 from .delay import nyquist_rhp_count, rightmost_roots, tail_frequency
 
+MAX_ROUGH_EVALUATIONS = 40_000_000  # cells x frequencies of the region grouping (work)
+ROUGH_CHUNK = 2_000_000  # complex values held at once by the grouping (32 MB)
+MAX_COUNTED_INTERVALS = 12  # certified counts along one line scan (the rest: not counted)
+MAX_COUNTED_REGIONS = 48  # certified counts of the map's regions (the rest: not counted)
+MAX_MAP_COUNT_POINTS = 100_000  # certified grid of each of the map's many counts
+MAX_LINE_CROSSINGS = 4096  # sign changes refined along one line (one per pi/T with delay)
+
 PROPOSITION4_NOTE = ("a spring with viscous damping (be > 0) is never psi-restricted-phase "
                      "near w = 0 (its phase tends to 0), so Proposition 4 does not cover it: "
                      "this map is what answers for such environments")
 
 _ENVIRONMENT_UNITS = {
-    "stiffness": ("Nm/rad", {"": 1.0, "nm/rad": 1.0, "knm/rad": 1e3}),
+    "stiffness": ("Nm/rad, kNm/rad, Nm/deg", {"": 1.0, "nm/rad": 1.0, "knm/rad": 1e3,
+                                             "nm/deg": 180 / math.pi}),
     "damping": ("Nm s/rad", {"": 1.0, "nms/rad": 1.0, "nm*s/rad": 1.0, "nm s/rad": 1.0}),
     "mass": ("kg m^2", {"": 1.0, "kgm2": 1.0, "kgm^2": 1.0, "kg m^2": 1.0, "kg m2": 1.0}),
 }
@@ -110,8 +120,12 @@ def parse_quantity(text: str, kind: str, what: str) -> float:
 # ------------------------------------------------------------- coupled characteristic
 
 
+@functools.lru_cache(maxsize=64)
 def _pieces(plant: Plant, gains: Gains, design: DesignModel):
-    """``(P, C)`` of ``Ks D_d`` and of ``N_d``, each times the filter factor (docs/theory.md §2)."""
+    """``(P, C)`` of ``Ks D_d`` and of ``N_d``, each times the filter factor (docs/theory.md §2).
+
+    Cached (the arguments are frozen): a line scan evaluates the boundary thousands of
+    times; the arrays are never modified."""
     quasi = characteristic_quasipolynomials(plant, gains, design)
     den, num = quasi["denominator"], quasi["numerator"]
     return (plant.Ks * den.P, plant.Ks * den.C), (num.P, num.C)
@@ -129,10 +143,11 @@ def coupled_quasipolynomial(plant: Plant, gains: Gains, design: DesignModel,
 
 
 def coupled_rhp_count(plant: Plant, gains: Gains, design: DesignModel,
-                      environment: Environment) -> int | None:
+                      environment: Environment,
+                      max_points: int = budget.MAX_GRID_POINTS) -> int | None:
     """Certified right-half-plane root count of the coupled system (None: inconclusive)."""
-    return nyquist_rhp_count(coupled_quasipolynomial(plant, gains, design,
-                                                     environment)).rhp_roots
+    return nyquist_rhp_count(coupled_quasipolynomial(plant, gains, design, environment),
+                             max_points).rhp_roots
 
 
 def coupled_stability_check(plant: Plant, gains: Gains, design: DesignModel,
@@ -208,9 +223,26 @@ def boundary_frequencies(plant: Plant, gains: Gains, design: DesignModel, mass_k
     w_top = max(w_tail, math.sqrt((stiffness_max + float(np.max(ratio[w >= w_tail],
                                                                  initial=0.0)))
                                   / inertia)) * 1.5
-    count = max(points, int(40 * w_top * design.delay_s))
+    needed = max(points, 40 * w_top * design.delay_s)
+    if needed > budget.MAX_GRID_POINTS:  # estimated before anything is allocated
+        fits = design.delay_s * budget.MAX_GRID_POINTS / needed
+        raise InputError(f"the contact boundary up to ke = {stiffness_max:.3g} Nm/rad with delay "
+                         f"{design.delay_s:g} s needs {needed:.3g} frequencies (cap "
+                         f"{budget.MAX_GRID_POINTS:,}: delay x bandwidth); a delay up to "
+                         f"{fits:.3g} s would fit" + _stiffness_hint(inertia, design, ratio,
+                                                                      w, w_tail))
+    count = int(needed)
     return np.unique(np.concatenate([np.geomspace(1e-2, w_top, points),
                                      np.linspace(w_top / count, w_top, count)]))
+
+
+def _stiffness_hint(inertia, design, ratio, w, w_tail) -> str:
+    """The largest ``--stiffness-range`` top that fits the boundary grid's cap (or '')."""
+    w_fit = budget.MAX_GRID_POINTS / (40 * design.delay_s * 1.5)
+    if w_fit <= w_tail:
+        return ""
+    k_fit = w_fit**2 * inertia - float(np.max(ratio[w >= w_tail], initial=0.0))
+    return f", or ke up to {k_fit:.3g} Nm/rad (--stiffness-range)" if k_fit > 0 else ""
 
 
 def _crossings(values: np.ndarray, omega: np.ndarray, function) -> list[float]:
@@ -218,7 +250,14 @@ def _crossings(values: np.ndarray, omega: np.ndarray, function) -> list[float]:
     from scipy.optimize import brentq
 
     found = []
-    for i in np.flatnonzero(np.sign(values[:-1]) * np.sign(values[1:]) < 0):
+    changes = np.flatnonzero(np.sign(values[:-1]) * np.sign(values[1:]) < 0)
+    if changes.size > MAX_LINE_CROSSINGS:
+        raise budget.BudgetExceeded(f"the contact boundary crosses the line {changes.size} "
+                                    f"times (cap {MAX_LINE_CROSSINGS}: one per pi/T with a "
+                                    "long delay); shorten the delay or narrow the ranges")
+    for n, i in enumerate(changes):
+        if n % 64 == 0:
+            budget.check("the contact boundary crossings")
         found.append(brentq(function, omega[i], omega[i + 1], xtol=1e-13, rtol=1e-15))
     return found
 
@@ -252,17 +291,51 @@ def _scan(plant, gains, design, mass, omega, along: str, fixed: float, coordinat
         value = boundary_value(plant, gains, design, mass, w)
         return value.real if along == "ke" else value.imag / w
 
-    frequencies = _crossings(residual(omega), omega, residual)
+    # refine only the sign changes whose sampled coordinate can be in range, the lowest
+    # first: the scan counts at most MAX_COUNTED_INTERVALS intervals from 0 up
+    values, sampled = residual(omega), coordinate(omega)
+    changes = np.flatnonzero(np.sign(values[:-1]) * np.sign(values[1:]) < 0)
+    slack = 0.25 * coordinate_max
+    low_end = np.minimum(sampled[changes], sampled[changes + 1])
+    high_end = np.maximum(sampled[changes], sampled[changes + 1])
+    keep = changes[(high_end >= -slack) & (low_end <= coordinate_max + slack)]
+    keep = keep[np.argsort(np.minimum(sampled[keep], sampled[keep + 1]))]
+    truncated = keep.size > 2 * MAX_COUNTED_INTERVALS
+    keep = np.sort(keep[:2 * MAX_COUNTED_INTERVALS])
+    mask = np.zeros(values.size, dtype=bool)
+    mask[keep] = True
+    try:
+        frequencies = _crossings(np.where(mask | np.roll(mask, 1), values, np.nan), omega,
+                                 residual)
+    except budget.TimeLimitExceeded:  # crossings unknown: the whole line not counted
+        return LineScan([], [], [Interval(0.0, coordinate_max, None)])
     pairs = sorted((float(coordinate(w)), w) for w in frequencies)
     pairs = [(c, w) for c, w in pairs if 0 <= c <= coordinate_max]
+    if truncated and pairs:  # beyond the refined crossings: not counted
+        coordinate_max_counted = pairs[-1][0]
+    else:
+        coordinate_max_counted = coordinate_max
     edges = [0.0] + [c for c, _ in pairs] + [coordinate_max]
     intervals = []
     for low, high in itertools.pairwise(edges):
         if high <= low:
             continue
+        if low >= coordinate_max_counted:  # past the refined crossings
+            intervals.append(Interval(low, coordinate_max, None))
+            break
+        if len(intervals) == MAX_COUNTED_INTERVALS:  # the rest in one, not counted
+            intervals.append(Interval(low, coordinate_max, None))
+            break
         middle = math.sqrt(low * high) if low > 0 else 0.5 * high
         point = ((middle, fixed) if along == "ke" else (fixed, middle))
-        count = coupled_rhp_count(plant, gains, design, Environment(point[0], point[1], mass))
+        try:
+            budget.check("the contact line scan")
+            count = coupled_rhp_count(plant, gains, design,
+                                      Environment(point[0], point[1], mass),
+                                      MAX_MAP_COUNT_POINTS)
+        except budget.TimeLimitExceeded:  # the rest in one, not counted (time limit)
+            intervals.append(Interval(low, coordinate_max, None))
+            break
         intervals.append(Interval(low, high, count))
     return LineScan([c for c, _ in pairs], [w for _, w in pairs], intervals)
 
@@ -335,6 +408,28 @@ class ContactMap:
     joint_stiffness_nm_per_rad: float
     grids: dict[float, tuple[np.ndarray, np.ndarray, np.ndarray]] = field(default_factory=dict)
     # me -> (ke, be, certified count of the cell's region, -1 where inconclusive)
+    inconclusive: dict[float, str] = field(default_factory=dict)  # me -> why regions are not
+
+    def not_counted(self) -> list[str]:
+        """What the map could not count (budget, time limit or an inconclusive certified
+        count), one phrase each; empty when the map is complete."""
+        out = [f"me {m:g} kg m^2: {why}" for m, why in self.inconclusive.items()]
+        lines = [(f"me {m:g} kg m^2, lossless springs (be = 0)", "ke", "Nm/rad", lim.scan)
+                 for m, lim in self.limits.items()]
+        lines += [(f"me {m:g} kg m^2, ke {k:g} Nm/rad", "be", "Nm s/rad", scan)
+                  for m, queries in self.damping.items() for k, scan in queries]
+        for where, name, unit, scan in lines:
+            out += [f"{where}: {name} in [{i.low:.4g}, {i.high:.4g}] {unit} not counted"
+                    for i in scan.intervals if i.rhp_roots is None]
+        out += [f"me {m:g} kg m^2: the region at ({r['stiffness_nm_per_rad']:.4g}, "
+                f"{r['damping_nm_s_per_rad']:.3g}) not counted"
+                for m, rs in self.regions.items() for r in rs if r["rhp_roots"] is None]
+        return out
+
+    @property
+    def complete(self) -> bool:
+        """Every line interval and region counted (else the map is partly inconclusive)."""
+        return not self.not_counted()
 
     def rows(self, per_mass: int = 1500) -> list[dict]:
         """The boundary as rows ``{mass, omega, stiffness, damping}`` (for CSV/JSON), at
@@ -350,20 +445,45 @@ class ContactMap:
         return out
 
 
+def _rough_frequencies(plant, gains, design, mass, ke, be) -> np.ndarray:
+    """The grouping's frequency grid: log-spaced to 100 x the largest scale, plus steps of
+    ``pi / (8 T)`` wherever the delayed term can still turn the curve (below the tail of
+    the corners' quasi-polynomials, ``|C| < |P| / 20``), capped before it is allocated."""
+    corners = [Environment(k, b, mass) for k in (0.0, float(ke.max()))
+               for b in (0.0, float(be.max()))]
+    tails = [tail_frequency(q.P, q.C, 0.05) for q in
+             (coupled_quasipolynomial(plant, gains, design, c) for c in corners)]
+    top = max(*tails, math.sqrt(max(ke.max(), be.max() ** 2) / (plant.Jj + mass))) * 100
+    linear = 8 * max(tails) * design.delay_s / math.pi
+    count = 1500 + linear
+    if count * ke.size > MAX_ROUGH_EVALUATIONS:
+        raise budget.BudgetExceeded(f"grouping the map into regions would take "
+                                    f"{count * ke.size:.3g} evaluations (cap "
+                                    f"{MAX_ROUGH_EVALUATIONS:.3g}: delay x bandwidth)")
+    parts = [[0.0], np.geomspace(1e-3, top, 1500)]
+    if linear >= 1:
+        parts.append(np.linspace(0.0, max(tails), int(linear) + 2))
+    return np.unique(np.concatenate(parts))
+
+
 def _rough_counts(plant, gains, design, mass, ke, be) -> np.ndarray:
-    """Uncertified RHP counts on a grid (winding on a fixed log grid): only to group cells
-    into regions; every region's count is then taken by the certified count."""
+    """Uncertified RHP counts on a grid (winding on :func:`_rough_frequencies`): only to
+    group cells into regions; every region's count is then taken by the certified count.
+    Evaluated in chunks of :data:`ROUGH_CHUNK` values (bounded memory)."""
     quasi = coupled_quasipolynomial(plant, gains, design, Environment(0.0, 0.0, mass))
     (_, _), (nP, nC) = _pieces(plant, gains, design)
-    top = max(tail_frequency(quasi.P, quasi.C, 0.05),
-              math.sqrt(max(ke.max(), be.max() ** 2) / (plant.Jj + mass))) * 100
-    count = max(1500, int(10 * top * design.delay_s))
-    w = np.concatenate([[0.0], np.geomspace(1e-3, top, count)])
+    w = _rough_frequencies(plant, gains, design, mass, ke, be)
     s = 1j * w
     f0 = quasi(s)
     n_value = np.polyval(nP, s) + np.exp(-s * design.delay_s) * np.polyval(nC, s)
-    values = f0[None, :] + (ke.ravel()[:, None] + be.ravel()[:, None] * s[None, :]) * n_value
-    winding = np.angle(values[:, 1:] / values[:, :-1]).sum(axis=1)
+    ke_flat, be_flat = ke.ravel(), be.ravel()
+    winding = np.empty(ke_flat.size)
+    rows = max(1, ROUGH_CHUNK // w.size)
+    for start in range(0, ke_flat.size, rows):
+        budget.check("the contact map's region grouping")
+        part = slice(start, start + rows)
+        values = f0[None, :] + (ke_flat[part, None] + be_flat[part, None] * s[None, :]) * n_value
+        winding[part] = np.angle(values[:, 1:] / values[:, :-1]).sum(axis=1)
     degree = quasi.degree
     return np.rint(degree / 2 - winding / math.pi).astype(int).reshape(ke.shape)
 
@@ -382,8 +502,6 @@ def contact_map(plant: Plant, gains: Gains, design: DesignModel, masses_kg_m2,
     stiffness_queries : ``ke`` values at which to report the damping needed.
     grid : cells per axis used to group the plane into regions.
     """
-    from scipy import ndimage
-
     ks = plant.Ks
     stiffness_range = stiffness_range or (ks / 100, ks * 100)
     damping_range = damping_range or (0.0, 20 * math.sqrt(ks * plant.Jj))
@@ -404,25 +522,40 @@ def contact_map(plant: Plant, gains: Gains, design: DesignModel, masses_kg_m2,
         result.limits[mass] = lossless_limit(plant, gains, design, mass, ke_high, omega)
         result.damping[mass] = [(k, damping_needed(plant, gains, design, mass, k, be_high,
                                                    omega)) for k in stiffness_queries]
-        rough = _rough_counts(plant, gains, design, mass, ke_grid, be_grid)
         regions = []
-        certified_grid = np.full(rough.shape, -1)
-        for value in np.unique(rough):
-            labels, number = ndimage.label(rough == value)
-            for label in range(1, number + 1):
-                cells = labels == label
-                depth = ndimage.distance_transform_cdt(np.pad(cells, 1))[1:-1, 1:-1]
-                i, j = np.unravel_index(np.argmax(depth), depth.shape)
-                point = Environment(ke_grid[i, j], be_grid[i, j], mass)
-                certified = coupled_rhp_count(plant, gains, design, point)
-                certified_grid[cells] = -1 if certified is None else certified
-                regions.append({"stiffness_nm_per_rad": point.stiffness_nm_per_rad,
-                                "damping_nm_s_per_rad": point.damping_nm_s_per_rad,
-                                "rhp_roots": certified, "cells": int(cells.sum()),
-                                "grouping_agrees": certified == int(value)})
+        certified_grid = np.full(ke_grid.shape, -1)
         result.regions[mass] = regions
         result.grids[mass] = (ke_grid, be_grid, certified_grid)
+        try:
+            _regions(plant, gains, design, mass, ke_grid, be_grid, regions, certified_grid)
+        except budget.BudgetExceeded as err:
+            result.inconclusive[mass] = f"regions inconclusive ({err.kind}): {err}"
     return result
+
+
+def _regions(plant, gains, design, mass, ke_grid, be_grid, regions, certified_grid):
+    """Group the grid's cells by their rough count, then certify each region's count
+    (at most :data:`MAX_COUNTED_REGIONS`; the rest raise :class:`BudgetExceeded`)."""
+    from scipy import ndimage
+
+    rough = _rough_counts(plant, gains, design, mass, ke_grid, be_grid)
+    for value in np.unique(rough):
+        labels, number = ndimage.label(rough == value)
+        for label in range(1, number + 1):
+            if len(regions) == MAX_COUNTED_REGIONS:
+                raise budget.BudgetExceeded(f"only the first {MAX_COUNTED_REGIONS} "
+                                            "regions counted")
+            budget.check("the contact map's regions")
+            cells = labels == label
+            depth = ndimage.distance_transform_cdt(np.pad(cells, 1))[1:-1, 1:-1]
+            i, j = np.unravel_index(np.argmax(depth), depth.shape)
+            point = Environment(ke_grid[i, j], be_grid[i, j], mass)
+            certified = coupled_rhp_count(plant, gains, design, point, MAX_MAP_COUNT_POINTS)
+            certified_grid[cells] = -1 if certified is None else certified
+            regions.append({"stiffness_nm_per_rad": point.stiffness_nm_per_rad,
+                            "damping_nm_s_per_rad": point.damping_nm_s_per_rad,
+                            "rhp_roots": certified, "cells": int(cells.sum()),
+                            "grouping_agrees": certified == int(value)})
 
 
 def format_contact_map(result: ContactMap, title: str) -> str:
@@ -435,7 +568,8 @@ def format_contact_map(result: ContactMap, title: str) -> str:
                  "RHP roots beyond")
     for mass, limit in result.limits.items():
         if limit.stiffness_nm_per_rad is None:
-            shown = ("unstable at ke -> 0" if limit.rhp_roots_at_zero
+            shown = ("inconclusive (not counted)" if limit.rhp_roots_at_zero is None
+                     else "unstable at ke -> 0" if limit.rhp_roots_at_zero
                      else f"none up to {result.stiffness_range[1]:g}")
             lines.append(f"{mass:<11g}  {shown:<37}  {'-':<16}  -")
         else:
@@ -448,7 +582,10 @@ def format_contact_map(result: ContactMap, title: str) -> str:
             lines.append(f"me {mass:g} kg m^2, ke {ke:g} Nm/rad: least damping "
                          + (f"{least:.4g} Nm s/rad" if least is not None else "none found")
                          + f"; stable be intervals [Nm s/rad]: {', '.join(stable) or 'none'}")
+    lines += [f"inconclusive: {what}" for what in result.not_counted()]
     for mass, regions in result.regions.items():
+        if not regions:
+            continue
         shown = ", ".join(f"{r['rhp_roots'] if r['rhp_roots'] is not None else '?'} RHP at "
                           f"({r['stiffness_nm_per_rad']:.4g}, {r['damping_nm_s_per_rad']:.3g})"
                           for r in regions)

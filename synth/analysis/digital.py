@@ -30,7 +30,7 @@ loop's fundamental (:func:`fundamental_forms`: the steady-state response at the 
 frequency of the joint port driven by a sinusoid, in closed form, cross-checked in time by
 ``synth verify --cross-check``): a resolved grid up to a proven tail
 (:func:`fundamental_tail_frequency`).
-Beside it, for comparison, the issue's approximation: the design model with the hold and
+Beside it, for comparison, the equivalent-delay approximation: the design model with the hold and
 computation replaced by the equivalent delay ``T + (d + 1/2) Ts`` (the ZOH is
 ``e^{-s Ts/2} sinc(w Ts/2)``: exact in phase, magnitude error ``1 - sinc(w Ts/2)``,
 aliasing ignored), with its error against the fundamental.
@@ -721,7 +721,7 @@ def verify_digital(plant: Plant, gains: Gains, sampled: SampledDesign,
     disk (exact on the unit circle); the joint-port ψ of the sampled-data fundamental
     (:func:`fundamental_psi_required`: resolved grid + proven tail; required with the
     ``design`` certificate); informational: the design-model ψ at the equivalent delay
-    (the issue's approximation) and its error against the fundamental, the continuous
+    (the equivalent-delay approximation) and its error against the fundamental, the continuous
     margins at the equivalent delay and their distance from the exact digital ones, the
     hold's gain error at the crossovers; the digital joint loop's disk margin
     (:func:`digital_joint_loop`, exact on the unit circle), required with
@@ -839,7 +839,7 @@ def verify_digital(plant: Plant, gains: Gains, sampled: SampledDesign,
                                                        "fundamental: resolved grid + proven "
                                                        "tail",
                                  "approximation_error_rad": error}
-    checks.append(Check(  # informational: the approximation, for comparison
+    checks.append(Check(  # informational: the equivalent-delay approximation, for comparison
         "joint port ψ at the equivalent delay (approximation)", _status(ok), False,
         "approximation: grid+tail",
         f"needs ψ >= {dphase.psi_required:.4g} rad at {dphase.worst_rad_s:.5g} rad/s "

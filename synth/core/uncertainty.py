@@ -69,7 +69,7 @@ def _value(name: str, text: str, where: str) -> float:
     if name == "delay":
         return parse_time(text, where)
     if name == "filter":
-        return parse_frequency(text, where)
+        return parse_frequency(text, where, bare=False)
     try:
         value = float(text)
     except ValueError:

@@ -1,4 +1,12 @@
-"""Parse values with units once, at the edge. A bare number is SI (s, rad/s, rad)."""
+"""Parse values with units once, at the edge.
+
+The rule for bare numbers (one rule, stated in ``synth --help`` and the README): a bare
+number is in the SI unit of its quantity (s, rad, rad/s, Nm, Nm/rad, a rate in Hz = 1/s),
+except where the field habitually writes another unit for that quantity, and a bare
+number would be read differently by different people: a phase margin (written in
+degrees) and a filter cutoff (written in Hz or in rad/s). There a bare number is refused
+with a hint naming both readings. :data:`UNIT_TABLE` is the table the help prints.
+"""
 
 from __future__ import annotations
 
@@ -8,11 +16,44 @@ import re
 from .errors import InputError
 
 _NUMBER = r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?"
-_PATTERN = re.compile(rf"^\s*({_NUMBER})\s*([A-Za-zµ/%]*)\s*$")
+_PATTERN = re.compile(rf"^\s*({_NUMBER})\s*([A-Za-zµ°/%]*)\s*$")
 
 TIME = {"": 1.0, "s": 1.0, "ms": 1e-3, "us": 1e-6, "µs": 1e-6, "ns": 1e-9}
-FREQUENCY = {"": 1.0, "rad/s": 1.0, "hz": 2 * math.pi, "khz": 2e3 * math.pi}
-ANGLE = {"": 1.0, "rad": 1.0, "deg": math.pi / 180}
+FREQUENCY = {"": 1.0, "rad/s": 1.0, "krad/s": 1e3, "hz": 2 * math.pi, "khz": 2e3 * math.pi,
+             "mhz": 2e6 * math.pi}
+ANGLE = {"": 1.0, "rad": 1.0, "mrad": 1e-3, "urad": 1e-6, "µrad": 1e-6, "deg": math.pi / 180,
+         "°": math.pi / 180}
+# Hz and its multiples are read without case (``200hz``, ``1KHZ``, ``1mhz``), except
+# ``mHz`` exactly, which is refused (millihertz, or a mistyped MHz: it says so).
+_CASELESS = ("hz", "khz", "mhz")
+
+# (quantity, units accepted, a bare number means, options); printed by ``synth --help``
+UNIT_TABLE = (
+    ("time", "s ms us µs ns", "s", "--delay --step ..."),
+    ("phase allowance ψ", "rad mrad deg", "rad (ψ = 0.3)", "--psi"),
+    ("phase margin", "deg rad mrad", "refused: write 30deg", "--phase-margin"),
+    ("filter cutoff", "Hz kHz MHz rad/s krad/s", "refused: 200Hz, 200rad/s", "--filter"),
+    ("sample rate", "Hz kHz MHz rad/s", "Hz (a rate, 1/s)", "--sample-rate"),
+    ("angle", "rad mrad urad deg", "rad", "--encoder, wall position"),
+    ("angular velocity", "rad/s deg/s rpm", "rad/s", "--initial-velocity"),
+    ("torque", "Nm mNm", "Nm", "--load --friction ..."),
+    ("stiffness", "Nm/rad kNm/rad Nm/deg", "Nm/rad", "ke, --stiffness-range"),
+    ("damping", "Nm s/rad (Nms/rad)", "Nm s/rad", "be, --damping-range"),
+    ("inertia", "kg m^2 (kgm2)", "kg m^2", "me, --mass"),
+)
+
+
+def unit_table() -> str:
+    """The one unit table of the help (also in the README): the rule for bare numbers."""
+    rows = [("quantity", "units", "a bare number is", "options"), *UNIT_TABLE]
+    widths = [max(len(r[i]) for r in rows) for i in range(3)]
+    lines = ["units: write them, no space needed (1ms, 200Hz, 30deg). A bare number is SI",
+             "(a rate: Hz), except where the field writes another unit: there it is refused."]
+    for row in rows:
+        lines.append("  " + "  ".join(f"{c:<{w}}" for c, w in zip(row[:3], widths,
+                                                                   strict=True))
+                     + "  " + row[3])
+    return "\n".join(lines)
 
 
 def _split(text: str, what: str) -> tuple[float, str]:
@@ -25,12 +66,22 @@ def _split(text: str, what: str) -> tuple[float, str]:
     return value, match.group(2)
 
 
-def _scaled(text: str, what: str, table: dict[str, float], shown: str) -> float:
+def _scaled(text: str, what: str, table: dict[str, float], shown: str,
+            bare: str | None = None) -> float:
+    """``text``'s value in the table's SI unit; ``bare`` (a hint) refuses a bare number."""
     value, unit = _split(text, what)
-    key = unit.lower() if unit.lower() in ("hz", "khz") else unit
+    if unit == "mHz":
+        raise InputError(f"{what} {text!r}: mHz is millihertz; for megahertz write MHz")
+    key = unit.lower() if unit.lower() in _CASELESS else unit
     if key not in table:
         raise InputError(f"unknown unit {unit!r} in {what} {text!r}: use one of {shown}")
-    return value * table[key]
+    if bare is not None and unit == "":
+        raise InputError(f"{what} {text!r}: a bare number is ambiguous here; write the unit, "
+                         + bare.format(value=f"{value:g}"))
+    scaled = value * table[key]
+    if not math.isfinite(scaled):
+        raise InputError(f"{what} {text!r} is not finite")
+    return scaled
 
 
 _ANY_UNIT = re.compile(rf"^\s*({_NUMBER})\s*(.*?)\s*$")
@@ -57,14 +108,19 @@ def parse_time(text: str, what: str = "time") -> float:
     return _scaled(text, what, TIME, "s, ms, us, ns")
 
 
-def parse_frequency(text: str, what: str = "frequency") -> float:
-    """Angular frequency in rad/s from ``'200Hz'``, ``'1kHz'``, ``'1250rad/s'`` or ``'1250'``."""
-    return _scaled(text, what, FREQUENCY, "Hz, kHz, rad/s")
+def parse_frequency(text: str, what: str = "frequency", bare: bool = True) -> float:
+    """Angular frequency in rad/s from ``'200Hz'``, ``'1kHz'``, ``'1MHz'``, ``'1250rad/s'``
+    or (``bare``) ``'1250'``; without ``bare`` a bare number is refused (a filter cutoff:
+    Hz or rad/s would both be natural readings)."""
+    return _scaled(text, what, FREQUENCY, "Hz, kHz, MHz, rad/s, krad/s",
+                   None if bare else "e.g. {value}Hz or {value}rad/s")
 
 
-def parse_angle(text: str, what: str = "angle") -> float:
-    """Radians from ``'30deg'``, ``'0.3rad'`` or ``'0.3'``."""
-    return _scaled(text, what, ANGLE, "deg, rad")
+def parse_angle(text: str, what: str = "angle", bare: bool = True) -> float:
+    """Radians from ``'30deg'``, ``'0.3rad'``, ``'5mrad'`` or (``bare``) ``'0.3'``; without
+    ``bare`` a bare number is refused (a phase margin: the field writes degrees)."""
+    return _scaled(text, what, ANGLE, "deg, rad, mrad, urad",
+                   None if bare else "e.g. {value}deg (phase margins are usually in degrees)")
 
 
 def parse_gain(text: str, what: str = "gain") -> float:
@@ -77,7 +133,8 @@ def parse_gain(text: str, what: str = "gain") -> float:
     raise InputError(f"unknown unit {unit!r} in {what} {text!r}: use dB or a bare factor")
 
 
-RATE_HZ = {"": 1.0, "hz": 1.0, "khz": 1e3, "rad/s": 1 / (2 * math.pi)}
+RATE_HZ = {"": 1.0, "hz": 1.0, "khz": 1e3, "mhz": 1e6, "rad/s": 1 / (2 * math.pi),
+           "krad/s": 1e3 / (2 * math.pi)}
 
 
 def parse_rate_hz(text: str, what: str = "sample rate") -> float:
@@ -86,8 +143,4 @@ def parse_rate_hz(text: str, what: str = "sample rate") -> float:
     A bare number is Hz here (the SI unit of a rate, 1/s), not rad/s; ``1kHz`` gives
     exactly 1000.0.
     """
-    value, unit = _split(text, what)
-    key = unit.lower() if unit.lower() in ("hz", "khz") else unit
-    if key not in RATE_HZ:
-        raise InputError(f"unknown unit {unit!r} in {what} {text!r}: use one of Hz, kHz, rad/s")
-    return value * RATE_HZ[key]
+    return _scaled(text, what, RATE_HZ, "Hz, kHz, MHz, rad/s")

@@ -27,13 +27,21 @@ def write_atomic(path: str | Path, data: bytes | str, force: bool = False) -> Pa
     payload = data.encode("utf-8") if isinstance(data, str) else data
     handle, temporary = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.")
     try:
-        with os.fdopen(handle, "wb") as stream:
+        os.fchmod(handle, 0o666 & ~_umask())  # mkstemp makes 0600; a file of ours honours
+        with os.fdopen(handle, "wb") as stream:  # the umask, as open() would (0644 usually)
             stream.write(payload)
         os.replace(temporary, target)
     except BaseException:
         Path(temporary).unlink(missing_ok=True)
         raise
     return target
+
+
+def _umask() -> int:
+    """The process's umask (read by setting it and putting it back)."""
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
 
 
 def json_text(data) -> str:

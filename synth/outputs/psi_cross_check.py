@@ -2,7 +2,7 @@
 
 The digital verifier requires ψ of the closed form of the sampled-data fundamental
 (:func:`~synth.analysis.digital.fundamental_joint_admittance`) and shows, for comparison,
-the issue's approximation: the design model with the hold and the computation replaced by
+the equivalent-delay approximation: the design model with the hold and the computation replaced by
 the equivalent delay ``T + (d + 1/2) Ts`` (:func:`synth.analysis.digital.verify_digital`),
 with its error against the fundamental. Here both are checked in time:
 :func:`~synth.outputs.simulate.simulate` runs the sampled-data closed loop — the plant

@@ -220,6 +220,7 @@ def format_digital(continuous, digital) -> str:
                f"{passed} of {len(required)} required digital checks pass "
                f"({digital.seconds:.2f} s). ψ is required of the sampled-data fundamental "
                "(closed form: resolved grid + proven tail; --cross-check measures it in time); the "
-               "equivalent-delay ψ is the issue's approximation, shown for comparison; the "
-               "equivalent-delay disk error is (continuous at T_eq) - (exact digital).")
+               "equivalent-delay ψ (hold and computation as a pure delay T_eq) is an "
+               "approximation, shown for comparison; the equivalent-delay disk error is "
+               "(continuous at T_eq) - (exact digital).")
     return "\n\n".join([setup, _column_table(rows), _column_table(side), summary])

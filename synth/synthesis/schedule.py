@@ -10,8 +10,12 @@ from __future__ import annotations
 
 from concurrent.futures import ProcessPoolExecutor
 
+from ..core import budget
 from ..core.model import DesignModel, Gains, Plant
 from ..core.problem import Requirements
+
+MAXIMUM_NOTE = ("the unpolished optimum each target starts from; synth optimize polishes "
+                "it (a smaller back-off) and reports a slightly higher maximum")
 
 
 def _start_for(best: Gains, plant: Plant, target: float) -> Gains:
@@ -20,10 +24,12 @@ def _start_for(best: Gains, plant: Plant, target: float) -> Gains:
 
 
 def _solve_target(task) -> dict:
-    plant, design, requirements, target, start = task
+    plant, design, requirements, target, start, (deadline, limit) = task
     from .optimize import optimize
 
-    result = optimize(plant, design, requirements, initial=[start], target_stiffness=target)
+    with budget.time_limit_until(deadline, limit):  # the command's deadline, in a worker too
+        result = optimize(plant, design, requirements, initial=[start],
+                          target_stiffness=target)
     data = result.to_dict()
     data.pop("verify_seconds", None)
     data.get("solver", {}).pop("seconds", None)
@@ -43,8 +49,8 @@ def schedule(plant: Plant, design: DesignModel, requirements: Requirements,
     if not best.success:
         return best.to_dict(), []
     k_max = best.verdict.to_dict()["stiffness_nm_per_rad"]
-    tasks = [(plant, design, requirements, t, _start_for(best.gains, plant, t))
-             for t in targets if t <= k_max]
+    tasks = [(plant, design, requirements, t, _start_for(best.gains, plant, t),
+              budget.deadline_at()) for t in targets if t <= k_max]
     if workers > 1 and len(tasks) > 1:
         with ProcessPoolExecutor(max_workers=workers) as pool:
             solved = list(pool.map(_solve_target, tasks))
