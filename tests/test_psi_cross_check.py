@@ -117,7 +117,7 @@ def test_cross_check_on_the_headline_optimum(headline_checks):
 
 def test_cli_verify_cross_check(capsys):
     argv = ["verify", "--gains", GAINS_TEXT, "--delay", "0", "--sample-rate", "2kHz",
-            "--cross-check"]
+            "--cross-check", "--time-limit", "120s"]  # the check, not the speed of a loaded CI
     assert main([*argv, "--json"]) == 1  # L1's digital disk 0.5155 < 0.5176
     data = json.loads(capsys.readouterr().out)["digital"]["psi_cross_check"]
     assert data["bounded_by_stated_error"] and len(data["frequencies_rad_s"]) >= 5

@@ -54,6 +54,14 @@ def check(where: str) -> None:
         raise TimeLimitExceeded(f"time limit of {_limit_s.get():g} s reached in {where}")
 
 
+def elapsed_s() -> float | None:
+    """Seconds since the current deadline's clock started (None without a deadline)."""
+    deadline, limit = _deadline.get(), _limit_s.get()
+    if deadline is None or limit is None:
+        return None
+    return time.time() - (deadline - limit)
+
+
 def remaining_s() -> float:
     """Seconds left before the current deadline (``inf`` without one)."""
     deadline = _deadline.get()

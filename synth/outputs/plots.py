@@ -89,6 +89,17 @@ def bode_data(plant: Plant, gains: Gains, design: DesignModel, omega=None) -> di
             "zeros": np.roots(numerator(plant, gains))}
 
 
+PLOT_POINTS = 20_000  # at most this many points of one curve are drawn (the grid is thinned)
+
+
+def _thin(w: np.ndarray, L: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """At most :data:`PLOT_POINTS` of a curve, evenly by index (a drawing, not a check)."""
+    if w.size <= PLOT_POINTS:
+        return w, L
+    keep = np.unique(np.linspace(0, w.size - 1, PLOT_POINTS).astype(int))
+    return w[keep], L[keep]
+
+
 FAMILY_STYLE = {"color": "0.55", "linewidth": 0.6, "alpha": 0.6}  # the box's plants, thin grey
 
 
@@ -132,20 +143,24 @@ def bode_plot(plant: Plant, gains: Gains, design: DesignModel, psi: float, path:
     return data
 
 
+def _loop_curve(loop):
+    from ..analysis.margins import loop_grid
+
+    w = loop_grid(loop)  # capped (synth/core/budget.py): BudgetExceeded beyond
+    return w, loop_response(loop, w)
+
+
 def nyquist_plot(plant: Plant, gains: Gains, design: DesignModel, alpha: float, path: str,
                  force: bool = False, family: list[tuple[Plant, DesignModel]] = ()) -> dict:
     """Both test loops L1, L2 (eq. 17, exact delay) with the margin disk |1 + L| < alpha;
     ``family`` (an uncertainty box's plants) adds their L1 and L2 as thin grey lines, data
     under ``family``."""
-    from ..analysis.margins import loop_grid
-
     plt, figure, axes = _figure()
     data = {"family": []}
     for index, (member, member_design) in enumerate(family):
         loops = {}
         for name, loop in margin_loops(member, gains, member_design).items():
-            w = loop_grid(loop)
-            L = loop_response(loop, w)
+            w, L = _thin(*_loop_curve(loop))
             loops[name] = {"omega_rad_s": w, "L": L}
             visible = np.abs(L) < 5
             label = ({"label": f"L1, L2 at {len(family)} plants of the box"}
@@ -153,8 +168,7 @@ def nyquist_plot(plant: Plant, gains: Gains, design: DesignModel, alpha: float, 
             axes.plot(L.real[visible], L.imag[visible], **FAMILY_STYLE, **label)
         data["family"].append(loops)
     for name, loop in margin_loops(plant, gains, design).items():
-        w = loop_grid(loop)
-        L = loop_response(loop, w)
+        w, L = _thin(*_loop_curve(loop))
         data[name] = {"omega_rad_s": w, "L": L}
         visible = np.abs(L) < 5
         axes.plot(L.real[visible], L.imag[visible], label=name)

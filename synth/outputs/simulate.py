@@ -38,11 +38,14 @@ import numpy as np
 
 from ..analysis.contact import Environment
 from ..analysis.digital import DigitalController, SampledDesign, velocity_estimator
-from ..core.errors import InputError
+from ..core import budget
+from ..core.errors import InputError, SynthError
 from ..core.model import DesignModel, Gains, Plant
 
 SCENARIOS = ("weight", "step", "contact", "motion")
 MAX_STEPS = 1_000_000  # 1e6 rows x 12 signals x 8 bytes ~ 96 MB (and its CSV): the bound
+MAX_STEP_PHASE_RAD = 0.2  # h |lambda| of the fastest mode the step must resolve (31 steps/cycle)
+DIVERGED_STATE = 1e100  # a state this large has left any physical range: the run diverged
 SUSTAINED_AMPLITUDE_RAD = 1e-9  # below: numerical noise of a settled response
 SUSTAINED_DECAY_PER_S = 0.05  # slower decay than this over the window: sustained
 SIGNALS = ("time_s", "joint_angle_rad", "motor_angle_rad", "joint_velocity_rad_s",
@@ -190,6 +193,10 @@ class Hardware:
                 and self.encoder_resolution_rad is None)
 
 
+class SimulationDiverged(SynthError):
+    """The state grew without bound (or past :data:`DIVERGED_STATE`): an unstable run."""
+
+
 @dataclass
 class Simulation:
     """Signals (one row per step, columns :data:`SIGNALS`) and the exact energy integrals."""
@@ -200,6 +207,7 @@ class Simulation:
     hardware: Hardware
     method: str
     controller_continuous: bool
+    fastest_mode_rad_s: float = 0.0  # the fastest mode the step resolves (see resolve_step)
 
     def rows(self):
         columns = [self.signals[name] for name in SIGNALS]
@@ -245,6 +253,69 @@ def _matrices(plant, gains, design, scenario, hardware, in_contact: bool):
     else:
         K[1], K[3] = -gains.B1 - gains.B2, gains.B2
     return A, B, K
+
+
+def fastest_mode(plant, gains, design, scenario, hardware, continuous: bool,
+                 sampled_every_step: bool) -> tuple[float, str]:
+    """(|lambda| [rad/s], what) of the fastest mode the fixed step has to resolve.
+
+    The plant's linear pieces are integrated exactly (expm), so what the step must
+    resolve is what happens only at the steps: a wall's contact switches (the in-contact
+    modes of the plant with its environment and wall), and a controller sampled every
+    step as the stand-in of a continuous one (the closed-loop modes ``A + B K`` without
+    the delay). A digital controller runs at its own rate and needs nothing more.
+    """
+    fastest, what = 0.0, ""
+    contacts = (False, True) if scenario.wall else (False,)
+    for contact in contacts:
+        A, B, K = _matrices(plant, gains, design, scenario, hardware, contact)
+        candidates = []
+        if contact:
+            candidates.append((A, "the plant in contact with the wall"))
+        if sampled_every_step and not continuous:
+            candidates.append((A + np.outer(B[:, 0], K), "the closed loop"
+                               + (" in contact" if contact else "")))
+        for matrix, label in candidates:
+            with np.errstate(all="ignore"):
+                eig = np.linalg.eigvals(matrix)
+            size = float(np.max(np.abs(eig))) if np.all(np.isfinite(eig)) else math.inf
+            if size > fastest:
+                fastest, what = size, label
+    return fastest, what
+
+
+def resolve_step(plant, gains, design, scenario, hardware, continuous, sampled_every_step):
+    """Refuse (one line, exit 2) a step that cannot resolve the fastest mode, naming the
+    step that would (and the duration that fits :data:`MAX_STEPS` at that step)."""
+    fastest, what = fastest_mode(plant, gains, design, scenario, hardware, continuous,
+                                 sampled_every_step)
+    h = scenario.step_s
+    if fastest * h <= MAX_STEP_PHASE_RAD:
+        return fastest
+    needed = MAX_STEP_PHASE_RAD / fastest
+    shown = _nice_step(needed)
+    fits = MAX_STEPS * shown
+    advice = (f"--step {_time_text(shown)}" if scenario.duration_s <= fits
+              else f"--step {_time_text(shown)} with --duration {_time_text(fits)} or less "
+                   f"(at most {MAX_STEPS:,} steps)")
+    if scenario.wall is not None and what.startswith("the plant in contact"):
+        advice += " or a softer --wall"
+    raise InputError(f"--step {_time_text(h)} does not resolve the fastest mode of {what} "
+                     f"({fastest:.3g} rad/s, {fastest * h:.2g} rad per step, at most "
+                     f"{MAX_STEP_PHASE_RAD:g}): use {advice}")
+
+
+def _nice_step(seconds: float) -> float:
+    """The largest 1, 2 or 5 times a power of ten not above ``seconds``."""
+    power = 10.0 ** math.floor(math.log10(seconds))
+    return max(m * power for m in (1, 2, 5) if m * power <= seconds * (1 + 1e-12))
+
+
+def _time_text(seconds: float) -> str:
+    for unit, scale in (("s", 1.0), ("ms", 1e-3), ("us", 1e-6), ("ns", 1e-9)):
+        if seconds >= scale or unit == "ns":
+            return f"{seconds / scale:.3g}{unit}"
+    return f"{seconds:g}s"
 
 
 def _energy_weights(plant, scenario, hardware, A, B, in_contact: bool) -> np.ndarray:
@@ -322,6 +393,8 @@ def simulate(plant: Plant, gains: Gains, design: DesignModel, scenario: Scenario
         if ticks < 1 or abs(ticks * h * rate - 1) > 1e-6:
             raise InputError(f"sample period {1 / rate:g} s must be a whole "
                              f"number of simulation steps ({h:g} s); choose --step to match")
+    fastest = resolve_step(plant, gains, design, scenario, hardware, continuous,
+                           sampled_every_step=rate is None)
     firmware = (None if digital is None
                 else DigitalController(gains, velocity_estimator(digital)))
     whole = math.floor(T / h + 1e-9)
@@ -390,15 +463,33 @@ def simulate(plant: Plant, gains: Gains, design: DesignModel, scenario: Scenario
             zeta = np.concatenate([x, [motor, friction, load, 1.0]])
             energies += np.einsum("i,kij,j->k", zeta, W, zeta)
             x = Phi @ zeta
+        if not np.all(np.abs(x) < DIVERGED_STATE):  # also catches inf and nan
+            raise SimulationDiverged(
+                f"the run diverged: the state passed {DIVERGED_STATE:.0e} at t = "
+                f"{(k + 1) * h:.4g} s of {scenario.duration_s:g} s (unstable; peak motor "
+                f"torque {float(np.max(np.abs(out[:k + 1, 6]))):.3g} Nm until then)")
+        if k % 1000 == 999:
+            try:
+                budget.check("synth simulate")
+            except budget.TimeLimitExceeded as err:
+                done = (k + 1) / steps
+                raise budget.TimeLimitExceeded(
+                    f"{err} after {100 * done:.0f} % of the run (t = {(k + 1) * h:.3g} s of "
+                    f"{scenario.duration_s:g} s); it needs about "
+                    f"{(budget.elapsed_s() or 0) / done:.3g} s: raise --time-limit, or use a "
+                    "longer --step or a shorter --duration") from None
         if progress and k % report_every == 0:
             print(f"\rsimulating {100 * k / steps:3.0f} %", end="", file=sys.stderr, flush=True)
     if progress:
         print("\rsimulating 100 %", file=sys.stderr)
     out[:, 0] = np.arange(steps + 1) * h
     method = _method_text(design, hardware, h, continuous)
+    if fastest > 0:
+        method += (f"; the step resolves the fastest mode ({fastest:.3g} rad/s, "
+                   f"{fastest * h:.2g} rad per step)")
     return Simulation({name: out[:, i] for i, name in enumerate(SIGNALS)},
                       dict(zip(ENERGY_NAMES, energies.tolist(), strict=True)), scenario,
-                      hardware, method, continuous)
+                      hardware, method, continuous, fastest)
 
 
 def _firmware_command(firmware: DigitalController, x, resolution, limit) -> float:
@@ -496,6 +587,21 @@ def summarise(result: Simulation) -> dict:
         summary["time_in_contact_s"] = float(np.sum(touching) * h)
         summary["peak_contact_torque_nm"] = float(np.max(-s["port_torque_nm"], initial=0.0))
     loaded = sc.kind in ("weight", "step")
+    warnings = []
+    if loaded and sc.on_s >= sc.duration_s:
+        warnings.append(f"the load is placed at {sc.on_s:g} s, after the run ends "
+                        f"({sc.duration_s:g} s): it never acts; use --on below --duration")
+    elif loaded and sc.on_s + sc.ramp_s >= sc.duration_s:
+        warnings.append(f"the load's ramp ends at {sc.on_s + sc.ramp_s:g} s, after the run "
+                        f"({sc.duration_s:g} s): it never acts in full")
+    elif sc.kind == "weight" and sc.off_s >= sc.duration_s:
+        warnings.append(f"the weight is removed at {sc.off_s:g} s, after the run "
+                        f"({sc.duration_s:g} s): its removal is not simulated")
+    if sc.kind == "contact" and sc.wall is not None and not np.any(
+            angle > sc.wall.position_rad):
+        warnings.append(f"the joint never reaches the wall at {sc.wall.position_rad:g} rad "
+                        "within the run: no contact was simulated")
+    summary["warnings"] = warnings
     start = sc.on_s + sc.ramp_s if loaded else 0.0
     end = sc.off_s if sc.kind == "weight" else sc.duration_s
     end = min(end, sc.duration_s)
@@ -565,9 +671,17 @@ def format_summary(summary: dict, title: str) -> str:
                 shown = format(value, spec)
             lines.append(f"{label:<40}{shown:>12} {unit}".rstrip())
     growth = summary.get("growth_per_s")
-    if (growth is not None and growth > SUSTAINED_DECAY_PER_S
-            and summary.get("oscillation_amplitude_rad", 0) > SUSTAINED_AMPLITUDE_RAD):
+    if grows(summary):
         lines += ["", f"WARNING: the oscillation grows at {growth:.3g} 1/s at the end of the "
                   "run: unstable (or a limit cycle still building up)"]
+    lines += [f"WARNING: {w}" for w in summary.get("warnings", [])]
     lines += ["", f"method: {summary['method']}"]
     return "\n".join(lines)
+
+
+def grows(summary: dict) -> bool:
+    """The run's oscillation grows at the end (``growth_per_s`` above
+    :data:`SUSTAINED_DECAY_PER_S` with an amplitude above noise): unstable, exit 1."""
+    growth = summary.get("growth_per_s")
+    return bool(growth is not None and math.isfinite(growth) and growth > SUSTAINED_DECAY_PER_S
+                and summary.get("oscillation_amplitude_rad", 0) > SUSTAINED_AMPLITUDE_RAD)
