@@ -200,3 +200,11 @@ def test_every_command_has_examples_and_its_default_time_limit_in_the_help(capsy
         assert "examples:" in out and EXAMPLES[command][0] in out, command
         assert f"default: {limit:g} s" in " ".join(out.split()), command
         assert max(len(line) for line in out.splitlines()) <= 100, command
+
+
+def test_the_readme_has_the_same_unit_table():
+    import pathlib
+
+    readme = (pathlib.Path(__file__).parent.parent / "README.md").read_text(encoding="utf-8")
+    for line in unit_table().splitlines()[2:]:
+        assert line in readme, line

@@ -63,7 +63,7 @@ def problem_text(plant, delay_s=1e-4) -> str:
             "[requirements]\npsi_rad = 0.3\nphase_margin_deg = 30.0\n")
 
 
-def run_cli(capsys, argv, limit_s=TIME_LIMIT_S):
+def run_cli(capsys, argv, limit_s=TIME_LIMIT_S, slack_s=SLACK_S):
     """``synth argv`` in-process: (exit code, stdout, stderr, seconds), with the contract
     of issue 11 asserted."""
     start = time.perf_counter()
@@ -74,7 +74,7 @@ def run_cli(capsys, argv, limit_s=TIME_LIMIT_S):
     assert "Traceback" not in err and "internal error" not in err, (argv, err)
     if code == 2:
         assert err.count("\n") == 1 and err.startswith("synth: "), (argv, err)
-    assert seconds < limit_s + SLACK_S, (argv, seconds)
+    assert seconds < limit_s + slack_s, (argv, seconds)
     return code, out, err, seconds
 
 
@@ -95,7 +95,8 @@ def test_verify_cli_on_the_whole_input_space(capsys, workdir, plant, gain, delay
             "--gains", ",".join(f"{n}={v!r}" for n, v in zip(("K1", "B1", "K2", "B2"), gain,
                                                               strict=True)),
             f"--delay={delay * scale!r}{unit}", f"--psi={psi!r}", f"--phase-margin={margin!r}deg",
-            f"--joint-margin={joint!r}", "--filter", "none" if cutoff is None else f"{cutoff!r}"]
+            f"--joint-margin={joint!r}", "--filter",
+            "none" if cutoff is None else f"{cutoff!r}rad/s"]
     code, out, _err, _ = run_cli(capsys, argv)
     if code in (0, 1):
         data = json.loads(out)
@@ -149,7 +150,7 @@ def test_optimize_cli_ends_within_its_time_limit(capsys, workdir, plant, delay, 
     path.write_text(problem_text(plant))
     argv = ["optimize", str(path), "--json", "--time-limit", "2s", f"--delay={delay!r}",
             f"--psi={psi!r}", f"--phase-margin={margin!r}deg", "--certificate", certificate,
-            "--filter", "none" if cutoff is None else f"{cutoff!r}"]
+            "--filter", "none" if cutoff is None else f"{cutoff!r}rad/s"]
     code, out, err, _ = run_cli(capsys, argv, limit_s=2.0)
     if code == 0:
         assert json.loads(out)["verified"] is True
@@ -300,3 +301,236 @@ def test_the_five_inputs_of_issue_11(capsys, case):
     argv, codes = ISSUE_INPUTS[case]
     code, out, err, _ = run_cli(capsys, ["verify", *argv], limit_s=10.0)
     assert code in codes, (out, err)
+
+
+# ------------------------------------------------ every command, every option (issue 22)
+#
+# Each case draws a few options of one command, each with a value that is typical,
+# extreme, malformed or hostile, and checks the contract of RELIABILITY.md: exit 0, 1 or 2,
+# no traceback, no warning (neither a line on stderr nor a Python warning), an answer
+# within the command's time limit plus SLACK_S, one line on bad input, and nothing written
+# when the command fails (bad input, a time limit, a diverged run).
+
+CASE_LIMIT_S = 1.5  # the --time-limit of most cases (a few run with the command's default)
+CASE_SLACK_S = 10.0  # beyond the limit: the last uninterruptible step (one IPOPT solve, one
+# certified count), and a CI machine shared with other jobs
+HOSTILE = ["", " ", "nan", "-nan", "inf", "-inf", "1e400", "-1e400", "1e-320", "0", "-0", "-1",
+           "1e308", "9" * 400, "ψ", "１２", "1,5", "1 ms", "--", "-", "=", "\x00", "\u2028",
+           "'; rm -rf /", "$(reboot)", "%s%n", "1e", "0x10", "1_000", "..", "/"]
+
+
+def numbers(low=-12, high=12):
+    """Magnitudes 10^low … 10^high of either sign, and 0, as text."""
+    return st.one_of(st.just(0.0), st.floats(low, high).map(lambda e: 10.0**e),
+                     st.floats(low, high).map(lambda e: -(10.0**e))).map(lambda v: f"{v:.6g}")
+
+
+def with_unit(units, low=-12, high=12):
+    return st.builds(lambda v, u: v + u, numbers(low, high), st.sampled_from(units))
+
+
+def pick(*options):
+    return st.sampled_from(options)
+
+
+TIMES = with_unit(["s", "ms", "us", "µs", "ns", "", "min", "h"], -9, 4)
+FREQUENCIES = st.one_of(with_unit(["Hz", "kHz", "MHz", "rad/s", "krad/s", "", "mHz", "rpm"]),
+                        pick("none", "off"))
+RATES = with_unit(["Hz", "kHz", "MHz", "rad/s", "", "GHz"], -3, 9)
+ANGLES = with_unit(["rad", "deg", "mrad", "urad", "°", "", "grad"], -9, 4)
+TORQUES = with_unit(["Nm", "mNm", "", "kNm"], -9, 9)
+PLAIN = numbers()
+INTEGERS = st.one_of(st.integers(-3, 12), st.integers(-10**9, 10**12)).map(str)
+
+
+def pairs(values):
+    return st.builds(lambda a, b, sep: f"{a}{sep}{b}", values, values, pick(":", ":", ",", "..",
+                                                                              ""))
+
+
+def items(names, values, joiner=","):
+    """``name=value`` lists such as --environment stiffness=…,damping=…,mass=…"""
+    one = st.builds(lambda n, v: f"{n}={v}", st.sampled_from(names), values)
+    return st.lists(one, min_size=0, max_size=4).map(joiner.join)
+
+
+QUANTITIES = with_unit(["", "Nm/rad", "kNm/rad", "Nm/deg", "Nms/rad", "kg m^2", "kgm2", "x"],
+                       -9, 13)
+GAINS_TEXT = items(["K1", "B1", "K2", "B2", "K1", "B1", "K2", "B2", "K3", "k1", ""], PLAIN)
+ENVIRONMENTS = items(["stiffness", "damping", "mass", "Stiffness", "spring"], QUANTITIES)
+WALLS = items(["stiffness", "damping", "position"], st.one_of(QUANTITIES, ANGLES))
+UNCERTAIN = st.builds(lambda n, r: f"{n}={r}", pick("Jm", "Bm", "Ks", "Jj", "delay", "filter",
+                                                    "jj", "K1", "x", ""),
+                      st.one_of(pairs(st.one_of(PLAIN, TIMES, FREQUENCIES)),
+                                st.builds(lambda p: f"±{p}%", numbers(-3, 3)),
+                                st.builds(lambda p: f"+-{p}%", numbers(-3, 3))))
+
+
+def value(strategy, hostile: bool):
+    """A typical or extreme value of the option's kind, or (in a hostile case, one in
+    three) a hostile one."""
+    return st.one_of(strategy, strategy, st.sampled_from(HOSTILE)) if hostile else strategy
+
+
+COMMON = {"--delay": TIMES, "--filter": FREQUENCIES, "--psi": ANGLES,
+          "--phase-margin": ANGLES, "--certificate": pick("design", "theorem3", "passive", "x"),
+          "--joint-margin": PLAIN, "--uncertain": UNCERTAIN, "--json": None}
+DIGITAL = {"--sample-rate": RATES, "--compute-delay": PLAIN,
+           "--velocity": pick("backward", "tustin", "filtered", "central", "0.5rad/s")}
+OPTIONS = {
+    "verify": {**COMMON, **DIGITAL, "--gains": GAINS_TEXT, "--environment": ENVIRONMENTS,
+               "--search-margins": None, "--cross-check": None},
+    "optimize": {**COMMON, **DIGITAL, "--efficiency": PLAIN, "--out": "out.json",
+                 "--force": None, "--verbose": None},
+    "sweep": {**COMMON, **DIGITAL, "--param": pick("Jm", "Jj", "delay", "filter", "x"),
+              "--from": st.one_of(TIMES, ANGLES, FREQUENCIES, RATES),
+              "--to": st.one_of(TIMES, ANGLES, FREQUENCIES, RATES),
+              "--steps": st.one_of(pick("2", "3"), INTEGERS), "--workers": pick("1", "-5",
+                                                                             "5000", "x"),
+              "--out": pick("out.csv", "out.json", "out.txt"), "--plot": pick("s.png", "s.x"),
+              "--force": None, "--resume": None},
+    "export": {**DIGITAL, "--format": pick("csv", "json", "yaml", "c-header", "ros2", "xml"),
+               "--delay": TIMES, "--force": None},
+    "schedule": {**COMMON, "--stiffness": pairs(QUANTITIES), "--steps": st.one_of(
+        pick("1", "2"), INTEGERS), "--workers": pick("1", "0", "-1"),
+                 "--out": pick("sched.json", "sched.csv"), "--force": None},
+    "plot": {**COMMON, "--gains": GAINS_TEXT, "--force": None},
+    "contact": {**COMMON, "--gains": GAINS_TEXT, "--mass": st.one_of(QUANTITIES,
+                                                                      pairs(QUANTITIES)),
+                "--masses": INTEGERS, "--stiffness-range": pairs(QUANTITIES),
+                "--damping-range": pairs(QUANTITIES), "--at-stiffness": st.lists(
+                    QUANTITIES, min_size=1, max_size=3).map(",".join),
+                "--out": pick("map.png", "map.json", "map.csv", "map.txt"), "--force": None},
+    "simulate": {**COMMON, **DIGITAL, "--gains": GAINS_TEXT,
+                 "--scenario": pick("weight", "step", "contact", "motion", "track", "x"),
+                 "--duration": TIMES, "--step": TIMES, "--load": TORQUES, "--on": TIMES,
+                 "--off": TIMES, "--ramp": TIMES, "--wall": WALLS,
+                 "--initial-velocity": with_unit(["rad/s", "deg/s", "rpm", ""], -6, 6),
+                 "--estimator": pick("backward", "tustin", "filtered", "x"),
+                 "--environment": ENVIRONMENTS, "--friction": TORQUES,
+                 "--viscous-friction": QUANTITIES, "--torque-limit": TORQUES,
+                 "--encoder": ANGLES, "--out": pick("run.csv", "run.txt"),
+                 "--plot": pick("run.png", "run.pdf", "run.x"), "--force": None},
+}
+POSITIONALS = {"sweep": pick("psi", "delay", "filter", "joint-margin", "sample-rate",
+                             "uncertainty", "x"),
+               "plot": pick("bode", "nyquist", "x")}
+REQUIRED = {"sweep": ["--from", "--to"], "export": ["--format"], "schedule": ["--stiffness"]}
+FILE_OPTIONS = {"--out", "--plot"}
+
+
+@st.composite
+def command_lines(draw, command: str):
+    """``synth COMMAND …``: a few options (required ones mostly present), each written as
+    ``--name value`` or ``--name=value``, and the time limit of the case."""
+    table = OPTIONS[command]
+    hostile = draw(st.booleans())
+    names = draw(st.lists(st.sampled_from(sorted(table)), max_size=5, unique=True))
+    for name in REQUIRED.get(command, []):
+        if name not in names and draw(st.integers(0, 9)) < 9:  # mostly given
+            names.append(name)
+    argv = [command]
+    if command in POSITIONALS:
+        argv.append(draw(POSITIONALS[command]))
+    for name in names:
+        kind = table[name]
+        if kind is None:
+            argv.append(name)
+            continue
+        text = kind if isinstance(kind, str) else draw(
+            value(kind, hostile) if name not in FILE_OPTIONS else kind)
+        joined = text.startswith("-") or draw(st.booleans())  # --from -1 is an option
+        argv += [f"{name}={text}"] if joined else [name, text]
+    default_limit = draw(st.integers(0, 11)) == 0  # one case in twelve: the default deadline
+    return argv, default_limit
+
+
+def run_campaign_case(capsys, tmp_path_factory, command: str, argv: list[str],
+                      default_limit: bool, result_file: str | None = None) -> int:
+    """Run one case in a fresh folder and assert the contract; returns the exit code."""
+    import warnings
+
+    from synth.cli import ROBUST_LIMITS_S, TIME_LIMITS_S
+
+    folder = tmp_path_factory.mktemp("case")
+    argv = [str(folder / a) if a.endswith((".json", ".csv", ".png", ".pdf", ".txt", ".x"))
+            and not a.startswith("-") else a for a in argv]
+    argv = [a.replace("--out=", f"--out={folder}/").replace("--plot=", f"--plot={folder}/")
+            for a in argv]
+    if command == "export":
+        argv.insert(1, result_file)
+        if not any(a.startswith("--out") for a in argv):
+            argv += ["--out", str(folder / "gains.out")]
+    if command == "plot" and not any(a.startswith("--out") for a in argv):
+        argv += ["--out", str(folder / "figure.png")]
+    if command in ("sweep", "schedule") and not any(a.startswith("--workers") for a in argv):
+        argv += ["--workers", "1"]
+    if default_limit:
+        robust = any(a.startswith("--uncertain") for a in argv)
+        limit = (ROBUST_LIMITS_S.get(command) if robust else None) or TIME_LIMITS_S[command]
+    else:
+        argv += ["--time-limit", f"{CASE_LIMIT_S}s"]
+        limit = CASE_LIMIT_S
+    before = sorted(p.name for p in folder.iterdir())
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        warnings.filterwarnings("ignore", category=DeprecationWarning)
+        warnings.filterwarnings("ignore", category=PendingDeprecationWarning)
+        code, out, err, seconds = run_cli(capsys, argv, limit_s=limit, slack_s=CASE_SLACK_S)
+    if os.environ.get("SYNTH_FUZZ_LOG"):  # one line per case, for a long run's statistics
+        with open(os.environ["SYNTH_FUZZ_LOG"], "a", encoding="utf-8") as log:
+            log.write(json.dumps({"argv": argv, "code": code, "seconds": seconds,
+                                  "err": err[:200]}) + "\n")
+    assert not caught, (argv, [str(w.message) for w in caught])
+    assert "warning" not in err.lower() or "WARNING: the" in out, (argv, err)
+    after = sorted(p.name for p in folder.iterdir())
+    failed = code == 2 or any(w in err for w in ("time limit", "diverged", "no result"))
+    if failed and command != "sweep":  # a sweep keeps its finished points by design
+        assert after == before, (argv, code, err, after)
+    return code
+
+
+CAMPAIGN_EXAMPLES = {"verify": 14, "optimize": 5, "sweep": 5, "export": 10, "schedule": 4,
+                     "plot": 6, "contact": 10, "simulate": 14}
+
+
+EXTREMES = {  # always tried (hypothesis examples): issue 22's command lines and kin
+    "verify": [["verify", "--sample-rate", "1MHz"], ["verify", "--delay=1", "--filter=1MHz"]],
+    "contact": [["contact", "--delay=1"], ["contact", "--filter=200Hz", "--delay=10"],
+                ["contact", "--damping-range", "0:1e9"],
+                ["contact", "--stiffness-range", "1e-9:1e12"]],
+    "simulate": [["simulate", "--scenario", "contact", "--wall",
+                  "stiffness=1e12,damping=0,position=0.001"],
+                 ["simulate", "--delay", "5ms"], ["simulate", "--duration", "100s"]],
+    "plot": [["plot", "nyquist", "--delay=1"]],
+    "export": [["export", "--format", "c-header", "--sample-rate", "1MHz"]],
+}
+
+
+def _campaign_test(command: str):
+    from hypothesis import example
+
+    @campaign(CAMPAIGN_EXAMPLES[command])
+    @given(case=command_lines(command))
+    def test(capsys, tmp_path_factory, export_result, case):
+        argv, default_limit = case
+        run_campaign_case(capsys, tmp_path_factory, command, argv, default_limit,
+                          export_result)
+
+    for argv in EXTREMES.get(command, []):
+        test = example(case=(argv, False))(test)
+
+    test.__name__ = f"test_campaign_{command}"
+    test.__doc__ = f"synth {command}: every option, singly and combined, extreme values."
+    return test
+
+
+@pytest.fixture(scope="module")
+def export_result(tmp_path_factory, result_json):
+    path = tmp_path_factory.mktemp("export") / "result.json"
+    path.write_text(result_json)
+    return str(path)
+
+
+for _command in CAMPAIGN_EXAMPLES:
+    globals()[f"test_campaign_{_command}"] = _campaign_test(_command)

@@ -47,7 +47,8 @@ class Polished:
     tried: int  # steps tried, the failing last one included
     solves: int  # IPOPT solves
     iterations: int  # IPOPT iterations
-    stopped: str  # why it ended: "floor" (reached), "not verified" or "solver" (a step failed)
+    stopped: str  # why it ended: "floor" (reached), "not verified" or "solver" (a step
+    # failed), "time limit" (the deadline passed: the last verified point is kept)
 
 
 def polish(solve: Callable[[np.ndarray, float], tuple[np.ndarray | None, int]],
@@ -94,7 +95,12 @@ def polish(solve: Callable[[np.ndarray, float], tuple[np.ndarray | None, int]],
         raise ValueError(f"shrink must lie in (0, 1), got {shrink}")
     best = Polished(x, verdict, backoff, 0, 0, 0, 0, "floor")
     value, current, x_from = objective(x), backoff, x
+    from ..core import budget
+
     while current > floor * (1 + 1e-9):
+        if budget.remaining_s() <= 0:  # the deadline: keep the best verified point so far
+            best.stopped = "time limit"
+            break
         current = max(current * shrink, floor)
         best.tried += 1
         rounds = 0

@@ -26,6 +26,7 @@ import numpy as np
 
 from ..analysis.margins import required_disk_radius
 from ..analysis.verify import Verdict, verify
+from ..core import budget
 from ..core.errors import InputError
 from ..core.model import DesignModel, Gains, Plant
 from ..core.problem import Requirements
@@ -193,6 +194,7 @@ class ScenarioSynthesis:
                    g is self.warm_start) for g in self.starts]
         candidates = []
         for x0, warm in tries:
+            budget.check("the robust optimiser's starts")
             x, status = self._solve(form, x0, parameters, warm)
             if status in USABLE:
                 candidates.append((float(form.objective_function(x)), x, x0))
@@ -225,6 +227,7 @@ class ScenarioSynthesis:
         verdicts: list[Verdict] = []
         form = _formulation(models, certificate, self.grids, self.verbose)
         for _ in range(FREQUENCY_ROUNDS):
+            budget.check("the robust optimiser's frequency rounds")
             gains = Gains(*form.scaling.to_gains(x[:4]))
             wc = math.exp(x[4]) if self.with_wc else None
             verdicts = [verify(p, gains, d, self.requirements, certificate_frequency=wc)
