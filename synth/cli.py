@@ -87,6 +87,16 @@ class _Parser(argparse.ArgumentParser):
         return ""
 
 
+def _no_empty_values(args) -> None:
+    """argparse reads ``--joint-margin=--`` as an empty list: one line instead of a crash."""
+    for name, value in vars(args).items():
+        items = value if isinstance(value, list) else [value]
+        if (isinstance(value, list) and name not in ("uncertain", "out")) or any(
+                isinstance(item, list) for item in items):
+            raise InputError(f"--{name.replace('_', '-')}: '--' is not a value (write the "
+                             "value after the option, e.g. --delay=1ms)")
+
+
 def _space_before_unit(argv: list[str]) -> None:
     """Refuse ``--delay 1 ms`` (argparse would take ``ms`` as a stray argument): one line
     saying ``write 1ms``."""
@@ -979,6 +989,7 @@ def _main(argv: list[str] | None) -> int:
             sub.argv = parser.argv
         _space_before_unit(parser.argv)
         args = parser.parse_args(parser.argv)
+        _no_empty_values(args)
         with time_limit(_time_limit_s(args)):
             return args.handler(args)
     except BudgetExceeded as err:  # outside verify, which reports it as inconclusive

@@ -56,10 +56,10 @@ def test_the_wall_too_stiff_for_the_step_names_the_step(capsys):
 def test_the_step_it_names_resolves_the_wall(capsys):
     """The advice works: at the step named (and a duration it allows) the run resolves
     the wall's mode and reports real figures."""
-    code, out, err = run(capsys, ["simulate", "--scenario", "contact", "--wall",
-                                  "stiffness=1e12,damping=0,position=0.001", "--step",
-                                  "100ns", "--duration", "2ms", "--json",
-                                  "--time-limit", "120s"])
+    code, out, _ = run(capsys, ["simulate", "--scenario", "contact", "--wall",
+                                "stiffness=1e12,damping=0,position=0.001", "--step",
+                                "100ns", "--duration", "2ms", "--json",
+                                "--time-limit", "120s"])
     data = json.loads(out)
     assert code in (0, 1)
     for key in ("peak_motor_torque_nm", "peak_spring_torque_nm", "port_energy_j"):
@@ -69,7 +69,7 @@ def test_the_step_it_names_resolves_the_wall(capsys):
 
 def test_an_unstable_run_exits_1_with_its_growth(capsys):
     """Table I's gains with a 5 ms delay: the joint loop is unstable; the run grows."""
-    code, out, err = run(capsys, ["simulate", "--delay", "5ms", "--duration", "1s"])
+    code, _, err = run(capsys, ["simulate", "--delay", "5ms", "--duration", "1s"])
     assert code == 1
     assert ("grows at" in err and "unstable" in err) or "diverged" in err
 
@@ -121,14 +121,7 @@ def test_a_numpy_warning_inside_synth_is_an_error_not_a_line_on_stderr(capsys, m
         np.log(np.zeros(1))  # would print "RuntimeWarning: divide by zero" to stderr
         return 0
 
-    monkeypatch.setattr(cli, "cmd_verify", noisy)
-    parser = cli.build_parser
-    monkeypatch.setattr(cli, "build_parser", lambda: _with_handler(parser(), noisy))
+    monkeypatch.setattr(cli, "cmd_verify", noisy)  # main builds its parser anew
     code = main(["verify"])
     err = capsys.readouterr().err
     assert code == 3 and "RuntimeWarning: divide by zero" in err and err.count("\n") == 1
-
-
-def _with_handler(parser, handler):
-    parser._subparsers._group_actions[0].choices["verify"].set_defaults(handler=handler)
-    return parser

@@ -412,6 +412,35 @@ OPTIONS = {
                  "--encoder": ANGLES, "--out": pick("run.csv", "run.txt"),
                  "--plot": pick("run.png", "run.pdf", "run.x"), "--force": None},
 }
+TABLE1 = "K1=69480,B1=1387,K2=-41690,B2=-1183"
+TYPICAL = {  # values a user would type: these cases get past the parser to the computation
+    "--delay": pick("0.1ms", "1ms", "0.5ms", "0"), "--filter": pick("none", "200Hz", "1kHz"),
+    "--psi": pick("0.3", "0.2", "17deg"), "--phase-margin": pick("30deg", "45deg"),
+    "--certificate": pick("design", "theorem3", "passive"), "--joint-margin": pick("0", "0.1"),
+    "--uncertain": pick("Jj=±10%", "Ks=±5%", "delay=0.9ms:1.1ms", "Jm=0.4:0.5"),
+    "--sample-rate": pick("2kHz", "1kHz", "500Hz", "10kHz"),
+    "--compute-delay": pick("1", "0.5", "0"), "--velocity": pick("backward", "tustin",
+                                                                  "filtered"),
+    "--gains": pick(TABLE1, "K1=57900,B1=237,K2=-36650,B2=1.5"),
+    "--environment": pick("stiffness=5000,damping=2,mass=0.5", "stiffness=1e5"),
+    "--efficiency": pick("0.35", "0.5"), "--param": pick("Jj", "Ks", "delay"),
+    "--steps": pick("2", "3"), "--stiffness": pick("1200:2800", "1500"),
+    "--mass": pick("0", "0:0.5"), "--masses": pick("2", "3"),
+    "--stiffness-range": pick("100:1e5", "10:1e6"), "--damping-range": pick("0:100", "1:1e4"),
+    "--at-stiffness": pick("5000", "20000,40000"),
+    "--scenario": pick("weight", "step", "contact"), "--duration": pick("0.2s", "0.5s"),
+    "--step": pick("100us", "50us", "1ms"), "--load": pick("10Nm", "1Nm"),
+    "--on": pick("0.05s", "0.1s"), "--off": pick("0.15s", "0.3s"), "--ramp": pick("0s", "10ms"),
+    "--wall": pick("stiffness=5000,damping=2,position=0.001", "stiffness=20kNm/rad"),
+    "--initial-velocity": pick("0.5rad/s", "30deg/s"), "--estimator": pick("backward",
+                                                                             "filtered"),
+    "--friction": pick("0", "1.5Nm"), "--viscous-friction": pick("0", "0.5"),
+    "--torque-limit": pick("50Nm", "5Nm"), "--encoder": pick("1e-4rad", "0.01deg"),
+    "--format": pick("csv", "json", "yaml", "c-header", "ros2"),
+}
+SWEEP_RANGES = {"psi": ("0.1", "0.3"), "delay": ("0.5ms", "1ms"), "filter": ("100Hz", "300Hz"),
+                "joint-margin": ("0", "0.1"), "sample-rate": ("1kHz", "2kHz"),
+                "uncertainty": ("0%", "10%")}
 POSITIONALS = {"sweep": pick("psi", "delay", "filter", "joint-margin", "sample-rate",
                              "uncertainty", "x"),
                "plot": pick("bode", "nyquist", "x")}
@@ -424,21 +453,28 @@ def command_lines(draw, command: str):
     """``synth COMMAND …``: a few options (required ones mostly present), each written as
     ``--name value`` or ``--name=value``, and the time limit of the case."""
     table = OPTIONS[command]
-    hostile = draw(st.booleans())
+    mode = draw(pick("typical", "extreme", "hostile"))
     names = draw(st.lists(st.sampled_from(sorted(table)), max_size=5, unique=True))
     for name in REQUIRED.get(command, []):
         if name not in names and draw(st.integers(0, 9)) < 9:  # mostly given
             names.append(name)
     argv = [command]
     if command in POSITIONALS:
-        argv.append(draw(POSITIONALS[command]))
+        positional = draw(POSITIONALS[command])
+        if mode == "typical" and positional == "x":
+            positional = "psi" if command == "sweep" else "bode"
+        argv.append(positional)
     for name in names:
         kind = table[name]
         if kind is None:
             argv.append(name)
             continue
+        if mode == "typical" and command == "sweep" and name in ("--from", "--to"):
+            kind = pick(SWEEP_RANGES[argv[1]][name == "--to"])
+        elif mode == "typical" and name in TYPICAL:
+            kind = TYPICAL[name]
         text = kind if isinstance(kind, str) else draw(
-            value(kind, hostile) if name not in FILE_OPTIONS else kind)
+            value(kind, mode == "hostile") if name not in FILE_OPTIONS else kind)
         joined = text.startswith("-") or draw(st.booleans())  # --from -1 is an option
         argv += [f"{name}={text}"] if joined else [name, text]
     default_limit = draw(st.integers(0, 11)) == 0  # one case in twelve: the default deadline
@@ -465,9 +501,10 @@ def run_campaign_case(capsys, tmp_path_factory, command: str, argv: list[str],
         argv += ["--out", str(folder / "figure.png")]
     if command in ("sweep", "schedule") and not any(a.startswith("--workers") for a in argv):
         argv += ["--workers", "1"]
-    if default_limit:
-        robust = any(a.startswith("--uncertain") for a in argv)
-        limit = (ROBUST_LIMITS_S.get(command) if robust else None) or TIME_LIMITS_S[command]
+    robust = any(a.startswith("--uncertain") for a in argv)
+    limit = (ROBUST_LIMITS_S.get(command) if robust else None) or TIME_LIMITS_S[command]
+    if default_limit and limit <= 60:  # the default deadline, where a case can afford it
+        pass
     else:
         argv += ["--time-limit", f"{CASE_LIMIT_S}s"]
         limit = CASE_LIMIT_S
@@ -503,6 +540,8 @@ EXTREMES = {  # always tried (hypothesis examples): issue 22's command lines and
                   "stiffness=1e12,damping=0,position=0.001"],
                  ["simulate", "--delay", "5ms"], ["simulate", "--duration", "100s"]],
     "plot": [["plot", "nyquist", "--delay=1"]],
+    "sweep": [["sweep", "psi", "--joint-margin=--", "--from", "0.1", "--to", "0.3"]],
+    "optimize": [["optimize", "--phase-margin", "6.51625e-05deg"]],
     "export": [["export", "--format", "c-header", "--sample-rate", "1MHz"]],
 }
 

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
+from ..core import budget
 from ..core.model import DesignModel, Plant
 
 SMOOTHING = 1e-4  # |Im V| is replaced by sqrt(Im V^2 + d^2) - d <= |Im V| (conservative)
@@ -154,6 +155,37 @@ SHARED_PARAMETERS = 8  # ψ rotation (4) and sin ψ, alpha^2, joint disk^2, targ
 DIGITAL_JOINT_FAMILIES = ("joint", "den")  # digital_synthesis.py: chi_J(z), c z^2 chi_D(z)
 
 
+class _Deadline(ca.Callback):
+    """IPOPT's iteration callback: stop the solve once the command's deadline has passed
+    (:func:`synth.core.budget.remaining_s`, read at each iteration, so a cached solver
+    honours each call's own deadline); IPOPT then reports ``User_Requested_Stop``."""
+
+    def __init__(self, nx: int, ng: int, npar: int):
+        ca.Callback.__init__(self)
+        self.sizes = {"x": nx, "lam_x": nx, "g": ng, "lam_g": ng, "p": npar, "lam_p": npar,
+                      "f": 1}
+        self.construct("synth_deadline", {})
+
+    def get_n_in(self):
+        return ca.nlpsol_n_out()
+
+    def get_n_out(self):
+        return 1
+
+    def get_name_in(self, i):
+        return ca.nlpsol_out(i)
+
+    def get_name_out(self, i):
+        return "ret"
+
+    def get_sparsity_in(self, i):
+        size = self.sizes.get(ca.nlpsol_out(i), 0)
+        return ca.Sparsity.dense(size, 1) if size else ca.Sparsity(0, 0)
+
+    def eval(self, arg):
+        return [1 if budget.remaining_s() <= 0 else 0]
+
+
 @dataclass
 class Formulation:
     """A CasADi NLP over scaled gains ``z`` (and ``log wc`` for ``theorem3``).
@@ -180,6 +212,7 @@ class Formulation:
     objective_function: ca.Function
     scenarios: tuple[Scenario, ...] = ()
     digital_joint: bool = False  # the joint disk row on DIGITAL_JOINT_FAMILIES (last in p)
+    deadline: object = None  # the solvers' iteration callback (kept alive with them)
 
     def parameters(self, grid, psi: float, alpha: float,
                    joint_disk: float = 0.0, target_stiffness: float = 0.0) -> np.ndarray:
@@ -346,6 +379,8 @@ def build_scenarios(scenarios: tuple[Scenario, ...], certificate: str, slots: in
                "ipopt.sb": "yes", "ipopt.max_iter": 400, "ipopt.tol": 1e-9,
                "ipopt.mu_strategy": "adaptive",
                "ipopt.acceptable_tol": 1e-6}
+    deadline = _Deadline(x.shape[0], g.shape[0], p.shape[0])
+    options["iteration_callback"] = deadline
     solver = ca.nlpsol("synth", "ipopt", nlp, options)
     warm_solver = ca.nlpsol("synth_warm", "ipopt", nlp, {**options, "ipopt.mu_init": WARM_MU,
                                                           "ipopt.mu_strategy": "monotone"})
@@ -358,4 +393,5 @@ def build_scenarios(scenarios: tuple[Scenario, ...], certificate: str, slots: in
     lbg, ubg = np.concatenate(lb_list), np.concatenate(ub_list)
     return Formulation(plant, design, certificate, solver, warm_solver, lbg, ubg, lbx, ubx,
                        scaling, slots, ca.Function("g", [x, p], [g]),
-                       ca.Function("f", [x], [objective]), tuple(scenarios), digital_joint)
+                       ca.Function("f", [x], [objective]), tuple(scenarios), digital_joint,
+                       deadline)
