@@ -123,16 +123,6 @@ def parse_angle(text: str, what: str = "angle", bare: bool = True) -> float:
                    None if bare else "e.g. {value}deg (phase margins are usually in degrees)")
 
 
-def parse_gain(text: str, what: str = "gain") -> float:
-    """Linear factor from ``'6dB'`` or a bare factor ``'2'``."""
-    value, unit = _split(text, what)
-    if unit.lower() == "db":
-        return 10 ** (value / 20)
-    if unit == "":
-        return value
-    raise InputError(f"unknown unit {unit!r} in {what} {text!r}: use dB or a bare factor")
-
-
 RATE_HZ = {"": 1.0, "hz": 1.0, "khz": 1e3, "mhz": 1e6, "rad/s": 1 / (2 * math.pi),
            "krad/s": 1e3 / (2 * math.pi)}
 

@@ -36,11 +36,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..analysis.contact import Environment
-from ..analysis.digital import DigitalController, SampledDesign, velocity_estimator
+from ..analysis.digital import DigitalController
 from ..core import budget
+from ..core.environment import Environment
 from ..core.errors import InputError, SynthError
 from ..core.model import DesignModel, Gains, Plant
+from ..core.sampling import SampledDesign, velocity_estimator
 
 SCENARIOS = ("weight", "step", "contact", "motion")
 MAX_STEPS = 1_000_000  # 1e6 rows x 12 signals x 8 bytes ~ 96 MB (and its CSV): the bound

@@ -12,7 +12,7 @@ from concurrent.futures import ProcessPoolExecutor
 
 from ..core import budget
 from ..core.model import DesignModel, Gains, Plant
-from ..core.problem import Requirements
+from ..core.requirements import Requirements
 
 MAXIMUM_NOTE = ("the unpolished optimum each target starts from; synth optimize polishes "
                 "it (a smaller back-off) and reports a slightly higher maximum")
