@@ -43,12 +43,13 @@ def design_with(design: DesignModel, delay=None, filter=None) -> DesignModel:
     """``design`` with ``--delay`` and ``--filter`` (``none`` or ``off``: no filter)."""
     from .core.units import parse_frequency, parse_time
 
+    typed = isinstance(filter, str)  # a typed bare number is refused, a Python number is SI
     delay, filter = _text(delay), _text(filter)
     if delay is not None:
         design = DesignModel(parse_time(delay, "--delay"), design.filter_cutoff_rad_s)
     if filter is not None:
         cutoff = (None if filter.strip().lower() in ("none", "off")
-                  else parse_frequency(filter, "--filter", bare=False))
+                  else parse_frequency(filter, "--filter", bare=not typed))
         design = DesignModel(design.delay_s, cutoff)
     return design
 
@@ -69,6 +70,7 @@ def requirements_with(base: Requirements, psi=None, efficiency=None, phase_margi
     ``--certificate`` and ``--joint-margin``."""
     from .core.units import parse_angle
 
+    typed = isinstance(phase_margin, str)  # a typed bare number is refused (see units)
     psi_text, margin_text = _text(psi), _text(phase_margin)
     value = base.psi_rad if psi_text is None else parse_angle(psi_text, "--psi")
     if efficiency is not None:
@@ -81,7 +83,7 @@ def requirements_with(base: Requirements, psi=None, efficiency=None, phase_margi
         except ValueError:
             raise InputError(f"--efficiency {efficiency!r}: not a number in [-1, 1]") from None
     margin = (base.phase_margin_deg if margin_text is None
-              else math.degrees(parse_angle(margin_text, "--phase-margin", bare=False)))
+              else math.degrees(parse_angle(margin_text, "--phase-margin", bare=not typed)))
     joint = base.joint_margin if joint_margin is None else parse_joint_margin(joint_margin)
     return Requirements(value, margin, certificate or base.certificate, joint)
 

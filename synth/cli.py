@@ -666,7 +666,7 @@ def cmd_schedule(args) -> int:
               f"({best['stiffness_ratio']:.4f} x Ks)")
         import textwrap
 
-        print(textwrap.fill(f"note: {MAXIMUM_NOTE}", 100))
+        print(textwrap.fill(f"note: {MAXIMUM_NOTE}", 100, break_on_hyphens=False))
         print("target [Nm/rad]  guaranteed PM [deg]  min|1+L1|  min|1+L2|  verified")
         for point in points:
             ok = point.get("verified")

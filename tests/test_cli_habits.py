@@ -5,6 +5,7 @@ did-you-mean hints and examples in every command's help."""
 
 from __future__ import annotations
 
+import json
 import math
 import os
 import stat
@@ -208,3 +209,28 @@ def test_the_readme_has_the_same_unit_table():
     readme = (pathlib.Path(__file__).parent.parent / "README.md").read_text(encoding="utf-8")
     for line in unit_table().splitlines()[2:]:
         assert line in readme, line
+
+
+def test_schedule_says_why_its_maximum_is_not_optimizes(capsys, monkeypatch):
+    """The schedule's maximum is the unpolished optimum its targets start from: it says
+    so (terminal and JSON) rather than silently disagreeing with synth optimize."""
+    import synth.synthesis.schedule as schedule_module
+
+    best = {"stiffness_nm_per_rad": 3046.26, "stiffness_ratio": 2.5816}
+    point = {"verified": True, "requirements": {"phase_margin_deg": 40.0},
+             "margins": {"L1": {"disk": 0.7}, "L2": {"disk": 0.7}}}
+    monkeypatch.setattr(schedule_module, "schedule", lambda *a, **k: (best, [point]))
+    assert main(["schedule", "--stiffness", "1500"]) == 0
+    out = capsys.readouterr().out
+    assert "unpolished optimum" in " ".join(out.split()) and "synth optimize" in out
+    assert max(len(line) for line in out.splitlines()) <= 100
+    assert main(["schedule", "--stiffness", "1500", "--json"]) == 0
+    assert "polishes" in json.loads(capsys.readouterr().out)["maximum_note"]
+
+
+@pytest.mark.parametrize("argv", [["verify", "--joint-margin=--"],
+                                  ["contact", "--out=--"], ["verify", "--uncertain=--"]])
+def test_a_double_dash_value_is_one_line(capsys, argv):
+    """argparse reads ``--name=--`` as an empty list (found by the campaign: exit 3)."""
+    code, out, err = run(capsys, *argv)
+    assert code == 2 and out == "" and "'--' is not a value" in one_error_line(err)
