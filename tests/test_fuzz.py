@@ -83,6 +83,7 @@ def workdir(tmp_path_factory):
     return tmp_path_factory.mktemp("fuzz")
 
 
+@pytest.mark.slow
 @campaign(40)
 @given(plant=plants, gain=gains, delay=delays, cutoff=filters, psi=psis,
        margin=phase_margins, joint=joint_margins, unit=st.sampled_from(["", "s", "ms", "us"]))
@@ -104,6 +105,7 @@ def test_verify_cli_on_the_whole_input_space(capsys, workdir, plant, gain, delay
         assert data["status"] in ("verified", "not verified", "inconclusive")
 
 
+@pytest.mark.slow
 @campaign(30)
 @given(plant=plants, gain=gains, delay=handled_delays, cutoff=filters,
        psi=st.floats(0.0, math.pi / 2), certificate=st.sampled_from(["design", "theorem3",
@@ -140,6 +142,7 @@ def test_api_values_outside_the_ranges_are_one_line_input_errors(value, which):
         assert "\n" not in str(err)
 
 
+@pytest.mark.slow
 @campaign(6)
 @given(plant=plants, delay=delays, cutoff=filters, psi=psis, margin=phase_margins,
        certificate=st.sampled_from(["design", "theorem3", "passive"]))
@@ -168,7 +171,12 @@ TOML_VALUES = ["nan", "+inf", "-inf", "1e400", "-1e400", "1234567890123456789012
 @st.composite
 def malformed_problems(draw) -> str:
     kind = draw(st.sampled_from(["truncate", "value", "duplicate", "unicode", "bytes",
-                                 "table"]))
+                                 "table", "readiness"]))
+    if kind == "readiness":  # grade thresholds (synth.analysis.readiness.Thresholds)
+        key = draw(st.sampled_from(["robust_parameter_margin", "fragile_parameter_margin",
+                                    "robust_joint_damping_ratio", "fragile_contact_stiffness_ratio",
+                                    "robust_margin", ""]))
+        return GOOD + f"\n[readiness]\n{key or 'x'} = {draw(st.sampled_from(TOML_VALUES))}\n"
     if kind == "truncate":
         return GOOD[: draw(st.integers(0, len(GOOD)))]
     if kind == "value":
@@ -191,6 +199,7 @@ def malformed_problems(draw) -> str:
     return draw(st.binary(max_size=200)).decode("latin-1")
 
 
+@pytest.mark.slow
 @campaign(120)
 @given(text=malformed_problems())
 def test_malformed_problem_files(capsys, workdir, text):
@@ -217,7 +226,17 @@ JSON_VALUES = ["NaN", "Infinity", "-Infinity", "1e999", "null", '"x"', "[]", "{}
 
 @st.composite
 def malformed_results(draw, text: str) -> str:
-    kind = draw(st.sampled_from(["truncate", "value", "duplicate", "unicode", "shape"]))
+    kind = draw(st.sampled_from(["truncate", "value", "duplicate", "unicode", "shape",
+                                 "readiness"]))
+    if kind == "readiness":  # a stored readiness summary: grade, reasons, thresholds
+        data = json.loads(text)
+        value = json.loads(draw(st.sampled_from(JSON_VALUES)).replace("NaN", '"NaN"'))
+        data["readiness"] = draw(st.sampled_from([
+            value, {"grade": value, "reasons": []}, {"grade": "fragile", "reasons": value},
+            {"grade": "robust", "reasons": ["*/ x\u2028"], "thresholds": value},
+            {"grade": "marginal", "reasons": [], "thresholds": {"robust_joint_damping_ratio":
+                                                                value}}]))
+        return json.dumps(data)
     if kind == "truncate":
         return text[: draw(st.integers(0, len(text)))]
     if kind == "value":
@@ -243,8 +262,10 @@ def malformed_results(draw, text: str) -> str:
                                  '{"points": [{"gains": 1}]}', '{"plant": []}']))
 
 
+@pytest.mark.slow
 @campaign(100)
-@given(data=st.data(), fmt=st.sampled_from(["csv", "json", "yaml", "c-header", "ros2"]))
+@given(data=st.data(), fmt=st.sampled_from(["csv", "json", "yaml", "c-header", "ros2",
+                                            "ros2-flat", "ros2-schema"]))
 def test_malformed_result_files(capsys, workdir, result_json, data, fmt):
     text = data.draw(malformed_results(result_json))
     path = workdir / "result.json"
@@ -295,6 +316,7 @@ ISSUE_INPUTS = {
 }
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("case", sorted(ISSUE_INPUTS))
 def test_the_five_inputs_of_issue_11(capsys, case):
     """Each a verdict, an inconclusive or a one-line error, within the default limit."""
@@ -573,3 +595,74 @@ def export_result(tmp_path_factory, result_json):
 
 for _command in CAMPAIGN_EXAMPLES:
     globals()[f"test_campaign_{_command}"] = _campaign_test(_command)
+
+
+# ------------------------------------------------------------------ robust x digital
+
+uncertain_items = st.lists(st.one_of(
+    st.builds(lambda p: f"Jj=±{p!r}%", st.floats(-5.0, 120.0)),
+    st.builds(lambda p: f"Ks=±{p!r}%", st.floats(0.0, 60.0)),
+    st.builds(lambda p: f"Jm=±{p!r}%", st.floats(0.0, 30.0)),
+    st.builds(lambda lo, hi: f"delay={lo!r}ms:{hi!r}ms", st.floats(-0.5, 0.2),
+              st.floats(0.0, 5.0)),
+    st.builds(lambda lo, hi: f"filter={lo!r}Hz:{hi!r}Hz", st.floats(1.0, 300.0),
+              st.floats(300.0, 5e4))), min_size=1, max_size=3)
+
+
+@campaign(10)
+@given(plant=plants, gain=gains, rate=st.one_of(magnitude(0.1, 1e7), st.sampled_from([1e3, 2e3])),
+       compute=st.floats(0.0, 3.0), items=uncertain_items, cutoff=filters,
+       velocity=st.sampled_from([None, "backward", "tustin", "filtered"]))
+def test_verify_uncertain_with_sample_rate(capsys, workdir, plant, gain, rate, compute, items,
+                                           cutoff, velocity):
+    """``synth verify --uncertain ... --sample-rate ...`` (the robust digital verdict beside
+    the continuous one) on the whole input space: exit 0/1 with both robust verdicts in the
+    JSON and the exit code their conjunction, or one line and exit 2, within the limit."""
+    path = workdir / "robust_digital.toml"
+    path.write_text(problem_text(plant))
+    argv = ["verify", str(path), "--json", "--time-limit", f"{TIME_LIMIT_S}s",
+            "--gains", ",".join(f"{n}={v!r}" for n, v in zip(("K1", "B1", "K2", "B2"), gain,
+                                                              strict=True)),
+            f"--sample-rate={rate!r}Hz", f"--compute-delay={compute!r}",
+            "--filter", "none" if cutoff is None else f"{cutoff!r}rad/s"]
+    if velocity is not None:
+        argv += ["--velocity", velocity]
+    for item in items:
+        argv += ["--uncertain", item]
+    code, out, err, _ = run_cli(capsys, argv)
+    if code == 1 and not out:  # the time limit ended the run before any verdict
+        assert err.count("\n") == 1 and "time limit" in err, (argv, err)
+    elif code in (0, 1):
+        data = json.loads(out)
+        digital = data["robust_digital"]
+        assert digital["status"] in ("verified", "not verified", "inconclusive")
+        assert digital["domain"] == "digital"
+        both = (data["verified"] and data["digital"]["verified"] and data["robust"]["verified"]
+                and digital["verified"])
+        assert (code == 0) is bool(both)
+
+
+@campaign(40)
+@given(coefficients=st.lists(st.floats(-1e6, 1e6), min_size=1, max_size=6),
+       denominator=st.lists(st.floats(-1e6, 1e6), min_size=1, max_size=6),
+       jj=st.one_of(st.none(), st.floats(-1.0, 10.0)))
+def test_fuzz_plant_models_end_in_a_plant_or_one_line(coefficients, denominator, jj):
+    """Any SISO model: a Plant whose clamped-joint response is the model's, or one-line
+    InputError (python-control's own constructor may refuse first: not our input)."""
+    import control
+    import numpy as np
+
+    from synth.outputs.lti import plant_from_lti
+
+    try:
+        model = control.tf(coefficients, denominator)
+    except (ValueError, ZeroDivisionError, np.linalg.LinAlgError):
+        return
+    try:
+        read = plant_from_lti(model, jj)
+    except InputError as err:
+        assert "\n" not in str(err)
+        return
+    s = 0.7j * math.sqrt(read.Ks / read.Jm)
+    expected = complex(np.ravel(model(s))[0])
+    assert abs(1 / (read.Jm * s * s + read.Bm * s + read.Ks) - expected) <= 1e-6 * abs(expected)
