@@ -187,6 +187,8 @@ def lossless_contact(plant, gains, design) -> tuple[float | None, str]:
         return None, f"inconclusive ({err})"
     except (ArithmeticError, ValueError) as err:
         return None, f"inconclusive ({type(err).__name__})"
+    if limit.rhp_roots_at_zero is None:  # the count at ke -> 0 undecided (budget, time)
+        return None, "inconclusive (the root count against the softest spring not decided)"
     if limit.stiffness_nm_per_rad is not None:
         return limit.stiffness_nm_per_rad, "searched crossings, certified root counts"
     if limit.rhp_roots_at_zero == 0:
