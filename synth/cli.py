@@ -33,7 +33,7 @@ ROBUST_TIME_LIMIT_S = 120.0  # the same with --uncertain (robust verification se
 # default --time-limit of each command [s] (RELIABILITY.md); with --uncertain, ROBUST_LIMITS
 TIME_LIMITS_S = {"verify": VERIFY_TIME_LIMIT_S, "contact": 7.0, "simulate": 20.0, "plot": 30.0,
                  "export": 60.0, "optimize": 600.0, "schedule": 900.0, "sweep": 3600.0,
-                 "bound": 300.0}
+                 "bound": 300.0, "bench": 600.0, "identify": 300.0, "new": 10.0}
 ROBUST_LIMITS_S = {"verify": ROBUST_TIME_LIMIT_S, "optimize": 1800.0, "plot": 60.0,
                    "bound": 900.0}
 EXIT_INTERNAL_ERROR = 3
@@ -107,12 +107,15 @@ class _Parser(argparse.ArgumentParser):
         return ""
 
 
-def _no_empty_values(args) -> None:
-    """argparse reads ``--joint-margin=--`` as an empty list: one line instead of a crash."""
+def _no_empty_values(args, command_parser) -> None:
+    """argparse reads ``--joint-margin=--`` as an empty list (and ``--uncertain=--`` as a
+    list in the list): one line instead of a crash. An option whose default is a list
+    (``--uncertain``) may be empty."""
     for name, value in vars(args).items():
         items = value if isinstance(value, list) else [value]
-        if (isinstance(value, list) and name not in ("uncertain", "out")) or any(
-                isinstance(item, list) for item in items):
+        empty = (isinstance(value, list) and not value
+                 and not isinstance(command_parser.get_default(name), list))
+        if empty or any(isinstance(item, list) for item in items):
             raise InputError(f"--{name.replace('_', '-')}: '--' is not a value (write the "
                              "value after the option, e.g. --delay=1ms)")
 
@@ -986,7 +989,7 @@ def build_parser() -> argparse.ArgumentParser:
     from . import cli_identify
 
     cli_identify.add_verify_measured(verify)
-    cli_identify.add_commands(commands)
+    cli_identify.add_commands(commands, _add_time_limit)
     return parser
 
 
@@ -1008,7 +1011,7 @@ def _main(argv: list[str] | None) -> int:
             sub.argv = parser.argv
         _space_before_unit(parser.argv)
         args = parser.parse_args(parser.argv)
-        _no_empty_values(args)
+        _no_empty_values(args, parser.commands.get(args.command, parser))
         with time_limit(_time_limit_s(args)):
             return args.handler(args)
     except BudgetExceeded as err:  # outside verify, which reports it as inconclusive

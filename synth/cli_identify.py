@@ -9,9 +9,14 @@ from .core.errors import InputError
 
 
 def _records(paths: list[str]):
+    from .core import budget
     from .core.records import load_record
 
-    return [load_record(p) for p in paths]
+    records = []
+    for path in paths:
+        budget.check("reading the records")
+        records.append(load_record(path))
+    return records
 
 
 # -------------------------------------------------------------------- synth bench
@@ -198,8 +203,9 @@ def measured_check(args, problem, gains, design, requirements, sampled, verdict,
     return result, text
 
 
-def add_commands(commands) -> None:
-    """Register ``bench``, ``identify`` and ``new`` on the top-level subparsers."""
+def add_commands(commands, add_time_limit) -> None:
+    """Register ``bench``, ``identify`` and ``new`` on the top-level subparsers
+    (``add_time_limit(parser)`` adds each command's ``--time-limit``)."""
     bench = commands.add_parser("bench", help="synthetic identification experiments (exact "
                                 "plant, noise, quantisation, friction, delay) as records")
     bench.add_argument("problem", nargs="?", default=None,
@@ -218,6 +224,7 @@ def add_commands(commands) -> None:
     bench.add_argument("--seed", type=int, default=0, help="noise and excitation seed")
     bench.add_argument("--out", required=True, help="folder for KIND-NN.csv")
     bench.add_argument("--force", action="store_true", help="replace existing records")
+    add_time_limit(bench)
     bench.set_defaults(handler=cmd_bench)
 
     ident = commands.add_parser("identify", help="Jm, Bm, Ks, Jj and the delay from bench "
@@ -232,6 +239,7 @@ def add_commands(commands) -> None:
     ident.add_argument("--plot", help="Fig. 5-style fit plot (.png, .svg or .pdf)")
     ident.add_argument("--json", action="store_true", help="print one JSON object")
     ident.add_argument("--force", action="store_true", help="replace existing files")
+    add_time_limit(ident)
     ident.set_defaults(handler=cmd_identify)
 
     new = commands.add_parser("new", help="a problem file from datasheet values")
@@ -247,4 +255,5 @@ def add_commands(commands) -> None:
     new.add_argument("--delay", help="loop delay if known, e.g. 100us")
     new.add_argument("--out", required=True, help="problem file to write (.toml)")
     new.add_argument("--force", action="store_true", help="replace an existing file")
+    add_time_limit(new)
     new.set_defaults(handler=cmd_new)

@@ -35,6 +35,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..core import budget
 from ..core.errors import InputError
 from ..core.model import Plant
 from ..core.records import Record
@@ -468,6 +469,7 @@ def identify(records: list[Record], confidence: float = 0.95) -> Identification:
     index = {k: 0 for k in kinds}
     responses: list[Response] = []
     for record in records:
+        budget.check("synth identify (frequency responses)")
         responses += frequency_responses(record, repeat=index[record.kind])
         index[record.kind] += 1
     warnings = []
@@ -503,6 +505,7 @@ def identify(records: list[Record], confidence: float = 0.95) -> Identification:
     dof = None
     if repeats >= MIN_REPEATS_FOR_SPREAD:
         for i in range(repeats):
+            budget.check("synth identify (per-repeat fits)")
             group = _repeat_group(responses, i)
             try:
                 per_repeat.append(dict(zip(names, (float(v) for v in fit_group(

@@ -30,6 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from ..analysis.digital import DigitalController, plant_model, velocity_estimator
+from ..core import budget
 from ..core.errors import InputError
 from ..core.model import Gains, Plant
 from ..core.records import KINDS, record_text
@@ -288,6 +289,7 @@ def write_experiments(plant: Plant, kind: str, directory: str | Path, repeats: i
     directory.mkdir(parents=True, exist_ok=True)
     paths = []
     for index in range(repeats):
+        budget.check("synth bench (records)")
         run = replace(settings, seed=settings.seed + 1000 * KINDS.index(kind) + index)
         columns = experiment(plant, kind, run)
         gains = run.gains or Gains(0.0, 0.0, 0.0, 0.0)
