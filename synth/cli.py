@@ -127,6 +127,10 @@ def cmd_verify(args) -> int:
     gains = problem.gains if args.gains is None else _parse_gains(args.gains, problem.gains)
     box = resolve_box(args, problem, design)
     sampled = resolve_sampled(args, problem, design)
+    if box and sampled is not None:  # a member the firmware cannot run: exit 2 up front
+        from .analysis.robust_digital import check_box
+
+        check_box(box.with_width(), sampled, problem.plant, design)
     if args.cross_check and sampled is None:
         raise InputError("--cross-check needs --sample-rate (e.g. 2kHz)")
 
@@ -144,10 +148,16 @@ def cmd_verify(args) -> int:
 
         robust = verify_robust(problem.plant, gains, design, requirements, box,
                                environment=environment_from(args, problem))
+    robust_digital = None
     if sampled is not None:
         from .analysis.digital import verify_digital
 
         digital = verify_digital(problem.plant, gains, sampled, requirements)
+        if box:
+            from .analysis.robust_digital import verify_robust_digital
+
+            robust_digital = verify_robust_digital(problem.plant, gains, design, requirements,
+                                                   box, sampled)
     cross_check = skipped = None
     if args.cross_check:
         from .outputs.psi_cross_check import cross_check_psi
@@ -158,19 +168,17 @@ def cmd_verify(args) -> int:
         except InputError as err:  # no steady state to measure: the verdict still stands
             skipped = f"ψ cross-check skipped: {err}"
             digital.data["psi_cross_check"] = {"skipped": str(err)}
-    scope = ("the box is verified on the continuous design model; the digital verdict "
-             "holds at the nominal plant only" if robust and digital else None)
     readiness = _readiness(problem, verdict, design, requirements,
                            digital.to_dict() if digital else None, sampled, box, environment,
                            margins, robust.to_dict() if robust else None)
     if args.json:
-        robust_data = {**robust.to_dict(), **({"scope": scope} if scope else {})
-                       } if robust else None
         _print_json({"problem": problem.name, **verdict.to_dict(),
                      "readiness": readiness.to_dict(),
                      "parameter_margins": {k: m.to_dict() for k, m in margins.items()},
-                     **({"robust": robust_data} if robust else {}),
-                     **({"digital": digital.to_dict()} if digital else {})})
+                     **({"robust": robust.to_dict()} if robust else {}),
+                     **({"digital": digital.to_dict()} if digital else {}),
+                     **({"robust_digital": robust_digital.to_dict()} if robust_digital
+                        else {})})
     else:
         _wide(args)
         print(format_verdict(verdict, f"synth verify: {problem.source}", readiness, digital))
@@ -192,11 +200,15 @@ def cmd_verify(args) -> int:
         if robust:
             print()
             print(format_robust(robust))
-        if scope:
-            from .outputs.report import fill
+        if robust_digital:
+            from .outputs.report import format_robust_side_by_side
 
-            print(fill(f"note: {scope}"))
+            print()
+            print(format_robust(robust_digital))
+            print()
+            print(format_robust_side_by_side(robust, robust_digital))
     passed = verdict.verified and (robust is None or robust.verified)
+    passed = passed and (robust_digital is None or robust_digital.verified)
     return 0 if passed and (digital is None or digital.verified) else 1
 
 
@@ -362,7 +374,8 @@ def cmd_sweep(args) -> int:
     if args.plot:
         from .outputs.plots import sweep_plot
 
-        sweep_plot(parameter, points, problem, design, requirements, args.plot, args.force)
+        sweep_plot(parameter, points, problem, design, requirements, args.plot, args.force,
+                   title=_sweep_title(problem, design, requirements, parameter))
     if args.json:
         _print_json({"points": rows})
     else:
@@ -377,6 +390,15 @@ def cmd_sweep(args) -> int:
                   f"{shown['joint_least_damping_ratio'] or math.nan:10.4f}  "
                   f"{'yes' if row['verified'] else 'no'}")
     return 0 if all(r["verified"] for r in rows) else 1
+
+
+def _sweep_title(problem, design, requirements, parameter: str) -> str:
+    """A sweep figure's title: the problem and the settings held fixed."""
+    from .outputs.plots import design_caption
+
+    return design_caption(f"synth sweep {parameter}: {problem.source}", None,
+                          None if parameter == "delay" else design,
+                          None if parameter == "psi" else requirements.psi_rad)
 
 
 def _check_workers(workers: int) -> None:
@@ -553,7 +575,15 @@ def cmd_export(args) -> int:
             return resolve_sampled(args, problem, design)
     elif args.compute_delay is not None or args.velocity is not None or args.delay is not None:
         raise InputError("--compute-delay, --velocity and --delay need --sample-rate")
-    write_atomic(args.out, export_text(data, args.format, args.result, sampled_for), args.force)
+    joints = None
+    if args.format == "ros2":
+        from .outputs.ros2_control import joint_names
+
+        joints = joint_names(args.joint, metadata["designs"])
+    elif args.joint is not None:
+        raise InputError("--joint names the joints of --format ros2 only")
+    write_atomic(args.out, export_text(data, args.format, args.result, sampled_for, joints),
+                 args.force)
     from .outputs.export import fragile_designs
 
     grades = ", ".join(g["grade"] for g in metadata["readiness"])
@@ -635,14 +665,16 @@ def cmd_plot(args) -> int:
     family = [box.model_at(point, problem.plant, design) for point in plot_family(box)]
     from .outputs import plots
 
+    title = plots.design_caption(problem.source, gains, design, requirements.psi_rad)
     if args.kind == "bode":
         plots.bode_plot(problem.plant, gains, design, requirements.psi_rad, args.out, args.force,
-                        family)
+                        family, title=title)
     else:
         from .analysis.margins import required_disk_radius
 
         alpha = required_disk_radius(math.radians(requirements.phase_margin_deg))
-        plots.nyquist_plot(problem.plant, gains, design, alpha, args.out, args.force, family)
+        plots.nyquist_plot(problem.plant, gains, design, alpha, args.out, args.force, family,
+                           title=title)
     return 0
 
 
@@ -712,7 +744,13 @@ def build_parser() -> argparse.ArgumentParser:
     export = commands.add_parser("export", help="gain table for hardware from a result file")
     export.add_argument("result", help="a .json from synth optimize --out or synth sweep --out")
     export.add_argument("--format", required=True,
-                        choices=("csv", "json", "yaml", "c-header", "ros2"))
+                        choices=("csv", "json", "yaml", "c-header", "ros2", "ros2-flat",
+                                 "ros2-schema"),
+                        help="ros2: the ros2_control layout (joints, gains: <joint>: {k1, "
+                             "b1, k2, b2, ...}); ros2-schema: its generate_parameter_library "
+                             "declaration; ros2-flat: one array per column")
+    export.add_argument("--joint", help="ROS joint name(s) for --format ros2, one per design, "
+                                        "comma-separated (default sea_joint)")
     export.add_argument("--out", required=True, help="file to write")
     _add_digital(export)
     export.add_argument("--delay", help="transport delay on top of the computation delay "

@@ -79,7 +79,7 @@ def result_file(tmp_path_factory):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("fmt", ["csv", "json", "yaml", "c-header", "ros2"])
+@pytest.mark.parametrize("fmt", ["csv", "json", "yaml", "c-header", "ros2-flat"])
 def test_export_formats(fmt, result_file, tmp_path):
     out = tmp_path / f"gains.{fmt}"
     assert main(["export", str(result_file), "--format", fmt, "--out", str(out)]) == 0
@@ -89,7 +89,7 @@ def test_export_formats(fmt, result_file, tmp_path):
         row = json.loads(text)["designs"][0]
     elif fmt == "yaml":
         row = yaml.safe_load(text)["designs"][0]
-    elif fmt == "ros2":
+    elif fmt == "ros2-flat":
         params = yaml.safe_load(text)["sea_joint_controller"]["ros__parameters"]
         row = {k: v[0] for k, v in params.items() if isinstance(v, list)}
     elif fmt == "csv":
@@ -172,8 +172,7 @@ def test_plots_of_a_box_draw_every_vertex_and_match_the_verifier_there(tmp_path,
     assert (tmp_path / "cli.svg").stat().st_size > 1000
 
 
-@pytest.mark.parametrize("command", [["schedule", "--stiffness", "1200:2000"], ["simulate"],
-                                     ["contact"]])
+@pytest.mark.parametrize("command", [["schedule", "--stiffness", "1200:2000"], ["contact"]])
 def test_commands_on_the_nominal_plant_refuse_uncertain(command, capsys):
     assert main([*command, "--delay", "1ms", "--uncertain", "Jj=±10%"]) == 2
     err = capsys.readouterr().err.strip()

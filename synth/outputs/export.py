@@ -16,7 +16,7 @@ import unicodedata
 from ..core.errors import InputError
 from ..core.version import version
 
-FORMATS = ("csv", "json", "yaml", "c-header", "ros2")
+FORMATS = ("csv", "json", "yaml", "c-header", "ros2", "ros2-flat", "ros2-schema")
 COLUMNS = ("K1_nm_per_rad", "B1_nm_s_per_rad", "K2_nm_per_rad", "B2_nm_s_per_rad",
            "stiffness_nm_per_rad", "stiffness_ratio", "psi_rad", "delay_s",
            "filter_cutoff_rad_s", "L1_disk", "L2_disk", "L1_phase_margin_deg",
@@ -25,7 +25,7 @@ COLUMNS = ("K1_nm_per_rad", "B1_nm_s_per_rad", "K2_nm_per_rad", "B2_nm_s_per_rad
 FULL_PRECISION = ("K1_nm_per_rad", "B1_nm_s_per_rad", "K2_nm_per_rad", "B2_nm_s_per_rad")
 CSV_DIGITS = 6  # significant digits of the CSV's derived numbers (the gains stay exact)
 NO_FILTER = {  # the one representation of "no derivative filter" (and of any absent number)
-    "csv": "an empty cell", "json": "null", "yaml": "null", "ros2": ".nan",
+    "csv": "an empty cell", "json": "null", "yaml": "null", "ros2": ".nan", "ros2-flat": ".nan",
     "c-header": "0.0 (commented: none)"}
 COMMENT_WIDTH = 96  # columns of the readiness lines in a header comment
 GRADE = "readiness_grade"  # per design: robust | marginal | fragile (synth.analysis.readiness)
@@ -262,8 +262,12 @@ def _flat(rows: list[dict], digital: tuple[str, ...]) -> list[dict]:
 
 
 def render(fmt: str, metadata: dict, rows: list[dict],
-           node: str = "sea_joint_controller") -> str:
+           node: str = "sea_joint_controller", joints: list[str] | None = None) -> str:
     """The file's text in ``fmt`` (one of :data:`FORMATS`).
+
+    ``ros2`` is the ros2_control layout (per-joint maps, ``joints`` names them; see
+    :mod:`synth.outputs.ros2_control`), ``ros2-schema`` its generate_parameter_library
+    declaration, ``ros2-flat`` one array per column (one element per design).
 
     Rows with a ``digital_controller`` (:mod:`synth.outputs.firmware`: verified digitally) also
     get its sample rate, delays and velocity-estimator coefficients (C: a step function).
@@ -277,7 +281,18 @@ def render(fmt: str, metadata: dict, rows: list[dict],
 
         return ("".join(f"# {line}\n" for line in readiness_lines(metadata))
                 + yaml.safe_dump({"metadata": metadata, "designs": rows}, sort_keys=True))
-    if fmt == "ros2":
+    if fmt in ("ros2", "ros2-schema"):
+        import yaml
+
+        from .ros2_control import joint_names, parameter_schema, ros2_control_parameters
+
+        tree = (parameter_schema(node) if fmt == "ros2-schema" else ros2_control_parameters(
+            metadata, rows, node, joints or joint_names(None, len(rows))))
+        comments = [*readiness_lines(metadata), f"no filter: filter_cutoff_rad_s = "
+                    f"{NO_FILTER['ros2']} (as every absent number)"]
+        return ("".join(f"# {line}\n" for line in comments)
+                + yaml.safe_dump(tree, sort_keys=False))
+    if fmt == "ros2-flat":
         import yaml
 
         rows = _flat(rows, digital)
@@ -376,6 +391,9 @@ def _c_header(metadata: dict, rows: list[dict], digital: bool) -> str:
         from .firmware import c_controller
 
         lines += c_controller(rows, _c_double)
+    from .firmware import c_feedforward
+
+    lines += c_feedforward(metadata, rows, _c_double)
     lines += ["/* Accessor (keeps the tables referenced under -Wall). */",
               "static inline const synth_design_t *synth_design(int index)",
               "{", "    return (index >= 0 && index < SYNTH_DESIGN_COUNT) ? "
