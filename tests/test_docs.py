@@ -89,7 +89,8 @@ def _run(argv, capsys) -> tuple[int, str]:
     if argv[0] == "verify":
         argv = [*argv, "--time-limit", "none"]
     code = main(argv)
-    return code, capsys.readouterr().out
+    out, err = capsys.readouterr()
+    return code, out + err  # the samples hold both (regenerate.sh: 2>&1; stdout first here)
 
 
 def test_the_quick_start_is_the_readme_s():
