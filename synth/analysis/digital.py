@@ -30,7 +30,7 @@ loop's fundamental (:func:`fundamental_forms`: the steady-state response at the 
 frequency of the joint port driven by a sinusoid, in closed form, cross-checked in time by
 ``synth verify --cross-check``): a resolved grid up to a proven tail
 (:func:`fundamental_tail_frequency`).
-Beside it, for comparison, the issue's approximation: the design model with the hold and
+Beside it, for comparison, the equivalent-delay approximation: the design model with the hold and
 computation replaced by the equivalent delay ``T + (d + 1/2) Ts`` (the ZOH is
 ``e^{-s Ts/2} sinc(w Ts/2)``: exact in phase, magnitude error ``1 - sinc(w Ts/2)``,
 aliasing ignored), with its error against the fundamental.
@@ -280,6 +280,30 @@ def discrete_loops(plant: Plant, gains: Gains, sampled: SampledDesign) -> dict[s
         num = (K1 * a + B1 * b) * num_m - (K2 * a + B2 * b) * num_s
         loops[name] = DiscreteLoop(name, num, a * pulse.denominator(), sampled.sample_period_s)
     return loops
+
+
+def digital_loop_forms(plant: Plant, sampled: SampledDesign, omega) -> dict[str, np.ndarray]:
+    """``A`` with ``L = A @ [K1, B1, K2, B2]`` at each ``omega`` [rad/s] on the unit circle
+    (``z = e^{j omega Ts}``): ``L1 = (K1 + B1 E(z)) G_den(z)``,
+    ``L2 = (K1 + K2 + (B1 + B2) E(z)) G_num(z)``, ``G`` the exact ZOH pulse transfer
+    functions with the delays, ``E`` the velocity estimator (the optimiser's digital rows and
+    the stiffness bound's digital disks)."""
+    omega = np.asarray(omega, dtype=float)
+    z = np.exp(1j * omega * sampled.sample_period_s)
+    estimator = velocity_estimator(sampled)
+    b, a = estimator.b, estimator.a
+    E = (b[0] + b[1] / z) / (a[0] + (a[1] / z if len(a) > 1 else 0.0))
+
+    def transfer(name: str) -> np.ndarray:
+        pulse = pulse_transfer(plant, sampled, name)
+        den = np.polyval(pulse.stable_part, z) * (z - 1) ** pulse.integrators * (
+            z ** pulse.delay_order)
+        return np.polyval(pulse.num_m, z) / den
+
+    g_den, g_num = transfer("denominator"), transfer("numerator")
+    zero = np.zeros_like(z)
+    return {"L1": np.stack([g_den, E * g_den, zero, zero], axis=1),
+            "L2": np.stack([g_num, E * g_num, g_num, E * g_num], axis=1)}
 
 
 def joint_loop_scale(plant: Plant, sampled: SampledDesign) -> flint.fmpq:
@@ -633,7 +657,7 @@ def verify_digital(plant: Plant, gains: Gains, sampled: SampledDesign,
     disk (exact on the unit circle); the joint-port ψ of the sampled-data fundamental
     (:func:`fundamental_psi_required`: resolved grid + proven tail; required with the
     ``design`` certificate); informational: the design-model ψ at the equivalent delay
-    (the issue's approximation) and its error against the fundamental, the continuous
+    (the equivalent-delay approximation) and its error against the fundamental, the continuous
     margins at the equivalent delay and their distance from the exact digital ones, the
     hold's gain error at the crossovers; the digital joint loop's disk margin
     (:func:`digital_joint_loop`, exact on the unit circle), required with
@@ -751,7 +775,7 @@ def verify_digital(plant: Plant, gains: Gains, sampled: SampledDesign,
                                                        "fundamental: resolved grid + proven "
                                                        "tail",
                                  "approximation_error_rad": error}
-    checks.append(Check.of(  # informational: the issue's approximation, for comparison
+    checks.append(Check.of(  # informational: the equivalent-delay approximation
         CheckKey.EQUIVALENT_PSI, _status(ok), False,
         "approximation: grid+tail",
         f"needs ψ >= {dphase.psi_required:.4g} rad at {dphase.worst_rad_s:.5g} rad/s "

@@ -37,6 +37,7 @@ from .checks import (  # noqa: F401  (Check, CheckedVerdict, json_safe: re-expor
     FAIL,
     INCONCLUSIVE,
     PASS,
+    WORST_FREQUENCY,
     Check,
     CheckedVerdict,
     CheckKey,
@@ -318,3 +319,12 @@ def verify(plant: Plant, gains: Gains, design: DesignModel | None = None,
     data["nominal"] = nominal
     return Verdict(plant, gains, design, requirements, checks, data,
                    time.perf_counter() - start)
+
+
+def violation_frequencies(verdict: Verdict) -> list[float]:
+    """Where the verifier saw the worst point of each failing check (by its key): the
+    frequencies an exchange method adds (the optimiser's, and the stiffness bound's,
+    synth.analysis.bound)."""
+    found = [WORST_FREQUENCY[check.key](verdict.data) for check in verdict.failed()
+             if check.key in WORST_FREQUENCY]
+    return [w for w in found if w is not None and math.isfinite(w) and w > 0]

@@ -12,7 +12,8 @@ from .errors import InputError
 from .units import parse_with_unit
 
 _ENVIRONMENT_UNITS = {
-    "stiffness": ("Nm/rad", {"": 1.0, "nm/rad": 1.0, "knm/rad": 1e3}),
+    "stiffness": ("Nm/rad, kNm/rad, Nm/deg", {"": 1.0, "nm/rad": 1.0, "knm/rad": 1e3,
+                                             "nm/deg": 180 / math.pi}),
     "damping": ("Nm s/rad", {"": 1.0, "nms/rad": 1.0, "nm*s/rad": 1.0, "nm s/rad": 1.0}),
     "mass": ("kg m^2", {"": 1.0, "kgm2": 1.0, "kgm^2": 1.0, "kg m^2": 1.0, "kg m2": 1.0}),
 }

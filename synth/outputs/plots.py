@@ -114,6 +114,13 @@ def sweep_plot(parameter: str, points, problem, design, requirements, path: str,
                   for p in points])
     axes.plot(x, y, "o-", label="synth, robust-verified optimum" if swept
               else "synth, verified optimum")
+    bound = np.array([p.result.get("bound_stiffness_ratio") or np.nan for p in points],
+                     dtype=float)
+    if np.isfinite(bound).any():  # synth sweep --bound: the certified band (docs/theory.md §14)
+        axes.plot(x, bound, "v--", color="tab:green", label="upper bound (any gains)")
+        worst = np.nanmax(1 - y / bound) if np.isfinite(y / bound).any() else np.nan
+        axes.fill_between(x, y, bound, color="tab:green", alpha=0.2,
+                          label=f"certified band: optimum to bound (gap <= {100 * worst:.2g} %)")
     axes.axhline(1.0, color="k", linestyle="--", label="passive limit (k = Ks)")
     if problem.gains is not None and not swept:  # Table I is not a robust design
         axes.axhline(stiffness_ratio(problem.plant, problem.gains), color="tab:red",
@@ -129,7 +136,7 @@ def sweep_plot(parameter: str, points, problem, design, requirements, path: str,
     _title(figure, title)
     drawn = _save(plt, figure, path, force)
     return {"x": x, "ratio": y, "layout": drawn,
-            "labels": [line.get_label() for line in axes.get_lines()]}
+            "labels": [line.get_label() for line in axes.get_lines()], "bound": bound}
 
 
 def bode_data(plant: Plant, gains: Gains, design: DesignModel, omega=None) -> dict:
@@ -141,6 +148,17 @@ def bode_data(plant: Plant, gains: Gains, design: DesignModel, omega=None) -> di
             "actuator_phase_rad": np.unwrap(np.angle(A)), "joint_phase_rad": np.unwrap(np.angle(Y)),
             "poles": np.roots(denominator(plant, gains)),
             "zeros": np.roots(numerator(plant, gains))}
+
+
+PLOT_POINTS = 20_000  # at most this many points of one curve are drawn (the grid is thinned)
+
+
+def _thin(w: np.ndarray, L: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """At most :data:`PLOT_POINTS` of a curve, evenly by index (a drawing, not a check)."""
+    if w.size <= PLOT_POINTS:
+        return w, L
+    keep = np.unique(np.linspace(0, w.size - 1, PLOT_POINTS).astype(int))
+    return w[keep], L[keep]
 
 
 FAMILY_STYLE = {"color": "0.55", "linewidth": 0.6, "alpha": 0.6}  # the box's plants, thin grey
@@ -201,22 +219,26 @@ def bode_plot(plant: Plant, gains: Gains, design: DesignModel, psi: float, path:
     return data
 
 
+def _loop_curve(loop):
+    from ..analysis.margins import loop_grid
+
+    w = loop_grid(loop)  # capped (synth/core/budget.py): BudgetExceeded beyond
+    return w, loop_response(loop, w)
+
+
 def nyquist_plot(plant: Plant, gains: Gains, design: DesignModel, alpha: float, path: str,
                  force: bool = False, family: list[tuple[Plant, DesignModel]] = (),
                  title: str | None = None) -> dict:
     """Both test loops L1, L2 (eq. 17, exact delay) with the margin disk |1 + L| < alpha;
     ``family`` (an uncertainty box's plants) adds their L1 and L2 as thin grey lines, data
     under ``family``."""
-    from ..analysis.margins import loop_grid
-
     plt, figure, axes = _figure()
     figure.set_size_inches(*FIGURE_SIZE_IN)  # the Bode plot's size
     data = {"family": []}
     for index, (member, member_design) in enumerate(family):
         loops = {}
         for name, loop in margin_loops(member, gains, member_design).items():
-            w = loop_grid(loop)
-            L = loop_response(loop, w)
+            w, L = _thin(*_loop_curve(loop))
             loops[name] = {"omega_rad_s": w, "L": L}
             visible = np.abs(L) < 5
             label = ({"label": f"L1, L2 at {len(family)} plants of the box"}
@@ -224,8 +246,7 @@ def nyquist_plot(plant: Plant, gains: Gains, design: DesignModel, alpha: float, 
             axes.plot(L.real[visible], L.imag[visible], **FAMILY_STYLE, **label)
         data["family"].append(loops)
     for name, loop in margin_loops(plant, gains, design).items():
-        w = loop_grid(loop)
-        L = loop_response(loop, w)
+        w, L = _thin(*_loop_curve(loop))
         data[name] = {"omega_rad_s": w, "L": L}
         visible = np.abs(L) < 5
         axes.plot(L.real[visible], L.imag[visible], label=name)
