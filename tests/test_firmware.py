@@ -10,15 +10,18 @@ import subprocess
 import numpy as np
 import pytest
 import yaml
+from conftest import HEADLINE as GAINS
 from conftest import HEADLINE_TEXT as HEADLINE
 from numpy.testing import assert_allclose
 
 from synth.analysis.digital import controller_step, sampled_design, velocity_estimator
 from synth.cli import main
-from synth.core.model import DesignModel, Gains
+from synth.core.model import DesignModel
+from synth.core.problem import load_problem
+from synth.core.sampling import VELOCITY_ESTIMATORS
 
-GAINS = Gains(57901.93161500674, 236.64813205372292, -36653.03538768733, -172.64301900392195)
 MATCH = 1e-12
+PLANT = load_problem().plant
 
 HARNESS = r"""
 #include <stdio.h>
@@ -96,6 +99,45 @@ def test_c_header_controller_matches_the_python_model(velocity, cutoff_hz, tmp_p
     assert (len(estimator.a) > 1) == (velocity == "filtered")  # the recursion is exercised
     torque_python = controller_step(GAINS, estimator, theta_m, theta_s)
     assert torque_c.size == k.size
+    assert_allclose(torque_c, torque_python, rtol=MATCH, atol=MATCH * np.abs(torque_python).max())
+
+
+def _compiled_torque(tmp_path, header_text: str, theta_m, theta_s) -> np.ndarray:
+    compiler = _compiler()
+    (tmp_path / "gains.h").write_text(header_text)
+    source = tmp_path / "harness.c"
+    source.write_text(HARNESS)
+    binary = tmp_path / "harness"
+    build = subprocess.run([compiler, "-std=c99", "-Wall", "-Wextra", "-Werror",
+                            "-ffp-contract=off", "-O2", "-I", str(tmp_path), str(source),
+                            "-o", str(binary)], capture_output=True, text=True, check=False)
+    assert build.returncode == 0, build.stderr
+    stdin = "".join(f"{float(a)!r} {float(b)!r}\n"
+                    for a, b in zip(theta_m, theta_s, strict=True))
+    run = subprocess.run([str(binary)], input=stdin, capture_output=True, text=True,
+                         check=True)
+    return np.array([float(line) for line in run.stdout.split()])
+
+
+@pytest.mark.parametrize("velocity", VELOCITY_ESTIMATORS)
+def test_the_c_emitter_runs_every_velocity_estimator_as_the_python_model(velocity, tmp_path):
+    """Every estimator of :data:`synth.core.sampling.VELOCITY_ESTIMATORS` (a new one joins
+    here by itself), emitted directly (the export refuses an unverified controller, and
+    Tustin's hidden mode never verifies): the compiled step equals the Python model's."""
+    from synth.analysis.digital import verify_digital
+    from synth.analysis.verify import verify
+    from synth.outputs.export import render, table_from_result
+    from synth.outputs.firmware import controller_from_verdict
+
+    design = DesignModel(0.0, 2 * np.pi * 1000.0 if velocity == "filtered" else None)
+    sampled = sampled_design(4000, 1.0, velocity, design)
+    metadata, rows = table_from_result(verify(PLANT, GAINS, design).to_dict(), "test")
+    rows[0]["digital_controller"] = controller_from_verdict(
+        verify_digital(PLANT, GAINS, sampled).to_dict())
+    rng = np.random.default_rng(3)
+    theta_m, theta_s = 1e-3 * rng.normal(size=(2, 300)).cumsum(axis=1)
+    torque_c = _compiled_torque(tmp_path, render("c-header", metadata, rows), theta_m, theta_s)
+    torque_python = controller_step(GAINS, velocity_estimator(sampled), theta_m, theta_s)
     assert_allclose(torque_c, torque_python, rtol=MATCH, atol=MATCH * np.abs(torque_python).max())
 
 

@@ -36,6 +36,7 @@ from ..core import budget
 from ..core.model import DesignModel, QuasiPolynomial, characteristic_quasipolynomials
 from . import theory
 from .checks import CHARACTERISTICS, PASS, CheckKey, display, display_of, stability_key
+from .grids import refine_where_turning
 from .margins import required_disk_radius
 from .parameter_margins import derivative_parts, family_tail_frequency
 
@@ -350,19 +351,15 @@ def _grid(w_low: float, w_high: float, delay_s: float, functions) -> np.ndarray:
     grid = np.geomspace(w_low, w_high, GRID_POINTS)
     if delay_s > 0:
         grid = np.union1d(grid, np.arange(w_low, w_high, DELAY_STEP / delay_s))
-    for _ in range(RESOLVE_ROUNDS):
-        budget.check("the all-checks interval grid")
-        budget.cap(grid.size, budget.MAX_GRID_POINTS, "the all-checks interval grid")
-        s = 1j * grid
-        jumps = np.zeros(grid.size - 1, dtype=bool)
-        for q in functions:  # p / P = 1 + exp(-sT) C / P: tends to 1, dips near a root
-            with np.errstate(divide="ignore", invalid="ignore"):
-                values = q(s) / np.polyval(q.P, s)
-                ratio = values[1:] / values[:-1]
-                jumps |= (np.abs(np.angle(ratio)) > 0.1) | (np.abs(np.log(np.abs(ratio))) > 0.1)
-        if not jumps.any():
-            break
-        grid = np.union1d(grid, 0.5 * (grid[:-1] + grid[1:])[jumps])
+
+    def values_at(w):  # p / P = 1 + exp(-sT) C / P: tends to 1, dips near a root
+        s = 1j * w
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return np.array([q(s) / np.polyval(q.P, s) for q in functions])
+
+    grid, _ = refine_where_turning(values_at, grid, what="the all-checks interval grid",
+                                   rounds=RESOLVE_ROUNDS, phase_step_rad=0.1,
+                                   log_magnitude_step=0.1, ignore_zeros=True)
     return grid
 
 

@@ -547,9 +547,7 @@ def fundamental_psi_required(plant: Plant, gains: Gains, sampled: SampledDesign,
     grid up to the proven tail (:func:`fundamental_tail_frequency`) refined until the phase
     moves at most 0.05 rad between neighbours, the five largest local maxima polished by a
     bounded scalar search; beyond the tail at most ``tail_psi``."""
-    from scipy.optimize import minimize_scalar
-
-    from .relaxed_phase import resolved_phase_grid
+    from .grids import polish_worst, refine_where_turning
 
     def need(w):
         return psi_needed(np.angle(fundamental_joint_admittance(plant, gains, sampled, w)))
@@ -558,20 +556,14 @@ def fundamental_psi_required(plant: Plant, gains: Gains, sampled: SampledDesign,
     w_low = 1e-3 * math.sqrt(plant.Ks / (plant.Jm + plant.Jj))
     nyquist = math.pi / sampled.sample_period_s
     w_high = tail if tail is not None else 10 * nyquist  # searched only, without a tail
-    grid, resolved = resolved_phase_grid(
-        lambda w: np.angle(fundamental_joint_admittance(plant, gains, sampled, w)),
+    grid, resolved = refine_where_turning(
+        lambda w: fundamental_joint_admittance(plant, gains, sampled, w),
         np.geomspace(w_low, max(w_high, 10 * w_low), points),
-        "the sampled-data fundamental's phase grid")
+        what="the sampled-data fundamental's phase grid", rounds=12, phase_step_rad=0.05)
     values = need(grid)
-    worst, value = float(grid[int(values.argmax())]), float(values.max())
     inner = np.r_[True, values[1:] >= values[:-1]] & np.r_[values[:-1] >= values[1:], True]
-    peaks = np.nonzero(inner & (values > 0))[0]
-    for index in peaks[np.argsort(values[peaks])[-5:]]:
-        lo, hi = grid[max(index - 1, 0)], grid[min(index + 1, grid.size - 1)]
-        found = minimize_scalar(lambda w: -float(need(w)), bounds=(lo, hi), method="bounded",
-                                options={"xatol": 1e-10 * hi})
-        if -found.fun > value:
-            worst, value = float(found.x), float(-found.fun)
+    value, worst = polish_worst(lambda w: float(need(w)), grid, values, k=5, largest=True,
+                                candidates=np.nonzero(inner & (values > 0))[0])
     if tail is not None and value < tail_psi:  # the proven tail bound is the larger term
         worst, value = tail, tail_psi
     return FundamentalPsi(value, worst, float(grid[-1]), tail, tail_psi, resolved)

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import flint
 import numpy as np
-from scipy.optimize import brentq, minimize_scalar
+from scipy.optimize import brentq
 
 from ..core import budget, exact
 from ..core.model import (
@@ -27,6 +27,7 @@ from ..core.model import (
     loop_response,
 )
 from .delay import tail_frequency
+from .grids import polish_worst, refine_where_turning
 from .relaxed_phase import W_SQUARED, joint_inertia_dominates_beyond, magnitude_bound
 
 GAIN_TAIL_RATIO = 0.01  # beyond the grid |L| < 0.01: no crossover, |1 + L| > 0.99, GM > 40 dB
@@ -70,28 +71,14 @@ def _resolved_grid(one_plus_loop, w_low: float, w_high: float, delay_s: float,
         budget.cap(w_high * delay_s / 0.1, budget.MAX_GRID_POINTS, "the margin grid")
         grid = np.union1d(grid, np.arange(0.0, w_high, 0.1 / delay_s)[1:])
         grid = grid[grid >= w_low]
-    for _ in range(10):
-        budget.check("the margin grid")
-        budget.cap(grid.size, budget.MAX_GRID_POINTS, "the margin grid")
-        values = one_plus_loop(grid)
-        jumps = (np.abs(np.angle(values[1:] / values[:-1])) > 0.1) | (
-            np.abs(np.diff(np.log(np.abs(values)))) > 0.1)
-        if not jumps.any():
-            break
-        grid = np.union1d(grid, 0.5 * (grid[:-1] + grid[1:])[jumps])
+    grid, _ = refine_where_turning(one_plus_loop, grid, what="the margin grid", rounds=10,
+                                   phase_step_rad=0.1, log_magnitude_step=0.1)
     return grid
 
 
 def _smallest(distance, grid: np.ndarray, distances: np.ndarray) -> tuple[float, float]:
     """``min distance`` over the grid, its five smallest points polished: (min, where)."""
-    smallest, where = float(distances.min()), float(grid[int(distances.argmin())])
-    for index in np.argsort(distances)[:5]:
-        lo, hi = grid[max(index - 1, 0)], grid[min(index + 1, len(grid) - 1)]
-        found = minimize_scalar(distance, bounds=(lo, hi), method="bounded",
-                                options={"xatol": 1e-10 * hi})
-        if found.fun < smallest:
-            smallest, where = float(found.fun), float(found.x)
-    return smallest, where
+    return polish_worst(distance, grid, distances, k=5, largest=False)
 
 
 def loop_margins(loop: QuasiPolynomial) -> LoopMargins:

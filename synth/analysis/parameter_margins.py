@@ -39,6 +39,7 @@ from scipy.optimize import brentq
 from ..core import budget, exact
 from ..core.model import DesignModel, Gains, Plant, characteristic_quasipolynomials
 from ..core.uncertainty import UNITS
+from .grids import refine_where_turning
 
 PARAMETERS = ("Jm", "Bm", "Ks", "Jj")
 MARGIN_NAMES = (*PARAMETERS, "delay")
@@ -178,14 +179,8 @@ def _resolved(function, w_high: float, delay_s: float, w_low: float) -> np.ndarr
     if delay_s > 0:
         budget.cap(w_high * delay_s / 0.05, budget.MAX_GRID_POINTS, "parameter-margin grid")
         grid = np.union1d(grid, np.arange(0.0, w_high, 0.05 / delay_s)[1:])
-    for _ in range(14):
-        budget.check("parameter margins")
-        budget.cap(grid.size, budget.MAX_GRID_POINTS, "parameter-margin grid")
-        values = function(grid)
-        jumps = np.abs(np.angle(values[1:] / values[:-1])) > 0.1
-        if not jumps.any():
-            break
-        grid = np.union1d(grid, 0.5 * (grid[:-1] + grid[1:])[jumps])
+    grid, _ = refine_where_turning(function, grid, what="parameter-margin grid", rounds=14,
+                                   phase_step_rad=0.1)
     return grid
 
 

@@ -15,7 +15,6 @@ from dataclasses import dataclass
 
 import flint
 import numpy as np
-from scipy.optimize import minimize_scalar
 
 from ..core import budget, exact
 from ..core.model import (
@@ -26,6 +25,7 @@ from ..core.model import (
     joint_characteristic,
 )
 from ..core.model import numerator as numerator_polynomial
+from .grids import polish_worst, refine_where_turning
 
 
 @dataclass(frozen=True)
@@ -179,15 +179,10 @@ def resolved_phase_grid(phase, grid: np.ndarray, what: str, rounds: int = 12,
                         step_rad: float = 0.05) -> tuple[np.ndarray, bool]:
     """``grid`` [rad/s] halved where ``phase(grid)`` [rad] moves more than ``step_rad``
     between neighbours, at most ``rounds`` times (under the caps and deadline of
-    :mod:`synth.core.budget`); also whether it got there."""
-    for _ in range(rounds):
-        budget.check(what)
-        budget.cap(grid.size, budget.MAX_GRID_POINTS, what)
-        jumps = np.abs(np.angle(np.exp(1j * np.diff(phase(grid))))) > step_rad
-        if not jumps.any():
-            return grid, True
-        grid = np.union1d(grid, 0.5 * (grid[:-1] + grid[1:])[jumps])
-    return grid, False
+    :mod:`synth.core.budget`); also whether it got there
+    (:func:`synth.analysis.grids.refine_where_turning` on ``exp(j phase)``)."""
+    return refine_where_turning(lambda w: np.exp(1j * phase(w)), grid, what=what,
+                                rounds=rounds, phase_step_rad=step_rad)
 
 
 def design_psi_required(
@@ -204,29 +199,24 @@ def design_psi_required(
     tail_from = design_tail_frequency(quasi, plant, tail_psi)
     w_low = 1e-4 * math.sqrt(plant.Ks / (plant.Jm + plant.Jj))
 
-    def deviation(w):
+    def port(w):  # the joint port's phase is that of W = N_d conj(J_d)
         s = 1j * np.asarray(w, dtype=float)
-        W = quasi["numerator"](s) * np.conj(quasi["joint"](s))
-        a = np.angle(W)
-        return np.where((a > 0) & (a < math.pi), math.pi - a, 0.0), a
+        return quasi["numerator"](s) * np.conj(quasi["joint"](s))
+
+    def deviation(w):
+        a = np.angle(port(w))
+        return np.where((a > 0) & (a < math.pi), math.pi - a, 0.0)
 
     grid = np.geomspace(w_low, tail_from, 600)
     if design.delay_s > 0:
         budget.cap(tail_from * design.delay_s / 0.05, budget.MAX_GRID_POINTS,
                    "the design-model phase grid")
         grid = np.union1d(grid, np.arange(0.0, tail_from, 0.05 / design.delay_s)[1:])
-    grid, _ = resolved_phase_grid(lambda w: deviation(w)[1], grid,
-                                  "the design-model phase grid")
-    dev = deviation(grid)[0]
-    best, where = float(dev.max()), float(grid[int(dev.argmax())])
-    for index in np.argsort(dev)[-5:]:
-        if dev[index] <= 0:
-            continue
-        lo, hi = grid[max(index - 1, 0)], grid[min(index + 1, len(grid) - 1)]
-        found = minimize_scalar(lambda w: -float(deviation(w)[0]), bounds=(lo, hi),
-                                method="bounded", options={"xatol": 1e-10 * hi})
-        if -found.fun > best:
-            best, where = float(-found.fun), float(found.x)
+    grid, _ = refine_where_turning(port, grid, what="the design-model phase grid", rounds=12,
+                                   phase_step_rad=0.05)
+    dev = deviation(grid)
+    best, where = polish_worst(lambda w: float(deviation(w)), grid, dev, k=5, largest=True,
+                               candidates=np.nonzero(dev > 0)[0])
     if best < tail_psi:  # the proven tail bound is the larger term
         best, where = tail_psi, tail_from
     return DesignPhaseResult(best, where, tail_from, tail_psi, len(grid))

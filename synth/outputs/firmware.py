@@ -21,6 +21,9 @@ def controller_from_verdict(digital: dict) -> dict:
     sampled = sampled_design(s["sample_rate_hz"], s["compute_delay_samples"], s["velocity"],
                              DesignModel(s["delay_s"], s["filter_cutoff_rad_s"]))
     estimator = velocity_estimator(sampled)
+    if len(estimator.b) != 2 or len(estimator.a) > 2:  # the C step is first order
+        raise InputError(f"velocity estimator {sampled.velocity!r} is not first order: the "
+                         "exported C controller cannot run it")
     a1 = estimator.a[1] if len(estimator.a) > 1 else 0.0
     return {"sample_rate_hz": sampled.sample_rate_hz,
             "sample_period_s": sampled.sample_period_s,

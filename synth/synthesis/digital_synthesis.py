@@ -38,7 +38,7 @@ from ..analysis.verify import verify
 from ..core import exact
 from ..core.model import DesignModel, Gains, Plant
 from ..core.requirements import Requirements
-from .formulation import DIGITAL_JOINT_FAMILIES, FAMILIES, SHARED_PARAMETERS, Formulation
+from .formulation import Formulation
 
 
 class DigitalLoops:
@@ -108,36 +108,22 @@ class DigitalLoops:
         the grid hold ``L = 0``, so the top-of-grid roll-off row is inactive) and the
         digital joint loop's forms in the last block (slots past the grid repeat its last
         frequency)."""
-        slots, result = form.slots, parameters.copy()
+        slots, forms, joint = form.slots, {}, {}
+        padded = np.concatenate([grid, np.full(slots - grid.size, grid[-1])])
         if form.digital_joint:
-            padded = np.concatenate([grid, np.full(slots - grid.size, grid[-1])])
             joint = self.joint_forms(padded)
-            offset = len(FAMILIES) * 10 * slots + SHARED_PARAMETERS
-            for family in DIGITAL_JOINT_FAMILIES:
-                a0, A = joint[family]
-                result[offset:offset + 10 * slots] = np.concatenate(
-                    [a0.real, a0.imag, A.real.ravel(), A.imag.ravel()])
-                offset += 10 * slots
         if self.requirements.certificate == "design":  # ψ of the sampled-data fundamental
-            padded = np.concatenate([grid, np.full(slots - grid.size, grid[-1])])
             for family, (a0, A) in zip(("num", "joint"),
                                        fundamental_forms(self.plant, self.sampled, padded),
                                        strict=True):
                 scale = np.maximum(np.abs(a0), np.abs(A).max(axis=1))  # phase unchanged
-                a0, A = a0 / scale, A / scale[:, None]
-                offset = FAMILIES.index(family) * 10 * slots
-                result[offset:offset + 10 * slots] = np.concatenate(
-                    [a0.real, a0.imag, A.real.ravel(), A.imag.ravel()])
-        forms = self.forms(grid)
-        for name in ("L1", "L2"):
+                forms[family] = (a0 / scale, A / scale[:, None])
+        loops = self.forms(grid)
+        for name in ("L1", "L2"):  # 1 + L with L = A @ gains: a0 = 1
             A = np.zeros((slots, 4), dtype=complex)
-            A[:grid.size] = forms[name]
-            offset = FAMILIES.index(name) * 10 * slots
-            result[offset:offset + slots] = 1.0
-            result[offset + slots:offset + 2 * slots] = 0.0
-            result[offset + 2 * slots:offset + 6 * slots] = A.real.ravel()
-            result[offset + 6 * slots:offset + 10 * slots] = A.imag.ravel()
-        return result
+            A[:grid.size] = loops[name]
+            forms[name] = (np.ones(slots), A)
+        return form.with_forms(parameters, forms, joint)
 
     def verify(self, gains: Gains, certificate_frequency: float | None = None):
         continuous = verify(self.plant, gains, self.equivalent, self.requirements,

@@ -114,6 +114,16 @@ def grid_data(plant: Plant, design: DesignModel, grid: np.ndarray, slots: int) -
     return np.concatenate(parts)
 
 
+FORM_SIZE = 10  # parameters per slot of one affine form: a0 (re, im), A (4 re, 4 im)
+
+
+def packed_form(a0: np.ndarray, A: np.ndarray) -> np.ndarray:
+    """One affine form ``a0 + A @ gains`` per slot as the NLP reads it
+    (:func:`_symbolic_forms`): ``a0`` real and imaginary parts, then ``A``'s, row by row."""
+    a0, A = np.asarray(a0, dtype=complex), np.asarray(A, dtype=complex)
+    return np.concatenate([a0.real, a0.imag, A.real.ravel(), A.imag.ravel()])
+
+
 def _symbolic_forms(parameters, slots: int, gains, families=FAMILIES) -> dict[str, tuple]:
     forms, offset = {}, 0
     for name in families:
@@ -194,6 +204,32 @@ class Formulation:
         digital = np.zeros(len(DIGITAL_JOINT_FAMILIES) * 10 * self.slots * self.digital_joint)
         return np.concatenate([*blocks, psi_parameters(psi),
                                [alpha**2, joint_disk**2, target_stiffness], digital])
+
+    def form_slice(self, family: str, digital_joint: bool = False) -> slice:
+        """Where the affine form of ``family`` lies in the parameter vector: one of
+        :data:`FAMILIES` of the first scenario, or (``digital_joint``, when the NLP has
+        the digital joint rows) one of :data:`DIGITAL_JOINT_FAMILIES`, after the shared
+        parameters."""
+        block = FORM_SIZE * self.slots
+        if not digital_joint and family in FAMILIES:
+            start = FAMILIES.index(family) * block
+        elif digital_joint and family in DIGITAL_JOINT_FAMILIES and self.digital_joint:
+            start = (len(self.scenarios or ((self.plant, self.design),)) * len(FAMILIES)
+                     * block + SHARED_PARAMETERS + DIGITAL_JOINT_FAMILIES.index(family) * block)
+        else:
+            raise KeyError(f"no affine form {family!r} in this formulation")
+        return slice(start, start + block)
+
+    def with_forms(self, parameters: np.ndarray, forms: dict,
+                   digital_joint_forms: dict | None = None) -> np.ndarray:
+        """A copy of ``parameters`` with the affine forms ``{family: (a0, A)}`` (one row
+        per slot) in their places, ``digital_joint_forms`` in the digital joint rows':
+        the formulation owns its parameter layout."""
+        result = parameters.copy()
+        for digital, table in ((False, forms), (True, digital_joint_forms or {})):
+            for family, (a0, A) in table.items():
+                result[self.form_slice(family, digital)] = packed_form(a0, A)
+        return result
 
     def solve(self, x0: np.ndarray, parameters: np.ndarray, warm: bool = False):
         """IPOPT from ``x0`` (``warm``: ``x0`` is a neighbouring problem's optimum);
