@@ -36,16 +36,27 @@ def help_seconds(tree: Path, command: str, runs: int) -> float:
     times = []
     for _ in range(runs):
         start = time.perf_counter()
-        subprocess.run([sys.executable, "-c", code], env=_env(tree), check=True,
+        subprocess.run([sys.executable, "-c", code], env=_env(tree), cwd=tree, check=True,
                        stdout=subprocess.DEVNULL)
         times.append(time.perf_counter() - start)
     return statistics.median(times)
 
 
+def loaded_modules(tree: Path, command: str) -> set[str]:
+    """The modules loaded once ``synth <command> --help`` has parsed its arguments."""
+    code = ("import sys\nfrom synth.cli import main\n"
+            f"try:\n    main([{command!r}, '--help'])\nexcept SystemExit:\n    pass\n"
+            "sys.stderr.write(' '.join(sorted(sys.modules)))\n")
+    done = subprocess.run([sys.executable, "-c", code], env=_env(tree), cwd=tree, check=True,
+                          capture_output=True, text=True)
+    return set(done.stderr.split())
+
+
 def import_profile(tree: Path) -> tuple[float, int, bool]:
     """(import time of synth.cli [ms], modules imported, numpy among them)."""
     done = subprocess.run([sys.executable, "-X", "importtime", "-c", "import synth.cli"],
-                          env=_env(tree), check=True, capture_output=True, text=True)
+                          env=_env(tree), cwd=tree, check=True, capture_output=True,
+                          text=True)
     rows = [re.match(r"import time:\s+(\d+) \|\s+(\d+) \|(\s*)(\S+)", line)
             for line in done.stderr.splitlines()]
     rows = [r for r in rows if r]
@@ -68,6 +79,12 @@ def main() -> None:
         ms, count, numpy = import_profile(tree)
         print(f"{label:10} {verify_s * 1e3:11.1f} ms {optimize_s * 1e3:13.1f} ms "
               f"{ms:14.1f} ms {count:8d} {'yes' if numpy else 'no'}")
+    if args.baseline:  # wall times are noisy on a shared machine: which modules load is not
+        for command in ("verify", "optimize"):
+            mine, theirs = (loaded_modules(tree, command) for _, tree in trees)
+            print(f"synth {command} --help: {len(mine)} modules here, {len(theirs)} in the "
+                  f"baseline; only here: {' '.join(sorted(mine - theirs)) or '-'}; only "
+                  f"there: {' '.join(sorted(theirs - mine)) or '-'}")
 
 
 if __name__ == "__main__":

@@ -13,13 +13,15 @@ import tomllib
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-from .environment import Environment
 from .errors import InputError
 from .model import DesignModel, Gains, Plant
 from .requirements import CERTIFICATES, MAX_JOINT_MARGIN, Requirements
-from .sampling import sampled_design
 from .uncertainty import UncertaintyBox, box_from_json, box_from_table
+
+if TYPE_CHECKING:
+    from .environment import Environment
 
 __all__ = ["CERTIFICATES", "MAX_JOINT_MARGIN", "Problem", "Requirements", "bundled_problem_path",
            "load_problem", "problem_from_result"]
@@ -192,6 +194,8 @@ def parse_problem(data: dict, label: str = "<problem>", text: str = "") -> Probl
     box = box_from_table(table, label, plant, design, check=False) if table is not None else None
     environment = None
     if "environment" in tables:
+        from .environment import Environment  # loaded when a file has the table
+
         numbers = {k: value("environment", k) for k in tables["environment"]}
         try:
             environment = Environment(**numbers)
@@ -205,6 +209,8 @@ def parse_problem(data: dict, label: str = "<problem>", text: str = "") -> Probl
 
 def _digital_settings(label: str, table: dict, design: DesignModel) -> dict | None:
     """``[design] sample_rate_hz`` etc., validated by building the sampled design."""
+    from .sampling import sampled_design  # loaded when a file has a digital loop
+
     keys = ("compute_delay_samples", "velocity")
     if "sample_rate_hz" not in table:
         if any(key in table for key in keys):
