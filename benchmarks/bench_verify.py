@@ -8,15 +8,14 @@ Run: python benchmarks/bench_verify.py
 import statistics
 import time
 
+import synth
 from synth.analysis.all_checks_interval import all_checks_intervals
 from synth.analysis.verdict_margins import of_verdict
-from synth.analysis.verify import verify
-from synth.core.model import DesignModel, Gains
-from synth.core.problem import Requirements, load_problem
 from synth.synthesis.optimize import pole_placement_gains
 
 # the headline optimum (synth optimize --psi 0.3 --delay 1ms, docs/theory.md §11)
-HEADLINE = Gains(57901.93161500674, 236.64813205372292, -36653.03538768733, -172.64301900392195)
+HEADLINE = synth.Gains(57901.93161500674, 236.64813205372292, -36653.03538768733,
+                       -172.64301900392195)
 
 
 def _ms(values: list[float]) -> str:
@@ -24,23 +23,23 @@ def _ms(values: list[float]) -> str:
 
 
 def main(repeats: int = 20) -> None:
-    problem = load_problem()
-    verify(problem.plant, problem.gains, problem.design, problem.requirements)  # warm caches
-    filtered = DesignModel(1e-3, 2 * 3.141592653589793 * 200)
-    placed = pole_placement_gains(problem.plant, 80.0, 0.6, 0.7)  # verifies with the filter
-    cases = (("Table I, delay 0.1 ms", problem.gains, problem.design, problem.requirements),
-             ("Table I, delay 1 ms, filter 200 Hz (not verified)", problem.gains, filtered,
-              problem.requirements),
-             ("headline optimum, delay 1 ms", HEADLINE, DesignModel(1e-3), problem.requirements),
-             ("pole placement 80 rad/s, delay 1 ms, filter 200 Hz", placed, filtered,
-              problem.requirements),
-             ("pole placement, delay 1 ms, joint margin 0.2", placed, DesignModel(1e-3),
-              Requirements(joint_margin=0.2)))
-    for label, gains, design, requirements in cases:
+    table1 = synth.Case.load()  # the bundled problem, as `synth verify` reads it
+    plant = table1.plant
+    synth.verify(plant, table1.gains, table1.design, table1.requirements)  # warm caches
+    filtered = synth.Case.load(delay="1ms", filter="200Hz")
+    ms = synth.Case.load(delay="1ms")
+    placed = pole_placement_gains(plant, 80.0, 0.6, 0.7)  # verifies with the filter
+    cases = (("Table I, delay 0.1 ms", table1.gains, table1),
+             ("Table I, delay 1 ms, filter 200 Hz (not verified)", table1.gains, filtered),
+             ("headline optimum, delay 1 ms", HEADLINE, ms),
+             ("pole placement 80 rad/s, delay 1 ms, filter 200 Hz", placed, filtered),
+             ("pole placement, delay 1 ms, joint margin 0.2", placed,
+              synth.Case.load(delay="1ms", joint_margin=0.2)))
+    for label, gains, case in cases:
         times, margin_times, search_times = [], [], []
         for _ in range(repeats):
             start = time.perf_counter()
-            verdict = verify(problem.plant, gains, design, requirements)
+            verdict = synth.verify(plant, gains, case.design, case.requirements)
             middle = time.perf_counter()
             margins = of_verdict(verdict)
             end = time.perf_counter()
