@@ -223,12 +223,12 @@ def result_document(problem: Problem, result) -> dict:
 
 
 def export_text(document: dict, fmt: str = "json", label: str = "result",
-                sampled_for=None) -> str:
+                sampled_for=None, joints: list[str] | None = None) -> str:
     """A gain table in ``fmt`` (:data:`synth.outputs.export.FORMATS`) from a result
     document (:func:`result_document`, or a result file as read), as ``synth export``
     writes it; a verified digital controller rides along in each row
     (:func:`synth.outputs.firmware.verified_controllers`; ``sampled_for(problem)``
-    re-times it, as ``--sample-rate`` does)."""
+    re-times it, as ``--sample-rate`` does); ``joints`` names the ros2_control joints."""
     from .outputs.export import render, table_from_result
     from .outputs.firmware import verified_controllers
 
@@ -238,4 +238,4 @@ def export_text(document: dict, fmt: str = "json", label: str = "result",
     for row, controller in zip(rows, verified_controllers(results, label, sampled_for),
                                strict=True):
         row["digital_controller"] = controller
-    return render(fmt, metadata, rows)
+    return render(fmt, metadata, rows, joints=joints)  # joints: names for --format ros2

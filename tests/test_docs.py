@@ -191,3 +191,73 @@ def test_the_tutorial_runs_as_written(capsys, tmp_path, monkeypatch):
         assert code == expected_exit.get(name, 0), name
         assert _normalise(out) == _normalise(shown), name
     assert (tmp_path / "knee_gains.h").exists() and (tmp_path / "weight.png").exists()
+
+
+def test_the_api_reference_documents_every_public_name():
+    """Each name of ``synth.__all__`` has its own entry (``### `synth.NAME` ``)."""
+    import synth
+
+    page = (DOCS / "api.md").read_text()
+    for name in synth.__all__:
+        if name != "__version__":
+            assert f"### `synth.{name}`" in page, name
+
+
+def test_the_python_example_is_the_readme_s():
+    """getting-started.md shows the README's script (tests/test_readme.py runs it)."""
+    def script(text, after):
+        section = text.split(after, 1)[1].split("\n## ", 1)[0]
+        return re.findall(r"```python\n(.*?)```", section, flags=re.DOTALL)
+
+    readme = script((ROOT / "README.md").read_text(), "\n## Python\n")
+    page = script((DOCS / "getting-started.md").read_text(), "\n## From Python\n")
+    assert len(readme) == 1 and page == readme
+
+
+def _gallery_hook():
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("gallery_hook", DOCS / "_hooks" / "gallery.py")
+    hook = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(hook)
+    return hook
+
+
+def test_the_gallery_page_shows_every_figure_with_its_command():
+    page = (DOCS / "gallery.md").read_text()
+    for name in _gallery_hook().FIGURES:
+        assert f"(gallery/{name}.png)" in page and f"{{{{ gallery-command {name} }}}}" in page
+
+
+def test_a_failing_gallery_figure_stops_the_build(tmp_path, monkeypatch):
+    hook = _gallery_hook()
+    monkeypatch.setattr(hook, "FIGURES", {"broken": ["plot", "bode", "--psi", "9",
+                                                     "--out", "{out}"]})
+    monkeypatch.setattr(hook, "CACHE", tmp_path / "cache")
+    with pytest.raises(RuntimeError, match="gallery figure 'broken' failed"):
+        hook.on_files([], {"site_dir": str(tmp_path / "site"), "use_directory_urls": True})
+    hook.on_post_build({})
+
+
+def _joint_margin_table(text: str) -> list[str]:
+    lines = text.splitlines()
+    at = next(i for i, line in enumerate(lines) if line.startswith("| R | 0 (not required)"))
+    return lines[at:at + 4]
+
+
+def test_the_joint_margin_table_is_the_readme_s():
+    """Concepts shows the README's R table, whose numbers tests/test_readme_numbers.py
+    recomputes."""
+    assert _joint_margin_table((DOCS / "concepts.md").read_text()) == _joint_margin_table(
+        (ROOT / "README.md").read_text())
+
+
+def test_the_digital_headline_numbers_are_the_readme_s():
+    """The 1 kHz facts of the headline optimum on the verify page and in theory §12 are the
+    README's, which tests/test_readme_numbers.py recomputes."""
+    readme = " ".join((ROOT / "README.md").read_text().split())
+    l1, pm = re.search(r"no transport delay has `min\|1\+L1\| = (\d\.\d+)` \(PM (\d\.\d)°\)",
+                       readme).groups()
+    quote = f"\\min|1 + L_1| = {l1}$ (PM {pm}°)"
+    assert quote in (DOCS / "commands" / "verify.md").read_text()
+    assert quote in theory_sections()[12]

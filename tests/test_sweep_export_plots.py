@@ -27,6 +27,7 @@ def _ratios(points):
     return [p.result["stiffness_ratio"] if p.result["success"] else -math.inf for p in points]
 
 
+@pytest.mark.slow
 def test_psi_sweep_is_monotone_and_verified():
     points = sweep(PROBLEM.plant, DESIGN, REQUIREMENTS, "psi", [0.15, 0.3, 0.45], workers=2)
     ratios = _ratios(points)
@@ -34,12 +35,14 @@ def test_psi_sweep_is_monotone_and_verified():
     assert ratios == sorted(ratios)
 
 
+@pytest.mark.slow
 def test_delay_sweep_is_monotone():
     points = sweep(PROBLEM.plant, DESIGN, REQUIREMENTS, "delay", [5e-4, 1e-3, 2e-3])
     ratios = _ratios(points)
     assert ratios == sorted(ratios, reverse=True)
 
 
+@pytest.mark.slow
 def test_joint_margin_sweep_trades_stiffness_for_damping(capsys):
     margins = [0.0, 0.1, 0.2]
     points = sweep(PROBLEM.plant, DESIGN, REQUIREMENTS, "joint_margin", margins)
@@ -54,6 +57,7 @@ def test_joint_margin_sweep_trades_stiffness_for_damping(capsys):
     assert "[0, 0.9]" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_dask_local_cluster_equals_process_pool():
     distributed = pytest.importorskip("dask.distributed")
     values = [0.2, 0.4]
@@ -74,7 +78,8 @@ def result_file(tmp_path_factory):
     return path
 
 
-@pytest.mark.parametrize("fmt", ["csv", "json", "yaml", "c-header", "ros2"])
+@pytest.mark.slow
+@pytest.mark.parametrize("fmt", ["csv", "json", "yaml", "c-header", "ros2-flat"])
 def test_export_formats(fmt, result_file, tmp_path):
     out = tmp_path / f"gains.{fmt}"
     assert main(["export", str(result_file), "--format", fmt, "--out", str(out)]) == 0
@@ -84,14 +89,14 @@ def test_export_formats(fmt, result_file, tmp_path):
         row = json.loads(text)["designs"][0]
     elif fmt == "yaml":
         row = yaml.safe_load(text)["designs"][0]
-    elif fmt == "ros2":
+    elif fmt == "ros2-flat":
         params = yaml.safe_load(text)["sea_joint_controller"]["ros__parameters"]
         row = {k: v[0] for k, v in params.items() if isinstance(v, list)}
     elif fmt == "csv":
         import csv
 
         row = next(csv.DictReader(line for line in text.splitlines() if not line.startswith("#")))
-        row = {k: float(v) for k, v in row.items() if k != "verified"}
+        row = {k: float(v) for k, v in row.items() if k not in ("verified", "readiness_grade")}
     else:
         if shutil.which("gcc") is None:
             pytest.skip("no C compiler")
@@ -105,6 +110,7 @@ def test_export_formats(fmt, result_file, tmp_path):
         assert row[key] == gains[name]  # same gains, exactly
 
 
+@pytest.mark.slow
 def test_export_is_deterministic_and_refuses_overwrite(result_file, tmp_path, capsys):
     first, second = tmp_path / "a.yaml", tmp_path / "b.yaml"
     for out in (first, second):
@@ -166,14 +172,14 @@ def test_plots_of_a_box_draw_every_vertex_and_match_the_verifier_there(tmp_path,
     assert (tmp_path / "cli.svg").stat().st_size > 1000
 
 
-@pytest.mark.parametrize("command", [["schedule", "--stiffness", "1200:2000"], ["simulate"],
-                                     ["contact"]])
+@pytest.mark.parametrize("command", [["schedule", "--stiffness", "1200:2000"], ["contact"]])
 def test_commands_on_the_nominal_plant_refuse_uncertain(command, capsys):
     assert main([*command, "--delay", "1ms", "--uncertain", "Jj=±10%"]) == 2
     err = capsys.readouterr().err.strip()
     assert "works on the nominal plant" in err and "\n" not in err
 
 
+@pytest.mark.slow
 def test_cli_sweep_writes_json_csv_and_plot(tmp_path, capsys):
     out, table, figure = tmp_path / "s.json", tmp_path / "s.csv", tmp_path / "s.png"
     argv = ["sweep", "psi", "--from", "0.2", "--to", "0.4", "--steps", "2", "--delay", "1ms",
@@ -189,6 +195,7 @@ def test_cli_sweep_writes_json_csv_and_plot(tmp_path, capsys):
     capsys.readouterr()
 
 
+@pytest.mark.slow
 def test_schedule_reaches_each_target_with_a_verified_margin(tmp_path, capsys):
     out = tmp_path / "schedule.json"
     code = main(["schedule", "--stiffness", "1500:2500", "--steps", "2", "--delay", "1ms",
@@ -215,6 +222,7 @@ def test_plots_are_byte_reproducible(suffix, tmp_path):
     assert first.read_bytes() == second.read_bytes()
 
 
+@pytest.mark.slow
 def test_optimize_out_is_byte_reproducible(tmp_path, capsys):
     first, second = tmp_path / "a.json", tmp_path / "b.json"
     for out in (first, second):

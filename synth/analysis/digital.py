@@ -38,6 +38,7 @@ aliasing ignored), with its error against the fundamental.
 
 from __future__ import annotations
 
+import functools
 import math
 import time
 from dataclasses import dataclass
@@ -122,6 +123,25 @@ def controller_step(gains: Gains, estimator: Estimator, theta_m, theta_s):
 # ---------------------------------------------------------------- plant, exact ZOH
 
 
+def loop_matrices(Jm, Bm, Ks, Jj, loop: str):
+    """``(A, B, C_m, C_s, det(sI - A) Jm [Jj])`` of one loop (:data:`LOOPS`) as nested lists,
+    in whatever arithmetic the parameters carry (floats here, Arb balls for the certified
+    enclosures of :mod:`synth.analysis.robust_digital`); see :func:`plant_model`."""
+    if loop == "denominator":  # Jm th_m'' = u - Bm th_m' (+ tau_s, exogenous)
+        return ([[0.0, 1.0], [0.0, -Bm / Jm]], [0.0, 1 / Jm], [1.0, 0.0], [0.0, 0.0],
+                [Jm, Bm, 0.0])
+    if loop == "numerator":  # joint clamped: th_s = -th_m
+        return ([[0.0, 1.0], [-Ks / Jm, -Bm / Jm]], [0.0, 1 / Jm], [1.0, 0.0], [-1.0, 0.0],
+                [Jm, Bm, Ks])
+    # joint free with inertia Jj: states th_m, th_m', th_j, th_j'; th_s = th_j - th_m
+    A = [[0.0, 1.0, 0.0, 0.0],
+         [-Ks / Jm, -Bm / Jm, Ks / Jm, 0.0],
+         [0.0, 0.0, 0.0, 1.0],
+         [Ks / Jj, 0.0, -Ks / Jj, 0.0]]
+    characteristic = [Jm * Jj, Bm * Jj, Ks * (Jm + Jj), Bm * Ks, 0.0]
+    return A, [0.0, 1 / Jm, 0.0, 0.0], [1.0, 0.0, 0.0, 0.0], [-1.0, 0.0, 1.0, 0.0], characteristic
+
+
 def plant_model(plant: Plant, loop: str):
     """Continuous ``(A, B, C_m, C_s, det(sI - A))`` of one loop (:data:`LOOPS`).
 
@@ -129,22 +149,9 @@ def plant_model(plant: Plant, loop: str):
     ``C_s = 0`` when ``th_s`` is an input (joint free, no inertia: the spring torque
     enters from outside); ``det(sI - A)`` times ``Jm`` (or ``Jm Jj``), highest power first.
     """
-    Jm, Bm, Ks, Jj = plant.Jm, plant.Bm, plant.Ks, plant.Jj
-    if loop == "denominator":  # Jm th_m'' = u - Bm th_m' (+ tau_s, exogenous)
-        A = np.array([[0.0, 1.0], [0.0, -Bm / Jm]])
-        return A, np.array([0.0, 1 / Jm]), np.array([1.0, 0.0]), np.zeros(2), [Jm, Bm, 0.0]
-    if loop == "numerator":  # joint clamped: th_s = -th_m
-        A = np.array([[0.0, 1.0], [-Ks / Jm, -Bm / Jm]])
-        return (A, np.array([0.0, 1 / Jm]), np.array([1.0, 0.0]), np.array([-1.0, 0.0]),
-                [Jm, Bm, Ks])
-    # joint free with inertia Jj: states th_m, th_m', th_j, th_j'; th_s = th_j - th_m
-    A = np.array([[0.0, 1.0, 0.0, 0.0],
-                  [-Ks / Jm, -Bm / Jm, Ks / Jm, 0.0],
-                  [0.0, 0.0, 0.0, 1.0],
-                  [Ks / Jj, 0.0, -Ks / Jj, 0.0]])
-    characteristic = [Jm * Jj, Bm * Jj, Ks * (Jm + Jj), Bm * Ks, 0.0]
-    return (A, np.array([0.0, 1 / Jm, 0.0, 0.0]), np.array([1.0, 0.0, 0.0, 0.0]),
-            np.array([-1.0, 0.0, 1.0, 0.0]), characteristic)
+    A, B, C_m, C_s, characteristic = loop_matrices(plant.Jm, plant.Bm, plant.Ks, plant.Jj, loop)
+    return (np.array(A, float), np.array(B, float), np.array(C_m, float), np.array(C_s, float),
+            characteristic)
 
 
 def _held_input(A: np.ndarray, B: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
@@ -196,6 +203,7 @@ def _markov_numerator(Phi, gamma, C, den_phi) -> np.ndarray:
                      for j in range(1, m + 1)])
 
 
+@functools.lru_cache(maxsize=256)  # frozen arguments; the fundamental asks once per frequency
 def pulse_transfer(plant: Plant, sampled: SampledDesign, loop: str) -> PulseTransfer:
     """Exact ZOH discretisation with the delay ``tau = d Ts + T`` (module docstring).
 
@@ -211,7 +219,7 @@ def pulse_transfer(plant: Plant, sampled: SampledDesign, loop: str) -> PulseTran
     gamma1 = late @ early
     characteristic = np.trim_zeros(np.asarray(characteristic, float), "b")
     integrators = len(A) - (len(characteristic) - 1)
-    stable_part = np.real(np.poly(np.exp(np.roots(characteristic) * Ts)))
+    stable_part = np.atleast_1d(np.real(np.poly(np.exp(np.roots(characteristic) * Ts))))
     den_phi = np.polymul(stable_part, np.poly(np.ones(integrators)))
 
     def numerator(C):
@@ -272,6 +280,30 @@ def discrete_loops(plant: Plant, gains: Gains, sampled: SampledDesign) -> dict[s
         num = (K1 * a + B1 * b) * num_m - (K2 * a + B2 * b) * num_s
         loops[name] = DiscreteLoop(name, num, a * pulse.denominator(), sampled.sample_period_s)
     return loops
+
+
+def digital_loop_forms(plant: Plant, sampled: SampledDesign, omega) -> dict[str, np.ndarray]:
+    """``A`` with ``L = A @ [K1, B1, K2, B2]`` at each ``omega`` [rad/s] on the unit circle
+    (``z = e^{j omega Ts}``): ``L1 = (K1 + B1 E(z)) G_den(z)``,
+    ``L2 = (K1 + K2 + (B1 + B2) E(z)) G_num(z)``, ``G`` the exact ZOH pulse transfer
+    functions with the delays, ``E`` the velocity estimator (the optimiser's digital rows and
+    the stiffness bound's digital disks)."""
+    omega = np.asarray(omega, dtype=float)
+    z = np.exp(1j * omega * sampled.sample_period_s)
+    estimator = velocity_estimator(sampled)
+    b, a = estimator.b, estimator.a
+    E = (b[0] + b[1] / z) / (a[0] + (a[1] / z if len(a) > 1 else 0.0))
+
+    def transfer(name: str) -> np.ndarray:
+        pulse = pulse_transfer(plant, sampled, name)
+        den = np.polyval(pulse.stable_part, z) * (z - 1) ** pulse.integrators * (
+            z ** pulse.delay_order)
+        return np.polyval(pulse.num_m, z) / den
+
+    g_den, g_num = transfer("denominator"), transfer("numerator")
+    zero = np.zeros_like(z)
+    return {"L1": np.stack([g_den, E * g_den, zero, zero], axis=1),
+            "L2": np.stack([g_num, E * g_num, g_num, E * g_num], axis=1)}
 
 
 def joint_loop_scale(plant: Plant, sampled: SampledDesign) -> flint.fmpq:

@@ -15,9 +15,9 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from ..analysis.checks import JOINT_STABILITY, WINDING, WORST_FREQUENCY
+from ..analysis.checks import JOINT_STABILITY, WINDING
 from ..analysis.margins import required_disk_radius
-from ..analysis.verify import Verdict, verify
+from ..analysis.verify import Verdict, verify, violation_frequencies
 from ..core import budget
 from ..core.errors import InputError, SolverError
 from ..core.model import DesignModel, Gains, Plant, stiffness_ratio
@@ -155,13 +155,6 @@ def _cached_build(plant, design, certificate, slots, verbose, schedule, schur_fo
     return formulation.build(plant, design, certificate, slots=slots, verbose=verbose,
                              target_stiffness=schedule, schur_forms=schur_forms,
                              digital_joint=digital_joint)
-
-
-def violation_frequencies(verdict: Verdict) -> list[float]:
-    """Where the verifier saw the worst point of each failing check (by its key)."""
-    found = [WORST_FREQUENCY[check.key](verdict.data) for check in verdict.failed()
-             if check.key in WORST_FREQUENCY]
-    return [w for w in found if w is not None and math.isfinite(w) and w > 0]
 
 
 def refined_grid(grid: np.ndarray, frequencies: list[float]) -> np.ndarray:
