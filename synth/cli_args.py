@@ -30,9 +30,15 @@ def _parse_gains(text: str, base):
         except ValueError:
             raise InputError(f"--gains {name}={value!r}: not a number (SI: Nm/rad, Nm s/rad)"
                              ) from None
-    missing = [k for k in ("K1", "B1", "K2", "B2") if k not in values]
-    if missing:
+    given = [name for name in ("K1", "B1", "K2", "B2")
+             if name in {i.partition("=")[0].strip() for i in text.split(",")}]
+    missing = [k for k in ("K1", "B1", "K2", "B2") if k not in given]
+    if missing and base is None:
         raise InputError(f"--gains: missing {', '.join(missing)} (the problem file has no gains)")
+    if missing:  # never mix typed gains with the file's silently
+        stored = ",".join(f"{k}={values[k]:.10g}" for k in missing)
+        raise InputError(f"--gains gives {', '.join(given)} only: give all four; the file's "
+                         f"others are {stored}")
     return Gains(**values)
 
 
