@@ -855,14 +855,21 @@ def plot_family(box) -> list[dict[str, float]]:
 
 
 def _version() -> str:
-    from importlib import metadata
+    from .core.version import version  # the package metadata, read once
 
-    try:
-        return metadata.version("synth-sea")
-    except metadata.PackageNotFoundError:  # run from a source tree without installing
-        from . import __version__
+    return version()
 
-        return __version__
+
+class _Version(argparse.Action):
+    """``--version``: reads the package metadata only when asked (start-up stays light)."""
+
+    def __init__(self, option_strings, dest=argparse.SUPPRESS, default=argparse.SUPPRESS,
+                 help="show the version and exit"):
+        super().__init__(option_strings, dest=dest, default=default, nargs=0, help=help)
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        print(f"synth {_version()}")  # on stdout, as argparse's own version action
+        parser.exit()
 
 
 class _Commands(argparse._SubParsersAction):
@@ -886,7 +893,7 @@ def build_parser() -> argparse.ArgumentParser:
                      "--delay 1ms --out r.json\n  synth verify r.json\n  synth export r.json "
                      "--format c-header --out gains.h\n\nexit codes: 0 verified, 1 not "
                      "verified / inconclusive / time limit, 2 bad input, 3 a bug in synth")
-    parser.add_argument("--version", action="version", version=f"synth {_version()}")
+    parser.add_argument("--version", action=_Version)
     parser.register("action", "parsers", _Commands)
     commands = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     parser.commands = commands.choices
