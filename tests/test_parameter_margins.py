@@ -66,8 +66,8 @@ def test_json_and_table(capsys):
     assert searched["limited_by"][0] == "design joint port ψ-relaxed phase"
     assert 200 < searched["at_rad_s"][0] < 240 and searched["low"] < 0.29
     assert data["Jj"]["all_checks_bisection"] is None  # only with --search-margins
-    assert main(["verify", "--gains", gains, "--delay", "1ms"]) == 0
-    out = capsys.readouterr().out
+    assert main(["verify", "--gains", gains, "--delay", "1ms", "--wide"]) == 0
+    out = capsys.readouterr().out  # --wide: the full rows, cells unwrapped
     assert "parameter margins" in out and "nominal joint" in out
     assert "all checks pass from" in out and "design ψ at 218" in out
 
@@ -342,6 +342,10 @@ def test_a_search_ended_by_a_budget_is_inconclusive_never_an_interval(monkeypatc
     for margin in margins.values():
         assert margin.all_checks.unknown and "BudgetExceeded" in margin.all_checks.unknown
         assert margin.to_dict()["all_checks_interval"]["inconclusive"]
-    from synth.outputs.report import format_parameter_margins
+    from synth.outputs.report import format_parameter_margins, set_wide
 
-    assert "inconclusive" in format_parameter_margins(margins)
+    set_wide(True)  # the full rows, cells unwrapped
+    try:
+        assert "inconclusive" in format_parameter_margins(margins)
+    finally:
+        set_wide(False)
