@@ -233,3 +233,15 @@ def test_wide_box_verify_json_grades_marginal(capsys):
     assert code == 0 and data["robust"]["verified"]
     assert data["readiness"]["grade"] == "marginal"
 
+
+
+@pytest.mark.parametrize("argv, status", [(["--delay", "1ms"], "NOT VERIFIED"),
+                                          (["--time-limit", "0.05s"], "INCONCLUSIVE")])
+def test_a_verdict_that_does_not_pass_shows_no_margin_not_zero_percent(capsys, argv, status):
+    """A required check that fails (or is undecided) at the values leaves no margin: the
+    summary says so and names the check, instead of printing a '+0 %' margin."""
+    assert main(["verify", *argv]) == 1
+    out = capsys.readouterr().out
+    line = next(line for line in out.splitlines() if line.startswith("readiness:"))
+    assert status in out and "FRAGILE: no parameter margin: " in line
+    assert "Jm: no margin (" in out and "+0 %" not in out

@@ -249,8 +249,12 @@ def assess(verdict, parameter_margins: dict | None, thresholds: Thresholds | Non
                          thresholds.robust_parameter_margin) for value in (-m.low, m.high)]
         grade = _worst(grades)
         if grade != "robust":
-            text = (f"{name}: every check holds only from {_side_text(m, 'low')} to "
-                    f"{_side_text(m, 'high')}")
+            if m.low == 0 and m.high == 0:  # a required check does not pass at the value
+                check = m.low_check or m.high_check
+                text = f"{name}: no margin" + (f" ({check} does not pass)" if check else "")
+            else:
+                text = (f"{name}: every check holds only from {_side_text(m, 'low')} to "
+                        f"{_side_text(m, 'high')}")
             (fragile if grade == "fragile" else marginal).append(text)
             low_margin.append(name)
     stability = ((digital or verdict.data).get("stability") or {}).get("joint") or {}

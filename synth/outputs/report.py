@@ -154,8 +154,12 @@ def format_readiness(readiness) -> str:
     facts = []
     if weakest is not None:
         name, value, side, check = weakest
-        facts.append(f"smallest margin {name} {percent(value if side == 'high' else -value)}"
-                     + (f" ({check})" if check else ""))
+        if value == 0:  # a required check does not pass (fails or is inconclusive) as it is
+            facts.append("no parameter margin" + (f": {check} does not pass at the values"
+                                                  if check else ""))
+        else:
+            facts.append(f"smallest margin {name} {percent(value if side == 'high' else -value)}"
+                         + (f" ({check})" if check else ""))
     if r.joint_damping_ratio is not None:
         facts.append(f"joint zeta {r.joint_damping_ratio:.2g}")
     if r.contact_ratio is not None:
