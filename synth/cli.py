@@ -308,9 +308,12 @@ def cmd_verify(args) -> int:
 
         measured = measured_check(args, problem, gains, design, requirements, sampled, verdict,
                                   digital)
+    # the box's verdict the grade reads: the digital one where it is run and fails
+    box_verdict = robust_digital if robust_digital is not None and not (
+        robust_digital.verified) else robust
     readiness = _readiness(problem, verdict, design, requirements,
                            digital.to_dict() if digital else None, sampled, box, environment,
-                           margins, robust.to_dict() if robust else None)
+                           margins, box_verdict.to_dict() if box_verdict else None)
     if args.json:
         _print_json({"problem": problem.name, **verdict.to_dict(),
                      "readiness": readiness.to_dict(),

@@ -245,3 +245,30 @@ def test_a_verdict_that_does_not_pass_shows_no_margin_not_zero_percent(capsys, a
     line = next(line for line in out.splitlines() if line.startswith("readiness:"))
     assert status in out and "FRAGILE: no parameter margin: " in line
     assert "Jm: no margin (" in out and "+0 %" not in out
+
+
+@pytest.mark.slow
+def test_a_failing_robust_digital_verdict_makes_the_grade_fragile(capsys):
+    """The box is verified on the digital loops too: where that verdict fails, the grade
+    says fragile and names it, whatever the continuous box's verdict."""
+    code = main(["verify", "--sample-rate", "40kHz", "--delay", "0.05ms",
+                 "--uncertain", "delay=0.03ms:0.19ms", "--json"])
+    data = json.loads(capsys.readouterr().out)
+    assert code == 1 and not data["robust_digital"]["verified"]
+    assert data["readiness"]["grade"] == "fragile"
+    assert "the robust digital verdict over the box is" in " ".join(data["readiness"]["reasons"])
+
+
+def test_export_refuses_a_digital_table_without_its_timing(tmp_path, capsys):
+    """A result whose ``digital`` table lost its timing is refused in one line (exit 2),
+    not an internal error while it is graded."""
+    assert main(["verify", "--json"]) == 0
+    result = json.loads(capsys.readouterr().out)
+    result.pop("readiness")
+    result["digital"] = {"verified": False}
+    path = tmp_path / "r.json"
+    path.write_text(json.dumps(result))
+    code = main(["export", str(path), "--format", "json", "--out", str(tmp_path / "g.json")])
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and "digital.sampled_design" in err and "\n" not in err
+    assert not (tmp_path / "g.json").exists()

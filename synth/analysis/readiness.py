@@ -222,7 +222,8 @@ def assess(verdict, parameter_margins: dict | None, thresholds: Thresholds | Non
     uncertainty : the :class:`~synth.core.uncertainty.UncertaintyBox` the gains were made
         robust for (remedies then widen it rather than repeat it).
     model : the design model of the lossless-contact search (default: the verdict's).
-    robust : the robust verdict's ``to_dict()`` over ``uncertainty`` (fragile unless verified).
+    robust : the robust verdict's ``to_dict()`` over ``uncertainty`` (fragile unless verified;
+        the robust digital verdict's where it was run and failed).
     contact_search : False when ``model`` does not verify (no contact limit is meaningful).
     """
     thresholds = thresholds or Thresholds()
@@ -232,7 +233,8 @@ def assess(verdict, parameter_margins: dict | None, thresholds: Thresholds | Non
     if not verdict.verified:
         fragile.append(f"the verdict is {verdict.status}: not for hardware")
     if robust is not None and not robust.get("verified"):
-        fragile.append(f"the robust verdict over the box is {robust.get('status')}")
+        which = "robust digital" if robust.get("domain") == "digital" else "robust"
+        fragile.append(f"the {which} verdict over the box is {robust.get('status')}")
     margins = margins_from(parameter_margins) if parameter_margins is not None else {}
     if parameter_margins is None:
         marginal.append("parameter margins not available")

@@ -97,7 +97,23 @@ def _checked_result(result, label: str) -> dict:
             raise InputError(f"{label}: margins.{key} must be a JSON object")
     if not isinstance((result.get("stability") or {}).get("joint") or {}, dict):
         raise InputError(f"{label}: stability.joint must be a JSON object")
+    digital = result.get("digital")
+    if digital is not None:  # read by the readiness grade: its timing must be whole
+        timing = digital.get("sampled_design") if isinstance(digital, dict) else None
+        if not isinstance(timing, dict) or not all(
+                _finite_number(timing.get(key)) for key in ("sample_rate_hz",
+                                                            "equivalent_delay_s")) or not (
+                timing.get("filter_cutoff_rad_s") is None
+                or _finite_number(timing.get("filter_cutoff_rad_s"))):
+            raise InputError(f"{label}: digital.sampled_design must give sample_rate_hz, "
+                             "equivalent_delay_s and filter_cutoff_rad_s (null: none) as "
+                             "numbers; write the result again with synth optimize or verify")
     return result
+
+
+def _finite_number(value) -> bool:
+    return (isinstance(value, int | float) and not isinstance(value, bool)
+            and math.isfinite(value))
 
 
 def _checked_box(box, label: str) -> dict:
