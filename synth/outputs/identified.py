@@ -57,8 +57,11 @@ def problem_text(result: Identification, design: str = "digital", name: str = "i
               "# where the repeats' spread set the SE); SE = the larger of the Jacobian's",
               f"# (residual-scaled) and the spread of {len(result.per_repeat)} per-repeat "
               "fits (standard error of the mean).",
-              "# Marginal intervals: the box is their product, not the joint ellipsoid. "
-              "Largest correlations:",
+              "# Marginal intervals: the box is their product, not the joint ellipsoid: each",
+              f"# interval holds its parameter with {pct}; all five at once hold with less",
+              f"# (about {result.confidence ** 5:.0%} if independent; ask --confidence "
+              f"{1 - (1 - result.confidence) / 5:.3g} for a {pct} joint box by Bonferroni).",
+              "# Largest correlations:",
               "# " + ", ".join(f"{a}-{b} {result.correlation[a][b]:+.2f}" for _, a, b in top)]
     for warning in result.warnings:
         if "may not contain" in warning or "not determined" in warning:
