@@ -24,11 +24,9 @@ def _records(paths: list[str]):
 
 def cmd_bench(args) -> int:
     from .cli_args import _parse_gains
-    from .cli_contact import parse_torque
     from .core.problem import load_problem
     from .core.records import KINDS
-    from .core.units import parse_rate_hz, parse_time
-    from .outputs.bench import BenchSettings, write_experiments
+    from .core.units import parse_time
 
     problem = load_problem(args.problem)
     kinds = [k.strip() for k in args.experiment.split(",") if k.strip()]
@@ -53,7 +51,60 @@ def cmd_bench(args) -> int:
         gains = problem.gains if args.gains is None else _parse_gains(args.gains, problem.gains)
     elif args.gains is not None:
         gains = _parse_gains(args.gains, None)
-    written = []
+    repeats = args.repeats
+    if not 1 <= repeats <= MAX_RECORDS:
+        raise InputError(f"--repeats {repeats}: use 1 to {MAX_RECORDS} records per kind")
+    from pathlib import Path
+
+    folder = Path(args.out)
+    existed = folder.exists()
+    if not args.force:  # refuse before the first record is written, not half-way
+        for kind in kinds:
+            for index in range(repeats):
+                target = folder / f"{kind}-{index + 1:02d}.csv"
+                if target.exists():
+                    raise InputError(f"{target} exists; use --force to replace it")
+    written: list = []
+    try:
+        _write_bench(args, problem, kinds, band, snr, delay, gains, written)
+    except BaseException:  # nothing written on failure: remove this call's records
+        _remove_new(written, args.out, existed)
+        raise
+    for path in written:
+        print(path)
+    return 0
+
+
+MAX_RECORDS = 1000  # records per kind in one synth bench call
+MAX_TOTAL_SAMPLES = 20_000_000  # all records of one call (about 2 GB of CSV)
+
+
+def _remove_new(written: list, folder: str, existed: bool) -> None:
+    """Remove the records a failed ``synth bench`` wrote (and its folder if it made it)."""
+    from pathlib import Path
+
+    for path in written:
+        Path(path).unlink(missing_ok=True)
+    if not existed:
+        try:
+            Path(folder).rmdir()
+        except OSError:  # not empty or not there: leave it
+            pass
+
+
+def _write_bench(args, problem, kinds, band, snr, delay, gains, written: list) -> None:
+    from .cli_contact import parse_torque
+    from .core.units import parse_rate_hz, parse_time
+    from .outputs.bench import BenchSettings, write_experiments
+
+    rate = parse_rate_hz(args.sample_rate, "--sample-rate")
+    duration = parse_time(args.duration, "--duration")
+    total = len(kinds) * args.repeats * duration * rate
+    if total > MAX_TOTAL_SAMPLES:
+        raise InputError(f"synth bench: {len(kinds)} kinds x {args.repeats} repeats x "
+                         f"{duration:g} s at {rate:g} Hz is {total:.3g} samples; at most "
+                         f"{MAX_TOTAL_SAMPLES:.3g} per call (fewer repeats or a shorter "
+                         "--duration)")
     for kind in kinds:
         settings = BenchSettings(
             sample_rate_hz=parse_rate_hz(args.sample_rate, "--sample-rate"),
@@ -61,11 +112,8 @@ def cmd_bench(args) -> int:
             coulomb_nm=parse_torque(args.coulomb, "--coulomb"), band_hz=band,
             gains=gains if (kind == "output-driven" or args.gains is not None) else None,
             seed=args.seed)
-        written += write_experiments(problem.plant, kind, args.out, args.repeats, settings,
-                                     args.force)
-    for path in written:
-        print(path)
-    return 0
+        write_experiments(problem.plant, kind, args.out, args.repeats, settings, args.force,
+                          written=written)
 
 
 def _float(text: str, flag: str) -> float:

@@ -357,6 +357,7 @@ def test_the_five_inputs_of_issue_11(capsys, case):
 # when the command fails (bad input, a time limit, a diverged run).
 
 CASE_LIMIT_S = 1.5  # the --time-limit of most cases (a few run with the command's default)
+CASE_LIMITS_S = {"bound": 3.0, "identify": 5.0}  # commands that need longer to get anywhere
 CASE_SLACK_S = 10.0  # beyond the limit: the last uninterruptible step (one IPOPT solve, one
 # certified count), and a CI machine shared with other jobs
 HOSTILE = ["", " ", "nan", "-nan", "inf", "-inf", "1e400", "-1e400", "1e-320", "0", "-0", "-1",
@@ -456,6 +457,30 @@ OPTIONS = {
                  "--viscous-friction": QUANTITIES, "--torque-limit": TORQUES,
                  "--encoder": ANGLES, "--out": pick("run.csv", "run.txt"),
                  "--plot": pick("run.png", "run.pdf", "run.x"), "--force": None},
+    "bound": {**COMMON, **DIGITAL, "--gap": st.one_of(with_unit(["%", ""], -9, 3),
+                                                        pick("0.5%", "50%", "51%", "1e-7"))},
+    "bench": {"--experiment": st.lists(pick("clamped", "free", "output-driven", "clampd", ""),
+                                       min_size=1, max_size=3).map(",".join),
+              "--repeats": st.one_of(pick("1", "2"), INTEGERS), "--duration": TIMES,
+              "--sample-rate": RATES, "--delay": TIMES, "--snr": st.one_of(
+                  with_unit(["", "dB", "db"], -3, 3), pick("none", "inf", "-20")),
+              "--coulomb": TORQUES, "--band": st.one_of(pairs(with_unit(["", "Hz", "kHz"],
+                                                                         -3, 6))),
+              "--gains": GAINS_TEXT, "--seed": INTEGERS, "--out": pick("records", "r.csv"),
+              "--force": None},
+    "identify": {"--out": pick("ident.toml", "ident.txt"), "--confidence": st.one_of(
+        PLAIN, pick("0.5", "0.95", "0.999999", "1")), "--design": pick("digital",
+                                                                        "continuous", "x"),
+                 "--plot": pick("fit.png", "fit.svg", "fit.x"), "--json": None,
+                 "--force": None},
+    "new": {"--rotor-inertia": with_unit(["kg m^2", "g cm^2", "kgm^2", "", "kg"], -12, 6),
+            "--gear-ratio": PLAIN, "--motor-damping": with_unit(["Nm s/rad", "", "Nms/rad"],
+                                                                -12, 6),
+            "--spring-rate": with_unit(["Nm/rad", "kNm/rad", "Nm/deg", ""], -9, 12),
+            "--link-inertia": st.one_of(with_unit(["kg m^2", ""], -9, 6),
+                                        pairs(with_unit(["kg m^2", ""], -9, 6))),
+            "--controller-rate": RATES, "--delay": TIMES,
+            "--out": pick("new.toml", "new.txt"), "--force": None},
 }
 TABLE1 = "K1=69480,B1=1387,K2=-41690,B2=-1183"
 TYPICAL = {  # values a user would type: these cases get past the parser to the computation
@@ -482,14 +507,29 @@ TYPICAL = {  # values a user would type: these cases get past the parser to the 
     "--friction": pick("0", "1.5Nm"), "--viscous-friction": pick("0", "0.5"),
     "--torque-limit": pick("50Nm", "5Nm"), "--encoder": pick("1e-4rad", "0.01deg"),
     "--format": pick("csv", "json", "yaml", "c-header", "ros2"),
+    "--gap": pick("0.5%", "5%", "0.01"), "--experiment": pick("clamped", "free",
+                                                              "clamped,free", "output-driven"),
+    "--repeats": pick("1", "2"), "--snr": pick("40", "none", "20dB"),
+    "--coulomb": pick("0", "0.5Nm"), "--band": pick("0.5:100", "1:50Hz"), "--seed": pick("0", "7"),
+    "--confidence": pick("0.95", "0.9"), "--design": pick("digital", "continuous"),
+    "--rotor-inertia": pick("3.2e-5kg m^2", "320g cm^2"), "--gear-ratio": pick("160", "50"),
+    "--motor-damping": pick("1e-4Nm s/rad", "0"), "--spring-rate": pick("1180Nm/rad", "5kNm/rad"),
+    "--link-inertia": pick("0.29kg m^2", "0.15:0.6kg m^2"),
+    "--controller-rate": pick("2kHz", "1kHz"),
 }
+BENCH_DURATIONS = pick("0.5s", "0.2s", "1s")  # typical bench records: short, for CI
 SWEEP_RANGES = {"psi": ("0.1", "0.3"), "delay": ("0.5ms", "1ms"), "filter": ("100Hz", "300Hz"),
                 "joint-margin": ("0", "0.1"), "sample-rate": ("1kHz", "2kHz"),
                 "uncertainty": ("0%", "10%")}
 POSITIONALS = {"sweep": pick("psi", "delay", "filter", "joint-margin", "sample-rate",
                              "uncertainty", "x"),
-               "plot": pick("bode", "nyquist", "x")}
-REQUIRED = {"sweep": ["--from", "--to"], "export": ["--format"], "schedule": ["--stiffness"]}
+               "plot": pick("bode", "nyquist", "x"),
+               "identify": st.lists(pick("@clamped", "@free", "@output", "@missing", "@empty",
+                                         "@problem", "@folder"), min_size=1, max_size=3,
+                                    unique=True).map(" ".join)}
+REQUIRED = {"sweep": ["--from", "--to"], "export": ["--format"], "schedule": ["--stiffness"],
+            "bench": ["--out"], "new": ["--rotor-inertia", "--gear-ratio", "--motor-damping",
+                                        "--spring-rate", "--link-inertia", "--out"]}
 FILE_OPTIONS = {"--out", "--plot"}
 
 
@@ -508,7 +548,9 @@ def command_lines(draw, command: str):
         positional = draw(POSITIONALS[command])
         if mode == "typical" and positional == "x":
             positional = "psi" if command == "sweep" else "bode"
-        argv.append(positional)
+        if mode == "typical" and command == "identify":
+            positional = "@clamped @free"
+        argv += positional.split(" ")
     for name in names:
         kind = table[name]
         if kind is None:
@@ -516,6 +558,8 @@ def command_lines(draw, command: str):
             continue
         if mode == "typical" and command == "sweep" and name in ("--from", "--to"):
             kind = pick(SWEEP_RANGES[argv[1]][name == "--to"])
+        elif mode == "typical" and command == "bench" and name == "--duration":
+            kind = BENCH_DURATIONS
         elif mode == "typical" and name in TYPICAL:
             kind = TYPICAL[name]
         text = kind if isinstance(kind, str) else draw(
@@ -527,17 +571,25 @@ def command_lines(draw, command: str):
 
 
 def run_campaign_case(capsys, tmp_path_factory, command: str, argv: list[str],
-                      default_limit: bool, result_file: str | None = None) -> int:
+                      default_limit: bool, result_file: str | None = None,
+                      records: dict | None = None) -> int:
     """Run one case in a fresh folder and assert the contract; returns the exit code."""
     import warnings
 
     from synth.cli import ROBUST_LIMITS_S, TIME_LIMITS_S
 
     folder = tmp_path_factory.mktemp("case")
-    argv = [str(folder / a) if a.endswith((".json", ".csv", ".png", ".pdf", ".txt", ".x"))
+    argv = [str(folder / a) if (a.endswith((".json", ".csv", ".png", ".pdf", ".txt", ".x",
+                                            ".toml", ".svg")) or a == "records")
             and not a.startswith("-") else a for a in argv]
+    if command == "identify":  # the records a bench call wrote once (fixture), and kin
+        argv = [records[a[1:]] if a.startswith("@") else a for a in argv]
+    if command == "bench" and not any(a.startswith("--duration") for a in argv):
+        argv += ["--duration", "0.5s"]  # the 20 s default costs CI too much per case
     argv = [a.replace("--out=", f"--out={folder}/").replace("--plot=", f"--plot={folder}/")
             for a in argv]
+    if command == "bench" and not any(a.startswith("--out") for a in argv):
+        argv += ["--out", str(folder / "records")]
     if command == "export":
         argv.insert(1, result_file)
         if not any(a.startswith("--out") for a in argv):
@@ -551,8 +603,8 @@ def run_campaign_case(capsys, tmp_path_factory, command: str, argv: list[str],
     if default_limit and limit <= 60:  # the default deadline, where a case can afford it
         pass
     else:
-        argv += ["--time-limit", f"{CASE_LIMIT_S}s"]
-        limit = CASE_LIMIT_S
+        limit = CASE_LIMITS_S.get(command, CASE_LIMIT_S)
+        argv += ["--time-limit", f"{limit}s"]
     before = sorted(p.name for p in folder.iterdir())
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
@@ -573,7 +625,8 @@ def run_campaign_case(capsys, tmp_path_factory, command: str, argv: list[str],
 
 
 CAMPAIGN_EXAMPLES = {"verify": 14, "optimize": 5, "sweep": 5, "export": 10, "schedule": 4,
-                     "plot": 6, "contact": 10, "simulate": 14}
+                     "plot": 6, "contact": 10, "simulate": 14, "bound": 5, "bench": 12,
+                     "identify": 8, "new": 30}
 
 
 EXTREMES = {  # always tried (hypothesis examples): issue 22's command lines and kin
@@ -588,6 +641,19 @@ EXTREMES = {  # always tried (hypothesis examples): issue 22's command lines and
     "sweep": [["sweep", "psi", "--joint-margin=--", "--from", "0.1", "--to", "0.3"]],
     "optimize": [["optimize", "--phase-margin", "6.51625e-05deg"]],
     "export": [["export", "--format", "c-header", "--sample-rate", "1MHz"]],
+    "bound": [["bound", "--delay=1"], ["bound", "--filter", "1MHz", "--gap", "1e-6"],
+              ["bound", "--delay", "0"]],
+    "bench": [  # a long record: the deadline inside it, and nothing left behind
+        ["bench", "--duration", "1000s", "--coulomb", "1Nm"],  # friction: the per-sample loop
+        ["bench", "--duration", "900s", "--repeats", "20"],  # over the samples cap
+        ["bench", "--repeats", "1000000000"],
+        ["bench", "--experiment", "output-driven", "--gains", "K1=1e9,B1=0,K2=0,B2=0"]],
+    "identify": [["identify", "@folder"], ["identify", "@clamped", "@clamped"],
+                 ["identify", "@clamped", "@free", "@output", "--out", "ident.toml",
+                  "--plot", "fit.png"]],
+    "new": [["new", "--rotor-inertia", "1e300kg m^2", "--gear-ratio", "1e300",
+             "--motor-damping", "0", "--spring-rate", "1e-300", "--link-inertia", "1:1e300",
+             "--out", "new.toml"]],
 }
 
 
@@ -596,10 +662,12 @@ def _campaign_test(command: str):
 
     @campaign(CAMPAIGN_EXAMPLES[command])
     @given(case=command_lines(command))
-    def test(capsys, tmp_path_factory, export_result, case):
+    def test(capsys, tmp_path_factory, export_result, request, case):
         argv, default_limit = case
+        records = request.getfixturevalue("bench_records") if command == "identify" else None
+        capsys.readouterr()  # the fixture's own bench call
         run_campaign_case(capsys, tmp_path_factory, command, argv, default_limit,
-                          export_result)
+                          export_result, records)
 
     for argv in EXTREMES.get(command, []):
         test = example(case=(argv, False))(test)
@@ -614,6 +682,24 @@ def export_result(tmp_path_factory, result_json):
     path = tmp_path_factory.mktemp("export") / "result.json"
     path.write_text(result_json)
     return str(path)
+
+
+@pytest.fixture(scope="session")
+def bench_records(tmp_path_factory) -> dict:
+    """Records for the identify campaign, written once by ``synth bench``: clamped and free
+    (2 kHz, 2 s), output-driven with the bundled problem's gains (4 kHz, 1 s: another rate),
+    and files that are not records."""
+    folder = tmp_path_factory.mktemp("bench")
+    assert main(["bench", "--experiment", "clamped,free", "--duration", "2s",
+                 "--out", str(folder / "records")]) == 0
+    assert main(["bench", "--experiment", "output-driven", "--duration", "1s",  # at 2 kHz
+                 "--sample-rate", "4kHz", "--out", str(folder / "records")]) == 0  # unstable
+    (folder / "empty.csv").write_text("")
+    return {"clamped": str(folder / "records" / "clamped-01.csv"),
+            "free": str(folder / "records" / "free-01.csv"),
+            "output": str(folder / "records" / "output-driven-01.csv"),
+            "missing": str(folder / "missing.csv"), "empty": str(folder / "empty.csv"),
+            "problem": str(bundled_problem_path()), "folder": str(folder)}
 
 
 for _command in CAMPAIGN_EXAMPLES:

@@ -194,6 +194,8 @@ def _loop(plant, kind, settings, r, gains, noise, rng, closed, Phi, G_old, G_new
     driven = kind == "output-driven"
     r_list = r.tolist()
     for k in range(n):
+        if not k % 4096:  # the deadline inside a long record (pure-float loop)
+            budget.check("synth bench (simulating a record)")
         m_true = sum(c * v for c, v in zip(cm, x, strict=False))
         s_true = r_list[k] / Ks if driven else sum(c * v for c, v in zip(cs, x, strict=False))
         m_meas = m_true + noise_m[k]
@@ -276,10 +278,11 @@ def _quantised(values: np.ndarray, quantum: float) -> np.ndarray:
 
 
 def write_experiments(plant: Plant, kind: str, directory: str | Path, repeats: int = 1,
-                      settings: BenchSettings | None = None, force: bool = False
-                      ) -> list[Path]:
+                      settings: BenchSettings | None = None, force: bool = False,
+                      written: list | None = None) -> list[Path]:
     """``repeats`` records of ``kind`` (seeds ``seed``, ``seed + 1``, ...) written as
-    ``DIRECTORY/KIND-NN.csv``; returns their paths."""
+    ``DIRECTORY/KIND-NN.csv``; returns their paths (each also appended to ``written`` as
+    soon as it is on disk, so a caller can remove them if a later record fails)."""
     from .files import write_atomic
 
     settings = settings or BenchSettings()
@@ -299,6 +302,8 @@ def write_experiments(plant: Plant, kind: str, directory: str | Path, repeats: i
             extra.update({"velocity": "backward", "compute_delay_samples": "0"})
         write_atomic(str(path), record_text(columns, kind, gains.as_dict(), extra), force)
         paths.append(path)
+        if written is not None:
+            written.append(path)
     return paths
 
 
