@@ -61,6 +61,9 @@ def datasheet_problem(rotor_inertia: str, gear_ratio: str, motor_damping: str,
     if Jj_high < Jj_low:
         raise InputError(f"--link-inertia {link_inertia!r}: give LOW:HIGH in order")
     Jm, Bm = N * N * J_rotor, N * N * b_motor
+    if not (math.isfinite(Jm) and math.isfinite(Bm)):
+        raise InputError(f"--gear-ratio {gear_ratio!r}: N^2 x --rotor-inertia / --motor-damping "
+                         "overflows (Jm, Bm reflected to the output side are not finite)")
     Jj = 0.5 * (Jj_low + Jj_high)
     T = parse_time(delay, "--delay") if delay is not None else 0.0
     if T < 0:
