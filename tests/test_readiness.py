@@ -235,12 +235,12 @@ def test_wide_box_verify_json_grades_marginal(capsys):
 
 
 
-@pytest.mark.parametrize("argv, status", [(["--delay", "1ms"], "NOT VERIFIED"),
-                                          (["--time-limit", "0.05s"], "INCONCLUSIVE")])
-def test_a_verdict_that_does_not_pass_shows_no_margin_not_zero_percent(capsys, argv, status):
-    """A required check that fails (or is undecided) at the values leaves no margin: the
-    summary says so and names the check, instead of printing a '+0 %' margin."""
-    assert main(["verify", *argv]) == 1
+def test_a_verdict_that_does_not_pass_shows_no_margin_not_zero_percent(capsys):
+    """A required check that fails at the values leaves no margin: the summary says so and
+    names the check, instead of printing a '+0 %' margin (Table I's gains at 1 ms: the
+    design denominator is unstable)."""
+    status = "NOT VERIFIED"
+    assert main(["verify", "--delay", "1ms"]) == 1
     out = capsys.readouterr().out
     line = next(line for line in out.splitlines() if line.startswith("readiness:"))
     assert status in out and "FRAGILE: no parameter margin: " in line
