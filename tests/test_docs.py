@@ -103,6 +103,7 @@ def test_the_quick_start_is_the_readme_s():
     assert "synth optimize --psi 0.3 --delay 1ms" in readme
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["verify", "verify_env", "contact"])
 def test_fast_sample_outputs_are_current(name, capsys, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)

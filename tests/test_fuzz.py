@@ -674,7 +674,8 @@ def _campaign_test(command: str):
 
     test.__name__ = f"test_campaign_{command}"
     test.__doc__ = f"synth {command}: every option, singly and combined, extreme values."
-    return test
+    # CI runs every campaign; the fast tier keeps the ones that take under a second here
+    return test if command in ("new", "export") else pytest.mark.slow(test)
 
 
 @pytest.fixture(scope="module")
@@ -718,6 +719,7 @@ uncertain_items = st.lists(st.one_of(
               st.floats(300.0, 5e4))), min_size=1, max_size=3)
 
 
+@pytest.mark.slow
 @campaign(10)
 @given(plant=plants, gain=gains, rate=st.one_of(magnitude(0.1, 1e7), st.sampled_from([1e3, 2e3])),
        compute=st.floats(0.0, 3.0), items=uncertain_items, cutoff=filters,

@@ -22,6 +22,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from numpy.testing import assert_allclose
@@ -134,6 +135,7 @@ def _compare_verdicts(a, b, c_freq: float) -> None:
     assert_allclose(b.data["joint_loop"]["disk"], a.data["joint_loop"]["disk"], rtol=1e-6)
 
 
+@pytest.mark.slow
 @cases(12)
 @given(case=designs(delay=True), k=st.integers(-6, 6), psi=psis)
 def test_whole_verifier_is_invariant(case, k, psi):
@@ -146,6 +148,7 @@ def test_whole_verifier_is_invariant(case, k, psi):
     _compare_verdicts(base, verify(*time_scaled(plant, gains, design, c), requirements), c)
 
 
+@pytest.mark.slow
 def test_optimum_scales():
     """The optimiser's optimum maps by both symmetries (c not a power of two)."""
     from synth.synthesis.optimize import optimize

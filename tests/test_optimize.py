@@ -27,11 +27,13 @@ def optimized(delay_s: float, psi: float, certificate: str = "design", filter_ra
     return result
 
 
+@pytest.mark.slow
 def test_beats_the_paper_at_0_1ms():
     result = optimized(1e-4, 0.3)
     assert stiffness_ratio(PROBLEM.plant, result.gains) >= PAPER_RATIO
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("delay_s", [1e-4, 1e-3])
 def test_passive_never_exceeds_the_spring(delay_s):
     result = optimized(delay_s, 0.3, "passive")
@@ -39,12 +41,14 @@ def test_passive_never_exceeds_the_spring(delay_s):
     assert result.verdict.data["theorem1_passive"] is True
 
 
+@pytest.mark.slow
 def test_larger_psi_never_gives_a_lower_optimum():
     ratios = [optimized(1e-3, psi).stiffness_ratio for psi in (0.1, 0.2, 0.3, 0.45)]
     for lower, higher in itertools.pairwise(ratios):
         assert higher >= lower * (1 - 1e-3), ratios
 
 
+@pytest.mark.slow
 def test_theorem3_certificate_is_verified_and_conservative():
     t3 = optimized(1e-3, 0.3, "theorem3")
     design = optimized(1e-3, 0.3, "design")
@@ -65,6 +69,7 @@ def test_joint_margin_trades_stiffness_for_a_damped_joint():
     assert damping > free.verdict.data["stability"]["joint"]["least_damping_ratio"]
 
 
+@pytest.mark.slow
 def test_with_a_derivative_filter():
     result = optimized(1e-3, 0.3, filter_rad_s=2 * 3.141592653589793 * 200)
     assert result.stiffness_ratio > 1.0

@@ -33,6 +33,7 @@ def test_no_line_wider_than_100_columns(argv, capsys):
     assert lines[2 if "--sample-rate" not in argv else 3].startswith("readiness: ")
 
 
+@pytest.mark.slow
 def test_wide_gives_the_full_rows(capsys):
     narrow = output(capsys, COMMANDS[1])
     wide = output(capsys, [*COMMANDS[1], "--wide"])

@@ -54,6 +54,7 @@ def test_check_values_of_the_1ms_optimum():
         assert margins[name].limited_by[side] == "nominal joint"
 
 
+@pytest.mark.slow
 def test_json_and_table(capsys):
     gains = ",".join(f"{k}={v!r}" for k, v in HEADLINE.as_dict().items())
     assert main(["verify", "--gains", gains, "--delay", "1ms", "--json"]) == 0
@@ -72,6 +73,7 @@ def test_json_and_table(capsys):
     assert "all checks pass from" in out and "design ψ at 218" in out
 
 
+@pytest.mark.slow
 def test_bisected_all_checks_interval_lies_inside_and_passes():
     verdict = verify(PLANT, HEADLINE, DesignModel(1e-3))
     margins = of_verdict(verdict, search=("Jj", "delay"))
@@ -120,6 +122,7 @@ def designs(draw):
     return plant, gains, design
 
 
+@pytest.mark.slow
 @settings(max_examples=6, deadline=None, derandomize=True,
           suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
 @given(case=designs(), name=st.sampled_from(MARGIN_NAMES))
@@ -183,6 +186,7 @@ def assert_ends_agree_with_the_verifier(verdict, margins, names=MARGIN_NAMES,
                 name, side, end)
 
 
+@pytest.mark.slow
 def test_fast_interval_on_the_headline_optimum_matches_the_verifier():
     """Headline optimum (synth optimize --psi 0.3 --delay 1ms): every end agrees with the
     verifier at 1e-4 relative, and with the bisection on the whole verifier within its
@@ -244,6 +248,7 @@ def test_a_failing_verdict_gives_an_empty_interval_named_by_the_failing_check():
     assert set(fast.fails_at_value) == verdict.failed_keys()
 
 
+@pytest.mark.slow
 @settings(max_examples=12, deadline=None, derandomize=True,
           suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
 @given(case=designs(), slack=st.floats(0.9, 0.99), psi_slack=st.floats(1.005, 1.05),

@@ -115,6 +115,7 @@ def test_cross_check_on_the_headline_optimum(headline_checks):
         headline_checks[1000][0]["design_equivalent"]["approximation_error_rad"])
 
 
+@pytest.mark.slow
 def test_cli_verify_cross_check(capsys):
     argv = ["verify", "--gains", GAINS_TEXT, "--delay", "0", "--sample-rate", "2kHz",
             "--cross-check", "--time-limit", "120s"]  # the check, not the speed of a loaded CI

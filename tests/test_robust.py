@@ -52,6 +52,7 @@ def unstable_plants(gains, design, b, count: int, nominal=True, seed: int = 1) -
     return bad
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("gains, design, items", [
     (DAMPED, MS, ("Jj=0.232:0.435",)),
     (DAMPED, MS, ("Jj=±10%", "Ks=±5%")),
@@ -64,6 +65,7 @@ def test_certified_boxes_have_no_unstable_plant(gains, design, items):
     assert unstable_plants(gains, design, b, 2000) == 0
 
 
+@pytest.mark.slow
 def test_design_model_certified_where_the_nominal_joint_is_not():
     """The 1 ms optimum on Jj ±5 %: the design model is robustly stable (docs/theory.md §11),
     while the delay-free joint polynomial already fails at -0.64 % (a counterexample)."""

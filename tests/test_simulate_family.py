@@ -29,6 +29,7 @@ def test_members_are_vertices_then_sobol_points():
     assert len(family_points(box, 3)) == 3  # fewer than the vertices: Sobol points only
 
 
+@pytest.mark.slow
 def test_family_summary_matches_plain_simulations_of_its_members():
     box = box_from_arguments(["Jj=±10%", "delay=0:0.2ms"], PLANT, DESIGN)
     scenario = Scenario("weight", duration_s=1.0, on_s=0.2, off_s=0.8)

@@ -142,6 +142,7 @@ def test_nyquist_plot_data_equals_the_verifier(tmp_path):
         assert_allclose(plotted, loop_margins(loop).disk, rtol=1e-3)
 
 
+@pytest.mark.slow
 def test_plots_of_a_box_draw_every_vertex_and_match_the_verifier_there(tmp_path, capsys):
     """``synth plot --uncertain``: the family is the box's vertices and 16 Sobol points;
     each member's curves are that plant's (low-frequency joint stiffness
@@ -214,6 +215,7 @@ def test_schedule_reaches_each_target_with_a_verified_margin(tmp_path, capsys):
     capsys.readouterr()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("suffix", ["png", "svg", "pdf"])
 def test_plots_are_byte_reproducible(suffix, tmp_path):
     first, second = tmp_path / f"a.{suffix}", tmp_path / f"b.{suffix}"

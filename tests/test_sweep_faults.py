@@ -31,6 +31,7 @@ def reference(tmp_path_factory):
     return out
 
 
+@pytest.mark.slow
 def test_interrupt_leaves_a_valid_partial_file_and_resume_completes_it(
         reference, tmp_path, capsys, monkeypatch):
     out = tmp_path / "sweep.json"

@@ -129,6 +129,7 @@ def test_trajectory_parse_errors(text, message):
         4 * math.pi)
 
 
+@pytest.mark.slow
 def test_cli_track_plot_shows_desired_and_actual(tmp_path, capsys, monkeypatch):
     from synth.outputs import contact_plots
 
