@@ -214,10 +214,24 @@ def _check(family: Family, intervals: list[tuple[float, float]], natural: float)
             scale = np.concatenate([np.abs(_values(family, chunk)).max(axis=(1, 2)) for chunk
                                     in np.array_split(grid, max(1, grid.size // 2048))])
             closest = min(closest, _closest_approach(family, grid, distance / scale))
-    return Exclusion(_merge(failing), points, closest=closest)
+    return Exclusion(merge_intervals(failing), points, closest=closest)
 
 
-def _merge(intervals: list[tuple[float, float]]) -> list[tuple[float, float]]:
+def worst_case_checks(worst: dict, keys: dict) -> list[Check]:
+    """One searched check per worst case found over a box (``keys``: metric -> check key):
+    fail beyond its limit, pass within it when the search finished, else inconclusive."""
+    found = []
+    for name, w in worst.items():
+        status = FAIL if w.fails else PASS if w.passes and not w.stopped else INCONCLUSIVE
+        found.append(Check.of(keys[name], status, True, SEARCHED,
+                              f"{w.value:.4g}" + (f" (stopped: {w.stopped})" if w.stopped
+                                                  else ""), f"{w.limit:.4g}",
+                              {"worst_case": w.to_dict()}))
+    return found
+
+
+def merge_intervals(intervals: list[tuple[float, float]]) -> list[tuple[float, float]]:
+    """Overlapping ``(lo, hi)`` intervals joined, sorted (frequency bands, θ arcs)."""
     merged: list[tuple[float, float]] = []
     for lo, hi in sorted(intervals):
         if merged and lo <= merged[-1][1]:
@@ -548,13 +562,7 @@ class RobustVerdict(CheckedVerdict):
             found.append(Check.of(robust_stability_key(*c.family), status, True,
                                   "zero exclusion over the box (certified)", measured,
                                   "no root crosses", {"certificate": c.to_dict()}))
-        for name, w in self.worst.items():
-            status = FAIL if w.fails else PASS if w.passes and not w.stopped else INCONCLUSIVE
-            found.append(Check.of(METRIC_KEYS[name], status, True, SEARCHED,
-                                  f"{w.value:.4g}" + (f" (stopped: {w.stopped})" if w.stopped
-                                                      else ""), f"{w.limit:.4g}",
-                                  {"worst_case": w.to_dict()}))
-        return found
+        return found + worst_case_checks(self.worst, METRIC_KEYS)
 
     @property
     def worst_points(self) -> list[dict]:

@@ -109,12 +109,13 @@ from .robust import (
     COUNTEREXAMPLE,
     DEPENDS,
     INCONCLUSIVE,
-    SEARCHED,
     RobustVerdict,
     StabilityCertificate,
     describe_point,
+    merge_intervals,
     robust_margin,
     search_box,
+    worst_case_checks,
 )
 
 MAX_CELLS = 300  # parameter cells per loop (all delay pieces) before "inconclusive (budget)"
@@ -409,7 +410,7 @@ def _scan(enclosure: _Enclosure, arcs: list[tuple[float, float]], refine=None
         t0, t1 = stack.pop()
         count += 1
         if count > MAX_ARCS:
-            return _merge([*failing, (t0, t1), *stack]), count, True
+            return merge_intervals([*failing, (t0, t1), *stack]), count, True
         if count % 256 == 0:
             budget.check("robust digital stability")
         if enclosure.excludes_zero(_arc(t0, t1)):
@@ -423,7 +424,7 @@ def _scan(enclosure: _Enclosure, arcs: list[tuple[float, float]], refine=None
             failing.append((t0, t1))
             continue
         stack += [(middle, t1), (t0, middle)]
-    return _merge(failing), count, False
+    return merge_intervals(failing), count, False
 
 
 def _split_choice(enclosure: _Enclosure, cell: UncertaintyBox,
@@ -438,16 +439,6 @@ def _split_choice(enclosure: _Enclosure, cell: UncertaintyBox,
         for (name, radius, _), d in zip(enclosure.slopes, enclosure.gradient(z), strict=True):
             weight[name] += float(radius.mid()) * float(abs(d).mid())
     return max(cell.names, key=lambda name: weight[name])
-
-
-def _merge(arcs: list[tuple[float, float]]) -> list[tuple[float, float]]:
-    merged: list[tuple[float, float]] = []
-    for lo, hi in sorted(arcs):
-        if merged and lo <= merged[-1][1]:
-            merged[-1] = (merged[-1][0], max(hi, merged[-1][1]))
-        else:
-            merged.append((lo, hi))
-    return merged
 
 
 # ------------------------------------------------------------------ exact members
@@ -684,13 +675,7 @@ class RobustDigitalVerdict(RobustVerdict):
                                   PASS if self.hidden["schur"] else FAIL, True, "exact",
                                   f"largest pole modulus {self.hidden['largest_pole_modulus']:.6g}",
                                   "|z| < 1"))
-        for name, w in self.worst.items():
-            status = FAIL if w.fails else PASS if w.passes and not w.stopped else INCONCLUSIVE
-            found.append(Check.of(WORST_KEYS[name], status, True, SEARCHED,
-                                  f"{w.value:.4g}" + (f" (stopped: {w.stopped})" if w.stopped
-                                                      else ""), f"{w.limit:.4g}",
-                                  {"worst_case": w.to_dict()}))
-        return found
+        return found + worst_case_checks(self.worst, WORST_KEYS)
 
     def failures(self) -> list[str]:
         lines = []
