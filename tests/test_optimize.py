@@ -122,3 +122,19 @@ def test_phase_margin_of_60_degrees_or_more_is_diagnosed_without_solving(capsys)
     data = json.loads(captured.out)
     assert code == 1 and data["success"] is False and data["solver"]["solves"] == 0
     assert "less than 60 deg" in data["diagnosis"] and captured.err.count("\n") == 1
+
+
+def test_an_exchange_adds_only_frequencies_its_forms_can_hold():
+    """The verifier may place a failing check's worst point far beyond any bandwidth (a
+    degenerate ψ put the design ψ's at 8.8e193 rad/s, and s^4 overflowed in the NLP's
+    forms): the exchange gets only frequencies up to MAX_EXCHANGE_FREQUENCY_RAD_S."""
+    from synth.analysis.verify import MAX_EXCHANGE_FREQUENCY_RAD_S, violation_frequencies
+    from synth.core.model import Gains, Plant
+
+    headline = Gains(K1=58026.84333418287, B1=237.3812713125247, K2=-36764.59769526024,
+                     B2=-173.30871318140285)  # the 1 ms optimum, 5 % past its delay
+    verdict = verify(Plant(0.44, 17.9, 1180.0, 0.29), headline, DesignModel(1.05e-3))
+    found = violation_frequencies(verdict)
+    assert len(found) == 2 and all(0 < w <= MAX_EXCHANGE_FREQUENCY_RAD_S for w in found)
+    verdict.data["design"]["worst_rad_s"] = 8.8e193
+    assert violation_frequencies(verdict) == found[:1]  # L1's is kept, ψ's dropped

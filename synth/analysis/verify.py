@@ -321,10 +321,17 @@ def verify(plant: Plant, gains: Gains, design: DesignModel | None = None,
                    time.perf_counter() - start)
 
 
+MAX_EXCHANGE_FREQUENCY_RAD_S = 1e12  # beyond it s^4 times a coefficient can overflow floats
+
+
 def violation_frequencies(verdict: Verdict) -> list[float]:
     """Where the verifier saw the worst point of each failing check (by its key): the
     frequencies an exchange method adds (the optimiser's, and the stiffness bound's,
-    synth.analysis.bound)."""
+    synth.analysis.bound). Only finite ones in ``(0, MAX_EXCHANGE_FREQUENCY_RAD_S]``: a
+    violation further out (a degenerate ψ puts one at 1e194 rad/s) is not repaired by a
+    grid point there, and its polynomial forms would overflow; the exchange then ends and
+    the check stays failed."""
     found = [WORST_FREQUENCY[check.key](verdict.data) for check in verdict.failed()
              if check.key in WORST_FREQUENCY]
-    return [w for w in found if w is not None and math.isfinite(w) and w > 0]
+    return [w for w in found if w is not None and math.isfinite(w)
+            and 0 < w <= MAX_EXCHANGE_FREQUENCY_RAD_S]
