@@ -230,6 +230,23 @@ def worst_case_checks(worst: dict, keys: dict) -> list[Check]:
     return found
 
 
+def worst_case_lines(worst: dict, undecided: bool = False) -> list[str]:
+    """What the worst cases found over a box say in a verdict's summary: each failing one
+    with its plant and frequency, each search stopped early; with ``undecided``, also each
+    that neither passes nor fails (a member the verifier could not decide)."""
+    lines = []
+    for w in worst.values():
+        if w.stopped and not w.fails:
+            lines.append(f"{w.metric}: search stopped early ({w.stopped})")
+        if w.fails:
+            lines.append(f"{w.metric} {w.value:.4g} beyond its limit {w.limit:.4g} at "
+                         f"{describe_point(w.point)}"
+                         + (f", {w.at_rad_s:.5g} rad/s" if w.at_rad_s else ""))
+        elif undecided and not w.passes and not w.stopped:
+            lines.append(f"{w.metric}: undecided at some member (inconclusive)")
+    return lines
+
+
 def merge_intervals(intervals: list[tuple[float, float]]) -> list[tuple[float, float]]:
     """Overlapping ``(lo, hi)`` intervals joined, sorted (frequency bands, θ arcs)."""
     merged: list[tuple[float, float]] = []
@@ -585,14 +602,7 @@ class RobustVerdict(CheckedVerdict):
                              f"{describe_point(c.counterexample)}")
             elif c.status == INCONCLUSIVE:
                 lines.append(f"{c.name}: stability inconclusive ({c.reason})")
-        for w in self.worst.values():
-            if w.stopped and not w.fails:
-                lines.append(f"{w.metric}: search stopped early ({w.stopped})")
-            if w.fails:
-                lines.append(f"{w.metric} {w.value:.4g} beyond its limit {w.limit:.4g} at "
-                             f"{describe_point(w.point)}"
-                             + (f", {w.at_rad_s:.5g} rad/s" if w.at_rad_s else ""))
-        return lines
+        return lines + worst_case_lines(self.worst)
 
     def to_dict(self) -> dict:
         return {"uncertainty": self.box.to_dict(), "verified": self.verified,

@@ -116,6 +116,7 @@ from .robust import (
     robust_margin,
     search_box,
     worst_case_checks,
+    worst_case_lines,
 )
 
 MAX_CELLS = 300  # parameter cells per loop (all delay pieces) before "inconclusive (budget)"
@@ -692,15 +693,7 @@ class RobustDigitalVerdict(RobustVerdict):
                 lines.append(f"{c.name}: stability inconclusive ({c.reason})")
         if not self.hidden.get("schur", True):
             lines.append("velocity estimator pole on or outside |z| = 1 (hidden mode)")
-        for w in self.worst.values():
-            if w.stopped and not w.fails:
-                lines.append(f"{w.metric}: search stopped early ({w.stopped})")
-            if w.fails:
-                lines.append(f"{w.metric} {w.value:.4g} beyond its limit {w.limit:.4g} at "
-                             f"{describe_point(w.point)}"
-                             + (f", {w.at_rad_s:.5g} rad/s" if w.at_rad_s else ""))
-            elif not w.passes and not w.stopped:
-                lines.append(f"{w.metric}: undecided at some member (inconclusive)")
+        lines += worst_case_lines(self.worst, undecided=True)
         return lines
 
     def to_dict(self) -> dict:
