@@ -28,9 +28,9 @@ The gains are the FSF gains of eq. (2), ``tau_m = -(K1 + B1 s) th_m + (K2 + B2 s
 from __future__ import annotations
 
 import math
-import re
 
 from ..core.errors import InputError
+from ..core.robot import JOINT_NAME
 
 # (name, type, row key or None, description, validation)
 GAIN_FIELDS = (
@@ -89,7 +89,6 @@ DIGITAL_KEYS = {"sample_rate_hz": "sample_rate_hz",
                 "estimator_a1": "estimator_a1", "digitally_verified": "digitally_verified"}
 REQUIRED = ("k1", "b1", "k2", "b2")
 ROW_KEYS = {name: key for name, _, key, _, _ in (*GAIN_FIELDS, *VERIFICATION_FIELDS) if key}
-JOINT_NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
 
 
 def joint_names(text: str | None, designs: int) -> list[str]:
@@ -185,3 +184,48 @@ def parameter_schema(node: str) -> dict:
         "verification": group(VERIFICATION_FIELDS),
     }
     return {node: schema}
+
+
+# the schedule's verification summary per joint (synth robot): (parameter, summary key)
+SCHEDULE_VERIFICATION = (
+    ("verified", "verified"), ("cells", "cells"), ("worst_loss", "worst_loss"),
+    ("stiffness_low_nm_per_rad", "stiffness_low_nm_per_rad"),
+    ("stiffness_high_nm_per_rad", "stiffness_high_nm_per_rad"),
+    ("psi_rad", "psi_rad"), ("phase_margin_deg", "phase_margin_deg"),
+    ("delay_s", "delay_s"), ("uncertainty", "uncertainty"))
+
+
+def ros2_schedule_parameters(metadata: dict, schedules: list[tuple[str, object, dict]],
+                             node: str) -> dict:
+    """The ros2_control tree of pose-scheduled joints (``synth robot``): per joint, under
+    ``gains: <joint>:``, the breakpoints of the scheduling parameter
+    (``jj_breakpoints_kg_m2``) and ``k1``, ``b1``, ``k2``, ``b2`` with one element per
+    breakpoint, interpolated as :class:`~synth.core.schedule_table.ScheduleTable` says
+    (``interpolation: linear``: linear between breakpoints, clamped outside; verified only
+    inside the range). ``schedules`` holds ``(joint, table, summary)``; the summary's
+    keys of :data:`SCHEDULE_VERIFICATION` go under ``verification: <joint>:``."""
+    gains, verification = {}, {}
+    for joint, table, summary in schedules:
+        if not JOINT_NAME.match(joint):
+            raise InputError(f"joint {joint!r}: a ROS parameter name (letters, digits, _; "
+                             "starting with a letter)")
+        key = f"{table.parameter.lower()}_breakpoints_{_unit_suffix(table.unit)}"
+        gains[joint] = {"interpolation": table.interpolation, key: list(table.breakpoints),
+                        **{name.lower(): [float(getattr(g, name)) for g in table.gains]
+                           for name in ("K1", "B1", "K2", "B2")},
+                        "filter_cutoff_rad_s": _value("double",
+                                                      summary.get("filter_cutoff_rad_s")),
+                        "sample_rate_hz": 0.0}
+        verification[joint] = {name: _value(
+            "bool" if name == "verified" else "string" if name == "uncertainty" else "double",
+            summary.get(field)) for name, field in SCHEDULE_VERIFICATION}
+        verification[joint]["cells"] = int(summary["cells"])
+    params = {"joints": [joint for joint, _, _ in schedules], "tool": metadata["tool"],
+              "robot": metadata["robot"], "robot_sha256": metadata["robot_sha256"],
+              "gains": gains, "verification": verification}
+    return {node: {"ros__parameters": params}}
+
+
+def _unit_suffix(unit: str) -> str:
+    """A unit as the suffix of a parameter name (``kg m^2`` -> ``kg_m2``)."""
+    return {"kg m^2": "kg_m2", "Nm s/rad": "nm_s_per_rad", "Nm/rad": "nm_per_rad"}[unit]
