@@ -33,7 +33,8 @@ ROBUST_TIME_LIMIT_S = 120.0  # the same with --uncertain (robust verification se
 # default --time-limit of each command [s] (RELIABILITY.md); with --uncertain, ROBUST_LIMITS
 TIME_LIMITS_S = {"verify": VERIFY_TIME_LIMIT_S, "contact": 7.0, "simulate": 20.0, "plot": 30.0,
                  "export": 60.0, "optimize": 600.0, "schedule": 900.0, "sweep": 3600.0,
-                 "bound": 300.0, "bench": 600.0, "identify": 300.0, "new": 10.0}
+                 "bound": 300.0, "bench": 600.0, "identify": 300.0, "new": 10.0,
+                 "robot": 7200.0}
 ROBUST_LIMITS_S = {"verify": ROBUST_TIME_LIMIT_S, "optimize": 1800.0, "plot": 60.0,
                    "bound": 900.0}
 EXIT_INTERNAL_ERROR = 3
@@ -62,6 +63,8 @@ EXAMPLES = {
               "synth bound --psi 0.3 --delay 1ms --sample-rate 2kHz --json"],
     "bench": ["synth bench --experiment clamped,free --repeats 3 --out records/"],
     "identify": ["synth identify records/*.csv --out actuator.toml --plot fit.png"],
+    "robot": ["synth robot problems/robot_example.toml --out build/",
+              "synth robot leg.toml --out build/ --scheduler tcp://10.0.0.5:8786"],
     "new": ["synth new --rotor-inertia 3.2e-6 --gear-ratio 160 --motor-damping 7e-4 \\",
             "    --spring-rate 1180 --link-inertia 0.15:0.6 --controller-rate 2kHz --out a.toml"],
 }
@@ -1000,6 +1003,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     cli_identify.add_verify_measured(verify)
     cli_identify.add_commands(commands, _add_time_limit)
+    from . import cli_robot
+
+    cli_robot.add_commands(commands, _add_time_limit)
     return parser
 
 

@@ -184,6 +184,20 @@ def _map(tasks, chains, workers: int, scheduler: str | None, progress: bool,
     return [results[i] for i in range(len(tasks))]
 
 
+def run_tasks(tasks, solve, workers: int = 1, scheduler: str | None = None,
+              progress: bool = False, finished: dict[int, dict] | None = None,
+              on_result=None) -> list[dict]:
+    """Independent tasks (no warm starts: each its own chain) on the machinery of
+    :func:`sweep`: ``workers`` local processes or the Dask cluster at ``scheduler``, every
+    task one future (a killed Dask worker costs only its task, which the scheduler runs
+    again). ``solve((*task, None, (deadline, limit)))`` gives each result; ``finished``
+    (index -> result) are not run again; ``on_result(index, result)`` sees each as it
+    finishes (to save it). Results in the order of ``tasks``."""
+    chains = [(index, index + 1) for index in range(len(tasks))]
+    return _map(list(tasks), chains, workers, scheduler, progress, dict(finished or {}),
+                on_result, solve)
+
+
 def _drive(tasks, pending, results, record, submit_task, first_done) -> None:
     """Run every chain in ``pending`` on an executor (a process pool or a Dask client):
     one task per chain in flight, the chain's next task submitted when its last finishes.

@@ -1,0 +1,152 @@
+"""``synth robot``: every joint of a robot file pose-scheduled, one summary table, and the
+exports for the whole robot (a ros2_control parameter file and a C header).
+
+See ``docs/commands/robot.md``: the robot file (:mod:`synth.core.robot`), the build
+folder (``joints/<joint>.json`` per finished joint: a rerun resumes), the exit codes.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import sys
+import textwrap
+from pathlib import Path
+
+from .core.errors import InputError
+
+ROS2_FILE = "ros2_control.yaml"
+HEADER_FILE = "synth_schedule.h"
+SUMMARY_FILE = "robot.json"
+WIDTH = 100  # terminal columns
+
+
+def add_commands(commands, add_time_limit) -> None:
+    """Register ``robot`` on the top-level subparsers."""
+    robot = commands.add_parser("robot", help="a whole robot: every joint pose-scheduled over "
+                                "its inertia range, verified, exported for ROS 2 and C")
+    robot.add_argument("robot", help="the robot file (TOML, see docs/commands/robot.md)")
+    robot.add_argument("--out", required=True, help="build folder: joints/<joint>.json per "
+                       "finished joint (a rerun resumes), ros2_control.yaml, "
+                       "synth_schedule.h, robot.json")
+    robot.add_argument("--workers", type=int, default=0,
+                       help="processes, one joint each (default: the number of cores)")
+    robot.add_argument("--scheduler", help="Dask distributed scheduler address (each joint "
+                       "one task)")
+    robot.add_argument("--json", action="store_true", help="print one JSON object")
+    add_time_limit(robot)
+    robot.set_defaults(handler=cmd_robot)
+
+
+def cmd_robot(args) -> int:
+    from .core.robot import load_robot
+
+    robot = load_robot(args.robot)
+    if not 0 <= args.workers <= 1024:
+        raise InputError(f"--workers {args.workers}: use 1 to 1024 (0: the number of cores)")
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise InputError(f"--out {args.out}: not a folder")
+    if not out.parent.exists():
+        raise InputError(f"--out {args.out}: folder {out.parent} does not exist")
+    from .synthesis.robot import finished_records, schedule_robot
+
+    _, stale = finished_records(robot, out)
+    for name in stale:
+        print(f"synth: note: {out / 'joints' / (name + '.json')} is of another robot file or "
+              "settings: joint scheduled again", file=sys.stderr)
+    progress = sys.stderr.isatty()
+
+    def on_record(index: int, record: dict) -> None:
+        if progress:
+            verdict = "verified" if record["summary"]["verified"] else "NOT verified"
+            sys.stderr.write(f"synth robot: {record['joint']}: {verdict}\n")
+
+    records = schedule_robot(robot, out, args.workers or os.cpu_count() or 1, args.scheduler,
+                             on_record=on_record)
+    written = write_exports(robot, records, out)
+    if args.json:
+        from .cli_args import _print_json
+
+        _print_json({"robot": robot.name, "joints": [{"joint": r["joint"], **r["summary"]}
+                                                     for r in records],
+                     "written": [str(p) for p in written]})
+    else:
+        for line in summary_lines(robot, records):
+            print(line)
+        for path in written:
+            print(f"wrote {path}")
+    return 0 if all(r["summary"]["verified"] for r in records) else 1
+
+
+def write_exports(robot, records: list[dict], out: Path) -> list[Path]:
+    """``robot.json`` (every joint's summary and table), and for the verified joints the
+    ros2_control parameter file and the C header (none when no joint is verified)."""
+    import yaml
+
+    from .core.files import json_text, write_atomic
+    from .core.schedule_table import ScheduleTable
+    from .core.version import version
+    from .outputs.firmware import c_schedule_header
+    from .outputs.ros2_control import ros2_schedule_parameters
+
+    metadata = {"tool": f"synth {version()}", "robot": robot.name,
+                "robot_sha256": robot.sha256}
+    document = {"format": "synth robot 1", **metadata, "controller": robot.controller,
+                "joints": [{"joint": r["joint"], "summary": r["summary"], "table": r["table"]}
+                           for r in records]}
+    written = [write_atomic(out / SUMMARY_FILE, json_text(document), force=True)]
+    verified = [(r["joint"], ScheduleTable.from_dict(r["table"]), r["summary"])
+                for r in records if r["summary"]["verified"]]
+    for name in (ROS2_FILE, HEADER_FILE):  # never leave an export of an earlier run behind
+        (out / name).unlink(missing_ok=True)
+    if not verified:
+        return written
+    tree = ros2_schedule_parameters(metadata, verified, robot.controller)
+    left_out = [r["joint"] for r in records if not r["summary"]["verified"]]
+    comments = ["pose-scheduled gains per joint: linear in Jj between jj_breakpoints_kg_m2,",
+                "clamped outside (verified only inside); .nan: none",
+                *([f"NOT exported (not verified): {', '.join(left_out)}"] if left_out else [])]
+    written.append(write_atomic(out / ROS2_FILE, "".join(f"# {c}\n" for c in comments)
+                                + yaml.safe_dump(tree, sort_keys=False), force=True))
+    written.append(write_atomic(out / HEADER_FILE, c_schedule_header(metadata, verified),
+                                force=True))
+    return written
+
+
+def summary_lines(robot, records: list[dict]) -> list[str]:
+    """The summary table (at most :data:`WIDTH` columns) and, below it, why each joint
+    that is not verified failed."""
+    from .outputs.export import one_line
+
+    width = max(5, *(len(r["joint"]) for r in records))
+    lines = [f"robot {one_line(robot.name)}: {len(records)} joint(s), gains scheduled over Jj "
+             "(linear interpolation, verified between the breakpoints)"[:WIDTH],
+             f"{'joint':<{width}}  {'Jj range [kg m^2]':<17}  {'k at low Jj [Nm/rad]':>20}  "
+             f"{'k at high Jj [Nm/rad]':>21}  cells  loss %  verdict"]
+    reasons = []
+    for record in records:
+        s = record["summary"]
+        low, high = s["jj_range_kg_m2"]
+        Ks = s["Ks_nm_per_rad"]
+        ok = s["verified"]
+        lines.append(f"{record['joint']:<{width}}  {f'{low:.4g} - {high:.4g}':<17}  "
+                     f"{_stiff(s['stiffness_low_nm_per_rad'], Ks, ok):>20}  "
+                     f"{_stiff(s['stiffness_high_nm_per_rad'], Ks, ok):>21}  "
+                     f"{s['cells']:>5}  {_loss(s['worst_loss'], ok):>6}  "
+                     f"{'verified' if ok else 'NOT verified'}")
+        if not ok:
+            reasons += textwrap.wrap(f"{record['joint']}: not verified, not exported: "
+                                     f"{s['reason']}", WIDTH, subsequent_indent="  ",
+                                     break_on_hyphens=False)
+    return lines + reasons
+
+
+def _stiff(value, Ks: float, ok: bool) -> str:
+    if not ok or value is None or not math.isfinite(value):
+        return "-"
+    return f"{value:.0f} ({value / Ks:5.2f} x Ks)"
+
+
+def _loss(value, ok: bool) -> str:
+    return "-" if not ok or value is None else f"{100 * value:.2f}"
