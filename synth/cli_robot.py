@@ -82,13 +82,10 @@ def cmd_robot(args) -> int:
 def write_exports(robot, records: list[dict], out: Path) -> list[Path]:
     """``robot.json`` (every joint's summary and table), and for the verified joints the
     ros2_control parameter file and the C header (none when no joint is verified)."""
-    import yaml
-
     from .core.files import json_text, write_atomic
     from .core.schedule_table import ScheduleTable
     from .core.version import version
-    from .outputs.firmware import c_schedule_header
-    from .outputs.ros2_control import ros2_schedule_parameters
+    from .outputs.export import render_schedule
 
     metadata = {"tool": f"synth {version()}", "robot": robot.name,
                 "robot_sha256": robot.sha256}
@@ -102,15 +99,10 @@ def write_exports(robot, records: list[dict], out: Path) -> list[Path]:
         (out / name).unlink(missing_ok=True)
     if not verified:
         return written
-    tree = ros2_schedule_parameters(metadata, verified, robot.controller)
     left_out = [r["joint"] for r in records if not r["summary"]["verified"]]
-    comments = ["pose-scheduled gains per joint: linear in Jj between jj_breakpoints_kg_m2,",
-                "clamped outside (verified only inside); .nan: none",
-                *([f"NOT exported (not verified): {', '.join(left_out)}"] if left_out else [])]
-    written.append(write_atomic(out / ROS2_FILE, "".join(f"# {c}\n" for c in comments)
-                                + yaml.safe_dump(tree, sort_keys=False), force=True))
-    written.append(write_atomic(out / HEADER_FILE, c_schedule_header(metadata, verified),
-                                force=True))
+    for fmt, name in (("ros2", ROS2_FILE), ("c-header", HEADER_FILE)):
+        text = render_schedule(fmt, metadata, verified, robot.controller, left_out)
+        written.append(write_atomic(out / name, text, force=True))
     return written
 
 

@@ -17,8 +17,7 @@ from synth.core.errors import InputError
 from synth.core.model import Gains
 from synth.core.robot import load_robot
 from synth.core.schedule_table import ScheduleTable
-from synth.outputs.firmware import c_schedule_header
-from synth.outputs.ros2_control import ros2_schedule_parameters
+from synth.outputs.export import render_schedule
 
 PLANT = """
 [joint.plant]
@@ -200,8 +199,8 @@ METADATA = {"tool": "synth test", "robot": "leg */ /* ??=", "robot_sha256": "ab"
 
 def test_ros2_file_parses_and_has_the_per_joint_layout():
     schedules = tables()
-    text = yaml.safe_dump(ros2_schedule_parameters(METADATA, schedules, "leg_controller"),
-                          sort_keys=False)
+    text = render_schedule("ros2", METADATA, schedules, "leg_controller", ["hip_pitch"])
+    assert "# NOT exported (not verified): hip_pitch" in text
     tree = yaml.safe_load(text)
     assert list(tree) == ["leg_controller"]
     params = tree["leg_controller"]["ros__parameters"]
@@ -248,7 +247,7 @@ int main(int argc, char **argv)
 def test_c_header_compiles_and_interpolates_as_the_python_table(tmp_path):
     compiler = _compiler()
     schedules = tables(seed=7)
-    (tmp_path / "synth_schedule.h").write_text(c_schedule_header(METADATA, schedules))
+    (tmp_path / "synth_schedule.h").write_text(render_schedule("c-header", METADATA, schedules))
     (tmp_path / "main.c").write_text(MAIN)
     program = tmp_path / "main"
     subprocess.run([compiler, "-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", "-O2",

@@ -416,3 +416,30 @@ def _c_header(metadata: dict, rows: list[dict], digital: bool) -> str:
               "&synth_designs[index] : 0;", "}", ""]
     lines += ["#endif /* SYNTH_GAINS_H */", ""]
     return "\n".join(lines)
+
+
+def render_schedule(fmt: str, metadata: dict, schedules: list[tuple[str, object, dict]],
+                    node: str = "sea_joint_controller", left_out: list[str] = ()) -> str:
+    """A pose-scheduled robot's export (``synth robot``): ``ros2`` (the ros2_control layout
+    with per-joint breakpoints, :func:`synth.outputs.ros2_control.ros2_schedule_parameters`)
+    or ``c-header`` (a table and an interpolation function per joint,
+    :func:`synth.outputs.firmware.c_schedule_header`). ``schedules`` holds ``(joint,
+    ScheduleTable, summary)`` of the verified joints; ``left_out`` names the joints that are
+    not (said in the file's comments)."""
+    if fmt == "c-header":
+        from .firmware import c_schedule_header
+
+        return c_schedule_header(metadata, schedules, _c_double, one_line)
+    if fmt != "ros2":
+        raise InputError(f"unknown schedule format {fmt!r}: use ros2 or c-header")
+    import yaml
+
+    from .ros2_control import ros2_schedule_parameters
+
+    comments = ["pose-scheduled gains per joint: linear in Jj between jj_breakpoints_kg_m2,",
+                "clamped outside (verified only inside); .nan: none",
+                *textwrap.wrap(one_line("NOT exported (not verified): " + ", ".join(left_out))
+                               if left_out else "", COMMENT_WIDTH)]
+    return ("".join(f"# {line}\n" for line in comments)
+            + yaml.safe_dump(ros2_schedule_parameters(metadata, schedules, node),
+                             sort_keys=False))

@@ -209,15 +209,17 @@ def c_feedforward(metadata: dict, rows: list[dict], c_double) -> list[str]:
     return lines
 
 
-def c_schedule_header(metadata: dict, schedules: list[tuple[str, object, dict]]) -> str:
+def c_schedule_header(metadata: dict, schedules: list[tuple[str, object, dict]], c_double,
+                      one_line) -> str:
     """A C99 header of pose-scheduled gains (``synth robot``): per joint a const table
     (breakpoints of the scheduling parameter, one gain set each) and an interpolation
     function ``synth_<joint>_gains_at`` computing what
     :meth:`synth.core.schedule_table.ScheduleTable.gains_at` computes, in the same order of
     IEEE double operations (docs/theory.md §15). ``schedules`` holds ``(joint, table,
     summary)`` of verified joints; numbers are written with 17 significant digits
-    (``repr``), so the C tables equal the Python ones bit for bit."""
-    from .export import _c_double, one_line
+    (``repr``, :func:`synth.outputs.export.render_schedule`'s ``c_double``), so the C tables
+    equal the Python ones bit for bit; comment text is made safe by ``one_line``."""
+    _c_double = c_double
 
     def safe(text) -> str:
         return one_line(str(text), ascii_only=True)
@@ -234,11 +236,16 @@ def c_schedule_header(metadata: dict, schedules: list[tuple[str, object, dict]])
         " * listed uncertainty) only for Jj in [x[0], x[n-1]]: outside, the end gains are",
         " * returned and the function returns 1 (0 inside, -1 for a NaN Jj).",
     ]
+    import textwrap
+
     for joint, table, summary in schedules:
-        lines.append(safe(f" * {joint}: Jj {table.low!r}..{table.high!r} kg m^2, "
-                          f"{len(table.breakpoints) - 1} cell(s), psi {summary.get('psi_rad')} "
-                          f"rad, delay {summary.get('delay_s')} s, uncertainty "
-                          f"{summary.get('uncertainty') or 'none'}"))
+        text = safe(f"{joint}: Jj {table.low!r} to {table.high!r} kg m^2, "
+                    f"{len(table.breakpoints) - 1} cell(s), psi {summary.get('psi_rad')} rad, "
+                    f"phase margin {summary.get('phase_margin_deg')} deg, delay "
+                    f"{summary.get('delay_s')} s, uncertainty "
+                    f"{summary.get('uncertainty') or 'none'}")
+        lines += [f" * {line}" for line in textwrap.wrap(text, 92, subsequent_indent="    ",
+                                                         break_on_hyphens=False)]
     lines += [
         " */",
         "#ifndef SYNTH_SCHEDULE_H", "#define SYNTH_SCHEDULE_H", "",
@@ -285,8 +292,8 @@ def c_schedule_header(metadata: dict, schedules: list[tuple[str, object, dict]])
             *[f"    {{{', '.join(_c_double(getattr(g, k)) for k in ('K1', 'B1', 'K2', 'B2'))}}},"
               for g in table.gains],
             "};",
-            f"static const synth_schedule_t synth_{joint}_schedule = "
-            f"{{\"{joint}\", {count}, synth_{joint}_jj_kg_m2, synth_{joint}_gains}};", "",
+            f"static const synth_schedule_t synth_{joint}_schedule = {{",
+            f"    \"{joint}\", {count}, synth_{joint}_jj_kg_m2, synth_{joint}_gains}};", "",
             f"static inline int synth_{joint}_gains_at(double jj_kg_m2, synth_gains_t *out)",
             "{", f"    return synth_schedule_gains_at(&synth_{joint}_schedule, jj_kg_m2, out);",
             "}", ""]
