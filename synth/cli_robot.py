@@ -59,7 +59,7 @@ def cmd_robot(args) -> int:
 
     def on_record(index: int, record: dict) -> None:
         if progress:
-            verdict = "verified" if record["summary"]["verified"] else "NOT verified"
+            verdict = record["summary"]["status"]
             sys.stderr.write(f"synth robot: {record['joint']}: {verdict}\n")
 
     records = schedule_robot(robot, out, args.workers or os.cpu_count() or 1, args.scheduler,
@@ -126,9 +126,9 @@ def summary_lines(robot, records: list[dict]) -> list[str]:
                      f"{_stiff(s['stiffness_low_nm_per_rad'], Ks, ok):>20}  "
                      f"{_stiff(s['stiffness_high_nm_per_rad'], Ks, ok):>21}  "
                      f"{s['cells']:>5}  {_loss(s['worst_loss'], ok):>6}  "
-                     f"{'verified' if ok else 'NOT verified'}")
+                     f"{'verified' if ok else s['status'].upper()}")
         if not ok:
-            reasons += textwrap.wrap(f"{record['joint']}: not verified, not exported: "
+            reasons += textwrap.wrap(f"{record['joint']}: {s['status']}, not exported: "
                                      f"{s['reason']}", WIDTH, subsequent_indent="  ",
                                      break_on_hyphens=False)
     return lines + reasons

@@ -269,3 +269,164 @@ def test_c_header_compiles_and_interpolates_as_the_python_table(tmp_path):
                                                        expected.B2), strict=True):
                 worst = max(worst, abs(got - want) / max(abs(want), 1.0))
     assert worst <= 1e-12, worst
+
+
+# --------------------------------------------------------------------------- real runs
+
+TINY = """
+name = "tiny"
+controller = "tiny_controller"
+cells = 1
+[design]
+delay_s = 1.0e-4
+[requirements]
+psi_rad = 0.3
+phase_margin_deg = 30.0
+
+[[joint]]
+name = "knee"
+problem = "valkyrie"
+jj_range_kg_m2 = [0.25, 0.3]
+
+[[joint]]
+name = "ankle"
+jj_range_kg_m2 = [0.1, 0.12]
+[joint.plant]
+Jm_kg_m2 = 0.3
+Bm_nm_s_per_rad = 12.0
+Ks_nm_per_rad = 800.0
+"""
+# no gains meet it: with a delay, |1 + L| >= 2 sin(PM/2) >= 1 cannot hold at every frequency
+FAILING = """
+[[joint]]
+name = "wrist"
+problem = "valkyrie"
+jj_range_kg_m2 = [0.25, 0.3]
+[joint.requirements]
+phase_margin_deg = 65.0
+"""
+
+
+def files_of(folder) -> dict[str, bytes]:
+    return {str(p.relative_to(folder)): p.read_bytes() for p in sorted(folder.rglob("*"))
+            if p.is_file()}
+
+
+@pytest.fixture(scope="module")
+def built(tmp_path_factory):
+    """The tiny robot and a joint that cannot be verified, on 2 local processes."""
+    import contextlib
+    import io
+
+    folder = tmp_path_factory.mktemp("robot")
+    robot = folder / "tiny.toml"
+    robot.write_text(TINY + FAILING, encoding="utf-8")
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out):
+        code = main(["robot", str(robot), "--out", str(folder / "build"), "--workers", "2"])
+    return {"robot": robot, "build": folder / "build", "code": code, "stdout": out.getvalue(),
+            "files": files_of(folder / "build")}
+
+
+@pytest.mark.slow
+def test_a_robot_run_schedules_verifies_and_exports_the_verified_joints(built):
+    assert built["code"] == 1  # the wrist's cell cannot be verified
+    lines = built["stdout"].splitlines()
+    assert all(len(line) <= 100 for line in lines)
+    rows = {line.split()[0]: line for line in lines[2:5]}
+    assert rows["knee"].endswith("verified") and rows["ankle"].endswith("verified")
+    assert "x Ks" in rows["knee"] and rows["wrist"].endswith("NOT VERIFIED")
+    assert any(line.startswith("wrist: not verified, not exported: ") for line in lines)
+    assert "60 deg" in built["stdout"]  # the reason, in the failing cell's own words
+    assert set(built["files"]) == {"joints/knee.json", "joints/ankle.json", "joints/wrist.json",
+                                   "robot.json", "ros2_control.yaml", "synth_schedule.h"}
+    params = yaml.safe_load(built["files"]["ros2_control.yaml"])["tiny_controller"][
+        "ros__parameters"]
+    assert params["joints"] == ["knee", "ankle"]  # the wrist is not exported
+    header = built["files"]["synth_schedule.h"].decode()
+    assert "synth_knee_gains_at" in header and "wrist" not in header.split("*/", 1)[1]
+    for joint in ("knee", "ankle"):
+        import json
+
+        record = json.loads(built["files"][f"joints/{joint}.json"])
+        table = ScheduleTable.from_dict(record["table"])
+        assert record["summary"]["verified"] and record["schedule"]["verified"]
+        assert params["gains"][joint]["jj_breakpoints_kg_m2"] == list(table.breakpoints)
+        assert params["gains"][joint]["k1"] == [g.K1 for g in table.gains]
+        assert table.low == record["summary"]["jj_range_kg_m2"][0]
+        assert table.high == record["summary"]["jj_range_kg_m2"][1]
+
+
+@pytest.mark.slow
+def test_a_rerun_reuses_every_finished_joint_and_writes_the_same_files(built, monkeypatch,
+                                                                        capsys):
+    import synth.synthesis.robot as runner
+
+    def refuse(task):
+        raise AssertionError(f"joint {task[0].name} scheduled again")
+
+    monkeypatch.setattr(runner, "schedule_joint", refuse)
+    assert main(["robot", str(built["robot"]), "--out", str(built["build"])]) == 1
+    assert capsys.readouterr().out == built["stdout"]
+    assert files_of(built["build"]) == built["files"]
+    # the same joints without the failing one: their files are reused, every joint verified
+    fine = built["robot"].with_name("fine.toml")
+    fine.write_text(TINY, encoding="utf-8")
+    other = built["build"].with_name("fine_build")
+    other.mkdir()
+    (other / "joints").mkdir()
+    for joint in ("knee", "ankle"):
+        (other / "joints" / f"{joint}.json").write_bytes(built["files"][f"joints/{joint}.json"])
+    assert main(["robot", str(fine), "--out", str(other), "--json"]) == 0
+    import json
+
+    summary = json.loads(capsys.readouterr().out)
+    assert [j["joint"] for j in summary["joints"]] == ["knee", "ankle"]
+    assert all(j["verified"] for j in summary["joints"])
+
+
+@pytest.mark.slow
+def test_an_interrupted_run_resumes_on_dask_with_a_killed_worker_and_loses_nothing(
+        built, tmp_path, capsys):
+    """The run interrupted after two joints (the knee's file is missing), resumed on a Dask
+    LocalCluster whose busy worker is SIGKILLed while it schedules the knee: the scheduler
+    runs the knee again, the finished joints are not redone, and every file equals the
+    uninterrupted local run's."""
+    import os
+    import signal
+    import threading
+    import time
+
+    distributed = pytest.importorskip("dask.distributed")
+    build = tmp_path / "build"
+    for name, data in built["files"].items():
+        if name not in ("joints/knee.json", "ros2_control.yaml", "synth_schedule.h"):
+            (build / name).parent.mkdir(parents=True, exist_ok=True)
+            (build / name).write_bytes(data)
+    kept = {n: (build / n).stat().st_mtime_ns for n in ("joints/ankle.json",
+                                                        "joints/wrist.json")}
+    killed = []
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  dashboard_address=None) as cluster, \
+            distributed.Client(cluster.scheduler_address) as observer:
+        def kill_the_busy_worker():
+            deadline = time.time() + 300
+            while time.time() < deadline and not killed:
+                busy = [w for w, keys in observer.processing().items() if keys]
+                if busy:
+                    time.sleep(2.0)  # inside the knee's schedule
+                    pid = observer.run(os.getpid, workers=[busy[0]])[busy[0]]
+                    os.kill(pid, signal.SIGKILL)
+                    killed.append(busy[0])
+                time.sleep(0.2)
+
+        killer = threading.Thread(target=kill_the_busy_worker, daemon=True)
+        killer.start()
+        code = main(["robot", str(built["robot"]), "--out", str(build),
+                     "--scheduler", cluster.scheduler_address])
+        killer.join(timeout=5)
+    assert killed, "no worker was busy"
+    assert code == 1
+    assert capsys.readouterr().out == built["stdout"].replace(str(built["build"]), str(build))
+    assert files_of(build) == built["files"]
+    assert {n: (build / n).stat().st_mtime_ns for n in kept} == kept

@@ -114,11 +114,17 @@ class Robot:
 
 
 def load_robot(path: str | Path) -> Robot:
-    """Read and validate a robot file (module doc); one-line InputError on bad input."""
+    """Read and validate a robot file (module doc); one-line InputError on bad input.
+    A bare name that is no file is a robot file shipped with synth (``robot_example``)."""
     source = Path(path)
     label = str(path)
     if not source.is_file():
-        raise InputError(f"{label}: no such robot file")
+        from .problem import bundled_problem_path
+
+        bundled = bundled_problem_path(str(path))  # e.g. robot_example, shipped with synth
+        if "/" in str(path) or str(path).endswith(".toml") or not bundled.is_file():
+            raise InputError(f"{label}: no such robot file")
+        source, label = Path(str(bundled)), f"{path}.toml (bundled)"
     try:
         text = source.read_text(encoding="utf-8")
         data = tomllib.loads(text)

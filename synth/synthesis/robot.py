@@ -80,6 +80,7 @@ def record_of(joint: RobotJoint, result, document: dict) -> dict:
     worst = getattr(result, "worst_loss", None)
     summary = {
         "verified": verified,
+        "status": str(result.status),
         "reason": None if verified else _reason(result),
         "jj_range_kg_m2": list(joint.jj_range),
         "Ks_nm_per_rad": Ks,
@@ -101,12 +102,16 @@ def record_of(joint: RobotJoint, result, document: dict) -> dict:
 
 
 def _reason(result) -> str:
-    """Why a schedule is not verified, in one line (the failing cell's own words)."""
-    for name in ("diagnosis", "reason"):
-        text = getattr(result, name, None)
-        if text:
-            return " ".join(str(text).split())
-    return "not verified"
+    """Why a schedule is not verified, in one line: the first failing cell's own words."""
+    bad = result.failing_cells()
+    if bad:
+        cell = bad[0]
+        more = f" (and {len(bad) - 1} more cell(s))" if len(bad) > 1 else ""
+        return " ".join(f"cell {cell.low:.4g}-{cell.high:.4g} kg m^2 {cell.status}: "
+                        f"{cell.reason}{more}".split())
+    if result.table is None:
+        return "no verified gains at some breakpoint of the range: no table"
+    return str(result.status)
 
 
 def finished_records(robot: Robot, out: str | Path) -> tuple[dict[int, dict], list[str]]:
