@@ -856,3 +856,108 @@ def test_malformed_bench_records(capsys, workdir, text, second):
             duration_s=2.0))
         other.write_text(record_text(columns, "free"))
     run_cli(capsys, ["identify", str(path), str(other)], limit_s=30.0)
+
+
+# ------------------------------------------------------------------ robot files (synth robot)
+
+ROBOT = """name = "fuzz"
+controller = "fuzz_controller"
+cells = 1
+target_loss = "5%"
+[design]
+delay_s = 1.0e-4
+[requirements]
+psi_rad = 0.3
+phase_margin_deg = 30.0
+[uncertainty]
+delay_s = [0.9e-4, 1.1e-4]
+
+[[joint]]
+name = "knee"
+problem = "valkyrie"
+jj_range_kg_m2 = [0.25, 0.3]
+
+[[joint]]
+name = "ankle"
+jj_range_kg_m2 = [0.1, 0.12]
+cells = 2
+[joint.plant]
+Jm_kg_m2 = 0.3
+Bm_nm_s_per_rad = 12.0
+Ks_nm_per_rad = 800.0
+[joint.uncertainty]
+Ks_nm_per_rad = "±5%"
+[joint.requirements]
+psi_rad = 0.25
+"""
+
+
+@st.composite
+def malformed_robots(draw) -> str:
+    kind = draw(st.sampled_from(["truncate", "value", "duplicate", "unicode", "bytes",
+                                 "table", "joint"]))
+    if kind == "truncate":
+        return ROBOT[: draw(st.integers(0, len(ROBOT)))]
+    if kind == "value":
+        lines = ROBOT.splitlines()
+        index = draw(st.sampled_from([i for i, line in enumerate(lines) if " = " in line]))
+        key = lines[index].split(" = ")[0]
+        value = draw(st.one_of(st.sampled_from(TOML_VALUES), st.sampled_from(
+            ["[0.3, 0.25]", "[0.3, 0.3]", "[-1, 1]", "[0, 0.1]", "[1e-300, 1e300]", '"±10%"',
+             '"knee"', '"../x.toml"', '"valkyrie.json"', "[[1, 2]]", "0", "65", "1e-9"])))
+        lines[index] = f"{key} = {value}"
+        return "\n".join(lines) + "\n"
+    if kind == "duplicate":
+        return ROBOT.replace('name = "ankle"', draw(st.sampled_from(
+            ['name = "knee"', 'name = "ankle"\nname = "x"', 'name = "Knee"'])))
+    if kind == "unicode":
+        text = draw(st.text(min_size=1, max_size=20))
+        return ROBOT.replace('name = "fuzz"', f"name = {json.dumps(text)}").replace(
+            'name = "knee"', f"name = {json.dumps(text)}")
+    if kind == "table":
+        return ROBOT.replace(draw(st.sampled_from(["[[joint]]", "[joint.plant]", "[design]",
+                                                  "[joint.uncertainty]", "[uncertainty]"])),
+                             draw(st.sampled_from(["[joint]", "[[joint.plant]]", "", "[]",
+                                                   "[joint.gains]", "[[design]]"])))
+    if kind == "joint":  # an extra entry
+        return ROBOT + draw(st.sampled_from([
+            '[[joint]]\nname = "hip"\n', '[[joint]]\nname = "hip"\nproblem = "nowhere.toml"\n'
+            'jj_range_kg_m2 = [0.1, 0.2]\n', '[[joint]]\nname = "hip"\nproblem = "valkyrie"\n'
+            '[joint.uncertainty]\nJj_kg_m2 = "±10%"\n', "[[joint]]\n",
+            '[[joint]]\nname = "hip"\nproblem = "valkyrie"\njj_range_kg_m2 = [0.2, 0.3]\n'
+            '[joint.uncertainty]\nJj_kg_m2 = [0.2, 0.4]\n']))
+    return draw(st.binary(max_size=200)).decode("latin-1")
+
+
+@pytest.mark.slow
+@campaign(150)
+@given(text=malformed_robots())
+def test_malformed_robot_files_parse_or_refuse_in_one_line(workdir, text):
+    """The robot-file parser on its own (fast): a Robot or one InputError line."""
+    from synth.core.robot import load_robot
+
+    path = workdir / "robot.toml"
+    path.write_bytes(text.encode("utf-8", "surrogatepass"))
+    try:
+        robot = load_robot(path)
+    except InputError as err:
+        assert "\n" not in str(err) and str(err).strip()
+    else:
+        assert robot.joints and len({j.name for j in robot.joints}) == len(robot.joints)
+        for joint in robot.joints:
+            low, high = joint.jj_range
+            assert 0 < low < high and low <= joint.problem.plant.Jj <= high
+            assert "Jj" not in joint.box.ranges
+
+
+@pytest.mark.slow
+@campaign(40)
+@given(text=malformed_robots())
+def test_malformed_robot_files_on_the_command_line(capsys, workdir, text):
+    """``synth robot`` on malformed robot files: exit 0/1/2, never a traceback; a file that
+    parses starts scheduling and stops at the time limit (exit 1)."""
+    path = workdir / "robot.toml"
+    path.write_bytes(text.encode("utf-8", "surrogatepass"))
+    build = workdir / "build"
+    run_cli(capsys, ["robot", str(path), "--out", str(build), "--workers", "1",
+                     "--time-limit", "3"])

@@ -82,7 +82,7 @@ class RobotJoint:
     @property
     def identity(self) -> str:
         """SHA-256 of :attr:`spec`: a finished joint file is reused only for this value."""
-        text = json.dumps({"format": FORMAT, **self.spec}, sort_keys=True, allow_nan=False)
+        text = json.dumps({"format": FORMAT, **self.spec}, sort_keys=True, default=str)
         return hashlib.sha256(text.encode("utf-8")).hexdigest()
 
     @property
@@ -263,7 +263,7 @@ def _parse_joint(label: str, index: int, entry: dict, wide: dict, defaults: dict
     merged.setdefault("plant", {})["Jj_kg_m2"] = 0.5 * (jj_range[0] + jj_range[1])
     merged["name"] = raw_name
     joint_label = f"{label}: joint {raw_name!r}"
-    problem = parse_problem(merged, joint_label, json.dumps(merged, sort_keys=True))
+    problem = parse_problem(merged, joint_label, json.dumps(merged, sort_keys=True, default=str))
     settings = _schedule_settings(label, where, entry, defaults)
     spec = {"joint": raw_name, "problem": merged, "jj_range_kg_m2": list(jj_range),
             "cells": settings.get("cells"), "target_loss": settings.get("target_loss"),
