@@ -50,7 +50,9 @@ EXAMPLES = {
               "synth sweep uncertainty --param Jj --from 0% --to 50% --steps 6"],
     "export": ["synth export r.json --format c-header --out gains.h",
                "synth export r.json --format ros2 --out gains.yaml --sample-rate 2kHz"],
-    "schedule": ["synth schedule --stiffness 1200:2800 --steps 5 --out sched.json"],
+    "schedule": ["synth schedule --stiffness 1200:2800 --steps 5 --out sched.json",
+                 "synth schedule --over Jj=0.15:1.2 --target-loss 5% --out pose.json "
+                 "--plot pose.png"],
     "plot": ["synth plot bode r.json --out bode.png",
              "synth plot nyquist r.json --out nyquist.svg --uncertain Ks=±10%"],
     "contact": ["synth contact r.json --out map.png",
@@ -771,6 +773,17 @@ def cmd_schedule(args) -> int:
 
     from .synthesis.schedule import MAXIMUM_NOTE, schedule
 
+    if args.over is not None:
+        if args.stiffness is not None:
+            raise InputError("--over (pose schedule) and --stiffness (stiffness schedule) "
+                             "are two kinds of schedule: give one")
+        return cmd_pose_schedule(args)
+    if args.cells is not None or args.target_loss is not None or args.plot is not None:
+        raise InputError("--cells, --target-loss and --plot belong to the pose schedule: "
+                         "give --over Jj=LO:HI")
+    if args.stiffness is None:
+        raise InputError("synth schedule needs --stiffness LOW:HIGH (a stiffness schedule) or "
+                         "--over Jj=LO:HI (a pose schedule)")
     problem, design, requirements = resolve(args)
     refuse_uncertain(args, "schedule", "for one gain set robust over a box use "
                      "'synth optimize --uncertain'")
@@ -823,6 +836,118 @@ def cmd_schedule(args) -> int:
             print(f"{point['target_stiffness_nm_per_rad']:15.6g}  {pm:19.1f}  {d1:9.4f}  "
                   f"{d2:9.4f}  {'yes' if ok else 'no: ' + point.get('diagnosis', '')}")
     return 0 if all(p.get("verified") for p in points) else 1
+
+
+def parse_over(text: str, plant, design) -> tuple[str, float, float]:
+    """``--over NAME=LO:HI`` (a plant parameter; LO:HI or ±P% of its nominal value)."""
+    from .core.schedule_table import PARAMETER_UNITS
+    from .core.uncertainty import canonical_name, nominal_values, parse_range
+
+    raw, sep, rest = str(text).partition("=")
+    if not sep:
+        raise InputError(f"--over {text!r}: expected NAME=LO:HI, e.g. Jj=0.15:1.2 (kg m^2)")
+    name = canonical_name(raw.strip(), "--over")
+    if name not in PARAMETER_UNITS:
+        raise InputError(f"--over {name}: a schedule runs over a plant parameter "
+                         f"({', '.join(PARAMETER_UNITS)}), not {name}")
+    low, high = parse_range(name, rest, nominal_values(plant, design)[name], f"--over {text}")
+    if not 0 < low < high:
+        raise InputError(f"--over {text}: need 0 < LO < HI ({PARAMETER_UNITS[name]}), "
+                         "a non-empty range")
+    return name, low, high
+
+
+def parse_loss(text: str) -> float:
+    """``--target-loss 2%`` or ``0.02``: a fraction in (0, 1)."""
+    raw = str(text).strip()
+    try:
+        value = float(raw[:-1]) / 100 if raw.endswith("%") else float(raw)
+    except ValueError:
+        raise InputError(f"--target-loss {text!r}: expected a percentage, e.g. 2%") from None
+    if not 0 < value < 1:
+        raise InputError(f"--target-loss {text!r}: must be between 0 and 100 %")
+    return value
+
+
+def cmd_pose_schedule(args) -> int:
+    """``synth schedule --over Jj=LO:HI``: the pose schedule (docs/theory.md §15)."""
+    import os
+
+    problem, design, requirements = resolve(args)
+    over = parse_over(args.over, problem.plant, design)
+    target = parse_loss(args.target_loss) if args.target_loss is not None else None
+    if args.cells is not None and not 1 <= args.cells <= 64:
+        raise InputError(f"--cells {args.cells}: use 1 to 64")
+    _check_workers(args.workers)
+    _check_out(args.out, args.force, (".json",), "--out")
+    _check_out(args.plot, args.force, (".png", ".svg", ".pdf"), "--plot")
+    if design.is_nominal:
+        raise InputError("synth schedule --over needs a delay or a derivative filter: the "
+                         "nominal model alone puts no upper bound on the gains; give --delay "
+                         "or --filter")
+    box = resolve_box(args, problem, design)
+    from .synthesis.pose_schedule import pose_schedule
+
+    def progress(line):
+        if sys.stderr.isatty():
+            print(f"synth schedule: {line}", file=sys.stderr)
+
+    result = pose_schedule(problem.plant, design, requirements, box, over, cells=args.cells,
+                           target_loss=target, workers=args.workers or os.cpu_count() or 1,
+                           progress=progress)
+    name, unit = result.parameter, result.unit
+    document = {"problem": problem.name, "problem_sha256": _sha256(problem.text),
+                **result.to_dict()}
+    if args.plot:
+        from .outputs.plots import pose_schedule_plot
+
+        pose_schedule_plot(result, args.plot, args.force)
+    if args.out and result.verified:
+        from .analysis.verify import json_safe
+        from .outputs.files import json_text, write_atomic
+
+        write_atomic(args.out, json_text(json_safe(document)), args.force)
+    if args.json:
+        _print_json(document)
+    else:
+        _print_pose_schedule(result)
+    for cell in result.failing_cells():
+        print(f"synth: cell {name} {cell.low:.4g}-{cell.high:.4g} {unit} {cell.status}: "
+              f"{cell.reason or 'no reason recorded'}"[:300], file=sys.stderr)
+    if args.out and not result.verified:
+        print(f"synth: {args.out} not written: the schedule is {result.status} (only a "
+              "verified schedule is exportable)", file=sys.stderr)
+    return 0 if result.verified else 1
+
+
+def _print_pose_schedule(result) -> None:
+    name, unit = result.parameter, result.unit
+    rest = ", ".join(f"{k} {v[0]:g}-{v[1]:g}" for k, v in result.uncertainty.items()) or "none"
+    print(f"pose schedule over {name} {result.low:g}-{result.high:g} {unit} "
+          f"({len(result.cells)} cells; other uncertainty: {rest}): {result.status}")
+    print(f"{'cell [' + unit + ']':<22}  {'status':<13}  {'stiffness at ends [Nm/rad]':<28}  "
+          "worst loss")
+    table = result.table
+    for cell in result.cells:
+        ends = "-"
+        if table is not None:
+            ends = f"{result.stiffness_at(cell.low):.6g} .. {result.stiffness_at(cell.high):.6g}"
+        loss = f"{100 * cell.worst_loss:.2f} %" if cell.worst_loss is not None else "-"
+        print(f"{cell.low:.4g}-{cell.high:.4g}".ljust(22) + f"  {cell.status:<13}  "
+              f"{ends:<28}  {loss}")
+    loss = result.worst_loss
+    print(f"worst-case stiffness loss against the pointwise optimum: "
+          + (f"{100 * loss:.2f} %" if loss is not None else "not available"))
+    import textwrap
+
+    print(textwrap.fill(f"  sampled: {result.loss_sampling}", 100, subsequent_indent="  "))
+    robust = result.robust
+    if robust.get("success"):
+        print(f"single robust gain set over {name} {result.low:g}-{result.high:g} {unit}: "
+              f"{robust['stiffness_nm_per_rad']:.6g} Nm/rad at every {name}")
+    else:
+        print(f"single robust gain set over the range: none verified "
+              f"({robust.get('diagnosis', '')})"[:100])
 
 
 def cmd_plot(args) -> int:
@@ -968,9 +1093,18 @@ def build_parser() -> argparse.ArgumentParser:
     _add_time_limit(export)
     export.set_defaults(handler=cmd_export)
 
-    sched = commands.add_parser("schedule", help="gain schedule: largest margin per stiffness")
+    sched = commands.add_parser("schedule", help="gain schedule: largest margin per stiffness "
+                                "(--stiffness), or gains over the pose (--over Jj=LO:HI)")
     _add_common(sched)
-    sched.add_argument("--stiffness", required=True, help="LOW:HIGH target stiffness in Nm/rad")
+    sched.add_argument("--stiffness", help="LOW:HIGH target stiffness in Nm/rad")
+    sched.add_argument("--over", metavar="Jj=LO:HI",
+                       help="pose schedule: gains tabulated against the joint inertia over "
+                            "LO:HI kg m^2, verified between the breakpoints (e.g. Jj=0.15:1.2)")
+    sched.add_argument("--cells", type=int, help="pose schedule: exactly this many cells "
+                                                 "(a failing cell is reported, exit 1)")
+    sched.add_argument("--target-loss", help="pose schedule: split cells until the sampled "
+                                             "stiffness loss is at most this, e.g. 2%%")
+    sched.add_argument("--plot", help="pose schedule: stiffness against Jj (.png/.svg/.pdf)")
     sched.add_argument("--steps", type=int, default=9, help="number of targets (default 9)")
     sched.add_argument("--workers", type=int, default=0,
                        help="processes (default: the number of cores)")

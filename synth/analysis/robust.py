@@ -19,6 +19,12 @@
   over the box from the vertices, a scrambled Sobol sample and a bounded Nelder–Mead
   refinement from the worst points. Reported with the point and frequency, labelled
   "searched": no bound proves it.
+* **Scheduled gains.** Wherever ``gains`` is taken, a gain map (an object with
+  ``parameter``, ``vertices(box)`` and ``at(point)``, e.g.
+  :class:`synth.analysis.scheduled.CellGains`) may stand instead: the gains then depend on
+  one plant parameter, the characteristics over a sub-box are the coefficient arrays at
+  its plant vertices times the gain map's vertex gains (affine gains: docs/theory.md
+  §15), and each searched point runs the gains the map gives there.
 * **Robust stability margin** (``robstab``'s sense): the factor by which the box may be
   scaled about the nominal point and stay certified stable — a certified lower bound,
   an upper bound from a counterexample, and the destabilising parameters.
@@ -66,19 +72,39 @@ class Family:
     delay_range: tuple[float, float]
 
 
-def _family(name: str, nominal: bool, box: UncertaintyBox, gains: Gains, plant: Plant,
+def scheduled_parameter(gains) -> str | None:
+    """The plant parameter a gain map depends on (None for fixed :class:`Gains`)."""
+    return None if isinstance(gains, Gains) else gains.parameter
+
+
+def gains_at(gains, point: dict[str, float]) -> Gains:
+    """The gains at a box point: ``gains`` itself, or what a gain map runs there."""
+    return gains if isinstance(gains, Gains) else gains.at(point)
+
+
+def depends(name: str, gains) -> tuple[str, ...]:
+    """The parameters characteristic ``name`` depends on (with a gain map's parameter)."""
+    scheduled = scheduled_parameter(gains)
+    return DEPENDS[name] + ((scheduled,) if scheduled and scheduled not in DEPENDS[name]
+                            else ())
+
+
+def _family(name: str, nominal: bool, box: UncertaintyBox, gains, plant: Plant,
             design: DesignModel) -> Family:
-    names = [n for n in box.names if n in DEPENDS[name] and n != "delay"
+    names = [n for n in box.names if n in depends(name, gains) and n != "delay"
              and not (nominal and n == "filter")]
     sub = UncertaintyBox({n: box.ranges[n] for n in names}, box.nominal)
+    # a gain map: the coefficients are affine in its vertex gains (docs/theory.md §15)
+    vertex_gains = (gains,) if isinstance(gains, Gains) else gains.vertices(box)
     P_rows, C_rows = [], []
     for vertex in sub.vertices():
         at_plant, at_design = box.model_at(vertex, plant, design)
         if nominal:
             at_design = DesignModel()
-        quasi = characteristic_quasipolynomials(at_plant, gains, at_design)[name]
-        P_rows.append(quasi.P)
-        C_rows.append(np.pad(quasi.C, (len(quasi.P) - len(quasi.C), 0)))
+        for vertex_gain in vertex_gains:
+            quasi = characteristic_quasipolynomials(at_plant, vertex_gain, at_design)[name]
+            P_rows.append(quasi.P)
+            C_rows.append(np.pad(quasi.C, (len(quasi.P) - len(quasi.C), 0)))
     if nominal:
         delays = (0.0, 0.0)
     else:
@@ -286,16 +312,16 @@ class StabilityCertificate:
 
 
 def _rhp_at(point: dict, name: str, nominal: bool, box: UncertaintyBox, plant: Plant,
-            gains: Gains, design: DesignModel) -> int | None:
+            gains, design: DesignModel) -> int | None:
     at_plant, at_design = box.model_at(point, plant, design)
     if nominal:
         at_design = DesignModel()
-    return nyquist_rhp_count(characteristic_quasipolynomials(at_plant, gains, at_design)[name]
-                             ).rhp_roots
+    quasi = characteristic_quasipolynomials(at_plant, gains_at(gains, point), at_design)
+    return nyquist_rhp_count(quasi[name]).rhp_roots
 
 
 def certify_stability(name: str, nominal: bool, box: UncertaintyBox, plant: Plant,
-                      gains: Gains, design: DesignModel, max_boxes: int = MAX_BOXES
+                      gains, design: DesignModel, max_boxes: int = MAX_BOXES
                       ) -> StabilityCertificate:
     """Zero exclusion with box splitting (module docstring); assumes the nominal member
     of ``box`` is stable (the plain verifier checks it)."""
@@ -305,7 +331,7 @@ def certify_stability(name: str, nominal: bool, box: UncertaintyBox, plant: Plan
 
 def _certify_stability(name, nominal, box, plant, gains, design, max_boxes):
     label = f"{'nominal' if nominal else 'design'} {name}"
-    relevant = [n for n in box.names if n in DEPENDS[name] and not (nominal and n in
+    relevant = [n for n in box.names if n in depends(name, gains) and not (nominal and n in
                                                                     ("delay", "filter"))]
     box = UncertaintyBox({n: box.ranges[n] for n in relevant}, box.nominal)
     whole = _family(name, nominal, box, gains, plant, design)
@@ -445,7 +471,7 @@ def _as_value(metric: str, slack: float, requirements: Requirements) -> tuple[fl
     return slack + limit, limit
 
 
-def search_worst_cases(box: UncertaintyBox, plant: Plant, gains: Gains, design: DesignModel,
+def search_worst_cases(box: UncertaintyBox, plant: Plant, gains, design: DesignModel,
                        requirements: Requirements, samples: int = 32, refine: int = 24
                        ) -> dict[str, WorstCase]:
     """Worst case of each required margin and ψ over ``box`` (searched; module docstring)."""
@@ -457,7 +483,7 @@ def search_worst_cases(box: UncertaintyBox, plant: Plant, gains: Gains, design: 
 
     def metrics(point, which):
         at_plant, at_design = box.model_at(point, plant, design)
-        return _metrics(at_plant, gains, at_design, requirements, which)
+        return _metrics(at_plant, gains_at(gains, point), at_design, requirements, which)
 
     return search_box(box, metrics, tuple(wanted), requirements, samples, refine)
 
@@ -627,7 +653,7 @@ FAMILY_NAMES = tuple((n, nominal) for nominal in (True, False)
                      for n in ("denominator", "numerator", "joint"))
 
 
-def certify_box(box: UncertaintyBox, plant: Plant, gains: Gains, design: DesignModel,
+def certify_box(box: UncertaintyBox, plant: Plant, gains, design: DesignModel,
                 max_boxes: int = MAX_BOXES) -> list[StabilityCertificate]:
     """Zero exclusion of all six characteristics over ``box``; stops at a counterexample."""
     found = []

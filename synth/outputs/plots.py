@@ -267,3 +267,45 @@ def nyquist_plot(plant: Plant, gains: Gains, design: DesignModel, alpha: float, 
     _title(figure, title)
     data["layout"] = _save(plt, figure, path, force)
     return data
+
+
+def pose_schedule_plot(schedule, path: str, force: bool = False,
+                       title: str | None = None) -> dict:
+    """Stiffness against the scheduling parameter (issue 19 item 4): the schedule's
+    interpolated gains (a fine grid), the pointwise optimum at its samples, the single
+    robust gain set, the cell edges (red shading: a cell not verified)."""
+    plt, figure, axes = _figure()
+    name, unit = schedule.parameter, schedule.unit
+    x = np.geomspace(schedule.low, schedule.high, 400)
+    table = schedule.table
+    y = (np.array([schedule.stiffness_at(v) for v in x])
+         if table is not None else np.full_like(x, np.nan))
+    axes.plot(x, y, "-", color="tab:blue", label="schedule (interpolated gains)")
+    samples = [s for s in schedule.samples if s.optimum_nm_per_rad is not None]
+    axes.plot([s.value for s in samples], [s.optimum_nm_per_rad for s in samples], "o",
+              color="tab:orange", label="pointwise optimum (sampled)")
+    robust = schedule.robust.get("stiffness_nm_per_rad") if schedule.robust.get(
+        "success") else None
+    if robust is not None:
+        axes.axhline(robust, color="tab:gray", linestyle="--",
+                     label="single robust gain set over the range")
+    failing = [c for c in schedule.cells if c.status != "verified"]
+    for k, cell in enumerate(failing):
+        axes.axvspan(cell.low, cell.high, color="tab:red", alpha=0.15,
+                     label=f"cell {cell.status}" if k == 0 else None)
+    edges = sorted({c.low for c in schedule.cells} | {c.high for c in schedule.cells})
+    for edge in edges:
+        axes.axvline(edge, color="k", linewidth=0.6, alpha=0.4)
+    axes.plot([], [], color="k", linewidth=0.6, alpha=0.4, label="cell edges")
+    axes.set_xscale("log")
+    axes.set_xlabel(f"joint inertia {name} [{unit}]" if name == "Jj" else f"{name} [{unit}]")
+    axes.set_ylabel("stiffness k [Nm/rad]")
+    axes.grid(True, which="both", alpha=0.3)
+    axes.legend(fontsize=8)
+    loss = schedule.worst_loss
+    _title(figure, title or (f"pose schedule: {len(schedule.cells)} cells, {schedule.status}"
+                             + (f", worst sampled loss {100 * loss:.2f} %"
+                                if loss is not None else "")))
+    drawn = _save(plt, figure, path, force)
+    return {"x": x, "stiffness": y, "layout": drawn, "edges": edges,
+            "labels": [line.get_label() for line in axes.get_lines()]}
