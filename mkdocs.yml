@@ -25,6 +25,7 @@ nav:
       - sweep: commands/sweep.md
       - export: commands/export.md
       - schedule: commands/schedule.md
+      - robot: commands/robot.md
       - plot: commands/plot.md
       - contact: commands/contact.md
       - simulate: commands/simulate.md

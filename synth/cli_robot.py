@@ -28,7 +28,7 @@ def add_commands(commands, add_time_limit) -> None:
     robot.add_argument("robot", help="the robot file (TOML, see docs/commands/robot.md)")
     robot.add_argument("--out", required=True, help="build folder: joints/<joint>.json per "
                        "finished joint (a rerun resumes), ros2_control.yaml, "
-                       "synth_schedule.h, robot.json")
+                       "synth_schedule.h, robot.json, plots/<joint>.png")
     robot.add_argument("--workers", type=int, default=0,
                        help="processes, one joint each (default: the number of cores)")
     robot.add_argument("--scheduler", help="Dask distributed scheduler address (each joint "
@@ -93,6 +93,7 @@ def write_exports(robot, records: list[dict], out: Path) -> list[Path]:
                 "joints": [{"joint": r["joint"], "summary": r["summary"], "table": r["table"]}
                            for r in records]}
     written = [write_atomic(out / SUMMARY_FILE, json_text(document), force=True)]
+    written += joint_plots(records, out)
     verified = [(r["joint"], ScheduleTable.from_dict(r["table"]), r["summary"])
                 for r in records if r["summary"]["verified"]]
     for name in (ROS2_FILE, HEADER_FILE):  # never leave an export of an earlier run behind
@@ -104,6 +105,23 @@ def write_exports(robot, records: list[dict], out: Path) -> list[Path]:
         text = render_schedule(fmt, metadata, verified, robot.controller, left_out)
         written.append(write_atomic(out / name, text, force=True))
     return written
+
+
+def joint_plots(records: list[dict], out: Path) -> list[Path]:
+    """``plots/<joint>.png`` per joint: stiffness against Jj for the schedule and the
+    sampled pointwise optimum, cells marked (a cell not verified shaded red)."""
+    from .outputs.plots import pose_schedule_plot
+    from .synthesis.pose_schedule import PoseSchedule
+
+    folder = out / "plots"
+    folder.mkdir(exist_ok=True)
+    paths = []
+    for record in records:
+        path = folder / f"{record['joint']}.png"
+        pose_schedule_plot(PoseSchedule.from_dict(record["schedule"]), str(path), force=True,
+                           title=f"{record['joint']}: gains scheduled over Jj")
+        paths.append(path)
+    return paths
 
 
 def summary_lines(robot, records: list[dict]) -> list[str]:

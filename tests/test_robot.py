@@ -339,7 +339,8 @@ def test_a_robot_run_schedules_verifies_and_exports_the_verified_joints(built):
     assert any(line.startswith("wrist: not verified, not exported: ") for line in lines)
     assert "60 deg" in built["stdout"]  # the reason, in the failing cell's own words
     assert set(built["files"]) == {"joints/knee.json", "joints/ankle.json", "joints/wrist.json",
-                                   "robot.json", "ros2_control.yaml", "synth_schedule.h"}
+                                   "robot.json", "ros2_control.yaml", "synth_schedule.h",
+                                   "plots/knee.png", "plots/ankle.png", "plots/wrist.png"}
     params = yaml.safe_load(built["files"]["ros2_control.yaml"])["tiny_controller"][
         "ros__parameters"]
     assert params["joints"] == ["knee", "ankle"]  # the wrist is not exported
