@@ -1026,7 +1026,8 @@ def build_parser() -> argparse.ArgumentParser:
                      "verified / inconclusive / time limit, 2 bad input, 3 a bug in synth")
     parser.add_argument("--version", action=_Version)
     parser.register("action", "parsers", _Commands)
-    commands = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    commands = parser.add_subparsers(dest="command", required=True, parser_class=_Parser,
+                                     metavar="COMMAND")  # listed below: fits 100 columns
     parser.commands = commands.choices
     verify = commands.add_parser("verify", help="verify a gain set (exact and certified checks)")
     _add_common(verify)
