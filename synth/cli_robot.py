@@ -62,8 +62,17 @@ def cmd_robot(args) -> int:
             verdict = record["summary"]["status"]
             sys.stderr.write(f"synth robot: {record['joint']}: {verdict}\n")
 
-    records = schedule_robot(robot, out, args.workers or os.cpu_count() or 1, args.scheduler,
-                             on_record=on_record)
+    from concurrent.futures.process import BrokenProcessPool
+
+    try:
+        records = schedule_robot(robot, out, args.workers or os.cpu_count() or 1,
+                                 args.scheduler, on_record=on_record)
+    except BrokenProcessPool:  # a worker killed (OOM killer, kill -9): not a bug of synth
+        done, _ = finished_records(robot, out)
+        print(f"synth: a worker process died (killed?) before every joint was scheduled; "
+              f"{len(done)} of {len(robot.joints)} joint(s) are kept in {out / 'joints'}: run "
+              "the same command again to resume", file=sys.stderr)
+        return 1
     written = write_exports(robot, records, out)
     if args.json:
         from .cli_args import _print_json

@@ -431,3 +431,22 @@ def test_an_interrupted_run_resumes_on_dask_with_a_killed_worker_and_loses_nothi
     assert capsys.readouterr().out == built["stdout"].replace(str(built["build"]), str(build))
     assert files_of(build) == built["files"]
     assert {n: (build / n).stat().st_mtime_ns for n in kept} == kept
+
+
+def test_a_killed_local_worker_is_one_line_exit_1_and_keeps_the_finished_joints(
+        tmp_path, monkeypatch, capsys):
+    """A local worker process killed mid-run (the pool breaks): the joints finished so far
+    stay in build/joints/ (each was written when it finished) and the line says to rerun."""
+    from concurrent.futures.process import BrokenProcessPool
+
+    import synth.synthesis.sweep as sweep
+
+    def broken(tasks, solve, workers, scheduler, progress, finished, on_result):
+        raise BrokenProcessPool("A process in the process pool was terminated abruptly")
+
+    monkeypatch.setattr(sweep, "run_tasks", broken)
+    path = write(tmp_path, GOOD)
+    assert main(["robot", str(path), "--out", str(tmp_path / "build")]) == 1
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "a worker process died" in err and "0 of 2" in err
+    assert "run the same command again to resume" in err
