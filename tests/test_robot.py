@@ -99,6 +99,14 @@ def test_a_problem_path_is_relative_to_the_robot_file(tmp_path):
         "1180.0", "2222.0"), encoding="utf-8")
     robot = load_robot(write(tmp_path, GOOD.replace('"valkyrie"', '"actuators/knee.toml"')))
     assert robot.joints[0].problem.plant.Ks == 2222.0
+    # an actuator file with a link-inertia range (synth new --link-inertia LO:HI writes one)
+    (folder / "knee.toml").write_text(bundled_problem_path().read_text() + "\n[uncertainty]\n"
+                                      "Jj_kg_m2 = [0.2, 0.6]\n", encoding="utf-8")
+    with pytest.raises(InputError, match=r"overlaps \S*actuators/knee.toml's \[uncertainty\]"):
+        load_robot(write(tmp_path, GOOD.replace('"valkyrie"', '"actuators/knee.toml"')))
+    robot = load_robot(write(tmp_path, GOOD.replace('"valkyrie"', '"actuators/knee.toml"')
+                             .replace("jj_range_kg_m2 = [0.25, 0.35]\n", "")))
+    assert robot.joints[0].jj_range == (0.2, 0.6) and not robot.joints[0].box
 
 
 def test_an_uncertainty_jj_range_of_the_actuator_becomes_the_schedule_range(tmp_path):

@@ -259,7 +259,10 @@ def _parse_joint(label: str, index: int, entry: dict, wide: dict, defaults: dict
     for key in ("environment", "readiness"):  # kept from the actuator file, as it says them
         if key in base:
             merged[key] = base[key]
-    jj_range = _jj_range(label, where, entry, merged)
+    origins = [name for name, part in (("the joint's", entry), ("the robot-wide", wide),
+                                       (f"{actuator}'s", base))
+               if "Jj_kg_m2" in (part.get("uncertainty") or {})]
+    jj_range = _jj_range(label, where, entry, merged, origins[0] if origins else "")
     merged.setdefault("plant", {})["Jj_kg_m2"] = 0.5 * (jj_range[0] + jj_range[1])
     merged["name"] = raw_name
     joint_label = f"{label}: joint {raw_name!r}"
@@ -274,7 +277,8 @@ def _parse_joint(label: str, index: int, entry: dict, wide: dict, defaults: dict
     return joint
 
 
-def _jj_range(label: str, where: str, entry: dict, merged: dict) -> tuple[float, float]:
+def _jj_range(label: str, where: str, entry: dict, merged: dict, origin: str
+              ) -> tuple[float, float]:
     """The scheduled ``Jj`` range: ``jj_range_kg_m2``, else an ``[uncertainty] Jj_kg_m2``
     (removed from the merged table: Jj is scheduled, not uncertain); module doc."""
     uncertain = (merged.get("uncertainty") or {}).get("Jj_kg_m2")
@@ -283,9 +287,9 @@ def _jj_range(label: str, where: str, entry: dict, merged: dict) -> tuple[float,
                          "give Jj twice; give only jj_range_kg_m2 = [LOW, HIGH]")
     if "jj_range_kg_m2" in entry:
         if uncertain is not None:
-            raise InputError(f"{label}: {where}jj_range_kg_m2 overlaps [uncertainty] "
+            raise InputError(f"{label}: {where}jj_range_kg_m2 overlaps {origin} [uncertainty] "
                              f"Jj_kg_m2 = {uncertain!r} (Jj scheduled and uncertain at once); "
-                             "remove one: the schedule covers every Jj of its range")
+                             "remove one (without jj_range_kg_m2 that range is scheduled)")
         value = entry["jj_range_kg_m2"]
         if (not isinstance(value, list) or len(value) != 2
                 or any(isinstance(v, bool) or not isinstance(v, int | float) for v in value)):
