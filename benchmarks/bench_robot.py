@@ -1,40 +1,48 @@
-"""Wall time of `synth robot` on the six-joint example (problems/robot_example.toml):
-each joint's schedule timed on one process, then the whole robot on 2 local workers
-(each joint one task), and the speed-up.
+"""Wall time of `synth robot` on the six-joint example (problems/robot_example.toml): the
+whole robot on 2 local workers and on 1 (each joint one task, as `synth robot` runs
+them), the time of each joint's task in both runs, and the speed-up.
 
-Run: python benchmarks/bench_robot.py [ROBOT.toml]   (about 10 to 30 minutes on 2 cores)
+Run: python benchmarks/bench_robot.py [ROBOT.toml] [--workers 2,1]
+(the six joints take about 5 to 10 minutes per run on an idle 2-core machine)
 """
 
-import sys
-import tempfile
+import argparse
 import time
 
 from synth.core.robot import load_robot
-from synth.synthesis.robot import schedule_joint, schedule_robot
+from synth.synthesis.robot import schedule_joint
+from synth.synthesis.sweep import run_tasks
+
+
+def timed(task) -> dict:
+    """One joint's record and the seconds its task took (in the worker)."""
+    start = time.perf_counter()
+    record = schedule_joint(task)
+    return {"record": record, "seconds": time.perf_counter() - start}
 
 
 def main() -> None:
-    robot = load_robot(sys.argv[1] if len(sys.argv) > 1 else "robot_example")
+    parser = argparse.ArgumentParser()
+    parser.add_argument("robot", nargs="?", default="robot_example")
+    parser.add_argument("--workers", default="2,1", help="worker counts to time, e.g. 2,1")
+    args = parser.parse_args()
+    robot = load_robot(args.robot)
     print(f"robot {robot.name}: {len(robot.joints)} joints")
-    per_joint = {}
-    for joint in robot.joints:  # one process, one joint at a time
+    walls = {}
+    for workers in (int(w) for w in args.workers.split(",")):
         start = time.perf_counter()
-        record = schedule_joint((joint, None, (None, None)))
-        per_joint[joint.name] = time.perf_counter() - start
-        summary = record["summary"]
-        print(f"  {joint.name:<12} {per_joint[joint.name]:7.1f} s  {summary['status']:<13} "
-              f"cells {summary['cells']}  worst loss "
-              f"{100 * (summary['worst_loss'] or 0):.2f} %")
-    serial = sum(per_joint.values())
-    print(f"1 worker: {serial:.1f} s (sum over joints), "
-          f"{serial / len(robot.joints):.1f} s per joint")
-    with tempfile.TemporaryDirectory() as folder:
-        start = time.perf_counter()
-        records = schedule_robot(robot, folder, workers=2)
-        parallel = time.perf_counter() - start
-    verified = sum(r["summary"]["verified"] for r in records)
-    print(f"2 workers: {parallel:.1f} s wall, {verified}/{len(records)} joints verified")
-    print(f"speed-up with 2 workers: {serial / parallel:.2f}x")
+        results = run_tasks([(joint,) for joint in robot.joints], timed, workers)
+        walls[workers] = time.perf_counter() - start
+        print(f"{workers} worker(s): {walls[workers]:.1f} s wall")
+        for joint, result in zip(robot.joints, results, strict=True):
+            summary = result["record"]["summary"]
+            loss = summary["worst_loss"]
+            print(f"  {joint.name:<12} {result['seconds']:7.1f} s  {summary['status']:<13} "
+                  f"cells {summary['cells']}  worst loss "
+                  f"{'-' if loss is None else f'{100 * loss:.2f} %'}")
+        print(f"  mean {sum(r['seconds'] for r in results) / len(results):.1f} s per joint")
+    if 1 in walls and 2 in walls:
+        print(f"speed-up with 2 workers: {walls[1] / walls[2]:.2f}x")
 
 
 if __name__ == "__main__":
