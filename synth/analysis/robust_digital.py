@@ -182,6 +182,7 @@ class _Enclosure:
     n: int
     centre: _Enclosure | None = None
     slopes: list = field(default_factory=list)  # (name, half-width ball, derivative of B)
+    _moving: dict = field(default_factory=dict, repr=False)  # slope -> its non-zero columns
 
     def matrix(self, z: flint.acb) -> flint.acb_mat:
         return self.X1 * z + self.X0 + self.corner * ((self.a[0] * z + self.a[1])
@@ -193,53 +194,89 @@ class _Enclosure:
 
     def excludes_zero(self, z: flint.acb) -> bool:
         """0 is outside the enclosure (plain, else the mean-value form)."""
-        return _excludes_zero(self.chi(z)) or (self.centre is not None
-                                                and self.mean_value_excludes(z))
+        return self.excludes(z)[0]
+
+    def excludes(self, z: flint.acb, inherited: list | None = None) -> tuple[bool, list | None]:
+        """:meth:`excludes_zero` and the derivative balls it used. ``inherited``: derivative
+        balls enclosed over an arc that contains ``z`` (and the whole cell), hence valid over
+        ``z`` too; the mean-value form tries them first and encloses ``z``'s own (tighter)
+        only when they do not exclude 0 (with them, the plain enclosure is skipped: it
+        already failed on the larger arc)."""
+        if inherited is None and _excludes_zero(self.chi(z)):
+            return True, inherited
+        if self.centre is None:
+            return False, inherited
+        centre = self.centre.chi(z)
+        radii = [radius for _name, radius, _slope in self.slopes]
+        if inherited is not None and _mean_value_bound(centre, inherited, radii):
+            return True, inherited
+        slopes = self.gradient(z)
+        return _mean_value_bound(centre, slopes, radii), slopes
+
+    def _columns(self, slope: _Enclosure) -> tuple[int, ...]:
+        """The columns of ``slope``'s matrix that are not exactly zero (structure only: the
+        same for every ``z``), cached."""
+        key = id(slope)
+        if key not in self._moving:
+            size = self.X1.nrows()
+            corner_moves = not (slope.a[0] == 0 and slope.a[1] == 0)
+            self._moving[key] = tuple(
+                j for j in range(size)
+                if not all(slope.X1[i, j] == 0 and slope.X0[i, j] == 0
+                           and (slope.corner[i, j] == 0 or not corner_moves)
+                           for i in range(size)))
+        return self._moving[key]
+
+    @staticmethod
+    def _replaced(B: flint.acb_mat, dB: flint.acb_mat, columns) -> flint.acb:
+        """``sum_j det(B with column j replaced by that of dB)`` over ``columns``: the
+        derivative of ``det B`` along ``dB`` (the other columns of ``dB`` are exactly 0)."""
+        total = flint.acb(0)
+        size = B.nrows()
+        for j in columns:
+            M = flint.acb_mat(B)
+            for i in range(size):
+                M[i, j] = dB[i, j]
+            total += M.det()
+        return total
 
     def gradient(self, z: flint.acb) -> list[flint.acb]:
         """Balls of ``d chi / d q_i`` over the cell and the arc: ``d det B = sum_j det(B with
         column j replaced by that of dB)``."""
         B = self.matrix(z)
-        size = B.nrows()
-        out = []
-        for _name, _radius, slope in self.slopes:
-            dB = slope.matrix(z)
-            total = flint.acb(0)
-            for j in range(size):
-                if all(dB[i, j] == 0 for i in range(size)):
-                    continue  # a column that does not move contributes exactly 0
-                M = flint.acb_mat(B)
-                for i in range(size):
-                    M[i, j] = dB[i, j]
-                total += M.det()
-            out.append(total)
-        return out
+        return [self._replaced(B, slope.matrix(z), self._columns(slope))
+                for _name, _radius, slope in self.slopes]
 
     def mean_value_excludes(self, z: flint.acb) -> bool:
         """The mean-value form: for any ``u != 0``, ``Re(conj(u) chi(q)) >= Re(conj(u)
         chi(q_c)) - sum_i r_i |Re(conj(u) d chi/d q_i)|`` over the cell (``r_i`` the half
         widths about the centre ``q_c``); 0 is excluded when that bound is positive for one
         ``u``, tried in the direction of ``chi(q_c)`` and perpendicular to each slope."""
-        centre = self.centre.chi(z)
-        slopes = self.gradient(z)
-        radii = [radius for _name, radius, _slope in self.slopes]
-        c = complex(float(centre.real.mid()), float(centre.imag.mid()))
-        if c == 0:
-            return False
-        angles = [math.atan2(c.imag, c.real)]
-        for d in slopes:
-            m = complex(float(d.real.mid()), float(d.imag.mid()))
-            if m != 0:
-                normal = math.atan2(m.imag, m.real) + math.pi / 2
-                angles += [normal, normal + math.pi]
-        for angle in angles:
-            u = flint.acb(math.cos(angle), -math.sin(angle))  # conj(u), exactly these floats
-            bound = (u * centre).real
-            for r, d in zip(radii, slopes, strict=True):
-                bound -= r * abs((u * d).real)
-            if bound > 0:
-                return True
+        return _mean_value_bound(self.centre.chi(z), self.gradient(z),
+                                 [radius for _name, radius, _slope in self.slopes])
+
+
+def _mean_value_bound(centre: flint.acb, slopes: list, radii: list) -> bool:
+    """``Re(conj(u) centre) - sum_i r_i |Re(conj(u) slope_i)| > 0`` for one of the tried
+    directions ``u`` (that of the centre, perpendicular to each slope): 0 excluded
+    (:meth:`_Enclosure.mean_value_excludes`)."""
+    c = complex(float(centre.real.mid()), float(centre.imag.mid()))
+    if c == 0:
         return False
+    angles = [math.atan2(c.imag, c.real)]
+    for d in slopes:
+        m = complex(float(d.real.mid()), float(d.imag.mid()))
+        if m != 0:
+            normal = math.atan2(m.imag, m.real) + math.pi / 2
+            angles += [normal, normal + math.pi]
+    for angle in angles:
+        u = flint.acb(math.cos(angle), -math.sin(angle))  # conj(u), exactly these floats
+        bound = (u * centre).real
+        for r, d in zip(radii, slopes, strict=True):
+            bound -= r * abs((u * d).real)
+        if bound > 0:
+            return True
+    return False
 
 
 def _bordered(Phi, gamma0, gamma1, C_m, C_s, a, b, gains, identity: bool = True) -> tuple:
@@ -405,26 +442,30 @@ def _excludes_zero(value: flint.acb) -> bool:
 def _scan(enclosure: _Enclosure, arcs: list[tuple[float, float]], refine=None
           ) -> tuple[list[tuple[float, float]], int, bool]:
     """Arcs of ``arcs`` not certified on this cell: ``(failing, enclosures, budget hit)``."""
-    stack = list(reversed(arcs))
+    stack = [(t0, t1, None) for t0, t1 in reversed(arcs)]
     failing, count = [], 0
     while stack:
-        t0, t1 = stack.pop()
+        t0, t1, inherited = stack.pop()
         count += 1
         if count > MAX_ARCS:
-            return merge_intervals([*failing, (t0, t1), *stack]), count, True
+            return (merge_intervals([*failing, (t0, t1), *((a, b) for a, b, _ in stack)]),
+                    count, True)
         if count % 256 == 0:
             budget.check("robust digital stability")
-        if enclosure.excludes_zero(_arc(t0, t1)):
+        excluded, slopes = enclosure.excludes(_arc(t0, t1), inherited)
+        if excluded:
             continue
         if enclosure.centre is None and refine is not None:
             refine(enclosure)  # the mean-value form, built once per cell when first needed
-            if enclosure.excludes_zero(_arc(t0, t1)):
+            excluded, slopes = enclosure.excludes(_arc(t0, t1))
+            if excluded:
                 continue
         middle = 0.5 * (t0 + t1)
-        if t1 - t0 < MIN_ARC or not enclosure.excludes_zero(_arc(middle, middle)):
+        # the halves and the midpoint inherit this arc's derivative balls (over a superset)
+        if t1 - t0 < MIN_ARC or not enclosure.excludes(_arc(middle, middle), slopes)[0]:
             failing.append((t0, t1))
             continue
-        stack += [(middle, t1), (t0, middle)]
+        stack += [(middle, t1, slopes), (t0, middle, slopes)]
     return merge_intervals(failing), count, False
 
 
