@@ -106,6 +106,47 @@ def test_integer_delay_zoh_matches_c2d(valkyrie):
     assert_allclose(ours, expected, rtol=1e-9, atol=1e-9 * np.abs(expected).max())
 
 
+@pytest.mark.parametrize("delta_fraction", [0.0, 0.3, 0.999])
+def test_held_pair_is_the_quadrature_and_its_three_callers_agree(valkyrie, delta_fraction):
+    """One fractional-delay ZOH (``held_pair``): its Gamma0, Gamma1 against quadrature of
+    ``e^{As} B`` (independent of the Van Loan block); the identification model's frequency
+    response and the test bench's step matrices are the same numbers."""
+    from scipy.integrate import quad_vec
+    from scipy.linalg import expm
+
+    from synth.analysis.digital import held_pair, plant_model
+    from synth.analysis.identify import pulse_response
+    from synth.outputs.bench import _discrete
+
+    Ts = 1e-3
+    delta = delta_fraction * Ts
+    A, B, C_m, C_s, _ = plant_model(valkyrie, "joint")
+    Phi, full, gamma0, gamma1 = held_pair(A, B, Ts, delta)
+
+    def integral(h):
+        return quad_vec(lambda s: expm(A * s) @ B, 0.0, h, epsabs=1e-14, epsrel=1e-12)[0]
+
+    assert_allclose(Phi, expm(A * Ts), rtol=1e-12, atol=1e-12)
+    assert_allclose(full, integral(Ts), rtol=1e-9, atol=1e-14)
+    assert_allclose(gamma0, integral(Ts - delta), rtol=1e-9, atol=1e-14)
+    assert_allclose(gamma1, expm(A * (Ts - delta)) @ integral(delta), rtol=1e-9, atol=1e-14)
+    assert_allclose(gamma0 + gamma1, full, rtol=1e-9, atol=1e-14)  # the hold splits Ts
+    # the test bench's step matrices are held_pair's
+    bench = _discrete(A, B, Ts, delta)
+    for ours, theirs in zip((Phi, gamma1, gamma0, full), bench, strict=True):
+        assert np.array_equal(ours, theirs)
+    # the identification model (2 samples + delta of delay) is pulse_transfer's G_m, G_s
+    freqs = np.array([1.0, 30.0, 200.0])
+    delay_s = 2 * Ts + delta
+    m, s_ = pulse_response(valkyrie, "free", delay_s, 1 / Ts, freqs)
+    pulse = pulse_transfer(valkyrie, SampledDesign(1 / Ts, 0.0, "backward", delay_s),
+                           "joint")
+    z = np.exp(2j * np.pi * freqs * Ts)
+    den = np.polyval(_float_coefficients(pulse.denominator()), z)
+    assert_allclose(m, np.polyval(pulse.num_m, z) / den, rtol=1e-7)
+    assert_allclose(s_, np.polyval(pulse.num_s, z) / den, rtol=1e-7)
+
+
 @pytest.mark.parametrize("loop", ["denominator", "numerator", "joint"])
 def test_fractional_delay_matches_a_twice_faster_zoh(valkyrie, loop):
     """Half a sample of delay at Ts is one whole sample at Ts/2 with each input held for

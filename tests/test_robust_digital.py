@@ -7,7 +7,7 @@ import json
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from synth.analysis.digital import sampled_design, verify_digital
@@ -128,33 +128,53 @@ boxes = st.fixed_dictionaries({
 
 
 @pytest.mark.slow
-@settings(max_examples=3, deadline=None, derandomize=True, database=None,
-          suppress_health_check=list(HealthCheck))
-@given(widths=boxes, scale=st.floats(0.6, 1.2), rate=st.sampled_from([1000.0, 2000.0, 4000.0]))
-def test_a_certified_box_has_no_unstable_member(widths, scale, rate):
-    """Hypothesis draws a box and gains; every member of a certified box (2,000 uniform
-    random members, each digital loop the box reaches) passes the exact Schur–Cohn count."""
-    gains = Gains(*(scale * np.array([JOINT_MARGIN_2K.K1, JOINT_MARGIN_2K.B1,
-                                      JOINT_MARGIN_2K.K2, JOINT_MARGIN_2K.B2])))
-    items = [f"Jj=±{widths['Jj']}%"]
-    if widths["Ks"] is not None:
-        items.append(f"Ks=±{widths['Ks']}%")
-    if widths["delay"] is not None:
-        low, extra = widths["delay"]
-        low = min(low, 0.1)  # the nominal 0.1 ms must lie in the range
-        items.append(f"delay={low}ms:{0.1 + extra}ms")
-    box = box_from_arguments(items, PLANT, DESIGN).with_width()
-    sampled = sampled_design(rate, 1.0, None, DESIGN)
-    certificates = certify_digital_box(box, PLANT, gains, DESIGN, sampled, max_cells=60)
-    certified = [c.name.removeprefix("digital ") for c in certificates if c.status == CERTIFIED]
-    nominal_stable = all(schur_at({}, loop, box, PLANT, gains, DESIGN, sampled)[0]
-                         for loop in certified)
-    if certified and nominal_stable:
-        assert random_members_schur(box, certified, gains, sampled, 2000, seed=7) == []
-    for c in certificates:
-        if c.status == COUNTEREXAMPLE:
-            loop = c.name.removeprefix("digital ")
-            assert not schur_at(c.counterexample, loop, box, PLANT, gains, DESIGN, sampled)[0]
+def test_a_certified_box_has_no_unstable_member():
+    """Hypothesis draws boxes and gains; every member of a certified box (2,000 uniform
+    random members, each digital loop the box reaches) passes the exact Schur–Cohn count.
+    The run counts what it exercised, so it cannot pass vacuously: at least three certified
+    boxes, one whose certificate needed splitting (more than one cell) and one whose delay
+    range crosses a whole sample (more than one delay piece), both given as examples."""
+    exercised = []  # (loops certified, cells, delay pieces) of each certified box
+
+    @settings(max_examples=3, deadline=None, derandomize=True, database=None,
+              suppress_health_check=list(HealthCheck))
+    @given(widths=boxes, scale=st.floats(0.6, 1.2),
+           rate=st.sampled_from([1000.0, 2000.0, 4000.0]))
+    @example(widths={"Jj": 10.0, "Ks": 5.0, "delay": None}, scale=1.0, rate=2000.0)  # splits
+    @example(widths={"Jj": 1.0, "Ks": None, "delay": (0.0, 0.6)}, scale=1.0,
+             rate=2000.0)  # 0 to 0.7 ms: 1 to 2.4 samples, crossing the second
+    def check(widths, scale, rate):
+        gains = Gains(*(scale * np.array([JOINT_MARGIN_2K.K1, JOINT_MARGIN_2K.B1,
+                                          JOINT_MARGIN_2K.K2, JOINT_MARGIN_2K.B2])))
+        items = [f"Jj=±{widths['Jj']}%"]
+        if widths["Ks"] is not None:
+            items.append(f"Ks=±{widths['Ks']}%")
+        if widths["delay"] is not None:
+            low, extra = widths["delay"]
+            low = min(low, 0.1)  # the nominal 0.1 ms must lie in the range
+            items.append(f"delay={low}ms:{0.1 + extra}ms")
+        box = box_from_arguments(items, PLANT, DESIGN).with_width()
+        sampled = sampled_design(rate, 1.0, None, DESIGN)
+        certificates = certify_digital_box(box, PLANT, gains, DESIGN, sampled, max_cells=60)
+        certified = [c.name.removeprefix("digital ") for c in certificates
+                     if c.status == CERTIFIED]
+        nominal_stable = all(schur_at({}, loop, box, PLANT, gains, DESIGN, sampled)[0]
+                             for loop in certified)
+        if certified and nominal_stable:
+            assert random_members_schur(box, certified, gains, sampled, 2000, seed=7) == []
+            exercised.append((certified, max(c.boxes for c in certificates
+                                             if c.status == CERTIFIED),
+                              len(delay_pieces(box, sampled))))
+        for c in certificates:
+            if c.status == COUNTEREXAMPLE:
+                loop = c.name.removeprefix("digital ")
+                assert not schur_at(c.counterexample, loop, box, PLANT, gains, DESIGN,
+                                    sampled)[0]
+
+    check()
+    assert len(exercised) >= 3, exercised
+    assert any(cells > 1 for _, cells, _ in exercised), exercised  # a split certificate
+    assert any(pieces > 1 for _, _, pieces in exercised), exercised  # a whole-sample crossing
 
 
 # ------------------------------------------------------------------ the CLI
@@ -243,3 +263,44 @@ def test_a_file_with_a_box_gets_the_robust_time_limit(tmp_path):
     limits = [_time_limit_s(build_parser().parse_args(["verify", str(p)]))
               for p in (boxed, plain, broken)]
     assert limits == [ROBUST_TIME_LIMIT_S, VERIFY_TIME_LIMIT_S, VERIFY_TIME_LIMIT_S]
+
+
+WIDTH = 100
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("gains, items", [
+    (OPTIMUM_2K, ["Jj=±10%"]),  # a confirmed counterexample, failing worst cases, a margin
+    (JOINT_MARGIN_2K, ["Jj=±10%", "Ks=±5%", "delay=0:0.7ms"]),  # split cells, two pieces
+], ids=["counterexample", "three-parameter box"])
+def test_robust_digital_verdict_lines_fit_100_columns(capsys, gains, items):
+    argv = ["verify", "--gains", gains_text(gains), "--psi", "0.3", "--sample-rate", "2kHz",
+            "--time-limit", "none"]
+    for item in items:
+        argv += ["--uncertain", item]
+    code, out, _ = run(capsys, *argv)
+    assert code == 1 and "robust digital verification (2000 Hz" in out
+    assert "robust verdicts side by side" in out and "ROBUST DIGITAL NOT VERIFIED" in out
+    too_wide = [line for line in out.splitlines() if len(line) > WIDTH]
+    assert not too_wide, too_wide[:3]
+
+
+def test_inconclusive_robust_digital_verdict_lines_fit_100_columns():
+    """The longest notes: an inconclusive certificate's budget reason and a counterexample
+    over many parameters, through :func:`format_robust` and the side-by-side table."""
+    from dataclasses import replace
+
+    from synth.outputs.report import format_robust, format_robust_side_by_side
+
+    box = box_from_arguments(["Jj=±10%", "Ks=±5%", "Jm=±5%", "Bm=±20%", "delay=0:0.7ms"],
+                             PLANT, DESIGN)
+    verdict = verify_robust_digital(PLANT, JOINT_MARGIN_2K, DESIGN, Requirements(0.3), box,
+                                    SAMPLED_2K, margin_steps=0, samples=2, refine=0)
+    tight = certify_digital_box(box.with_width(), PLANT, JOINT_MARGIN_2K, DESIGN, SAMPLED_2K,
+                                max_cells=1)
+    assert any(c.status == "inconclusive" for c in tight)
+    for stability in (tight, verdict.stability):
+        text = format_robust(replace(verdict, stability=stability))
+        text += "\n" + format_robust_side_by_side(None, replace(verdict, stability=stability))
+        too_wide = [line for line in text.splitlines() if len(line) > WIDTH]
+        assert not too_wide, too_wide[:3]

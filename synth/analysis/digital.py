@@ -165,12 +165,34 @@ def _held_input(A: np.ndarray, B: np.ndarray, h: float) -> tuple[np.ndarray, np.
     return result[:n, :n], result[:n, n]
 
 
-def _split_delay(sampled: SampledDesign) -> tuple[int, float]:
-    """``tau = n Ts + delta`` with ``0 <= delta < Ts`` (a whole number snaps to delta = 0)."""
-    samples = sampled.delay_samples
+def split_delay(samples: float, Ts: float) -> tuple[int, float]:
+    """``tau = n Ts + delta`` with ``0 <= delta < Ts`` for a delay of ``samples`` sample
+    periods ``Ts`` [s] (a whole number within 1e-9 relative snaps to ``delta = 0``)."""
     whole = round(samples)
     n = whole if abs(samples - whole) <= 1e-9 * max(1.0, samples) else math.floor(samples)
-    return n, max(samples - n, 0.0) * sampled.sample_period_s
+    return n, max(samples - n, 0.0) * Ts
+
+
+def _split_delay(sampled: SampledDesign) -> tuple[int, float]:
+    """:func:`split_delay` of the controller's total delay ``d Ts + T``."""
+    return split_delay(sampled.delay_samples, sampled.sample_period_s)
+
+
+def held_pair(A: np.ndarray, B: np.ndarray, Ts: float, delta: float
+              ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """``(Phi, Gamma, Gamma0, Gamma1)``: the exact zero-order hold over one period ``Ts``
+    of a held command that reaches the plant ``delta`` (``0 <= delta < Ts``) into the
+    period, i.e. ``x[k+1] = Phi x[k] + Gamma0 u[k] + Gamma1 u[k-1]`` (the modified
+    z-transform; ``Gamma0 = int_0^{Ts-delta} e^{As} ds B``, ``Gamma1 = e^{A (Ts-delta)}
+    int_0^delta e^{As} ds B``) and ``Gamma = int_0^Ts e^{As} ds B`` (``delta = 0``:
+    ``Gamma0 = Gamma``, ``Gamma1 = 0``). The one implementation of the fractional-delay ZOH:
+    :func:`pulse_transfer`, the identification model and the test bench's records."""
+    Phi, full = _held_input(A, B, Ts)
+    if delta <= 0:
+        return Phi, full, full, np.zeros_like(full)
+    late, gamma0 = _held_input(A, B, Ts - delta)
+    _, early = _held_input(A, B, delta)
+    return Phi, full, gamma0, late @ early
 
 
 @dataclass(frozen=True)
@@ -213,10 +235,7 @@ def pulse_transfer(plant: Plant, sampled: SampledDesign, loop: str) -> PulseTran
     A, B, C_m, C_s, characteristic = plant_model(plant, loop)
     Ts = sampled.sample_period_s
     n, delta = _split_delay(sampled)
-    Phi, _ = _held_input(A, B, Ts)
-    late, gamma0 = _held_input(A, B, Ts - delta)
-    _, early = _held_input(A, B, delta)
-    gamma1 = late @ early
+    Phi, _, gamma0, gamma1 = held_pair(A, B, Ts, delta)
     characteristic = np.trim_zeros(np.asarray(characteristic, float), "b")
     integrators = len(A) - (len(characteristic) - 1)
     stable_part = np.atleast_1d(np.real(np.poly(np.exp(np.roots(characteristic) * Ts))))

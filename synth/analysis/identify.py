@@ -227,20 +227,14 @@ def pulse_response(plant: Plant, kind: str, delay_s: float, sample_rate_hz: floa
                    freqs_hz: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """``(th_m/tau_m, th_s/tau_m)`` of the exact ZOH pulse transfer function with the
     fractional delay at ``freqs_hz`` (docs/theory.md §13; ``clamped`` or ``free``)."""
-    from .digital import _held_input, plant_model
+    from .digital import held_pair, plant_model
 
     loop = "numerator" if kind == "clamped" else "joint"
     A, B, C_m, C_s, _ = plant_model(plant, loop)
     Ts = 1.0 / sample_rate_hz
     whole = math.floor(delay_s / Ts + 1e-12)
     delta = delay_s - whole * Ts
-    Phi, full = _held_input(A, B, Ts)
-    if delta > 1e-15:
-        Phi_late, new = _held_input(A, B, Ts - delta)
-        _, early = _held_input(A, B, delta)
-        old = Phi_late @ early
-    else:
-        new, old = full, np.zeros_like(full)
+    Phi, _, new, old = held_pair(A, B, Ts, delta if delta > 1e-15 else 0.0)
     z = np.exp(2j * np.pi * np.asarray(freqs_hz) * Ts)
     eye = np.eye(len(A))
     M = z[:, None, None] * eye - Phi[None]

@@ -98,15 +98,11 @@ def _excitation(settings: BenchSettings, n: int, rms: float, rng) -> np.ndarray:
 
 def _discrete(A, B, Ts: float, delta: float):
     """(Phi, Gamma_old, Gamma_new, Gamma_full) for a command switching ``delta`` into the
-    period (:mod:`synth.analysis.digital`'s modified z-transform)."""
-    from ..analysis.digital import _held_input
+    period (:func:`synth.analysis.digital.held_pair`, the modified z-transform)."""
+    from ..analysis.digital import held_pair
 
-    Phi, full = _held_input(A, B, Ts)
-    if delta <= 0:
-        return Phi, np.zeros_like(full), full, full
-    Phi_late, new = _held_input(A, B, Ts - delta)
-    _, early = _held_input(A, B, delta)
-    return Phi, Phi_late @ early, new, full
+    Phi, full, new, old = held_pair(A, B, Ts, delta)
+    return Phi, old, new, full
 
 
 def _ramp_input(A, B, Ts: float):
