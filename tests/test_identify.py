@@ -119,6 +119,44 @@ def test_friction_warns_and_the_box_holds_or_the_warning_says_so():
     assert not any("Coulomb" in w or "structured" in w for w in clean.warnings)
 
 
+def test_a_parameter_the_data_do_not_determine_is_named():
+    """A joint inertia far beyond what the free test reveals (its antiresonance
+    sqrt(Ks/Jj) = 0.24 Hz, below the 5-100 Hz excitation: th_s/th_m is -1 there whatever Jj
+    is) gets the near-singular-Jacobian warning; the motor parameters, seen in the clamped
+    test, do not."""
+    records = _records(Plant(0.44, 17.9, 1180.0, 500.0), duration_s=4.0, snr_db=30.0,
+                       band_hz=(5.0, 100.0))
+    result = identify(records)
+    flagged = [w for w in result.warnings if "is not determined by the data" in w]
+    assert len(flagged) == 1 and flagged[0].startswith("Jj is not determined by the data: "
+                                                       "relative standard error ")
+    assert "(near-singular Jacobian)" in flagged[0]
+    assert result.standard_errors["Jj"] > 0.2 * result.estimates["Jj"]
+    for name in ("Jm", "Bm", "Ks"):
+        assert result.standard_errors[name] < 0.05 * result.estimates[name]
+
+
+def test_residual_structure_the_linear_model_does_not_explain_is_flagged():
+    """An unmodelled first-order 150 Hz lag on the spring encoder: the exact linear model
+    cannot follow it, the residuals correlate along frequency and exceed the noise, and each
+    affected pair is flagged; the same records without the lag are not."""
+    from scipy.signal import butter, lfilter
+
+    clean = _records(TABLE1, duration_s=4.0, snr_db=40.0)
+    b, a = butter(1, 150.0 / 1000.0)  # 150 Hz at 2 kHz
+    lagged = []
+    for record in clean:
+        columns = dict(record.columns)
+        columns["th_s_rad"] = lfilter(b, a, columns["th_s_rad"])
+        lagged.append(parse_record(record_text(columns, record.kind, record.gains),
+                                   record.source))
+    flagged = [w for w in identify(lagged).warnings if "residuals are structured" in w]
+    assert {w.split(":")[0] for w in flagged} >= {"clamped th_s/tau_m", "free th_s/tau_m"}
+    assert all("the linear model does not explain the data" in w
+               and "the box may not contain the true parameters" in w for w in flagged)
+    assert not any("structured" in w for w in identify(clean).warnings)
+
+
 @pytest.mark.slow
 def test_problem_file_loads_and_states_its_box(tmp_path):
     folder = tmp_path / "records"
