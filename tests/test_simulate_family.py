@@ -4,6 +4,8 @@ plant that the robust digital verdict names, and the CLI contract."""
 
 import json
 
+import numpy as np
+
 import pytest
 
 from synth.analysis.digital import sampled_design
@@ -72,3 +74,55 @@ def test_bad_family_input_is_one_line(capsys, arguments, words):
     code = main(["simulate", "--gains", OPTIMUM_2K, *arguments])
     out, err = capsys.readouterr()
     assert code == 2 and out == "" and err.count("\n") == 1 and words in err
+
+
+@pytest.mark.parametrize("case", ["digital", "sampled", "continuous", "filtered"])
+def test_batch_is_the_member_by_member_simulation(case):
+    """simulate_batch (the family's members stepped together) returns, member by member,
+    what simulate returns: every signal, the energies, the method text. Members differ in
+    plant and in transport delay (whole samples and fractions of a step, and none)."""
+    from synth.outputs.simulate import Hardware
+    from synth.outputs.simulate_family import simulate_batch
+
+    scenario = Scenario("weight", duration_s=0.3, on_s=0.05, off_s=0.2)
+    models = []
+    for Jj, Ks, delay in ((0.29, 1180.0, 1e-4), (0.261, 1239.0, 0.0), (0.319, 1121.0, 2.5e-4),
+                          (0.3, 1150.0, 5e-4)):
+        plant = Plant(0.44, 17.9, Ks, Jj)
+        if case == "continuous":
+            design, hardware = DesignModel(0.0), Hardware()
+            if delay:
+                design = DesignModel(delay)
+        elif case == "filtered":
+            design, hardware = DesignModel(delay or 5e-5, 2 * 3.14159 * 150.0), Hardware()
+        elif case == "sampled":
+            design, hardware = DesignModel(delay), Hardware(sample_rate_hz=2000.0)
+        else:
+            design = DesignModel(delay)
+            hardware = Hardware(digital=sampled_design(2000, 1.0, None, design))
+        models.append((plant, design, hardware))
+    if case == "continuous":  # one member continuous, others delayed: not one batch
+        assert simulate_batch(models, JOINT_MARGIN_2K, scenario) is None
+        models = [m for m in models if m[1].delay_s == 0] * 2
+    batch = simulate_batch(models, JOINT_MARGIN_2K, scenario)
+    assert batch is not None and len(batch) == len(models)
+    for (plant, design, hardware), ours in zip(models, batch, strict=True):
+        alone = simulate(plant, JOINT_MARGIN_2K, design, scenario, hardware)
+        assert ours.method == alone.method
+        assert ours.controller_continuous == alone.controller_continuous
+        assert set(ours.signals) == set(alone.signals)
+        for name, values in alone.signals.items():
+            scale = max(float(np.max(np.abs(values))), 1e-300)
+            assert np.max(np.abs(ours.signals[name] - values)) <= 1e-9 * scale, name
+        for name, value in alone.energies_j.items():
+            assert ours.energies_j[name] == pytest.approx(value, rel=1e-9, abs=1e-12), name
+
+
+def test_runs_the_batch_does_not_take_are_simulated_one_by_one():
+    from synth.outputs.simulate import Hardware, Wall
+    from synth.outputs.simulate_family import simulate_batch
+
+    model = (PLANT, DESIGN, Hardware(coulomb_friction_nm=1.0))
+    assert simulate_batch([model], JOINT_MARGIN_2K, Scenario("weight", duration_s=0.1)) is None
+    wall = Scenario("contact", duration_s=0.1, wall=Wall(1e4), initial_velocity_rad_s=0.1)
+    assert simulate_batch([(PLANT, DESIGN, Hardware())], JOINT_MARGIN_2K, wall) is None
