@@ -279,7 +279,8 @@ def _rational_poly_z(coefficients) -> flint.fmpq_poly:
     return exact.rational_poly(list(coefficients))
 
 
-def discrete_loops(plant: Plant, gains: Gains, sampled: SampledDesign) -> dict[str, DiscreteLoop]:
+def discrete_loops(plant: Plant, gains: Gains, sampled: SampledDesign,
+                   names: tuple[str, ...] = LOOPS) -> dict[str, DiscreteLoop]:
     """The digital loops: ``L = [(K1 a + B1 b) G_m - (K2 a + B2 b) G_s]`` with ``E = b/a``.
 
     ``denominator`` (joint free, ``th_s`` exogenous) is the digital ``L1`` (eq. 17),
@@ -293,7 +294,7 @@ def discrete_loops(plant: Plant, gains: Gains, sampled: SampledDesign) -> dict[s
     b = _rational_poly_z(list(estimator.b) + [0.0] * (width - len(estimator.b)))
     K1, B1, K2, B2 = exact.to_rational([gains.K1, gains.B1, gains.K2, gains.B2])
     loops = {}
-    for name in LOOPS:
+    for name in names:  # all three unless the caller needs fewer
         pulse = pulse_transfer(plant, sampled, name)
         num_m, num_s = _rational_poly_z(pulse.num_m), _rational_poly_z(pulse.num_s)
         num = (K1 * a + B1 * b) * num_m - (K2 * a + B2 * b) * num_s

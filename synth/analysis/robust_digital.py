@@ -491,7 +491,7 @@ def schur_at(point: dict, loop: str, box: UncertaintyBox, plant: Plant, gains: G
     """``(Schur stable, roots on or outside |z| = 1)`` of one member's digital ``loop``,
     exactly (Schur–Cohn on its rational polynomial, as the plain digital verdict)."""
     at_plant, at_design = box.model_at(point, plant, design)
-    loops = discrete_loops(at_plant, gains, member_sampled(sampled, at_design))
+    loops = discrete_loops(at_plant, gains, member_sampled(sampled, at_design), (loop,))
     result = exact.schur_cohn(list(reversed(loops[loop].characteristic.coeffs())))
     return result.schur, result.outside_roots
 
