@@ -20,6 +20,7 @@ from synth.analysis.robust_digital import (
     verify_robust_digital,
 )
 from synth.cli import main
+from synth.core.errors import InputError
 from synth.core.model import DesignModel, Gains, Plant
 from synth.core.problem import Requirements, bundled_problem_path
 from synth.core.uncertainty import box_from_arguments
@@ -153,7 +154,11 @@ def test_a_certified_box_has_no_unstable_member():
             low, extra = widths["delay"]
             low = min(low, 0.1)  # the nominal 0.1 ms must lie in the range
             items.append(f"delay={low}ms:{0.1 + extra}ms")
-        box = box_from_arguments(items, PLANT, DESIGN).with_width()
+        try:
+            box = box_from_arguments(items, PLANT, DESIGN).with_width()
+        except InputError as err:  # e.g. a delay bound of 1e-240 s: refused up front
+            assert "outside the handled range" in str(err)
+            return
         sampled = sampled_design(rate, 1.0, None, DESIGN)
         certificates = certify_digital_box(box, PLANT, gains, DESIGN, sampled, max_cells=60)
         certified = [c.name.removeprefix("digital ") for c in certificates
@@ -229,11 +234,14 @@ def test_problem_file_uncertainty_and_sample_rate(tmp_path, capsys):
 
 @pytest.mark.parametrize("arguments, words", [
     (["--uncertain", "delay=-0.1ms:0.2ms"], "non-negative"),
+    (["--uncertain", "delay=1e-240ms:0.2ms"], "outside the handled range"),
     (["--filter", "300Hz", "--uncertain", "filter=200Hz:1.2kHz"], "twice the filter cutoff"),
     (["--velocity", "backward", "--uncertain", "filter=200Hz:400Hz", "--filter", "300Hz"],
      "filter"),
 ])
 def test_bad_digital_boxes_are_one_line(capsys, arguments, words):
+    """Refused before any certificate runs (a delay bound the model does not handle was
+    found by the certified-box campaign: it failed at a cell's vertex)."""
     code, out, err = run(capsys, "verify", "--gains", gains_text(JOINT_MARGIN_2K),
                          "--sample-rate", "2kHz", *arguments)
     assert code == 2 and out == ""

@@ -126,8 +126,14 @@ class UncertaintyBox:
     def checked(self) -> UncertaintyBox:
         """This box, after checking that it holds the nominal point (user input must;
         the pieces of a split box need not)."""
+        from .limits import DELAY_RANGE, check_magnitude
+
         for name, (low, high) in self.ranges.items():
             value = self.nominal[name]
+            if name == "delay":  # every member's delay must be one the model handles
+                for end in (low, high):
+                    check_magnitude("uncertainty delay: bound", end, "s", DELAY_RANGE,
+                                    zero_allowed=True)
             if not low <= value <= high:
                 raise InputError(f"uncertainty {name}: range [{low:g}, {high:g}] {UNITS[name]} "
                                  f"excludes the nominal value {value:g}")
