@@ -305,8 +305,13 @@ def test_frequency_responses_mark_the_coherent_band():
 @pytest.mark.slow
 @pytest.mark.xfail(strict=False, reason="acceptance not yet met: with 8 s records the 95 % "
                    "intervals held the truth in Jm 48, Bm 44, Ks 48, Jj 49, delay 48 of 50 "
-                   "runs (Bm 88 %; 36 of 50 with 20 s records): a ~0.1 % bias in Bm (Welch "
-                   "leakage) that the standard errors do not carry")
+                   "runs (Bm 88 %; 36 of 50 with 20 s records). Over 12 seeds Bm reads "
+                   "+0.29 % high on average against a mean standard error of 0.26 % (delay "
+                   "+0.30 %, 0.7 SE); noise-free records still miss Bm by 0.14-0.19 % at 8 s "
+                   "(0.02 % at 32 s): leakage of the record-periodic multisine into 4096-sample "
+                   "Hann segments, plus a noise-dependent part; neither dropping the linear "
+                   "detrend, nor the first (transient) segment, nor segments twice as long "
+                   "removes it")
 def test_coverage_of_the_95_percent_intervals():
     """Over 50 seeded noise realisations the 95 % intervals hold the truth in >= 90 % of
     runs, for each parameter (a coverage test of the standard errors)."""
