@@ -49,6 +49,9 @@ series). For any ``u != 0`` the mean value theorem applied to ``Re(conj(u) chi)`
 ``Re(conj(u) chi(q)) >= Re(conj(u) chi(q_c)) - sum_i r_i |Re(conj(u) d chi/d q_i)|``
 (``r_i`` the half widths), so a positive right-hand side excludes 0: the separating
 direction of the continuous hull test (docs/theory.md §11), here with a proven bound.
+The derivative balls enclosed over an arc contain those over any of its sub-arcs, so a
+halved arc (and its midpoint) tries its parent's first and encloses its own only when
+they do not exclude 0.
 
 *Splitting.* An arc whose enclosure holds 0 is halved while the enclosure at its
 midpoint (a point in ``theta``, the whole cell in ``q``) excludes 0; once that
