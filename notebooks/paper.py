@@ -26,14 +26,14 @@ from pathlib import Path
 
 import numpy as np
 
+import synth
 from synth.analysis import theory
 from synth.analysis.relaxed_phase import nominal_psi_required
-from synth.analysis.verify import verify
-from synth.core.model import DesignModel, actuator_admittance, stiffness, stiffness_ratio
-from synth.core.problem import Requirements, load_problem
+from synth.core.model import actuator_admittance, stiffness, stiffness_ratio
 
-problem = load_problem()
-plant, gains = problem.plant, problem.gains
+table1 = synth.Case.load()  # the bundled Valkyrie problem: Table I's plant, gains, 0.1 ms
+headline_case = synth.Case.load(delay="1ms", psi=0.3)  # synth optimize --psi 0.3 --delay 1ms
+plant, gains = table1.plant, table1.gains
 print(plant)
 print(gains)
 
@@ -62,7 +62,7 @@ print(f"eta(0.3) = {theory.efficiency(0.3):.4f} (regenerative-efficiency bound, 
 # ## The verifier on the design model (0.1 ms delay)
 
 # %%
-verdict = verify(plant, gains, problem.design, problem.requirements)
+verdict = synth.verify(plant, gains, table1.design, table1.requirements)
 for check in verdict.checks:
     print(f"{check.status:5} {'*' if check.required else ' '} {check.name}: {check.measured}")
 print("verified:", verdict.verified)
@@ -76,17 +76,16 @@ from IPython.display import Image, display
 from synth.outputs import plots
 
 figure = Path(tempfile.mkdtemp()) / "bode.png"
-data = plots.bode_plot(plant, gains, problem.design, 0.3, str(figure))
+data = plots.bode_plot(plant, gains, table1.design, 0.3, str(figure))
 display(Image(filename=str(figure)))
 
 # %% [markdown]
 # ## The ψ-frontier at 1 ms delay: verified optimum stiffness against ψ
 
 # %%
-from synth.synthesis.sweep import sweep
-
 psi_values = [0.1, 0.2, 0.3, 0.45]
-points = sweep(plant, DesignModel(1e-3), Requirements(0.3, 30.0, "design"), "psi", psi_values)
+c = headline_case
+points = synth.sweep(c.plant, c.design, c.requirements, "psi", psi_values)
 for point in points:
     r = point.result
     print(f"psi {point.value:.2f} rad: {r['stiffness_ratio']:.3f} x Ks, verified {r['verified']}")
@@ -102,8 +101,7 @@ print(f"Table I ratio for comparison: {stiffness_ratio(plant, gains):.3f} (hand-
 # damping (`synth sweep joint-margin`).
 
 # %%
-points = sweep(plant, DesignModel(1e-3), Requirements(0.3, 30.0, "design"), "joint_margin",
-               [0.0, 0.1, 0.2])
+points = synth.sweep(c.plant, c.design, c.requirements, "joint_margin", [0.0, 0.1, 0.2])
 for point in points:
     r = point.result
     zeta = r["stability"]["joint"]["least_damping_ratio"]
@@ -121,9 +119,8 @@ for point in points:
 # %%
 from synth.analysis.verdict_margins import of_verdict
 from synth.outputs.report import format_parameter_margins
-from synth.synthesis.optimize import optimize
 
-headline = optimize(plant, DesignModel(1e-3), Requirements(0.3, 30.0, "design"))
+headline = synth.optimize(c.plant, c.design, c.requirements)
 margins = of_verdict(headline.verdict)
 print(f"headline optimum: {headline.stiffness_ratio:.3f} x Ks")
 print(format_parameter_margins(margins))
@@ -136,14 +133,11 @@ print(format_parameter_margins(margins))
 # over a box the robust verifier certifies stability and searches the worst margins:
 
 # %%
-from synth.analysis.robust import verify_robust
-from synth.core.uncertainty import box_from_arguments
-
-damped = optimize(plant, DesignModel(1e-3), Requirements(0.3, 30.0, "design", 0.1))
-box = box_from_arguments(["Jj=0.232:0.435"], plant, DesignModel(1e-3))
-robust = verify_robust(plant, damped.gains, DesignModel(1e-3),
-                       Requirements(0.3, 30.0, "design", 0.1), box, margin_steps=2)
-print(f"joint-margin 0.1 optimum: {damped.stiffness_ratio:.3f} x Ks over {box.describe()}")
+d = synth.Case.load(delay="1ms", psi=0.3, joint_margin=0.1, uncertain=["Jj=0.232:0.435"])
+damped = synth.optimize(d.plant, d.design, d.requirements)
+robust = synth.verify_robust(d.plant, damped.gains, d.design, d.requirements, d.box,
+                             margin_steps=2)
+print(f"joint-margin 0.1 optimum: {damped.stiffness_ratio:.3f} x Ks over {d.box.describe()}")
 print(f"stability over the box: {robust.stability_status}")
 for line in robust.failures():
     print("  fails:", line)
@@ -156,11 +150,11 @@ for line in robust.failures():
 
 # %%
 from synth.outputs.contact_plots import contact_map_plot, simulation_plot
-from synth.outputs.simulate import Hardware, Scenario, simulate, summarise
+from synth.outputs.simulate import Hardware, Scenario, summarise
 
 weight = Scenario("weight", duration_s=2.0, step_s=1e-4, load_torque_nm=20.0, on_s=0.3,
                   off_s=1.5, ramp_s=0.05)
-run = simulate(plant, gains, problem.design, weight)
+run = synth.simulate(plant, gains, table1.design, weight)
 summary = summarise(run)
 figure = Path(tempfile.mkdtemp()) / "weight.png"
 simulation_plot(run, stiffness(plant, gains), str(figure))
@@ -178,15 +172,10 @@ print(f"rendered stiffness {summary['rendered_stiffness_nm_per_rad']:.1f} Nm/rad
 # ψ-restricted-phase near ω = 0, so Proposition 4 says nothing about it: the map does.
 
 # %%
-from synth.analysis.contact import contact_map
-from synth.core.model import Gains
-
-optimum = Gains(57901.93161500674, 236.64813205372292, -36653.03538768733,
-                -172.64301900392195)
-maps = {"Table I, 0.1 ms": (gains, problem.design),
-        "optimum psi 0.3, 1 ms": (optimum, DesignModel(1e-3))}
+maps = {"Table I, 0.1 ms": (gains, table1.design),
+        "optimum psi 0.3, 1 ms": (headline.gains, headline_case.design)}
 for label, (design_gains, design) in maps.items():
-    result = contact_map(plant, design_gains, design, [0.0, 1.0])
+    result = synth.contact(plant, design_gains, design, [0.0, 1.0])
     figure = Path(tempfile.mkdtemp()) / "contact.png"
     contact_map_plot(result, str(figure))
     display(Image(filename=str(figure)))
@@ -214,7 +203,7 @@ for label, (design_gains, design) in maps.items():
 # %%
 from synth.analysis.friction import coulomb_limit_cycles
 
-(cycle,) = coulomb_limit_cycles(plant, gains, problem.design)
+(cycle,) = coulomb_limit_cycles(plant, gains, table1.design)
 print(f"describing function: {cycle.frequency_hz:.2f} Hz, joint amplitude "
       f"{cycle.joint_amplitude_rad_per_nm:.3g} rad per Nm of friction")
 hold = Scenario("weight", duration_s=2.5, step_s=1e-4, load_torque_nm=20.0, on_s=0.2,
@@ -222,8 +211,8 @@ hold = Scenario("weight", duration_s=2.5, step_s=1e-4, load_torque_nm=20.0, on_s
 levels = [0.0, 0.5, 1.0, 2.0, 4.0]
 amplitudes = []
 for level in levels:
-    s = summarise(simulate(plant, gains, problem.design, hold,
-                           Hardware(coulomb_friction_nm=level)))
+    s = summarise(synth.simulate(plant, gains, table1.design, hold,
+                                 Hardware(coulomb_friction_nm=level)))
     amplitudes.append(s["oscillation_amplitude_rad"])
     print(f"Coulomb friction {level:3.1f} Nm: oscillation {s['oscillation_amplitude_rad']:.3g} rad"
           f" ({stiffness(plant, gains) * s['oscillation_amplitude_rad']:.3g} Nm of k th_j) at "
@@ -249,13 +238,10 @@ print(f"amplitude per Nm of friction (fit): {slope[0]:.3g} rad/Nm, offset {slope
 # in `z` (`synth verify --sample-rate`): Schur–Cohn stability and the unit-circle disk margins.
 
 # %%
-from synth.analysis.digital import sampled_design, verify_digital
-from synth.core.model import Gains
-
-headline = Gains(57901.93161500674, 236.64813205372292, -36653.03538768733,
-                 -172.64301900392195)
-for rate_hz in (1000, 2000, 4000):
-    digital = verify_digital(plant, headline, sampled_design(rate_hz, 1.0))
+for rate in ("1kHz", "2kHz", "4kHz"):  # --sample-rate RATE --delay 0: one sample late only
+    firmware = synth.Case.load(sample_rate=rate, delay="0")
+    digital = synth.verify_digital(plant, headline.gains, firmware.sampled)
+    rate_hz = firmware.sampled.sample_rate_hz
     m = digital.data["margins"]
     print(f"{rate_hz / 1e3:g} kHz: min|1+L1| {m['L1']['disk']:.3f} (PM {m['L1']['phase_deg']:.1f} "
           f"deg), min|1+L2| {m['L2']['disk']:.3f}, digital verdict {digital.status}")
@@ -271,10 +257,9 @@ for rate_hz in (1000, 2000, 4000):
 # %%
 from synth.synthesis.robust_optimize import optimize_robust
 
-delay_1ms = DesignModel(1e-3)
-box = box_from_arguments(["Jj=±20%", "Ks=±5%", "delay=0.8ms:1.2ms"], plant, delay_1ms)
-robust = optimize_robust(plant, delay_1ms, Requirements(0.3, 30.0), box)
-print(f"robust optimum over {box.describe()}: {robust.stiffness_ratio:.3f} x Ks, "
+r = synth.Case.load(delay="1ms", psi=0.3, uncertain=["Jj=±20%", "Ks=±5%", "delay=0.8ms:1.2ms"])
+robust = optimize_robust(r.plant, r.design, r.requirements, r.box)
+print(f"robust optimum over {r.box.describe()}: {robust.stiffness_ratio:.3f} x Ks, "
       f"robust verdict {robust.robust.status} ({robust.stats.scenarios} scenarios, "
       f"{robust.stats.scenario_rounds} scenario rounds)")
 print("gains:", {k: round(float(v), 1) for k, v in robust.gains.as_dict().items()})
@@ -288,8 +273,8 @@ print("gains:", {k: round(float(v), 1) for k, v in robust.gains.as_dict().items(
 from synth.core.uncertainty import UncertaintyBox
 from synth.synthesis.robust_sweep import sweep_uncertainty
 
-nothing_else = UncertaintyBox.empty(plant, delay_1ms)  # only Jj uncertain
-price = sweep_uncertainty(plant, delay_1ms, Requirements(0.3, 30.0), nothing_else, "Jj",
+nothing_else = UncertaintyBox.empty(c.plant, c.design)  # only Jj uncertain
+price = sweep_uncertainty(c.plant, c.design, c.requirements, nothing_else, "Jj",
                           [0.0, 0.25, 0.5])
 for point in price:
     r = point.result
@@ -312,8 +297,10 @@ if not all(b <= a * (1 + 1e-9) for a, b in itertools.pairwise(price_ratios)):
 # %%
 from synth.outputs.psi_cross_check import cross_check_psi
 
-for rate_hz in (1000, 2000):
-    check = cross_check_psi(plant, headline, sampled_design(rate_hz, 1.0))
+for rate in ("1kHz", "2kHz"):
+    firmware = synth.Case.load(sample_rate=rate, delay="0")
+    check = cross_check_psi(plant, headline.gains, firmware.sampled)
+    rate_hz = firmware.sampled.sample_rate_hz
     largest, where = check.largest_difference
     print(f"{rate_hz / 1e3:g} kHz: measured ψ {check.psi_measured:.4f} rad, approximation "
           f"{check.psi_approximation:.4f} (stated error {check.stated_error_rad:+.4f}), largest "

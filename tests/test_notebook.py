@@ -26,4 +26,6 @@ def test_notebook_runs():
                       for o in c.get("outputs", []))
     assert "2.3983 x Ks" in outputs and "verified: True" in outputs
     assert "needs psi >= 0.0887" in outputs and "needs psi >= 0.559" in outputs
-    assert "1 kHz: min|1+L1| 0.055" in outputs and "2 kHz: min|1+L1| 0.515" in outputs
+    # the headline optimum as synth.optimize returns it (docs/theory.md §12's digital facts)
+    assert "1 kHz: min|1+L1| 0.054" in outputs and "2 kHz: min|1+L1| 0.515" in outputs
+    assert "4 kHz: min|1+L1| 0.753" in outputs
