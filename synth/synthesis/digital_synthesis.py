@@ -39,14 +39,19 @@ from ..analysis.verify import verify
 from ..core import exact
 from ..core.model import DesignModel, Gains, Plant
 from ..core.requirements import Requirements
+from . import formulation
+from .exchange import formulation_for
 from .formulation import Formulation
 
 
 class DigitalLoops:
-    """The digital ``L1``, ``L2`` rows of the NLP and the sampled-data verifier."""
+    """The digital ``L1``, ``L2`` rows of the NLP and the sampled-data verifier: the
+    engine's (:class:`synth.synthesis.exchange.Loops`) one-plant digital implementation.
+    The NLP's plant is the continuous model at the equivalent delay (its scaling, starts,
+    nominal rows and Theorem 3), with one slot more than the grid (the roll-off row off)."""
 
     def __init__(self, plant: Plant, design: DesignModel, requirements: Requirements,
-                 sampled: SampledDesign):
+                 sampled: SampledDesign, verbose: bool = False):
         self.plant, self.design, self.requirements, self.sampled = (plant, design,
                                                                      requirements, sampled)
         self.equivalent = sampled.continuous_equivalent()
@@ -54,6 +59,31 @@ class DigitalLoops:
         self.estimator = velocity_estimator(sampled)
         self.schur_forms = tuple(self._characteristic_form(name) for name in LOOPS)
         self.joint_scale = float(joint_loop_scale(plant, sampled))
+        self.verbose = verbose
+        self.with_wc = requirements.certificate == "theorem3"
+
+    # the engine's interface (synth.synthesis.exchange.Loops)
+    def initial_grids(self) -> list[np.ndarray]:
+        return [formulation.initial_grid(self.plant, self.equivalent)]
+
+    def formulation(self, grids: list[np.ndarray]) -> Formulation:
+        return formulation_for(self.plant, self.equivalent, self.requirements.certificate,
+                               grids[0].size + 1, self.verbose, False, self.schur_forms, True)
+
+    def parameters(self, form: Formulation, grids: list[np.ndarray], psi: float,
+                   alpha: float, joint_disk: float, target: float) -> np.ndarray:
+        grid = grids[0]
+        return self.digital_parameters(form, grid,
+                                       form.parameters(grid, psi, alpha, joint_disk, target))
+
+    def verdicts(self, gains: Gains, wc: float | None, x: np.ndarray) -> list:
+        return [self.verify(gains, wc)]
+
+    def judge(self, gains: Gains, wc: float | None):
+        return self.verify(gains, wc)
+
+    def scenario_verdicts(self, judged) -> list:
+        return [judged]
 
     def _characteristic_form(self, name: str) -> tuple:
         """``(c0, C)``: the loop's characteristic polynomial in ``z`` is
@@ -92,8 +122,8 @@ class DigitalLoops:
         scale = np.maximum(np.abs(a0), np.abs(A).max(axis=1))
         return {k: (a0 / scale, A / scale[:, None]) for k, (a0, A) in forms.items()}
 
-    def parameters(self, form: Formulation, grid: np.ndarray,
-                   parameters: np.ndarray) -> np.ndarray:
+    def digital_parameters(self, form: Formulation, grid: np.ndarray,
+                           parameters: np.ndarray) -> np.ndarray:
         """``parameters`` with the L1, L2 rows replaced by the digital loops' (slots past
         the grid hold ``L = 0``, so the top-of-grid roll-off row is inactive) and the
         digital joint loop's forms in the last block (slots past the grid repeat its last

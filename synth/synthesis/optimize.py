@@ -8,37 +8,39 @@ clear. Only a verified result is reported as a success.
 
 from __future__ import annotations
 
-import functools
 import math
 import time
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
-import numpy as np
-
-from ..analysis.checks import JOINT_STABILITY, WINDING
-from ..analysis.margins import required_disk_radius
-from ..analysis.verify import Verdict, verify, violation_frequencies
-from ..core import budget
-from ..core.errors import InputError, SolverError
+from ..analysis.verify import Verdict, violation_frequencies  # noqa: F401  (re-exported)
+from ..core.errors import InputError
 from ..core.model import DesignModel, Gains, Plant, stiffness_ratio
 from ..core.requirements import Requirements
 from ..core.sampling import SampledDesign
-from . import formulation, polish
-
-# IPOPT return_status -> synth's own status values
-STATUS_MAP = {
-    "Solve_Succeeded": "optimal",
-    "Solved_To_Acceptable_Level": "acceptable",
-    "Infeasible_Problem_Detected": "infeasible",
-    "Maximum_Iterations_Exceeded": "iteration_limit",
-    "Restoration_Failed": "restoration_failed",
-    "Search_Direction_Becomes_Too_Small": "stalled",
-    "Error_In_Step_Computation": "numerical_error",
-    "Diverging_Iterates": "unbounded",
-    "Invalid_Number_Detected": "numerical_error",
-    "Maximum_CpuTime_Exceeded": "time_limit",
-}
-USABLE = {"optimal", "acceptable", "stalled"}
+from . import formulation
+from .digital_synthesis import DigitalLoops
+from .exchange import (  # noqa: F401  (re-exported: the optimiser's constants and helpers)
+    JOINT_DISK,
+    JOINT_DISK_FLOOR,
+    JOINT_DISK_SHRINK,
+    MAX_CANDIDATES,
+    MAX_GRID,
+    MIN_STARTS,
+    SPREAD,
+    STATUS_MAP,
+    TIGHTEN,
+    USABLE,
+    ContinuousLoops,
+    Loops,
+    Start,
+    State,
+    design_parameters,
+    exchange,
+    formulation_for,
+    polish_found,
+    refined_grid,
+    start_vectors,
+)
 
 
 @dataclass
@@ -116,54 +118,6 @@ def starting_points(plant: Plant, design: DesignModel,
     return starts
 
 
-TIGHTEN = 2e-3  # relative back-off of alpha and psi on the grid, so the continuum passes
-JOINT_DISK = 0.1  # radius kept around -1 by the joint loop L3 once the joint went unstable
-# (unless a larger one is required)
-JOINT_DISK_FLOOR = 1e-3  # the smallest such disk the polish tries
-JOINT_DISK_SHRINK = 0.5  # the polish's factor between such disks (L3 may cross -1 between
-# grid points once the disk is gone: smaller steps than the back-off's, each verified)
-MAX_GRID = 400  # frequencies at most, after exchange rounds
-SPREAD = (0.9, 0.96, 0.99, 1.0, 1.01, 1.04, 1.1)  # points added around each violation
-MAX_CANDIDATES = 3  # distinct local optima taken through the exchange method
-MIN_STARTS = 3  # starts solved before two agreeing on the best optimum may end the search
-# (2 when a start is given)
-
-
-def _agree(candidates: list) -> bool:
-    return len(candidates) >= 2 and _same(candidates[0][0], candidates[1][0])
-
-
-def _same(a: float, b: float) -> bool:
-    return abs(a - b) <= 1e-6 * max(abs(a), abs(b))
-
-
-def formulation_for(plant: Plant, design: DesignModel, certificate: str, grid_size: int,
-                    verbose: bool = False, schedule: bool = False,
-                    schur_forms: tuple = (), digital_joint: bool = False
-                    ) -> formulation.Formulation:
-    """A CasADi build with room for ``grid_size`` frequencies (rounded up to a multiple of
-    16, so exchange rounds rarely rebuild); grid and ψ are parameters. ``schur_forms``:
-    characteristic polynomials in ``z`` affine in the gains, kept Schur stable;
-    ``digital_joint``: the joint disk on the digital joint loop (digital_synthesis)."""
-    return _cached_build(plant, design, certificate, 16 * math.ceil(grid_size / 16), verbose,
-                         schedule, schur_forms, digital_joint)
-
-
-@functools.lru_cache(maxsize=16)
-def _cached_build(plant, design, certificate, slots, verbose, schedule, schur_forms,
-                  digital_joint=False) -> formulation.Formulation:
-    return formulation.build(plant, design, certificate, slots=slots, verbose=verbose,
-                             target_stiffness=schedule, schur_forms=schur_forms,
-                             digital_joint=digital_joint)
-
-
-def refined_grid(grid: np.ndarray, frequencies: list[float]) -> np.ndarray:
-    """``grid`` with points added around each of ``frequencies`` [rad/s] (exchange step)."""
-    if not frequencies:
-        return grid
-    return np.union1d(grid, np.concatenate([np.asarray(frequencies) * f for f in SPREAD]))
-
-
 def optimize(plant: Plant, design: DesignModel, requirements: Requirements,
              initial: list[Gains] | None = None, warm_start: Gains | None = None,
              max_rounds: int = 8,
@@ -194,20 +148,20 @@ def optimize_digital(plant: Plant, design: DesignModel, requirements: Requiremen
     """Maximise the stiffness of the digital controller ``sampled``
     (:mod:`synth.synthesis.digital_synthesis`); success only when the sampled-data verdict
     (:func:`synth.analysis.digital.sampled_verdict`) is verified. ``polished``: finish with
-    the polish (``_polish``) on the digital NLP, each step verified by that verdict."""
-    from .digital_synthesis import DigitalLoops
-
-    loops = DigitalLoops(plant, design, requirements, sampled)
+    the polish (:func:`synth.synthesis.exchange.polish_found`) on the digital NLP, each
+    step verified by that verdict."""
+    loops = DigitalLoops(plant, design, requirements, sampled, verbose)
     return _optimize(plant, loops.equivalent, requirements, initial, warm_start, max_rounds,
-                     verbose, None, digital=loops, polished=polished)
+                     verbose, None, loops=loops, polished=polished)
 
 
 def _optimize(plant: Plant, design: DesignModel, requirements: Requirements,
               initial: list[Gains] | None, warm_start: Gains | None, max_rounds: int,
-              verbose: bool, target_stiffness: float | None, digital=None,
+              verbose: bool, target_stiffness: float | None, loops: Loops | None = None,
               polished: bool = False) -> OptimizationResult:
-    """:func:`optimize`; ``digital`` (synth.synthesis.digital_synthesis) swaps in the digital loops'
-    margin constraints and the sampled-data verdict (the polish too)."""
+    """:func:`optimize` through the one engine (:func:`synth.synthesis.exchange.exchange`)
+    on ``loops``: the continuous one-plant loops by default, the digital ones
+    (:class:`~synth.synthesis.digital_synthesis.DigitalLoops`) for a sampled design."""
     if design.is_nominal:
         raise InputError("synth optimize needs a delay or a derivative filter: the nominal "
                          "model alone puts no upper bound on the gains (paper, Sec. III-A); "
@@ -219,200 +173,41 @@ def _optimize(plant: Plant, design: DesignModel, requirements: Requirements,
             f"a phase margin of {requirements.phase_margin_deg:g} deg asks |1 + L| >= "
             f"2 sin(PM/2) >= 1 at every frequency, but with delay L(jw) spirals into 0 through "
             "every phase, so |1 + L| < 1 somewhere for any gains; ask for less than 60 deg"))
-    alpha = required_disk_radius(math.radians(requirements.phase_margin_deg)) * (1 + TIGHTEN)
-    psi = requirements.psi_rad * (1 - TIGHTEN)
-    grid = formulation.initial_grid(plant, design)
     schedule = target_stiffness is not None
     target = target_stiffness or 0.0
-    form = formulation_for(plant, design, requirements.certificate, grid.size, verbose, schedule)
-    required_joint_disk = requirements.joint_margin * (1 + TIGHTEN)
-    if digital is not None:
-        form = formulation_for(plant, design, requirements.certificate, grid.size + 1, verbose,
-                               schur_forms=digital.schur_forms, digital_joint=True)
-    parameters = form.parameters(grid, psi, alpha, required_joint_disk, target)
-    if digital is not None:
-        parameters = digital.parameters(form, grid, parameters)
-    with_wc = requirements.certificate == "theorem3"
-    wc0 = [math.log(formulation.bandwidth(plant, design) / 3)] if with_wc else []
+    if loops is None:
+        loops = ContinuousLoops(plant, design, requirements, verbose, schedule)
+    alpha, _ = design_parameters(requirements)
+    state = State(loops.initial_grids(), requirements.joint_margin * (1 + TIGHTEN))
+    initial_points = state.grids[0].size
+    wc0 = [math.log(formulation.bandwidth(plant, design) / 3)] if loops.with_wc else []
     wc0 += [alpha] if schedule else []
     ratios = (target / plant.Ks,) if schedule else (1.0, 4.0)
     given = [warm_start] if warm_start else []
     given += initial or []
-    starts = [*given, *starting_points(plant, design, ratios)]
-    candidates, iterations, solves = [], 0, 0
-    for index, gains in enumerate(starts):
-        budget.check("the optimiser's starts")
-        x0 = np.concatenate([form.scaling.to_z(list(gains.as_dict().values())), wc0])
-        x, raw, its = _solve(form, x0, parameters, warm=index == 0 and warm_start is not None)
-        iterations, solves = iterations + its, solves + 1
-        status = STATUS_MAP.get(raw, "failed")
-        if status in USABLE:
-            candidates.append((float(form.objective_function(x)), x, status, x0))
-            candidates.sort(key=lambda c: c[0])
-            if solves >= (2 if given else MIN_STARTS) and _agree(candidates):
-                break  # the best optimum was reached from two different starts
-    best_failure: Verdict | None = None
-    rounds, seen = 0, []
-    for objective, x, status, x_start in candidates[:MAX_CANDIDATES]:
-        if any(_same(objective, other) for other in seen):
-            continue  # the same optimum, reached from another start
-        seen.append(objective)
-        round_grid, joint_disk, joint_restarts = grid, required_joint_disk, 0
-        for _ in range(max_rounds):
-            budget.check("the optimiser's exchange rounds")
-            try:
-                gains = Gains(*form.scaling.to_gains(x[:4]))
-            except InputError:  # IPOPT left the handled gain range: not a candidate
-                break
-            wc = math.exp(x[4]) if with_wc else None
-            checked = requirements
-            if schedule:  # verify at the phase margin the achieved disk guarantees
-                disk = float(x[-1]) / (1 + TIGHTEN)
-                checked = replace(
-                    requirements,
-                    phase_margin_deg=math.degrees(2 * math.asin(min(disk, 1.99) / 2)))
-            verdict = (verify(plant, gains, design, checked, certificate_frequency=wc)
-                       if digital is None else digital.verify(gains, wc))
-            if verdict.verified:
-                steps, backoff = 0, TIGHTEN
-                if polished and not schedule:
-                    done, backoff, joint_disk, round_grid = _polish(
-                        plant, design, requirements, round_grid, x, verdict, joint_disk,
-                        verbose, digital)
-                    x, verdict, steps = done.x, done.verdict, done.steps
-                    gains, iterations = verdict.gains, iterations + done.iterations
-                    wc, solves = math.exp(x[4]) if with_wc else None, solves + done.solves
-                stats = SolverStats(status, iterations, time.perf_counter() - start,
-                                    len(round_grid), rounds, len(starts), solves, steps,
-                                    backoff, joint_disk)
-                return OptimizationResult(True, gains, verdict, stats, certificate_frequency=wc)
-            if best_failure is None:
-                best_failure = verdict
-            failed = verdict.failed_keys()
-            if failed & WINDING:
-                break  # wrong winding of L1 or L2: no grid point repairs it; next candidate
-            new = violation_frequencies(verdict)
-            x_from = x
-            if (failed & JOINT_STABILITY
-                    and joint_disk < JOINT_DISK):
-                # L3 crossed -1 between grid points: again from the stable start, with L3's
-                # closest approach on the grid and the disk switched on (a required disk
-                # grows by sqrt(10) from the second restart on)
-                if not joint_disk:
-                    joint_disk = JOINT_DISK
-                elif joint_restarts:
-                    joint_disk = min(JOINT_DISK, joint_disk * math.sqrt(10))
-                joint_restarts += 1
-                x_from = x_start
-                new.append(verdict.data["joint_loop"].get("disk_at_rad_s") or round_grid[-1])
-            round_grid = refined_grid(round_grid, new)
-            if not new or round_grid.size > MAX_GRID:
-                break
-            rounds += 1
-            round_form = formulation_for(plant, design, requirements.certificate,
-                                         round_grid.size + (digital is not None), verbose,
-                                         schedule, digital.schur_forms if digital else (),
-                                         digital is not None)
-            round_parameters = round_form.parameters(round_grid, psi, alpha, joint_disk, target)
-            if digital is not None:
-                round_parameters = digital.parameters(round_form, round_grid, round_parameters)
-            for x_try in (x_from, x_start):  # warm start first; its own start if that fails
-                x, raw, its = _solve(round_form, x_try, round_parameters,
-                                     warm=x_try is not x_start)
-                iterations, solves = iterations + its, solves + 1
-                status = STATUS_MAP.get(raw, "failed")
-                if status in USABLE:
-                    break
-            if status not in USABLE:
-                break
-    stats = SolverStats("not_verified" if candidates else "no_feasible_start", iterations,
-                        time.perf_counter() - start, len(grid), rounds, len(starts), solves)
-    return OptimizationResult(False, None, best_failure, stats,
-                              diagnosis=diagnose(design, requirements, best_failure))
-
-
-def _polish(plant: Plant, design: DesignModel, requirements: Requirements, grid: np.ndarray,
-            x: np.ndarray, verdict: Verdict, joint_disk: float, verbose: bool, digital=None
-            ) -> tuple[polish.Polished, float, float, np.ndarray]:
-    """:func:`polish.polish` with the plain verifier, warm on ``grid`` (the exchange grid);
-    with ``digital`` (:class:`~synth.synthesis.digital_synthesis.DigitalLoops`) on the
-    digital NLP (its L1, L2, Schur and joint rows) with the sampled-data verdict.
-
-    First the back-off ``b``: the grid asks ``alpha (1 + b)``, ``psi (1 - b)`` and a
-    required joint disk ``R (1 + b)``. Then, if the optimiser switched on a larger joint
-    disk itself (``JOINT_DISK``, a guard of the joint's stability, no requirement), that
-    disk shrinks by ``JOINT_DISK_SHRINK`` a step, down to ``max(R (1 + b),
-    JOINT_DISK_FLOOR)``; the verifier's joint stability check decides. Returns the polish
-    (steps, solves and iterations of both phases), its back-off, its joint disk and its
-    grid.
-    """
-    with_wc = requirements.certificate == "theorem3"
-    radius = required_disk_radius(math.radians(requirements.phase_margin_deg))
-    own_disk = joint_disk > requirements.joint_margin * (1 + TIGHTEN) * (1 + 1e-12)
-    state = {"grid": grid}
-
-    def build(size: int) -> formulation.Formulation:
-        if digital is None:
-            return formulation_for(plant, design, requirements.certificate, size, verbose)
-        return formulation_for(plant, design, requirements.certificate, size + 1, verbose,
-                               schur_forms=digital.schur_forms, digital_joint=True)
-
-    def solve_at(x_from: np.ndarray, backoff: float, disk: float):
-        form = build(state["grid"].size)
-        parameters = form.parameters(state["grid"], requirements.psi_rad * (1 - backoff),
-                                     radius * (1 + backoff), disk)
-        if digital is not None:
-            parameters = digital.parameters(form, state["grid"], parameters)
-        solution, raw, iterations = _solve(form, x_from, parameters, warm=True)
-        return (solution if STATUS_MAP.get(raw) in USABLE else None), iterations
-
-    form = build(grid.size)
-
-    def verify_candidate(z: np.ndarray) -> Verdict:
-        wc = math.exp(z[4]) if with_wc else None
-        gains = Gains(*form.scaling.to_gains(z[:4]))
-        if digital is not None:
-            return digital.verify(gains, wc)
-        return verify(plant, gains, design, requirements, certificate_frequency=wc)
-
-    def objective(z: np.ndarray) -> float:
-        return float(form.objective_function(z))
-
-    def refine(failed: Verdict) -> bool:
-        new = violation_frequencies(failed)
-        if JOINT_STABILITY & failed.failed_keys():
-            new += [w for w in [failed.data["joint_loop"].get("disk_at_rad_s")] if w]
-        grown = refined_grid(state["grid"], new)
-        if not new or grown.size > MAX_GRID:
-            return False
-        state["grid"] = grown
-        return True
-
-    def required_disk(backoff: float) -> float:
-        return requirements.joint_margin * (1 + backoff)
-
-    done = polish.polish(
-        lambda z, b: solve_at(z, b, joint_disk if own_disk else required_disk(b)),
-        verify_candidate, objective, x, verdict, TIGHTEN, refine)
-    backoff, disk = done.backoff, joint_disk if own_disk else required_disk(done.backoff)
-    least = max(required_disk(backoff), JOINT_DISK_FLOOR)
-    if own_disk and joint_disk > least:
-        disks = polish.polish(lambda z, scale: solve_at(z, backoff, joint_disk * scale),
-                              verify_candidate, objective, done.x, done.verdict, 1.0, refine,
-                              floor=least / joint_disk, shrink=JOINT_DISK_SHRINK)
-        disk = joint_disk * disks.backoff
-        done = replace(disks, steps=done.steps + disks.steps, tried=done.tried + disks.tried,
-                       solves=done.solves + disks.solves,
-                       iterations=done.iterations + disks.iterations)
-    return done, backoff, disk, state["grid"]
-
-
-def _solve(form: formulation.Formulation, x0: np.ndarray, parameters: np.ndarray,
-           warm: bool = False):
-    try:
-        return form.solve(x0, parameters, warm)
-    except RuntimeError as err:
-        raise SolverError(f"IPOPT failed: {err}") from err
+    gains_starts = [*given, *starting_points(plant, design, ratios)]
+    vectors = start_vectors(loops.formulation(state.grids), gains_starts, wc0)
+    starts = [Start(x0, warm=index == 0 and warm_start is not None)
+              for index, x0 in enumerate(vectors)]
+    found = exchange(loops, state, starts, max_rounds=max_rounds,
+                     min_starts=2 if given else MIN_STARTS, target=target)
+    if found.x is None:
+        stats = SolverStats("not_verified" if found.candidates else "no_feasible_start",
+                            state.iterations, time.perf_counter() - start, initial_points,
+                            state.rounds, len(starts), state.solves)
+        return OptimizationResult(False, None, found.first_failure, stats,
+                                  diagnosis=diagnose(design, requirements, found.first_failure))
+    x, verdict, gains = found.x, found.verdicts[0], found.gains
+    steps, backoff, disk = 0, TIGHTEN, state.joint_disk
+    if polished and not schedule:
+        done, backoff, disk = polish_found(loops, state, found, verdict)
+        x, verdict, steps = done.x, done.verdict, done.steps
+        gains = verdict.gains
+    stats = SolverStats(found.status, state.iterations, time.perf_counter() - start,
+                        state.grids[0].size, state.rounds, len(starts), state.solves, steps,
+                        backoff, disk)
+    return OptimizationResult(True, gains, verdict, stats,
+                              certificate_frequency=math.exp(x[4]) if loops.with_wc else None)
 
 
 def diagnose(design: DesignModel, requirements: Requirements, verdict: Verdict | None) -> str:

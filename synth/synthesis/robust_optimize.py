@@ -8,7 +8,8 @@ Pipeline, a scenario exchange around the optimiser's frequency exchange:
    :data:`SOBOL_SCENARIOS` Sobol points instead);
 2. IPOPT on every scenario's constraint block at once
    (:func:`synth.synthesis.formulation.build_scenarios`), objective the nominal stiffness ratio;
-3. frequency exchange per scenario with the plain verifier, as in
+3. frequency exchange per scenario with the plain verifier: the one engine
+   (:func:`synth.synthesis.exchange.exchange` on :class:`ScenarioLoops`), as for
    :func:`synth.synthesis.optimize.optimize`;
 4. the robust verifier over the whole box (:func:`synth.analysis.robust.verify_robust`); its
    worst points become new scenarios and the problem is solved again from the last
@@ -24,30 +25,23 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..analysis.checks import WINDING, CheckKey
-from ..analysis.margins import required_disk_radius
 from ..analysis.verify import Verdict, verify
-from ..core import budget
 from ..core.errors import InputError
 from ..core.model import DesignModel, Gains, Plant
 from ..core.requirements import Requirements
 from ..core.uncertainty import UncertaintyBox
 from . import formulation, polish
-from .optimize import (
-    JOINT_DISK,
-    MAX_GRID,
-    STATUS_MAP,
+from .exchange import (
     TIGHTEN,
-    USABLE,
-    OptimizationResult,
-    SolverStats,
-    _same,
-    _solve,
-    optimize,
-    refined_grid,
-    starting_points,
-    violation_frequencies,
+    Found,
+    Start,
+    State,
+    exchange,
+    joint_disk_at,
+    polish_found,
+    start_vectors,
 )
+from .optimize import OptimizationResult, SolverStats, optimize, starting_points
 
 VERTEX_PARAMETERS = 4  # up to this many uncertain parameters: all 2^n vertices as scenarios
 SOBOL_SCENARIOS = 8  # with more: axis extremes and this many Sobol points
@@ -156,189 +150,133 @@ class ScenarioSolution:
     diagnosis: str
 
 
-class ScenarioSynthesis:
-    """The multi-scenario NLP with its per-scenario frequency exchange: state kept from one
-    scenario round to the next (grids, the joint-loop disk, the last optimum, counters)."""
+class ScenarioLoops:
+    """The engine's (:class:`synth.synthesis.exchange.Loops`) multi-scenario
+    implementation: one constraint block per scenario point of the box
+    (:func:`synth.synthesis.formulation.build_scenarios`), the plain verifier at each, and
+    for the polish the robust verifier over the whole box (:class:`RobustCandidate`)."""
 
     def __init__(self, plant: Plant, design: DesignModel, requirements: Requirements,
-                 box: UncertaintyBox, warm_start: Gains | None = None, verbose: bool = False):
+                 box: UncertaintyBox, verbose: bool = False):
         self.plant, self.design, self.requirements, self.box = plant, design, requirements, box
         self.verbose = verbose
-        self.alpha = required_disk_radius(math.radians(requirements.phase_margin_deg)) * (
-            1 + TIGHTEN)
-        self.psi = requirements.psi_rad * (1 - TIGHTEN)
-        self.joint_disk = requirements.joint_margin * (1 + TIGHTEN)
+        self.with_wc = requirements.certificate == "theorem3"
+        self.models: list = []
+
+    def at(self, points: list[dict[str, float]]) -> None:
+        """Take ``points`` as the scenarios (the box's plant and design model at each)."""
+        self.models = [self.box.model_at(p, self.plant, self.design) for p in points]
+
+    def initial_grids(self) -> list[np.ndarray]:
+        return [formulation.initial_grid(*m) for m in self.models]
+
+    def formulation(self, grids: list[np.ndarray]) -> formulation.Formulation:
+        return _formulation(self.models, self.requirements.certificate, grids, self.verbose)
+
+    def parameters(self, form, grids, psi, alpha, joint_disk, target) -> np.ndarray:
+        return form.parameters(grids, psi, alpha, joint_disk)
+
+    def verdicts(self, gains: Gains, wc: float | None, x=None) -> list[Verdict]:
+        return [verify(p, gains, d, self.requirements, certificate_frequency=wc)
+                for p, d in self.models]
+
+    def judge(self, gains: Gains, wc: float | None) -> RobustCandidate:
+        from ..analysis.robust import verify_robust
+
+        verdicts = self.verdicts(gains, wc)
+        if not all(v.verified for v in verdicts):
+            return RobustCandidate(verdicts, None)
+        return RobustCandidate(verdicts, verify_robust(self.plant, gains, self.design,
+                                                       self.requirements, self.box))
+
+    def scenario_verdicts(self, judged: RobustCandidate) -> list[Verdict]:
+        return judged.verdicts
+
+
+class ScenarioSynthesis:
+    """The multi-scenario NLP through the one engine (:func:`synth.synthesis.exchange.
+    exchange` on :class:`ScenarioLoops`): state kept from one scenario round to the next
+    (grids, the joint-loop disk, the last optimum, counters)."""
+
+    def __init__(self, plant: Plant, design: DesignModel, requirements: Requirements,
+                 box: UncertaintyBox, warm_start: Gains | None = None, verbose: bool = False,
+                 loops: ScenarioLoops | None = None):
+        self.plant, self.design, self.requirements, self.box = plant, design, requirements, box
+        self.loops = loops or ScenarioLoops(plant, design, requirements, box, verbose)
         self.with_wc = requirements.certificate == "theorem3"
         self.wc0 = [math.log(formulation.bandwidth(plant, design) / 3)] if self.with_wc else []
         self.warm_start = warm_start
         self.starts = [*([warm_start] if warm_start else []), *starting_points(plant, design)]
-        self.grids: list[np.ndarray] = []
+        self.state = State([], requirements.joint_margin * (1 + TIGHTEN))
         self.x_best: np.ndarray | None = None
-        self.counters = {"iterations": 0, "solves": 0, "frequency_rounds": 0}
-        self.status = "no_feasible_start"
 
-    def _solve(self, form, x0, parameters, warm):
-        x, raw, its = _solve(form, x0, parameters, warm)
-        self.counters["iterations"] += its
-        self.counters["solves"] += 1
-        self.status = STATUS_MAP.get(raw, "failed")
-        return x, self.status
+    @property
+    def grids(self) -> list[np.ndarray]:
+        return self.state.grids
+
+    @property
+    def joint_disk(self) -> float:
+        return self.state.joint_disk
 
     def solve(self, points: list[dict[str, float]]) -> ScenarioSolution:
         """Maximise the nominal stiffness with every point's constraint block, starting
         from the last optimum when there is one (else the spread of pole placements, until
-        two agree), then the frequency exchange per scenario."""
-        box = self.box
-        models = [box.model_at(p, self.plant, self.design) for p in points]
-        self.grids += [formulation.initial_grid(*m) for m in models[len(self.grids):]]
-        form = _formulation(models, self.requirements.certificate, self.grids, self.verbose)
-        parameters = form.parameters(self.grids, self.psi, self.alpha, self.joint_disk)
-        tries = [(self.x_best, True)] if self.x_best is not None else []
-        tries += [(np.concatenate([form.scaling.to_z(list(g.as_dict().values())), self.wc0]),
-                   g is self.warm_start) for g in self.starts]
-        candidates = []
-        for x0, warm in tries:
-            budget.check("the robust optimiser's starts")
-            x, status = self._solve(form, x0, parameters, warm)
-            if status in USABLE:
-                candidates.append((float(form.objective_function(x)), x, x0))
-                candidates.sort(key=lambda c: c[0])
-                if self.x_best is not None or (len(candidates) >= 2
-                                               and _same(candidates[0][0], candidates[1][0])):
-                    break  # from the last round's optimum, or two starts agree
-        if not candidates:
+        two agree), then the frequency exchange per scenario (the engine, its grids and
+        joint disk kept from round to round)."""
+        box, loops = self.box, self.loops
+        loops.at(points)
+        self.state.grids += loops.initial_grids()[len(self.state.grids):]
+        form = loops.formulation(self.state.grids)
+        tries = [Start(self.x_best, True)] if self.x_best is not None else []
+        tries += [Start(x0, g is self.warm_start)
+                  for g, x0 in zip(self.starts, start_vectors(form, self.starts, self.wc0),
+                                   strict=True)]
+        found = exchange(loops, self.state, tries, max_rounds=FREQUENCY_ROUNDS, min_starts=1,
+                         agree=self.x_best is None, max_candidates=2, distinct=False,
+                         fresh=False)
+        if not found.candidates:
             return ScenarioSolution(None, None, [], (
                 f"no start led IPOPT to a point feasible for all {len(points)} scenarios of "
                 f"the box ({box.describe()}): the requirements cannot all hold over it; try a "
                 "narrower box, a larger psi or a smaller phase margin"))
-        verdicts: list[Verdict] = []
-        for _, x_candidate, x_start in candidates[:2]:
-            x, verdicts = self._frequency_exchange(x_candidate, x_start, models)
-            if x is not None:
-                self.x_best = x
-                return ScenarioSolution(Gains(*map(float, form.scaling.to_gains(x[:4]))), x,
-                                        verdicts, "")
-        return ScenarioSolution(None, None, verdicts, (
+        if found.x is not None:
+            self.x_best = found.x
+            return ScenarioSolution(found.gains, found.x, found.verdicts, "")
+        return ScenarioSolution(None, None, found.verdicts, (
             f"no gains pass the plain verifier at all {len(points)} scenarios of the box "
-            f"({box.describe()}); at the best candidate: {_first_failure(verdicts, points)}"))
-
-    def _frequency_exchange(self, x, x_start, models):
-        """Verify ``x`` at every scenario with the plain verifier; add the frequencies of
-        the violations to that scenario's grid and solve again (warm), as in
-        :func:`synth.synthesis.optimize.optimize`. Returns (x or None, the last verdicts)."""
-        certificate = self.requirements.certificate
-        joint_restarts = 0
-        verdicts: list[Verdict] = []
-        form = _formulation(models, certificate, self.grids, self.verbose)
-        for _ in range(FREQUENCY_ROUNDS):
-            budget.check("the robust optimiser's frequency rounds")
-            gains = Gains(*form.scaling.to_gains(x[:4]))
-            wc = math.exp(x[4]) if self.with_wc else None
-            verdicts = [verify(p, gains, d, self.requirements, certificate_frequency=wc)
-                        for p, d in models]
-            if all(v.verified for v in verdicts):
-                return x, verdicts
-            x_from, changed = x, False
-            for index, verdict in enumerate(verdicts):
-                if verdict.verified:
-                    continue
-                failed = verdict.failed_keys()
-                if failed & WINDING:
-                    return None, verdicts  # wrong winding of L1 or L2: no grid point repairs it
-                new = violation_frequencies(verdict)
-                if CheckKey.DESIGN_JOINT in failed and self.joint_disk < JOINT_DISK:
-                    # as in optimize(): the joint-loop disk on, again from the stable start
-                    if not self.joint_disk:
-                        self.joint_disk = JOINT_DISK
-                    elif joint_restarts:
-                        self.joint_disk = min(JOINT_DISK, self.joint_disk * math.sqrt(10))
-                    joint_restarts += 1
-                    x_from = x_start
-                    new.append(verdict.data["joint_loop"].get("disk_at_rad_s")
-                               or self.grids[index][-1])
-                refined = refined_grid(self.grids[index], new)
-                if refined.size > MAX_GRID:
-                    return None, verdicts
-                changed |= refined.size > self.grids[index].size
-                self.grids[index] = refined
-            if not changed:
-                return None, verdicts
-            self.counters["frequency_rounds"] += 1
-            form = _formulation(models, certificate, self.grids, self.verbose)
-            parameters = form.parameters(self.grids, self.psi, self.alpha, self.joint_disk)
-            for x_try in (x_from, x_start):  # warm start first; its own start if that fails
-                x, status = self._solve(form, x_try, parameters, x_try is not x_start)
-                if status in USABLE:
-                    break
-            if status not in USABLE:
-                return None, verdicts
-        return None, verdicts
+            f"({box.describe()}); at the best candidate: "
+            f"{_first_failure(found.verdicts, points)}"))
 
     def joint_disk_at(self, backoff: float) -> float:
-        """The joint-loop disk the NLP asks at back-off ``backoff``: the optimiser's own
-        guard (``JOINT_DISK``) once switched on, else the required one, ``R (1 + b)``."""
-        required = self.requirements.joint_margin
-        own = self.joint_disk > required * (1 + TIGHTEN) * (1 + 1e-12)
-        return self.joint_disk if own else required * (1 + backoff)
+        """The joint-loop disk the NLP asks at back-off ``backoff``
+        (:func:`synth.synthesis.exchange.joint_disk_at`)."""
+        return joint_disk_at(self.requirements, self.state.joint_disk, backoff)
 
     def polish(self, points: list[dict[str, float]], solution: ScenarioSolution, robust
                ) -> polish.Polished:
-        """:func:`synth.synthesis.polish.polish` from a robust-verified ``solution``: each
-        step solves every scenario's block with the back-off shrunk, and is kept only when
-        the plain verifier passes at every scenario (else an exchange round adds its
-        violation frequencies to that scenario's grid) and then the robust verifier
-        verifies the box. The polished point's verdict is a :class:`RobustCandidate`."""
-        from ..analysis.robust import verify_robust
-
-        models = [self.box.model_at(p, self.plant, self.design) for p in points]
-        radius = required_disk_radius(math.radians(self.requirements.phase_margin_deg))
-
-        def solve_at(x_from: np.ndarray, backoff: float):
-            form = _formulation(models, self.requirements.certificate, self.grids,
-                                self.verbose)
-            parameters = form.parameters(self.grids, self.requirements.psi_rad * (1 - backoff),
-                                         radius * (1 + backoff), self.joint_disk_at(backoff))
-            before = self.counters["iterations"]
-            x, status = self._solve(form, x_from, parameters, True)
-            return (x if status in USABLE else None), self.counters["iterations"] - before
-
-        form = _formulation(models, self.requirements.certificate, self.grids, self.verbose)
-
-        def verify_candidate(x: np.ndarray) -> RobustCandidate:
-            gains = Gains(*map(float, form.scaling.to_gains(x[:4])))
-            wc = math.exp(x[4]) if self.with_wc else None
-            verdicts = [verify(p, gains, d, self.requirements, certificate_frequency=wc)
-                        for p, d in models]
-            if not all(v.verified for v in verdicts):
-                return RobustCandidate(verdicts, None)
-            return RobustCandidate(verdicts, verify_robust(self.plant, gains, self.design,
-                                                           self.requirements, self.box))
-
-        def refine(failed: RobustCandidate) -> bool:
-            changed = False
-            for index, verdict in enumerate(failed.verdicts):
-                if verdict.verified:
-                    continue
-                new = violation_frequencies(verdict)
-                if CheckKey.DESIGN_JOINT in verdict.failed_keys():
-                    new += [w for w in [verdict.data["joint_loop"].get("disk_at_rad_s")] if w]
-                grown = refined_grid(self.grids[index], new)
-                if grown.size > MAX_GRID:
-                    return False
-                changed |= grown.size > self.grids[index].size
-                self.grids[index] = grown
-            return changed  # a box-only failure (every scenario passes): the polish ends
-
-        return polish.polish(solve_at, verify_candidate,
-                             lambda x: float(form.objective_function(x)), solution.x,
-                             RobustCandidate(solution.verdicts, robust), TIGHTEN, refine)
+        """The engine's polish (:func:`synth.synthesis.exchange.polish_found`) from a
+        robust-verified ``solution``: each step solves every scenario's block with the
+        back-off shrunk, and is kept only when the plain verifier passes at every scenario
+        (else an exchange round adds its violation frequencies to that scenario's grid)
+        and then the robust verifier verifies the box. The polished point's verdict is a
+        :class:`RobustCandidate`."""
+        self.loops.at(points)
+        found = Found(solution.x, solution.gains, solution.verdicts, "optimal", 1)
+        done, _, _ = polish_found(self.loops, self.state, found,
+                                  RobustCandidate(solution.verdicts, robust),
+                                  shrink_joint_disk=False)
+        return done
 
     def stats(self, status: str, start: float, points: list, rounds: int) -> RobustSolverStats:
-        return RobustSolverStats(status, self.counters["iterations"], time.perf_counter() - start,
-                                 max((g.size for g in self.grids), default=0),
-                                 self.counters["frequency_rounds"], len(self.starts),
-                                 self.counters["solves"], scenarios=len(points),
-                                 scenario_rounds=rounds)
+        state = self.state
+        return RobustSolverStats(status, state.iterations, time.perf_counter() - start,
+                                 max((g.size for g in state.grids), default=0),
+                                 state.rounds, len(self.starts), state.solves,
+                                 scenarios=len(points), scenario_rounds=rounds)
+
+    @property
+    def status(self) -> str:
+        return self.state.status
 
 
 def optimize_robust(plant: Plant, design: DesignModel, requirements: Requirements,
