@@ -219,8 +219,9 @@ def result_document(problem: Problem, result) -> dict:
             **result.to_dict()}
     stored = {k: v for k, v in data.items() if k != "verify_seconds"}
     stored["solver"] = {k: v for k, v in data["solver"].items() if k != "seconds"}
-    if "robust" in data:
-        stored["robust"] = {k: v for k, v in data["robust"].items() if k != "robust_seconds"}
+    for key in ("robust", "robust_digital"):
+        if key in data:
+            stored[key] = {k: v for k, v in data[key].items() if k != "robust_seconds"}
     return json_safe(stored)
 
 

@@ -372,13 +372,11 @@ def cmd_optimize(args) -> int:
 
     sampled = resolve_sampled(args, problem, design)
     box = resolve_box(args, problem, design)
-    if box and sampled is not None:
-        raise InputError("--uncertain with --sample-rate: robust synthesis of a digital "
-                         "controller is not supported yet; design for one or the other")
     if box:
         from .synthesis.robust_optimize import optimize_robust
 
-        result = optimize_robust(problem.plant, design, requirements, box, verbose=args.verbose)
+        result = optimize_robust(problem.plant, design, requirements, box, verbose=args.verbose,
+                                 sampled=sampled)
     else:
         from .synthesis.optimize import optimize
 
@@ -426,6 +424,13 @@ def cmd_optimize(args) -> int:
             from .outputs.report import format_robust
 
             print(format_robust(result.robust))
+            if result.robust_digital is not None:
+                from .outputs.report import format_robust_side_by_side
+
+                print()
+                print(format_robust(result.robust_digital))
+                print()
+                print(format_robust_side_by_side(result.robust, result.robust_digital))
             print(fill(f"robust synthesis: {result.robust.status} over {box.describe()}; "
                        f"{s.scenarios} scenarios, {s.scenario_rounds} scenario rounds"))
         if bound is not None:
@@ -436,6 +441,9 @@ def cmd_optimize(args) -> int:
         from .outputs.report import format_robust
 
         print(format_robust(result.robust))
+        if getattr(result, "robust_digital", None) is not None:
+            print()
+            print(format_robust(result.robust_digital))
     if not result.success:
         print(f"synth: no verified result: {result.diagnosis}", file=sys.stderr)
         return 1

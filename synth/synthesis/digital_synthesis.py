@@ -123,11 +123,12 @@ class DigitalLoops:
         return {k: (a0 / scale, A / scale[:, None]) for k, (a0, A) in forms.items()}
 
     def digital_parameters(self, form: Formulation, grid: np.ndarray,
-                           parameters: np.ndarray) -> np.ndarray:
+                           parameters: np.ndarray, scenario: int = 0) -> np.ndarray:
         """``parameters`` with the L1, L2 rows replaced by the digital loops' (slots past
         the grid hold ``L = 0``, so the top-of-grid roll-off row is inactive) and the
         digital joint loop's forms in the last block (slots past the grid repeat its last
-        frequency)."""
+        frequency); ``scenario``: the formulation's scenario these loops are (robust
+        digital synthesis)."""
         slots, forms, joint = form.slots, {}, {}
         padded = np.concatenate([grid, np.full(slots - grid.size, grid[-1])])
         if form.digital_joint:
@@ -143,7 +144,7 @@ class DigitalLoops:
             A = np.zeros((slots, 4), dtype=complex)
             A[:grid.size] = loops[name]
             forms[name] = (np.ones(slots), A)
-        return form.with_forms(parameters, forms, joint)
+        return form.with_forms(parameters, forms, joint, scenario)
 
     def verify(self, gains: Gains, certificate_frequency: float | None = None):
         continuous = verify(self.plant, gains, self.equivalent, self.requirements,

@@ -221,7 +221,8 @@ class Formulation:
     constraint_function: ca.Function  # g(x, p), for diagnostics and baselines
     objective_function: ca.Function
     scenarios: tuple[Scenario, ...] = ()
-    digital_joint: bool = False  # the joint disk row on DIGITAL_JOINT_FAMILIES (last in p)
+    digital_joint: bool | int = False  # joint disk rows on DIGITAL_JOINT_FAMILIES (last in
+    # p): the nominal scenario's (True), or the first n scenarios' (robust digital)
     deadline: object = None  # the solvers' iteration callback (kept alive with them)
 
     def parameters(self, grid, psi: float, alpha: float,
@@ -234,34 +235,41 @@ class Formulation:
             raise ValueError(f"{len(grids)} grids for {len(scenarios)} scenarios")
         blocks = [grid_data(plant, design, g, self.slots)
                   for (plant, design), g in zip(scenarios, grids, strict=True)]
-        digital = np.zeros(len(DIGITAL_JOINT_FAMILIES) * 10 * self.slots * self.digital_joint)
+        digital = np.zeros(len(DIGITAL_JOINT_FAMILIES) * FORM_SIZE * self.slots
+                           * int(self.digital_joint))
         return np.concatenate([*blocks, psi_parameters(psi),
                                [alpha**2, joint_disk**2, target_stiffness], digital])
 
-    def form_slice(self, family: str, digital_joint: bool = False) -> slice:
+    def form_slice(self, family: str, digital_joint: bool = False,
+                   scenario: int = 0) -> slice:
         """Where the affine form of ``family`` lies in the parameter vector: one of
-        :data:`FAMILIES` of the first scenario, or (``digital_joint``, when the NLP has
-        the digital joint rows) one of :data:`DIGITAL_JOINT_FAMILIES`, after the shared
-        parameters."""
+        :data:`FAMILIES` of scenario ``scenario``, or (``digital_joint``, when the NLP has
+        that scenario's digital joint rows) one of :data:`DIGITAL_JOINT_FAMILIES`, after
+        the shared parameters."""
         block = FORM_SIZE * self.slots
+        count = len(self.scenarios or ((self.plant, self.design),))
+        if not 0 <= scenario < count:
+            raise KeyError(f"no scenario {scenario} in this formulation of {count}")
         if not digital_joint and family in FAMILIES:
-            start = FAMILIES.index(family) * block
-        elif digital_joint and family in DIGITAL_JOINT_FAMILIES and self.digital_joint:
-            start = (len(self.scenarios or ((self.plant, self.design),)) * len(FAMILIES)
-                     * block + SHARED_PARAMETERS + DIGITAL_JOINT_FAMILIES.index(family) * block)
+            start = (scenario * len(FAMILIES) + FAMILIES.index(family)) * block
+        elif (digital_joint and family in DIGITAL_JOINT_FAMILIES
+              and scenario < int(self.digital_joint)):
+            start = (count * len(FAMILIES) * block + SHARED_PARAMETERS
+                     + (scenario * len(DIGITAL_JOINT_FAMILIES)
+                        + DIGITAL_JOINT_FAMILIES.index(family)) * block)
         else:
             raise KeyError(f"no affine form {family!r} in this formulation")
         return slice(start, start + block)
 
     def with_forms(self, parameters: np.ndarray, forms: dict,
-                   digital_joint_forms: dict | None = None) -> np.ndarray:
+                   digital_joint_forms: dict | None = None, scenario: int = 0) -> np.ndarray:
         """A copy of ``parameters`` with the affine forms ``{family: (a0, A)}`` (one row
-        per slot) in their places, ``digital_joint_forms`` in the digital joint rows':
-        the formulation owns its parameter layout."""
+        per slot) of scenario ``scenario`` in their places, ``digital_joint_forms`` in
+        that scenario's digital joint rows': the formulation owns its parameter layout."""
         result = parameters.copy()
         for digital, table in ((False, forms), (True, digital_joint_forms or {})):
             for family, (a0, A) in table.items():
-                result[self.form_slice(family, digital)] = packed_form(a0, A)
+                result[self.form_slice(family, digital, scenario)] = packed_form(a0, A)
         return result
 
     def solve(self, x0: np.ndarray, parameters: np.ndarray, warm: bool = False):
@@ -306,7 +314,8 @@ def build(plant: Plant, design: DesignModel, certificate: str, slots: int,
 def build_scenarios(scenarios: tuple[Scenario, ...], certificate: str, slots: int,
                     verbose: bool = False, gain_bound: float = 1e3,
                     target_stiffness: bool = False, schur_forms: tuple = (),
-                    digital_joint: bool = False) -> Formulation:
+                    digital_joint: bool | int = False,
+                    scenario_schur_forms: tuple = ()) -> Formulation:
     """Build the NLP: minimise ``(Ks + K1 + K2) / K1`` (the inverse stiffness ratio) of
     the first (nominal) scenario, subject to every scenario's constraint block.
 
@@ -326,7 +335,10 @@ def build_scenarios(scenarios: tuple[Scenario, ...], certificate: str, slots: in
     the gains) kept Schur stable by :func:`schur_constraints`; ``digital_joint``: the joint
     disk row ``|joint|^2 >= r^2 |den|^2`` takes its two affine forms from the parameter
     vector's last ``DIGITAL_JOINT_FAMILIES`` block (the digital joint loop, filled by
-    ``digital_synthesis``) instead of the continuous ``L3``.
+    ``digital_synthesis``) instead of the continuous ``L3``. Robust digital synthesis:
+    ``scenario_schur_forms`` (one ``schur_forms`` tuple per scenario, replacing
+    ``schur_forms``) and ``digital_joint`` a count ``n``: the first ``n`` scenarios each
+    take their joint disk row from their own digital joint block (in scenario order).
     """
     if not scenarios:
         raise ValueError("build_scenarios needs at least one scenario")
@@ -336,7 +348,10 @@ def build_scenarios(scenarios: tuple[Scenario, ...], certificate: str, slots: in
     x = ca.MX.sym("x", 4 + with_wc + target_stiffness)
     block = len(FAMILIES) * 10 * slots
     size = len(scenarios) * block
-    digital_size = len(DIGITAL_JOINT_FAMILIES) * 10 * slots * digital_joint
+    digital_size = len(DIGITAL_JOINT_FAMILIES) * 10 * slots * int(digital_joint)
+    if scenario_schur_forms and len(scenario_schur_forms) != len(scenarios):
+        raise ValueError(f"{len(scenario_schur_forms)} Schur form sets for "
+                         f"{len(scenarios)} scenarios")
     p = ca.MX.sym("p", size + SHARED_PARAMETERS + digital_size)
     rot_c, rot_s, gam_c, gam_s, sin_psi, alpha2, joint_disk2, k_target = (
         p[size + i] for i in range(SHARED_PARAMETERS))
@@ -363,7 +378,10 @@ def build_scenarios(scenarios: tuple[Scenario, ...], certificate: str, slots: in
         routh_2 = routh_1 - a3 * a0 / (a2 * a1)
         add(ca.vertcat(routh_1, routh_2), 1e-3)
 
-        if index == 0:  # the digital loops of the nominal plant (digital_synthesis.py)
+        if scenario_schur_forms:  # every scenario's digital loops (robust digital)
+            for c0, C in scenario_schur_forms[index]:
+                add(schur_constraints(c0, C, gains), SCHUR_MARGIN)
+        elif index == 0:  # the digital loops of the nominal plant (digital_synthesis.py)
             for c0, C in schur_forms:
                 add(schur_constraints(c0, C, gains), SCHUR_MARGIN)
         forms = _symbolic_forms(p[index * block:(index + 1) * block], slots, gains)
@@ -384,8 +402,10 @@ def build_scenarios(scenarios: tuple[Scenario, ...], certificate: str, slots: in
         # (radius 0 leaves it inactive; the optimiser turns it on when the verifier finds
         # RHP roots)
         (jr, ji), (dr, di) = forms["joint"], forms["den"]
-        if digital_joint and index == 0:
-            digital = _symbolic_forms(p[size + SHARED_PARAMETERS:], slots, gains,
+        if index < int(digital_joint):
+            width = len(DIGITAL_JOINT_FAMILIES) * 10 * slots
+            first = size + SHARED_PARAMETERS + index * width
+            digital = _symbolic_forms(p[first:first + width], slots, gains,
                                       DIGITAL_JOINT_FAMILIES)
             (jr, ji), (dr, di) = digital["joint"], digital["den"]
         add(jr**2 + ji**2 - joint_disk2 * (dr**2 + di**2))

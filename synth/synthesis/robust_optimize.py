@@ -29,6 +29,7 @@ from ..analysis.verify import Verdict, verify
 from ..core.errors import InputError
 from ..core.model import DesignModel, Gains, Plant
 from ..core.requirements import Requirements
+from ..core.sampling import SampledDesign
 from ..core.uncertainty import UncertaintyBox
 from . import formulation, polish
 from .exchange import (
@@ -72,9 +73,12 @@ class RobustOptimizationResult(OptimizationResult):
     box: UncertaintyBox | None = None
     robust: object | None = None  # synth.analysis.robust's verdict over the box (None: not reached)
     scenario_points: list[dict[str, float]] | None = None
+    robust_digital: object | None = None  # synth.analysis.robust_digital's (a digital design)
 
     def to_dict(self) -> dict:
         data = super().to_dict()
+        if self.robust_digital is not None:
+            data["robust_digital"] = self.robust_digital.to_dict()
         if self.robust is not None:
             robust = {**self.robust.to_dict(), "verified": self.robust.verified,
                       "status": self.robust.status}
@@ -129,14 +133,34 @@ def _formulation(scenarios, certificate, grids, verbose) -> formulation.Formulat
 @dataclass
 class RobustCandidate:
     """A polish step's verdict: the plain verifier's at every scenario, then (only when they
-    all pass) the robust verifier's over the box; ``verified`` only when that one is."""
+    all pass) the robust verifier's over the box; ``verified`` only when that one is (and,
+    for a digital controller, the robust digital verifier's ``robust_digital`` too)."""
 
     verdicts: list[Verdict]
     robust: object | None
+    robust_digital: object | None = None
+    digital: bool = False  # a digital controller: robust_digital must verify as well
 
     @property
     def verified(self) -> bool:
-        return self.robust is not None and self.robust.verified
+        return (self.robust is not None and self.robust.verified
+                and (not self.digital or (self.robust_digital is not None
+                                          and self.robust_digital.verified)))
+
+    @property
+    def worst_points(self) -> list[dict]:
+        """The box points the verdicts found worst (the robust digital verifier's first:
+        its counterexamples, then its searched worst cases; then the continuous one's)."""
+        points: list[dict] = []
+        for verdict in (self.robust_digital, self.robust):
+            if verdict is not None and not verdict.verified:
+                points += [p for p in verdict.worst_points if p not in points]
+        return points
+
+    @property
+    def status(self) -> str:
+        statuses = [v.status for v in (self.robust, self.robust_digital) if v is not None]
+        return " / ".join(statuses) or "not verified"
 
 
 @dataclass
@@ -180,14 +204,21 @@ class ScenarioLoops:
         return [verify(p, gains, d, self.requirements, certificate_frequency=wc)
                 for p, d in self.models]
 
-    def judge(self, gains: Gains, wc: float | None) -> RobustCandidate:
+    digital = False  # a digital controller (robust_digital_synthesis.RobustDigitalLoops)
+
+    def box_verdict(self, gains: Gains, verdicts: list[Verdict]) -> RobustCandidate:
+        """The verdict over the whole box of gains that pass at every scenario: the robust
+        verifier's (:func:`synth.analysis.robust.verify_robust`)."""
         from ..analysis.robust import verify_robust
 
-        verdicts = self.verdicts(gains, wc)
-        if not all(v.verified for v in verdicts):
-            return RobustCandidate(verdicts, None)
         return RobustCandidate(verdicts, verify_robust(self.plant, gains, self.design,
                                                        self.requirements, self.box))
+
+    def judge(self, gains: Gains, wc: float | None) -> RobustCandidate:
+        verdicts = self.verdicts(gains, wc)
+        if not all(v.verified for v in verdicts):
+            return RobustCandidate(verdicts, None, digital=self.digital)
+        return self.box_verdict(gains, verdicts)
 
     def scenario_verdicts(self, judged: RobustCandidate) -> list[Verdict]:
         return judged.verdicts
@@ -252,8 +283,8 @@ class ScenarioSynthesis:
         (:func:`synth.synthesis.exchange.joint_disk_at`)."""
         return joint_disk_at(self.requirements, self.state.joint_disk, backoff)
 
-    def polish(self, points: list[dict[str, float]], solution: ScenarioSolution, robust
-               ) -> polish.Polished:
+    def polish(self, points: list[dict[str, float]], solution: ScenarioSolution,
+               judged: RobustCandidate) -> polish.Polished:
         """The engine's polish (:func:`synth.synthesis.exchange.polish_found`) from a
         robust-verified ``solution``: each step solves every scenario's block with the
         back-off shrunk, and is kept only when the plain verifier passes at every scenario
@@ -262,8 +293,7 @@ class ScenarioSynthesis:
         :class:`RobustCandidate`."""
         self.loops.at(points)
         found = Found(solution.x, solution.gains, solution.verdicts, "optimal", 1)
-        done, _, _ = polish_found(self.loops, self.state, found,
-                                  RobustCandidate(solution.verdicts, robust),
+        done, _, _ = polish_found(self.loops, self.state, found, judged,
                                   shrink_joint_disk=False)
         return done
 
@@ -283,7 +313,8 @@ def optimize_robust(plant: Plant, design: DesignModel, requirements: Requirement
                     box: UncertaintyBox, warm_start: Gains | None = None,
                     max_rounds: int = MAX_SCENARIO_ROUNDS,
                     max_scenarios: int = MAX_SCENARIOS, verbose: bool = False,
-                    polished: bool = True) -> RobustOptimizationResult:
+                    polished: bool = True, sampled: SampledDesign | None = None
+                    ) -> RobustOptimizationResult:
     """Maximise the nominal ``K1 Ks / (Ks + K1 + K2)`` subject to the requirements at
     every plant and delay of ``box`` (see the module doc).
 
@@ -298,19 +329,22 @@ def optimize_robust(plant: Plant, design: DesignModel, requirements: Requirement
     max_rounds, max_scenarios : the scenario-exchange budget.
     polished : finish with :func:`synth.synthesis.polish.polish` (issue 8 item 6), every
         step verified by the plain verifier at every scenario and then the robust verifier.
+    sampled : a digital controller (:class:`synth.core.sampling.SampledDesign`): robust
+        digital synthesis (:mod:`synth.synthesis.robust_digital_synthesis`), the digital
+        rows per scenario, every scenario checked by the sampled-data verdict, the box by
+        the robust digital verifier and the continuous robust verifier side by side.
 
     Returns
     -------
     RobustOptimizationResult
         ``success`` only when ``synth.analysis.robust.verify_robust`` verified the gains over the
-        box; otherwise a one-line ``diagnosis``.
+        box (and, with ``sampled``, ``synth.analysis.robust_digital.verify_robust_digital``
+        too); otherwise a one-line ``diagnosis``.
     """
-    from ..analysis.robust import verify_robust
-
     start = time.perf_counter()
     if not box:
         plain = optimize(plant, design, requirements, warm_start=warm_start, verbose=verbose,
-                         polished=polished)
+                         polished=polished, sampled=sampled)
         stats = RobustSolverStats(**vars(plain.stats), scenarios=1, scenario_rounds=0)
         return RobustOptimizationResult(plain.success, plain.gains, plain.verdict, stats,
                                         plain.diagnosis, plain.certificate_frequency, box,
@@ -323,7 +357,14 @@ def optimize_robust(plant: Plant, design: DesignModel, requirements: Requirement
         plain = optimize(plant, design, requirements)  # its one-line infeasibility diagnosis
         stats = RobustSolverStats(**vars(plain.stats))
         return RobustOptimizationResult(False, None, None, stats, plain.diagnosis, box=box)
-    synthesis = ScenarioSynthesis(plant, design, requirements, box, warm_start, verbose)
+    if sampled is None:
+        synthesis = ScenarioSynthesis(plant, design, requirements, box, warm_start, verbose)
+    else:
+        from .robust_digital_synthesis import RobustDigitalLoops
+
+        loops = RobustDigitalLoops(plant, design, requirements, box, sampled, verbose)
+        synthesis = ScenarioSynthesis(plant, sampled.continuous_equivalent(), requirements,
+                                      box, warm_start, verbose, loops)
     points = initial_scenarios(box)
     rv, solution, scenario_round = None, None, 0
     for scenario_round in range(1, max_rounds + 1):
@@ -331,13 +372,13 @@ def optimize_robust(plant: Plant, design: DesignModel, requirements: Requirement
         if solution.gains is None:
             diagnosis = solution.diagnosis
             break
-        rv = verify_robust(plant, solution.gains, design, requirements, box)
+        rv = synthesis.loops.box_verdict(solution.gains, solution.verdicts)
         if rv.verified:
             gains, verdicts, x = solution.gains, solution.verdicts, solution.x
             steps, backoff = 0, TIGHTEN
             if polished:
                 done = synthesis.polish(points, solution, rv)
-                verdicts, rv, x = done.verdict.verdicts, done.verdict.robust, done.x
+                verdicts, rv, x = done.verdict.verdicts, done.verdict, done.x
                 gains, steps, backoff = verdicts[0].gains, done.steps, done.backoff
             stats = synthesis.stats("optimal", start, points, scenario_round)
             stats.polish_steps, stats.backoff = steps, backoff
@@ -345,7 +386,8 @@ def optimize_robust(plant: Plant, design: DesignModel, requirements: Requirement
             return RobustOptimizationResult(
                 True, gains, verdicts[0], stats,
                 certificate_frequency=math.exp(x[4]) if synthesis.with_wc else None,
-                box=box, robust=rv, scenario_points=points)
+                box=box, robust=rv.robust, scenario_points=points,
+                robust_digital=rv.robust_digital)
         added = [p for p in rv.worst_points[:NEW_PER_ROUND] if _add_distinct(points, p, box)]
         if not added:
             diagnosis = (f"the robust verifier says {rv.status} over {box.describe()}, and "
@@ -364,8 +406,9 @@ def optimize_robust(plant: Plant, design: DesignModel, requirements: Requirement
     stats = synthesis.stats("not_verified" if verdicts else synthesis.status, start, points,
                             scenario_round)
     return RobustOptimizationResult(False, None, verdicts[0] if verdicts else None, stats,
-                                    f"no robust gains: {diagnosis}", box=box, robust=rv,
-                                    scenario_points=points)
+                                    f"no robust gains: {diagnosis}", box=box,
+                                    robust=rv.robust if rv else None, scenario_points=points,
+                                    robust_digital=rv.robust_digital if rv else None)
 
 
 def _describe_point(point: dict[str, float]) -> str:
