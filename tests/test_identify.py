@@ -307,11 +307,11 @@ def test_frequency_responses_mark_the_coherent_band():
                    "intervals held the truth in Jm 48, Bm 44, Ks 48, Jj 49, delay 48 of 50 "
                    "runs (Bm 88 %; 36 of 50 with 20 s records). Over 12 seeds Bm reads "
                    "+0.29 % high on average against a mean standard error of 0.26 % (delay "
-                   "+0.30 %, 0.7 SE); noise-free records still miss Bm by 0.14-0.19 % at 8 s "
-                   "(0.02 % at 32 s): leakage of the record-periodic multisine into 4096-sample "
-                   "Hann segments, plus a noise-dependent part; neither dropping the linear "
-                   "detrend, nor the first (transient) segment, nor segments twice as long "
-                   "removes it")
+                   "+0.30 %, 0.7 SE). Without sensor noise the same 12 seeds give Bm +0.09 % "
+                   "+- 0.13 % (leakage of the record-periodic multisine into 4096-sample Hann "
+                   "segments; 0.02 % at 32 s), so about two thirds of the bias comes with the "
+                   "noise. Not removed by: no linear detrend, dropping the first (transient) "
+                   "segment, segments twice as long, weights from the fitted model's |G|")
 def test_coverage_of_the_95_percent_intervals():
     """Over 50 seeded noise realisations the 95 % intervals hold the truth in >= 90 % of
     runs, for each parameter (a coverage test of the standard errors)."""
