@@ -18,6 +18,7 @@ nav:
   - Getting started: getting-started.md
   - 'Tutorial: datasheet to firmware': tutorial.md
   - Concepts: concepts.md
+  - Hardware readiness: readiness.md
   - Commands:
       - Overview: commands/index.md
       - verify: commands/verify.md
@@ -28,6 +29,7 @@ nav:
       - plot: commands/plot.md
       - contact: commands/contact.md
       - simulate: commands/simulate.md
+      - identify, bench, new: commands/identify.md
   - Coming from MATLAB: matlab.md
   - The mathematics: theory.md
   - Reliability: reliability.md

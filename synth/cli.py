@@ -227,17 +227,22 @@ def _time_limit_s(args) -> float | None:
 
 
 def _readiness(problem, verdict, design, requirements, digital=None, sampled=None, box=None,
-               environment=None, margins=None, robust=None):
+               environment=None, margins=None, robust=None, result_file=None,
+               estimate_box=True):
     """The hardware-readiness summary of a verdict (synth.analysis.readiness), with the price
-    of the remedies of a ``fragile`` one estimated (synth.synthesis.readiness_price)."""
+    of the remedies of a ``fragile`` one estimated (synth.synthesis.readiness_price; the box
+    remedy's estimate, a few seconds, only where ``estimate_box``: not in ``verify``)."""
     from .analysis.readiness import readiness_of
 
     result = readiness_of(verdict, problem.readiness, digital, box or None, environment,
                           margins, robust)
+    if result_file:
+        result.result_file = str(result_file)
     if result.remedies:
         from .synthesis.readiness_price import price_remedies
 
-        price_remedies(result, problem.plant, design, requirements, sampled)
+        price_remedies(result, problem.plant, design, requirements, sampled, box or None,
+                       estimate_box)
     return result
 
 
@@ -313,7 +318,9 @@ def cmd_verify(args) -> int:
         robust_digital.verified) else robust
     readiness = _readiness(problem, verdict, design, requirements,
                            digital.to_dict() if digital else None, sampled, box, environment,
-                           margins, box_verdict.to_dict() if box_verdict else None)
+                           margins, box_verdict.to_dict() if box_verdict else None,
+                           result_file=args.problem if str(args.problem or "").endswith(
+                               ".json") else None, estimate_box=False)
     if args.json:
         _print_json({"problem": problem.name, **verdict.to_dict(),
                      "readiness": readiness.to_dict(),
@@ -391,7 +398,7 @@ def cmd_optimize(args) -> int:
         robust_data = result.robust.to_dict() if box and result.robust is not None else None
         readiness = _readiness(problem, result.verdict, design, requirements,
                                result.verdict.data.get("digital"), sampled, box,
-                               robust=robust_data)
+                               robust=robust_data, result_file=getattr(args, "out", None))
         data["readiness"] = readiness.to_dict()
     bound = None
     if getattr(args, "bound", False) and result.success:

@@ -33,3 +33,5 @@ between verify_digital_part verify_digital "digital  2000 Hz" "digital NOT VERIF
 row verify_env_row verify_env "coupled with environment stable"
 from tutorial_verify_box_part tutorial_verify_box "robust verification over the box"
 from tutorial_robust_part tutorial_robust "robust verification over the box"
+between readiness_small_box_part readiness_small_box "readiness:" "grade thresholds"
+between readiness_wide_box_part readiness_wide_box "readiness:" "grade thresholds"

@@ -44,6 +44,10 @@ run contact synth contact --delay 0.1ms
 run contact_headline synth contact headline.json
 run simulate synth simulate headline.json --scenario weight
 
+# The readiness of the acceptance designs (docs/readiness.md; gains of tests/test_readiness.py)
+run readiness_small_box synth verify --psi 0.3 --delay 1ms --joint-margin 0.1 --gains K1=53049.788623994726,B1=250.47823300415627,K2=-30725.832466194333,B2=-186.3080395926575 --uncertain Jj=±10% --uncertain Ks=±5%
+run readiness_wide_box synth verify --psi 0.3 --delay 1ms --joint-margin 0.1 --gains K1=40165.11210137909,B1=218.42190918225646,K2=-20947.81232997556,B2=-155.0287431538945 --uncertain Jj=±10% --uncertain Ks=±5% --uncertain Jm=±5% --uncertain Bm=±20% --uncertain delay=0.9ms:1.1ms
+
 # The tutorial: an actuator from datasheet to firmware (docs/tutorial.md)
 mkdir tutorial && cd tutorial && cp "$samples/my_actuator.toml" .
 run tutorial_optimize synth optimize my_actuator.toml --out continuous.json

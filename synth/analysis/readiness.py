@@ -15,6 +15,12 @@ collects what the analysis layer already measures and grades it:
   docs/theory.md §11; paper Sec. IV, Prop. 4 covers only ψ-restricted environments);
 * the digital verdict at the problem's sample rate when it has one.
 
+Not in the grade, and said so on every summary (:data:`NOT_CHECKED`): the nonlinear
+effects of the hardware — Coulomb friction, a motor torque limit, encoder quantisation —
+that no linear verdict sees and that can turn a verified design into a sustained limit
+cycle; :meth:`Readiness.nonlinear_command` is the ``synth simulate`` command that checks
+them in time (synth.outputs.simulate).
+
 The grade is the worst over these (:data:`GRADES`): each metric is ``fragile`` below its
 ``fragile_*`` threshold, ``robust`` from its ``robust_*`` threshold and ``marginal`` in
 between (:class:`Thresholds`, overridable by a problem file's ``[readiness]`` table). An
@@ -37,6 +43,9 @@ GRADES = ("robust", "marginal", "fragile")
 CONTACT_SEARCH_FACTOR = 100.0  # lossless springs searched up to 100 Ks (synth contact's range)
 JOINT_MARGIN_REMEDY = 0.1  # the --joint-margin suggested when the joint rings or loses contact
 MARGIN_PARAMETERS = ("Jm", "Bm", "Ks", "Jj", "delay")
+NOT_CHECKED = ("Coulomb friction", "torque limit", "encoder quantisation")
+# the simulation that checks them: the paper's weight test (Fig. 4) with example drive values
+NONLINEAR_OPTIONS = "--scenario weight --friction 1.5Nm --torque-limit 50Nm --encoder 0.0001rad"
 
 
 def _grade(value: float | None, fragile: float, robust: float) -> str:
@@ -140,6 +149,13 @@ class Readiness:
     thresholds: Thresholds
     stiffness_ratio: float | None
     remedies: list[Remedy] = field(default_factory=list)
+    result_file: str | None = None  # the result file the gains were written to, if any
+
+    def nonlinear_command(self) -> str:
+        """The ``synth simulate`` command that checks what the grade does not
+        (:data:`NOT_CHECKED`) on this result (``RESULT.json``: the result file, written
+        with ``--out``); a result designed digitally is simulated with its firmware."""
+        return f"synth simulate {self.result_file or 'RESULT.json'} {NONLINEAR_OPTIONS}"
 
     @property
     def weakest(self) -> tuple[str, float, str, str | None] | None:
@@ -171,6 +187,8 @@ class Readiness:
             "digital": self.digital,
             "thresholds": self.thresholds.as_dict(),
             "remedies": [r.to_dict(self.stiffness_ratio) for r in self.remedies],
+            "not_checked": {"effects": list(NOT_CHECKED), "check_command":
+                            self.nonlinear_command()},
         }
 
 

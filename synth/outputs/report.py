@@ -180,9 +180,13 @@ def format_readiness(readiness) -> str:
         lines.append(fill(f"to buy robustness: synth optimize ... {' '.join(remedy.flags)} "
                           f"({remedy.why}); {price}", "  "))
     if r.grade != "robust":
-        lines.append(fill("grade thresholds: README 'Hardware readiness'; a problem file "
+        lines.append(fill("grade thresholds: docs/readiness.md; a problem file "
                           "sets them in [readiness]; scope of the margins: " + r.margin_scope,
                           "  "))
+    from ..analysis.readiness import NOT_CHECKED
+
+    lines.append(fill(f"not checked: {', '.join(NOT_CHECKED)} (nonlinear); check in time with "
+                      f"your drive's values: {r.nonlinear_command()}", "  "))
     return "\n".join(lines)
 
 

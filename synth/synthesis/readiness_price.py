@@ -3,8 +3,18 @@
 A joint-loop disk (``--joint-margin``) of a continuous design is priced by one plain
 optimisation with it, verified but not polished (about a second): the stiffness it reaches,
 a little below the polished optimum ``synth optimize --joint-margin`` gives. A digital design
-(a digital synthesis) and an uncertainty box (``--uncertain``, a robust synthesis) take
-minutes; they are not run here, and the remedy says so.
+(a digital synthesis) is not priced here, and the remedy says so.
+
+An uncertainty box (``--uncertain``, a robust synthesis, minutes) is priced by an
+*estimate* that costs a few seconds: the scenario NLP of
+:class:`synth.synthesis.robust_optimize.ScenarioSynthesis` with two scenarios only, the
+nominal plant and the box's *weak corner* (each parameter of the box at the end of its
+range on the side where its one-parameter margin of the readiness summary is shortest),
+with the frequency exchange at both (each passed by the plain verifier), without the
+robust verifier and without the polish, under :data:`BOX_ESTIMATE_TIME_S` of wall clock.
+A robust design must pass at that corner too, so the estimate is an upper estimate of what
+the robust synthesis verifies (both searched, local optima); the remedy's line says
+"estimate" (docs/theory.md §11, "Robust synthesis").
 """
 
 from __future__ import annotations
@@ -14,11 +24,15 @@ from dataclasses import replace
 from ..core import budget
 from ..core.errors import SynthError
 
+BOX_ESTIMATE_TIME_S = 10.0  # wall clock for the box remedy's estimate (two scenarios)
 
-def price_remedies(readiness, plant, design, requirements, sampled=None) -> None:
-    """Fill in ``stiffness_ratio`` / ``price_note`` of ``readiness.remedies`` in place."""
-    from .optimize import optimize
 
+def price_remedies(readiness, plant, design, requirements, sampled=None, box=None,
+                   estimate_box: bool = True) -> None:
+    """Fill in ``stiffness_ratio`` / ``price_note`` of ``readiness.remedies`` in place.
+
+    ``box`` is the uncertainty box the gains were made for (a box remedy widens it);
+    ``estimate_box`` False leaves the box remedy unpriced (``synth verify`` stays fast)."""
     priced = []
     for remedy in readiness.remedies:
         flag = remedy.flags[0]
@@ -26,21 +40,75 @@ def price_remedies(readiness, plant, design, requirements, sampled=None) -> None
             priced.append(replace(remedy, price_note="not estimated: a digital synthesis "
                                   "(minutes; synth optimize --sample-rate with it gives it)"))
         elif flag.startswith("--joint-margin"):
-            margin = float(flag.split()[1])
-            try:
-                result = optimize(plant, design, replace(requirements, joint_margin=margin),
-                                  polished=False)  # quick: the polish adds the last 0.2 %
-            except (budget.BudgetExceeded, SynthError) as err:
-                priced.append(replace(remedy, price_note=f"not estimated ({err})"))
-                continue
-            if result.success:
-                priced.append(replace(remedy, stiffness_ratio=result.stiffness_ratio,
-                                      price_note="estimated by a verified optimisation with "
-                                                 "it, not polished"))
-            else:
-                priced.append(replace(remedy, price_note="no verified design with it: "
-                                      + result.diagnosis[:120]))
+            priced.append(_joint_margin_price(remedy, plant, design, requirements,
+                                              float(flag.split()[1])))
+        elif flag.startswith("--uncertain") and sampled is None and estimate_box:
+            priced.append(_box_price(remedy, readiness, plant, design, requirements, box))
         else:
-            priced.append(replace(remedy, price_note="not estimated: a robust synthesis "
-                                  "(synth optimize with these options) gives it"))
+            priced.append(replace(remedy, price_note="not estimated here: synth optimize "
+                                  "prints an estimate, a robust synthesis with these options "
+                                  "gives it"))
     readiness.remedies = priced
+
+
+def _joint_margin_price(remedy, plant, design, requirements, margin: float):
+    from .optimize import optimize
+
+    try:
+        result = optimize(plant, design, replace(requirements, joint_margin=margin),
+                          polished=False)  # quick: the polish adds the last 0.2 %
+    except (budget.BudgetExceeded, SynthError) as err:
+        return replace(remedy, price_note=f"not estimated ({err})")
+    if result.success:
+        return replace(remedy, stiffness_ratio=result.stiffness_ratio,
+                       price_note="estimated by a verified optimisation with it, not polished")
+    return replace(remedy, price_note="no verified design with it: " + result.diagnosis[:120])
+
+
+def weak_corner(box, margins: dict) -> dict[str, float]:
+    """The corner of ``box`` where each parameter sits at the end of its range on the side
+    its readiness margin (:class:`synth.analysis.readiness.Margin`) is shortest (the low
+    side when the margin is unknown)."""
+    corner = box.nominal_point()
+    for name, (low, high) in box.ranges.items():
+        m = margins.get(name)
+        corner[name] = high if m is not None and m.high < -m.low else low
+    return corner
+
+
+def box_estimate(plant, design, requirements, box, margins: dict,
+                 time_s: float = BOX_ESTIMATE_TIME_S):
+    """``(stiffness_ratio or None, note)``: the stiffest gains passing every check at the
+    nominal plant and at :func:`weak_corner` (see the module docstring), within ``time_s``."""
+    from ..core.model import stiffness_ratio
+    from .robust_optimize import ScenarioSynthesis
+
+    points = [box.nominal_point(), weak_corner(box, margins)]
+    if budget.remaining_s() < 1.0:
+        return None, "not estimated: the time limit came first"
+    try:
+        with budget.time_limit(time_s):
+            solution = ScenarioSynthesis(plant, design, requirements, box).solve(points)
+    except budget.TimeLimitExceeded:
+        return None, "not estimated: the time limit came first"
+    except SynthError as err:
+        return None, f"not estimated ({err})"
+    if solution.gains is None:
+        return None, "no gains pass at the box's weak corner: " + solution.diagnosis[:100]
+    return stiffness_ratio(plant, solution.gains), ""
+
+
+def _box_price(remedy, readiness, plant, design, requirements, box):
+    from ..core.uncertainty import box_from_arguments
+
+    try:
+        wider = box_from_arguments([flag.split(None, 1)[1] for flag in remedy.flags], plant,
+                                   design, base=box or None)
+    except SynthError as err:
+        return replace(remedy, price_note=f"not estimated ({err})")
+    ratio, note = box_estimate(plant, design, requirements, wider, readiness.margins)
+    if ratio is None:
+        return replace(remedy, price_note=note)
+    return replace(remedy, stiffness_ratio=ratio, price_note=(
+        "estimate: every check passes at the nominal plant and the box's weak corner; not "
+        "verified over the box, not polished (the robust synthesis gives about this or less)"))
