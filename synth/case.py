@@ -153,11 +153,33 @@ def environment_for(problem: Problem, environment=None) -> Environment | None:
 class Case:
     """A problem with the overrides in force (immutable; build it with :meth:`load`).
 
-    problem : the problem (or result) file as read; ``overrides`` the overrides given,
-    as ``(name, value)`` pairs; ``design`` and ``requirements`` the design model and the
-    requirements in force; ``box`` the uncertainty box (empty: none); ``sampled`` the
-    digital controller (None: continuous); ``environment`` what the joint touches (None:
-    free).
+    Parameters
+    ----------
+    problem : Problem
+        The problem (or result) file as read.
+    design : DesignModel
+        The design model in force: delay [s], filter cutoff [rad/s].
+    requirements : Requirements
+        The requirements in force: ψ [rad], phase margin [deg], certificate, joint margin
+        (dimensionless).
+    box : UncertaintyBox
+        The uncertainty box (empty: none), ranges in SI units (``Jj`` [kg m^2], ``Ks``
+        [Nm/rad], ``delay`` [s], ...).
+    sampled : SampledDesign, optional
+        The digital controller: rate [Hz], computation delay [samples], estimator (None:
+        continuous).
+    environment : Environment, optional
+        What the joint touches: stiffness [Nm/rad], damping [Nm s/rad], inertia [kg m^2]
+        (None: free).
+    overrides : tuple of (str, object)
+        The overrides given, as ``(name, value)`` pairs.
+
+    Examples
+    --------
+    >>> import synth
+    >>> case = synth.Case.load(delay="1ms", psi="0.3rad")
+    >>> case.design.delay_s
+    0.001
     """
 
     problem: Problem
@@ -170,11 +192,32 @@ class Case:
 
     @classmethod
     def load(cls, problem: str | Path | Problem | None = None, **overrides) -> Case:
-        """A problem file (path, bundled name, ``None`` for the bundled valkyrie problem,
-        or a :class:`~synth.core.problem.Problem`) with overrides named as the flags
-        (module docstring): delay, filter, psi, efficiency, phase_margin, certificate,
-        joint_margin, uncertain (a list of ``NAME=RANGE``), sample_rate, compute_delay,
-        velocity, environment."""
+        """A problem with its overrides, named as the command-line flags.
+
+        Parameters
+        ----------
+        problem : str or Path or Problem, optional
+            A problem or result file (path), a bundled problem's name, a
+            :class:`~synth.core.problem.Problem`, or None for the bundled ``valkyrie`` problem
+            (the paper's Table I).
+        **overrides : str or float or list of str
+            As the flags, values with units as strings (module docstring): ``delay`` [s, e.g.
+            ``"1ms"``], ``filter`` [``"200Hz"``, ``"200rad/s"``], ``psi`` [rad], ``efficiency``
+            (dimensionless), ``phase_margin`` [``"30deg"``], ``certificate``, ``joint_margin``
+            (dimensionless), ``uncertain`` (a list of ``NAME=RANGE``), ``sample_rate`` [Hz],
+            ``compute_delay`` [samples], ``velocity``, ``environment``.
+
+        Returns
+        -------
+        Case
+
+        Raises
+        ------
+        TypeError
+            An unknown override name.
+        InputError
+            A value that does not parse or is out of range (the command line's message).
+        """
         unknown = sorted(set(overrides) - set(OVERRIDES))
         if unknown:
             raise TypeError(f"unknown override {unknown[0]!r}: use {', '.join(OVERRIDES)}")
@@ -226,11 +269,45 @@ def result_document(problem: Problem, result) -> dict:
 
 def export_text(document: dict, fmt: str = "json", label: str = "result",
                 sampled_for=None, joints: list[str] | None = None) -> str:
-    """A gain table in ``fmt`` (:data:`synth.outputs.export.FORMATS`) from a result
-    document (:func:`result_document`, or a result file as read), as ``synth export``
-    writes it; a verified digital controller rides along in each row
-    (:func:`synth.outputs.firmware.verified_controllers`; ``sampled_for(problem)``
-    re-times it, as ``--sample-rate`` does); ``joints`` names the ros2_control joints."""
+    """A gain table in ``fmt`` from a result document, as ``synth export`` writes it.
+
+    A verified digital controller rides along in each row
+    (:func:`synth.outputs.firmware.verified_controllers`).
+
+    Parameters
+    ----------
+    document : dict
+        A result document (:meth:`Case.document`, :func:`result_document`, or a result file
+        as read); gains in [Nm/rad] and [Nm s/rad].
+    fmt : str
+        One of :data:`synth.outputs.export.FORMATS`: ``csv``, ``json``, ``yaml``,
+        ``c-header``, ``ros2`` (the ros2_control layout), ``ros2-schema``, ``ros2-flat``.
+    label : str
+        The source named in the file's header (a file name).
+    sampled_for : callable, optional
+        ``sampled_for(problem)`` re-times the digital controller (as ``--sample-rate``
+        does), returning a :class:`SampledDesign` (rate [Hz]).
+    joints : list of str, optional
+        The ros2_control joint names, one per design (default ``sea_joint``).
+
+    Returns
+    -------
+    str
+        The file's text: gains, stiffness [Nm/rad], margins (dimensionless disks, [deg],
+        [rad/s]), the readiness grade and, for a digital result, the discrete controller.
+
+    Raises
+    ------
+    InputError
+        A document that holds no design with gains to export.
+
+    Examples
+    --------
+    >>> import synth
+    >>> case = synth.Case.load(delay="1ms", psi="0.3rad")
+    >>> result = synth.optimize(case.plant, case.design, case.requirements)  # doctest: +SKIP
+    >>> text = synth.export(case.document(result), "yaml")  # doctest: +SKIP
+    """
     from .outputs.export import render, table_from_result
     from .outputs.firmware import verified_controllers
 

@@ -432,13 +432,36 @@ def contact_map(plant: Plant, gains: Gains, design: DesignModel, masses_kg_m2,
                 stiffness_queries=(), grid: int = 40) -> ContactMap:
     """Boundaries, certified region counts, lossless limits and damping needs.
 
+    The joint coupled to ``S_e = me s^2 + be s + ke`` has the characteristic
+    ``Ks D_d + (Jj s^2 + S_e) N_d``, affine in ``ke`` and ``be``: its stability boundary is the
+    exact D-decomposition curve (docs/theory.md §11); each region's root count is certified
+    by the argument principle (paper Sec. IV: Prop. 4 does not cover such springs).
+
     Parameters
     ----------
-    masses_kg_m2 : environment inertias ``me`` [kg m^2], one map each.
-    stiffness_range, damping_range : plotted ``ke`` [Nm/rad] and ``be`` [Nm s/rad] ranges
-        (default: ``Ks/100 .. 100 Ks`` and ``0 .. 10 sqrt(Ks Jj)`` times a margin).
-    stiffness_queries : ``ke`` values at which to report the damping needed.
-    grid : cells per axis used to group the plane into regions.
+    plant : Plant
+        The SEA (``Jm`` [kg m^2], ``Bm`` [Nm s/rad], ``Ks`` [Nm/rad], ``Jj`` [kg m^2]).
+    gains : Gains
+        ``K1``, ``K2`` [Nm/rad], ``B1``, ``B2`` [Nm s/rad].
+    design : DesignModel
+        Transport delay [s] and derivative-filter cutoff [rad/s].
+    masses_kg_m2 : sequence of float
+        Environment inertias ``me`` [kg m^2], one map each.
+    stiffness_range : (float, float), optional
+        Plotted ``ke`` range [Nm/rad] (default ``Ks/100 .. 100 Ks`` times a margin).
+    damping_range : (float, float), optional
+        Plotted ``be`` range [Nm s/rad] (default ``0 .. 10 sqrt(Ks Jj)`` times a margin).
+    stiffness_queries : sequence of float
+        ``ke`` values [Nm/rad] at which to report the least damping needed.
+    grid : int
+        Cells per axis used to group the plane into regions.
+
+    Returns
+    -------
+    ContactMap
+        Per ``me``: the boundary curves (``w`` [rad/s], ``ke`` [Nm/rad], ``be`` [Nm s/rad]),
+        the stiffest lossless spring ``ke*`` [Nm/rad] with its crossing [rad/s], labelled
+        regions with certified right-half-plane root counts, and the damping needs.
     """
     ks = plant.Ks
     stiffness_range = stiffness_range or (ks / 100, ks * 100)

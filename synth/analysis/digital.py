@@ -640,7 +640,7 @@ def hold_magnitude_error(omega_rad_s: float, sample_period_s: float) -> float:
 
 def verify_digital(plant: Plant, gains: Gains, sampled: SampledDesign,
                    requirements: Requirements | None = None) -> DigitalVerdict:
-    """Verify a gain set as the firmware runs it (module docstring).
+    """Verify a gain set as the firmware runs it (module docstring; docs/theory.md §12).
 
     Checks: the three characteristic polynomials in ``z`` Schur stable (exact
     Schur–Cohn), and the velocity estimator's own poles (a hidden mode of the
@@ -654,6 +654,34 @@ def verify_digital(plant: Plant, gains: Gains, sampled: SampledDesign,
     hold's gain error at the crossovers; the digital joint loop's disk margin
     (:func:`digital_joint_loop`, exact on the unit circle), required with
     ``--joint-margin``.
+
+    Parameters
+    ----------
+    plant : Plant
+        The SEA: ``Jm`` [kg m^2], ``Bm`` [Nm s/rad], ``Ks`` [Nm/rad], ``Jj`` [kg m^2].
+    gains : Gains
+        ``K1``, ``K2`` [Nm/rad], ``B1``, ``B2`` [Nm s/rad] of eq. (2).
+    sampled : SampledDesign
+        The firmware: sample rate [Hz], computation delay [samples, fractional allowed],
+        velocity estimator, transport delay [s] and filter cutoff [rad/s]
+        (:func:`sampled_design`).
+    requirements : Requirements, optional
+        ψ [rad], phase margin [deg], certificate, joint margin (dimensionless); default
+        as :func:`synth.analysis.verify.verify`.
+
+    Returns
+    -------
+    DigitalVerdict
+        ``verified``, ``status`` and the digital checks, with the digital margins (disk
+        dimensionless, PM [deg], crossovers [rad/s]) under ``data["margins"]``.
+
+    Examples
+    --------
+    >>> import synth
+    >>> from synth.analysis.digital import sampled_design
+    >>> case = synth.Case.load(delay="0.1ms")
+    >>> sampled = sampled_design(2000, 1.0, None, case.design)  # 2 kHz, one sample late
+    >>> synth.verify_digital(case.plant, case.gains, sampled).status  # doctest: +SKIP
     """
     from ..core.model import margin_loops
     from .margins import loop_margins

@@ -681,11 +681,40 @@ def robust_margin(box: UncertaintyBox, plant: Plant, gains: Gains, design: Desig
 def verify_robust(plant: Plant, gains: Gains, design: DesignModel,
                   requirements: Requirements, box: UncertaintyBox,
                   margin_steps: int = 4, environment=None) -> RobustVerdict:
-    """Robust verification of ``gains`` over ``box`` (module docstring).
+    """Robust verification of ``gains`` over ``box`` (module docstring; docs/theory.md §11).
 
-    ``verified`` only when the nominal point verifies (with ``environment``, if given:
-    coupled stability is checked there only), stability is certified for the whole box,
-    and every searched worst case meets its requirement.
+    Stability of the six characteristics is certified for the whole box by zero exclusion;
+    the margins and ψ are searched (vertices, Sobol points, Nelder–Mead) for their worst
+    case; the robust stability margin is bisected on the box's scale factor.
+
+    Parameters
+    ----------
+    plant : Plant
+        The nominal SEA: ``Jm`` [kg m^2], ``Bm`` [Nm s/rad], ``Ks`` [Nm/rad], ``Jj``
+        [kg m^2].
+    gains : Gains
+        ``K1``, ``K2`` [Nm/rad], ``B1``, ``B2`` [Nm s/rad].
+    design : DesignModel
+        Nominal delay [s] and filter cutoff [rad/s].
+    requirements : Requirements
+        ψ [rad], phase margin [deg], certificate, joint margin (dimensionless).
+    box : UncertaintyBox
+        Ranges of ``Jm`` [kg m^2], ``Bm`` [Nm s/rad], ``Ks`` [Nm/rad], ``Jj`` [kg m^2],
+        ``delay`` [s], ``filter`` [rad/s].
+    margin_steps : int
+        Bisection steps of the robust stability margin (the box's scale factor,
+        dimensionless).
+    environment : Environment, optional
+        Stiffness [Nm/rad], damping [Nm s/rad] and inertia [kg m^2] the joint touches,
+        checked for coupled stability at the nominal point only.
+
+    Returns
+    -------
+    RobustVerdict
+        ``verified`` only when the nominal point verifies, stability is certified for the
+        whole box, and every searched worst case meets its requirement; the worst points
+        (plants, with the check they break) and the robust stability margin (certified
+        lower bound, counterexample upper bound; dimensionless scale factors).
     """
     from .verify import verify
 

@@ -153,19 +153,54 @@ def verify(plant: Plant, gains: Gains, design: DesignModel | None = None,
            environment=None) -> Verdict:
     """Verify a gain set on the nominal and the design model.
 
+    Every check of docs/theory.md: exact Routh–Hurwitz and root isolation on the nominal
+    model (§3, §5, §6), the certified argument principle with a proven tail on the delayed
+    quasi-polynomials (§8), the loop margins with the exact delay ``e^{-jwT}`` (§7) and the
+    joint port's ψ (paper Prop. 4). A Padé approximation never enters the verdict.
+
     Parameters
     ----------
-    plant, gains : the SEA and the FSF gains of eq. (2).
-    design : delay and derivative filter (default: none).
-    requirements : ψ, phase margin and the certificate that must hold.
-    certificate_frequency : ``wc`` [rad/s] for Theorem 3 (default: the passive-band edge).
-    environment : a :class:`synth.analysis.contact.Environment` the joint touches (default: none);
-        adds the required check "coupled with environment stable".
+    plant : Plant
+        The SEA: ``Jm`` [kg m^2], ``Bm`` [Nm s/rad], ``Ks`` [Nm/rad], ``Jj`` [kg m^2].
+    gains : Gains
+        The FSF gains of eq. (2): ``K1``, ``K2`` [Nm/rad], ``B1``, ``B2`` [Nm s/rad].
+    design : DesignModel, optional
+        Transport delay ``delay_s`` [s] and derivative-filter cutoff
+        ``filter_cutoff_rad_s`` [rad/s] (default: none).
+    requirements : Requirements, optional
+        ψ [rad], phase margin [deg], the ψ certificate that must hold, the joint margin
+        (dimensionless ``min|1 + L3|``); default: ψ = 0.3 rad, 30°, ``design``.
+    certificate_frequency : float, optional
+        ``wc`` [rad/s] for Theorem 3 (default: the passive-band edge).
+    environment : Environment, optional
+        The spring [Nm/rad], damper [Nm s/rad] and inertia [kg m^2] the joint touches
+        (:class:`synth.core.environment.Environment`); adds the required check "coupled
+        with environment stable".
+
+    Returns
+    -------
+    Verdict
+        ``verified`` (every required check passed), ``status`` (``verified``, ``not
+        verified`` or ``inconclusive``), every check with its value, limit and method, the
+        loop margins (disk dimensionless, PM [deg], crossover [rad/s], delay margin [s]) and
+        the least damping ratio of each characteristic (dimensionless).
+
+    Raises
+    ------
+    InputError
+        Non-finite gains (one line naming the gain).
 
     Notes
     -----
     Each part runs under the caps and deadline of :mod:`synth.core.budget`; a part that
     exceeds them (or fails numerically) gives "inconclusive" checks with the reason.
+
+    Examples
+    --------
+    >>> import synth
+    >>> case = synth.Case.load(delay="0.1ms")  # Table I's gains at 0.1 ms
+    >>> synth.verify(case.plant, case.gains, case.design, case.requirements).status
+    'verified'
     """
     design = design or DesignModel()
     requirements = requirements or Requirements()

@@ -388,11 +388,46 @@ def _step_maps(A, B, Q, tau, S=None):
 
 def simulate(plant: Plant, gains: Gains, design: DesignModel, scenario: Scenario,
              hardware: Hardware | None = None, progress: bool = False) -> Simulation:
-    """Simulate the design model (see the module docstring for the method).
+    """Simulate the design model in time (see the module docstring for the method).
 
-    Returns every signal at the step times ``t_k = k h`` and the exact energy integrals
-    [J] over the run; ``port`` is the energy delivered into the actuator at its joint
-    port (negative: the actuator delivered energy to the environment or load).
+    A fixed step ``h``: the plant discretised exactly (matrix exponential), the controller
+    closed every step or sampled as the firmware (``hardware.digital``), the delay through a
+    buffer; Coulomb friction, a torque limit and encoder quantisation as given.
+
+    Parameters
+    ----------
+    plant : Plant
+        The SEA (``Jm`` [kg m^2], ``Bm`` [Nm s/rad], ``Ks`` [Nm/rad], ``Jj`` [kg m^2]).
+    gains : Gains
+        ``K1``, ``K2`` [Nm/rad], ``B1``, ``B2`` [Nm s/rad] of eq. (2).
+    design : DesignModel
+        Transport delay [s] and derivative-filter cutoff [rad/s].
+    scenario : Scenario
+        What happens: ``weight``, ``step``, ``contact``, ``motion`` or ``track``, with its
+        duration and step ``step_s`` [s], load torque [Nm] and times [s], wall, initial
+        velocity [rad/s] or trajectory.
+    hardware : Hardware, optional
+        Coulomb friction [Nm], extra viscous friction [Nm s/rad], torque limit [Nm],
+        encoder resolution [rad], controller rate [Hz] or the digital controller; default:
+        ideal.
+    progress : bool
+        Draw a progress bar on stderr.
+
+    Returns
+    -------
+    Simulation
+        Every signal at the step times ``t_k = k h`` (angles [rad], velocities [rad/s],
+        torques [Nm]) and the exact energy integrals [J] over the run; ``port`` is the
+        energy delivered into the actuator at its joint port (negative: the actuator
+        delivered energy to the environment or load).
+
+    Raises
+    ------
+    InputError
+        A step that cannot resolve the fastest mode (0.2 rad per step), or a sample period
+        that is not a whole number of steps.
+    SimulationDiverged
+        The state grew without bound: an unstable run.
     """
     hardware = hardware or Hardware()
     h = scenario.step_s

@@ -171,14 +171,64 @@ def optimize(plant: Plant, design: DesignModel, requirements: Requirements,
              sampled=None, polished: bool = True) -> OptimizationResult:
     """Maximise ``K1 Ks / (Ks + K1 + K2)`` with a verified certificate (see module doc).
 
-    ``initial`` adds starting points; ``warm_start`` is a neighbouring problem's optimum
-    (a sweep's previous point), solved first with a small initial barrier. With
-    ``target_stiffness`` [Nm/rad] the stiffness is fixed and the disk margin of L1, L2
-    maximised instead; the result verifies at the phase margin that disk guarantees.
-    With ``sampled`` (a :class:`~synth.analysis.digital.SampledDesign`) the digital controller is
-    designed: see :mod:`synth.synthesis.digital_synthesis`. ``polished`` (not with
-    ``target_stiffness``): finish with :func:`polish.polish`, the back-off ``TIGHTEN``
-    shrunk step by step while the result still verifies.
+    IPOPT through CasADi, several starts, the exchange method with the verifier on the
+    continuum and then the polish (paper Sec. III–V; docs/theory.md §6, §8, §11). A
+    success is a verified result; the stiffness itself is searched (a local optimum).
+
+    Parameters
+    ----------
+    plant : Plant
+        The SEA: ``Jm`` [kg m^2], ``Bm`` [Nm s/rad], ``Ks`` [Nm/rad], ``Jj`` [kg m^2],
+        reflected to the joint side (paper eq. 1).
+    design : DesignModel
+        The transport delay ``delay_s`` [s] and derivative-filter cutoff
+        ``filter_cutoff_rad_s`` [rad/s] (paper eqs. 4–6); a delay or a filter is needed.
+    requirements : Requirements
+        ψ [rad], the phase margin of L1, L2 [deg], the ψ certificate and the joint-loop
+        disk ``joint_margin`` (dimensionless, ``min|1 + L3|``).
+    initial : list of Gains, optional
+        Extra starting points, gains in [Nm/rad] and [Nm s/rad].
+    warm_start : Gains, optional
+        A neighbouring problem's optimum (a sweep's previous point; [Nm/rad], [Nm s/rad]),
+        solved first with a small initial barrier.
+    max_rounds : int
+        Exchange rounds (solve, verify, add the violated frequencies) at most.
+    verbose : bool
+        Print IPOPT's iterations.
+    target_stiffness : float, optional
+        Fix the rendered stiffness ``k`` [Nm/rad] and maximise the disk margin of L1, L2
+        instead; the result verifies at the phase margin that disk guarantees.
+    sampled : SampledDesign, optional
+        Design the digital controller at this sample rate [Hz], computation delay
+        [samples] and velocity estimator (:mod:`synth.synthesis.digital_synthesis`,
+        docs/theory.md §12); None: continuous time.
+    polished : bool
+        Finish with :func:`polish.polish` (not with ``target_stiffness``): the back-off
+        ``TIGHTEN`` shrunk step by step while the result still verifies.
+
+    Returns
+    -------
+    OptimizationResult
+        ``success`` only for a verified optimum, with ``gains``, ``stiffness_ratio``
+        (dimensionless ``k / Ks``), the ``verdict`` and solver statistics; otherwise a
+        one-line ``diagnosis``.
+
+    Raises
+    ------
+    InputError
+        A problem with no upper bound on the gains (neither delay nor filter). Infeasible
+        requirements (e.g. a 60° phase margin with a delay) are a failed result with its
+        diagnosis, not an exception.
+    BudgetExceeded
+        The deadline of :func:`synth.core.budget.time_limit` passed.
+
+    Examples
+    --------
+    >>> import synth
+    >>> case = synth.Case.load(delay="1ms", psi="0.3rad")
+    >>> result = synth.optimize(case.plant, case.design, case.requirements)
+    >>> result.success, round(result.stiffness_ratio, 2)  # doctest: +SKIP
+    (True, 2.59)
     """
     if sampled is not None:
         return optimize_digital(plant, design, requirements, sampled, initial, warm_start,

@@ -112,8 +112,51 @@ def sweep(plant: Plant, design: DesignModel, requirements: Requirements, paramet
     each point finishes (to checkpoint it); ``chains`` fixes the warm-start chains (those
     of the interrupted run), so a resumed sweep gives the same points as an
     uninterrupted one. On Dask every point is its own task: a killed worker costs only
-    the point it was solving, which the scheduler runs again. ``sampled`` (a
-    :class:`~synth.analysis.digital.SampledDesign`) designs digital controllers.
+    the point it was solving, which the scheduler runs again.
+
+    Parameters
+    ----------
+    plant : Plant
+        The SEA (``Jm`` [kg m^2], ``Bm`` [Nm s/rad], ``Ks`` [Nm/rad], ``Jj`` [kg m^2]).
+    design : DesignModel
+        Delay [s] and filter cutoff [rad/s] of the points that do not sweep them.
+    requirements : Requirements
+        ψ [rad], phase margin [deg], certificate and joint margin (dimensionless) of the
+        points that do not sweep them.
+    parameter : str
+        What is swept: ``psi`` [rad], ``delay`` [s], ``filter`` [rad/s],
+        ``joint_margin`` (dimensionless ``min|1 + L3|``) or ``sample_rate`` [Hz]
+        (:data:`UNITS`).
+    values : sequence of float
+        The swept values, in the unit of ``parameter`` ([rad], [s], [rad/s], [Hz], or
+        dimensionless for ``joint_margin``).
+    workers : int
+        Local worker processes (1: in this process).
+    scheduler : str, optional
+        Address of a Dask scheduler (``tcp://host:8786``); overrides ``workers``.
+    progress : bool
+        Draw a progress bar on stderr.
+    finished : dict of int to dict, optional
+        Points already solved (from a checkpoint), by index.
+    on_result : callable, optional
+        ``on_result(index, result)`` as each point finishes.
+    chains : list of (int, int), optional
+        The warm-start chains of an interrupted run.
+    sampled : SampledDesign, optional
+        Design digital controllers (rate [Hz], computation delay [samples], estimator).
+
+    Returns
+    -------
+    list of SweepPoint
+        One per value, in order: the verified optimum (``stiffness_ratio``, dimensionless
+        ``k / Ks``; joint damping ratio, dimensionless) or the diagnosis.
+
+    Examples
+    --------
+    >>> import synth
+    >>> case = synth.Case.load(delay="1ms")
+    >>> points = synth.sweep(case.plant, case.design, case.requirements, "psi",
+    ...                      [0.1, 0.3])  # doctest: +SKIP
     """
     values = [float(v) for v in values]
     settings = [settings_at(parameter, v, design, requirements, sampled) for v in values]
