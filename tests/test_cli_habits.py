@@ -203,12 +203,16 @@ def test_every_command_has_examples_and_its_default_time_limit_in_the_help(capsy
         assert max(len(line) for line in out.splitlines()) <= 100, command
 
 
-def test_the_readme_has_the_same_unit_table():
+def test_the_commands_page_has_the_same_unit_table():
+    """The unit table of ``synth --help`` is the one the documentation shows (docs/commands/
+    index.md, linked from the README)."""
     import pathlib
 
-    readme = (pathlib.Path(__file__).parent.parent / "README.md").read_text(encoding="utf-8")
+    root = pathlib.Path(__file__).parent.parent
+    page = (root / "docs" / "commands" / "index.md").read_text(encoding="utf-8")
     for line in unit_table().splitlines()[2:]:
-        assert line in readme, line
+        assert line in page, line
+    assert "docs/commands/index.md" in (root / "README.md").read_text(encoding="utf-8")
 
 
 def test_schedule_says_why_its_maximum_is_not_optimizes(capsys, monkeypatch):

@@ -207,15 +207,14 @@ def test_the_api_reference_documents_every_public_name():
             assert f"### `synth.{name}`" in page, name
 
 
-def test_the_python_example_is_the_readme_s():
-    """getting-started.md shows the README's script (tests/test_readme.py runs it)."""
-    def script(text, after):
-        section = text.split(after, 1)[1].split("\n## ", 1)[0]
-        return re.findall(r"```python\n(.*?)```", section, flags=re.DOTALL)
-
-    readme = script((ROOT / "README.md").read_text(), "\n## Python\n")
-    page = script((DOCS / "getting-started.md").read_text(), "\n## From Python\n")
-    assert len(readme) == 1 and page == readme
+def test_the_python_example_lives_once():
+    """The Python script is getting-started.md's (tests/test_readme.py runs it); the README,
+    a landing page, links to it rather than repeating it."""
+    page = (DOCS / "getting-started.md").read_text()
+    section = page.split("\n## From Python\n", 1)[1].split("\n## ", 1)[0]
+    assert len(re.findall(r"```python\n(.*?)```", section, flags=re.DOTALL)) == 1
+    readme = (ROOT / "README.md").read_text()
+    assert "```python" not in readme and "docs/getting-started.md" in readme
 
 
 def _gallery_hook():
@@ -249,22 +248,23 @@ def _joint_margin_table(text: str) -> list[str]:
     return lines[at:at + 4]
 
 
-def test_the_joint_margin_table_is_the_readme_s():
-    """Concepts shows the README's R table, whose numbers tests/test_readme_numbers.py
-    recomputes."""
-    assert _joint_margin_table((DOCS / "concepts.md").read_text()) == _joint_margin_table(
-        (ROOT / "README.md").read_text())
+def test_the_joint_margin_table_lives_once():
+    """The R table is docs/readiness.md's (tests/test_readme_numbers.py recomputes it); the
+    other pages link to it instead of repeating it."""
+    assert _joint_margin_table((DOCS / "readiness.md").read_text())
+    for path in [ROOT / "README.md", *sorted(DOCS.rglob("*.md"))]:
+        if path.name != "readiness.md":
+            assert "| R | 0 (not required)" not in path.read_text(), path.name
 
 
-def test_the_digital_headline_numbers_are_the_readme_s():
-    """The 1 kHz facts of the headline optimum on the verify page and in theory §12 are the
-    README's, which tests/test_readme_numbers.py recomputes."""
-    readme = " ".join((ROOT / "README.md").read_text().split())
-    l1, pm = re.search(r"no transport delay has `min\|1\+L1\| = (\d\.\d+)` \(PM (\d\.\d)°\)",
-                       readme).groups()
-    quote = f"\\min|1 + L_1| = {l1}$ (PM {pm}°)"
-    assert quote in (DOCS / "commands" / "verify.md").read_text()
-    assert quote in theory_sections()[12]
+def test_every_page_is_in_the_navigation():
+    """Each page under docs/ (not the samples) is in mkdocs.yml's nav (strict builds only
+    warn about an orphan page)."""
+    nav = (ROOT / "mkdocs.yml").read_text()
+    for path in sorted(DOCS.rglob("*.md")):
+        relative = path.relative_to(DOCS).as_posix()
+        if not relative.startswith(("samples/", "_hooks/")):
+            assert relative in nav, relative
 
 
 def test_every_excerpt_is_a_piece_of_its_sample():
@@ -281,12 +281,12 @@ def test_every_excerpt_is_a_piece_of_its_sample():
         assert part.read_text() in sample, part.name
 
 
-def test_the_commands_overview_is_the_readme_s():
-    """docs/commands/index.md shows the README's command table (pipes in code cells
-    unescaped, the reliability link pointing into the site)."""
-    def rows(text):
-        table = text.split("| command | what it does |", 1)[1].split("\n\n", 1)[0]
-        return [line.replace("\\|", "|") for line in table.splitlines()]
+def test_the_commands_overview_has_every_command():
+    """docs/commands/index.md's table (the README links to it) has a row for every command
+    of ``synth --help``."""
+    from synth.cli import build_parser
 
-    assert rows((DOCS / "commands" / "index.md").read_text()) == rows(
-        (ROOT / "README.md").read_text())
+    table = (DOCS / "commands" / "index.md").read_text().split("| command | what it does |",
+                                                              1)[1].split("\n\n", 1)[0]
+    for name in build_parser().commands:
+        assert f"| `synth {name}" in table or f"`synth {name} " in table, name

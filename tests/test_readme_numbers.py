@@ -176,7 +176,7 @@ def test_friction_limit_cycle_in_time():
     out = io.StringIO()
     with contextlib.redirect_stdout(out):
         assert main(["simulate", "--scenario", "weight", "--friction", "1.5Nm", "--json"]) == 0
-    data = json.loads(out.getvalue())["summary"]
+    data = json.loads(out.getvalue())
     assert data["sustained_oscillation"]
     agrees(frequency, data["oscillation_frequency_hz"])
     agrees(per_nm, data["oscillation_amplitude_rad"] / 1.5)

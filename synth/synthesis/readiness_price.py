@@ -6,15 +6,19 @@ a little below the polished optimum ``synth optimize --joint-margin`` gives. A d
 (a digital synthesis) is not priced here, and the remedy says so.
 
 An uncertainty box (``--uncertain``, a robust synthesis, minutes) is priced by an
-*estimate* that costs a few seconds: the scenario NLP of
+*estimate* that costs about a second: the scenario NLP of
 :class:`synth.synthesis.robust_optimize.ScenarioSynthesis` with two scenarios only, the
 nominal plant and the box's *weak corner* (each parameter of the box at the end of its
 range on the side where its one-parameter margin of the readiness summary is shortest),
-with the frequency exchange at both (each passed by the plain verifier), without the
-robust verifier and without the polish, under :data:`BOX_ESTIMATE_TIME_S` of wall clock.
-A robust design must pass at that corner too, so the estimate is an upper estimate of what
-the robust synthesis verifies (both searched, local optima); the remedy's line says
-"estimate" (docs/theory.md §11, "Robust synthesis").
+solved once on its initial frequency grids (the first start IPOPT solves), without the
+frequency exchange, the verifier, the robust verifier or the polish. A robust design must
+pass at that corner too, so the estimate is an upper estimate of what the robust synthesis
+verifies (both searched, local optima; the grid can miss a violation the exchange would
+add, which lowers the stiffness further); the remedy's line says "estimate". Bounded in
+work (the optimiser's starts) rather than by a wall clock of its own, so the same command
+prints the same price on every machine; the command's ``--time-limit`` still applies
+(``benchmarks/bench_readiness_price.py`` prints its cost; docs/theory.md §11, "Robust
+synthesis").
 """
 
 from __future__ import annotations
@@ -23,8 +27,6 @@ from dataclasses import replace
 
 from ..core import budget
 from ..core.errors import SynthError
-
-BOX_ESTIMATE_TIME_S = 10.0  # wall clock for the box remedy's estimate (two scenarios)
 
 
 def price_remedies(readiness, plant, design, requirements, sampled=None, box=None,
@@ -76,10 +78,9 @@ def weak_corner(box, margins: dict) -> dict[str, float]:
     return corner
 
 
-def box_estimate(plant, design, requirements, box, margins: dict,
-                 time_s: float = BOX_ESTIMATE_TIME_S):
-    """``(stiffness_ratio or None, note)``: the stiffest gains passing every check at the
-    nominal plant and at :func:`weak_corner` (see the module docstring), within ``time_s``."""
+def box_estimate(plant, design, requirements, box, margins: dict):
+    """``(stiffness_ratio or None, note)``: the stiffest gains the NLP finds on its grid at
+    the nominal plant and at :func:`weak_corner` (see the module docstring)."""
     from ..core.model import stiffness_ratio
     from .robust_optimize import ScenarioSynthesis
 
@@ -87,14 +88,15 @@ def box_estimate(plant, design, requirements, box, margins: dict,
     if budget.remaining_s() < 1.0:
         return None, "not estimated: the time limit came first"
     try:
-        with budget.time_limit(time_s):
-            solution = ScenarioSynthesis(plant, design, requirements, box).solve(points)
+        solution = ScenarioSynthesis(plant, design, requirements, box).solve(points,
+                                                                              exchange=False)
     except budget.TimeLimitExceeded:
         return None, "not estimated: the time limit came first"
     except SynthError as err:
         return None, f"not estimated ({err})"
     if solution.gains is None:
-        return None, "no gains pass at the box's weak corner: " + solution.diagnosis[:100]
+        return None, "no gains meet the requirements at the box's weak corner: " + \
+            solution.diagnosis[:100]
     return stiffness_ratio(plant, solution.gains), ""
 
 
@@ -110,5 +112,5 @@ def _box_price(remedy, readiness, plant, design, requirements, box):
     if ratio is None:
         return replace(remedy, price_note=note)
     return replace(remedy, stiffness_ratio=ratio, price_note=(
-        "estimate: every check passes at the nominal plant and the box's weak corner; not "
-        "verified over the box, not polished (the robust synthesis gives about this or less)"))
+        "estimate: the optimiser's grid at the nominal plant and the box's weak corner, not "
+        "verified (the robust synthesis verifies about this or less)"))

@@ -184,10 +184,12 @@ class ScenarioSynthesis:
         self.status = STATUS_MAP.get(raw, "failed")
         return x, self.status
 
-    def solve(self, points: list[dict[str, float]]) -> ScenarioSolution:
+    def solve(self, points: list[dict[str, float]], exchange: bool = True) -> ScenarioSolution:
         """Maximise the nominal stiffness with every point's constraint block, starting
         from the last optimum when there is one (else the spread of pole placements, until
-        two agree), then the frequency exchange per scenario."""
+        two agree), then the frequency exchange per scenario. ``exchange`` False: the first
+        usable solve on the initial grids only, not verified (a quick estimate: its
+        ``verdicts`` are empty)."""
         box = self.box
         models = [box.model_at(p, self.plant, self.design) for p in points]
         self.grids += [formulation.initial_grid(*m) for m in models[len(self.grids):]]
@@ -203,14 +205,17 @@ class ScenarioSynthesis:
             if status in USABLE:
                 candidates.append((float(form.objective_function(x)), x, x0))
                 candidates.sort(key=lambda c: c[0])
-                if self.x_best is not None or (len(candidates) >= 2
-                                               and _same(candidates[0][0], candidates[1][0])):
-                    break  # from the last round's optimum, or two starts agree
+                if not exchange or self.x_best is not None or (
+                        len(candidates) >= 2 and _same(candidates[0][0], candidates[1][0])):
+                    break  # an estimate, from the last round's optimum, or two starts agree
         if not candidates:
             return ScenarioSolution(None, None, [], (
                 f"no start led IPOPT to a point feasible for all {len(points)} scenarios of "
                 f"the box ({box.describe()}): the requirements cannot all hold over it; try a "
                 "narrower box, a larger psi or a smaller phase margin"))
+        if not exchange:
+            x = candidates[0][1]
+            return ScenarioSolution(Gains(*map(float, form.scaling.to_gains(x[:4]))), x, [], "")
         verdicts: list[Verdict] = []
         for _, x_candidate, x_start in candidates[:2]:
             x, verdicts = self._frequency_exchange(x_candidate, x_start, models)
