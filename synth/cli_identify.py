@@ -277,7 +277,7 @@ def add_commands(commands, add_time_limit) -> None:
 
     ident = commands.add_parser("identify", help="Jm, Bm, Ks, Jj and the delay from bench "
                                 "records, with a confidence box (paper Sec. VI-A)")
-    ident.add_argument("files", nargs="+", help="record files (CSV, see README)")
+    ident.add_argument("files", nargs="+", help="record files (CSV, see docs/commands/identify.md)")
     ident.add_argument("--out", help="problem file to write (.toml)")
     ident.add_argument("--confidence", default="0.95", help="box confidence (default 0.95)")
     ident.add_argument("--design", choices=("digital", "continuous"), default="digital",

@@ -1,6 +1,6 @@
 """Parse values with units once, at the edge.
 
-The rule for bare numbers (one rule, stated in ``synth --help`` and the README): a bare
+The rule for bare numbers (one rule, stated in ``synth --help`` and docs/commands/index.md): a bare
 number is in the SI unit of its quantity (s, rad, rad/s, Nm, Nm/rad, a rate in Hz = 1/s),
 except where the field habitually writes another unit for that quantity, and a bare
 number would be read differently by different people: a phase margin (written in
@@ -44,7 +44,7 @@ UNIT_TABLE = (
 
 
 def unit_table() -> str:
-    """The one unit table of the help (also in the README): the rule for bare numbers."""
+    """The one unit table of the help (also in docs/commands/index.md): the rule for bare numbers."""
     rows = [("quantity", "units", "a bare number is", "options"), *UNIT_TABLE]
     widths = [max(len(r[i]) for r in rows) for i in range(3)]
     lines = ["units: write them, no space needed (1ms, 200Hz, 30deg). A bare number is SI",
