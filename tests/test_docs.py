@@ -104,7 +104,8 @@ def test_the_quick_start_is_the_readme_s():
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name", ["verify", "verify_env", "contact"])
+@pytest.mark.parametrize("name", ["verify", "verify_env", "contact", "readiness_small_box",
+                                  "readiness_wide_box"])
 def test_fast_sample_outputs_are_current(name, capsys, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     argv, shown = _sample(name)
