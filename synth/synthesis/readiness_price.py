@@ -7,7 +7,7 @@ a little below the polished optimum ``synth optimize --joint-margin`` gives. A d
 
 An uncertainty box (``--uncertain``, a robust synthesis, minutes) is priced by an
 *estimate* that costs about a second: the scenario NLP of
-:class:`synth.synthesis.robust_optimize.ScenarioSynthesis` with two scenarios only, the
+:class:`synth.synthesis.robust_optimize.ScenarioLoops` with two scenarios only, the
 nominal plant and the box's *weak corner* (each parameter of the box at the end of its
 range on the side where its one-parameter margin of the readiness summary is shortest),
 solved once on its initial frequency grids (the first start IPOPT solves), without the
@@ -80,24 +80,39 @@ def weak_corner(box, margins: dict) -> dict[str, float]:
 
 def box_estimate(plant, design, requirements, box, margins: dict):
     """``(stiffness_ratio or None, note)``: the stiffest gains the NLP finds on its grid at
-    the nominal plant and at :func:`weak_corner` (see the module docstring)."""
-    from ..core.model import stiffness_ratio
-    from .robust_optimize import ScenarioSynthesis
+    the nominal plant and at :func:`weak_corner` (see the module docstring): the robust
+    synthesis's scenario NLP (:class:`synth.synthesis.robust_optimize.ScenarioLoops`) at
+    those two points, solved from the optimiser's starts in turn until one is usable."""
+    import math
 
-    points = [box.nominal_point(), weak_corner(box, margins)]
+    from ..core.model import Gains, stiffness_ratio
+    from . import formulation
+    from .exchange import STATUS_MAP, TIGHTEN, USABLE, design_parameters, solve_nlp, start_vectors
+    from .optimize import starting_points
+    from .robust_optimize import ScenarioLoops
+
     if budget.remaining_s() < 1.0:
         return None, "not estimated: the time limit came first"
+    loops = ScenarioLoops(plant, design, requirements, box)
+    loops.at([box.nominal_point(), weak_corner(box, margins)])
+    grids = loops.initial_grids()
+    alpha, psi = design_parameters(requirements)
+    wc0 = [math.log(formulation.bandwidth(plant, design) / 3)] if loops.with_wc else []
     try:
-        solution = ScenarioSynthesis(plant, design, requirements, box).solve(points,
-                                                                              exchange=False)
+        form = loops.formulation(grids)
+        parameters = loops.parameters(form, grids, psi, alpha,
+                                      requirements.joint_margin * (1 + TIGHTEN), 0.0)
+        for x0 in start_vectors(form, starting_points(plant, design), wc0):
+            budget.check("the box remedy's estimate")
+            x, raw, _ = solve_nlp(form, x0, parameters)
+            if STATUS_MAP.get(raw, "failed") in USABLE:
+                gains = Gains(*map(float, form.scaling.to_gains(x[:4])))
+                return stiffness_ratio(plant, gains), ""
     except budget.TimeLimitExceeded:
         return None, "not estimated: the time limit came first"
     except SynthError as err:
         return None, f"not estimated ({err})"
-    if solution.gains is None:
-        return None, "no gains meet the requirements at the box's weak corner: " + \
-            solution.diagnosis[:100]
-    return stiffness_ratio(plant, solution.gains), ""
+    return None, "no start led IPOPT to gains meeting the requirements at the box's weak corner"
 
 
 def _box_price(remedy, readiness, plant, design, requirements, box):
