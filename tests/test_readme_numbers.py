@@ -11,6 +11,9 @@ long simulation (so that a change of the optimiser, such as the polish, cannot l
 stale). Timings are not asserted (no timing assertions in tests).
 """
 
+import contextlib
+import io
+import json
 import math
 import re
 from pathlib import Path
@@ -25,7 +28,7 @@ from synth.analysis.readiness import readiness_of
 from synth.analysis.theory import efficiency
 from synth.analysis.verdict_margins import of_verdict
 from synth.analysis.verify import verify
-from synth.core.model import DesignModel, Gains, stiffness_ratio
+from synth.core.model import DesignModel, stiffness_ratio
 from synth.core.problem import Requirements, load_problem
 
 ROOT = Path(__file__).parent.parent
@@ -169,10 +172,6 @@ def test_friction_limit_cycle_in_time():
 
     frequency, per_nm = quoted("--scenario weight --friction 1.5Nm`: ≈ NUM Hz, NUM rad per N m",
                                "commands/simulate.md")
-    import json
-    import contextlib
-    import io
-
     out = io.StringIO()
     with contextlib.redirect_stdout(out):
         assert main(["simulate", "--scenario", "weight", "--friction", "1.5Nm", "--json"]) == 0
@@ -216,7 +215,8 @@ FROM_SAMPLES = [
     ("commands/simulate.md", "The NUM Hz ringing with a decay rate of only NUM 1/s", "simulate"),
     ("commands/export.md", "`joint_least_damping_ratio` (NUM here)", "export_yaml"),
     ("commands/schedule.md", "at 2800 N m/rad only NUM°", "schedule"),
-    ("tutorial.md", "Verified at **NUM × Ks**: the joint renders NUM N m/rad", "tutorial_optimize"),
+    ("tutorial.md", "Verified at **NUM × Ks**: the joint renders NUM N m/rad",
+     "tutorial_optimize"),
     ("tutorial.md", "the joint port needs ψ = NUM rad and the joint-loop disk drops to NUM",
      "tutorial_verify_box"),
     ("tutorial.md", "**NUM × Ks**, robust verified over the box", "tutorial_robust"),
@@ -411,10 +411,6 @@ def test_continuous_optimum_at_the_equivalent_delay_fails_digitally(digital_opti
 def test_sample_rate_sweep_range():
     """'synth sweep sample-rate --from 500Hz --to 10kHz --steps 5  # 0.98 .. 6.26 x Ks': the
     frontier rises with the rate, so its ends are the two end points (solved here alone)."""
-    import contextlib
-    import io
-    import json
-
     from synth.cli import main
 
     low, high = quoted("--to 10kHz --steps 5 # NUM .. NUM x Ks", "commands/optimize.md")

@@ -44,7 +44,8 @@ UNIT_TABLE = (
 
 
 def unit_table() -> str:
-    """The one unit table of the help (also in docs/commands/index.md): the rule for bare numbers."""
+    """The one unit table of the help (also in docs/commands/index.md): the rule for bare
+    numbers."""
     rows = [("quantity", "units", "a bare number is", "options"), *UNIT_TABLE]
     widths = [max(len(r[i]) for r in rows) for i in range(3)]
     lines = ["units: write them, no space needed (1ms, 200Hz, 30deg). A bare number is SI",
