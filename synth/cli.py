@@ -232,17 +232,22 @@ def _time_limit_s(args) -> float | None:
 
 
 def _readiness(problem, verdict, design, requirements, digital=None, sampled=None, box=None,
-               environment=None, margins=None, robust=None):
+               environment=None, margins=None, robust=None, result_file=None,
+               estimate_box=True):
     """The hardware-readiness summary of a verdict (synth.analysis.readiness), with the price
-    of the remedies of a ``fragile`` one estimated (synth.synthesis.readiness_price)."""
+    of the remedies of a ``fragile`` one estimated (synth.synthesis.readiness_price; the box
+    remedy's estimate, a few seconds, only where ``estimate_box``: not in ``verify``)."""
     from .analysis.readiness import readiness_of
 
     result = readiness_of(verdict, problem.readiness, digital, box or None, environment,
                           margins, robust)
+    if result_file:
+        result.result_file = str(result_file)
     if result.remedies:
         from .synthesis.readiness_price import price_remedies
 
-        price_remedies(result, problem.plant, design, requirements, sampled)
+        price_remedies(result, problem.plant, design, requirements, sampled, box or None,
+                       estimate_box)
     return result
 
 
@@ -318,7 +323,9 @@ def cmd_verify(args) -> int:
         robust_digital.verified) else robust
     readiness = _readiness(problem, verdict, design, requirements,
                            digital.to_dict() if digital else None, sampled, box, environment,
-                           margins, box_verdict.to_dict() if box_verdict else None)
+                           margins, box_verdict.to_dict() if box_verdict else None,
+                           result_file=args.problem if str(args.problem or "").endswith(
+                               ".json") else None, estimate_box=False)
     if args.json:
         _print_json({"problem": problem.name, **verdict.to_dict(),
                      "readiness": readiness.to_dict(),
@@ -377,13 +384,11 @@ def cmd_optimize(args) -> int:
 
     sampled = resolve_sampled(args, problem, design)
     box = resolve_box(args, problem, design)
-    if box and sampled is not None:
-        raise InputError("--uncertain with --sample-rate: robust synthesis of a digital "
-                         "controller is not supported yet; design for one or the other")
     if box:
         from .synthesis.robust_optimize import optimize_robust
 
-        result = optimize_robust(problem.plant, design, requirements, box, verbose=args.verbose)
+        result = optimize_robust(problem.plant, design, requirements, box, verbose=args.verbose,
+                                 sampled=sampled)
     else:
         from .synthesis.optimize import optimize
 
@@ -396,7 +401,7 @@ def cmd_optimize(args) -> int:
         robust_data = result.robust.to_dict() if box and result.robust is not None else None
         readiness = _readiness(problem, result.verdict, design, requirements,
                                result.verdict.data.get("digital"), sampled, box,
-                               robust=robust_data)
+                               robust=robust_data, result_file=getattr(args, "out", None))
         data["readiness"] = readiness.to_dict()
     bound = None
     if getattr(args, "bound", False) and result.success:
@@ -431,6 +436,13 @@ def cmd_optimize(args) -> int:
             from .outputs.report import format_robust
 
             print(format_robust(result.robust))
+            if result.robust_digital is not None:
+                from .outputs.report import format_robust_side_by_side
+
+                print()
+                print(format_robust(result.robust_digital))
+                print()
+                print(format_robust_side_by_side(result.robust, result.robust_digital))
             print(fill(f"robust synthesis: {result.robust.status} over {box.describe()}; "
                        f"{s.scenarios} scenarios, {s.scenario_rounds} scenario rounds"))
         if bound is not None:
@@ -441,6 +453,9 @@ def cmd_optimize(args) -> int:
         from .outputs.report import format_robust
 
         print(format_robust(result.robust))
+        if getattr(result, "robust_digital", None) is not None:
+            print()
+            print(format_robust(result.robust_digital))
     if not result.success:
         print(f"synth: no verified result: {result.diagnosis}", file=sys.stderr)
         return 1
