@@ -139,8 +139,8 @@ def summary_lines(robot, records: list[dict]) -> list[str]:
     from .outputs.export import one_line
 
     width = max(5, *(len(r["joint"]) for r in records))
-    lines = [f"robot {one_line(robot.name)}: {len(records)} joint(s), gains scheduled over Jj "
-             "(linear interpolation, verified between the breakpoints)"[:WIDTH],
+    lines = [*textwrap.wrap(f"robot {one_line(robot.name)}: {len(records)} joint(s); gains "
+                            "linear in Jj between breakpoints, verified in between", WIDTH),
              f"{'joint':<{width}}  {'Jj range [kg m^2]':<17}  {'k at low Jj [Nm/rad]':>20}  "
              f"{'k at high Jj [Nm/rad]':>21}  cells  loss %  verdict"]
     reasons = []
