@@ -2,7 +2,9 @@
 inertia, each joint one task (local processes or Dask), resumable (``synth robot``).
 
 Each joint is scheduled by :func:`synth.synthesis.pose_schedule.pose_schedule` over its
-``Jj`` range, robust over the joint's other uncertain parameters, and its record (the
+``Jj`` range (gains linear in ``Jj`` between breakpoints, each cell verified for the
+interpolated gains the firmware runs: docs/theory.md §15, on the robust verifier of §11),
+robust over the joint's other uncertain parameters, and its record (the
 schedule's document and a summary) is written atomically to ``<out>/joints/<joint>.json``
 as soon as it finishes. A record is reused when its ``identity`` (a hash of everything
 that defines the joint's schedule: :attr:`synth.core.robot.RobotJoint.identity`) equals
