@@ -268,7 +268,13 @@ def cmd_verify(args) -> int:
         raise InputError("--cross-check needs --sample-rate (e.g. 2kHz)")
 
     environment = environment_from(args, problem)
-    verdict = verify(problem.plant, gains, design, requirements, environment=environment)
+    # a digital controller is judged as synth optimize --sample-rate judges it (the rule of
+    # synth.analysis.digital.sampled_verdict): the continuous model at the equivalent delay
+    # T_eq keeps its sampling-independent checks, its design-model checks are shown but
+    # superseded by the exact sampled-data checks
+    verdict = verify(problem.plant, gains,
+                     design if sampled is None else sampled.continuous_equivalent(),
+                     requirements, environment=environment)
     from .analysis.parameter_margins import MARGIN_NAMES
     from .analysis.verdict_margins import of_verdict
     from .outputs.report import format_parameter_margins, format_robust
@@ -276,6 +282,7 @@ def cmd_verify(args) -> int:
     margins = of_verdict(verdict, search=MARGIN_NAMES if args.search_margins else (),
                          environment=environment)
     robust = digital = None
+    continuous = verdict
     if box:
         from .analysis.robust import verify_robust
 
@@ -285,7 +292,10 @@ def cmd_verify(args) -> int:
     if sampled is not None:
         from .analysis.digital import verify_digital
 
+        from .analysis.digital import sampled_verdict
+
         digital = verify_digital(problem.plant, gains, sampled, requirements)
+        verdict = sampled_verdict(continuous, digital, design)
         if box:
             from .analysis.robust_digital import verify_robust_digital
 
@@ -329,7 +339,7 @@ def cmd_verify(args) -> int:
         if digital is not None:
             from .outputs.report import format_digital
 
-            print("\n" + format_digital(verdict, digital))
+            print("\n" + format_digital(continuous, digital, checks=False))
         if cross_check is not None:
             from .outputs.psi_cross_check import format_cross_check
             from .outputs.report import fit
@@ -353,11 +363,12 @@ def cmd_verify(args) -> int:
             print(format_robust_side_by_side(robust, robust_digital))
         if measured:
             print("\n" + measured[1])
-    passed = verdict.verified and (robust is None or robust.verified)
-    passed = passed and (robust_digital is None or robust_digital.verified)
+    # the box's verdict that counts: the digital one for a digital controller
+    passed = verdict.verified and (
+        robust is None or robust.verified if robust_digital is None else robust_digital.verified)
     if measured and measured[0].psi_pooled_rad > requirements.psi_rad:
         return 1  # the data need more ψ than allowed
-    return 0 if passed and (digital is None or digital.verified) else 1
+    return 0 if passed else 1
 
 
 def cmd_optimize(args) -> int:

@@ -151,7 +151,10 @@ def _csv(rows: list[dict]) -> str:
 def cmd_simulate(args) -> int:
     from .core.model import stiffness
     from .core.units import parse_angle, parse_time
+    from dataclasses import replace
+
     from .outputs.simulate import (
+        DEFAULT_STEP_S,
         Hardware,
         Scenario,
         SimulationDiverged,
@@ -159,6 +162,7 @@ def cmd_simulate(args) -> int:
         format_summary,
         grows,
         simulate,
+        step_dividing,
         summarise,
     )
 
@@ -183,7 +187,8 @@ def cmd_simulate(args) -> int:
         wall = Wall(10 * problem.plant.Ks, 0.0, 0.0)
     scenario_options = {"kind": args.scenario,
                         "duration_s": parse_time(args.duration, "--duration"),
-                        "step_s": parse_time(args.step, "--step"),
+                        "step_s": (DEFAULT_STEP_S if args.step is None
+                                   else parse_time(args.step, "--step")),
                         "load_torque_nm": parse_torque(
                             args.load or ("0" if args.scenario == "track" else "10Nm"),
                             "--load"),
@@ -210,6 +215,9 @@ def cmd_simulate(args) -> int:
         encoder_resolution_rad=None if args.encoder is None
         else parse_angle(args.encoder, "--encoder"),
         digital=_firmware(args, problem, design))
+    if args.step is None and hardware.controller_rate_hz is not None:  # whole steps per Ts
+        scenario = replace(scenario, step_s=step_dividing(hardware.controller_rate_hz,
+                                                          DEFAULT_STEP_S))
     if box and hardware.digital is not None:  # a member the firmware cannot run: exit 2
         from .analysis.robust_digital import check_box
 
@@ -348,7 +356,9 @@ def add_commands(commands, add_common) -> None:
                           "frequency=2Hz; --load is then the constant external torque tau_j^d "
                           "(default 0)")
     simulate.add_argument("--duration", default="2s", help="run length (default 2s)")
-    simulate.add_argument("--step", default="100us", help="fixed step (default 100us)")
+    simulate.add_argument("--step", help="fixed step (default 100us; with a digital "
+                          "controller the largest step up to 100us that divides its sample "
+                          "period, e.g. 83.3us at 4kHz)")
     simulate.add_argument("--load", help="weight/step torque at the joint (default 10Nm; "
                           "track: 0)")
     simulate.add_argument("--on", default="0.5s", help="load placed at (default 0.5s)")

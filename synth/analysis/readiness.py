@@ -202,6 +202,12 @@ def _side_text(m: Margin, side: str) -> str:
     return f"{percent(value)} ({check or 'limit'})"
 
 
+def delay_label(equivalent_delay_s: float) -> str:
+    """A digital design's delay margin is relative to the equivalent delay ``T_eq`` (its
+    margins are measured on the continuous model at ``T_eq``), not the transport delay."""
+    return f"delay (relative to T_eq = {1e3 * equivalent_delay_s:.4g} ms)"
+
+
 def percent(fraction: float) -> str:
     """A relative change for people: two significant digits below 1 %, else 3, signed."""
     p = 100 * fraction
@@ -251,11 +257,12 @@ def assess(verdict, parameter_margins: dict | None, thresholds: Thresholds | Non
                          thresholds.robust_parameter_margin) for value in (-m.low, m.high)]
         grade = _worst(grades)
         if grade != "robust":
+            label = name if name != "delay" or digital is None else delay_label(m.nominal)
             if m.low == 0 and m.high == 0:  # a required check does not pass at the value
                 check = m.low_check or m.high_check
-                text = f"{name}: no margin" + (f" ({check} does not pass)" if check else "")
+                text = f"{label}: no margin" + (f" ({check} does not pass)" if check else "")
             else:
-                text = (f"{name}: every check holds only from {_side_text(m, 'low')} to "
+                text = (f"{label}: every check holds only from {_side_text(m, 'low')} to "
                         f"{_side_text(m, 'high')}")
             (fragile if grade == "fragile" else marginal).append(text)
             low_margin.append(name)

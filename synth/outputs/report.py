@@ -147,13 +147,15 @@ def format_verdict(verdict, title: str, readiness=None, digital=None) -> str:
 def format_readiness(readiness) -> str:
     """The hardware-readiness grade, its findings and, for ``fragile``, the remedies with
     their estimated price (synth.analysis.readiness)."""
-    from ..analysis.readiness import percent
+    from ..analysis.readiness import delay_label, percent
 
     r = readiness
     weakest = r.weakest
     facts = []
     if weakest is not None:
         name, value, side, check = weakest
+        if name == "delay" and r.digital is not None:  # margins at T_eq (digital)
+            name = delay_label(r.margins["delay"].nominal)
         if value == 0:  # a required check does not pass (fails or is inconclusive) as it is
             facts.append("no parameter margin" + (f": {check} does not pass at the values"
                                                   if check else ""))
@@ -369,14 +371,16 @@ def format_robust_side_by_side(continuous, digital) -> str:
             + ("both robust verdicts VERIFIED" if both else "NOT both robust verdicts verified"))
 
 
-def format_digital(continuous, digital) -> str:
-    """The digital verdict beside the continuous one: setup, checks, margins side by side."""
+def format_digital(continuous, digital, checks: bool = True) -> str:
+    """The digital verdict beside the continuous one (``continuous``: the verdict at the
+    equivalent delay T_eq): setup, checks (``checks``: else they are in the verdict's table
+    already), margins side by side."""
     setup = fill(digital_setup(digital.to_dict()["sampled_design"]))
     rows = [["status", "req", "check", "measured", "limit", "method"]]
     for c in digital.checks:
         rows.append([c.status.upper() if c.required and c.status != "pass" else c.status,
                      "yes" if c.required else "-", c.name, c.measured, c.limit, c.method])
-    side = [["loop", "min|1+L| cont.", "min|1+L| digital", "PM cont. [deg]",
+    side = [["loop", "min|1+L| cont. T_eq", "min|1+L| digital", "PM cont. T_eq [deg]",
              "PM digital [deg]", "GM digital [dB]", "crossover digital [rad/s]",
              "eq.-delay disk error"]]
     for name, m in digital.data["margins"].items():
@@ -387,12 +391,13 @@ def format_digital(continuous, digital) -> str:
                      _num(m["crossover_rad_s"], ".5g"), f"{eq['disk_error']:+.4f}"])
     required = [c for c in digital.checks if c.required]
     passed = sum(c.status == "pass" for c in required)
-    summary = (f"continuous {continuous.status.upper()}, digital {digital.status.upper()}: "
-               f"{passed} of {len(required)} required digital checks pass "
-               f"({digital.seconds:.2f} s). ψ is required of the sampled-data fundamental "
+    summary = (f"continuous at T_eq {continuous.status.upper()} (shown, not required: the "
+               f"exact digital checks supersede its design-model ones), digital "
+               f"{digital.status.upper()}: {passed} of {len(required)} required digital checks "
+               f"pass ({digital.seconds:.2f} s). ψ is required of the sampled-data fundamental "
                "(closed form: resolved grid + proven tail; --cross-check measures it in time); the "
                "equivalent-delay ψ (hold and computation as a pure delay T_eq) is an "
                "approximation, shown for comparison; the equivalent-delay disk error is "
                "(continuous at T_eq) - (exact digital).")
-    return "\n\n".join([setup, _column_table(rows, keep=(0, 1, 2)), _column_table(side),
-                        fill(summary)])
+    return "\n\n".join([setup, *([_column_table(rows, keep=(0, 1, 2))] if checks else []),
+                        _column_table(side), fill(summary)])

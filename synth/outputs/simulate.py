@@ -318,6 +318,28 @@ def resolve_step(plant, gains, design, scenario, hardware, continuous, sampled_e
                      f"{MAX_STEP_PHASE_RAD:g}): use {advice}")
 
 
+DEFAULT_STEP_S = 1e-4  # synth simulate's step without --step (or the largest below that
+# divides a digital controller's sample period: step_dividing)
+
+
+def step_dividing(rate_hz: float | None, step_s: float, short: bool = False) -> float:
+    """The largest step not above ``step_s`` that divides the sample period ``1 / rate_hz``
+    into whole steps (``Ts / n``, ``n = ceil(Ts / step_s)``); ``step_s`` itself without a
+    rate. ``short``: the largest such ``Ts / n`` written exactly in 3 significant digits
+    (a step a user can type, e.g. 62.5 us for a 250 us period)."""
+    if rate_hz is None:
+        return step_s
+    period = 1.0 / rate_hz
+    first = max(1, math.ceil(period / step_s * (1 - 1e-12)))
+    if not short:
+        return period / first
+    for n in range(first, 1000 * first + 1):
+        typed = float(f"{period / n:.3g}")
+        if abs(typed * n * rate_hz - 1) <= 1e-9:
+            return typed
+    return period / first
+
+
 def _nice_step(seconds: float) -> float:
     """The largest 1, 2 or 5 times a power of ten not above ``seconds``."""
     power = 10.0 ** math.floor(math.log10(seconds))
@@ -407,8 +429,11 @@ def simulate(plant: Plant, gains: Gains, design: DesignModel, scenario: Scenario
     if rate is not None:
         ticks = round(1.0 / (rate * h))
         if ticks < 1 or abs(ticks * h * rate - 1) > 1e-6:
-            raise InputError(f"sample period {1 / rate:g} s must be a whole "
-                             f"number of simulation steps ({h:g} s); choose --step to match")
+            raise InputError(f"--step {_time_text(h)} does not divide the controller's sample "
+                             f"period {_time_text(1 / rate)} ({rate:g} Hz) into a whole "
+                             f"number of steps: use --step {_time_text(step_dividing(rate, h, short=True))}, "
+                             f"or leave --step out (then the step is "
+                             f"{_time_text(step_dividing(rate, DEFAULT_STEP_S))})")
     fastest = resolve_step(plant, gains, design, scenario, hardware, continuous,
                            sampled_every_step=rate is None)
     firmware = (None if digital is None

@@ -1,0 +1,128 @@
+"""Defects found by a code review of the command line, each with the test that caught it.
+
+The 4 kHz designs are ``synth optimize --psi 0.3 --sample-rate 4kHz`` on the bundled problem
+(transport delay 0.1 ms), without and with ``--joint-margin 0.1``, gains as it printed them.
+"""
+
+import json
+import math
+from fractions import Fraction
+
+import pytest
+
+from synth.analysis.checks import CheckKey, display
+from synth.cli import main
+from synth.core.model import Gains
+
+# synth optimize --psi 0.3 --sample-rate 4kHz (3.7652 x Ks)
+DIGITAL_4K = Gains(K1=145903.920844152, B1=397.4406995511333, K2=-108333.41558175425,
+                   B2=-322.96451371550165)
+# ... --joint-margin 0.1 (3.3643 x Ks); its continuous joint margin at the 0.1 ms transport
+# delay alone is 0.0957 < 0.1, its digital one 0.1000
+DIGITAL_4K_JOINT = Gains(K1=120370.93163063706, B1=429.93516832697316, K2=-85772.51365849224,
+                         B2=-360.32753668252104)
+
+
+def text(gains: Gains) -> str:
+    return ",".join(f"{k}={v!r}" for k, v in gains.as_dict().items())
+
+
+def run(capsys, *argv):
+    code = main(list(argv))
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+# --------------------------------------------- item 5: optimize and verify agree at 4 kHz
+
+
+def test_verify_judges_a_digital_controller_by_its_sampled_data_verdict(capsys):
+    """The rule of synth.analysis.digital.sampled_verdict, in verify as in optimize: the
+    continuous design-model checks (at T_eq) are shown, not required; the exact digital
+    checks decide. Before: verify required the continuous model at the transport delay
+    alone too, and refused this design (joint margin 0.0957 < 0.1) that optimize verified."""
+    code, out, err = run(capsys, "verify", "--gains", text(DIGITAL_4K_JOINT), "--psi", "0.3",
+                         "--sample-rate", "4kHz", "--joint-margin", "0.1", "--json")
+    data = json.loads(out)
+    assert code == 0 and data["verified"] and data["digital"]["verified"], err
+    checks = {c["name"]: c for c in data["checks"]}
+    assert not checks[display(CheckKey.JOINT_MARGIN) + " [continuous, T_eq]"]["required"]
+    assert checks[display(CheckKey.DIGITAL_JOINT_MARGIN)]["required"]
+    assert checks[display(CheckKey.DIGITAL_JOINT_MARGIN)]["status"] == "pass"
+    # the design-model checks are the continuous model's at T_eq = T + (d + 1/2) Ts
+    assert math.isclose(data["design_model"]["delay_s"], 1e-4)
+    assert data["digital"]["sampled_design"]["equivalent_delay_s"] == pytest.approx(4.75e-4)
+    # a requirement the digital loop misses still fails: a wider joint disk than it has
+    code, out, _ = run(capsys, "verify", "--gains", text(DIGITAL_4K_JOINT), "--psi", "0.3",
+                       "--sample-rate", "4kHz", "--joint-margin", "0.2", "--json")
+    data = json.loads(out)
+    assert code == 1 and not data["verified"]
+    assert {c["name"] for c in data["checks"] if c["required"] and c["status"] != "pass"} == {
+        display(CheckKey.DIGITAL_JOINT_MARGIN)}
+
+
+@pytest.mark.slow
+def test_optimize_then_verify_agree_at_4khz(tmp_path, capsys):
+    result = tmp_path / "r.json"
+    code, out, err = run(capsys, "optimize", "--psi", "0.3", "--sample-rate", "4kHz",
+                         "--joint-margin", "0.1", "--out", str(result))
+    assert code == 0 and out.splitlines()[1].startswith("VERIFIED"), err
+    stored = json.loads(result.read_text())
+    code, out, _ = run(capsys, "verify", str(result), "--json")
+    data = json.loads(out)
+    assert code == 0 and data["verified"] == stored["verified"] is True
+    assert ({c["name"]: (c["required"], c["status"]) for c in data["checks"]}
+            == {c["name"]: (c["required"], c["status"]) for c in stored["checks"]})
+    code, out, _ = run(capsys, "verify", str(result))
+    assert code == 0 and out.splitlines()[1].startswith("VERIFIED")
+
+
+# ------------------------------------------- item 6: simulate at 4 kHz with the default step
+
+
+def test_step_dividing_the_sample_period():
+    from synth.outputs.simulate import step_dividing
+
+    step = step_dividing(4000.0, 1e-4)
+    assert step <= 1e-4 and Fraction(1, 4000) / Fraction(step).limit_denominator(10**9) == 3
+    assert step_dividing(4000.0, 1e-4, short=True) == 62.5e-6  # 4 steps per period
+    assert step_dividing(2000.0, 1e-4) == pytest.approx(1e-4)  # 5 steps: unchanged
+    assert step_dividing(None, 1e-4) == 1e-4
+
+
+def test_simulate_at_4khz_picks_a_step_dividing_the_period(capsys):
+    code, out, err = run(capsys, "simulate", "--gains", text(DIGITAL_4K), "--psi", "0.3",
+                         "--sample-rate", "4kHz", "--duration", "0.3s", "--json")
+    assert code in (0, 1) and "whole" not in err, err  # before: exit 2, "choose --step"
+    data = json.loads(out)
+    assert data["step_s"] == pytest.approx(2.5e-4 / 3)
+    code, _, err = run(capsys, "simulate", "--gains", text(DIGITAL_4K), "--psi", "0.3",
+                       "--sample-rate", "4kHz", "--step", "100us")
+    assert code == 2 and "use --step 62.5us, or leave --step out" in err
+    assert len(err.strip().splitlines()) == 1
+
+
+# ------------------------------------------ item 7: the digital delay margin's reference
+
+
+def test_digital_delay_margin_names_the_equivalent_delay(capsys):
+    code, out, _ = run(capsys, "verify", "--gains", text(DIGITAL_4K), "--psi", "0.3",
+                       "--sample-rate", "4kHz", "--json")
+    reasons = json.loads(out)["readiness"]["reasons"]
+    delay = [r for r in reasons if r.startswith("delay")]
+    assert delay and all(r.startswith("delay (relative to T_eq = 0.475 ms): ") for r in delay)
+    _, out, _ = run(capsys, "verify", "--gains", text(DIGITAL_4K), "--psi", "0.3",
+                    "--sample-rate", "4kHz")
+    assert "- delay (relative to T_eq = 0.475 ms): every check holds only" in out
+
+
+def test_digital_headline_delay_margin_names_the_equivalent_delay():
+    from synth.analysis.readiness import Margin, Readiness, Thresholds
+    from synth.outputs.report import format_readiness
+
+    margins = {"delay": Margin("delay", 4.75e-4, -1.0, 0.0066, None, "design ψ")}
+    r = Readiness("fragile", [], True, margins, "", 0.3, None, None, "",
+                  {"sample_rate_hz": 4000.0, "status": "verified"}, Thresholds(), 3.0)
+    assert "smallest margin delay (relative to T_eq = 0.475 ms) +0.66 %" in format_readiness(r)
+    r.digital = None  # a continuous design: its delay is the design's own
+    assert "smallest margin delay +0.66 %" in format_readiness(r)
