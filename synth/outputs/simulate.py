@@ -429,10 +429,11 @@ def simulate(plant: Plant, gains: Gains, design: DesignModel, scenario: Scenario
     if rate is not None:
         ticks = round(1.0 / (rate * h))
         if ticks < 1 or abs(ticks * h * rate - 1) > 1e-6:
+            typed = _time_text(step_dividing(rate, h, short=True))
             raise InputError(f"--step {_time_text(h)} does not divide the controller's sample "
                              f"period {_time_text(1 / rate)} ({rate:g} Hz) into a whole "
-                             f"number of steps: use --step {_time_text(step_dividing(rate, h, short=True))}, "
-                             f"or leave --step out (then the step is "
+                             f"number of steps: use --step {typed}, or leave --step out "
+                             f"(then the step is "
                              f"{_time_text(step_dividing(rate, DEFAULT_STEP_S))})")
     fastest = resolve_step(plant, gains, design, scenario, hardware, continuous,
                            sampled_every_step=rate is None)
