@@ -9,6 +9,7 @@ import math
 from fractions import Fraction
 
 import pytest
+from conftest import HEADLINE_TEXT
 
 from synth.analysis.checks import CheckKey, display
 from synth.cli import main
@@ -126,3 +127,32 @@ def test_digital_headline_delay_margin_names_the_equivalent_delay():
     assert "smallest margin delay (relative to T_eq = 0.475 ms) +0.66 %" in format_readiness(r)
     r.digital = None  # a continuous design: its delay is the design's own
     assert "smallest margin delay +0.66 %" in format_readiness(r)
+
+
+# -------------------------------------------------- item 4: tables wrap at word boundaries
+
+
+def test_digital_verify_table_wraps_at_words(capsys):
+    """Every word of the wrapped table is a word of the full rows (``--wide``): no cell is
+    broken inside a word (before: ``(N`` / ``yquist),``, ``Sc`` / ``hur–Cohn``), and every
+    line keeps within 100 columns."""
+    argv = ["verify", "--gains", HEADLINE_TEXT, "--delay", "1ms", "--sample-rate", "2kHz"]
+    _, wrapped, _ = run(capsys, *argv)
+    _, wide, _ = run(capsys, *argv, "--wide")
+    assert max(len(line) for line in wrapped.splitlines()) <= 100
+    table = wrapped[wrapped.index("status  req"):wrapped.index("\nloop ")]
+    assert "Schur–Cohn" in table and "(Nyquist)," in table
+    words = {word for word in table.split() if word.strip("-")}  # not the rule under the head
+    assert words <= set(wide.split())
+
+
+def test_column_table_breaks_a_word_only_when_words_cannot_fit(monkeypatch):
+    from synth.outputs import report
+
+    monkeypatch.setattr(report, "WIDTH", 100)
+    rows = [["name", "text"], ["x" * 30, " ".join(["sampled-data"] * 12)]]
+    lines = report._column_table(rows).splitlines()
+    assert max(map(len, lines)) <= 100 and "x" * 30 in lines[2]
+    assert all(set(line.split()) <= {"x" * 30, "sampled-data"} for line in lines[2:])
+    rows = [["a", "b"], ["y" * 70, "z" * 70]]  # no fit at word boundaries: words break
+    assert max(map(len, report._column_table(rows).splitlines())) <= 100

@@ -34,21 +34,40 @@ def fit(text: str) -> str:
     return "\n".join(fill(line) if len(line) > WIDTH else line for line in text.split("\n"))
 
 
+def _longest_word(cells) -> int:
+    return max((len(word) for cell in cells for word in cell.split()), default=0)
+
+
 def _column_table(rows: list[list[str]], keep: tuple[int, ...] = ()) -> str:
-    """Aligned columns under a rule; with :data:`WIDTH` set, the widest columns wrap
-    (continuation lines under the cell) until a line fits, the columns ``keep`` last."""
+    """Aligned columns under a rule; with :data:`WIDTH` set, the widest columns wrap at
+    word boundaries (continuation lines under the cell) until a line fits: first the other
+    columns, then the columns ``keep``, none narrower than its longest word (nor than
+    :data:`MIN_COLUMN` if its text is longer); a word is split only when the longest words
+    alone cannot fit the width."""
     widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
+    words = [min(widths[i], max(MIN_COLUMN, _longest_word(r[i] for r in rows)))
+             for i in range(len(widths))]
+    split = False
     if WIDTH is not None:
-        while sum(widths) + 2 * (len(widths) - 1) > WIDTH:
-            free = [i for i in range(len(widths)) if i not in keep and widths[i] > MIN_COLUMN]
-            widest = max(free or range(len(widths)), key=lambda i: widths[i])
-            if widths[widest] <= MIN_COLUMN:
+        def total():
+            return sum(widths) + 2 * (len(widths) - 1)
+
+        for floor, columns in ((words, [i for i in range(len(widths)) if i not in keep]),
+                               (words, list(keep)),
+                               ([min(w, MIN_COLUMN) for w in widths], range(len(widths)))):
+            while total() > WIDTH:
+                free = [i for i in columns if widths[i] > floor[i]]
+                if not free:
+                    break
+                widths[max(free, key=lambda i: widths[i])] -= 1
+            if total() <= WIDTH:
                 break
-            widths[widest] -= 1
+            split = True  # the longest words alone are wider than WIDTH: they break
     lines = []
     for index, row in enumerate(rows):
-        cells = [textwrap.wrap(cell, w, break_on_hyphens=False) or [""]
-                 if len(cell) > w else [cell] for cell, w in zip(row, widths, strict=True)]
+        cells = [textwrap.wrap(cell, w, break_on_hyphens=False, break_long_words=split)
+                 or [""] if len(cell) > w else [cell]
+                 for cell, w in zip(row, widths, strict=True)]
         for k in range(max(len(c) for c in cells)):
             lines.append("  ".join((c[k] if k < len(c) else "").ljust(w)
                                    for c, w in zip(cells, widths, strict=True)).rstrip())
