@@ -16,19 +16,17 @@ from .cli_args import (
     resolve_sampled,
 )
 from .core.errors import InputError
-from .core.units import parse_with_unit
+from .core.units import parse_quantity
 
 
 def parse_torque(text: str, what: str) -> float:
-    """Torque in Nm from ``'1.5Nm'`` or ``'1.5'``."""
-    return parse_with_unit(text, what, {"": 1.0, "nm": 1.0, "mnm": 1e-3}, "Nm, mNm")
+    """Torque in Nm from ``'1.5Nm'``, ``'500mNm'`` or ``'1.5'`` (:mod:`synth.core.units`)."""
+    return parse_quantity(text, "torque", what)
 
 
 def parse_velocity(text: str, what: str) -> float:
     """Angular velocity in rad/s from ``'1rad/s'``, ``'30deg/s'``, ``'10rpm'`` or ``'1'``."""
-    return parse_with_unit(text, what, {"": 1.0, "rad/s": 1.0, "mrad/s": 1e-3,
-                                        "deg/s": math.pi / 180, "rpm": math.pi / 30},
-                           "rad/s, mrad/s, deg/s, rpm")
+    return parse_quantity(text, "angular velocity", what)
 
 
 def _range(text: str, kind: str, what: str) -> tuple[float, float]:
@@ -208,8 +206,8 @@ def cmd_simulate(args) -> int:
     scenario = Scenario(**scenario_options)
     hardware = Hardware(
         coulomb_friction_nm=parse_torque(args.friction, "--friction"),
-        viscous_friction_nm_s_per_rad=parse_with_unit(args.viscous_friction, "--viscous-friction",
-                                                 {"": 1.0, "nms/rad": 1.0}, "Nms/rad"),
+        viscous_friction_nm_s_per_rad=parse_quantity(args.viscous_friction, "damping",
+                                                "--viscous-friction"),
         torque_limit_nm=None if args.torque_limit is None
         else parse_torque(args.torque_limit, "--torque-limit"),
         encoder_resolution_rad=None if args.encoder is None

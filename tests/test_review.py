@@ -156,3 +156,62 @@ def test_column_table_breaks_a_word_only_when_words_cannot_fit(monkeypatch):
     assert all(set(line.split()) <= {"x" * 30, "sampled-data"} for line in lines[2:])
     rows = [["a", "b"], ["y" * 70, "z" * 70]]  # no fit at word boundaries: words break
     assert max(map(len, report._column_table(rows).splitlines())) <= 100
+
+
+# --------------------------------------- item 3: one unit table for every quantity reader
+
+
+def test_environment_and_datasheet_read_the_same_unit_tables(monkeypatch):
+    """A unit added to synth.core.units reaches both readers: there is one table (before:
+    synth.core.environment and synth.core.datasheet each kept their own)."""
+    from synth.core import units
+    from synth.core.datasheet import datasheet_problem
+    from synth.core.environment import parse_environment
+
+    monkeypatch.setitem(units.STIFFNESS, "mnm/rad", 1e-3)
+    monkeypatch.setitem(units.INERTIA, "t m^2", 1e3)
+    env = parse_environment("stiffness=5000mNm/rad,mass=0.001t m^2")
+    assert env.stiffness_nm_per_rad == 5.0 and env.mass_kg_m2 == 1.0
+    _, values = datasheet_problem("1e-6t m^2", "100", "0", "1180000mNm/rad", "0.29")
+    assert values["Ks"] == 1180.0 and math.isclose(values["Jm"], 1e4 * 1e-3)
+
+
+@pytest.mark.parametrize("item, field, value", [  # the environment's units, as before
+    ("stiffness=5kNm/rad", "stiffness_nm_per_rad", 5000.0),
+    ("stiffness=1Nm/deg", "stiffness_nm_per_rad", 180 / math.pi),
+    ("damping=2Nms/rad", "damping_nm_s_per_rad", 2.0),
+    ("damping=2 Nm s/rad", "damping_nm_s_per_rad", 2.0),
+    ("damping=2nm*s/rad", "damping_nm_s_per_rad", 2.0),
+    ("mass=0.5kgm2", "mass_kg_m2", 0.5), ("mass=0.5 kg m^2", "mass_kg_m2", 0.5),
+    ("mass=3", "mass_kg_m2", 3.0),
+])
+def test_environment_units_unchanged(item, field, value):
+    from synth.core.environment import parse_environment
+
+    assert math.isclose(getattr(parse_environment(item), field), value)
+
+
+def test_datasheet_units_unchanged():
+    from synth.core.datasheet import datasheet_problem
+
+    _, v = datasheet_problem("1200 g cm^2", "160:1", "0.5 mNm/krpm", "1.18kNm/rad",
+                             "0.2:0.4 kg m^2")
+    assert math.isclose(v["Jm"], 160**2 * 1200e-7)
+    assert math.isclose(v["Bm"], 160**2 * 0.5e-3 * 60 / (2 * math.pi * 1000))
+    assert v["Ks"] == 1180.0 and math.isclose(v["Jj"], 0.3)
+
+
+@pytest.mark.parametrize("call, message", [
+    (lambda: __import__("synth.core.environment", fromlist=["x"]).parse_environment(
+        "stiffness=5N/m"), "unknown unit 'N/m' in --environment stiffness '5N/m': use Nm/rad"),
+    (lambda: __import__("synth.core.environment", fromlist=["x"]).parse_environment(
+        "damping=-2"), "must be non-negative"),
+    (lambda: __import__("synth.core.datasheet", fromlist=["x"]).datasheet_problem(
+        "1 lb ft^2", "100", "0", "1180", "0.29"), "--rotor-inertia '1 lb ft^2': use kg m^2"),
+])
+def test_unit_errors_are_one_line(call, message):
+    from synth.core.errors import InputError
+
+    with pytest.raises(InputError, match=message.replace("(", r"\(").replace(")", r"\)")
+                       .replace("^", r"\^").replace("*", r"\*")):
+        call()

@@ -13,18 +13,7 @@ from __future__ import annotations
 import math
 
 from .errors import InputError
-from .units import parse_rate_hz, parse_time, parse_with_unit
-
-INERTIA = {"": 1.0, "kg m^2": 1.0, "kgm^2": 1.0, "kg*m^2": 1.0, "kg m2": 1.0, "kgm2": 1.0,
-           "g cm^2": 1e-7, "gcm^2": 1e-7, "g*cm^2": 1e-7, "g cm2": 1e-7, "gcm2": 1e-7,
-           "kg cm^2": 1e-4, "kgcm^2": 1e-4, "kg*cm^2": 1e-4}
-DAMPING = {"": 1.0, "nm s/rad": 1.0, "nms/rad": 1.0, "nm*s/rad": 1.0, "mnm s/rad": 1e-3,
-           "mnms/rad": 1e-3, "nm/(rad/s)": 1.0, "mnm/(rad/s)": 1e-3,
-           "nm/krpm": 60 / (2 * math.pi * 1000), "mnm/krpm": 60e-3 / (2 * math.pi * 1000)}
-STIFFNESS = {"": 1.0, "nm/rad": 1.0, "knm/rad": 1e3, "nm/deg": 180 / math.pi}
-SHOWN_INERTIA = "kg m^2, g cm^2, kg cm^2"
-SHOWN_DAMPING = "Nm s/rad, mNm s/rad, Nm/krpm, mNm/krpm"
-SHOWN_STIFFNESS = "Nm/rad, kNm/rad, Nm/deg"
+from .units import parse_quantity, parse_rate_hz, parse_time
 
 
 def _positive(value: float, what: str, allow_zero: bool = False) -> float:
@@ -38,8 +27,8 @@ def datasheet_problem(rotor_inertia: str, gear_ratio: str, motor_damping: str,
                       spring_rate: str, link_inertia: str, controller_rate: str | None = None,
                       delay: str | None = None, name: str = "new") -> tuple[str, dict]:
     """The problem-file text and the reflected values ``{Jm, Bm, Ks, Jj, Jj_range}``."""
-    J_rotor = _positive(parse_with_unit(rotor_inertia, "--rotor-inertia", INERTIA,
-                                        SHOWN_INERTIA), "--rotor-inertia")
+    J_rotor = _positive(parse_quantity(rotor_inertia, "inertia", "--rotor-inertia"),
+                        "--rotor-inertia")
     try:
         N = float(gear_ratio.split(":")[0]) / (float(gear_ratio.split(":")[1])
                                                if ":" in gear_ratio else 1.0)
@@ -49,14 +38,14 @@ def datasheet_problem(rotor_inertia: str, gear_ratio: str, motor_damping: str,
     if not (math.isfinite(N) and N >= 1):
         raise InputError(f"--gear-ratio {gear_ratio!r}: must be >= 1 (motor turns per output "
                          "turn)")
-    b_motor = _positive(parse_with_unit(motor_damping, "--motor-damping", DAMPING,
-                                        SHOWN_DAMPING), "--motor-damping", allow_zero=True)
-    Ks = _positive(parse_with_unit(spring_rate, "--spring-rate", STIFFNESS, SHOWN_STIFFNESS),
+    b_motor = _positive(parse_quantity(motor_damping, "damping", "--motor-damping"),
+                        "--motor-damping", allow_zero=True)
+    Ks = _positive(parse_quantity(spring_rate, "stiffness", "--spring-rate"),
                    "--spring-rate")
     low_text, sep, high_text = link_inertia.partition(":")
-    Jj_low = _positive(parse_with_unit(low_text, "--link-inertia", INERTIA, SHOWN_INERTIA),
+    Jj_low = _positive(parse_quantity(low_text, "inertia", "--link-inertia"),
                        "--link-inertia")
-    Jj_high = (_positive(parse_with_unit(high_text, "--link-inertia", INERTIA, SHOWN_INERTIA),
+    Jj_high = (_positive(parse_quantity(high_text, "inertia", "--link-inertia"),
                          "--link-inertia") if sep else Jj_low)
     if Jj_high < Jj_low:
         raise InputError(f"--link-inertia {link_inertia!r}: give LOW:HIGH in order")

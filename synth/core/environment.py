@@ -9,14 +9,9 @@ import math
 from dataclasses import dataclass
 
 from .errors import InputError
-from .units import parse_with_unit
+from .units import parse_quantity as _parse_unit
 
-_ENVIRONMENT_UNITS = {
-    "stiffness": ("Nm/rad, kNm/rad, Nm/deg", {"": 1.0, "nm/rad": 1.0, "knm/rad": 1e3,
-                                             "nm/deg": 180 / math.pi}),
-    "damping": ("Nm s/rad", {"": 1.0, "nms/rad": 1.0, "nm*s/rad": 1.0, "nm s/rad": 1.0}),
-    "mass": ("kg m^2", {"": 1.0, "kgm2": 1.0, "kgm^2": 1.0, "kg m^2": 1.0, "kg m2": 1.0}),
-}
+_KINDS = {"stiffness": "stiffness", "damping": "damping", "mass": "inertia"}  # item: quantity
 
 
 @dataclass(frozen=True)
@@ -55,7 +50,7 @@ def parse_environment(text: str, what: str = "--environment") -> Environment:
     for item in str(text).split(","):
         name, sep, value = item.partition("=")
         name = name.strip().lower()
-        if not sep or name not in _ENVIRONMENT_UNITS:
+        if not sep or name not in _KINDS:
             raise InputError(f"{what} item {item.strip()!r}: expected stiffness=…, damping=…, "
                              "mass=… (e.g. stiffness=5000Nm/rad,damping=2,mass=0.5)")
         values[name] = parse_quantity(value, name, f"{what} {name}")
@@ -64,9 +59,9 @@ def parse_environment(text: str, what: str = "--environment") -> Environment:
 
 
 def parse_quantity(text: str, kind: str, what: str) -> float:
-    """A stiffness, damping or mass with an optional unit (SI when bare), non-negative."""
-    shown, table = _ENVIRONMENT_UNITS[kind]
-    value = parse_with_unit(text, what, table, shown)
+    """A stiffness, damping or mass (``kind``) with an optional unit (SI when bare; the
+    tables of :mod:`synth.core.units`), non-negative."""
+    value = _parse_unit(text, _KINDS[kind], what)
     if value < 0:
         raise InputError(f"{what} {text!r} must be non-negative and finite")
     return value

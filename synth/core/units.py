@@ -103,6 +103,35 @@ def parse_with_unit(text: str, what: str, table: dict[str, float], shown: str) -
     return value
 
 
+# The quantities whose units hold spaces or digits, one table each (lower-case keys, ""
+# for SI), read by parse_quantity: the environment, the wall, the datasheet of synth new,
+# the simulator's hardware. A unit a table accepts is accepted everywhere it is read.
+STIFFNESS = {"": 1.0, "nm/rad": 1.0, "knm/rad": 1e3, "nm/deg": 180 / math.pi}
+DAMPING = {"": 1.0, "nm s/rad": 1.0, "nms/rad": 1.0, "nm*s/rad": 1.0, "mnm s/rad": 1e-3,
+           "mnms/rad": 1e-3, "nm/(rad/s)": 1.0, "mnm/(rad/s)": 1e-3,
+           "nm/krpm": 60 / (2 * math.pi * 1000), "mnm/krpm": 60e-3 / (2 * math.pi * 1000)}
+INERTIA = {"": 1.0, "kg m^2": 1.0, "kgm^2": 1.0, "kg*m^2": 1.0, "kg m2": 1.0, "kgm2": 1.0,
+           "g cm^2": 1e-7, "gcm^2": 1e-7, "g*cm^2": 1e-7, "g cm2": 1e-7, "gcm2": 1e-7,
+           "kg cm^2": 1e-4, "kgcm^2": 1e-4, "kg*cm^2": 1e-4}
+TORQUE = {"": 1.0, "nm": 1.0, "mnm": 1e-3}
+ANGULAR_VELOCITY = {"": 1.0, "rad/s": 1.0, "mrad/s": 1e-3, "deg/s": math.pi / 180,
+                    "rpm": math.pi / 30}
+QUANTITIES = {  # kind: (the units shown in a message, the table)
+    "stiffness": ("Nm/rad, kNm/rad, Nm/deg", STIFFNESS),
+    "damping": ("Nm s/rad, mNm s/rad, Nm/krpm, mNm/krpm", DAMPING),
+    "inertia": ("kg m^2, g cm^2, kg cm^2", INERTIA),
+    "torque": ("Nm, mNm", TORQUE),
+    "angular velocity": ("rad/s, mrad/s, deg/s, rpm", ANGULAR_VELOCITY),
+}
+
+
+def parse_quantity(text: str, kind: str, what: str) -> float:
+    """A value of ``kind`` (a key of :data:`QUANTITIES`) in SI from a number with an
+    optional unit of its table (SI when bare)."""
+    shown, table = QUANTITIES[kind]
+    return parse_with_unit(text, what, table, shown)
+
+
 def parse_time(text: str, what: str = "time") -> float:
     """Seconds from ``'1ms'``, ``'100us'`` (or ``µs``), ``'50ns'``, ``'0.001s'`` or ``'0.001'``."""
     return _scaled(text, what, TIME, "s, ms, us, ns")
