@@ -224,20 +224,31 @@ def result_document(problem: Problem, result) -> dict:
     return json_safe(stored)
 
 
+def export_table(document: dict, label: str = "result", sampled_for=None
+                 ) -> tuple[dict, list[dict]]:
+    """(metadata, rows) of :func:`export_text`: every design re-verified from its gains
+    (:func:`synth.outputs.export.reverified`: a stale or edited result that says verified
+    and does not verify is refused, exit 1) and graded again, its verified digital
+    controller in each row."""
+    from .outputs.export import verified_table
+    from .outputs.firmware import verified_controllers
+
+    metadata, rows, results = verified_table(document, label)
+    for row, controller in zip(rows, verified_controllers(results, label, sampled_for),
+                               strict=True):
+        row["digital_controller"] = controller
+    return metadata, rows
+
+
 def export_text(document: dict, fmt: str = "json", label: str = "result",
                 sampled_for=None, joints: list[str] | None = None) -> str:
     """A gain table in ``fmt`` (:data:`synth.outputs.export.FORMATS`) from a result
     document (:func:`result_document`, or a result file as read), as ``synth export``
-    writes it; a verified digital controller rides along in each row
+    writes it: every design re-verified from its gains, never trusted from the file
+    (:func:`export_table`); a verified digital controller rides along in each row
     (:func:`synth.outputs.firmware.verified_controllers`; ``sampled_for(problem)``
     re-times it, as ``--sample-rate`` does); ``joints`` names the ros2_control joints."""
-    from .outputs.export import render, table_from_result
-    from .outputs.firmware import verified_controllers
+    from .outputs.export import render
 
-    metadata, rows = table_from_result(document, label)
-    results = [r for r in (document["points"] if "points" in document else [document])
-               if r.get("gains")]
-    for row, controller in zip(rows, verified_controllers(results, label, sampled_for),
-                               strict=True):
-        row["digital_controller"] = controller
+    metadata, rows = export_table(document, label, sampled_for)
     return render(fmt, metadata, rows, joints=joints)  # joints: names for --format ros2

@@ -35,7 +35,7 @@ TIME_LIMITS_S = {"verify": VERIFY_TIME_LIMIT_S, "contact": 7.0, "simulate": 20.0
                  "export": 60.0, "optimize": 600.0, "schedule": 900.0, "sweep": 3600.0,
                  "bound": 300.0, "bench": 600.0, "identify": 300.0, "new": 10.0}
 ROBUST_LIMITS_S = {"verify": ROBUST_TIME_LIMIT_S, "optimize": 1800.0, "plot": 60.0,
-                   "bound": 900.0}
+                   "bound": 900.0, "export": ROBUST_TIME_LIMIT_S}
 EXIT_INTERNAL_ERROR = 3
 
 EXAMPLES = {
@@ -212,7 +212,8 @@ def _time_limit_s(args) -> float | None:
     text = getattr(args, "time_limit", None)
     if text is None:
         robust = getattr(args, "uncertain", None) or (
-            args.command == "verify" and _file_has_box(getattr(args, "problem", None)))
+            args.command == "verify" and _file_has_box(getattr(args, "problem", None))) or (
+            args.command == "export" and _file_has_box(getattr(args, "result", None)))
         if robust and args.command in ROBUST_LIMITS_S:
             return ROBUST_LIMITS_S[args.command]
         return TIME_LIMITS_S.get(args.command)
@@ -724,7 +725,8 @@ def _sweep_uncertainty(args, problem, design, requirements) -> int:
 
 
 def cmd_export(args) -> int:
-    from .case import export_text
+    from .case import export_table
+    from .outputs.export import render
     from .outputs.files import write_atomic
 
     _check_out(args.out, args.force, ("",), "--out")
@@ -737,9 +739,8 @@ def cmd_export(args) -> int:
         raise InputError(f"{args.result}: not a JSON result file ({err})") from None
     if not isinstance(data, dict):
         raise InputError(f"{args.result}: not a synth result file")
-    from .outputs.export import table_from_result
-
-    metadata, _ = table_from_result(data, args.result)  # a bad file is refused first
+    if args.joint is not None and args.format != "ros2":
+        raise InputError("--joint names the joints of --format ros2 only")
     sampled_for = None
     if args.sample_rate is not None:
         from .core.model import DesignModel
@@ -753,15 +754,14 @@ def cmd_export(args) -> int:
             return resolve_sampled(args, problem, design)
     elif args.compute_delay is not None or args.velocity is not None or args.delay is not None:
         raise InputError("--compute-delay, --velocity and --delay need --sample-rate")
+    # every design re-verified from its gains (a stale or edited file is refused, exit 1)
+    metadata, rows = export_table(data, args.result, sampled_for)
     joints = None
     if args.format == "ros2":
         from .outputs.ros2_control import joint_names
 
         joints = joint_names(args.joint, metadata["designs"])
-    elif args.joint is not None:
-        raise InputError("--joint names the joints of --format ros2 only")
-    write_atomic(args.out, export_text(data, args.format, args.result, sampled_for, joints),
-                 args.force)
+    write_atomic(args.out, render(args.format, metadata, rows, joints=joints), args.force)
     from .outputs.export import fragile_designs
 
     grades = ", ".join(g["grade"] for g in metadata["readiness"])

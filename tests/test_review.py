@@ -215,3 +215,84 @@ def test_unit_errors_are_one_line(call, message):
     with pytest.raises(InputError, match=message.replace("(", r"\(").replace(")", r"\)")
                        .replace("^", r"\^").replace("*", r"\*")):
         call()
+
+
+# ------------------------------------ item 1: export re-verifies, never trusts the file
+
+
+@pytest.fixture(scope="module")
+def headline_result(tmp_path_factory):
+    """``synth verify --gains HEADLINE --delay 1ms --json``: a verified result document."""
+    import contextlib
+    import io
+
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out):
+        assert main(["verify", "--gains", HEADLINE_TEXT, "--delay", "1ms", "--json"]) == 0
+    return json.loads(out.getvalue())
+
+
+def export(tmp_path, capsys, document, fmt="c-header", *extra):
+    source, target = tmp_path / "r.json", tmp_path / ("out." + fmt)
+    source.write_text(json.dumps(document))
+    code = main(["export", str(source), "--format", fmt, "--out", str(target), *extra])
+    out, err = capsys.readouterr()
+    return code, out, err, target
+
+
+def test_export_refuses_a_tampered_result(headline_result, tmp_path, capsys):
+    """Gains changed by hand, ``verified: true`` kept: refused, exit 1, one line naming the
+    failing check, no file (before: exported as verified with the file's margins)."""
+    tampered = {**headline_result, "gains": {**headline_result["gains"],
+                                             "K1": 1.5 * headline_result["gains"]["K1"]}}
+    assert tampered["verified"] is True
+    code, out, err, target = export(tmp_path, capsys, tampered)
+    assert code == 1 and not target.exists() and out == ""
+    assert len(err.strip().splitlines()) == 1
+    assert "says verified, but its gains do not verify now (margin L1: min |1 + L1|" in err
+
+
+def test_export_recomputes_verified_margins_and_grade(headline_result, tmp_path, capsys):
+    """The file's verified flag, margins and readiness are replaced by the verifier's."""
+    stale = {**headline_result, "verified": False,
+             "margins": {**headline_result["margins"],
+                         "L1": {**headline_result["margins"]["L1"], "disk": 0.99}},
+             "readiness": {**headline_result["readiness"], "grade": "robust", "reasons": []}}
+    code, _, err, target = export(tmp_path, capsys, stale, "json")
+    assert code == 0, err
+    design = json.loads(target.read_text())["designs"][0]
+    assert design["verified"] is True
+    assert design["L1_disk"] == pytest.approx(headline_result["margins"]["L1"]["disk"])
+    assert design["readiness_grade"] == "fragile"  # the headline optimum is fragile
+
+
+def test_export_re_verifies_a_digital_result_at_its_own_rate(tmp_path, capsys):
+    """A digital result whose stored rate was edited (4 kHz design, file says 2 kHz):
+    the sampled-data verdict at the file's timing fails, so nothing is exported."""
+    import contextlib
+    import io
+
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out):
+        assert main(["verify", "--gains", text(DIGITAL_4K), "--psi", "0.3", "--sample-rate",
+                     "4kHz", "--json"]) == 0
+    document = json.loads(out.getvalue())
+    code, _, err, _ = export(tmp_path, capsys, document)
+    assert code == 0, err
+    timing = document["digital"]["sampled_design"]
+    document["digital"]["sampled_design"] = {**timing, "sample_rate_hz": 2000.0,
+                                             "sample_period_s": 5e-4,
+                                             "equivalent_delay_s": 1.1e-3}
+    code, _, err, target = export(tmp_path, capsys, document, "c-header", "--force")
+    assert code == 1, err
+    assert "says verified, but its gains do not verify now (digital" in err
+
+
+@pytest.mark.slow
+def test_export_re_verifies_a_robust_claim(headline_result, tmp_path, capsys):
+    """A box added by hand with ``verified: true``: the robust verdict is run again."""
+    claimed = {**headline_result, "robust": {"verified": True,
+                                             "uncertainty": {"Jj_kg_m2": [0.2, 0.4]}}}
+    code, _, err, target = export(tmp_path, capsys, claimed)
+    assert code == 1 and not target.exists()
+    assert "says robust verified, but its gains do not robust verify now" in err

@@ -161,7 +161,8 @@ def test_schema_entries_have_type_description_and_units(results, tmp_path):
 def test_several_designs_get_one_joint_each(results):
     data = json.loads(results["continuous"].read_text())
     second = copy.deepcopy(data)
-    second["gains"]["K1"] = 50000.0
+    second["gains"]["K1"] = 50000.0  # gains that do not verify: the file must say so (export
+    second["verified"] = False       # re-verifies them and refuses a stale "verified": true)
     metadata, rows = table_from_result({"points": [data, second]}, "sweep.json")
     params = yaml.safe_load(render("ros2", metadata, rows))[NODE]["ros__parameters"]
     assert params["joints"] == ["sea_joint_0", "sea_joint_1"]

@@ -61,23 +61,84 @@ def _grade_of(result: dict) -> str | None:
     return grade if grade in ("robust", "marginal", "fragile") else None
 
 
-def readiness_of_result(result: dict, label: str) -> dict:
-    """The stored ``readiness`` of a result (``synth optimize --out``, ``synth verify
-    --json``), else graded now (:func:`synth.analysis.readiness.readiness_of`: the verifier,
-    the parameter margins and the contact search on the stored design, about a second)."""
-    stored = result.get("readiness")
-    if isinstance(stored, dict) and _grade_of(result) and isinstance(stored.get("reasons"),
-                                                                        list):
-        return stored
+def reverified(result: dict, label: str) -> dict:
+    """``result`` with every verdict-derived field recomputed from its gains, never copied
+    from the file (a hand-edited or stale result keeps ``verified: true`` after its gains
+    changed): the verdict of the result's kind — the plain verifier
+    (:func:`synth.analysis.verify.verify`), for a digital result the sampled-data verdict
+    (:func:`synth.analysis.digital.sampled_verdict`, the rule ``synth optimize
+    --sample-rate`` and ``synth verify`` use), for a robust one also the robust verdict over
+    its stored box (:func:`synth.analysis.robust.verify_robust`) — then its margins,
+    stability, checks and the readiness grade (:func:`synth.analysis.readiness.readiness_of`).
+
+    A result the file calls verified whose gains no longer verify is refused: a one-line
+    :class:`~synth.core.errors.SynthError` (exit 1) naming the failing check; nothing is
+    exported. The input is not changed.
+    """
     from ..analysis.readiness import readiness_of
     from ..analysis.verify import verify
     from ..core.problem import problem_from_result
 
     problem = problem_from_result(result, label)
-    verdict = verify(problem.plant, problem.gains, problem.design, problem.requirements,
-                     environment=problem.environment)
-    digital = result.get("digital") if isinstance(result.get("digital"), dict) else None
-    return readiness_of(verdict, problem.readiness, digital, problem.uncertainty).to_dict()
+    plant, gains, design, req = (problem.plant, problem.gains, problem.design,
+                                 problem.requirements)
+    digital = None
+    if problem.digital is not None:  # a digital controller: its sampled-data verdict
+        from ..analysis.digital import sampled_verdict, verify_digital
+        from ..core.sampling import sampled_design
+
+        timing = problem.digital
+        sampled = sampled_design(timing["sample_rate_hz"],
+                                 _samples(timing.get("compute_delay_samples"), label),
+                                 _velocity(timing.get("velocity"), label), design)
+        exact = verify_digital(plant, gains, sampled, req)
+        verdict = sampled_verdict(verify(plant, gains, sampled.continuous_equivalent(), req),
+                                  exact, design)
+        digital = exact.to_dict()
+    else:
+        verdict = verify(plant, gains, design, req)
+    _refuse_stale(result.get("verified"), verdict, label, "")
+    fresh = {**result, **{k: v for k, v in verdict.to_dict().items() if k != "verify_seconds"}}
+    robust = None
+    if problem.uncertainty:  # gains made robust for a box: that verdict too
+        from ..analysis.robust import verify_robust
+
+        found = verify_robust(plant, gains, design, req, problem.uncertainty)
+        _refuse_stale((result.get("robust") or {}).get("verified"), found, label, "robust ")
+        robust = found.to_dict()
+        fresh["robust"] = {**result["robust"], "verified": found.verified,
+                           "status": found.status}
+    fresh["readiness"] = readiness_of(verdict, problem.readiness, digital,
+                                      problem.uncertainty or None, robust=robust).to_dict()
+    return fresh
+
+
+def _refuse_stale(claimed, verdict, label: str, kind: str) -> None:
+    """A one-line refusal when the file says ``verified`` and the gains do not verify now."""
+    if claimed is True and not verdict.verified:
+        from ..core.errors import SynthError
+
+        failed = verdict.failed()
+        check = (f"{failed[0].name}: {one_line(str(failed[0].measured))}" if failed
+                 else verdict.status)
+        raise SynthError(f"{label}: says {kind}verified, but its gains do not {kind}verify "
+                         f"now ({check}); nothing exported (a stale or edited result: "
+                         "run synth verify on it)")
+
+
+def _samples(value, label: str) -> float:
+    if value is None:
+        return 1.0
+    if not _finite_number(value) or value < 0:
+        raise InputError(f"{label}: digital.sampled_design.compute_delay_samples must be a "
+                         "non-negative number")
+    return float(value)
+
+
+def _velocity(value, label: str) -> str | None:
+    if value is not None and not isinstance(value, str):
+        raise InputError(f"{label}: digital.sampled_design.velocity must be a string")
+    return value
 
 
 PLANT_KEYS = ("Jm_kg_m2", "Bm_nm_s_per_rad", "Ks_nm_per_rad", "Jj_kg_m2")
@@ -186,30 +247,34 @@ def table_from_result(data: dict, label: str) -> tuple[dict, list[dict]]:
     """(metadata, rows) from a result of `synth optimize --out` or `synth sweep --out`.
 
     Untrusted input: every table is checked to be a JSON object and every exported value
-    a number (one-line :class:`~synth.core.errors.InputError` otherwise).
+    a number (one-line :class:`~synth.core.errors.InputError` otherwise); every design is
+    re-verified from its gains and graded again (:func:`reverified`): its ``verified``, margins
+    and readiness are the verifier's now, never the file's.
     """
+    return verified_table(data, label)[:2]
+
+
+def verified_table(data: dict, label: str) -> tuple[dict, list[dict], list[dict]]:
+    """(metadata, rows, results): :func:`table_from_result` with the results re-verified
+    (:func:`reverified`), which the rows are made from."""
     results = data["points"] if "points" in data else [data]
     if not isinstance(results, list):
         raise InputError(f"{label}: points must be a JSON list")
     results = [_checked_result(r, label) for r in results]
     with_gains = [r for r in results if r.get("gains")]
+    for r in with_gains:  # every exported value a number before anything is computed
+        _checked_row(design_row(r), label)
+    if not with_gains:
+        raise InputError(f"{label}: holds no design with gains to export")
+    _checked_plant(with_gains[0], label)
+    where = [label + (f" design {i}" if len(with_gains) > 1 else "")
+             for i in range(len(with_gains))]
+    with_gains = [reverified(r, at) for r, at in zip(with_gains, where, strict=True)]
     rows = [_checked_row(design_row(r), label) for r in with_gains]
-    readiness = []
-    for result in with_gains:  # graded once: the summary is kept in the document
-        result["readiness"] = readiness_of_result(result, label)
-        readiness.append(_checked_readiness(result["readiness"]))
+    readiness = [_checked_readiness(r["readiness"]) for r in with_gains]
     for row, graded in zip(rows, readiness, strict=True):
         row[GRADE] = graded["grade"]
-    if not rows:
-        raise InputError(f"{label}: holds no design with gains to export")
     first = with_gains[0]
-    if not isinstance(first.get("plant"), dict):
-        raise InputError(f"{label}: not a synth result file (no plant)")
-    for key, value in first["plant"].items():
-        if key not in PLANT_KEYS or isinstance(value, bool) or not isinstance(
-                value, int | float) or not math.isfinite(value):
-            raise InputError(f"{label}: plant {key!r} = {value!r}: expected one of "
-                             f"{', '.join(PLANT_KEYS)} with a finite number")
     problem = data.get("problem", first.get("problem"))
     sha = data.get("problem_sha256", first.get("problem_sha256"))
     metadata = {"tool": f"synth {version()}",
@@ -224,7 +289,17 @@ def table_from_result(data: dict, label: str) -> tuple[dict, list[dict]]:
     if "robust_verified" in rows[0]:  # gains for a box of plants: say which
         metadata["uncertainty"] = data.get("uncertainty", rows[0]["uncertainty"])
         metadata["robust_verified"] = all(r.get("robust_verified") for r in rows)
-    return metadata, rows
+    return metadata, rows, with_gains
+
+
+def _checked_plant(result: dict, label: str) -> None:
+    if not isinstance(result.get("plant"), dict):
+        raise InputError(f"{label}: not a synth result file (no plant)")
+    for key, value in result["plant"].items():
+        if key not in PLANT_KEYS or isinstance(value, bool) or not isinstance(
+                value, int | float) or not math.isfinite(value):
+            raise InputError(f"{label}: plant {key!r} = {value!r}: expected one of "
+                             f"{', '.join(PLANT_KEYS)} with a finite number")
 
 
 def _checked_readiness(readiness: dict) -> dict:
