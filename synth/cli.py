@@ -1003,10 +1003,10 @@ def build_parser() -> argparse.ArgumentParser:
     from . import cli_bound
 
     cli_bound.add_commands(commands, _add_common, _add_digital)
-    optimize.add_argument("--bound", action="store_true", help="also compute the certified "
-                          "upper bound and report optimum / bound (synth bound)")
+    optimize.add_argument("--bound", action="store_true", help="also compute the upper "
+                          "bound (searched) and report optimum / bound (synth bound)")
     sweep.add_argument("--bound", action="store_true", help="also bound each point: the "
-                       "certified band between the verified frontier and the upper bound")
+                       "band between the verified frontier and the upper bound (searched)")
     from . import cli_identify
 
     cli_identify.add_verify_measured(verify)

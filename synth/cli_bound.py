@@ -1,5 +1,6 @@
-"""``synth bound``: a certified upper bound on the stiffness any gains can reach, and the
-optimum's gap to it (docs/theory.md §14). Also the ``--bound`` helpers of ``synth optimize``
+"""``synth bound``: an upper bound on the stiffness any gains can reach, and the optimum's
+gap to it (docs/theory.md §14); *searched*: it rests on stability regions found on a
+sampled arc (synth.analysis.bound.LoopRegion). Also the ``--bound`` helpers of ``synth optimize``
 and ``synth sweep``."""
 
 from __future__ import annotations
@@ -22,7 +23,7 @@ def _bound_time_s() -> float:
 
 def add_commands(commands, add_common, add_digital) -> None:
     """Register ``bound`` on the top-level subparsers."""
-    bound = commands.add_parser("bound", help="certified upper bound on the stiffness any "
+    bound = commands.add_parser("bound", help="upper bound (searched) on the stiffness any "
                                 "gains can reach, and the optimum's gap to it")
     add_common(bound)
     bound.add_argument("--gap", default="0.5%", help="relative gap at which the branch and "
@@ -93,8 +94,11 @@ def compute_bound(plant, design, requirements, optimum=None, gap: float | None =
 def bound_lines(result, returned: bool = True) -> list[str]:
     """The terminal report of a bound (lines <= 100 columns); ``returned``: an improved
     optimum is the command's result (synth bound), else only reported (synth optimize)."""
-    lines = [f"upper bound: k/Ks <= {result.bound:.5g} ({result.bound * result.plant.Ks:.6g} "
-             f"Nm/rad) for every gain set meeting the requirements"]
+    from .analysis.bound import CLAIM
+
+    lines = [f"upper bound ({CLAIM}): k/Ks <= {result.bound:.5g} "
+             f"({result.bound * result.plant.Ks:.6g} Nm/rad) for every gain set meeting the "
+             "requirements"]
     if result.optimum is not None:
         gap = result.gap
         lines.append(f"optimum / bound = {result.optimum:.5g} / {result.bound:.5g} = "
@@ -116,6 +120,10 @@ def bound_lines(result, returned: bool = True) -> list[str]:
                      + (f"it is the optimum returned ({result.optimum:.6g})" if returned else
                         f"k/Ks {result.optimum:.6g}, gains in JSON bound.optimum_gains"))
     lines.append(f"time {result.seconds:.1f} s, {len(result.rounds)} rounds")
+    for name, region in result.regions.items():
+        gain = "K1" if name == "L1" else "K1 + K2"
+        lines.append(f"{name} stability region: {gain} <= {region.k_max:.6g} Nm/rad (searched "
+                     f"on the sampled arc to {region.return_rad_s:.5g} rad/s, not proven)")
     lines.append("rests on: " + result.rests_on)
     folded = []
     for line in lines:  # terminal lines stay within 100 columns

@@ -296,3 +296,45 @@ def test_export_re_verifies_a_robust_claim(headline_result, tmp_path, capsys):
     code, _, err, target = export(tmp_path, capsys, claimed)
     assert code == 1 and not target.exists()
     assert "says robust verified, but its gains do not robust verify now" in err
+
+
+# ------------------------------------------ item 2: the bound's stability region is searched
+
+
+@pytest.mark.parametrize("loop", ["L1", "L2"])
+def test_loop_region_k_max_is_the_arc_maximum(loop):
+    """K_max of the region is the arc's maximum found between the samples (a 600,000-point
+    grid finds nothing above it to 1e-10; before, the 6000-sample maximum was 1.7e-8 low
+    on L1 at 1 ms, above the bound's 1e-9 safety margin), and it is labelled searched."""
+    import numpy as np
+
+    from synth.analysis import bound as b
+    from synth.core.model import DesignModel, Plant
+
+    plant, design = Plant(0.44, 17.9, 1180.0, 0.29), DesignModel(1e-3)
+    region = b.loop_region(plant, design, loop)
+    a0, A = b._plane_forms(plant, design, loop)(
+        np.linspace(0.05 * region.return_rad_s, region.return_rad_s, 600_000))
+    matrix = np.stack([np.stack([A[:, 0].real, A[:, 1].real], -1),
+                       np.stack([A[:, 0].imag, A[:, 1].imag], -1)], axis=1)
+    dense = np.linalg.solve(matrix, np.stack([-a0.real, -a0.imag], -1)[..., None])[..., 0, 0]
+    assert region.k_max >= dense.max() * (1 - 1e-10)
+    assert region.to_dict()["method"].startswith("searched")
+
+
+def test_bound_report_says_searched_not_certified():
+    from synth.analysis import bound as b
+    from synth.cli_bound import bound_lines
+    from synth.core.model import DesignModel, Plant
+
+    plant, design = Plant(0.44, 17.9, 1180.0, 0.29), DesignModel(1e-3)
+    regions = {loop: b.loop_region(plant, design, loop) for loop in ("L1", "L2")}
+    result = b.StiffnessBound(2.7, 2.6, None, False, [100.0], None, None, False, False,
+                              rests_on=b.RESTS_ON, plant=plant, regions=regions)
+    data = result.to_dict()
+    assert data["claim"] == "searched" and "searched" in data["rests_on"]
+    assert data["stability_regions"]["L1"]["k_max"] == regions["L1"].k_max
+    text = "\n".join(bound_lines(result))
+    assert text.startswith("upper bound (searched): k/Ks <= 2.7 ")
+    assert "L1 stability region: K1 <= " in text and "certified" not in text
+    assert max(map(len, text.splitlines())) <= 100

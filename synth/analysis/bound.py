@@ -1,4 +1,5 @@
-"""An upper bound on the stiffness any gains can reach (docs/theory.md §14).
+"""An upper bound on the stiffness any gains can reach (docs/theory.md §14): *searched*,
+since the loops' stability regions it rests on are found on a sampled arc.
 
 Every requirement imposed at one frequency is a necessary condition, so the largest
 stiffness ratio ``r = K1 / (Ks + K1 + K2)`` (paper eq. 3 at s = 0) over the gains that
@@ -25,7 +26,9 @@ meeting them at every frequency can reach. In the variables
   ``1 + L1(jw) = 0``; the stable gains are those inside its first arc (and right of
   ``K1 = 0``, the crossing at ``w = 0``). This ingredient is the one the bound *rests on*
   rather than proves: the region is checked by the verifier's root count at a point inside
-  it (and tests count roots outside it), not proven to be the only stable one.
+  it (and tests count roots outside it), not proven to be the only stable one, and its
+  extent (``K_max``, the branches' pads) is searched on a sampled arc, not padded by a
+  proven bound (:class:`LoopRegion`).
 
 The global maximum over a bounded box of gains is found by branch and bound: best-first,
 boxes split in halves, each discarded when a test above proves it infeasible or when its
@@ -63,6 +66,9 @@ from ..core.model import DesignModel, Gains, Plant, characteristic_quasipolynomi
 from ..core.requirements import Requirements
 from .margins import required_disk_radius
 
+REGION_METHOD = ("searched: the arc sampled at 6000 frequencies, K_max refined by a local "
+                 "search between the samples, the B branches padded by twice their largest "
+                 "chord deviation; no proven bound between the samples")
 SAFETY = 1e-9  # relative margin of every infeasibility test (rounding is ~1e-15)
 ARC_POINTS = 6000  # samples of the first D-decomposition arc of each loop
 BATCH = 256  # boxes split per step of the branch and bound (vectorised tests)
@@ -260,8 +266,11 @@ class LoopRegion:
     to its return to the ``w = 0`` line ``K = k0`` (L1: ``k0 = 0``; L2: ``k0 = -Ks``),
     has ``K`` rising then falling (checked), so the region is
     ``{k0 <= K <= K_max, lower(K) <= B <= upper(K)}`` with the two branches sampled at
-    ``k_lower``/``b_lower`` and ``k_upper``/``b_upper`` (K increasing); ``pad`` bounds
-    the branches' deviation from their chords.
+    ``k_lower``/``b_lower`` and ``k_upper``/``b_upper`` (K increasing); ``pad`` estimates
+    the branches' deviation from their chords (twice the largest seen at the samples).
+    ``K_max`` is *searched*: the largest sample of the arc refined by a local search
+    between its neighbours, with no proven bound on what lies between the samples; so is
+    ``pad``. The bound therefore rests on the region, as :data:`RESTS_ON` says.
     """
 
     k_lower: np.ndarray
@@ -280,6 +289,15 @@ class LoopRegion:
     def hi(self) -> np.ndarray:
         return np.array([self.k_lower[-1], max(self.b_lower.max(), self.b_upper.max())
                          + self.pad])
+
+    @property
+    def k_max(self) -> float:
+        """The largest K on the arc (searched: see the class docstring)."""
+        return float(self.k_lower[-1])
+
+    def to_dict(self) -> dict:
+        return {"k_max": self.k_max, "k0": self.k0, "return_rad_s": self.return_rad_s,
+                "b_pad": self.pad, "method": REGION_METHOD}
 
     def path(self) -> LoopRegion:  # the tests below take the region itself
         return self
@@ -376,6 +394,16 @@ def loop_region(plant: Plant, design: DesignModel, loop: str, sampled=None) -> L
     peak = int(k.argmax())
     if not (np.all(np.diff(k[:peak + 1]) > 0) and np.all(np.diff(k[peak:]) < 0)):
         raise ValueError(f"the D-decomposition arc of {loop} is not single-peaked in K")
+    if 0 < peak < k.size - 1:  # K_max between the samples: a local search (not proven)
+        from scipy.optimize import minimize_scalar
+
+        found = minimize_scalar(lambda x: -arc(np.array([x]))[0, 0], method="bounded",
+                                bounds=(w[peak - 1], w[peak + 1]),
+                                options={"xatol": 1e-12 * w[peak]})
+        top_point = arc(np.array([found.x]))[0]
+        if top_point[0] > k[peak]:
+            k, b = k.copy(), b.copy()
+            k[peak], b[peak] = top_point
     chord = np.abs(b[1:-1] - 0.5 * (b[:-2] + b[2:]))
     pad = 2 * float(chord.max()) + SAFETY * float(np.abs(b).max())
     return LoopRegion(k[:peak + 1], b[:peak + 1], k[peak:][::-1], b[peak:][::-1], k0,
@@ -624,7 +652,9 @@ def branch_and_bound(scenarios: list[Scenario], alpha: float, incumbent: float =
 
 @dataclass
 class StiffnessBound:
-    """The certified upper bound and how it was reached (``synth bound``)."""
+    """The upper bound and how it was reached (``synth bound``). It is *searched*, not
+    certified: it holds if the loops' stability regions are as found (:data:`RESTS_ON`;
+    their ``K_max`` and branch pads are searched on a sampled arc, :class:`LoopRegion`)."""
 
     bound: float  # upper bound on k / Ks over every gain set meeting the requirements
     optimum: float | None  # the verified stiffness ratio it is compared with
@@ -643,6 +673,7 @@ class StiffnessBound:
     plant: Plant | None = None
     target_gap: float = DEFAULT_GAP
     reason: str = ""  # why the rounds ended
+    regions: dict = field(default_factory=dict)  # the nominal plant's LoopRegion per loop
 
     @property
     def gap(self) -> float | None:
@@ -672,13 +703,18 @@ class StiffnessBound:
             "rounds": self.rounds,
             "bound_seconds": self.seconds,
             "rests_on": self.rests_on,
+            "claim": CLAIM,
+            "stability_regions": {name: r.to_dict() for name, r in self.regions.items()},
         }
 
 
+CLAIM = "searched"  # the bound's standing: it rests on searched stability regions
 RESTS_ON = ("the requirements at the listed frequencies (L1, L2 disks; design and nominal "
             "ψ cones; joint disk if required), w = 0, the nominal Routh conditions, and "
             "stability of L1 and L2 as the region inside each loop's first D-decomposition "
-            "arc (docs/theory.md §11); floating-point tests with a relative margin of 1e-9")
+            "arc (docs/theory.md §11; searched on a sampled arc: its K_max and B pads have "
+            "no proven bound between the samples); floating-point tests with a relative "
+            "margin of 1e-9")
 
 
 def active_frequencies(plant: Plant, gains: Gains, design: DesignModel,
@@ -850,4 +886,5 @@ def stiffness_bound(plant: Plant, design: DesignModel, requirements: Requirement
                           given_optimum=original, rounds=rounds,
                           seconds=time.perf_counter() - start, time_limited=time_limited,
                           rests_on=rests_on, plant=plant, target_gap=gap,
-                          reason=reason)
+                          reason=reason, regions=dict(zip(("L1", "L2"), regions[0],
+                                                          strict=True)))

@@ -116,11 +116,11 @@ def sweep_plot(parameter: str, points, problem, design, requirements, path: str,
               else "synth, verified optimum")
     bound = np.array([p.result.get("bound_stiffness_ratio") or np.nan for p in points],
                      dtype=float)
-    if np.isfinite(bound).any():  # synth sweep --bound: the certified band (docs/theory.md §14)
+    if np.isfinite(bound).any():  # synth sweep --bound: the band to the bound (searched, §14)
         axes.plot(x, bound, "v--", color="tab:green", label="upper bound (any gains)")
         worst = np.nanmax(1 - y / bound) if np.isfinite(y / bound).any() else np.nan
         axes.fill_between(x, y, bound, color="tab:green", alpha=0.2,
-                          label=f"certified band: optimum to bound (gap <= {100 * worst:.2g} %)")
+                          label=f"band: optimum to bound (searched; gap <= {100 * worst:.2g} %)")
     axes.axhline(1.0, color="k", linestyle="--", label="passive limit (k = Ks)")
     if problem.gains is not None and not swept:  # Table I is not a robust design
         axes.axhline(stiffness_ratio(problem.plant, problem.gains), color="tab:red",
