@@ -364,9 +364,8 @@ def cmd_verify(args) -> int:
             print(format_robust_side_by_side(robust, robust_digital))
         if measured:
             print("\n" + measured[1])
-    # the box's verdict that counts: the digital one for a digital controller
-    passed = verdict.verified and (
-        robust is None or robust.verified if robust_digital is None else robust_digital.verified)
+    passed = verdict.verified and (robust is None or robust.verified)
+    passed = passed and (robust_digital is None or robust_digital.verified)
     if measured and measured[0].psi_pooled_rad > requirements.psi_rad:
         return 1  # the data need more ψ than allowed
     return 0 if passed else 1

@@ -410,10 +410,10 @@ def format_digital(continuous, digital, checks: bool = True) -> str:
                      _num(m["crossover_rad_s"], ".5g"), f"{eq['disk_error']:+.4f}"])
     required = [c for c in digital.checks if c.required]
     passed = sum(c.status == "pass" for c in required)
-    summary = (f"continuous at T_eq {continuous.status.upper()} (shown, not required: the "
-               f"exact digital checks supersede its design-model ones), digital "
-               f"{digital.status.upper()}: {passed} of {len(required)} required digital checks "
-               f"pass ({digital.seconds:.2f} s). ψ is required of the sampled-data fundamental "
+    summary = (f"digital {digital.status.upper()}: {passed} of {len(required)} required "
+               f"digital checks pass ({digital.seconds:.2f} s); the continuous model at T_eq: "
+               f"{continuous.status} (shown, not required: the exact digital checks supersede "
+               "its design-model ones). ψ is required of the sampled-data fundamental "
                "(closed form: resolved grid + proven tail; --cross-check measures it in time); the "
                "equivalent-delay ψ (hold and computation as a pure delay T_eq) is an "
                "approximation, shown for comparison; the equivalent-delay disk error is "
