@@ -338,3 +338,21 @@ def test_bound_report_says_searched_not_certified():
     assert text.startswith("upper bound (searched): k/Ks <= 2.7 ")
     assert "L1 stability region: K1 <= " in text and "certified" not in text
     assert max(map(len, text.splitlines())) <= 100
+
+
+@pytest.mark.slow
+def test_export_re_verifies_a_robust_digital_claim(tmp_path, capsys):
+    """A digital result with a box claimed robust: the robust digital verdict is run too
+    (the 4 kHz optimum sits on its ψ limit, so even Jj ±0.03 % breaks it)."""
+    import contextlib
+    import io
+
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out):
+        assert main(["verify", "--gains", text(DIGITAL_4K), "--psi", "0.3", "--sample-rate",
+                     "4kHz", "--json"]) == 0
+    document = json.loads(out.getvalue())
+    document["robust"] = {"verified": True, "uncertainty": {"Jj_kg_m2": [0.2899, 0.2901]}}
+    code, _, err, target = export(tmp_path, capsys, document)
+    assert code == 1 and not target.exists()
+    assert "says robust digital verified, but its gains do not robust digital verify" in err

@@ -68,7 +68,8 @@ def reverified(result: dict, label: str) -> dict:
     (:func:`synth.analysis.verify.verify`), for a digital result the sampled-data verdict
     (:func:`synth.analysis.digital.sampled_verdict`, the rule ``synth optimize
     --sample-rate`` and ``synth verify`` use), for a robust one also the robust verdict over
-    its stored box (:func:`synth.analysis.robust.verify_robust`) — then its margins,
+    its stored box (:func:`synth.analysis.robust.verify_robust`; a digital one's also
+    :func:`synth.analysis.robust_digital.verify_robust_digital`) — then its margins,
     stability, checks and the readiness grade (:func:`synth.analysis.readiness.readiness_of`).
 
     A result the file calls verified whose gains no longer verify is refused: a one-line
@@ -82,7 +83,7 @@ def reverified(result: dict, label: str) -> dict:
     problem = problem_from_result(result, label)
     plant, gains, design, req = (problem.plant, problem.gains, problem.design,
                                  problem.requirements)
-    digital = None
+    digital = sampled = None
     if problem.digital is not None:  # a digital controller: its sampled-data verdict
         from ..analysis.digital import sampled_verdict, verify_digital
         from ..core.sampling import sampled_design
@@ -100,14 +101,25 @@ def reverified(result: dict, label: str) -> dict:
     _refuse_stale(result.get("verified"), verdict, label, "")
     fresh = {**result, **{k: v for k, v in verdict.to_dict().items() if k != "verify_seconds"}}
     robust = None
-    if problem.uncertainty:  # gains made robust for a box: that verdict too
+    if problem.uncertainty:  # gains made robust for a box: that verdict too (a digital
+        # controller's: the robust digital one as well, as synth optimize requires both)
         from ..analysis.robust import verify_robust
 
         found = verify_robust(plant, gains, design, req, problem.uncertainty)
         _refuse_stale((result.get("robust") or {}).get("verified"), found, label, "robust ")
-        robust = found.to_dict()
-        fresh["robust"] = {**result["robust"], "verified": found.verified,
-                           "status": found.status}
+        robust, verified = found.to_dict(), found.verified
+        if sampled is not None:
+            from ..analysis.robust_digital import verify_robust_digital
+
+            box_digital = verify_robust_digital(plant, gains, design, req, problem.uncertainty,
+                                                sampled)
+            _refuse_stale((result.get("robust") or {}).get("verified"), box_digital, label,
+                          "robust digital ")
+            fresh["robust_digital"] = box_digital.to_dict()
+            verified = verified and box_digital.verified
+            if not box_digital.verified:  # the box verdict the grade reads
+                robust = fresh["robust_digital"]
+        fresh["robust"] = {**result["robust"], "verified": verified, "status": found.status}
     fresh["readiness"] = readiness_of(verdict, problem.readiness, digital,
                                       problem.uncertainty or None, robust=robust).to_dict()
     return fresh
