@@ -165,12 +165,34 @@ def _held_input(A: np.ndarray, B: np.ndarray, h: float) -> tuple[np.ndarray, np.
     return result[:n, :n], result[:n, n]
 
 
-def _split_delay(sampled: SampledDesign) -> tuple[int, float]:
-    """``tau = n Ts + delta`` with ``0 <= delta < Ts`` (a whole number snaps to delta = 0)."""
-    samples = sampled.delay_samples
+def split_delay(samples: float, Ts: float) -> tuple[int, float]:
+    """``tau = n Ts + delta`` with ``0 <= delta < Ts`` for a delay of ``samples`` sample
+    periods ``Ts`` [s] (a whole number within 1e-9 relative snaps to ``delta = 0``)."""
     whole = round(samples)
     n = whole if abs(samples - whole) <= 1e-9 * max(1.0, samples) else math.floor(samples)
-    return n, max(samples - n, 0.0) * sampled.sample_period_s
+    return n, max(samples - n, 0.0) * Ts
+
+
+def _split_delay(sampled: SampledDesign) -> tuple[int, float]:
+    """:func:`split_delay` of the controller's total delay ``d Ts + T``."""
+    return split_delay(sampled.delay_samples, sampled.sample_period_s)
+
+
+def held_pair(A: np.ndarray, B: np.ndarray, Ts: float, delta: float
+              ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """``(Phi, Gamma, Gamma0, Gamma1)``: the exact zero-order hold over one period ``Ts``
+    of a held command that reaches the plant ``delta`` (``0 <= delta < Ts``) into the
+    period, i.e. ``x[k+1] = Phi x[k] + Gamma0 u[k] + Gamma1 u[k-1]`` (the modified
+    z-transform; ``Gamma0 = int_0^{Ts-delta} e^{As} ds B``, ``Gamma1 = e^{A (Ts-delta)}
+    int_0^delta e^{As} ds B``) and ``Gamma = int_0^Ts e^{As} ds B`` (``delta = 0``:
+    ``Gamma0 = Gamma``, ``Gamma1 = 0``). The one implementation of the fractional-delay ZOH:
+    :func:`pulse_transfer`, the identification model and the test bench's records."""
+    Phi, full = _held_input(A, B, Ts)
+    if delta <= 0:
+        return Phi, full, full, np.zeros_like(full)
+    late, gamma0 = _held_input(A, B, Ts - delta)
+    _, early = _held_input(A, B, delta)
+    return Phi, full, gamma0, late @ early
 
 
 @dataclass(frozen=True)
@@ -213,10 +235,7 @@ def pulse_transfer(plant: Plant, sampled: SampledDesign, loop: str) -> PulseTran
     A, B, C_m, C_s, characteristic = plant_model(plant, loop)
     Ts = sampled.sample_period_s
     n, delta = _split_delay(sampled)
-    Phi, _ = _held_input(A, B, Ts)
-    late, gamma0 = _held_input(A, B, Ts - delta)
-    _, early = _held_input(A, B, delta)
-    gamma1 = late @ early
+    Phi, _, gamma0, gamma1 = held_pair(A, B, Ts, delta)
     characteristic = np.trim_zeros(np.asarray(characteristic, float), "b")
     integrators = len(A) - (len(characteristic) - 1)
     stable_part = np.atleast_1d(np.real(np.poly(np.exp(np.roots(characteristic) * Ts))))
@@ -260,7 +279,8 @@ def _rational_poly_z(coefficients) -> flint.fmpq_poly:
     return exact.rational_poly(list(coefficients))
 
 
-def discrete_loops(plant: Plant, gains: Gains, sampled: SampledDesign) -> dict[str, DiscreteLoop]:
+def discrete_loops(plant: Plant, gains: Gains, sampled: SampledDesign,
+                   names: tuple[str, ...] = LOOPS) -> dict[str, DiscreteLoop]:
     """The digital loops: ``L = [(K1 a + B1 b) G_m - (K2 a + B2 b) G_s]`` with ``E = b/a``.
 
     ``denominator`` (joint free, ``th_s`` exogenous) is the digital ``L1`` (eq. 17),
@@ -274,7 +294,7 @@ def discrete_loops(plant: Plant, gains: Gains, sampled: SampledDesign) -> dict[s
     b = _rational_poly_z(list(estimator.b) + [0.0] * (width - len(estimator.b)))
     K1, B1, K2, B2 = exact.to_rational([gains.K1, gains.B1, gains.K2, gains.B2])
     loops = {}
-    for name in LOOPS:
+    for name in names:  # all three unless the caller needs fewer
         pulse = pulse_transfer(plant, sampled, name)
         num_m, num_s = _rational_poly_z(pulse.num_m), _rational_poly_z(pulse.num_s)
         num = (K1 * a + B1 * b) * num_m - (K2 * a + B2 * b) * num_s
@@ -640,7 +660,7 @@ def hold_magnitude_error(omega_rad_s: float, sample_period_s: float) -> float:
 
 def verify_digital(plant: Plant, gains: Gains, sampled: SampledDesign,
                    requirements: Requirements | None = None) -> DigitalVerdict:
-    """Verify a gain set as the firmware runs it (module docstring).
+    """Verify a gain set as the firmware runs it (module docstring; docs/theory.md §12).
 
     Checks: the three characteristic polynomials in ``z`` Schur stable (exact
     Schur–Cohn), and the velocity estimator's own poles (a hidden mode of the
@@ -654,6 +674,34 @@ def verify_digital(plant: Plant, gains: Gains, sampled: SampledDesign,
     hold's gain error at the crossovers; the digital joint loop's disk margin
     (:func:`digital_joint_loop`, exact on the unit circle), required with
     ``--joint-margin``.
+
+    Parameters
+    ----------
+    plant : Plant
+        The SEA: ``Jm`` [kg m^2], ``Bm`` [Nm s/rad], ``Ks`` [Nm/rad], ``Jj`` [kg m^2].
+    gains : Gains
+        ``K1``, ``K2`` [Nm/rad], ``B1``, ``B2`` [Nm s/rad] of eq. (2).
+    sampled : SampledDesign
+        The firmware: sample rate [Hz], computation delay [samples, fractional allowed],
+        velocity estimator, transport delay [s] and filter cutoff [rad/s]
+        (:func:`sampled_design`).
+    requirements : Requirements, optional
+        ψ [rad], phase margin [deg], certificate, joint margin (dimensionless); default
+        as :func:`synth.analysis.verify.verify`.
+
+    Returns
+    -------
+    DigitalVerdict
+        ``verified``, ``status`` and the digital checks, with the digital margins (disk
+        dimensionless, PM [deg], crossovers [rad/s]) under ``data["margins"]``.
+
+    Examples
+    --------
+    >>> import synth
+    >>> from synth.analysis.digital import sampled_design
+    >>> case = synth.Case.load(delay="0.1ms")
+    >>> sampled = sampled_design(2000, 1.0, None, case.design)  # 2 kHz, one sample late
+    >>> synth.verify_digital(case.plant, case.gains, sampled).status  # doctest: +SKIP
     """
     from ..core.model import margin_loops
     from .margins import loop_margins
