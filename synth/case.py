@@ -268,11 +268,28 @@ def result_document(problem: Problem, result) -> dict:
     return json_safe(stored)
 
 
+def export_table(document: dict, label: str = "result", sampled_for=None
+                 ) -> tuple[dict, list[dict]]:
+    """(metadata, rows) of :func:`export_text`: every design re-verified from its gains
+    (:func:`synth.outputs.export.reverified`: a stale or edited result that says verified
+    and does not verify is refused, exit 1) and graded again, its verified digital
+    controller in each row."""
+    from .outputs.export import verified_table
+    from .outputs.firmware import verified_controllers
+
+    metadata, rows, results = verified_table(document, label)
+    for row, controller in zip(rows, verified_controllers(results, label, sampled_for),
+                               strict=True):
+        row["digital_controller"] = controller
+    return metadata, rows
+
+
 def export_text(document: dict, fmt: str = "json", label: str = "result",
                 sampled_for=None, joints: list[str] | None = None) -> str:
     """A gain table in ``fmt`` from a result document, as ``synth export`` writes it.
 
-    A verified digital controller rides along in each row
+    Every design is re-verified from its gains, never trusted from the file
+    (:func:`export_table`); a verified digital controller rides along in each row
     (:func:`synth.outputs.firmware.verified_controllers`).
 
     Parameters
@@ -301,6 +318,8 @@ def export_text(document: dict, fmt: str = "json", label: str = "result",
     ------
     InputError
         A document that holds no design with gains to export.
+    SynthError
+        A design the file says verified whose gains do not verify now (exit 1 in the CLI).
 
     Examples
     --------
@@ -309,13 +328,7 @@ def export_text(document: dict, fmt: str = "json", label: str = "result",
     >>> result = synth.optimize(case.plant, case.design, case.requirements)  # doctest: +SKIP
     >>> text = synth.export(case.document(result), "yaml")  # doctest: +SKIP
     """
-    from .outputs.export import render, table_from_result
-    from .outputs.firmware import verified_controllers
+    from .outputs.export import render
 
-    metadata, rows = table_from_result(document, label)
-    results = [r for r in (document["points"] if "points" in document else [document])
-               if r.get("gains")]
-    for row, controller in zip(rows, verified_controllers(results, label, sampled_for),
-                               strict=True):
-        row["digital_controller"] = controller
+    metadata, rows = export_table(document, label, sampled_for)
     return render(fmt, metadata, rows, joints=joints)  # joints: names for --format ros2

@@ -34,21 +34,40 @@ def fit(text: str) -> str:
     return "\n".join(fill(line) if len(line) > WIDTH else line for line in text.split("\n"))
 
 
+def _longest_word(cells) -> int:
+    return max((len(word) for cell in cells for word in cell.split()), default=0)
+
+
 def _column_table(rows: list[list[str]], keep: tuple[int, ...] = ()) -> str:
-    """Aligned columns under a rule; with :data:`WIDTH` set, the widest columns wrap
-    (continuation lines under the cell) until a line fits, the columns ``keep`` last."""
+    """Aligned columns under a rule; with :data:`WIDTH` set, the widest columns wrap at
+    word boundaries (continuation lines under the cell) until a line fits: first the other
+    columns, then the columns ``keep``, none narrower than its longest word (nor than
+    :data:`MIN_COLUMN` if its text is longer); a word is split only when the longest words
+    alone cannot fit the width."""
     widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
+    words = [min(widths[i], max(MIN_COLUMN, _longest_word(r[i] for r in rows)))
+             for i in range(len(widths))]
+    split = False
     if WIDTH is not None:
-        while sum(widths) + 2 * (len(widths) - 1) > WIDTH:
-            free = [i for i in range(len(widths)) if i not in keep and widths[i] > MIN_COLUMN]
-            widest = max(free or range(len(widths)), key=lambda i: widths[i])
-            if widths[widest] <= MIN_COLUMN:
+        def total():
+            return sum(widths) + 2 * (len(widths) - 1)
+
+        for floor, columns in ((words, [i for i in range(len(widths)) if i not in keep]),
+                               (words, list(keep)),
+                               ([min(w, MIN_COLUMN) for w in widths], range(len(widths)))):
+            while total() > WIDTH:
+                free = [i for i in columns if widths[i] > floor[i]]
+                if not free:
+                    break
+                widths[max(free, key=lambda i: widths[i])] -= 1
+            if total() <= WIDTH:
                 break
-            widths[widest] -= 1
+            split = True  # the longest words alone are wider than WIDTH: they break
     lines = []
     for index, row in enumerate(rows):
-        cells = [textwrap.wrap(cell, w, break_on_hyphens=False) or [""]
-                 if len(cell) > w else [cell] for cell, w in zip(row, widths, strict=True)]
+        cells = [textwrap.wrap(cell, w, break_on_hyphens=False, break_long_words=split)
+                 or [""] if len(cell) > w else [cell]
+                 for cell, w in zip(row, widths, strict=True)]
         for k in range(max(len(c) for c in cells)):
             lines.append("  ".join((c[k] if k < len(c) else "").ljust(w)
                                    for c, w in zip(cells, widths, strict=True)).rstrip())
@@ -147,13 +166,15 @@ def format_verdict(verdict, title: str, readiness=None, digital=None) -> str:
 def format_readiness(readiness) -> str:
     """The hardware-readiness grade, its findings and, for ``fragile``, the remedies with
     their estimated price (synth.analysis.readiness)."""
-    from ..analysis.readiness import percent
+    from ..analysis.readiness import delay_label, percent
 
     r = readiness
     weakest = r.weakest
     facts = []
     if weakest is not None:
         name, value, side, check = weakest
+        if name == "delay" and r.digital is not None:  # margins at T_eq (digital)
+            name = delay_label(r.margins["delay"].nominal)
         if value == 0:  # a required check does not pass (fails or is inconclusive) as it is
             facts.append("no parameter margin" + (f": {check} does not pass at the values"
                                                   if check else ""))
@@ -373,14 +394,16 @@ def format_robust_side_by_side(continuous, digital) -> str:
             + ("both robust verdicts VERIFIED" if both else "NOT both robust verdicts verified"))
 
 
-def format_digital(continuous, digital) -> str:
-    """The digital verdict beside the continuous one: setup, checks, margins side by side."""
+def format_digital(continuous, digital, checks: bool = True) -> str:
+    """The digital verdict beside the continuous one (``continuous``: the verdict at the
+    equivalent delay T_eq): setup, checks (``checks``: else they are in the verdict's table
+    already), margins side by side."""
     setup = fill(digital_setup(digital.to_dict()["sampled_design"]))
     rows = [["status", "req", "check", "measured", "limit", "method"]]
     for c in digital.checks:
         rows.append([c.status.upper() if c.required and c.status != "pass" else c.status,
                      "yes" if c.required else "-", c.name, c.measured, c.limit, c.method])
-    side = [["loop", "min|1+L| cont.", "min|1+L| digital", "PM cont. [deg]",
+    side = [["loop", "min|1+L| cont. T_eq", "min|1+L| digital", "PM cont. T_eq [deg]",
              "PM digital [deg]", "GM digital [dB]", "crossover digital [rad/s]",
              "eq.-delay disk error"]]
     for name, m in digital.data["margins"].items():
@@ -391,12 +414,13 @@ def format_digital(continuous, digital) -> str:
                      _num(m["crossover_rad_s"], ".5g"), f"{eq['disk_error']:+.4f}"])
     required = [c for c in digital.checks if c.required]
     passed = sum(c.status == "pass" for c in required)
-    summary = (f"continuous {continuous.status.upper()}, digital {digital.status.upper()}: "
-               f"{passed} of {len(required)} required digital checks pass "
-               f"({digital.seconds:.2f} s). ψ is required of the sampled-data fundamental "
+    summary = (f"digital {digital.status.upper()}: {passed} of {len(required)} required "
+               f"digital checks pass ({digital.seconds:.2f} s); the continuous model at T_eq: "
+               f"{continuous.status} (shown, not required: the exact digital checks supersede "
+               "its design-model ones). ψ is required of the sampled-data fundamental "
                "(closed form: resolved grid + proven tail; --cross-check measures it in time); the "
                "equivalent-delay ψ (hold and computation as a pure delay T_eq) is an "
                "approximation, shown for comparison; the equivalent-delay disk error is "
                "(continuous at T_eq) - (exact digital).")
-    return "\n\n".join([setup, _column_table(rows, keep=(0, 1, 2)), _column_table(side),
-                        fill(summary)])
+    return "\n\n".join([setup, *([_column_table(rows, keep=(0, 1, 2))] if checks else []),
+                        _column_table(side), fill(summary)])
