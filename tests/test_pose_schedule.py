@@ -1,0 +1,162 @@
+"""Pose schedules (issue 19 item 2; docs/theory.md §15): the cell verifier against the
+plain verifier, the multilinearity it rests on, and the CLI's verdicts and exit codes.
+
+The gain sets below are breakpoint gains an earlier ``pose_schedule`` run designed for
+Valkyrie (problems/valkyrie.toml) with 3 cells over Jj 0.15-1.2 kg m^2 and no back-off:
+the cell 0.15-0.3 verifies, the cell 0.3-0.6 does not (L2 disk 0.5153 < 0.5176 between
+its nodes). They are fixed data here, so these tests do not run the optimiser.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import random
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+import synth
+from synth.analysis.robust import _family
+from synth.analysis.scheduled import CellGains, cell_box, verify_cell
+from synth.cli import main, parse_over
+from synth.core.errors import InputError
+from synth.core.model import Gains, characteristic_quasipolynomials
+from synth.core.problem import load_problem
+from synth.core.schedule_table import ScheduleTable
+from synth.core.uncertainty import UncertaintyBox
+
+PROBLEM = load_problem("problems/valkyrie.toml")
+G015 = Gains(2836595.416014044, 2736.210919011668, -2577077.3915387182, -2541.403084883981)
+G030 = Gains(2836595.403323874, 2736.21092039073, -2577077.379757094, -2541.4030860680873)
+G060 = Gains(2422668.358005329, 2778.5933529227045, -2251137.875190412, -2628.6142437915623)
+TABLE = ScheduleTable("Jj", "kg m^2", (0.15, 0.3, 0.6), (G015, G030, G060))
+EMPTY = UncertaintyBox.empty(PROBLEM.plant, PROBLEM.design)
+# draws per cell for the between-nodes test (the acceptance asks 2,000; the plain verifier
+# takes about 1-2 s per call on a loaded 2-core machine: SYNTH_SCHEDULE_DRAWS=2000 runs it)
+DRAWS = int(os.environ.get("SYNTH_SCHEDULE_DRAWS", "25"))
+
+
+def test_gain_map_family_is_the_vertex_product_and_multilinear():
+    """The family over a sub-box holds the characteristics at its Jj ends with the gains
+    at those ends; at an interior Jj with the interpolated gains the coefficients are the
+    bilinear interpolation of those rows (multilinear in (Jj, λ): the hull argument)."""
+    gains = CellGains(TABLE, 1)
+    piece = cell_box(EMPTY, TABLE, 1).with_range("Jj", 0.35, 0.5)
+    plant, design = PROBLEM.plant, PROBLEM.design
+    family = _family("joint", False, piece, gains, plant, design)
+    rows = [(a, ga) for a in (0.35, 0.5) for ga in (TABLE.gains_at(0.35), TABLE.gains_at(0.5))]
+    assert family.P.shape[0] == 4
+    for row, (jj, g) in enumerate(rows):
+        quasi = characteristic_quasipolynomials(replace(plant, Jj=jj), g, design)["joint"]
+        assert np.allclose(family.P[row], quasi.P, rtol=1e-14)
+        assert np.allclose(family.C[row, -len(quasi.C):], quasi.C, rtol=1e-14)
+    rng = random.Random(3)
+    for _ in range(20):
+        u, lam = rng.random(), rng.random()  # λ free: the rectangle, not only the diagonal
+        jj = 0.35 + u * 0.15
+        g = Gains(*((1 - lam) * getattr(TABLE.gains_at(0.35), k)
+                    + lam * getattr(TABLE.gains_at(0.5), k) for k in ("K1", "B1", "K2", "B2")))
+        quasi = characteristic_quasipolynomials(replace(plant, Jj=jj), g, design)["joint"]
+        weights = [(1 - u) * (1 - lam), (1 - u) * lam, u * (1 - lam), u * lam]
+        assert np.allclose(np.dot(weights, family.C)[-len(quasi.C):], quasi.C, rtol=1e-9)
+        assert np.allclose(np.dot(weights, family.P), quasi.P, rtol=1e-9)
+
+
+@pytest.mark.slow
+def test_cell_verdicts_and_the_plain_verifier_between_nodes():
+    """Cell 0.15-0.3 verified; random Jj drawn in it, the interpolated gains pass the plain
+    verifier (0 fail); cell 0.3-0.6 not verified, its reason confirmed by the plain
+    verifier at the reported point."""
+    plant, design, req = PROBLEM.plant, PROBLEM.design, PROBLEM.requirements
+    good = verify_cell(plant, design, req, EMPTY, TABLE, 0)
+    assert good.verified, good.failures()
+    rng = random.Random(19)
+    draws = [rng.uniform(0.15, 0.3) for _ in range(DRAWS)]
+    failed = [jj for jj in draws
+              if not synth.verify(replace(plant, Jj=jj), TABLE.gains_at(jj), design,
+                                  req).verified]
+    assert failed == []
+    bad = verify_cell(plant, design, req, EMPTY, TABLE, 1)
+    assert bad.status == "not verified"
+    worst = bad.worst["L2 disk"]
+    assert worst.fails and 0.3 <= worst.point["Jj"] <= 0.6
+    jj = worst.point["Jj"]
+    plain = synth.verify(replace(plant, Jj=jj), TABLE.gains_at(jj), design, req)
+    assert not plain.verified
+
+
+def _fake_solve(table):
+    """``pose_schedule``'s design step replaced by the table's gains at the plant's Jj."""
+    def solve(task):
+        plant = task[0]
+        return table.gains_at(plant.Jj), ""
+    return solve
+
+
+@pytest.mark.slow
+def test_cli_too_few_cells_is_caught_and_not_written(tmp_path, monkeypatch, capsys):
+    """A one-cell schedule whose interpolation fails: the cell is reported on stderr,
+    exit 1, no --out file (nothing exportable); the plot is still drawn, the cell shaded."""
+    from synth.synthesis import pose_schedule as module
+
+    monkeypatch.setattr(module, "_solve", _fake_solve(TABLE))
+    out, plot = tmp_path / "s.json", tmp_path / "s.png"
+    code = main(["schedule", "problems/valkyrie.toml", "--over", "Jj=0.3:0.6", "--cells", "1",
+                 "--workers", "1", "--out", str(out), "--plot", str(plot)])
+    err = capsys.readouterr().err
+    assert code == 1
+    assert "cell Jj 0.3-0.6 kg m^2 not verified" in err and "L2 disk" in err
+    assert "not written" in err and not out.exists() and plot.exists()
+
+
+@pytest.mark.slow
+def test_cli_verified_schedule_round_trips(tmp_path, monkeypatch, capsys):
+    from synth.synthesis import pose_schedule as module
+    from synth.synthesis.pose_schedule import PoseSchedule
+
+    monkeypatch.setattr(module, "_solve", _fake_solve(TABLE))
+    out = tmp_path / "s.json"
+    code = main(["schedule", "problems/valkyrie.toml", "--over", "Jj=0.15:0.3", "--cells",
+                 "1", "--workers", "1", "--out", str(out)])
+    text = capsys.readouterr().out
+    assert code == 0, text
+    assert "verified" in text and "worst-case stiffness loss" in text
+    assert all(len(line) <= 100 for line in text.splitlines())
+    data = json.loads(out.read_text())
+    schedule = PoseSchedule.from_dict(data)
+    assert schedule.verified and schedule.exportable_table() == ScheduleTable(
+        "Jj", "kg m^2", (0.15, 0.3), (G015, G030))
+    assert PoseSchedule.from_dict(json.loads(json.dumps(schedule.to_dict()))).to_dict() == \
+        schedule.to_dict()
+    data["cells"][0]["status"] = "not verified"  # a tampered file no longer claims verified
+    with pytest.raises(InputError, match="disagrees"):
+        PoseSchedule.from_dict(data)
+
+
+def test_unverified_schedule_is_not_exportable():
+    from synth.synthesis.pose_schedule import Cell, PoseSchedule
+
+    schedule = PoseSchedule("Jj", 0.3, 0.6, ScheduleTable("Jj", "kg m^2", (0.3, 0.6),
+                                                          (G030, G060)),
+                            [Cell(0.3, 0.6, "not verified", "L2 disk 0.5153 beyond 0.5176")],
+                            [], {"success": False})
+    with pytest.raises(InputError, match="not verified.*nothing to export"):
+        schedule.exportable_table()
+
+
+@pytest.mark.parametrize("text, expected", [
+    ("Jj=0.15:1.2", ("Jj", 0.15, 1.2)), ("jj=0.2:0.4", ("Jj", 0.2, 0.4)),
+    ("Ks=1000:1300", ("Ks", 1000.0, 1300.0))])
+def test_parse_over(text, expected):
+    assert parse_over(text, PROBLEM.plant, PROBLEM.design) == pytest.approx(expected)
+
+
+@pytest.mark.parametrize("text, words", [
+    ("Jj", "NAME=LO:HI"), ("Jj=0.3:0.3", "non-empty"), ("Jj=-1:2", "0 < LO"),
+    ("Jjj=1:2", "did you mean"), ("delay=1ms:2ms", "plant parameter"),
+    ("Jj=a:b", "not a number"), ("Jj=0.1:inf", "finite")])
+def test_parse_over_refuses(text, words):
+    with pytest.raises(InputError, match=words):
+        parse_over(text, PROBLEM.plant, PROBLEM.design)
