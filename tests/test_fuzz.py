@@ -856,3 +856,30 @@ def test_malformed_bench_records(capsys, workdir, text, second):
             duration_s=2.0))
         other.write_text(record_text(columns, "free"))
     run_cli(capsys, ["identify", str(path), str(other)], limit_s=30.0)
+
+
+@campaign(80)
+@given(text=st.one_of(
+    st.text(max_size=40),
+    st.builds(lambda name, low, high: f"{name}={low}:{high}",
+              st.sampled_from(["Jj", "jj", "Ks", "Jm", "Bm", "delay", "filter", "J", ""]),
+              st.sampled_from(["0.15", "0", "-1", "1e-300", "1e300", "nan", "inf", "", "a",
+                               "0.15kg", "1ms"]),
+              st.sampled_from(["1.2", "0.15", "1e999", "-0", "", "2Hz", "±10%"])),
+    st.builds(lambda name, p: f"{name}=±{p}%", st.sampled_from(["Jj", "Ks", "delay"]),
+              st.sampled_from(["10", "99.9", "100", "0", "-5", "1e3"]))))
+def test_fuzz_pose_schedule_over_parses_or_refuses_in_one_line(capsys, text):
+    """``synth schedule --over`` text: a range 0 < LO < HI of a plant parameter, or one
+    line, exit 2 (the bad --target-loss after it stops every valid range before a solve)."""
+    from synth.cli import parse_over
+    from synth.core.problem import load_problem
+
+    problem = load_problem()
+    try:
+        name, low, high = parse_over(text, problem.plant, problem.design)
+    except InputError as err:
+        assert "\n" not in str(err)
+    else:
+        assert name in ("Jm", "Bm", "Ks", "Jj") and 0 < low < high < math.inf
+    code, _, err, _ = run_cli(capsys, ["schedule", "--over", text, "--target-loss", "200%"])
+    assert code == 2 and err.startswith("synth: "), (text, err)
