@@ -34,8 +34,8 @@ def citing_files():
     yield ROOT / "README.md"
 
 
-def test_theory_has_sections_1_to_14_in_order():
-    assert list(theory_sections()) == list(range(1, 15))
+def test_theory_has_sections_1_to_15_in_order():
+    assert list(theory_sections()) == list(range(1, 16))
 
 
 def test_every_theory_citation_lands_on_a_section():

@@ -9,19 +9,23 @@ Pipeline
 2. **Breakpoint gains.** The gains at breakpoint ``x_i`` are the robust optimum
    (:func:`synth.synthesis.robust_optimize.optimize_robust`) at the plant with
    ``Jj = x_i`` over ``Jj in [x_i - overlap (x_i - x_{i-1}), x_{i+1}]`` and the rest of
-   the uncertainty box: by default (``overlap = 1``) over both neighbouring cells, so
-   both ends of every cell hold gains robust over the whole cell. The breakpoint designs
-   meet tightened requirements (phase margin ``+ backoff_deg``, ψ needed at most
-   ``psi - backoff_psi_rad``, a required joint margin ``+ 0.01``): gains on a constraint
-   boundary at both ends of a cell interpolate to gains just beyond it (the feasible
-   set is not convex; measured on Valkyrie: L2 disk 0.5153 < 0.5176 at the midpoint of
-   0.3-0.6 kg m^2 without the back-off), and only the real requirements are verified.
+   the uncertainty box, meeting tightened requirements (phase margin
+   ``+ backoff_deg``, ψ needed at most ``psi - backoff_psi_rad``, a required joint margin
+   ``+ 0.01``). Gains on a constraint boundary at both ends of a cell interpolate to
+   gains just beyond it (the feasible set is not convex; measured on Valkyrie without
+   the back-off, both ends robust over the whole cell 0.3-0.6 kg m^2: L2 disk 0.5153 <
+   0.5176 inside it), and only the real requirements are verified. The default
+   ``overlap = 0`` designs each breakpoint over its right-hand cell only (a larger
+   inertia costs the optimum nothing measurable: robust over Jj 0.15-0.3 gave the
+   optimum at 0.15 to 1e-6) and lets the back-off carry it into the left-hand cell;
+   ``overlap = 1`` (both neighbouring cells) costs the stiffness of a whole cell (22 %
+   at 3 cells over 0.15-1.2 kg m^2, measured) and is not needed when the cells verify.
 3. **Verification of each cell** (:func:`synth.analysis.scheduled.verify_cell`): for every
    ``Jj`` of the cell, the interpolated gains the firmware runs there, and every member
    of the rest of the box — stability certified, margins and ψ searched.
 4. **Loss.** The pointwise optimum ``k*(x)`` (the optimum at the plant with ``Jj = x``,
    robust over the rest of the box if there is one) is solved at every breakpoint and
-   at ``loss_samples`` evenly spaced interior points of each cell; the loss there is
+   at ``loss_samples`` geometrically spaced interior points of each cell; the loss there is
    ``1 - k(G(x)) / k*(x)`` with ``k = K1 Ks / (Ks + K1 + K2)``. The worst loss is the
    largest over these samples (sampled, not bounded between them).
 5. **Split.** For at most ``split_rounds`` rounds, each cell that is not verified (or,
@@ -53,8 +57,9 @@ VERIFIED, NOT_VERIFIED, INCONCLUSIVE = "verified", "not verified", "inconclusive
 DEFAULT_CELLS = 4  # starting cells with --target-loss alone
 SPLIT_ROUNDS = 4  # rounds of splitting failing cells (target-loss mode)
 MAX_CELLS = 64
-BACKOFF_DEG = 1.0  # breakpoint designs: phase margin this much above the requirement
-BACKOFF_PSI_RAD = 0.01  # ... and the ψ needed this much below the allowance
+BACKOFF_DEG = 0.5  # breakpoint designs: phase margin this much above the requirement
+BACKOFF_PSI_RAD = 0.005  # ... and the ψ needed this much below the allowance
+OVERLAP = 0.0  # breakpoint designs: robust over this fraction of the left cell (step 2)
 MIN_RATIO = 1.001  # a cell narrower than x_{i+1} / x_i = this is not split further
 
 
@@ -258,7 +263,7 @@ def pose_schedule(plant: Plant, design: DesignModel, requirements: Requirements,
                   box: UncertaintyBox | None = None,
                   over: tuple[str, float, float] = ("Jj", 0.15, 1.2),
                   cells: int | None = None, target_loss: float | None = None,
-                  workers: int = 1, overlap: float = 1.0, loss_samples: int = 1,
+                  workers: int = 1, overlap: float = OVERLAP, loss_samples: int = 1,
                   split_rounds: int | None = None, backoff_deg: float = BACKOFF_DEG,
                   backoff_psi_rad: float = BACKOFF_PSI_RAD, progress=None) -> PoseSchedule:
     """A verified pose schedule over ``over = (parameter, low, high)`` (module docstring).
