@@ -36,6 +36,7 @@ TIME_LIMITS_S = {"verify": VERIFY_TIME_LIMIT_S, "contact": 7.0, "simulate": 20.0
                  "bound": 300.0, "bench": 600.0, "identify": 300.0, "new": 10.0}
 ROBUST_LIMITS_S = {"verify": ROBUST_TIME_LIMIT_S, "optimize": 1800.0, "plot": 60.0,
                    "bound": 900.0}
+POSE_SCHEDULE_LIMIT_S = 3600.0  # synth schedule --over: many robust designs
 EXIT_INTERNAL_ERROR = 3
 
 EXAMPLES = {
@@ -217,6 +218,8 @@ def _time_limit_s(args) -> float | None:
             args.command == "verify" and _file_has_box(getattr(args, "problem", None)))
         if robust and args.command in ROBUST_LIMITS_S:
             return ROBUST_LIMITS_S[args.command]
+        if args.command == "schedule" and getattr(args, "over", None) is not None:
+            return POSE_SCHEDULE_LIMIT_S
         return TIME_LIMITS_S.get(args.command)
     if text.strip().lower() in ("none", "off", "inf"):
         return None
@@ -1099,7 +1102,8 @@ def build_parser() -> argparse.ArgumentParser:
     sched.add_argument("--stiffness", help="LOW:HIGH target stiffness in Nm/rad")
     sched.add_argument("--over", metavar="Jj=LO:HI",
                        help="pose schedule: gains tabulated against the joint inertia over "
-                            "LO:HI kg m^2, verified between the breakpoints (e.g. Jj=0.15:1.2)")
+                            "LO:HI kg m^2, verified between the breakpoints (e.g. Jj=0.15:1.2; "
+                            "default time limit 3600 s)")
     sched.add_argument("--cells", type=int, help="pose schedule: exactly this many cells "
                                                  "(a failing cell is reported, exit 1)")
     sched.add_argument("--target-loss", help="pose schedule: split cells until the sampled "

@@ -133,7 +133,7 @@ class PoseSchedule:
         if self.verified:
             return VERIFIED
         statuses = {c.status for c in self.cells}
-        return NOT_VERIFIED if NOT_VERIFIED in statuses or self.table is None else INCONCLUSIVE
+        return NOT_VERIFIED if NOT_VERIFIED in statuses else INCONCLUSIVE
 
     @property
     def worst_loss(self) -> float | None:
@@ -209,7 +209,7 @@ def _solve(task) -> tuple[Gains | None, str]:
         try:
             result = optimize_robust(plant, design, requirements, box)
         except budget.BudgetExceeded as err:
-            return None, f"{err.kind}: {err}"
+            return None, f"{INCONCLUSIVE} ({err.kind}: {err})"
     return (result.gains if result.success else None), result.diagnosis or ""
 
 
@@ -366,8 +366,9 @@ def pose_schedule(plant: Plant, design: DesignModel, requirements: Requirements,
             bad = {k for k, _ in missing}
             for i in range(len(xs) - 1):
                 why = next((w for k, w in missing if k in (i, i + 1)), "")
-                cell_list.append(Cell(xs[i], xs[i + 1], NOT_VERIFIED if bad & {i, i + 1}
-                                      else INCONCLUSIVE,
+                status = (NOT_VERIFIED if bad & {i, i + 1} and not why.startswith(INCONCLUSIVE)
+                          else INCONCLUSIVE)
+                cell_list.append(Cell(xs[i], xs[i + 1], status,
                                       f"no robust gains at a breakpoint: {why}"
                                       if bad & {i, i + 1} else "a breakpoint elsewhere "
                                       "has no gains"))
