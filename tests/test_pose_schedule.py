@@ -12,6 +12,7 @@ from __future__ import annotations
 import json
 import os
 import random
+from pathlib import Path
 from dataclasses import replace
 
 import numpy as np
@@ -160,3 +161,32 @@ def test_parse_over(text, expected):
 def test_parse_over_refuses(text, words):
     with pytest.raises(InputError, match=words):
         parse_over(text, PROBLEM.plant, PROBLEM.design)
+
+
+ACCEPTANCE = Path(__file__).parent / "data" / "valkyrie_pose_schedule.json"
+
+
+def acceptance_table() -> ScheduleTable:
+    """The table of the acceptance run (benchmarks/bench_pose_schedule.py --cells 6:
+    Valkyrie over Jj 0.15-1.2 kg m^2), stored so the test needs no optimiser."""
+    return ScheduleTable.from_dict(json.loads(ACCEPTANCE.read_text())["table"])
+
+
+@pytest.mark.slow
+def test_acceptance_schedule_between_nodes_with_the_plain_verifier():
+    """Every cell of the acceptance schedule: DRAWS random Jj (uniform in the cell), the
+    gains ``ScheduleTable.gains_at`` gives there, the plain verifier: 0 fail. (The
+    acceptance asks 2,000 per cell: SYNTH_SCHEDULE_DRAWS=2000; the default here is fewer
+    because each plain verification takes 1-2 s on the shared machine.)"""
+    table = acceptance_table()
+    plant, design, req = PROBLEM.plant, PROBLEM.design, PROBLEM.requirements
+    rng = random.Random(2000)
+    failed = []
+    for cell in range(len(table.breakpoints) - 1):
+        low, high = table.breakpoints[cell], table.breakpoints[cell + 1]
+        for _ in range(DRAWS):
+            jj = rng.uniform(low, high)
+            if not synth.verify(replace(plant, Jj=jj), table.gains_at(jj), design,
+                                req).verified:
+                failed.append(jj)
+    assert failed == []
