@@ -914,9 +914,13 @@ def cmd_pose_schedule(args) -> int:
         _print_json(document)
     else:
         _print_pose_schedule(result)
+    import textwrap
+
     for cell in result.failing_cells():
-        print(f"synth: cell {name} {cell.low:.4g}-{cell.high:.4g} {unit} {cell.status}: "
-              f"{cell.reason or 'no reason recorded'}"[:300], file=sys.stderr)
+        line = (f"synth: cell {name} {cell.low:.4g}-{cell.high:.4g} {unit} {cell.status}: "
+                f"{cell.reason or 'no reason recorded'}")
+        print(textwrap.fill(line[:600], 100, subsequent_indent="  ", break_on_hyphens=False),
+              file=sys.stderr)
     if args.out and not result.verified:
         print(f"synth: {args.out} not written: the schedule is {result.status} (only a "
               "verified schedule is exportable)", file=sys.stderr)
@@ -939,8 +943,9 @@ def _print_pose_schedule(result) -> None:
         print(f"{cell.low:.4g}-{cell.high:.4g}".ljust(22) + f"  {cell.status:<13}  "
               f"{ends:<28}  {loss}")
     loss = result.worst_loss
-    print(f"worst-case stiffness loss against the pointwise optimum: "
-          + (f"{100 * loss:.2f} %" if loss is not None else "not available"))
+    print("worst-case stiffness loss against the pointwise optimum: "
+          + (f"{100 * loss:.2f} %" if loss is not None else "not available")
+          + ("" if result.verified else " (the schedule is not verified)"))
     import textwrap
 
     print(textwrap.fill(f"  sampled: {result.loss_sampling}", 100, subsequent_indent="  "))

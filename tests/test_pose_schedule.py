@@ -190,3 +190,24 @@ def test_acceptance_schedule_between_nodes_with_the_plain_verifier():
                                 req).verified:
                 failed.append(jj)
     assert failed == []
+
+
+def test_pose_schedule_plot_marks_cells_and_units(tmp_path):
+    from synth.outputs.plots import pose_schedule_plot
+    from synth.synthesis.pose_schedule import Cell, PoseSchedule, Sample
+
+    table = ScheduleTable("Jj", "kg m^2", (0.15, 0.3, 0.6), (G015, G030, G060))
+    schedule = PoseSchedule("Jj", 0.15, 0.6, table,
+                            [Cell(0.15, 0.3, "verified"), Cell(0.3, 0.6, "not verified")],
+                            [Sample(0.15, 12839.3, 12839.3), Sample(0.6, 21278.7, 16552.3)],
+                            {"success": True, "stiffness_nm_per_rad": 12839.27},
+                            PROBLEM.plant)
+    drawn = pose_schedule_plot(schedule, str(tmp_path / "p.png"))
+    assert (tmp_path / "p.png").stat().st_size > 0
+    assert drawn["edges"] == [0.15, 0.3, 0.6]
+    assert {"schedule (interpolated gains)", "pointwise optimum (sampled)",
+            "single robust gain set over the range"} <= set(drawn["labels"])
+    assert drawn["layout"]["axes"][0]["ylabel"] == "stiffness k [Nm/rad]"
+    # the curve is the table's stiffness: at a node, K1 Ks / (Ks + K1 + K2)
+    k = G030.K1 * 1180.0 / (1180.0 + G030.K1 + G030.K2)
+    assert schedule.stiffness_at(0.3) == pytest.approx(k, rel=1e-12)

@@ -298,6 +298,10 @@ def pose_schedule_plot(schedule, path: str, force: bool = False,
         axes.axvline(edge, color="k", linewidth=0.6, alpha=0.4)
     axes.plot([], [], color="k", linewidth=0.6, alpha=0.4, label="cell edges")
     axes.set_xscale("log")
+    from matplotlib.ticker import FuncFormatter
+
+    for axis_ticks in (axes.xaxis.set_major_formatter, axes.xaxis.set_minor_formatter):
+        axis_ticks(FuncFormatter(lambda value, _: f"{value:g}"))
     axes.set_xlabel(f"joint inertia {name} [{unit}]" if name == "Jj" else f"{name} [{unit}]")
     axes.set_ylabel("stiffness k [Nm/rad]")
     axes.grid(True, which="both", alpha=0.3)
