@@ -178,8 +178,14 @@ def test_acceptance_schedule_between_nodes_with_the_plain_verifier():
     gains ``ScheduleTable.gains_at`` gives there, the plain verifier: 0 fail. (The
     acceptance asks 2,000 per cell: SYNTH_SCHEDULE_DRAWS=2000; the default here is fewer
     because each plain verification takes 1-2 s on the shared machine.)"""
+    from synth.synthesis.pose_schedule import PoseSchedule
+
+    stored = PoseSchedule.from_dict(json.loads(ACCEPTANCE.read_text()))
     table = acceptance_table()
+    assert stored.verified and stored.worst_loss < 0.05 and len(table.breakpoints) == 7
     plant, design, req = PROBLEM.plant, PROBLEM.design, PROBLEM.requirements
+    for cell in range(len(table.breakpoints) - 1):  # the cell verifier again, on the file
+        assert verify_cell(plant, design, req, EMPTY, table, cell).verified
     rng = random.Random(2000)
     failed = []
     for cell in range(len(table.breakpoints) - 1):
