@@ -33,9 +33,10 @@ def main() -> None:
     parser.add_argument("schedule")
     parser.add_argument("--draws", type=int, default=2000)
     parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--seed", type=int, default=2000)
     args = parser.parse_args()
     table = ScheduleTable.from_dict(json.load(open(args.schedule, encoding="utf-8"))["table"])
-    rng = random.Random(2000)
+    rng = random.Random(args.seed)
     start = time.perf_counter()
     with ProcessPoolExecutor(args.workers) as pool:
         for cell in range(len(table.breakpoints) - 1):

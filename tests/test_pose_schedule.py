@@ -217,3 +217,28 @@ def test_pose_schedule_plot_marks_cells_and_units(tmp_path):
     # the curve is the table's stiffness: at a node, K1 Ks / (Ks + K1 + K2)
     k = G030.K1 * 1180.0 / (1180.0 + G030.K1 + G030.K2)
     assert schedule.stiffness_at(0.3) == pytest.approx(k, rel=1e-12)
+
+
+@pytest.mark.slow
+def test_cell_over_the_rest_of_a_box_agrees_with_the_plain_verifier():
+    """With another uncertain parameter (Bm ±20 %): the cell verdict over (Jj, Bm) and
+    random members drawn in it, checked by the plain verifier, agree — verified means
+    0 fail; not verified means the reported worst point fails."""
+    table = acceptance_table()
+    plant, design, req = PROBLEM.plant, PROBLEM.design, PROBLEM.requirements
+    box = UncertaintyBox({"Bm": (0.8 * plant.Bm, 1.2 * plant.Bm)}, EMPTY.nominal)
+    verdict = verify_cell(plant, design, req, box, table, 0)
+    assert "Bm" in verdict.box.names and "Jj" in verdict.box.names
+    rng = random.Random(5)
+    low, high = table.breakpoints[:2]
+    members = [(rng.uniform(low, high), rng.uniform(*box.ranges["Bm"])) for _ in range(DRAWS)]
+    failed = [(jj, bm) for jj, bm in members
+              if not synth.verify(replace(plant, Jj=jj, Bm=bm), table.gains_at(jj), design,
+                                  req).verified]
+    if verdict.verified:
+        assert failed == []
+    else:
+        assert verdict.status == "not verified", verdict.failures()
+        point = verdict.worst_points[0]
+        assert not synth.verify(replace(plant, Jj=point["Jj"], Bm=point["Bm"]),
+                                table.gains_at(point["Jj"]), design, req).verified
