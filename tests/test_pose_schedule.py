@@ -12,8 +12,8 @@ from __future__ import annotations
 import json
 import os
 import random
-from pathlib import Path
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -143,7 +143,7 @@ def test_unverified_schedule_is_not_exportable():
                                                           (G030, G060)),
                             [Cell(0.3, 0.6, "not verified", "L2 disk 0.5153 beyond 0.5176")],
                             [], {"success": False})
-    with pytest.raises(InputError, match="not verified.*nothing to export"):
+    with pytest.raises(InputError, match=r"not verified.*nothing to export"):
         schedule.exportable_table()
 
 

@@ -29,6 +29,7 @@ JSON (``to_dict``/``from_dict``), all SI::
 from __future__ import annotations
 
 import bisect
+import itertools
 import math
 from dataclasses import dataclass
 from typing import Any
@@ -95,7 +96,7 @@ class ScheduleTable:
             raise InputError("schedule gains must be Gains")
         if not all(math.isfinite(x) for x in xs):
             raise InputError("schedule breakpoints must be finite")
-        if any(b <= a for a, b in zip(xs, xs[1:])):
+        if any(b <= a for a, b in itertools.pairwise(xs)):
             raise InputError("schedule breakpoints must be strictly increasing")
 
     @property

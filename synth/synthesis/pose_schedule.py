@@ -41,6 +41,7 @@ exportable (:meth:`PoseSchedule.exportable_table`).
 
 from __future__ import annotations
 
+import itertools
 import math
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field, replace
@@ -329,7 +330,7 @@ def pose_schedule(plant: Plant, design: DesignModel, requirements: Requirements,
 
     def sample_points() -> list[float]:
         points = list(xs)
-        for a, b in zip(xs, xs[1:]):
+        for a, b in itertools.pairwise(xs):
             points += [a * (b / a) ** ((j + 1) / (loss_samples + 1))
                        for j in range(loss_samples)]
         return sorted(set(points))
