@@ -939,7 +939,8 @@ def _print_pose_schedule(result) -> None:
     name, unit = result.parameter, result.unit
     rest = ", ".join(f"{k} {v[0]:g}-{v[1]:g}" for k, v in result.uncertainty.items()) or "none"
     print(f"pose schedule over {name} {result.low:g}-{result.high:g} {unit} "
-          f"({len(result.cells)} cells; other uncertainty: {rest}): {result.status}")
+          f"({len(result.cells)} cell{'s' * (len(result.cells) != 1)}; other uncertainty: "
+          f"{rest}): {result.status}")
     print(f"{'cell [' + unit + ']':<22}  {'status':<13}  {'stiffness at ends [Nm/rad]':<28}  "
           "worst loss")
     table = result.table

@@ -307,7 +307,9 @@ def pose_schedule_plot(schedule, path: str, force: bool = False,
     axes.grid(True, which="both", alpha=0.3)
     axes.legend(fontsize=8)
     loss = schedule.worst_loss
-    _title(figure, title or (f"pose schedule: {len(schedule.cells)} cells, {schedule.status}"
+    count = len(schedule.cells)
+    _title(figure, title or (f"pose schedule: {count} cell{'s' * (count != 1)}, "
+                             f"{schedule.status}"
                              + (f", worst sampled loss {100 * loss:.2f} %"
                                 if loss is not None else "")))
     drawn = _save(plt, figure, path, force)
