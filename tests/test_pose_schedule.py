@@ -242,3 +242,20 @@ def test_cell_over_the_rest_of_a_box_agrees_with_the_plain_verifier():
         point = verdict.worst_points[0]
         assert not synth.verify(replace(plant, Jj=point["Jj"], Bm=point["Bm"]),
                                 table.gains_at(point["Jj"]), design, req).verified
+
+
+@pytest.mark.slow
+def test_failing_cells_are_split_in_bounded_rounds_and_reported(monkeypatch):
+    """The interpolation of the fixed table fails inside 0.3-0.6 kg m^2 whatever the cells
+    (a new breakpoint gets the same interpolated gains): two rounds of splitting, the
+    failing cell still reported with its reason, nothing exportable."""
+    from synth.synthesis import pose_schedule as module
+
+    monkeypatch.setattr(module, "_solve", _fake_solve(TABLE))
+    result = module.pose_schedule(PROBLEM.plant, PROBLEM.design, PROBLEM.requirements, None,
+                                  ("Jj", 0.3, 0.6), cells=1, split_rounds=2)
+    assert not result.verified and result.status == "not verified"
+    assert 2 <= len(result.cells) <= 4
+    assert any("L2 disk" in c.reason for c in result.failing_cells())
+    with pytest.raises(InputError, match="nothing to export"):
+        result.exportable_table()
