@@ -134,6 +134,25 @@ def test_cli_verified_schedule_round_trips(tmp_path, monkeypatch, capsys):
     data["cells"][0]["status"] = "not verified"  # a tampered file no longer claims verified
     with pytest.raises(InputError, match="disagrees"):
         PoseSchedule.from_dict(data)
+    assert main(["schedule", "problems/valkyrie.toml", "--over", "Jj=0.15:0.3", "--cells",
+                 "1", "--workers", "1", "--json"]) == 0
+    printed = json.loads(capsys.readouterr().out)
+    assert printed["verified"] and printed["table"] == json.loads(out.read_text())["table"]
+
+
+@pytest.mark.slow
+def test_cli_real_one_cell_schedule(tmp_path, capsys):
+    """The whole pipeline, no stand-ins (a few minutes): one cell over Jj 0.15-0.3 kg m^2
+    verifies, its loss and the single robust gain set are stated."""
+    out = tmp_path / "pose.json"
+    code = main(["schedule", "problems/valkyrie.toml", "--over", "Jj=0.15:0.3", "--cells",
+                 "1", "--workers", "1", "--out", str(out)])
+    text = capsys.readouterr().out
+    assert code == 0, text
+    assert "worst-case stiffness loss against the pointwise optimum" in text
+    assert "single robust gain set over Jj 0.15-0.3 kg m^2" in text
+    data = json.loads(out.read_text())
+    assert data["verified"] and data["worst_loss"] is not None and 0 <= data["worst_loss"] < 1
 
 
 def test_unverified_schedule_is_not_exportable():
