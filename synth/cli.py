@@ -37,6 +37,7 @@ TIME_LIMITS_S = {"verify": VERIFY_TIME_LIMIT_S, "contact": 7.0, "simulate": 20.0
                  "robot": 7200.0}
 ROBUST_LIMITS_S = {"verify": ROBUST_TIME_LIMIT_S, "optimize": 1800.0, "plot": 60.0,
                    "bound": 900.0, "export": ROBUST_TIME_LIMIT_S}
+POSE_SCHEDULE_LIMIT_S = 3600.0  # synth schedule --over: many robust designs
 EXIT_INTERNAL_ERROR = 3
 
 EXAMPLES = {
@@ -221,6 +222,8 @@ def _time_limit_s(args) -> float | None:
             args.command == "export" and _file_has_box(getattr(args, "result", None)))
         if robust and args.command in ROBUST_LIMITS_S:
             return ROBUST_LIMITS_S[args.command]
+        if args.command == "schedule" and getattr(args, "over", None) is not None:
+            return POSE_SCHEDULE_LIMIT_S
         return TIME_LIMITS_S.get(args.command)
     if text.strip().lower() in ("none", "off", "inf"):
         return None
@@ -939,9 +942,13 @@ def cmd_pose_schedule(args) -> int:
         _print_json(document)
     else:
         _print_pose_schedule(result)
+    import textwrap
+
     for cell in result.failing_cells():
-        print(f"synth: cell {name} {cell.low:.4g}-{cell.high:.4g} {unit} {cell.status}: "
-              f"{cell.reason or 'no reason recorded'}"[:300], file=sys.stderr)
+        line = (f"synth: cell {name} {cell.low:.4g}-{cell.high:.4g} {unit} {cell.status}: "
+                f"{cell.reason or 'no reason recorded'}")
+        print(textwrap.fill(line[:600], 100, subsequent_indent="  ", break_on_hyphens=False),
+              file=sys.stderr)
     if args.out and not result.verified:
         print(f"synth: {args.out} not written: the schedule is {result.status} (only a "
               "verified schedule is exportable)", file=sys.stderr)
@@ -952,7 +959,8 @@ def _print_pose_schedule(result) -> None:
     name, unit = result.parameter, result.unit
     rest = ", ".join(f"{k} {v[0]:g}-{v[1]:g}" for k, v in result.uncertainty.items()) or "none"
     print(f"pose schedule over {name} {result.low:g}-{result.high:g} {unit} "
-          f"({len(result.cells)} cells; other uncertainty: {rest}): {result.status}")
+          f"({len(result.cells)} cell{'s' * (len(result.cells) != 1)}; other uncertainty: "
+          f"{rest}): {result.status}")
     print(f"{'cell [' + unit + ']':<22}  {'status':<13}  {'stiffness at ends [Nm/rad]':<28}  "
           "worst loss")
     table = result.table
@@ -964,8 +972,9 @@ def _print_pose_schedule(result) -> None:
         print(f"{cell.low:.4g}-{cell.high:.4g}".ljust(22) + f"  {cell.status:<13}  "
               f"{ends:<28}  {loss}")
     loss = result.worst_loss
-    print(f"worst-case stiffness loss against the pointwise optimum: "
-          + (f"{100 * loss:.2f} %" if loss is not None else "not available"))
+    print("worst-case stiffness loss against the pointwise optimum: "
+          + (f"{100 * loss:.2f} %" if loss is not None else "not available")
+          + ("" if result.verified else " (the schedule is not verified)"))
     import textwrap
 
     print(textwrap.fill(f"  sampled: {result.loss_sampling}", 100, subsequent_indent="  "))
@@ -1128,7 +1137,8 @@ def build_parser() -> argparse.ArgumentParser:
     sched.add_argument("--stiffness", help="LOW:HIGH target stiffness in Nm/rad")
     sched.add_argument("--over", metavar="Jj=LO:HI",
                        help="pose schedule: gains tabulated against the joint inertia over "
-                            "LO:HI kg m^2, verified between the breakpoints (e.g. Jj=0.15:1.2)")
+                            "LO:HI kg m^2, verified between the breakpoints (e.g. Jj=0.15:1.2; "
+                            "default time limit 3600 s)")
     sched.add_argument("--cells", type=int, help="pose schedule: exactly this many cells "
                                                  "(a failing cell is reported, exit 1)")
     sched.add_argument("--target-loss", help="pose schedule: split cells until the sampled "
