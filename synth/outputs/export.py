@@ -82,7 +82,7 @@ def readiness_of_result(result: dict, label: str) -> dict:
 
 PLANT_KEYS = ("Jm_kg_m2", "Bm_nm_s_per_rad", "Ks_nm_per_rad", "Jj_kg_m2")
 OBJECTS = ("gains", "margins", "design_model", "requirements", "joint_loop", "stability",
-           "plant", "robust")
+           "plant", "robust", "robust_digital")
 
 
 def _checked_result(result, label: str) -> dict:
@@ -132,13 +132,13 @@ def _checked_row(row: dict, label: str) -> dict:
         row = {**row, "uncertainty": _checked_box(row["uncertainty"], label),
                "robust_verified": bool(row["robust_verified"])}
     for key, value in row.items():
-        if key in ("verified", "robust_verified", "uncertainty", GRADE):
+        if key in ("verified", "robust_verified", ROBUST_DIGITAL, "uncertainty", GRADE):
             continue
         if value is not None and (isinstance(value, bool) or not isinstance(value, int | float)):
             raise InputError(f"{label}: {key} = {value!r} must be a number")
         if key[:2] in ("K1", "B1", "K2", "B2") and (value is None or not math.isfinite(value)):
             raise InputError(f"{label}: gain {key} = {value!r} must be a finite number")
-    return {k: v if k in ("verified", "robust_verified", "uncertainty", GRADE)
+    return {k: v if k in ("verified", "robust_verified", ROBUST_DIGITAL, "uncertainty", GRADE)
             else _finite_or_none(v) for k, v in row.items()}
 
 
@@ -174,8 +174,14 @@ def _robust_columns(result: dict) -> dict:
     robust = result.get("robust")
     if not robust:
         return {}
-    return {"robust_verified": bool(robust.get("verified")),
-            "uncertainty": robust.get("uncertainty", {})}
+    columns = {"robust_verified": bool(robust.get("verified")),
+               "uncertainty": robust.get("uncertainty", {})}
+    if isinstance(result.get("robust_digital"), dict):  # a digital design over the box
+        columns[ROBUST_DIGITAL] = bool(result["robust_digital"].get("verified"))
+    return columns
+
+
+ROBUST_DIGITAL = "robust_digital_verified"  # synth optimize --uncertain --sample-rate
 
 
 def _describe_box(box: dict) -> str:
@@ -224,7 +230,18 @@ def table_from_result(data: dict, label: str) -> tuple[dict, list[dict]]:
     if "robust_verified" in rows[0]:  # gains for a box of plants: say which
         metadata["uncertainty"] = data.get("uncertainty", rows[0]["uncertainty"])
         metadata["robust_verified"] = all(r.get("robust_verified") for r in rows)
+    if any(ROBUST_DIGITAL in r for r in rows):
+        metadata[ROBUST_DIGITAL] = all(r.get(ROBUST_DIGITAL) for r in rows)
     return metadata, rows
+
+
+def _box_line(metadata: dict) -> str:
+    """The box and its verdicts, for a header comment."""
+    line = (f"uncertainty: {_describe_box(metadata['uncertainty'])}; robust verified: "
+            f"{metadata['robust_verified']}")
+    if ROBUST_DIGITAL in metadata:
+        line += f"; robust digital verified: {metadata[ROBUST_DIGITAL]}"
+    return line
 
 
 def _checked_readiness(readiness: dict) -> dict:
@@ -322,6 +339,8 @@ def render(fmt: str, metadata: dict, rows: list[dict],
         if "uncertainty" in metadata:
             params["uncertainty"] = _describe_box(metadata["uncertainty"])
             params["robust_verified"] = [bool(r.get("robust_verified")) for r in rows]
+            if ROBUST_DIGITAL in metadata:
+                params[ROBUST_DIGITAL] = [bool(r.get(ROBUST_DIGITAL)) for r in rows]
         comments = [*readiness_lines(metadata), f"no filter: filter_cutoff_rad_s = "
                     f"{NO_FILTER['ros2']} (as every absent number)"]
         return ("".join(f"# {line}\n" for line in comments)
@@ -333,8 +352,7 @@ def render(fmt: str, metadata: dict, rows: list[dict],
         out.write("# plant: " + ", ".join(f"{k} = {v}" for k, v in metadata["plant"].items())
                   + "\n")
         if "uncertainty" in metadata:
-            out.write(f"# uncertainty: {_describe_box(metadata['uncertainty'])}; robust "
-                      f"verified: {metadata['robust_verified']}\n")
+            out.write(f"# {_box_line(metadata)}\n")
         for line in readiness_lines(metadata):
             out.write(f"# {line}\n")
         for line in textwrap.wrap(f"no filter: filter_cutoff_rad_s is {NO_FILTER['csv']} (as "
@@ -343,12 +361,16 @@ def render(fmt: str, metadata: dict, rows: list[dict],
                                   "significant digits", COMMENT_WIDTH, subsequent_indent="  "):
             out.write(f"# {line}\n")
         robust = ["robust_verified"] if "uncertainty" in metadata else []
+        robust += [ROBUST_DIGITAL] if ROBUST_DIGITAL in metadata else []
         writer = csv.DictWriter(out, fieldnames=[*COLUMNS, GRADE, *robust, *digital],
                                 extrasaction="ignore", lineterminator="\n")
         writer.writeheader()
         writer.writerows(_rounded(r) for r in _flat(rows, digital))
         return out.getvalue()
     if fmt == "c-header":
+        if metadata.get(ROBUST_DIGITAL) is False:
+            raise InputError("the robust digital verdict of this result is not verified: no C "
+                             "header (firmware) for it; export json/csv to inspect it")
         return _c_header(metadata, rows, bool(digital))
     raise InputError(f"unknown format {fmt!r}: use one of {', '.join(FORMATS)}")
 
@@ -383,8 +405,7 @@ def _c_header(metadata: dict, rows: list[dict], digital: bool) -> str:
         f" * problem: {one_line(str(metadata['problem']), ascii_only=True)} "
         f"(sha256 {one_line(str(metadata['problem_sha256']), ascii_only=True)})",
         f" * plant: {plant}",
-        *([f" * uncertainty: {_describe_box(metadata['uncertainty'])}; robust verified: "
-           f"{metadata['robust_verified']}"] if "uncertainty" in metadata else []),
+        *([f" * {_box_line(metadata)}"] if "uncertainty" in metadata else []),
         " * Units: SI; K in Nm/rad, B in Nm s/rad. Controller (paper eq. 2):",
         " *   tau_m = -(K1 + B1 s) th_m + (K2 + B2 s) th_s",
         f" * No filter: filter_cutoff_rad_s = {NO_FILTER['c-header']}, as every absent number.",
