@@ -372,6 +372,9 @@ def cmd_optimize(args) -> int:
 
     sampled = resolve_sampled(args, problem, design)
     box = resolve_box(args, problem, design)
+    if box and sampled is not None and getattr(args, "bound", False):
+        raise InputError("--bound with --uncertain and --sample-rate: the robust digital "
+                         "upper bound is not computed yet; leave out --bound")
     if box:
         from .synthesis.robust_optimize import optimize_robust
 

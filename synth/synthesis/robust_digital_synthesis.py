@@ -39,7 +39,7 @@ from ..core.sampling import SampledDesign
 from ..core.uncertainty import UncertaintyBox
 from . import formulation
 from .digital_synthesis import DigitalLoops
-from .robust_optimize import RobustCandidate, ScenarioLoops
+from .scenarios import RobustCandidate, ScenarioLoops
 
 
 @functools.lru_cache(maxsize=8)
