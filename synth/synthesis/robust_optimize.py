@@ -170,9 +170,12 @@ class ScenarioSynthesis:
         tries += [Start(x0, g is self.warm_start)
                   for g, x0 in zip(self.starts, start_vectors(form, self.starts, self.wc0),
                                    strict=True)]
+        # a digital box takes the first start IPOPT solves (the others, far from feasible
+        # for every member, cost minutes each on the digital rows); the continuous one
+        # waits for two starts to agree
         found = exchange(loops, self.state, tries, max_rounds=FREQUENCY_ROUNDS, min_starts=1,
-                         agree=self.x_best is None, max_candidates=2, distinct=False,
-                         fresh=False)
+                         agree=self.x_best is None and not loops.digital, max_candidates=2,
+                         distinct=False, fresh=False)
         if not found.candidates:
             return ScenarioSolution(None, None, [], (
                 f"no start led IPOPT to a point feasible for all {len(points)} scenarios of "
