@@ -58,8 +58,11 @@ class RobustCandidate:
 
     @property
     def status(self) -> str:
-        statuses = [v.status for v in (self.robust, self.robust_digital) if v is not None]
-        return " / ".join(statuses) or "not verified"
+        if not self.digital:
+            return self.robust.status if self.robust is not None else "not verified"
+        return ", ".join(f"{label} {v.status if v is not None else 'not reached'}"
+                         for label, v in (("continuous", self.robust),
+                                          ("digital", self.robust_digital)))
 
 
 class ScenarioLoops:
