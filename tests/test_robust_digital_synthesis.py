@@ -140,7 +140,11 @@ def test_exports_carry_the_robust_digital_verdict_and_c_header_only_when_verifie
     header = tmp_path / "g.h"
     assert main(["export", str(out), "--format", "c-header", "--out", str(header)]) == 0
     assert "robust digital verified: True" in header.read_text()
+    # export re-verifies from the gains: over a box four times as wide in Jj (not claimed
+    # verified) the robust digital verdict does not verify, so no C header
     data = json.loads(out.read_text())
+    data["robust"]["uncertainty"] = {"Jj_kg_m2": [0.15, 0.6]}
+    data["robust"]["verified"] = False
     data["robust_digital"]["verified"] = False
     bad = tmp_path / "bad.json"
     bad.write_text(json.dumps(data))

@@ -15,6 +15,12 @@ collects what the analysis layer already measures and grades it:
   docs/theory.md §11; paper Sec. IV, Prop. 4 covers only ψ-restricted environments);
 * the digital verdict at the problem's sample rate when it has one.
 
+Not in the grade, and said so on every summary (:data:`NOT_CHECKED`): the nonlinear
+effects of the hardware — Coulomb friction, a motor torque limit, encoder quantisation —
+that no linear verdict sees and that can turn a verified design into a sustained limit
+cycle; :meth:`Readiness.nonlinear_command` is the ``synth simulate`` command that checks
+them in time (synth.outputs.simulate).
+
 The grade is the worst over these (:data:`GRADES`): each metric is ``fragile`` below its
 ``fragile_*`` threshold, ``robust`` from its ``robust_*`` threshold and ``marginal`` in
 between (:class:`Thresholds`, overridable by a problem file's ``[readiness]`` table). An
@@ -37,6 +43,9 @@ GRADES = ("robust", "marginal", "fragile")
 CONTACT_SEARCH_FACTOR = 100.0  # lossless springs searched up to 100 Ks (synth contact's range)
 JOINT_MARGIN_REMEDY = 0.1  # the --joint-margin suggested when the joint rings or loses contact
 MARGIN_PARAMETERS = ("Jm", "Bm", "Ks", "Jj", "delay")
+NOT_CHECKED = ("Coulomb friction", "torque limit", "encoder quantisation")
+# the simulation that checks them: the paper's weight test (Fig. 4) with example drive values
+NONLINEAR_OPTIONS = "--scenario weight --friction 1.5Nm --torque-limit 50Nm --encoder 0.0001rad"
 
 
 def _grade(value: float | None, fragile: float, robust: float) -> str:
@@ -140,6 +149,13 @@ class Readiness:
     thresholds: Thresholds
     stiffness_ratio: float | None
     remedies: list[Remedy] = field(default_factory=list)
+    result_file: str | None = None  # the result file the gains were written to, if any
+
+    def nonlinear_command(self) -> str:
+        """The ``synth simulate`` command that checks what the grade does not
+        (:data:`NOT_CHECKED`) on this result (``RESULT.json``: the result file, written
+        with ``--out``); a result designed digitally is simulated with its firmware."""
+        return f"synth simulate {self.result_file or 'RESULT.json'} {NONLINEAR_OPTIONS}"
 
     @property
     def weakest(self) -> tuple[str, float, str, str | None] | None:
@@ -171,6 +187,8 @@ class Readiness:
             "digital": self.digital,
             "thresholds": self.thresholds.as_dict(),
             "remedies": [r.to_dict(self.stiffness_ratio) for r in self.remedies],
+            "not_checked": {"effects": list(NOT_CHECKED), "check_command":
+                            self.nonlinear_command()},
         }
 
 
@@ -200,6 +218,12 @@ def _side_text(m: Margin, side: str) -> str:
     value = m.low if side == "low" else m.high
     check = m.low_check if side == "low" else m.high_check
     return f"{percent(value)} ({check or 'limit'})"
+
+
+def delay_label(equivalent_delay_s: float) -> str:
+    """A digital design's delay margin is relative to the equivalent delay ``T_eq`` (its
+    margins are measured on the continuous model at ``T_eq``), not the transport delay."""
+    return f"delay (relative to T_eq = {1e3 * equivalent_delay_s:.4g} ms)"
 
 
 def percent(fraction: float) -> str:
@@ -251,11 +275,12 @@ def assess(verdict, parameter_margins: dict | None, thresholds: Thresholds | Non
                          thresholds.robust_parameter_margin) for value in (-m.low, m.high)]
         grade = _worst(grades)
         if grade != "robust":
+            label = name if name != "delay" or digital is None else delay_label(m.nominal)
             if m.low == 0 and m.high == 0:  # a required check does not pass at the value
                 check = m.low_check or m.high_check
-                text = f"{name}: no margin" + (f" ({check} does not pass)" if check else "")
+                text = f"{label}: no margin" + (f" ({check} does not pass)" if check else "")
             else:
-                text = (f"{name}: every check holds only from {_side_text(m, 'low')} to "
+                text = (f"{label}: every check holds only from {_side_text(m, 'low')} to "
                         f"{_side_text(m, 'high')}")
             (fragile if grade == "fragile" else marginal).append(text)
             low_margin.append(name)

@@ -318,6 +318,28 @@ def resolve_step(plant, gains, design, scenario, hardware, continuous, sampled_e
                      f"{MAX_STEP_PHASE_RAD:g}): use {advice}")
 
 
+DEFAULT_STEP_S = 1e-4  # synth simulate's step without --step (or the largest below that
+# divides a digital controller's sample period: step_dividing)
+
+
+def step_dividing(rate_hz: float | None, step_s: float, short: bool = False) -> float:
+    """The largest step not above ``step_s`` that divides the sample period ``1 / rate_hz``
+    into whole steps (``Ts / n``, ``n = ceil(Ts / step_s)``); ``step_s`` itself without a
+    rate. ``short``: the largest such ``Ts / n`` written exactly in 3 significant digits
+    (a step a user can type, e.g. 62.5 us for a 250 us period)."""
+    if rate_hz is None:
+        return step_s
+    period = 1.0 / rate_hz
+    first = max(1, math.ceil(period / step_s * (1 - 1e-12)))
+    if not short:
+        return period / first
+    for n in range(first, 1000 * first + 1):
+        typed = float(f"{period / n:.3g}")
+        if abs(typed * n * rate_hz - 1) <= 1e-9:
+            return typed
+    return period / first
+
+
 def _nice_step(seconds: float) -> float:
     """The largest 1, 2 or 5 times a power of ten not above ``seconds``."""
     power = 10.0 ** math.floor(math.log10(seconds))
@@ -388,11 +410,46 @@ def _step_maps(A, B, Q, tau, S=None):
 
 def simulate(plant: Plant, gains: Gains, design: DesignModel, scenario: Scenario,
              hardware: Hardware | None = None, progress: bool = False) -> Simulation:
-    """Simulate the design model (see the module docstring for the method).
+    """Simulate the design model in time (see the module docstring for the method).
 
-    Returns every signal at the step times ``t_k = k h`` and the exact energy integrals
-    [J] over the run; ``port`` is the energy delivered into the actuator at its joint
-    port (negative: the actuator delivered energy to the environment or load).
+    A fixed step ``h``: the plant discretised exactly (matrix exponential), the controller
+    closed every step or sampled as the firmware (``hardware.digital``), the delay through a
+    buffer; Coulomb friction, a torque limit and encoder quantisation as given.
+
+    Parameters
+    ----------
+    plant : Plant
+        The SEA (``Jm`` [kg m^2], ``Bm`` [Nm s/rad], ``Ks`` [Nm/rad], ``Jj`` [kg m^2]).
+    gains : Gains
+        ``K1``, ``K2`` [Nm/rad], ``B1``, ``B2`` [Nm s/rad] of eq. (2).
+    design : DesignModel
+        Transport delay [s] and derivative-filter cutoff [rad/s].
+    scenario : Scenario
+        What happens: ``weight``, ``step``, ``contact``, ``motion`` or ``track``, with its
+        duration and step ``step_s`` [s], load torque [Nm] and times [s], wall, initial
+        velocity [rad/s] or trajectory.
+    hardware : Hardware, optional
+        Coulomb friction [Nm], extra viscous friction [Nm s/rad], torque limit [Nm],
+        encoder resolution [rad], controller rate [Hz] or the digital controller; default:
+        ideal.
+    progress : bool
+        Draw a progress bar on stderr.
+
+    Returns
+    -------
+    Simulation
+        Every signal at the step times ``t_k = k h`` (angles [rad], velocities [rad/s],
+        torques [Nm]) and the exact energy integrals [J] over the run; ``port`` is the
+        energy delivered into the actuator at its joint port (negative: the actuator
+        delivered energy to the environment or load).
+
+    Raises
+    ------
+    InputError
+        A step that cannot resolve the fastest mode (0.2 rad per step), or a sample period
+        that is not a whole number of steps.
+    SimulationDiverged
+        The state grew without bound: an unstable run.
     """
     hardware = hardware or Hardware()
     h = scenario.step_s
@@ -407,8 +464,12 @@ def simulate(plant: Plant, gains: Gains, design: DesignModel, scenario: Scenario
     if rate is not None:
         ticks = round(1.0 / (rate * h))
         if ticks < 1 or abs(ticks * h * rate - 1) > 1e-6:
-            raise InputError(f"sample period {1 / rate:g} s must be a whole "
-                             f"number of simulation steps ({h:g} s); choose --step to match")
+            typed = _time_text(step_dividing(rate, h, short=True))
+            raise InputError(f"--step {_time_text(h)} does not divide the controller's sample "
+                             f"period {_time_text(1 / rate)} ({rate:g} Hz) into a whole "
+                             f"number of steps: use --step {typed}, or leave --step out "
+                             f"(then the step is "
+                             f"{_time_text(step_dividing(rate, DEFAULT_STEP_S))})")
     fastest = resolve_step(plant, gains, design, scenario, hardware, continuous,
                            sampled_every_step=rate is None)
     firmware = (None if digital is None
