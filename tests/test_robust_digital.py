@@ -293,10 +293,15 @@ def test_robust_digital_verdict_lines_fit_100_columns(capsys, gains, items):
     assert not too_wide, too_wide[:3]
 
 
-def test_inconclusive_robust_digital_verdict_lines_fit_100_columns():
+def test_inconclusive_robust_digital_verdict_lines_fit_100_columns(monkeypatch):
     """The longest notes: an inconclusive certificate's budget reason and a counterexample
     over many parameters, through :func:`format_robust` and the side-by-side table."""
     from dataclasses import replace
+
+    from synth.outputs import report
+
+    # the terminal width, whatever an earlier in-process ``--wide`` command left behind
+    monkeypatch.setattr(report, "WIDTH", WIDTH)
 
     from synth.outputs.report import format_robust, format_robust_side_by_side
 
