@@ -35,7 +35,7 @@ TIME_LIMITS_S = {"verify": VERIFY_TIME_LIMIT_S, "contact": 7.0, "simulate": 20.0
                  "export": 60.0, "optimize": 600.0, "schedule": 900.0, "sweep": 3600.0,
                  "bound": 300.0, "bench": 600.0, "identify": 300.0, "new": 10.0}
 ROBUST_LIMITS_S = {"verify": ROBUST_TIME_LIMIT_S, "optimize": 1800.0, "plot": 60.0,
-                   "bound": 900.0}
+                   "bound": 900.0, "export": ROBUST_TIME_LIMIT_S}
 POSE_SCHEDULE_LIMIT_S = 3600.0  # synth schedule --over: many robust designs
 EXIT_INTERNAL_ERROR = 3
 
@@ -215,7 +215,8 @@ def _time_limit_s(args) -> float | None:
     text = getattr(args, "time_limit", None)
     if text is None:
         robust = getattr(args, "uncertain", None) or (
-            args.command == "verify" and _file_has_box(getattr(args, "problem", None)))
+            args.command == "verify" and _file_has_box(getattr(args, "problem", None))) or (
+            args.command == "export" and _file_has_box(getattr(args, "result", None)))
         if robust and args.command in ROBUST_LIMITS_S:
             return ROBUST_LIMITS_S[args.command]
         if args.command == "schedule" and getattr(args, "over", None) is not None:
@@ -278,7 +279,13 @@ def cmd_verify(args) -> int:
         raise InputError("--cross-check needs --sample-rate (e.g. 2kHz)")
 
     environment = environment_from(args, problem)
-    verdict = verify(problem.plant, gains, design, requirements, environment=environment)
+    # a digital controller is judged as synth optimize --sample-rate judges it (the rule of
+    # synth.analysis.digital.sampled_verdict): the continuous model at the equivalent delay
+    # T_eq keeps its sampling-independent checks, its design-model checks are shown but
+    # superseded by the exact sampled-data checks
+    verdict = verify(problem.plant, gains,
+                     design if sampled is None else sampled.continuous_equivalent(),
+                     requirements, environment=environment)
     from .analysis.parameter_margins import MARGIN_NAMES
     from .analysis.verdict_margins import of_verdict
     from .outputs.report import format_parameter_margins, format_robust
@@ -286,6 +293,7 @@ def cmd_verify(args) -> int:
     margins = of_verdict(verdict, search=MARGIN_NAMES if args.search_margins else (),
                          environment=environment)
     robust = digital = None
+    continuous = verdict
     if box:
         from .analysis.robust import verify_robust
 
@@ -295,7 +303,10 @@ def cmd_verify(args) -> int:
     if sampled is not None:
         from .analysis.digital import verify_digital
 
+        from .analysis.digital import sampled_verdict
+
         digital = verify_digital(problem.plant, gains, sampled, requirements)
+        verdict = sampled_verdict(continuous, digital, design)
         if box:
             from .analysis.robust_digital import verify_robust_digital
 
@@ -341,7 +352,7 @@ def cmd_verify(args) -> int:
         if digital is not None:
             from .outputs.report import format_digital
 
-            print("\n" + format_digital(verdict, digital))
+            print("\n" + format_digital(continuous, digital, checks=False))
         if cross_check is not None:
             from .outputs.psi_cross_check import format_cross_check
             from .outputs.report import fit
@@ -369,7 +380,7 @@ def cmd_verify(args) -> int:
     passed = passed and (robust_digital is None or robust_digital.verified)
     if measured and measured[0].psi_pooled_rad > requirements.psi_rad:
         return 1  # the data need more ψ than allowed
-    return 0 if passed and (digital is None or digital.verified) else 1
+    return 0 if passed else 1
 
 
 def cmd_optimize(args) -> int:
@@ -384,6 +395,9 @@ def cmd_optimize(args) -> int:
 
     sampled = resolve_sampled(args, problem, design)
     box = resolve_box(args, problem, design)
+    if box and sampled is not None and getattr(args, "bound", False):
+        raise InputError("--bound with --uncertain and --sample-rate: the robust digital "
+                         "upper bound is not computed yet; leave out --bound")
     if box:
         from .synthesis.robust_optimize import optimize_robust
 
@@ -733,7 +747,8 @@ def _sweep_uncertainty(args, problem, design, requirements) -> int:
 
 
 def cmd_export(args) -> int:
-    from .case import export_text
+    from .case import export_table
+    from .outputs.export import render
     from .outputs.files import write_atomic
 
     _check_out(args.out, args.force, ("",), "--out")
@@ -746,9 +761,8 @@ def cmd_export(args) -> int:
         raise InputError(f"{args.result}: not a JSON result file ({err})") from None
     if not isinstance(data, dict):
         raise InputError(f"{args.result}: not a synth result file")
-    from .outputs.export import table_from_result
-
-    metadata, _ = table_from_result(data, args.result)  # a bad file is refused first
+    if args.joint is not None and args.format != "ros2":
+        raise InputError("--joint names the joints of --format ros2 only")
     sampled_for = None
     if args.sample_rate is not None:
         from .core.model import DesignModel
@@ -762,15 +776,14 @@ def cmd_export(args) -> int:
             return resolve_sampled(args, problem, design)
     elif args.compute_delay is not None or args.velocity is not None or args.delay is not None:
         raise InputError("--compute-delay, --velocity and --delay need --sample-rate")
+    # every design re-verified from its gains (a stale or edited file is refused, exit 1)
+    metadata, rows = export_table(data, args.result, sampled_for)
     joints = None
     if args.format == "ros2":
         from .outputs.ros2_control import joint_names
 
         joints = joint_names(args.joint, metadata["designs"])
-    elif args.joint is not None:
-        raise InputError("--joint names the joints of --format ros2 only")
-    write_atomic(args.out, export_text(data, args.format, args.result, sampled_for, joints),
-                 args.force)
+    write_atomic(args.out, render(args.format, metadata, rows, joints=joints), args.force)
     from .outputs.export import fragile_designs
 
     grades = ", ".join(g["grade"] for g in metadata["readiness"])
@@ -1151,10 +1164,10 @@ def build_parser() -> argparse.ArgumentParser:
     from . import cli_bound
 
     cli_bound.add_commands(commands, _add_common, _add_digital)
-    optimize.add_argument("--bound", action="store_true", help="also compute the certified "
-                          "upper bound and report optimum / bound (synth bound)")
+    optimize.add_argument("--bound", action="store_true", help="also compute the upper "
+                          "bound (searched) and report optimum / bound (synth bound)")
     sweep.add_argument("--bound", action="store_true", help="also bound each point: the "
-                       "certified band between the verified frontier and the upper bound")
+                       "band between the verified frontier and the upper bound (searched)")
     from . import cli_identify
 
     cli_identify.add_verify_measured(verify)
