@@ -195,8 +195,9 @@ def acceptance_table() -> ScheduleTable:
 def test_acceptance_schedule_between_nodes_with_the_plain_verifier():
     """Every cell of the acceptance schedule: DRAWS random Jj (uniform in the cell), the
     gains ``ScheduleTable.gains_at`` gives there, the plain verifier: 0 fail. (The
-    acceptance asks 2,000 per cell: SYNTH_SCHEDULE_DRAWS=2000; the default here is fewer
-    because each plain verification takes 1-2 s on the shared machine.)"""
+    acceptance asks 2,000 per cell: SYNTH_SCHEDULE_DRAWS=2000, or
+    benchmarks/bench_pose_schedule_draws.py on 2 processes, which found 0 fail in 12,000;
+    the default here is fewer: each plain verification takes 0.2-2 s on a shared machine.)"""
     from synth.synthesis.pose_schedule import PoseSchedule
 
     stored = PoseSchedule.from_dict(json.loads(ACCEPTANCE.read_text()))
