@@ -209,13 +209,14 @@ def test_the_api_reference_documents_every_public_name():
 
 
 def test_the_python_example_lives_once():
-    """The Python script is getting-started.md's (tests/test_readme.py runs it); the README,
-    a landing page, links to it rather than repeating it."""
+    """The Python script is the README's (tests/test_readme.py runs it); getting-started.md
+    includes it (a pymdownx snippet) rather than repeating it."""
     page = (DOCS / "getting-started.md").read_text()
     section = page.split("\n## From Python\n", 1)[1].split("\n## ", 1)[0]
-    assert len(re.findall(r"```python\n(.*?)```", section, flags=re.DOTALL)) == 1
+    assert "```python" not in section and '--8<-- "README.md:python"' in section
     readme = (ROOT / "README.md").read_text()
-    assert "```python" not in readme and "docs/getting-started.md" in readme
+    assert len(re.findall(r"```python\n(.*?)```", readme, flags=re.DOTALL)) == 1
+    assert "[start:python]" in readme and "[end:python]" in readme
 
 
 def _gallery_hook():

@@ -1,6 +1,6 @@
-"""The documentation's Python example (docs/getting-started.md, "From Python") is a script
-that runs: it optimises, verifies at a perturbed plant and exports, as the page says it
-does; and the README, a landing page, keeps the two commands and links to the pages."""
+"""The README's Python example ("From Python", included in docs/getting-started.md) is a
+script that runs: it optimises, verifies at a perturbed plant and exports, as the page says
+it does; and the README, a landing page, keeps the two commands and links to the pages."""
 
 import re
 import subprocess
@@ -16,10 +16,10 @@ PAGE = ROOT / "docs" / "getting-started.md"
 
 
 def python_section() -> str:
-    text = PAGE.read_text(encoding="utf-8")
+    text = README.read_text(encoding="utf-8")
     section = text.split("\n## From Python\n", 1)[1].split("\n## ", 1)[0]
     blocks = re.findall(r"```python\n(.*?)```", section, flags=re.S)
-    assert len(blocks) == 1, "one script in the page's Python section"
+    assert len(blocks) == 1, "one script in the README's Python section"
     return blocks[0]
 
 
