@@ -279,3 +279,26 @@ def test_failing_cells_are_split_in_bounded_rounds_and_reported(monkeypatch):
     assert any("L2 disk" in c.reason for c in result.failing_cells())
     with pytest.raises(InputError, match="nothing to export"):
         result.exportable_table()
+
+
+def test_a_breakpoint_infeasible_with_the_back_off_is_designed_without_it(monkeypatch):
+    """The back-off is a margin for interpolation, not a requirement: a breakpoint with no
+    gains at the tightened requirements gets the optimum at the real ones (the design
+    step stands in; the cell's verification is the real one)."""
+    from synth.synthesis import pose_schedule as module
+
+    asked = []
+
+    def design(task):
+        plant, _design, requirements, _box, _deadline = task
+        asked.append(requirements.phase_margin_deg)
+        if requirements.phase_margin_deg > PROBLEM.requirements.phase_margin_deg:
+            return None, "no feasible gains"  # as the two hip actuators of the example
+        return {0.15: G015, 0.3: G030}.get(round(plant.Jj, 6)), ""
+
+    monkeypatch.setattr(module, "_solve", design)
+    schedule = module.pose_schedule(PROBLEM.plant, PROBLEM.design, PROBLEM.requirements, None,
+                                    over=("Jj", 0.15, 0.3), cells=1, workers=1)
+    assert schedule.table is not None and schedule.table.gains == (G015, G030)
+    assert PROBLEM.requirements.phase_margin_deg + module.BACKOFF_DEG in asked
+    assert schedule.cells[0].status == "verified", schedule.cells[0].reason

@@ -20,6 +20,10 @@ Pipeline
    optimum at 0.15 to 1e-6) and lets the back-off carry it into the left-hand cell;
    ``overlap = 1`` (both neighbouring cells) costs the stiffness of a whole cell (22 %
    at 3 cells over 0.15-1.2 kg m^2, measured) and is not needed when the cells verify.
+   A breakpoint with no gains at the tightened requirements (the back-off made it
+   infeasible) is designed at the requirements themselves; its cells' verification then
+   decides. Past the command's time limit no cell is split: undecided cells stay
+   inconclusive.
 3. **Verification of each cell** (:func:`synth.analysis.scheduled.verify_cell`): for every
    ``Jj`` of the cell, the interpolated gains the firmware runs there, and every member
    of the rest of the box — stability certified, margins and ψ searched.
@@ -326,6 +330,18 @@ def pose_schedule(plant: Plant, design: DesignModel, requirements: Requirements,
             tasks = [(p, design, tight, b, deadline) for p, b in boxes]
             for w, result in zip(todo, _map(tasks, workers), strict=True):
                 designed[w] = result
+            # no gains at the backed-off requirements (the back-off made the breakpoint
+            # infeasible, not the time limit): designed at the requirements themselves;
+            # the cells' verification decides whether the interpolation holds
+            again = [(w, box) for w, box in zip(todo, boxes, strict=True)
+                     if designed[w][0] is None
+                     and not designed[w][1].startswith(INCONCLUSIVE) and tight != requirements]
+            if again and budget.remaining_s() > 0:
+                say(f"designing {len(again)} breakpoint gain sets without the back-off")
+                tasks = [(p, design, requirements, b, deadline) for _, (p, b) in again]
+                for (w, _), result in zip(again, _map(tasks, workers), strict=True):
+                    if result[0] is not None:
+                        designed[w] = result
         return [designed[w] for w in wanted]
 
     def sample_points() -> list[float]:
@@ -386,8 +402,8 @@ def pose_schedule(plant: Plant, design: DesignModel, requirements: Requirements,
                      and c.worst_loss > target_loss)]
         splittable = [c for c in split if c.high / c.low > MIN_RATIO]
         if not split or round_ == split_rounds or not splittable or \
-                len(xs) - 1 + len(splittable) > MAX_CELLS:
-            break
+                len(xs) - 1 + len(splittable) > MAX_CELLS or budget.remaining_s() <= 0:
+            break  # (past the time limit: the undecided cells stay inconclusive)
         say(f"splitting {len(splittable)} of {len(cell_list) } cells")
         xs = sorted({*xs, *(math.sqrt(c.low * c.high) for c in splittable)})
     single = _single_robust(plant, design, requirements, rest, parameter, low, high, deadline)
