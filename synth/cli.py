@@ -304,9 +304,7 @@ def cmd_verify(args) -> int:
                                environment=environment_from(args, problem))
     robust_digital = None
     if sampled is not None:
-        from .analysis.digital import verify_digital
-
-        from .analysis.digital import sampled_verdict
+        from .analysis.digital import sampled_verdict, verify_digital
 
         digital = verify_digital(problem.plant, gains, sampled, requirements)
         verdict = sampled_verdict(continuous, digital, design)

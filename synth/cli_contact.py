@@ -147,10 +147,10 @@ def _csv(rows: list[dict]) -> str:
 
 
 def cmd_simulate(args) -> int:
-    from .core.model import stiffness
-    from .core.units import parse_angle, parse_time
     from dataclasses import replace
 
+    from .core.model import stiffness
+    from .core.units import parse_angle, parse_time
     from .outputs.simulate import (
         DEFAULT_STEP_S,
         Hardware,

@@ -120,7 +120,7 @@ def test_held_pair_is_the_quadrature_and_its_three_callers_agree(valkyrie, delta
 
     Ts = 1e-3
     delta = delta_fraction * Ts
-    A, B, C_m, C_s, _ = plant_model(valkyrie, "joint")
+    A, B, _C_m, _C_s, _ = plant_model(valkyrie, "joint")
     Phi, full, gamma0, gamma1 = held_pair(A, B, Ts, delta)
 
     def integral(h):

@@ -900,7 +900,7 @@ ROBOT_CLI = ROBOT.replace('target_loss = "5%"\n', "").replace(
 
 @st.composite
 def malformed_robots(draw, base: str = ROBOT) -> str:
-    ROBOT = base  # noqa: N806 -- the text mutated below
+    ROBOT = base
     kind = draw(st.sampled_from(["truncate", "value", "duplicate", "unicode", "bytes",
                                  "table", "joint"]))
     if kind == "truncate":

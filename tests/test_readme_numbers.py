@@ -134,7 +134,7 @@ def test_readiness_table_box_verdict_and_grade(command, gains, requirements, box
 def test_the_joint_rings_by_the_rule_of_thumb():
     """'ζ ≈ 0.65 R' against the R table (to the rule's own ±15 %)."""
     (factor,) = quoted("damped with ζ ≈ NUM R", "readiness.md")
-    header, ratios, zetas = _joint_margin_rows()
+    header, _ratios, zetas = _joint_margin_rows()
     for radius, zeta in zip(header[2:], zetas[2:], strict=True):
         assert abs(float(zeta) / float(radius) / float(factor) - 1) < 0.15, (radius, zeta)
 

@@ -107,7 +107,7 @@ def test_simulate_at_4khz_picks_a_step_dividing_the_period(capsys):
 
 
 def test_digital_delay_margin_names_the_equivalent_delay(capsys):
-    code, out, _ = run(capsys, "verify", "--gains", text(DIGITAL_4K), "--psi", "0.3",
+    _code, out, _ = run(capsys, "verify", "--gains", text(DIGITAL_4K), "--psi", "0.3",
                        "--sample-rate", "4kHz", "--json")
     reasons = json.loads(out)["readiness"]["reasons"]
     delay = [r for r in reasons if r.startswith("delay")]
@@ -283,7 +283,7 @@ def test_export_re_verifies_a_digital_result_at_its_own_rate(tmp_path, capsys):
     document["digital"]["sampled_design"] = {**timing, "sample_rate_hz": 2000.0,
                                              "sample_period_s": 5e-4,
                                              "equivalent_delay_s": 1.1e-3}
-    code, _, err, target = export(tmp_path, capsys, document, "c-header", "--force")
+    code, _, err, _target = export(tmp_path, capsys, document, "c-header", "--force")
     assert code == 1, err
     assert "says verified, but its gains do not verify now (digital" in err
 

@@ -5,7 +5,6 @@ plant that the robust digital verdict names, and the CLI contract."""
 import json
 
 import numpy as np
-
 import pytest
 
 from synth.analysis.digital import sampled_design

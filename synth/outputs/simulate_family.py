@@ -78,6 +78,7 @@ def simulate_batch(models, gains, scenario):
         DIVERGED_STATE,
         ENERGY_NAMES,
         SIGNALS,
+        Hardware,
         Simulation,
         _energy_weights,
         _matrices,
@@ -85,8 +86,6 @@ def simulate_batch(models, gains, scenario):
         _step_maps,
         resolve_step,
     )
-
-    from .simulate import Hardware
 
     models = [(p, d, h or Hardware()) for p, d, h in models]
     if not models or not _batchable(models, scenario):
@@ -210,7 +209,7 @@ def simulate_batch(models, gains, scenario):
             budget.check("synth simulate")
     out[:, :, 0] = (np.arange(steps + 1) * h)[:, None]
     results = []
-    for index, ((plant, design, hardware), m) in enumerate(zip(models, members, strict=True)):
+    for index, ((_plant, design, hardware), m) in enumerate(zip(models, members, strict=True)):
         method = _method_text(design, hardware, h, continuous)
         if m["fastest"] > 0:
             method += (f"; the step resolves the fastest mode ({m['fastest']:.3g} rad/s, "
