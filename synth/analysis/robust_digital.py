@@ -122,7 +122,7 @@ from .robust import (
     worst_case_lines,
 )
 
-MAX_CELLS = 300  # parameter cells per loop (all delay pieces) before "inconclusive (budget)"
+MAX_CELLS = 1000  # parameter cells per loop (all delay pieces) before "inconclusive (budget)"
 MAX_ARCS = 6000  # arc enclosures per cell
 MARGIN_CELLS = 40  # cells per loop for each scaled box of the robust stability margin
 MIN_ARC = 1e-10  # rad: an arc this short that still fails is the parameter spread's fault
@@ -472,18 +472,47 @@ def _scan(enclosure: _Enclosure, arcs: list[tuple[float, float]], refine=None
     return merge_intervals(failing), count, False
 
 
-def _split_choice(enclosure: _Enclosure, cell: UncertaintyBox,
-                  failing: list[tuple[float, float]]) -> str:
-    """The parameter whose spread moves ``chi`` most at the failing arcs, ``r_i |d chi/d
-    q_i|`` (the mean-value form's slopes; without them the widest relative range)."""
-    if len(cell.names) == 1 or not enclosure.slopes:
-        return cell.widest()
-    weight = dict.fromkeys(cell.names, 0.0)
-    for lo, hi in failing[:4]:
-        z = _arc(0.5 * (lo + hi), 0.5 * (lo + hi))
-        for (name, radius, _), d in zip(enclosure.slopes, enclosure.gradient(z), strict=True):
-            weight[name] += float(radius.mid()) * float(abs(d).mid())
-    return max(cell.names, key=lambda name: weight[name])
+GEOMETRIC = ("Jm", "Jj")  # inertias enter A as 1/J: halved at the geometric mean
+
+
+def split_cell(cell: UncertaintyBox, name: str) -> tuple[UncertaintyBox, UncertaintyBox]:
+    """``cell`` halved along ``name``: at the geometric mean for an inertia (it enters ``A``
+    through ``1/J``, so both halves spread ``1/J`` alike), else at the midpoint. The halves
+    cover the cell (they share the cut), so the certificate's covering argument holds."""
+    low, high = cell.ranges[name]
+    if name not in GEOMETRIC or low <= 0:
+        return cell.split(name)
+    cut = math.sqrt(low * high)
+    if not low < cut < high:
+        return cell.split(name)
+    return cell.with_range(name, low, cut), cell.with_range(name, cut, high)
+
+
+def _split_choice(loop: str, cell: UncertaintyBox, failing: list[tuple[float, float]],
+                  gains: Gains, sampled: SampledDesign, n: int) -> str:
+    """The parameter whose split shrinks the enclosure most at the failing arcs: each
+    candidate's halves are enclosed (plain form) at a few points of the failing arcs and the
+    one with the smallest worst-half radii (summed in log) wins. (The mean-value slopes are no
+    guide on a wide cell: their balls are wrapped by the interval exponential, and the
+    widest parameter's can look small.) A heuristic only: any choice keeps the certificate
+    sound."""
+    if len(cell.names) == 1:
+        return cell.names[0]
+    points = [t for lo, hi in failing for t in INITIAL_ARCS if lo <= t <= hi]
+    points = points or [0.5 * (lo + hi) for lo, hi in failing]
+    step = max(1, len(points) // 6)
+    zs = [_arc(float(t), float(t)) for t in points[::step][:8]]
+
+    def score(name):
+        halves = [enclose(loop, half, gains, sampled, n) for half in split_cell(cell, name)]
+        total = 0.0
+        for z in zs:
+            worst = max(float(e.chi(z).rad()) for e in halves)
+            total += math.log(worst) if worst > 0 and math.isfinite(worst) else (
+                -745.0 if worst == 0 else math.inf)
+        return total
+
+    return min(cell.names, key=score)
 
 
 # ------------------------------------------------------------------ exact members
@@ -576,8 +605,8 @@ def _certify_loop(loop, box, plant, gains, design, sampled, max_cells):
                 return StabilityCertificate(label, INCONCLUSIVE, cells, arcs_checked, nyquist,
                                             failing_rad_s=failing[0][0] / Ts,
                                             reason=f"arc budget ({MAX_ARCS} per cell)")
-            name = _split_choice(enclosure, cell, failing)
-            queue.extend((half, failing) for half in cell.split(name))
+            name = _split_choice(loop, cell, failing, gains, sampled, n)
+            queue.extend((half, failing) for half in split_cell(cell, name))
     return StabilityCertificate(label, CERTIFIED, cells, arcs_checked, nyquist,
                                 reason=f"{len(pieces)} delay piece(s)" if len(pieces) > 1
                                 else "")
