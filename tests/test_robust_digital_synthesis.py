@@ -62,7 +62,7 @@ def test_bad_box_is_one_line_exit_2(box, message, capsys):
     assert err.startswith("synth: ") and "\n" not in err and message in err
 
 
-SMALL = ["Jj=±5%"]  # a box whose certificate the verifier reaches today
+SMALL = ["Jj=±5%"]  # a narrow box (the acceptance box is ACCEPTANCE)
 
 
 def run(box: list[str], out) -> int:
@@ -78,13 +78,53 @@ def small(tmp_path_factory):
     return run(SMALL, out), out
 
 
+@pytest.fixture(scope="module")
+def acceptance(tmp_path_factory):
+    out = tmp_path_factory.mktemp("robust_digital_acceptance") / "r.json"
+    return run(ACCEPTANCE, out), out
+
+
+def box_members_failing(box_args: list[str], gains: Gains, count: int = 500,
+                        seed: int = 17) -> list:
+    """Random plants and delays of the box, each checked by the exact plain digital verdict
+    (verify_digital): independent of the certificate."""
+    requirements = Requirements(0.3, 30.0, "design")
+    box = box_from_arguments(box_args, PROBLEM.plant, PROBLEM.design)
+    sampled = sampled_design(2000, 1.0, None, PROBLEM.design)
+    rng = np.random.default_rng(seed)
+    failed = []
+    for u in rng.uniform(size=(count, len(box.names))):
+        point = box.from_unit(u)
+        plant, design = box.model_at(point, PROBLEM.plant, PROBLEM.design)
+        verdict = verify_digital(plant, gains, member_sampled(sampled, design), requirements)
+        if not verdict.verified:
+            failed.append((point, [c.name for c in verdict.failed()]))
+    return failed
+
+
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="measured: every scenario and searched worst case "
-                   "passes, the continuous robust verdict verifies, but the digital joint's "
-                   "Schur certificate over this box stays inconclusive at the robust digital "
-                   "verifier's 300-cell budget; so no success is reported (exit 1)")
-def test_acceptance_command_succeeds(tmp_path):
-    assert run(ACCEPTANCE, tmp_path / "r.json") == 0
+def test_acceptance_command_succeeds(acceptance):
+    """Issue 17's acceptance box: both box verdicts verify, the digital joint's Schur
+    certificate among them (it needs several hundred cells: Jj spans a factor 4)."""
+    code, out = acceptance
+    assert code == 0
+    data = json.loads(out.read_text())
+    assert data["success"] and data["robust"]["verified"]
+    digital = data["robust_digital"]
+    assert digital["verified"]
+    assert digital["uncertainty"] == {"Ks_nm_per_rad": [1062.0, 1298.0],
+                                      "Jj_kg_m2": [0.15, 0.6], "delay_s": [0.0, 0.0002]}
+    stability = digital["stability"]
+    assert {c["status"] for c in stability.values()} == {"certified"}, stability
+    assert stability["digital joint"]["sub_boxes"] > 1  # the certificate needed splitting
+
+
+@pytest.mark.slow
+def test_500_members_of_the_acceptance_box_each_pass_the_plain_digital_verdict(acceptance):
+    code, out = acceptance
+    assert code == 0
+    failed = box_members_failing(ACCEPTANCE, Gains(**json.loads(out.read_text())["gains"]))
+    assert not failed, failed[:3]
 
 
 @pytest.mark.slow
@@ -111,19 +151,7 @@ def test_500_members_of_the_box_each_pass_the_plain_digital_verdict(small):
     plain digital verdict (verify_digital)."""
     code, out = small
     assert code == 0
-    data = json.loads(out.read_text())
-    gains = Gains(**data["gains"])
-    requirements = Requirements(0.3, 30.0, "design")
-    box = box_from_arguments(SMALL, PROBLEM.plant, PROBLEM.design)
-    sampled = sampled_design(2000, 1.0, None, PROBLEM.design)
-    rng = np.random.default_rng(17)
-    failed = []
-    for u in rng.uniform(size=(500, len(box.names))):
-        point = box.from_unit(u)
-        plant, design = box.model_at(point, PROBLEM.plant, PROBLEM.design)
-        verdict = verify_digital(plant, gains, member_sampled(sampled, design), requirements)
-        if not verdict.verified:
-            failed.append((point, [c.name for c in verdict.failed()]))
+    failed = box_members_failing(SMALL, Gains(**json.loads(out.read_text())["gains"]))
     assert not failed, failed[:3]
 
 

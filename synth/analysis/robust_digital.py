@@ -56,11 +56,13 @@ they do not exclude 0.
 *Splitting.* An arc whose enclosure holds 0 is halved while the enclosure at its
 midpoint (a point in ``theta``, the whole cell in ``q``) excludes 0; once that
 midpoint enclosure also holds 0 the parameter spread is to blame, and the cell is split
-along the parameter that moves ``chi`` most there (``r_i |d chi/d q_i|``), the halves
-re-checked on the failing arcs only. The vertices and centre of a failing cell are checked
-exactly (Schur–Cohn on the member's rational polynomial): one with a root on or outside
-the unit circle is a *counterexample*, confirmed by the plain digital verdict
-(:func:`synth.analysis.digital.verify_digital`) at that plant. When the cell or arc
+along the parameter whose halves' enclosures at the failing arcs are the smallest (each
+candidate tried; the mean-value slopes of a wide cell are wrapped by the interval
+exponential and no guide), an inertia at the geometric mean (it enters ``A`` as ``1/J``),
+the halves re-checked on the failing arcs only. The vertices and centre of a failing
+cell are checked exactly (Schur–Cohn on the member's rational polynomial): one with a
+root on or outside the unit circle is a *counterexample*, confirmed by the plain digital
+verdict (:func:`synth.analysis.digital.verify_digital`) at that plant. When the cell or arc
 budget runs out the answer is *inconclusive*, never a pass.
 
 **Margins and ψ, searched.** The digital L1, L2 disks (and the digital joint loop's when
