@@ -293,6 +293,7 @@ def test_robust_digital_verdict_lines_fit_100_columns(capsys, gains, items):
     assert not too_wide, too_wide[:3]
 
 
+@pytest.mark.slow
 def test_inconclusive_robust_digital_verdict_lines_fit_100_columns(monkeypatch):
     """The longest notes: an inconclusive certificate's budget reason and a counterexample
     over many parameters, through :func:`format_robust` and the side-by-side table."""
