@@ -36,12 +36,14 @@ def calls(monkeypatch):
     return seen
 
 
+@pytest.mark.slow
 def test_continuous_optimiser_runs_the_engine(calls):
     result = optimize.optimize(PLANT, DesignModel(1e-3), Requirements(psi_rad=0.3),
                                polished=False)
     assert result.success and calls == ["ContinuousLoops"]
 
 
+@pytest.mark.slow
 def test_digital_optimiser_runs_the_engine(calls):
     design = PROBLEM.design
     sampled = sampled_design(2000, 1.0, None, design)

@@ -34,6 +34,7 @@ def test_caption_names_file_gains_delay_and_psi():
     assert "sampled at 2000 Hz" in digital and "delay" not in digital
 
 
+@pytest.mark.slow
 def test_bode_band_on_the_joint_port_only_and_titled(tmp_path):
     data = plots.bode_plot(PROBLEM.plant, PROBLEM.gains, PROBLEM.design, 0.3,
                            str(tmp_path / "b.png"), title=_caption())
@@ -44,6 +45,7 @@ def test_bode_band_on_the_joint_port_only_and_titled(tmp_path):
     assert data["layout"]["size_in"] == pytest.approx(plots.FIGURE_SIZE_IN)
 
 
+@pytest.mark.slow
 def test_nyquist_same_size_legend_outside_the_data(tmp_path):
     bode = plots.bode_plot(PROBLEM.plant, PROBLEM.gains, PROBLEM.design, 0.3,
                            str(tmp_path / "b.png"), title=_caption())

@@ -95,6 +95,7 @@ def _same_exact(a: dict, b: dict, psi: float, c_freq: float) -> None:
         assert a["theorem3"] == b["theorem3"]
 
 
+@pytest.mark.slow
 @cases(220)
 @given(case=designs(delay=False), c=scales, psi=psis)
 def test_torque_scaling_exact_parts(case, c, psi):
@@ -103,6 +104,7 @@ def test_torque_scaling_exact_parts(case, c, psi):
                 exact_summary(*torque_scaled(plant, gains, design, c)[:2], psi), psi, 1.0)
 
 
+@pytest.mark.slow
 @cases(220)
 @given(case=designs(delay=False), c=scales, psi=psis)
 def test_time_scaling_exact_parts(case, c, psi):

@@ -153,6 +153,7 @@ def test_digital_loops_are_discrete_with_dt(plant, rate, velocity):
         assert abs(complex(system(z)) - complex(ours[key](z))) < 1e-9 * abs(complex(ours[key](z)))
 
 
+@pytest.mark.slow
 def test_result_file_round_trip(tmp_path, capsys):
     assert main(["verify", "--gains", "K1=57901.93161500674,B1=236.64813205372292,"
                  "K2=-36653.03538768733,B2=-172.64301900392195", "--delay", "1ms",

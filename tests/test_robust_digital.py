@@ -248,6 +248,7 @@ def test_bad_digital_boxes_are_one_line(capsys, arguments, words):
     assert err.startswith("synth: ") and err.count("\n") == 1 and words in err
 
 
+@pytest.mark.slow
 def test_box_without_a_stable_member_is_not_verified_with_its_reason(capsys):
     # Tustin velocity estimates: the pole at z = -1 never decays, for every member
     code, out, _ = run(capsys, "verify", "--gains", gains_text(JOINT_MARGIN_2K),

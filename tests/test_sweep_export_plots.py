@@ -120,6 +120,7 @@ def test_export_is_deterministic_and_refuses_overwrite(result_file, tmp_path, ca
     assert "exists" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("suffix", ["png", "svg", "pdf"])
 def test_bode_plot_data_equals_the_verifier(suffix, tmp_path):
     out = tmp_path / f"bode.{suffix}"

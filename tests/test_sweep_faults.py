@@ -65,6 +65,7 @@ def test_interrupt_leaves_a_valid_partial_file_and_resume_completes_it(
     assert not checkpoint_path(out).exists()
 
 
+@pytest.mark.slow
 def test_resume_refuses_another_sweep_and_a_missing_checkpoint(reference, tmp_path, capsys):
     out = tmp_path / "s.json"
     assert main([*SWEEP, "--out", str(out), "--resume"]) == 2

@@ -170,6 +170,7 @@ int main(void)
 """
 
 
+@pytest.mark.slow
 def test_c_feedforward_matches_python(tmp_path, capsys):
     compiler = shutil.which("cc") or shutil.which("gcc")
     if compiler is None:
