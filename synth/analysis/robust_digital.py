@@ -127,6 +127,8 @@ from .robust import (
 MAX_CELLS = 1000  # parameter cells per loop (all delay pieces) before "inconclusive (budget)"
 MAX_ARCS = 6000  # arc enclosures per cell
 MARGIN_CELLS = 40  # cells per loop for each scaled box of the robust stability margin
+MARGIN_ARCS = 300  # ... and arc enclosures per cell there (a scaled box past the margin
+#   fails on a few cells; its narrow cells would otherwise refine arcs to MAX_ARCS first)
 MIN_ARC = 1e-10  # rad: an arc this short that still fails is the parameter spread's fault
 INITIAL_ARCS = np.union1d(np.linspace(0.0, math.pi, 33), np.geomspace(1e-6, math.pi, 48))
 DIGITAL_METRICS = ("digital L1 disk", "digital L2 disk", "digital joint loop disk",
@@ -444,15 +446,15 @@ def _excludes_zero(value: flint.acb) -> bool:
     return bool(value.real > 0 or value.real < 0 or value.imag > 0 or value.imag < 0)
 
 
-def _scan(enclosure: _Enclosure, arcs: list[tuple[float, float]], refine=None
-          ) -> tuple[list[tuple[float, float]], int, bool]:
+def _scan(enclosure: _Enclosure, arcs: list[tuple[float, float]], refine=None,
+          max_arcs: int = MAX_ARCS) -> tuple[list[tuple[float, float]], int, bool]:
     """Arcs of ``arcs`` not certified on this cell: ``(failing, enclosures, budget hit)``."""
     stack = [(t0, t1, None) for t0, t1 in reversed(arcs)]
     failing, count = [], 0
     while stack:
         t0, t1, inherited = stack.pop()
         count += 1
-        if count > MAX_ARCS:
+        if count > max_arcs:
             return (merge_intervals([*failing, (t0, t1), *((a, b) for a, b, _ in stack)]),
                     count, True)
         if count % 256 == 0:
@@ -551,17 +553,18 @@ def delay_pieces(box: UncertaintyBox, sampled: SampledDesign
 
 
 def certify_loop(loop: str, box: UncertaintyBox, plant: Plant, gains: Gains,
-                 design: DesignModel, sampled: SampledDesign, max_cells: int = MAX_CELLS
-                 ) -> StabilityCertificate:
+                 design: DesignModel, sampled: SampledDesign, max_cells: int = MAX_CELLS,
+                 max_arcs: int = MAX_ARCS) -> StabilityCertificate:
     """Schur stability of the digital ``loop`` for every member of ``box`` (module
     docstring): certified, a counterexample (exact) or inconclusive."""
     from dataclasses import replace
 
-    return replace(_certify_loop(loop, box, plant, gains, design, sampled, max_cells),
+    return replace(_certify_loop(loop, box, plant, gains, design, sampled, max_cells,
+                                 max_arcs),
                    key=digital_stability_key(loop), family=(loop, False))
 
 
-def _certify_loop(loop, box, plant, gains, design, sampled, max_cells):
+def _certify_loop(loop, box, plant, gains, design, sampled, max_cells, max_arcs=MAX_ARCS):
     label = f"digital {loop}"
     Ts = sampled.sample_period_s
     nyquist = math.pi / Ts
@@ -590,7 +593,8 @@ def _certify_loop(loop, box, plant, gains, design, sampled, max_cells):
                 budget.check("robust digital stability")
                 enclosure = enclose(loop, cell, gains, sampled, n)
                 failing, count, hit = _scan(enclosure, arcs, lambda e, cell=cell, n=n:
-                                            mean_value_form(e, loop, cell, gains, sampled, n))
+                                            mean_value_form(e, loop, cell, gains, sampled, n),
+                                            max_arcs)
             except budget.BudgetExceeded as err:
                 return StabilityCertificate(label, INCONCLUSIVE, cells, arcs_checked, nyquist,
                                             reason=f"{err.kind}: {err}")
@@ -606,7 +610,7 @@ def _certify_loop(loop, box, plant, gains, design, sampled, max_cells):
             if hit:
                 return StabilityCertificate(label, INCONCLUSIVE, cells, arcs_checked, nyquist,
                                             failing_rad_s=failing[0][0] / Ts,
-                                            reason=f"arc budget ({MAX_ARCS} per cell)")
+                                            reason=f"arc budget ({max_arcs} per cell)")
             name = _split_choice(loop, cell, failing, gains, sampled, n)
             queue.extend((half, failing) for half in split_cell(cell, name))
     return StabilityCertificate(label, CERTIFIED, cells, arcs_checked, nyquist,
@@ -615,12 +619,13 @@ def _certify_loop(loop, box, plant, gains, design, sampled, max_cells):
 
 
 def certify_digital_box(box: UncertaintyBox, plant: Plant, gains: Gains, design: DesignModel,
-                        sampled: SampledDesign, max_cells: int = MAX_CELLS
-                        ) -> list[StabilityCertificate]:
+                        sampled: SampledDesign, max_cells: int = MAX_CELLS,
+                        max_arcs: int = MAX_ARCS) -> list[StabilityCertificate]:
     """:func:`certify_loop` for the three digital loops; stops at a counterexample."""
     found = []
     for loop in LOOPS:
-        certificate = certify_loop(loop, box, plant, gains, design, sampled, max_cells)
+        certificate = certify_loop(loop, box, plant, gains, design, sampled, max_cells,
+                                   max_arcs)
         found.append(certificate)
         if certificate.status == COUNTEREXAMPLE:
             break
@@ -815,7 +820,7 @@ def verify_robust_digital(plant: Plant, gains: Gains, design: DesignModel,
         except InputError as err:
             return [StabilityCertificate("digital box", INCONCLUSIVE, 0, 0, math.nan,
                                          reason=str(err))]
-        return certify_digital_box(scaled, plant, gains, design, sampled, cells)
+        return certify_digital_box(scaled, plant, gains, design, sampled, cells, MARGIN_ARCS)
 
     margin = (robust_margin(box, plant, gains, design, stability, margin_steps,
                             MARGIN_CELLS, certify)
