@@ -1,8 +1,9 @@
 """One synthesis engine: the frequency-exchange method over a small loops interface.
 
 Every optimiser of synth (continuous :func:`synth.synthesis.optimize.optimize`, digital
-:mod:`synth.synthesis.digital_synthesis`, robust
-:mod:`synth.synthesis.robust_optimize`) is this one loop (docs/theory.md §3, §6, §11):
+:mod:`synth.synthesis.digital_synthesis`, robust :mod:`synth.synthesis.robust_optimize`,
+robust digital :mod:`synth.synthesis.robust_digital_synthesis`) is this one loop
+(docs/theory.md §3, §6, §11, §12):
 
 1. solve the gridded NLP (:mod:`synth.synthesis.formulation`) from well-spread starts
    until two agree on the best optimum;
@@ -19,7 +20,8 @@ Every optimiser of synth (continuous :func:`synth.synthesis.optimize.optimize`, 
 
 What differs between the optimisers is a :class:`Loops` implementation: which scenarios
 (one plant, or the plants of an uncertainty box), which NLP rows (the continuous loops,
-or the digital loops on the unit circle with Schur rows) and which verdicts. The
+or the digital loops on the unit circle with Schur rows, per scenario) and which verdicts
+(plain, sampled-data, robust, robust digital side by side with robust). The
 formulation owns its parameter layout (:meth:`synth.synthesis.formulation.Formulation.
 parameters`, ``with_forms``); a loops implementation only hands it the forms.
 """
