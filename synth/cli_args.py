@@ -92,6 +92,17 @@ def _digital_timing(args, problem) -> tuple[float, str | None]:
                           getattr(args, "filter", None) is not None)
 
 
+def _check_workers(workers: int) -> None:
+    if not 0 <= workers <= 1024:
+        raise InputError(f"--workers {workers}: use 1 to 1024 (0: the number of cores)")
+
+
+def _sha256(text: str) -> str:
+    import hashlib
+
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()
+
+
 def _print_json(data: dict) -> None:
     from .analysis.verify import json_safe
 

@@ -638,7 +638,12 @@ EXTREMES = {  # always tried (hypothesis examples): issue 22's command lines and
                   "stiffness=1e12,damping=0,position=0.001"],
                  ["simulate", "--delay", "5ms"], ["simulate", "--duration", "100s"]],
     "plot": [["plot", "nyquist", "--delay=1"]],
-    "sweep": [["sweep", "psi", "--joint-margin=--", "--from", "0.1", "--to", "0.3"]],
+    "sweep": [["sweep", "psi", "--joint-margin=--", "--from", "0.1", "--to", "0.3"],
+              # issue 17 item 4: a box with a digital controller (the deadline inside it)
+              ["sweep", "sample-rate", "--from", "1kHz", "--to", "2kHz", "--steps", "2",
+               "--uncertain", "Jj=±10%", "--out", "s.json", "--plot", "s.png"],
+              ["sweep", "uncertainty", "--param", "Jj", "--from", "0%", "--to", "10%",
+               "--steps", "2", "--sample-rate", "2kHz", "--uncertain", "delay=0:0.2ms"]],
     "optimize": [["optimize", "--phase-margin", "6.51625e-05deg"]],
     "export": [["export", "--format", "c-header", "--sample-rate", "1MHz"]],
     "bound": [["bound", "--delay=1"], ["bound", "--filter", "1MHz", "--gap", "1e-6"],

@@ -101,10 +101,14 @@ def _save(plt, figure, path: str, force: bool) -> dict:
 
 
 def sweep_plot(parameter: str, points, problem, design, requirements, path: str,
-               force: bool = False, swept: str | None = None, title: str | None = None) -> dict:
+               force: bool = False, swept: str | None = None, title: str | None = None,
+               robust_digital: bool = False) -> dict:
     """Verified stiffness ratio against the swept value, passive limit and Table I marked
     (``parameter`` ``uncertainty``: the robust-verified optimum against the half-width of
-    ``swept``'s range, in % of its nominal value)."""
+    ``swept``'s range, in % of its nominal value; ``robust_digital``: each point the
+    robust digital optimum of a box, verified by the continuous robust and the robust
+    digital verdicts, issue 17 item 4). A point without a verified result has no
+    stiffness: it is marked ``x`` on the axis at its value, never interpolated."""
     plt, figure, axes = _figure()
     scale, unit = {"psi": (1.0, "rad"), "delay": (1e3, "ms"),
                    "filter": (1 / (2 * math.pi), "Hz"), "joint_margin": (1.0, "-"),
@@ -112,8 +116,14 @@ def sweep_plot(parameter: str, points, problem, design, requirements, path: str,
     x = np.array([p.value * scale for p in points])
     y = np.array([p.result["stiffness_ratio"] if p.result.get("success") else np.nan
                   for p in points])
-    axes.plot(x, y, "o-", label="synth, robust-verified optimum" if swept
-              else "synth, verified optimum")
+    label = ("synth, robust digital optimum (verified over the box)"
+             if robust_digital else "synth, robust-verified optimum" if swept
+             else "synth, verified optimum")
+    axes.plot(x, y, "o-", label=label)
+    if np.isnan(y).any():  # the points that did not verify, shown as such
+        axes.plot(x[np.isnan(y)], np.full(int(np.isnan(y).sum()), 0.03), "x",
+                  color="tab:red", markersize=8, linestyle="none", clip_on=False,
+                  transform=axes.get_xaxis_transform(), label="not verified (no result)")
     bound = np.array([p.result.get("bound_stiffness_ratio") or np.nan for p in points],
                      dtype=float)
     if np.isfinite(bound).any():  # synth sweep --bound: the band to the bound (searched, §14)
@@ -122,7 +132,7 @@ def sweep_plot(parameter: str, points, problem, design, requirements, path: str,
         axes.fill_between(x, y, bound, color="tab:green", alpha=0.2,
                           label=f"band: optimum to bound (searched; gap <= {100 * worst:.2g} %)")
     axes.axhline(1.0, color="k", linestyle="--", label="passive limit (k = Ks)")
-    if problem.gains is not None and not swept:  # Table I is not a robust design
+    if problem.gains is not None and not swept and not robust_digital:  # not robust designs
         axes.axhline(stiffness_ratio(problem.plant, problem.gains), color="tab:red",
                      linestyle=":", label=f"{problem.name} gains (file's delay "
                      f"{problem.design.delay_s * 1e3:g} ms)")

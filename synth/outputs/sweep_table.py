@@ -1,6 +1,6 @@
-"""The CSV rows of a sweep (``synth sweep``) and of an uncertainty sweep
-(``synth sweep-uncertainty``): the swept value first, then the export columns of each
-point's result (:func:`synth.outputs.export.design_row`).
+"""The CSV rows of a sweep (``synth sweep``, also ``sample-rate`` over a box) and of an
+uncertainty sweep (``synth sweep uncertainty``): the swept value first, then the export
+columns of each point's result (:func:`synth.outputs.export.design_row`).
 """
 
 from __future__ import annotations
@@ -10,7 +10,7 @@ import math
 from ..core.uncertainty import JSON_KEYS, UNITS
 from ..synthesis.sweep import UNITS as SWEPT_UNITS
 from ..synthesis.sweep import SweepPoint
-from .export import design_row
+from .export import ROBUST_DIGITAL, design_row
 
 
 def sweep_rows(parameter: str, points: list[SweepPoint]) -> list[dict]:
@@ -23,13 +23,20 @@ def sweep_rows(parameter: str, points: list[SweepPoint]) -> list[dict]:
         if "bound_stiffness_ratio" in point.result:  # synth sweep --bound (docs/theory.md §14)
             row["bound_stiffness_ratio"] = point.result["bound_stiffness_ratio"]
             row["bound_gap"] = point.result["bound_gap"]
+        if "robust" in point.result:  # over a box (sweep sample-rate --uncertain)
+            row.pop("uncertainty", None)  # one box for every point: the file's header
+            # the point's verdict: the nominal one, the continuous robust and (digital)
+            # the robust digital verdicts, as synth optimize --uncertain judges it
+            row["verified"] = bool(point.result.get("success")) and row["verified"]
         rows.append({key: point.value, "verified": row["verified"], **row})
     return rows
 
 
 def uncertainty_sweep_rows(name: str, points: list[SweepPoint]) -> list[dict]:
-    """Flat rows for CSV: the half-width, the bounds of ``name``, the robust verdict, then
-    the export columns."""
+    """Flat rows for CSV: the half-width, the bounds of ``name``, the point's verdict
+    (``robust_verified``: the plain and robust verdicts, with a digital controller also
+    the robust digital one; ``robust_continuous_verified``, ``robust_digital_verified``:
+    the two box verdicts of a digital point apart), then the export columns."""
     unit = UNITS[name].replace("/", "_per_").replace(" ", "_").replace("^", "")
     rows = []
     for point in points:
@@ -41,8 +48,11 @@ def uncertainty_sweep_rows(name: str, points: list[SweepPoint]) -> list[dict]:
         low, high = bounds.get(key, (value, value))
         row = design_row(point.result)
         row.pop("uncertainty", None)  # the bounds are the columns before
-        row.pop("robust_verified", None)
+        continuous = row.pop("robust_verified", None)
+        digital = ({"robust_continuous_verified": bool(continuous),
+                    "robust_digital_verified": row.pop(ROBUST_DIGITAL)}
+                   if ROBUST_DIGITAL in row else {})
         rows.append({f"{name}_halfwidth_fraction": point.value, f"{name}_low_{unit}": low,
                      f"{name}_high_{unit}": high,
-                     "robust_verified": bool(point.result.get("success")), **row})
+                     "robust_verified": bool(point.result.get("success")), **digital, **row})
     return rows
