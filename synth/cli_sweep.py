@@ -205,8 +205,7 @@ def _sweep_title(problem, design, requirements, parameter: str, box=None) -> str
     from .outputs.plots import design_caption
 
     over = f" over {box.describe()}" if box else ""
-    return design_caption(f"synth sweep {parameter.replace('_', '-')}{over}: "
-                          f"{problem.source}", None,
+    return design_caption(f"synth sweep {parameter}{over}: {problem.source}", None,
                           None if parameter == "delay" else design,
                           None if parameter == "psi" else requirements.psi_rad)
 
@@ -389,7 +388,7 @@ def _sweep_uncertainty(args, problem, design, requirements) -> int:
                    f"{_timing(sampled)}"))
     print(f"{name} ± [%]  {name + ' range [' + UNITS[name] + ']':<24}  stiffness ratio  "
           "stiffness [Nm/rad]  " + ("robust verified" if sampled is None
-                                    else "verified (continuous/digital box)"))
+                                    else "verified (cont./dig.)"))
     for row, point in zip(rows, points, strict=True):
         ok = row["robust_verified"]
         low_v, high_v = list(row.values())[1:3]
