@@ -246,8 +246,9 @@ def _write_rows(path: str, rows: list[dict]) -> None:
     from .outputs.files import write_atomic
 
     buffer = io.StringIO()
-    if rows:
-        writer = csv.DictWriter(buffer, fieldnames=list(rows[0]), lineterminator="\n")
+    if rows:  # every row's columns (a point that failed early may lack some: left empty)
+        names = list(dict.fromkeys(key for row in rows for key in row))
+        writer = csv.DictWriter(buffer, fieldnames=names, lineterminator="\n")
         writer.writeheader()
         writer.writerows(rows)
     write_atomic(path, buffer.getvalue(), force=True)
@@ -288,7 +289,7 @@ def _write_uncertainty_table(path: str, problem, name: str, box, points,
                     "points": [{key: p.value, **p.result} for p in points]}
         write_atomic(path, json_text(json_safe(document)), force=True)
         return
-    _write_rows(path, to_rows(name, points))
+    _write_rows(path, to_rows(name, points, digital=sampled is not None))
 
 
 def _parse_halfwidth(text: str, flag: str) -> float:
@@ -362,7 +363,7 @@ def _sweep_uncertainty(args, problem, design, requirements) -> int:
     points = _checkpointed(run, checkpoint, args.out, len(widths))
     if isinstance(points, int):
         return points
-    rows = to_rows(name, points)
+    rows = to_rows(name, points, digital=sampled is not None)
     if args.out:
         _write_uncertainty_table(args.out, problem, name, box, points, complete=True,
                                  sampled=sampled)

@@ -81,6 +81,24 @@ def test_rate_sweep_over_a_box_verifies_each_rate_independently(rate_sweep):
     assert not checkpoint_path(out).exists()
 
 
+@pytest.mark.slow
+def test_rate_sweep_file_exports_with_both_box_verdicts_reverified(rate_sweep, tmp_path,
+                                                                   capsys):
+    """``synth export`` of the sweep's ``--out`` file re-verifies every point from its
+    gains (never copies the file's verdicts): each row keeps both box verdicts and its
+    own sample rate."""
+    code, out, _ = rate_sweep
+    assert code == 0
+    table = tmp_path / "gains.csv"
+    assert main(["export", str(out), "--format", "csv", "--out", str(table)]) == 0
+    capsys.readouterr()
+    rows = list(csv.DictReader(line for line in table.read_text().splitlines()
+                               if not line.startswith("#")))
+    assert [float(r["digital_sample_rate_hz"]) for r in rows] == [2000.0, 4000.0]
+    assert {(r["robust_verified"], r["robust_digital_verified"]) for r in rows} == {
+        ("True", "True")}
+
+
 @pytest.fixture(scope="module")
 def width_sweep(tmp_path_factory):
     """``synth sweep uncertainty --param Jj --from 1% --to 2% --steps 2 --sample-rate
@@ -161,9 +179,9 @@ def test_rate_sweep_table_and_csv(capsys, tmp_path):
     assert not checkpoint_path(out).exists()
 
 
-def test_a_point_that_does_not_verify_exits_1_and_is_marked_in_the_plot(capsys, tmp_path):
-    """A point without a verified result: exit 1, ``no`` in the table with its diagnosis,
-    and an ``x`` at its rate in the figure (no stiffness drawn for it)."""
+def test_a_point_that_does_not_verify_exits_1(capsys):
+    """A point without a verified result: exit 1, and its row says which box verdict
+    failed (the continuous one passed, the digital one did not)."""
     def fake(task):  # at 4 kHz the continuous box verdict passes, the digital one fails
         rate = task[4].sample_rate_hz
         if rate > 3000:
@@ -183,6 +201,12 @@ def test_a_point_that_does_not_verify_exits_1_and_is_marked_in_the_plot(capsys, 
     assert code == 1 and [r["verified"] for r in rows] == [True, False]
     assert [r["robust_verified"] for r in rows] == [True, True]
     assert [r["robust_digital_verified"] for r in rows] == [True, False]
+
+
+@pytest.mark.slow
+def test_a_point_that_does_not_verify_is_an_x_in_the_plot(tmp_path):
+    """No stiffness drawn for a point without a verified result: an ``x`` at its rate;
+    the robust digital curve's label, and no Table I line (not a robust design)."""
     points = [SweepPoint(2000.0, {"success": True, "stiffness_ratio": 2.0}),
               SweepPoint(4000.0, {"success": False})]
     drawn = sweep_plot("sample_rate", points, PROBLEM, PROBLEM.design, REQUIREMENTS,
@@ -190,6 +214,8 @@ def test_a_point_that_does_not_verify_exits_1_and_is_marked_in_the_plot(capsys, 
     assert "not verified (no result)" in drawn["labels"]
     assert "synth, robust digital optimum (verified over the box)" in drawn["labels"]
     assert not any("gains (file's delay" in label for label in drawn["labels"])
+    assert list(drawn["x"]) == [2.0, 4.0] and drawn["ratio"][0] == 2.0
+    assert drawn["ratio"][1] != drawn["ratio"][1]  # NaN: no stiffness for the failed point
 
 
 def test_interrupted_uncertainty_sweep_resumes_from_its_checkpoint(capsys, tmp_path):
@@ -229,6 +255,39 @@ def test_interrupted_uncertainty_sweep_resumes_from_its_checkpoint(capsys, tmp_p
     assert [p["Jj_halfwidth_fraction"] for p in document["points"]] == [0.01, 0.02]
     text = capsys.readouterr().out
     assert "robust digital optimum at 2000 Hz" in text and text.count("yes (yes/yes)") == 2
+
+
+def test_digital_uncertainty_csv_from_half_width_0(capsys, tmp_path):
+    """From 0 %: the first point has nothing uncertain (its result has no robust digital
+    verdict: the nominal sampled-data one stands for the box); every row still has both
+    box-verdict columns, and the table prints them."""
+    out = tmp_path / "widths.csv"
+
+    def fake(task):
+        box = task[3]
+        result = {"success": True, "verified": True, "stiffness_ratio": 2.0,
+                  "stiffness_nm_per_rad": 2360.0,
+                  "gains": {"K1": 1.0, "B1": 1.0, "K2": 1.0, "B2": 1.0},
+                  "robust": {"verified": True, "uncertainty": box.to_dict()}}
+        if box:
+            result["robust_digital"] = {"verified": False}
+            result["success"] = False
+            result["diagnosis"] = "no robust gains: made to fail"
+        return result
+
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(robust_sweep, "_solve_robust_point", fake)
+        patch.setattr(robust_sweep, "verified_on", lambda *a: {"success": False})
+        code = main(["sweep", "uncertainty", "--param", "Jj", "--from", "0%", "--to", "2%",
+                     "--steps", "2", "--sample-rate", "2kHz", "--workers", "1", "--out",
+                     str(out)])
+    text = capsys.readouterr().out
+    assert code == 1 and "yes (yes/yes)" in text and "no (yes/no)" in text
+    assert "Jj ±2 %: not verified: no robust gains: made to fail" in text
+    rows = list(csv.DictReader(out.read_text().splitlines()))
+    assert [(r["robust_verified"], r["robust_continuous_verified"],
+             r["robust_digital_verified"]) for r in rows] == [
+        ("True", "True", "True"), ("False", "True", "False")]
 
 
 @pytest.mark.parametrize("argv, message", [

@@ -28,15 +28,19 @@ def sweep_rows(parameter: str, points: list[SweepPoint]) -> list[dict]:
             # the point's verdict: the nominal one, the continuous robust and (digital)
             # the robust digital verdicts, as synth optimize --uncertain judges it
             row["verified"] = bool(point.result.get("success")) and row["verified"]
+            row.setdefault(ROBUST_DIGITAL, False)  # a solve that never reached the box
         rows.append({key: point.value, "verified": row["verified"], **row})
     return rows
 
 
-def uncertainty_sweep_rows(name: str, points: list[SweepPoint]) -> list[dict]:
+def uncertainty_sweep_rows(name: str, points: list[SweepPoint], digital: bool = False
+                           ) -> list[dict]:
     """Flat rows for CSV: the half-width, the bounds of ``name``, the point's verdict
     (``robust_verified``: the plain and robust verdicts, with a digital controller also
     the robust digital one; ``robust_continuous_verified``, ``robust_digital_verified``:
-    the two box verdicts of a digital point apart), then the export columns."""
+    the two box verdicts of a digital point apart; ``digital``: a digital controller's
+    sweep, where a point with nothing uncertain — half-width 0 and no other range — has
+    both equal to its nominal sampled-data verdict), then the export columns."""
     unit = UNITS[name].replace("/", "_per_").replace(" ", "_").replace("^", "")
     rows = []
     for point in points:
@@ -49,10 +53,12 @@ def uncertainty_sweep_rows(name: str, points: list[SweepPoint]) -> list[dict]:
         row = design_row(point.result)
         row.pop("uncertainty", None)  # the bounds are the columns before
         continuous = row.pop("robust_verified", None)
-        digital = ({"robust_continuous_verified": bool(continuous),
-                    "robust_digital_verified": row.pop(ROBUST_DIGITAL)}
-                   if ROBUST_DIGITAL in row else {})
+        success = bool(point.result.get("success"))
+        boxed = bool(bounds)  # a box with a range; else the nominal verdict is the box's
+        verdicts = ({"robust_continuous_verified": bool(continuous) if boxed else success,
+                     "robust_digital_verified": bool(row.pop(ROBUST_DIGITAL, False))
+                     if boxed else success} if digital else {})
         rows.append({f"{name}_halfwidth_fraction": point.value, f"{name}_low_{unit}": low,
-                     f"{name}_high_{unit}": high,
-                     "robust_verified": bool(point.result.get("success")), **digital, **row})
+                     f"{name}_high_{unit}": high, "robust_verified": success, **verdicts,
+                     **row})
     return rows
