@@ -1,8 +1,8 @@
 """``synth sweep``: the verified frontier against one parameter (:mod:`synth.synthesis.
 sweep`), the price of robustness (``sweep uncertainty``, :mod:`synth.synthesis.
 robust_sweep`, continuous or at one sample rate) and the stiffness a faster loop buys
-for an uncertain plant (``sweep sample-rate --uncertain``); their tables, ``--out``
-files, checkpoints (``--resume``) and plots.
+for an uncertain plant (``sweep sample-rate --uncertain``, docs/theory.md §12); their
+tables, ``--out`` files, checkpoints (``--resume``) and plots.
 """
 
 from __future__ import annotations
