@@ -165,7 +165,8 @@ def _print_sweep_table(parameter: str, rows: list[dict]) -> None:
 
 
 def _timing(sampled) -> str:
-    return (f"computation delay {sampled.compute_delay_samples:g} samples, "
+    d = sampled.compute_delay_samples
+    return (f"computation delay {d:g} sample{'' if d == 1 else 's'}, "
             f"{sampled.velocity} velocity estimator")
 
 

@@ -32,6 +32,8 @@ run verify_env synth verify --delay 0.1ms --environment stiffness=5000Nm/rad,dam
 run optimize_robust synth optimize --psi 0.3 --delay 1ms --uncertain Jj=±5% --out robust.json
 run optimize_digital synth optimize --psi 0.3 --sample-rate 2kHz --wide --out digital.json
 run sweep synth sweep psi --from 0.1 --to 0.5 --steps 5 --delay 1ms
+run sweep_rate_box synth sweep sample-rate --from 1kHz --to 4kHz --steps 4 --psi 0.3 --uncertain Jj=±5% --workers 1
+run sweep_uncertainty_digital synth sweep uncertainty --param Jj --from 0% --to 10% --steps 3 --psi 0.3 --sample-rate 2kHz --workers 1
 run export synth export headline.json --format c-header --out sea_gains.h
 show export sea_gains.h 1 40
 run export_yaml synth export headline.json --format yaml --out gains.yaml
