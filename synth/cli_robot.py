@@ -16,6 +16,7 @@ from pathlib import Path
 from .core.errors import InputError
 
 ROS2_FILE = "ros2_control.yaml"
+SCHEMA_FILE = "ros2_control_schema.yaml"
 HEADER_FILE = "synth_schedule.h"
 SUMMARY_FILE = "robot.json"
 WIDTH = 100  # terminal columns
@@ -28,6 +29,7 @@ def add_commands(commands, add_time_limit) -> None:
     robot.add_argument("robot", help="the robot file (TOML, see docs/commands/robot.md)")
     robot.add_argument("--out", required=True, help="build folder: joints/<joint>.json per "
                        "finished joint (a rerun resumes), ros2_control.yaml, "
+                       "ros2_control_schema.yaml, "
                        "synth_schedule.h, robot.json, plots/<joint>.png")
     robot.add_argument("--workers", type=int, default=0,
                        help="processes, one joint each (default: the number of cores)")
@@ -90,7 +92,8 @@ def cmd_robot(args) -> int:
 
 def write_exports(robot, records: list[dict], out: Path) -> list[Path]:
     """``robot.json`` (every joint's summary and table), and for the verified joints the
-    ros2_control parameter file and the C header (none when no joint is verified)."""
+    ros2_control parameter file, its generate_parameter_library schema and the C header
+    (none when no joint is verified)."""
     from .core.files import json_text, write_atomic
     from .core.schedule_table import ScheduleTable
     from .core.version import version
@@ -105,12 +108,14 @@ def write_exports(robot, records: list[dict], out: Path) -> list[Path]:
     written += joint_plots(records, out)
     verified = [(r["joint"], ScheduleTable.from_dict(r["table"]), r["summary"])
                 for r in records if r["summary"]["verified"]]
-    for name in (ROS2_FILE, HEADER_FILE):  # never leave an export of an earlier run behind
+    # never leave an export of an earlier run behind
+    for name in (ROS2_FILE, SCHEMA_FILE, HEADER_FILE):
         (out / name).unlink(missing_ok=True)
     if not verified:
         return written
     left_out = [r["joint"] for r in records if not r["summary"]["verified"]]
-    for fmt, name in (("ros2", ROS2_FILE), ("c-header", HEADER_FILE)):
+    for fmt, name in (("ros2", ROS2_FILE), ("ros2-schema", SCHEMA_FILE),
+                      ("c-header", HEADER_FILE)):
         text = render_schedule(fmt, metadata, verified, robot.controller, left_out)
         written.append(write_atomic(out / name, text, force=True))
     return written

@@ -11,6 +11,7 @@ import textwrap
 
 import pytest
 import yaml
+from test_ros2_control import schema_errors
 
 from synth.cli import main
 from synth.core.errors import InputError
@@ -347,11 +348,23 @@ def test_a_robot_run_schedules_verifies_and_exports_the_verified_joints(built):
     assert any(line.startswith("wrist: not verified, not exported: ") for line in lines)
     assert "60 deg" in built["stdout"]  # the reason, in the failing cell's own words
     assert set(built["files"]) == {"joints/knee.json", "joints/ankle.json", "joints/wrist.json",
-                                   "robot.json", "ros2_control.yaml", "synth_schedule.h",
+                                   "robot.json", "ros2_control.yaml",
+                                   "ros2_control_schema.yaml", "synth_schedule.h",
                                    "plots/knee.png", "plots/ankle.png", "plots/wrist.png"}
     params = yaml.safe_load(built["files"]["ros2_control.yaml"])["tiny_controller"][
         "ros__parameters"]
     assert params["joints"] == ["knee", "ankle"]  # the wrist is not exported
+    schema = yaml.safe_load(built["files"]["ros2_control_schema.yaml"])["tiny_controller"]
+    assert schema_errors(schema, params) == []
+    broken = yaml.safe_load(built["files"]["ros2_control.yaml"])["tiny_controller"][
+        "ros__parameters"]
+    del broken["gains"]["ankle"]["b2"]
+    broken["gains"]["knee"]["jj_breakpoints_kg_m2"][0] = -0.1
+    broken["verification"]["knee"]["cells"] = 2.0
+    errors = schema_errors(schema, broken)
+    assert any("b2: required" in e for e in errors)
+    assert any("lower_element_bounds" in e for e in errors)
+    assert any("cells: 2.0 is not int" in e for e in errors)
     header = built["files"]["synth_schedule.h"].decode()
     assert "synth_knee_gains_at" in header and "wrist" not in header.split("*/", 1)[1]
     for joint in ("knee", "ankle"):
@@ -409,7 +422,8 @@ def test_an_interrupted_run_resumes_on_dask_with_a_killed_worker_and_loses_nothi
     distributed = pytest.importorskip("dask.distributed")
     build = tmp_path / "build"
     for name, data in built["files"].items():
-        if name not in ("joints/knee.json", "ros2_control.yaml", "synth_schedule.h"):
+        if name not in ("joints/knee.json", "ros2_control.yaml", "ros2_control_schema.yaml",
+                        "synth_schedule.h"):
             (build / name).parent.mkdir(parents=True, exist_ok=True)
             (build / name).write_bytes(data)
     kept = {n: (build / n).stat().st_mtime_ns for n in ("joints/ankle.json",

@@ -21,6 +21,9 @@ def _type_ok(kind: str, value) -> bool:
     return {"double": lambda v: isinstance(v, float),
             "bool": lambda v: isinstance(v, bool),
             "string": lambda v: isinstance(v, str),
+            "int": lambda v: isinstance(v, int) and not isinstance(v, bool),
+            "double_array": lambda v: isinstance(v, list) and all(isinstance(x, float)
+                                                                   for x in v),
             "string_array": lambda v: isinstance(v, list) and all(isinstance(x, str)
                                                                    for x in v)}[kind](value)
 
@@ -34,6 +37,8 @@ def _validated(rule: str, argument, value) -> bool:
         return value in argument[0]
     if rule == "unique<>":
         return len(set(value)) == len(value)
+    if rule == "lower_element_bounds<>":
+        return all(x >= argument[0] for x in value)
     if rule == "not_empty<>":
         return len(value) > 0
     raise AssertionError(f"validator {rule} not known to this test")

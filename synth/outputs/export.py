@@ -529,20 +529,25 @@ def _c_header(metadata: dict, rows: list[dict], digital: bool) -> str:
 def render_schedule(fmt: str, metadata: dict, schedules: list[tuple[str, object, dict]],
                     node: str = "sea_joint_controller", left_out: list[str] = ()) -> str:
     """A pose-scheduled robot's export (``synth robot``): ``ros2`` (the ros2_control layout
-    with per-joint breakpoints, :func:`synth.outputs.ros2_control.ros2_schedule_parameters`)
-    or ``c-header`` (a table and an interpolation function per joint,
-    :func:`synth.outputs.firmware.c_schedule_header`). ``schedules`` holds ``(joint,
-    ScheduleTable, summary)`` of the verified joints; ``left_out`` names the joints that are
-    not (said in the file's comments)."""
+    with per-joint breakpoints, :func:`synth.outputs.ros2_control.ros2_schedule_parameters`),
+    ``ros2-schema`` (its generate_parameter_library definition,
+    :func:`synth.outputs.ros2_control.schedule_schema`) or ``c-header`` (a table and an
+    interpolation function per joint, :func:`synth.outputs.firmware.c_schedule_header`).
+    ``schedules`` holds ``(joint, ScheduleTable, summary)`` of the verified joints;
+    ``left_out`` names the joints that are not (said in the file's comments)."""
     if fmt == "c-header":
         from .firmware import c_schedule_header
 
         return c_schedule_header(metadata, schedules, _c_double, one_line)
-    if fmt != "ros2":
-        raise InputError(f"unknown schedule format {fmt!r}: use ros2 or c-header")
+    if fmt not in ("ros2", "ros2-schema"):
+        raise InputError(f"unknown schedule format {fmt!r}: use ros2, ros2-schema or c-header")
     import yaml
 
-    from .ros2_control import ros2_schedule_parameters
+    from .ros2_control import ros2_schedule_parameters, schedule_schema
+
+    if fmt == "ros2-schema":
+        return ("# generate_parameter_library definition of the pose-scheduled gains "
+                "(ros2_control.yaml)\n" + yaml.safe_dump(schedule_schema(node), sort_keys=False))
 
     comments = ["pose-scheduled gains per joint: linear in Jj between jj_breakpoints_kg_m2,",
                 "clamped outside (verified only inside); .nan: none",

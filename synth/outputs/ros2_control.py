@@ -226,6 +226,76 @@ def ros2_schedule_parameters(metadata: dict, schedules: list[tuple[str, object, 
     return {node: {"ros__parameters": params}}
 
 
+# the scheduled verification map's types (the rest are doubles)
+SCHEDULE_TYPES = {"verified": "bool", "cells": "int", "uncertainty": "string"}
+SCHEDULE_DESCRIPTIONS = {
+    "verified": "every cell of the schedule verified (interpolated gains, docs/theory.md §15)",
+    "cells": "cells of the schedule (breakpoints - 1)",
+    "worst_loss": "worst stiffness loss against the pointwise optimum, sampled at the "
+                  "breakpoints and the cells' midpoints [-]",
+    "stiffness_low_nm_per_rad": "stiffness at the low end of the range [Nm/rad]",
+    "stiffness_high_nm_per_rad": "stiffness at the high end of the range [Nm/rad]",
+    "psi_rad": "phase allowance psi the schedule was verified for [rad]",
+    "phase_margin_deg": "required phase margin [deg]",
+    "delay_s": "design-model input delay T [s] (eq. 4)",
+    "uncertainty": "the other uncertain parameters the cells were verified over",
+}
+
+
+def schedule_schema(node: str, parameter: str = "jj", unit: str = "kg m^2") -> dict:
+    """The parameters of :func:`ros2_schedule_parameters` in the generate_parameter_library
+    YAML style (as :func:`parameter_schema` for one gain set): per joint, the breakpoints
+    and the four gain arrays (``double_array``, required: a file without them is refused),
+    and the controller settings of :data:`GAIN_FIELDS` with their defaults. The gain
+    arrays must have as many elements as the breakpoints; generate_parameter_library has
+    no validator across two parameters, so the descriptions say it and the controller
+    checks it."""
+    breakpoints = f"{parameter.lower()}_breakpoints_{_unit_suffix(unit)}"
+
+    def array(text, validation):
+        return {"type": "double_array", "description": text, "read_only": True,
+                "validation": validation}
+
+    gains = {
+        "interpolation": {"type": "string", "default_value": "linear", "read_only": True,
+                          "description": "linear between breakpoints, clamped outside "
+                                         "(verified only inside the range)",
+                          "validation": {"one_of<>": [["linear"]]}},
+        breakpoints: array(f"scheduling parameter {parameter} at the breakpoints, "
+                           f"increasing [{unit}]",
+                           {"not_empty<>": None, "unique<>": None,
+                            "lower_element_bounds<>": [0.0]}),
+        **{name: array(f"{text}; one element per breakpoint", {"not_empty<>": None})
+           for name, _, _, text, _ in GAIN_FIELDS if name in REQUIRED},
+    }
+    for name, kind, _, text, validation in GAIN_FIELDS:
+        if name not in REQUIRED:
+            gains[name] = {"type": kind, "read_only": True, "description": text,
+                           "default_value": {"double": math.nan, "string": ""}[kind],
+                           **({"validation": validation} if validation else {})}
+    verification = {}
+    for name, _ in SCHEDULE_VERIFICATION:
+        kind = SCHEDULE_TYPES.get(name, "double")
+        verification[name] = {"type": kind, "read_only": True,
+                              "description": SCHEDULE_DESCRIPTIONS[name],
+                              "default_value": {"double": math.nan, "bool": False,
+                                                "int": 0, "string": ""}[kind]}
+    schema = {
+        "joints": {"type": "string_array", "default_value": [], "read_only": True,
+                   "description": "SEA joints, one pose schedule each",
+                   "validation": {"unique<>": None, "not_empty<>": None}},
+        "tool": {"type": "string", "default_value": "", "read_only": True,
+                 "description": "the synth version that wrote the file"},
+        "robot": {"type": "string", "default_value": "", "read_only": True,
+                  "description": "the robot file's name"},
+        "robot_sha256": {"type": "string", "default_value": "", "read_only": True,
+                         "description": "SHA-256 of the robot file the schedules come from"},
+        "gains": {"__map_joints": gains},
+        "verification": {"__map_joints": verification},
+    }
+    return {node: schema}
+
+
 def _unit_suffix(unit: str) -> str:
     """A unit as the suffix of a parameter name (``kg m^2`` -> ``kg_m2``)."""
     return {"kg m^2": "kg_m2", "Nm s/rad": "nm_s_per_rad", "Nm/rad": "nm_per_rad"}[unit]
