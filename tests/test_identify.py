@@ -360,38 +360,55 @@ def test_measured_psi_reproduces_the_model(tmp_path, capsys):
 
 @pytest.mark.slow
 def test_pipeline_bench_identify_optimize_verify_export(tmp_path, capsys):
-    """bench -> identify -> optimize (robust over the written box) -> verify -> export; a
-    plant drawn from the box passes the plain verifier."""
+    """bench -> identify (its default: the firmware's sample rate in [design]) -> optimize on
+    the file as written (robust digital synthesis over the written box) -> verify -> export;
+    plants drawn from the box pass the plain digital verdict (verify_digital, independent of
+    the box certificate). Many repeats at a high SNR keep the box small (a quick synthesis)."""
     import json
 
-    from synth.analysis.verify import verify
-    from synth.core.model import DesignModel
+    from synth.analysis.digital import verify_digital
+    from synth.analysis.robust_digital import member_sampled
+    from synth.case import sampled_for
 
-    paths = []
     for kind in ("clamped", "free"):
-        assert main(["bench", "--experiment", kind, "--repeats", "3", "--duration", "8s",
-                     "--out", str(tmp_path / "records"), "--seed", "5"]) == 0
+        assert main(["bench", "--experiment", kind, "--repeats", "6", "--duration", "8s",
+                     "--snr", "60", "--out", str(tmp_path / "records"), "--seed", "5"]) == 0
     paths = sorted(map(str, (tmp_path / "records").glob("*.csv")))
     capsys.readouterr()
     problem_path = tmp_path / "actuator.toml"
-    # the continuous design model: robust synthesis with --sample-rate is not available
-    assert main(["identify", *paths, "--out", str(problem_path), "--design",
-                 "continuous"]) == 0
+    assert main(["identify", *paths, "--out", str(problem_path)]) == 0
+    problem = load_problem(problem_path)
+    assert problem.digital["sample_rate_hz"] == 2000.0
+    assert problem.digital["compute_delay_samples"] == 0.0
+    box = problem.uncertainty
+    assert set(box.names) == {"Jm", "Bm", "Ks", "Jj", "delay"}
+    truth = _truth(load_problem().plant, load_problem().design.delay_s)
+    for name in ("Jm", "Bm", "Ks", "Jj"):  # the bench ran the bundled (Table I) plant
+        assert abs(getattr(problem.plant, name) / truth[name] - 1) < 0.01
     result_path = tmp_path / "result.json"
     assert main(["optimize", str(problem_path), "--out", str(result_path)]) == 0
     result = json.loads(result_path.read_text())
-    assert result["robust"]["verified"] is True
+    assert result["success"] and result["robust"]["verified"] is True
+    digital = result["robust_digital"]
+    assert digital["verified"] is True and digital["domain"] == "digital"
+    assert digital["sampled_design"]["sample_rate_hz"] == 2000.0
+    assert digital["sampled_design"]["compute_delay_samples"] == 0.0
+    assert digital["uncertainty"] == result["robust"]["uncertainty"]
+    assert digital["uncertainty"] == box.to_dict()  # the box identify wrote, unchanged
     capsys.readouterr()
     assert main(["verify", str(result_path), "--json", "--time-limit", "600s"]) == 0
     verdict = json.loads(capsys.readouterr().out)
     assert verdict["robust"]["verified"] is True
-    problem = load_problem(problem_path)
-    rng = np.random.default_rng(3)
-    point = problem.uncertainty.from_unit(rng.random(len(problem.uncertainty.names)))
-    plant, design = problem.uncertainty.model_at(point, problem.plant, problem.design)
+    assert verdict["robust_digital"]["verified"] is True
     g = result["gains"]
     gains = Gains(g["K1"], g["B1"], g["K2"], g["B2"])
-    assert verify(plant, gains, DesignModel(design.delay_s), problem.requirements).verified
+    sampled = sampled_for(problem, problem.design)
+    rng = np.random.default_rng(3)
+    for unit in rng.random((20, len(box.names))):
+        plant, design = box.model_at(box.from_unit(unit), problem.plant, problem.design)
+        member = verify_digital(plant, gains, member_sampled(sampled, design),
+                                problem.requirements)
+        assert member.verified, (plant, design, [c.name for c in member.failed()])
     out = tmp_path / "gains.csv"
     assert main(["export", str(result_path), "--format", "csv", "--out", str(out)]) == 0
     assert out.read_text().strip()
