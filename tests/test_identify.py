@@ -119,6 +119,7 @@ def test_friction_warns_and_the_box_holds_or_the_warning_says_so():
     assert not any("Coulomb" in w or "structured" in w for w in clean.warnings)
 
 
+@pytest.mark.slow  # one identification of 4 records: about 1 s
 def test_a_parameter_the_data_do_not_determine_is_named():
     """A joint inertia far beyond what the free test reveals (its antiresonance
     sqrt(Ks/Jj) = 0.24 Hz, below the 5-100 Hz excitation: th_s/th_m is -1 there whatever Jj
@@ -136,6 +137,7 @@ def test_a_parameter_the_data_do_not_determine_is_named():
         assert result.standard_errors[name] < 0.05 * result.estimates[name]
 
 
+@pytest.mark.slow  # one identification of 4 records: about 1 s
 def test_residual_structure_the_linear_model_does_not_explain_is_flagged():
     """An unmodelled first-order 150 Hz lag on the spring encoder: the exact linear model
     cannot follow it, the residuals correlate along frequency and exceed the noise, and each
@@ -303,18 +305,12 @@ def test_frequency_responses_mark_the_coherent_band():
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=False, reason="acceptance not yet met: with 8 s records the 95 % "
-                   "intervals held the truth in Jm 48, Bm 44, Ks 48, Jj 49, delay 48 of 50 "
-                   "runs (Bm 88 %; 36 of 50 with 20 s records). Over 12 seeds Bm reads "
-                   "+0.29 % high on average against a mean standard error of 0.26 % (delay "
-                   "+0.30 %, 0.7 SE). Without sensor noise the same 12 seeds give Bm +0.09 % "
-                   "+- 0.13 % (leakage of the record-periodic multisine into 4096-sample Hann "
-                   "segments; 0.02 % at 32 s), so about two thirds of the bias comes with the "
-                   "noise. Not removed by: no linear detrend, dropping the first (transient) "
-                   "segment, segments twice as long, weights from the fitted model's |G|")
 def test_coverage_of_the_95_percent_intervals():
     """Over 50 seeded noise realisations the 95 % intervals hold the truth in >= 90 % of
-    runs, for each parameter (a coverage test of the standard errors)."""
+    runs, for each parameter (a coverage test of the standard errors). Measured: Jm 46,
+    Bm 50, Ks 50, Jj 50, delay 50 of 50 (with Welch's estimate Bm held in 44: its
+    resolution and leakage error biased Bm by about one standard error, docs/theory.md
+    §13)."""
     delay = 6e-4
     truth = _truth(TABLE1, delay)
     hits = dict.fromkeys(PARAMETERS, 0)

@@ -1,22 +1,27 @@
 """Plant identification from bench records (paper Sec. VI-A, Fig. 5; docs/theory.md §13).
 
-1. **Empirical frequency responses** per record (Welch cross-spectra, Hann segments of
-   ``N/8`` samples rounded down to a power of two, 50 % overlap, linear detrend): with an
-   excitation column ``r`` the indirect estimate ``G = S_ry / S_ru`` (unbiased under
-   feedback, docs/theory.md §13), else the direct ``S_uy / S_uu``. Coherence
-   ``γ² = γ²_ry γ²_ru`` says where to trust a bin; its variance is taken as
-   ``(1 - γ²) / (n γ²) |G|²`` (``n`` segments). Pairs: ``th_m/tau_m`` and
-   ``th_s/tau_m`` (clamped, free), ``tau_j/th_s = Ks`` (clamped and output-driven, when a
-   load cell is logged: the paper's spring test). Excited bins with ``γ² <``
-   :data:`COHERENCE_MIN` are dropped (and reported); of the rest every second bin enters
-   the fit (neighbouring Hann bins are correlated, -2/3: counting them as independent
-   would understate the standard errors).
+1. **Empirical frequency responses** per record by the local polynomial method
+   (:func:`local_polynomial`, docs/theory.md §13): full-record DFTs; in non-overlapping
+   windows of ``2R + 1`` bins the output is ``G X + T`` with ``G`` and the transient
+   (leakage) term ``T`` local polynomials, solved by least squares; the residuals give
+   each window's noise (co)variance, independent of its estimate. With an excitation
+   column ``r`` the indirect estimate ``G = G_ry / G_ru`` (unbiased under feedback),
+   else the direct one against ``u``. Pairs: ``th_m/tau_m`` and ``th_s/tau_m`` (clamped,
+   free), ``tau_j/th_s = Ks`` (clamped and output-driven, when a load cell is logged: the
+   paper's spring test). A window's coherence is the fraction of its estimate's power that
+   is not noise; excited windows below :data:`COHERENCE_MIN` are dropped (and reported).
+   Windows do not overlap: their estimates are independent. (Welch's averaged Hann
+   segments, used before, carry a resolution and leakage error of the same order as the
+   noise at 8-20 s records: it biased Bm by about one standard error.)
 2. **Model**: eq. (1) with the delay of eq. (4), ``(Jm s² + Bm s) th_m = Ks th_s +
    e^{-sT} tau_m``, clamped (``th_j = 0``) or free (``tau_j = 0``, inertia ``Jj``). The
    logged command is held between samples: the model is the exact zero-order-hold pulse
    transfer function at the record's own sample period with the fractional delay ``T``
    (the modified z-transform of :mod:`synth.analysis.digital`), not a continuous model
    with the hold folded into ``T`` (which biases ``T`` by ``Ts/2``).
+   The fit compares each window's estimate with the model *through the same estimator*
+   (``P0 @ (G U) / G_u``, :func:`model_values`), so the polynomial's approximation of a
+   resonance is modelled rather than left as a bias.
 3. **Fit**: weighted complex least squares (``scipy.optimize.least_squares``) on
    ``(log Jm, log Bm, log Ks, log Jj, T)`` over every record at once (repeats pooled),
    from a start found by linear least squares on ``1/G`` (``Jm s² + Bm s + Ks``, with
@@ -69,6 +74,9 @@ class Response:
     used: np.ndarray = field(default=None)  # bins entering the fit
     dropped: list[tuple[float, float]] = field(default_factory=list)
     _sigma: np.ndarray | None = field(default=None, repr=False)
+    rows: np.ndarray | None = field(default=None, repr=False)  # full-record bins per window
+    operator: np.ndarray | None = field(default=None, repr=False)  # the estimate's operator
+    bin_hz: float = 0.0  # the full-record DFT's resolution [Hz]
 
     @property
     def sigma(self) -> np.ndarray:
@@ -154,53 +162,109 @@ def cross(spectra: dict[str, np.ndarray], a: str, b: str) -> np.ndarray:
     return np.mean(np.conj(spectra[a]) * spectra[b], axis=0)
 
 
+LPM_HALF_WIDTH = 4  # R: each local window is 2R + 1 full-record bins
+LPM_DEGREE = 2  # degree of the local polynomials of G and of the transient
+LPM_DOF = 2 * LPM_HALF_WIDTH + 1 - 2 * (LPM_DEGREE + 1)  # complex residual dof per window
+
+
+def local_polynomial(x: np.ndarray, outputs: list[np.ndarray], fs: float):
+    """The local polynomial method (docs/theory.md §13): full-record DFTs ``X, Y``; in
+    non-overlapping windows of ``2R + 1`` bins, ``Y(k + r) = G(r) X(k + r) + T(r) + V`` with
+    ``G`` and the transient/leakage term ``T`` polynomials of degree :data:`LPM_DEGREE` in
+    ``r``, solved by least squares. Returns ``(freqs, rows, P0, estimates, covariance,
+    power)``: the window centres [Hz], each window's bin indices, the estimator row ``P0``
+    (``G(k) = P0 @ Y[rows]``, the operator the fit applies to the model), each output's
+    ``G(k)``, the residual covariance between the outputs per window (per unit of
+    ``sum |P0|^2``, i.e. the variance of ``G(k)`` is ``cov * sum |P0|^2``) and the mean
+    input power per window."""
+    n = len(x)
+    X = np.fft.rfft(x - np.mean(x))
+    R, width = LPM_HALF_WIDTH, 2 * LPM_HALF_WIDTH + 1
+    bins = len(X)
+    centres = np.arange(R + 1, bins - R, width)
+    rows = centres[:, None] + np.arange(-R, R + 1)[None, :]
+    Xw = X[rows]
+    scale = np.sqrt(np.mean(np.abs(Xw) ** 2, axis=1))
+    power = scale**2
+    live = power > 0
+    centres, rows, Xw, scale, power = (a[live] for a in (centres, rows, Xw, scale, power))
+    offsets = (np.arange(-R, R + 1) / R)[None, :, None] ** np.arange(LPM_DEGREE + 1)[None, None]
+    K = np.concatenate([(Xw / scale[:, None])[..., None] * offsets,
+                        np.broadcast_to(offsets, (len(centres), width, LPM_DEGREE + 1))], axis=2)
+    P = np.linalg.pinv(K)
+    P0 = P[:, 0, :] / scale[:, None]
+    estimates, residuals = [], []
+    for y in outputs:
+        Yw = np.fft.rfft(y - np.mean(y))[rows]
+        theta = np.einsum("mpw,mw->mp", P, Yw)
+        estimates.append(theta[:, 0] / scale)
+        residuals.append(Yw - np.einsum("mwp,mp->mw", K, theta))
+    cov = np.empty((len(centres), len(outputs), len(outputs)), complex)
+    for a in range(len(outputs)):
+        for b in range(len(outputs)):
+            cov[:, a, b] = np.sum(np.conj(residuals[a]) * residuals[b], axis=1) / LPM_DOF
+    freqs = centres * fs / n
+    return freqs, rows, P0, estimates, cov, power
+
+
+def _median_of_chi2_mean() -> float:
+    """Median of a chi-square with ``2 LPM_DOF`` degrees of freedom over its mean: a median
+    of residual variances reads low by this factor."""
+    from scipy.stats import chi2
+
+    return float(chi2.median(2 * LPM_DOF) / (2 * LPM_DOF))
+
+
 def frequency_responses(record: Record, repeat: int = 0) -> list[Response]:
     """The empirical frequency responses of one record (module docstring, step 1)."""
     fs = record.sample_rate_hz
     n = len(record["t_s"])
-    nperseg = _segment_length(n)
     reference = record["r"] if record.has("r") else None
     if reference is not None:
         _excitation_check(record, "r", reference)
-    pairs = _pairs(record)
-    names = {c for _, u, y in pairs for c in (u, y)} | ({"r"} if reference is not None else set())
-    f, spectra = segment_spectra({c: record[c] for c in names}, fs, nperseg)
-    segments = len(next(iter(spectra.values())))
     out = []
-    for pair, u_name, y_name in pairs:
+    nperseg = _segment_length(n)
+    lowest = (LPM_HALF_WIDTH + 1) * fs / n
+    for pair, u_name, y_name in _pairs(record):
         u, y = record[u_name], record[y_name]
         if reference is None:
             _excitation_check(record, u_name, u)
         if np.ptp(y) == 0:
             raise InputError(f"{record.source}: not identifiable: {y_name!r} is constant "
                              f"(no response to {u_name!r})")
-        x_name = "r" if reference is not None else u_name
-        x = record[x_name]
-        Sxx = cross(spectra, x_name, x_name).real
-        Suu = cross(spectra, u_name, u_name).real
-        Syy = cross(spectra, y_name, y_name).real
-        Sxu = cross(spectra, x_name, u_name)
-        Sxy = cross(spectra, x_name, y_name)
+        x = reference if reference is not None else u
+        f, rows, P0, (Gu, Gy), cov, power = local_polynomial(x, [u, y], fs)
         with np.errstate(divide="ignore", invalid="ignore"):
-            if reference is None:
-                G = Sxy / Sxx
-                gamma = np.abs(Sxy) ** 2 / (Sxx * Syy)
-            else:
-                G = Sxy / Sxu
-                gamma = (np.abs(Sxy) ** 2 / (Sxx * Syy)) * (np.abs(Sxu) ** 2 / (Sxx * Suu))
-        gamma = np.nan_to_num(gamma, nan=0.0, posinf=0.0)
-        G = np.nan_to_num(G, nan=0.0, posinf=0.0, neginf=0.0)
-        excited = (Sxx >= EXCITED_FRACTION * Sxx.max()) & (f >= 2 * fs / nperseg)
+            G = Gy / Gu
+            # the ratio's variance to first order: d(Gy/Gu) = (dGy - G dGu) / Gu
+            var = (cov[:, 1, 1].real + np.abs(G) ** 2 * cov[:, 0, 0].real
+                   - 2 * np.real(np.conj(G) * cov[:, 0, 1])) * np.sum(
+                       np.abs(P0) ** 2, axis=1) / np.abs(Gu) ** 2
+            G = np.nan_to_num(G, nan=0.0, posinf=0.0, neginf=0.0)
+            var = np.nan_to_num(np.maximum(var, 0.0), nan=np.inf, posinf=np.inf)
+        excited = (power >= EXCITED_FRACTION * power.max()) & (f >= lowest)
         if not excited.any():
             raise InputError(f"{record.source}: record too short for its lowest frequency: "
-                             f"the excitation lies below {2 * fs / nperseg:.3g} Hz, the lowest "
-                             f"frequency {n / fs:.3g} s resolves with {MIN_SEGMENTS} segments; "
-                             f"record at least {MIN_SEGMENTS * 2 / max(f[1], 1e-9):.3g} s")
+                             f"the excitation lies below {lowest:.3g} Hz, the lowest "
+                             f"frequency {n / fs:.3g} s resolves; record at least "
+                             f"{(LPM_HALF_WIDTH + 1) / max(f[0], 1e-9):.3g} s")
         _too_short(record, x, fs, nperseg)
-        used = excited & (gamma >= COHERENCE_MIN) & (np.abs(G) > 0)
-        used_fit = used & (np.arange(len(f)) % 2 == 0)  # Hann bins +-1 apart correlate
-        response = Response(record.source, record.kind, pair, f, G, gamma, segments, fs,
-                            repeat, used_fit, _bands(f, excited & ~used))
+        floor = np.min(var[excited & (var > 0)], initial=np.inf)
+        smooth = np.exp(_smoothed(np.log(np.where(var > 0, var, floor if np.isfinite(floor)
+                                                  else 1e-300))))
+        smooth = smooth / _median_of_chi2_mean()
+        magnitude = np.exp(_smoothed(np.log(np.maximum(np.abs(G), 1e-300))))
+        # coherence of one window: the fraction of the estimate's power that is not noise
+        gamma = magnitude**2 / (magnitude**2 + smooth * (2 * LPM_HALF_WIDTH + 1))
+        used = excited & (gamma >= COHERENCE_MIN) & (np.abs(G) > 0) & np.isfinite(smooth)
+        # the operator of the estimate on the model: G_est = (P0 @ (G U)) / Gu
+        U = np.fft.rfft(u - np.mean(u))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            operator = np.nan_to_num(P0 * U[rows] / Gu[:, None])
+        response = Response(record.source, record.kind, pair, f, G, gamma, LPM_DOF, fs,
+                            repeat, used, _bands(f, excited & ~used))
+        response._sigma = np.sqrt(smooth / 2)
+        response.rows, response.operator, response.bin_hz = rows, operator, fs / n
         out.append(response)
     return out
 
@@ -248,36 +312,44 @@ def _plant(values) -> Plant:
 
 
 def model_values(params: np.ndarray, group: list[Response], cache=None) -> list[np.ndarray]:
-    """Model of each response in ``group`` at ``params = [Jm, Bm, Ks, Jj, T]``."""
+    """Model of each response in ``group`` at ``params = [Jm, Bm, Ks, Jj, T]``, as its
+    estimate sees it: the exact pulse response on the full-record bins of each window,
+    through the window's estimator (``P0 @ (G U) / Gu``, :func:`local_polynomial`), so the
+    local polynomial's approximation of ``G`` is modelled, not an error (docs/theory.md
+    §13). Windows a response does not use read 0."""
     plant = _plant(params)
     out = []
     memo = {} if cache is None else cache
-    needed: dict[tuple, np.ndarray] = {}  # per grid: the bins any response uses
+    needed: dict[tuple, list[np.ndarray]] = {}  # per grid: the bins any used window holds
     for response in group:
-        key = _grid_key(response)
-        needed[key] = needed.get(key, np.zeros(len(response.freqs_hz), bool)) | response.used
+        if response.pair != "tau_j/th_s":
+            needed.setdefault(_grid_key(response), []).append(response.rows[response.used]
+                                                              .ravel())
     for response in group:
         if response.pair == "tau_j/th_s":
             out.append(np.full(len(response.freqs_hz), params[2], complex))
             continue
         key = _grid_key(response)
         if key not in memo:
-            mask = needed[key]
-            m = np.zeros(len(mask), complex)
-            s = np.zeros(len(mask), complex)
-            if mask.any():
-                m[mask], s[mask] = pulse_response(plant, response.kind, float(params[4]),
-                                                  response.sample_rate_hz,
-                                                  response.freqs_hz[mask])
-            memo[key] = (m, s)
-        m, s = memo[key]
-        out.append(m if response.pair == "th_m/tau_m" else s)
+            bins = np.unique(np.concatenate(needed[key]))
+            m = s = np.zeros(0, complex)
+            if bins.size:
+                m, s = pulse_response(plant, response.kind, float(params[4]),
+                                      response.sample_rate_hz, bins * response.bin_hz)
+            memo[key] = (bins, m, s)
+        bins, m, s = memo[key]
+        g = m if response.pair == "th_m/tau_m" else s
+        value = np.zeros(len(response.freqs_hz), complex)
+        used = response.used
+        if used.any():
+            where = np.searchsorted(bins, response.rows[used])
+            value[used] = np.sum(response.operator[used] * g[where], axis=1)
+        out.append(value)
     return out
 
 
 def _grid_key(response: Response) -> tuple:
-    return (response.kind, response.sample_rate_hz, len(response.freqs_hz),
-            float(response.freqs_hz[-1]))
+    return (response.kind, response.sample_rate_hz, response.bin_hz)
 
 
 # ---------------------------------------------------------------- start and fit
