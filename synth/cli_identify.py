@@ -281,9 +281,9 @@ def add_commands(commands, add_time_limit) -> None:
     ident.add_argument("--out", help="problem file to write (.toml)")
     ident.add_argument("--confidence", default="0.95", help="box confidence (default 0.95)")
     ident.add_argument("--design", choices=("digital", "continuous"), default="digital",
-                       help="[design] written: digital (delay_s + sample_rate_hz, the hold "
-                            "modelled) or continuous (delay_s = T + Ts/2, for robust designs "
-                            "on the continuous design model)")
+                       help="[design] written: digital (default; delay_s + sample_rate_hz: "
+                            "the hold modelled, optimize gives a robust digital design) or "
+                            "continuous (delay_s = T + Ts/2, no sample rate)")
     ident.add_argument("--plot", help="Fig. 5-style fit plot (.png, .svg or .pdf)")
     ident.add_argument("--json", action="store_true", help="print one JSON object")
     ident.add_argument("--force", action="store_true", help="replace existing files")

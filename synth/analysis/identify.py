@@ -68,7 +68,7 @@ class Response:
     freqs_hz: np.ndarray
     values: np.ndarray  # complex
     coherence: np.ndarray
-    segments: int
+    segments: int  # the noise estimate's complex degrees of freedom per window
     sample_rate_hz: float
     repeat: int
     used: np.ndarray = field(default=None)  # bins entering the fit
@@ -80,9 +80,10 @@ class Response:
 
     @property
     def sigma(self) -> np.ndarray:
-        """Standard deviation of each complex bin (real and imaginary parts each), from
-        ``|G|`` and ``γ²`` smoothed over neighbouring bins: a weight taken from the bin's own
-        value would favour the bins that happen to read low (a bias)."""
+        """Standard deviation of each complex bin (real and imaginary parts each):
+        :func:`frequency_responses` sets it from the local polynomial's residuals; a
+        response built otherwise gets it from ``|G|`` and ``γ²`` smoothed over neighbouring
+        bins with ``segments`` averages."""
         if self._sigma is None:
             g = np.clip(_smoothed(self.coherence), 1e-6, 1.0)
             relative = np.maximum((1 - g) / g, VARIANCE_FLOOR) / (2 * self.segments)
