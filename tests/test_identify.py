@@ -67,6 +67,19 @@ def test_pulse_response_matches_the_hold_formula_at_low_frequency():
     np.testing.assert_allclose(s, -m, rtol=1e-12)  # clamped: th_s = -th_m
 
 
+@pytest.mark.parametrize("kind", ["clamped", "free"])
+@pytest.mark.parametrize("plant", [TABLE1, SMALL, LARGE, Plant(0.44, 45.6, 1180.0, 0.29)],
+                         ids=["table1", "small", "large", "near-critical"])
+def test_modal_pulse_response_matches_the_direct_solve(plant, kind):
+    """The modal evaluation (one eigendecomposition) agrees with a linear solve per
+    frequency, fractional delay included (near-critical: Bm near 2 sqrt(Jm Ks))."""
+    f = np.geomspace(0.05, 999.0, 300)
+    fast = pulse_response(plant, kind, 6.3e-4, 2000.0, f)
+    slow = pulse_response(plant, kind, 6.3e-4, 2000.0, f, modal=False)
+    for a, b in zip(fast, slow, strict=True):
+        np.testing.assert_allclose(a, b, rtol=1e-8, atol=1e-12 * np.max(np.abs(b)))
+
+
 def test_free_ratio_is_independent_of_motor_and_delay():
     """Free joint: th_s/th_m = -Jj s^2/(Jj s^2 + Ks) sampled (docs/theory.md §13)."""
     f = np.linspace(1, 60, 30)

@@ -187,7 +187,8 @@ def local_polynomial(x: np.ndarray, outputs: list[np.ndarray], fs: float):
     Xw = X[rows]
     scale = np.sqrt(np.mean(np.abs(Xw) ** 2, axis=1))
     power = scale**2
-    live = power > 0
+    live = power >= EXCITED_FRACTION * power.max() if power.size else power > 0
+    live &= power > 0
     centres, rows, Xw, scale, power = (a[live] for a in (centres, rows, Xw, scale, power))
     offsets = (np.arange(-R, R + 1) / R)[None, :, None] ** np.arange(LPM_DEGREE + 1)[None, None]
     K = np.concatenate([(Xw / scale[:, None])[..., None] * offsets,
@@ -226,15 +227,25 @@ def frequency_responses(record: Record, repeat: int = 0) -> list[Response]:
     out = []
     nperseg = _segment_length(n)
     lowest = (LPM_HALF_WIDTH + 1) * fs / n
-    for pair, u_name, y_name in _pairs(record):
+    pairs = _pairs(record)
+    estimates: dict[str, tuple] = {}
+    for pair, u_name, y_name in pairs:
         u, y = record[u_name], record[y_name]
         if reference is None:
             _excitation_check(record, u_name, u)
         if np.ptp(y) == 0:
             raise InputError(f"{record.source}: not identifiable: {y_name!r} is constant "
                              f"(no response to {u_name!r})")
-        x = reference if reference is not None else u
-        f, rows, P0, (Gu, Gy), cov, power = local_polynomial(x, [u, y], fs)
+        x_name = "r" if reference is not None else u_name
+        if x_name not in estimates:  # one solve per input for every output it explains
+            names = list(dict.fromkeys(c for _, a, b in pairs for c in (a, b)))
+            estimates[x_name] = (names, local_polynomial(record[x_name],
+                                                         [record[c] for c in names], fs))
+        names, (f, rows, P0, values, covariance, power) = estimates[x_name]
+        x = record[x_name]
+        iu, iy = names.index(u_name), names.index(y_name)
+        Gu, Gy = values[iu], values[iy]
+        cov = covariance[:, [iu, iy]][:, :, [iu, iy]]
         with np.errstate(divide="ignore", invalid="ignore"):
             G = Gy / Gu
             # the ratio's variance to first order: d(Gy/Gu) = (dGy - G dGu) / Gu
@@ -288,10 +299,16 @@ def _too_short(record: Record, x: np.ndarray, fs: float, nperseg: int) -> None:
 # ---------------------------------------------------------------- the exact sampled model
 
 
+MODAL_CONDITION_MAX = 1e6  # eigenvector condition number above: the direct solve
+
+
 def pulse_response(plant: Plant, kind: str, delay_s: float, sample_rate_hz: float,
-                   freqs_hz: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+                   freqs_hz: np.ndarray, modal: bool = True) -> tuple[np.ndarray, np.ndarray]:
     """``(th_m/tau_m, th_s/tau_m)`` of the exact ZOH pulse transfer function with the
-    fractional delay at ``freqs_hz`` (docs/theory.md §13; ``clamped`` or ``free``)."""
+    fractional delay at ``freqs_hz`` (docs/theory.md §13; ``clamped`` or ``free``):
+    in the modal form of the transition matrix (one eigendecomposition, then a sum over
+    the modes per frequency), or with ``modal=False`` (and for nearly repeated modes) a
+    linear solve per frequency."""
     from .digital import held_pair, plant_model
 
     loop = "numerator" if kind == "clamped" else "joint"
@@ -301,52 +318,73 @@ def pulse_response(plant: Plant, kind: str, delay_s: float, sample_rate_hz: floa
     delta = delay_s - whole * Ts
     Phi, _, new, old = held_pair(A, B, Ts, delta if delta > 1e-15 else 0.0)
     z = np.exp(2j * np.pi * np.asarray(freqs_hz) * Ts)
-    eye = np.eye(len(A))
-    M = z[:, None, None] * eye - Phi[None]
-    rhs = (new[None, :] + old[None, :] / z[:, None]) * z[:, None] ** (-whole)
-    X = np.linalg.solve(M, rhs[..., None])[..., 0]
-    return X @ C_m, X @ C_s
+    shift = z ** (-whole)
+    if not modal:
+        eye = np.eye(len(A))
+        M = z[:, None, None] * eye - Phi[None]
+        rhs = (new[None, :] + old[None, :] / z[:, None]) * shift[:, None]
+        X = np.linalg.solve(M, rhs[..., None])[..., 0]
+        return X @ C_m, X @ C_s
+    # modal form Phi = V diag(lam) V^-1: C (zI - Phi)^-1 v = sum_i (C V)_i (V^-1 v)_i / (z - lam_i)
+    lam, V = np.linalg.eig(Phi)
+    if np.linalg.cond(V) > MODAL_CONDITION_MAX:  # (nearly) repeated modes: solve instead
+        return pulse_response(plant, kind, delay_s, sample_rate_hz, freqs_hz, modal=False)
+    a, b = np.linalg.solve(V, new), np.linalg.solve(V, old)
+    poles = 1.0 / (z[:, None] - lam[None, :])
+    X = poles * (a[None, :] + b[None, :] / z[:, None]) * shift[:, None]
+    return X @ (C_m @ V), X @ (C_s @ V)
 
 
 def _plant(values) -> Plant:
     return Plant(*(float(v) for v in values[:4]))
 
 
-def model_values(params: np.ndarray, group: list[Response], cache=None) -> list[np.ndarray]:
+def model_values(params: np.ndarray, group: list[Response], cache=None, layout=None
+                 ) -> list[np.ndarray]:
     """Model of each response in ``group`` at ``params = [Jm, Bm, Ks, Jj, T]``, as its
     estimate sees it: the exact pulse response on the full-record bins of each window,
     through the window's estimator (``P0 @ (G U) / Gu``, :func:`local_polynomial`), so the
     local polynomial's approximation of ``G`` is modelled, not an error (docs/theory.md
-    §13). Windows a response does not use read 0."""
+    §13). Windows a response does not use read 0. ``layout``: :func:`model_layout` of the
+    group (computed here if not given)."""
     plant = _plant(params)
     out = []
     memo = {} if cache is None else cache
-    needed: dict[tuple, list[np.ndarray]] = {}  # per grid: the bins any used window holds
-    for response in group:
-        if response.pair != "tau_j/th_s":
-            needed.setdefault(_grid_key(response), []).append(response.rows[response.used]
-                                                              .ravel())
-    for response in group:
+    bins_of, where_of = model_layout(group) if layout is None else layout
+    for index, response in enumerate(group):
         if response.pair == "tau_j/th_s":
             out.append(np.full(len(response.freqs_hz), params[2], complex))
             continue
         key = _grid_key(response)
         if key not in memo:
-            bins = np.unique(np.concatenate(needed[key]))
+            bins = bins_of[key]
             m = s = np.zeros(0, complex)
             if bins.size:
                 m, s = pulse_response(plant, response.kind, float(params[4]),
                                       response.sample_rate_hz, bins * response.bin_hz)
-            memo[key] = (bins, m, s)
-        bins, m, s = memo[key]
+            memo[key] = (m, s)
+        m, s = memo[key]
         g = m if response.pair == "th_m/tau_m" else s
         value = np.zeros(len(response.freqs_hz), complex)
         used = response.used
         if used.any():
-            where = np.searchsorted(bins, response.rows[used])
-            value[used] = np.sum(response.operator[used] * g[where], axis=1)
+            value[used] = np.sum(response.operator[used] * g[where_of[index]], axis=1)
         out.append(value)
     return out
+
+
+def model_layout(group: list[Response]) -> tuple[dict, dict]:
+    """The full-record bins the model is needed at, per grid, and each response's windows
+    as indices into them (what :func:`model_values` evaluates; fixed during a fit)."""
+    needed: dict[tuple, list[np.ndarray]] = {}
+    for response in group:
+        if response.pair != "tau_j/th_s":
+            needed.setdefault(_grid_key(response), []).append(
+                response.rows[response.used].ravel())
+    bins_of = {key: np.unique(np.concatenate(parts)) for key, parts in needed.items()}
+    where_of = {i: np.searchsorted(bins_of[_grid_key(r)], r.rows[r.used])
+                for i, r in enumerate(group) if r.pair != "tau_j/th_s"}
+    return bins_of, where_of
 
 
 def _grid_key(response: Response) -> tuple:
@@ -416,11 +454,12 @@ def _start(responses: list[Response]) -> np.ndarray:
     return np.array([Jm, Bm, Ks, Jj, T])
 
 
-def _residuals(theta: np.ndarray, group: list[Response], has_jj: bool) -> np.ndarray:
+def _residuals(theta: np.ndarray, group: list[Response], has_jj: bool, layout=None
+               ) -> np.ndarray:
     params = _params(theta, has_jj)
     parts = []
     try:
-        models = model_values(params, group)
+        models = model_values(params, group, layout=layout)
     except (InputError, np.linalg.LinAlgError):  # outside the handled plant range
         return np.full(sum(2 * int(r.used.sum()) for r in group), 1e6)
     for response, model in zip(group, models, strict=True):
@@ -461,7 +500,9 @@ def fit_group(group: list[Response], start: np.ndarray | None = None) -> Fit:
     lower_b = [v - span for v in theta0[:-1]] + [0.0]
     upper_b = [v + span for v in theta0[:-1]] + [upper]
     theta0[-1] = min(max(theta0[-1], 1e-9 * upper), upper * 0.999)
-    result = least_squares(_residuals, theta0, args=(group, has_jj), bounds=(lower_b, upper_b),
+    layout = model_layout(group)
+    result = least_squares(_residuals, theta0, args=(group, has_jj, layout),
+                           bounds=(lower_b, upper_b),
                            x_scale="jac", method="trf", xtol=1e-12, ftol=1e-12, gtol=1e-12,
                            max_nfev=400)
     T = float(result.x[-1])
