@@ -241,6 +241,26 @@ def test_record_round_trip(good_text):
     assert set(record.columns) == {"t_s", "tau_m_nm", "th_m_rad", "th_s_rad", "tau_j_nm", "r"}
 
 
+def test_the_fast_reader_reads_what_numpy_reads(good_text):
+    """pandas' reader (when installed) gives the same float64 values as numpy's, bit for
+    bit, and declines (None) rows it cannot read cleanly, leaving the message to numpy's."""
+    from synth.core import records
+
+    pytest.importorskip("pandas")
+    lines = good_text.splitlines()
+    header = next(i for i, line in enumerate(lines) if line.startswith("t_s"))
+    rows = lines[header + 1:]
+    width = rows[0].count(",") + 1
+    fast = records._fast_numbers("\n".join(rows) + "\n", width)
+    assert fast is not None
+    assert np.array_equal(fast, records._numpy_numbers(rows, width, "r.csv"))
+    for bad in ("nan," + rows[3].split(",", 1)[1], rows[3] + ",1", rows[3].rsplit(",", 1)[0],
+                rows[3].replace(",", ",x", 1)):
+        body = "\n".join(rows[:3] + [bad] + rows[4:])
+        assert records._fast_numbers(body, width) is None, bad
+    assert records._fast_numbers("", width) is None
+
+
 def test_bad_records_are_one_line_exit_2(tmp_path, capsys, good_text):
     lines = good_text.splitlines()
     header_index = next(i for i, line in enumerate(lines) if line.startswith("t_s"))
