@@ -317,8 +317,9 @@ def pulse_response(plant: Plant, kind: str, delay_s: float, sample_rate_hz: floa
     whole = math.floor(delay_s / Ts + 1e-12)
     delta = delay_s - whole * Ts
     Phi, _, new, old = held_pair(A, B, Ts, delta if delta > 1e-15 else 0.0)
-    z = np.exp(2j * np.pi * np.asarray(freqs_hz) * Ts)
-    shift = z ** (-whole)
+    phase = 2 * np.pi * Ts * np.asarray(freqs_hz, dtype=float)
+    z = np.exp(1j * phase)
+    shift = np.exp(-1j * whole * phase)  # z^-whole
     if not modal:
         eye = np.eye(len(A))
         M = z[:, None, None] * eye - Phi[None]
@@ -331,7 +332,7 @@ def pulse_response(plant: Plant, kind: str, delay_s: float, sample_rate_hz: floa
         return pulse_response(plant, kind, delay_s, sample_rate_hz, freqs_hz, modal=False)
     a, b = np.linalg.solve(V, new), np.linalg.solve(V, old)
     poles = 1.0 / (z[:, None] - lam[None, :])
-    X = poles * (a[None, :] + b[None, :] / z[:, None]) * shift[:, None]
+    X = poles * (a[None, :] + b[None, :] * np.conj(z)[:, None]) * shift[:, None]  # 1/z = z*
     return X @ (C_m @ V), X @ (C_s @ V)
 
 
