@@ -73,6 +73,19 @@ sample, Nelder–Mead refinement), labelled "searched". The velocity estimator's
 mode depends on the box only through the filter cutoff, and its pole
 ``(2 - wf Ts)/(2 + wf Ts)`` is monotone in ``wf``: decided exactly at the range's ends.
 
+**Scheduled gains** (docs/theory.md §15). Wherever ``gains`` is taken, a gain map may
+stand instead (:mod:`synth.analysis.robust`'s interface plus ``segment``: the breakpoints
+``x_i, x_(i+1)`` and gain sets ``G_i, G_(i+1)`` of its cell,
+:class:`synth.analysis.scheduled.CellGains`): the gains the firmware runs at ``Jj`` are
+``G_i + lambda (G_(i+1) - G_i)``, ``lambda = (Jj - x_i)/(x_(i+1) - x_i)``. Over a cell with
+``Jj`` in ``[a, b]`` each gain is the Arb ball of that affine map over ``lambda in
+[lambda(a), lambda(b)]`` (widened by the firmware's floating-point rounding,
+:data:`GAIN_ROUNDING`), so the enclosure holds every gain-inertia pair of the rectangle
+(the firmware's, on its diagonal, among them: conservative). The mean-value form takes
+the derivative along ``Jj`` with the gains tied (``d chi/d Jj`` through the plant and
+through ``dG/dJj = (G_(i+1) - G_i)/(x_(i+1) - x_i)``), and the searched worst cases and
+exact members run the gains the map gives there.
+
 **Robust stability margin.** The box scale factor of :func:`synth.analysis.robust.robust_margin`
 with this certificate: a certified lower bound and a counterexample upper bound.
 
@@ -112,11 +125,12 @@ from .margins import required_disk_radius
 from .robust import (
     CERTIFIED,
     COUNTEREXAMPLE,
-    DEPENDS,
     INCONCLUSIVE,
     RobustVerdict,
     StabilityCertificate,
+    depends,
     describe_point,
+    gains_at,
     merge_intervals,
     robust_margin,
     search_box,
@@ -130,6 +144,8 @@ MARGIN_CELLS = 40  # cells per loop for each scaled box of the robust stability 
 MARGIN_ARCS = 300  # ... and arc enclosures per cell there (a scaled box past the margin
 #   fails on a few cells; its narrow cells would otherwise refine arcs to MAX_ARCS first)
 MIN_ARC = 1e-10  # rad: an arc this short that still fails is the parameter spread's fault
+GAIN_ROUNDING = 1e-14  # relative: the firmware's float interpolation (1 - t) G_i + t G_(i+1)
+#   is within a few ulps of the exact affine value; the gain balls are widened by this
 INITIAL_ARCS = np.union1d(np.linspace(0.0, math.pi, 33), np.geomspace(1e-6, math.pi, 48))
 DIGITAL_METRICS = ("digital L1 disk", "digital L2 disk", "digital joint loop disk",
                    "fundamental psi needed")
@@ -286,15 +302,50 @@ def _mean_value_bound(centre: flint.acb, slopes: list, radii: list) -> bool:
     return False
 
 
-def _bordered(Phi, gamma0, gamma1, C_m, C_s, a, b, gains, identity: bool = True) -> tuple:
+def gain_balls(gains, cell: UncertaintyBox) -> tuple[flint.arb, ...]:
+    """Arb balls of ``(K1, B1, K2, B2)`` over ``cell``: the fixed gains exactly, or a gain
+    map's affine gains over the cell's range of its parameter (module docstring,
+    "Scheduled gains"), widened by :data:`GAIN_ROUNDING`."""
+    if isinstance(gains, Gains):
+        return tuple(flint.arb(g) for g in (gains.K1, gains.B1, gains.K2, gains.B2))
+    (x0, x1), (g0, g1) = gains.segment
+    name = gains.parameter
+    value = cell.ranges.get(name) or (cell.nominal[name], cell.nominal[name])
+    lam = (_ball(*value) - flint.arb(x0)) / (flint.arb(x1) - flint.arb(x0))
+    balls = []
+    for key in ("K1", "B1", "K2", "B2"):
+        low, high = flint.arb(getattr(g0, key)), flint.arb(getattr(g1, key))
+        pad = GAIN_ROUNDING * max(abs(getattr(g0, key)), abs(getattr(g1, key)))
+        balls.append(low + lam * (high - low) + flint.arb(0, pad))
+    return tuple(balls)
+
+
+def gain_slopes(gains) -> tuple[flint.arb, ...]:
+    """``dG/dx`` of a gain map's cell (Arb balls; :func:`gain_balls`)."""
+    (x0, x1), (g0, g1) = gains.segment
+    width = flint.arb(x1) - flint.arb(x0)
+    return tuple((flint.arb(getattr(g1, k)) - flint.arb(getattr(g0, k))) / width
+                 for k in ("K1", "B1", "K2", "B2"))
+
+
+def _bordered(Phi, gamma0, gamma1, C_m, C_s, a, b, gains, identity: bool = True,
+              gain_slope=None) -> tuple:
     """``(X1, X0, E)`` of ``B(z) = [[z I - Phi, Gamma0 z + Gamma1], [-r(z), a(z) z^(n+1)]]``
-    with ``r(z) = (K1 a + B1 b) C_m - (K2 a + B2 b) C_s``, linear in ``z``."""
+    with ``r(z) = (K1 a + B1 b) C_m - (K2 a + B2 b) C_s``, linear in ``z``. ``gain_slope``:
+    ``(dK, a, b)``, a derivative along a parameter the gains depend on (a gain map's), adds
+    ``(dK1 a + dB1 b) C_m - (dK2 a + dB2 b) C_s`` with the estimator's own ``a``, ``b``."""
     K1, B1, K2, B2 = gains
     size = len(Phi)
     r1 = [(K1 * a[0] + B1 * b[0]) * C_m[j] - (K2 * a[0] + B2 * b[0]) * C_s[j]
           for j in range(size)]
     r0 = [(K1 * a[1] + B1 * b[1]) * C_m[j] - (K2 * a[1] + B2 * b[1]) * C_s[j]
           for j in range(size)]
+    if gain_slope is not None:
+        (dK1, dB1, dK2, dB2), ea, eb = gain_slope
+        for row, k in ((r1, 0), (r0, 1)):
+            for j in range(size):
+                row[j] += ((dK1 * ea[k] + dB1 * eb[k]) * C_m[j]
+                           - (dK2 * ea[k] + dB2 * eb[k]) * C_s[j])
     zero = flint.arb(0)
     X1 = [[flint.arb(1 if i == j and identity else 0) for j in range(size)] + [gamma0[i]]
           for i in range(size)] + [[-v for v in r1] + [zero]]
@@ -361,7 +412,8 @@ def mean_value_form(enclosure: _Enclosure, loop: str, cell: UncertaintyBox, gain
     enclosure.centre = enclose(loop, point, gains, sampled, n)
     fs = flint.arb(sampled.sample_rate_hz)
     Ts = 1 / fs
-    K = tuple(flint.arb(g) for g in (gains.K1, gains.B1, gains.K2, gains.B2))
+    K = gain_balls(gains, cell)
+    scheduled = None if isinstance(gains, Gains) else gains.parameter
     for name in cell.names:
         low, high = cell.ranges[name]
         radius = flint.arb(max(high - centre[name], centre[name] - low))
@@ -393,8 +445,13 @@ def mean_value_form(enclosure: _Enclosure, loop: str, cell: UncertaintyBox, gain
             da, db = tuple(_parts(v)[1] for v in a), tuple(_parts(v)[1] for v in b)
         else:
             da = db = (flint.arb(0), flint.arb(0))
+        tied = None  # the gains the firmware runs move with their parameter (module doc)
+        if name == scheduled:
+            tied = (gain_slopes(gains), *_estimator_balls(sampled, value("filter")
+                                                         if "filter" in cell.ranges else None,
+                                                         Ts))
         X1, X0, corner = _bordered(dPhi, d_gamma0, d_gamma1, C_m, C_s, da, db, K,
-                                   identity=False)
+                                   identity=False, gain_slope=tied)
         enclosure.slopes.append((name, radius, _Enclosure(X1, X0, corner, da, n)))
     return enclosure
 
@@ -411,7 +468,7 @@ def _estimator_balls(sampled: SampledDesign, wf: flint.arb | None, Ts: flint.arb
     return (flint.arb(1), -(2 - x) / (2 + x)), (gain, -gain)
 
 
-def enclose(loop: str, cell: UncertaintyBox, gains: Gains, sampled: SampledDesign,
+def enclose(loop: str, cell: UncertaintyBox, gains, sampled: SampledDesign,
             n: int) -> _Enclosure:
     """The Arb enclosure of one cell (module docstring); parameters outside the cell's
     ranges at their nominal values, ``n`` the delay piece's whole samples."""
@@ -433,8 +490,7 @@ def enclose(loop: str, cell: UncertaintyBox, gains: Gains, sampled: SampledDesig
               for i in range(size)]
     wf = value("filter") if "filter" in cell.ranges else None
     a, b = _estimator_balls(sampled, wf, Ts)
-    X1, X0, corner = _bordered(Phi, gamma0, gamma1, C_m, C_s, a, b, tuple(
-        flint.arb(g) for g in (gains.K1, gains.B1, gains.K2, gains.B2)))
+    X1, X0, corner = _bordered(Phi, gamma0, gamma1, C_m, C_s, a, b, gain_balls(gains, cell))
     return _Enclosure(X1, X0, corner, a, n)
 
 
@@ -527,7 +583,8 @@ def schur_at(point: dict, loop: str, box: UncertaintyBox, plant: Plant, gains: G
     """``(Schur stable, roots on or outside |z| = 1)`` of one member's digital ``loop``,
     exactly (Schur–Cohn on its rational polynomial, as the plain digital verdict)."""
     at_plant, at_design = box.model_at(point, plant, design)
-    loops = discrete_loops(at_plant, gains, member_sampled(sampled, at_design), (loop,))
+    loops = discrete_loops(at_plant, gains_at(gains, point), member_sampled(sampled, at_design),
+                           (loop,))
     result = exact.schur_cohn(list(reversed(loops[loop].characteristic.coeffs())))
     return result.schur, result.outside_roots
 
@@ -568,7 +625,7 @@ def _certify_loop(loop, box, plant, gains, design, sampled, max_cells, max_arcs=
     label = f"digital {loop}"
     Ts = sampled.sample_period_s
     nyquist = math.pi / Ts
-    relevant = [n for n in box.names if n in DEPENDS[loop]]
+    relevant = [n for n in box.names if n in depends(loop, gains)]
     if not relevant:
         return StabilityCertificate(label, CERTIFIED, 0, 0, nyquist, reason="no uncertain "
                                     "parameter enters it (plain verdict)")
@@ -700,8 +757,8 @@ def search_digital_worst_cases(box: UncertaintyBox, plant: Plant, gains: Gains,
 
     def metrics(point, which):
         at_plant, at_design = box.model_at(point, plant, design)
-        return digital_metrics(at_plant, gains, member_sampled(sampled, at_design),
-                               requirements, which)
+        return digital_metrics(at_plant, gains_at(gains, point),
+                               member_sampled(sampled, at_design), requirements, which)
 
     return search_box(box, metrics, tuple(wanted), requirements, samples, refine)
 
@@ -831,5 +888,6 @@ def verify_robust_digital(plant: Plant, gains: Gains, design: DesignModel,
 
 
 __all__ = ["MAX_DELAY_SAMPLES", "RobustDigitalVerdict", "certify_digital_box", "certify_loop",
-           "check_box", "delay_pieces", "digital_metrics", "enclose", "hidden_mode",
+           "check_box", "delay_pieces", "digital_metrics", "enclose", "gain_balls",
+           "gain_slopes", "hidden_mode",
            "member_sampled", "schur_at", "search_digital_worst_cases", "verify_robust_digital"]

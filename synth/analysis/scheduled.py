@@ -36,6 +36,17 @@ and words as ``synth verify --uncertain``). Coefficients are evaluated in floati
 point from the rounded interpolated gains, as the robust verifier evaluates its vertex
 coefficients (docs/theory.md §11).
 
+The digital controller (:func:`verify_digital_cell`, docs/theory.md §15, on the robust
+digital verifier of §12) follows the same steps with the sampled-data loops: step 1 is the
+plain digital verdict (:func:`synth.analysis.digital.verify_digital`) at the cell midpoint;
+step 2 is the zero exclusion on ``|z| = 1`` of
+:func:`synth.analysis.robust_digital.certify_digital_box` with the cell's gain map (each
+gain an Arb ball of the affine map over the cell's ``λ`` slice; splitting ``Jj`` splits
+``λ``); step 3 the digital margins and the fundamental's ψ, searched along ``(Jj, λ(Jj))``;
+the estimator's hidden mode is exact. A digital cell is verified when this digital verdict
+and the continuous one of :func:`verify_cell` both are (as robust digital synthesis judges
+a box: :class:`synth.synthesis.scenarios.RobustCandidate`).
+
 This module never imports the optimiser.
 """
 
@@ -48,6 +59,7 @@ from ..core.model import DesignModel, Gains, Plant
 from ..core.requirements import Requirements
 from ..core.schedule_table import ScheduleTable
 from ..core.uncertainty import UncertaintyBox
+from .digital import SampledDesign
 from .robust import COUNTEREXAMPLE, RobustVerdict, certify_box, search_worst_cases
 
 
@@ -76,6 +88,12 @@ class CellGains:
     def at(self, point: dict[str, float]) -> Gains:
         """What the firmware runs at ``point``."""
         return self.table.gains_at(point[self.parameter])
+
+    @property
+    def segment(self) -> tuple[tuple[float, float], tuple[Gains, Gains]]:
+        """The cell's affine data: its breakpoints and their gain sets (the robust digital
+        verifier's gain balls, :func:`synth.analysis.robust_digital.gain_balls`)."""
+        return self.bounds, (self.table.gains[self.cell], self.table.gains[self.cell + 1])
 
 
 def cell_box(box: UncertaintyBox, table: ScheduleTable, cell: int) -> UncertaintyBox:
@@ -113,3 +131,49 @@ def verify_cell(plant: Plant, design: DesignModel, requirements: Requirements,
                                samples, refine)
     return RobustVerdict(nominal_box, nominal.verified, stability, worst, None, confirmed,
                          time.perf_counter() - start)
+
+
+def verify_digital_cell(plant: Plant, design: DesignModel, requirements: Requirements,
+                        box: UncertaintyBox, table: ScheduleTable, cell: int,
+                        sampled: SampledDesign, samples: int = 16, refine: int = 12):
+    """Verify cell ``cell`` of ``table`` for the digital controller ``sampled`` over the rest
+    of ``box`` (module docstring): a
+    :class:`~synth.analysis.robust_digital.RobustDigitalVerdict` (no robust stability
+    margin: the cell is the box)."""
+    from .digital import verify_digital
+    from .robust_digital import (
+        RobustDigitalVerdict,
+        certify_digital_box,
+        check_box,
+        hidden_mode,
+        member_sampled,
+        search_digital_worst_cases,
+    )
+
+    start = time.perf_counter()
+    gains = CellGains(table, cell)
+    low, high = gains.bounds
+    piece = cell_box(box, table, cell)
+    middle = 0.5 * (low + high)
+    centre_plant, centre_design = piece.model_at({table.parameter: middle}, plant, design)
+    check_box(piece, sampled, centre_plant, centre_design)
+    nominal = verify_digital(centre_plant, table.gains_at(middle),
+                             member_sampled(sampled, centre_design), requirements)
+    stability = (certify_digital_box(piece, centre_plant, gains, centre_design, sampled)
+                 if nominal.verified else [])
+    confirmed = None
+    counterexample = next((c for c in stability if c.status == COUNTEREXAMPLE), None)
+    if counterexample is not None:
+        point = {table.parameter: middle, **counterexample.counterexample}
+        at_plant, at_design = piece.model_at(point, centre_plant, centre_design)
+        check = verify_digital(at_plant, gains.at(point), member_sampled(sampled, at_design),
+                               requirements)
+        confirmed = {"point": point, "verified": check.verified,
+                     "failed_checks": [c.name for c in check.failed()],
+                     "confirms": counterexample.key in check.failed_keys()}
+    nominal_box = replace(piece, nominal={**piece.nominal, table.parameter: middle})
+    worst = search_digital_worst_cases(nominal_box, centre_plant, gains, centre_design,
+                                       sampled, requirements, samples, refine)
+    return RobustDigitalVerdict(nominal_box, nominal.verified, stability, worst, None,
+                                confirmed, time.perf_counter() - start, sampled,
+                                hidden_mode(piece, centre_plant, centre_design, sampled))
