@@ -813,6 +813,10 @@ def cmd_schedule(args) -> int:
     if args.cells is not None or args.target_loss is not None or args.plot is not None:
         raise InputError("--cells, --target-loss and --plot belong to the pose schedule: "
                          "give --over Jj=LO:HI")
+    if (args.sample_rate, args.compute_delay, args.velocity) != (None, None, None):
+        raise InputError("--sample-rate belongs to the pose schedule (--over Jj=LO:HI); the "
+                         "stiffness schedule is continuous: verify a point at a rate with "
+                         "'synth verify --sample-rate'")
     if args.stiffness is None:
         raise InputError("synth schedule needs --stiffness LOW:HIGH (a stiffness schedule) or "
                          "--over Jj=LO:HI (a pose schedule)")
@@ -918,6 +922,7 @@ def cmd_pose_schedule(args) -> int:
                          "nominal model alone puts no upper bound on the gains; give --delay "
                          "or --filter")
     box = resolve_box(args, problem, design)
+    sampled = resolve_sampled(args, problem, design)
     from .synthesis.pose_schedule import pose_schedule
 
     def progress(line):
@@ -926,7 +931,7 @@ def cmd_pose_schedule(args) -> int:
 
     result = pose_schedule(problem.plant, design, requirements, box, over, cells=args.cells,
                            target_loss=target, workers=args.workers or os.cpu_count() or 1,
-                           progress=progress)
+                           progress=progress, sampled=sampled)
     name, unit = result.parameter, result.unit
     document = {"problem": problem.name, "problem_sha256": _sha256(problem.text),
                 **result.to_dict()}
@@ -962,6 +967,12 @@ def _print_pose_schedule(result) -> None:
     print(f"pose schedule over {name} {result.low:g}-{result.high:g} {unit} "
           f"({len(result.cells)} cell{'s' * (len(result.cells) != 1)}; other uncertainty: "
           f"{rest}): {result.status}")
+    sampled = result.sampled
+    if sampled is not None:
+        print(f"digital controller: {sampled.sample_rate_hz:g} Hz, compute delay "
+              f"{sampled.compute_delay_samples:g} sample(s), transport delay "
+              f"{sampled.delay_s * 1e3:g} ms, velocity {sampled.velocity}; each cell verified "
+              "digitally and continuously")
     print(f"{'cell [' + unit + ']':<22}  {'status':<13}  {'stiffness at ends [Nm/rad]':<28}  "
           "worst loss")
     table = result.table
@@ -1148,6 +1159,7 @@ def build_parser() -> argparse.ArgumentParser:
     sched.add_argument("--steps", type=int, default=9, help="number of targets (default 9)")
     sched.add_argument("--workers", type=int, default=0,
                        help="processes (default: the number of cores)")
+    _add_digital(sched)
     sched.add_argument("--out", help="write the schedule (JSON; synth export reads it)")
     sched.add_argument("--force", action="store_true", help="replace an existing file")
     sched.set_defaults(handler=cmd_schedule)

@@ -209,6 +209,29 @@ def c_feedforward(metadata: dict, rows: list[dict], c_double) -> list[str]:
     return lines
 
 
+SCHEDULE_TIMING_FIELDS = ("sample_rate_hz", "sample_period_s", "compute_delay_samples",
+                          "transport_delay_s", "estimator_b0", "estimator_b1", "estimator_a1")
+
+
+def _rate_words(controller: dict | None) -> str:
+    if controller is None:
+        return ", continuous"
+    return (f", digital {controller['sample_rate_hz']:g} Hz, compute delay "
+            f"{controller['compute_delay_samples']:g} sample(s), velocity "
+            f"{controller['velocity']}")
+
+
+def schedule_controller(summary: dict) -> dict | None:
+    """A verified pose-scheduled joint's digital controller (its summary's
+    ``sampled_design``: rate, delays, estimator coefficients, as
+    :func:`controller_from_verdict` gives a plain digital result's), or None: continuous.
+    The schedule's cells were verified for this controller (docs/theory.md §15)."""
+    timing = summary.get("sampled_design")
+    if not timing or not summary.get("verified"):
+        return None
+    return controller_from_verdict({"sampled_design": timing})
+
+
 def c_schedule_header(metadata: dict, schedules: list[tuple[str, object, dict]], c_double,
                       one_line) -> str:
     """A C99 header of pose-scheduled gains (``synth robot``): per joint a const table
@@ -218,7 +241,10 @@ def c_schedule_header(metadata: dict, schedules: list[tuple[str, object, dict]],
     IEEE double operations (docs/theory.md §15). ``schedules`` holds ``(joint, table,
     summary)`` of verified joints; numbers are written with 17 significant digits
     (``repr``, :func:`synth.outputs.export.render_schedule`'s ``c_double``), so the C tables
-    equal the Python ones bit for bit; comment text is made safe by ``one_line``."""
+    equal the Python ones bit for bit; comment text is made safe by ``one_line``. Each
+    joint's ``timing`` holds the digital controller its cells were verified for
+    (:func:`schedule_controller`: rate, delays, velocity estimator; ``sample_rate_hz = 0``
+    for a joint verified in continuous time only)."""
     _c_double = c_double
 
     def safe(text) -> str:
@@ -243,7 +269,8 @@ def c_schedule_header(metadata: dict, schedules: list[tuple[str, object, dict]],
                     f"{len(table.breakpoints) - 1} cell(s), psi {summary.get('psi_rad')} rad, "
                     f"phase margin {summary.get('phase_margin_deg')} deg, delay "
                     f"{summary.get('delay_s')} s, uncertainty "
-                    f"{summary.get('uncertainty') or 'none'}")
+                    f"{summary.get('uncertainty') or 'none'}"
+                    + _rate_words(schedule_controller(summary)))
         lines += [f" * {line}" for line in textwrap.wrap(text, 92, subsequent_indent="    ",
                                                          break_on_hyphens=False)]
     lines += [
@@ -251,11 +278,20 @@ def c_schedule_header(metadata: dict, schedules: list[tuple[str, object, dict]],
         "#ifndef SYNTH_SCHEDULE_H", "#define SYNTH_SCHEDULE_H", "",
         f"#define SYNTH_JOINT_COUNT {len(schedules)}", "",
         "typedef struct { double K1, B1, K2, B2; } synth_gains_t;", "",
+        "/* The digital controller a joint's schedule was verified for: sample th_m, th_s at",
+        " * t = k Ts, v[k] = b0 th[k] + b1 th[k-1] - a1 v[k-1] on both, torque held (ZOH)",
+        " * from k Ts + compute_delay_samples Ts + transport_delay_s. sample_rate_hz = 0:",
+        " * verified in continuous time only (no discrete controller). */",
+        "typedef struct {",
+        *[f"    double {f};" for f in SCHEDULE_TIMING_FIELDS],
+        "    const char *velocity;",
+        "} synth_schedule_timing_t;", "",
         "typedef struct {",
         "    const char *joint;",
         "    int count;                  /* breakpoints, at least 2 */",
         "    const double *jj_kg_m2;     /* strictly increasing */",
         "    const synth_gains_t *gains; /* one set per breakpoint */",
+        "    const synth_schedule_timing_t *timing;",
         "} synth_schedule_t;", "",
         "/* The gains at joint inertia jj [kg m^2] into *out; 0 inside the verified range,",
         " * 1 outside it (clamped to the end gains), -1 for a NaN jj (the low end's gains). */",
@@ -282,10 +318,15 @@ def c_schedule_header(metadata: dict, schedules: list[tuple[str, object, dict]],
         "    return 0;",
         "}", "",
     ]
-    for joint, table, _ in schedules:
+    for joint, table, summary in schedules:
         count = len(table.breakpoints)
+        controller = schedule_controller(summary) or {}
+        timing = ", ".join(_c_double(float(controller.get(f, 0.0)))
+                           for f in SCHEDULE_TIMING_FIELDS)
         lines += [
             f"/* {joint}: {count} breakpoints */",
+            f"static const synth_schedule_timing_t synth_{joint}_timing = {{{timing}, "
+            f"\"{controller.get('velocity', '')}\"}};",
             f"static const double synth_{joint}_jj_kg_m2[{count}] = {{"
             + ", ".join(_c_double(x) for x in table.breakpoints) + "};",
             f"static const synth_gains_t synth_{joint}_gains[{count}] = {{",
@@ -293,7 +334,8 @@ def c_schedule_header(metadata: dict, schedules: list[tuple[str, object, dict]],
               for g in table.gains],
             "};",
             f"static const synth_schedule_t synth_{joint}_schedule = {{",
-            f"    \"{joint}\", {count}, synth_{joint}_jj_kg_m2, synth_{joint}_gains}};", "",
+            f"    \"{joint}\", {count}, synth_{joint}_jj_kg_m2, synth_{joint}_gains,",
+            f"    &synth_{joint}_timing}};", "",
             f"static inline int synth_{joint}_gains_at(double jj_kg_m2, synth_gains_t *out)",
             "{", f"    return synth_schedule_gains_at(&synth_{joint}_schedule, jj_kg_m2, out);",
             "}", ""]

@@ -203,7 +203,12 @@ def ros2_schedule_parameters(metadata: dict, schedules: list[tuple[str, object, 
     breakpoint, interpolated as :class:`~synth.core.schedule_table.ScheduleTable` says
     (``interpolation: linear``: linear between breakpoints, clamped outside; verified only
     inside the range). ``schedules`` holds ``(joint, table, summary)``; the summary's
-    keys of :data:`SCHEDULE_VERIFICATION` go under ``verification: <joint>:``."""
+    keys of :data:`SCHEDULE_VERIFICATION` go under ``verification: <joint>:``. A digital
+    joint (its summary's ``sampled_design``) carries its rate, delays and estimator
+    coefficients as the plain digital export does (:data:`DIGITAL_KEYS`; ``sample_rate_hz:
+    0.0``: continuous), and ``digitally_verified``."""
+    from .firmware import schedule_controller
+
     gains, verification = {}, {}
     for joint, table, summary in schedules:
         if not JOINT_NAME.match(joint):
@@ -214,12 +219,18 @@ def ros2_schedule_parameters(metadata: dict, schedules: list[tuple[str, object, 
                         **{name.lower(): [float(getattr(g, name)) for g in table.gains]
                            for name in ("K1", "B1", "K2", "B2")},
                         "filter_cutoff_rad_s": _value("double",
-                                                      summary.get("filter_cutoff_rad_s")),
-                        "sample_rate_hz": 0.0}
+                                                      summary.get("filter_cutoff_rad_s"))}
+        controller = schedule_controller(summary)
+        gains[joint]["sample_rate_hz"] = 0.0  # continuous, unless:
+        for name, kind, _, _, _ in GAIN_FIELDS if controller else ():
+            if name in DIGITAL_KEYS:
+                gains[joint][name] = _value(kind, controller[DIGITAL_KEYS[name]])
+        controller = controller or {}
         verification[joint] = {name: _value(
             "bool" if name == "verified" else "string" if name == "uncertainty" else "double",
             summary.get(field)) for name, field in SCHEDULE_VERIFICATION}
         verification[joint]["cells"] = int(summary["cells"])
+        verification[joint]["digitally_verified"] = bool(controller.get("digitally_verified"))
     params = {"joints": [joint for joint, _, _ in schedules], "tool": metadata["tool"],
               "robot": metadata["robot"], "robot_sha256": metadata["robot_sha256"],
               "gains": gains, "verification": verification}

@@ -41,6 +41,15 @@ Pipeline
 
 The schedule is ``verified`` only when every cell is; only a verified schedule is
 exportable (:meth:`PoseSchedule.exportable_table`).
+
+**Digital** (``sampled``, a :class:`~synth.core.sampling.SampledDesign`): the same
+pipeline with robust digital synthesis at every design step
+(:func:`~synth.synthesis.robust_optimize.optimize_robust` with ``sampled``: the sampled
+loops of every scenario, the box judged by the robust digital and the continuous robust
+verifier together), and each cell judged as that synthesis judges a box: verified only
+when the digital cell verdict (:func:`synth.analysis.scheduled.verify_digital_cell`,
+docs/theory.md §15) and the continuous one (:func:`~synth.analysis.scheduled.verify_cell`)
+both are; not verified when either is not.
 """
 
 from __future__ import annotations
@@ -164,6 +173,20 @@ class PoseSchedule:
             raise InputError(f"the schedule is not verified ({where}); nothing to export")
         return self.table
 
+    @property
+    def sampled(self):
+        """The digital controller the schedule was designed and verified for (None:
+        continuous), from :attr:`settings`."""
+        data = self.settings.get("sampled_design")
+        if not data:
+            return None
+        from ..core.model import DesignModel
+        from ..core.sampling import sampled_design
+
+        return sampled_design(data["sample_rate_hz"], data["compute_delay_samples"],
+                              data["velocity"], DesignModel(data["delay_s"],
+                                                            data["filter_cutoff_rad_s"]))
+
     def to_dict(self) -> dict[str, Any]:
         return {"kind": "pose_schedule", "verified": self.verified, "status": self.status,
                 "parameter": self.parameter, "unit": self.unit,
@@ -206,13 +229,15 @@ class PoseSchedule:
 
 
 def _solve(task) -> tuple[Gains | None, str]:
-    """``(plant, design, requirements, box, deadline)`` -> (robust optimum or None, why)."""
-    plant, design, requirements, box, (deadline, limit) = task
+    """``(plant, design, requirements, box, deadline[, sampled])`` -> (robust optimum or
+    None, why); with ``sampled`` robust digital synthesis."""
+    plant, design, requirements, box, (deadline, limit), *rest = task
     from .robust_optimize import optimize_robust
 
     with budget.time_limit_until(deadline, limit):
         try:
-            result = optimize_robust(plant, design, requirements, box)
+            result = optimize_robust(plant, design, requirements, box,
+                                     sampled=rest[0] if rest else None)
         except budget.BudgetExceeded as err:
             return None, f"{INCONCLUSIVE} ({err.kind}: {err})"
     return (result.gains if result.success else None), result.diagnosis or ""
@@ -226,19 +251,39 @@ def _map(tasks: list, workers: int) -> list:
 
 
 def _verify(task):
-    plant, design, requirements, box, table, cell, (deadline, limit) = task
-    from ..analysis.scheduled import verify_cell
+    """``(plant, design, requirements, box, table, cell, deadline[, sampled])`` -> (status,
+    reason, verdict JSON) of one cell; with ``sampled`` the digital and the continuous cell
+    verdicts together (module docstring, "Digital")."""
+    plant, design, requirements, box, table, cell, (deadline, limit), *rest = task
+    sampled = rest[0] if rest else None
+    from ..analysis.scheduled import verify_cell, verify_digital_cell
 
     with budget.time_limit_until(deadline, limit):
         try:
             verdict = verify_cell(plant, design, requirements, box, table, cell)
+            digital = (verify_digital_cell(plant, design, requirements, box, table, cell,
+                                           sampled) if sampled is not None else None)
         except budget.BudgetExceeded as err:
             return INCONCLUSIVE, f"{err.kind}: {err}", None
     lines = verdict.failures()
     if not verdict.nominal_verified:
         lines.insert(0, "the plain verifier fails at the cell's midpoint with its "
                         "interpolated gains")
-    return verdict.status, "; ".join(lines), verdict.to_dict()
+    if digital is None:
+        return verdict.status, "; ".join(lines), verdict.to_dict()
+    digital_lines = digital.failures()
+    if not digital.nominal_verified:
+        digital_lines.insert(0, "the plain digital verdict fails at the cell's midpoint "
+                                "with its interpolated gains")
+    statuses = {verdict.status, digital.status}
+    status = (VERIFIED if statuses == {VERIFIED} else
+              NOT_VERIFIED if NOT_VERIFIED in statuses else INCONCLUSIVE)
+    reason = "; ".join([*(f"continuous: {line}" for line in lines),
+                        *(f"digital {sampled.sample_rate_hz:g} Hz: {line}"
+                          for line in digital_lines)])
+    return status, reason, {**verdict.to_dict(), "status": status,
+                            "verified": status == VERIFIED, "continuous": verdict.status,
+                            "robust_digital": digital.to_dict()}
 
 
 def _map_verify(tasks: list, workers: int) -> list:
@@ -270,7 +315,8 @@ def pose_schedule(plant: Plant, design: DesignModel, requirements: Requirements,
                   cells: int | None = None, target_loss: float | None = None,
                   workers: int = 1, overlap: float = OVERLAP, loss_samples: int = 1,
                   split_rounds: int | None = None, backoff_deg: float = BACKOFF_DEG,
-                  backoff_psi_rad: float = BACKOFF_PSI_RAD, progress=None) -> PoseSchedule:
+                  backoff_psi_rad: float = BACKOFF_PSI_RAD, progress=None,
+                  sampled=None) -> PoseSchedule:
     """A verified pose schedule over ``over = (parameter, low, high)`` (module docstring).
 
     Parameters
@@ -286,6 +332,8 @@ def pose_schedule(plant: Plant, design: DesignModel, requirements: Requirements,
     backoff_deg, backoff_psi_rad : the breakpoint designs' tightened requirements
         (module docstring, step 2).
     progress : optional callable taking one line of progress text.
+    sampled : a digital controller (:class:`synth.core.sampling.SampledDesign`): robust
+        digital synthesis and digital cell verification (module docstring, "Digital").
     """
     parameter, low, high = over
     if parameter not in PARAMETER_UNITS:
@@ -303,6 +351,10 @@ def pose_schedule(plant: Plant, design: DesignModel, requirements: Requirements,
         split_rounds = SPLIT_ROUNDS if (target_loss is not None or cells is None) else 0
     say = progress or (lambda line: None)
     base = box or UncertaintyBox.empty(plant, design)
+    if sampled is not None:  # a member the firmware cannot run: one line, exit 2
+        from ..analysis.robust_digital import check_box
+
+        check_box(base.with_range(parameter, low, high).with_width(), sampled, plant, design)
     rest = UncertaintyBox({n: r for n, r in base.ranges.items() if n != parameter},
                           base.nominal)
     deadline = budget.deadline_at()
@@ -327,7 +379,7 @@ def pose_schedule(plant: Plant, design: DesignModel, requirements: Requirements,
         if todo:
             say(f"designing {len(todo)} breakpoint gain sets")
             boxes = [_box_for(plant, design, rest, parameter, *w) for w in todo]
-            tasks = [(p, design, tight, b, deadline) for p, b in boxes]
+            tasks = [(p, design, tight, b, deadline, sampled) for p, b in boxes]
             for w, result in zip(todo, _map(tasks, workers), strict=True):
                 designed[w] = result
             # no gains at the backed-off requirements (the back-off made the breakpoint
@@ -338,7 +390,8 @@ def pose_schedule(plant: Plant, design: DesignModel, requirements: Requirements,
                      and not designed[w][1].startswith(INCONCLUSIVE) and tight != requirements]
             if again and budget.remaining_s() > 0:
                 say(f"designing {len(again)} breakpoint gain sets without the back-off")
-                tasks = [(p, design, requirements, b, deadline) for _, (p, b) in again]
+                tasks = [(p, design, requirements, b, deadline, sampled)
+                         for _, (p, b) in again]
                 for (w, _), result in zip(again, _map(tasks, workers), strict=True):
                     if result[0] is not None:
                         designed[w] = result
@@ -356,7 +409,7 @@ def pose_schedule(plant: Plant, design: DesignModel, requirements: Requirements,
         if todo:
             say(f"solving the pointwise optimum at {len(todo)} values of {parameter}")
             boxes = [_box_for(plant, design, rest, parameter, x, None, None) for x in todo]
-            tasks = [(p, design, requirements, b, deadline) for p, b in boxes]
+            tasks = [(p, design, requirements, b, deadline, sampled) for p, b in boxes]
             for x, result in zip(todo, _map(tasks, workers), strict=True):
                 optimum[x] = result
 
@@ -373,7 +426,8 @@ def pose_schedule(plant: Plant, design: DesignModel, requirements: Requirements,
             todo = [i for i, key in enumerate(keys) if key not in verified]
             if todo:
                 say(f"verifying {len(todo)} cells")
-                tasks = [(plant, design, requirements, rest, table, i, deadline) for i in todo]
+                tasks = [(plant, design, requirements, rest, table, i, deadline, sampled)
+                         for i in todo]
                 for i, result in zip(todo, _map_verify(tasks, workers), strict=True):
                     verified[keys[i]] = result
             for i, key in enumerate(keys):
@@ -406,7 +460,8 @@ def pose_schedule(plant: Plant, design: DesignModel, requirements: Requirements,
             break  # (past the time limit: the undecided cells stay inconclusive)
         say(f"splitting {len(splittable)} of {len(cell_list) } cells")
         xs = sorted({*xs, *(math.sqrt(c.low * c.high) for c in splittable)})
-    single = _single_robust(plant, design, requirements, rest, parameter, low, high, deadline)
+    single = _single_robust(plant, design, requirements, rest, parameter, low, high, deadline,
+                            sampled)
     return PoseSchedule(parameter, low, high, table, cell_list, samples, single, plant,
                         rest.to_dict(),
                         f"pointwise optimum at the {len(xs)} breakpoints and "
@@ -416,7 +471,19 @@ def pose_schedule(plant: Plant, design: DesignModel, requirements: Requirements,
                         {"cells_requested": cells, "target_loss": target_loss,
                          "overlap": overlap, "split_rounds": split_rounds,
                          "backoff_deg": backoff_deg, "backoff_psi_rad": backoff_psi_rad,
-                         "loss_samples": loss_samples})
+                         "loss_samples": loss_samples,
+                         "sampled_design": _sampled_dict(sampled)})
+
+
+def _sampled_dict(sampled) -> dict | None:
+    """The digital controller's timing as the digital verdicts write it (None:
+    continuous)."""
+    if sampled is None:
+        return None
+    return {"sample_rate_hz": sampled.sample_rate_hz,
+            "compute_delay_samples": sampled.compute_delay_samples,
+            "velocity": sampled.velocity, "delay_s": sampled.delay_s,
+            "filter_cutoff_rad_s": sampled.filter_cutoff_rad_s}
 
 
 def _stiffness(plant: Plant, parameter: str, value: float, gains: Gains | None
@@ -426,11 +493,12 @@ def _stiffness(plant: Plant, parameter: str, value: float, gains: Gains | None
     return stiffness(replace(plant, **{parameter: value}), gains)
 
 
-def _single_robust(plant, design, requirements, rest, parameter, low, high, deadline) -> dict:
+def _single_robust(plant, design, requirements, rest, parameter, low, high, deadline,
+                   sampled=None) -> dict:
     """The one robust gain set over the whole range (the comparison)."""
     value = min(max(getattr(plant, parameter), low), high)
     at, box = _box_for(plant, design, rest, parameter, value, low, high)
-    gains, why = _solve((at, design, requirements, box, deadline))
+    gains, why = _solve((at, design, requirements, box, deadline, sampled))
     if gains is None:
         return {"success": False, "diagnosis": why}
     return {"success": True, "gains": gains.as_dict(),

@@ -20,7 +20,6 @@ from pathlib import Path
 
 from ..analysis.verify import json_safe
 from ..core import budget
-from ..core.errors import InputError
 from ..core.files import json_text, write_atomic
 from ..core.robot import Robot, RobotJoint
 
@@ -46,17 +45,26 @@ def schedule_joint(task) -> dict:
     from .pose_schedule import pose_schedule
 
     problem = joint.problem
-    if problem.digital is not None:
-        raise InputError(f"{problem.source}: a digital loop (sample_rate_hz) cannot be "
-                         "pose-scheduled yet: remove sample_rate_hz, compute_delay_samples "
-                         "and velocity from [design]")
     with budget.time_limit_until(deadline, limit_s):
         result = pose_schedule(problem.plant, problem.design, problem.requirements, joint.box,
                                over=("Jj", *joint.jj_range), cells=joint.cells,
-                               target_loss=joint.target_loss, workers=1)
+                               target_loss=joint.target_loss, workers=1,
+                               sampled=joint_sampled(joint))
     document = result.to_dict()
     _drop_timings(document)
     return json.loads(json_text(json_safe(record_of(joint, result, document))))
+
+
+def joint_sampled(joint: RobotJoint):
+    """The joint's digital controller (``sample_rate_hz`` etc. in its ``[design]``), or
+    None (continuous)."""
+    from ..core.sampling import sampled_design
+
+    stored = joint.problem.digital or {}
+    if stored.get("sample_rate_hz") is None:
+        return None
+    return sampled_design(stored["sample_rate_hz"], stored.get("compute_delay_samples", 1.0),
+                          stored.get("velocity"), joint.problem.design)
 
 
 def _drop_timings(data) -> None:
@@ -97,6 +105,7 @@ def record_of(joint: RobotJoint, result, document: dict) -> dict:
         "delay_s": problem.design.delay_s,
         "filter_cutoff_rad_s": problem.design.filter_cutoff_rad_s,
         "uncertainty": joint.box.describe() if joint.box else "",
+        "sampled_design": result.settings.get("sampled_design"),  # None: continuous
     }
     return {"format": JOINT_FORMAT, "joint": joint.name, "identity": joint.identity,
             "summary": summary, "table": table.to_dict() if table else None,
