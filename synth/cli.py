@@ -969,10 +969,13 @@ def _print_pose_schedule(result) -> None:
           f"{rest}): {result.status}")
     sampled = result.sampled
     if sampled is not None:
-        print(f"digital controller: {sampled.sample_rate_hz:g} Hz, compute delay "
-              f"{sampled.compute_delay_samples:g} sample(s), transport delay "
-              f"{sampled.delay_s * 1e3:g} ms, velocity {sampled.velocity}; each cell verified "
-              "digitally and continuously")
+        import textwrap
+
+        print(textwrap.fill(f"digital controller: {sampled.sample_rate_hz:g} Hz, compute "
+                            f"delay {sampled.compute_delay_samples:g} sample(s), transport "
+                            f"delay {sampled.delay_s * 1e3:g} ms, velocity {sampled.velocity}"
+                            "; each cell verified digitally and continuously", 100,
+                            subsequent_indent="  "))
     print(f"{'cell [' + unit + ']':<22}  {'status':<13}  {'stiffness at ends [Nm/rad]':<28}  "
           "worst loss")
     table = result.table

@@ -437,7 +437,7 @@ OPTIONS = {
               "--force": None, "--resume": None},
     "export": {**DIGITAL, "--format": pick("csv", "json", "yaml", "c-header", "ros2", "xml"),
                "--delay": TIMES, "--force": None},
-    "schedule": {**COMMON, "--stiffness": pairs(QUANTITIES), "--steps": st.one_of(
+    "schedule": {**COMMON, **DIGITAL, "--stiffness": pairs(QUANTITIES), "--steps": st.one_of(
         pick("1", "2"), INTEGERS), "--workers": pick("1", "0", "-1"),
                  "--out": pick("sched.json", "sched.csv"), "--force": None},
     "plot": {**COMMON, "--gains": GAINS_TEXT, "--force": None},
