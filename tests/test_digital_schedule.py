@@ -135,6 +135,38 @@ def test_a_digital_cell_verifies_and_random_jj_pass_the_plain_digital_verdict():
         assert plain.verified, (jj, [c.name for c in plain.failed()])
 
 
+# breakpoint gains `synth schedule --over Jj=0.15:0.25 --cells 2 --sample-rate 2kHz` designed
+# for Valkyrie (problems/valkyrie.toml: ψ 0.3 rad, PM 30°, 0.1 ms): fixed data here, so the
+# test runs the verifiers, not the optimiser (the run: verified, worst sampled loss 1.73 %)
+DESIGNED = ScheduleTable("Jj", "kg m^2", (0.15, 0.19364916731037082, 0.25), (
+    Gains(48796.27486280484, 200.69286789329004, -24517.037791770763, -125.62513278248802),
+    Gains(48672.02210431222, 201.28600179243054, -26588.743165038195, -133.2692766193976),
+    Gains(48297.09176967158, 202.9872241462836, -28378.798004882214, -141.39467899762687)))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("cell", [0, 1])
+def test_a_designed_digital_schedule_verifies_and_200_random_jj_pass_the_plain_verdict(cell):
+    """Each cell of the designed schedule is verified as the schedule judges it (digital
+    and continuous cell verdicts), and 200 random Jj of the cell with the interpolated
+    gains pass the plain digital verdict (the exact sampled-data check, independent of the
+    cell certificate)."""
+    sampled = sampled_design(2000, 1.0, None, PROBLEM.design)
+    empty = UncertaintyBox.empty(PROBLEM.plant, PROBLEM.design)
+    status, reason, verdict = pose_module._verify(
+        (PROBLEM.plant, PROBLEM.design, PROBLEM.requirements, empty, DESIGNED, cell,
+         (None, None), sampled))
+    assert status == "verified", reason
+    assert verdict["continuous"] == "verified" and verdict["robust_digital"]["verified"]
+    low, high = DESIGNED.breakpoints[cell], DESIGNED.breakpoints[cell + 1]
+    rng = random.Random(11 + cell)
+    for _ in range(200):
+        jj = rng.uniform(low, high)
+        plain = verify_digital(replace(PROBLEM.plant, Jj=jj), DESIGNED.gains_at(jj), sampled,
+                               PROBLEM.requirements)
+        assert plain.verified, (jj, [c.name for c in plain.failed()])
+
+
 @pytest.mark.slow
 def test_a_cell_with_a_bad_end_is_not_verified_and_names_a_member():
     """Gains 1.6 x at Jj 0.32: the cell's digital joint loop has an unstable member, found
