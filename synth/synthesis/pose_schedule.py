@@ -358,6 +358,7 @@ def pose_schedule(plant: Plant, design: DesignModel, requirements: Requirements,
     rest = UncertaintyBox({n: r for n, r in base.ranges.items() if n != parameter},
                           base.nominal)
     deadline = budget.deadline_at()
+    digital = (sampled,) if sampled is not None else ()  # the tasks' optional last item
     tight = replace(requirements, phase_margin_deg=min(requirements.phase_margin_deg
                                                        + backoff_deg, 179.0),
                     psi_rad=max(requirements.psi_rad - backoff_psi_rad, 0.0),
@@ -379,7 +380,7 @@ def pose_schedule(plant: Plant, design: DesignModel, requirements: Requirements,
         if todo:
             say(f"designing {len(todo)} breakpoint gain sets")
             boxes = [_box_for(plant, design, rest, parameter, *w) for w in todo]
-            tasks = [(p, design, tight, b, deadline, sampled) for p, b in boxes]
+            tasks = [(p, design, tight, b, deadline, *digital) for p, b in boxes]
             for w, result in zip(todo, _map(tasks, workers), strict=True):
                 designed[w] = result
             # no gains at the backed-off requirements (the back-off made the breakpoint
@@ -390,7 +391,7 @@ def pose_schedule(plant: Plant, design: DesignModel, requirements: Requirements,
                      and not designed[w][1].startswith(INCONCLUSIVE) and tight != requirements]
             if again and budget.remaining_s() > 0:
                 say(f"designing {len(again)} breakpoint gain sets without the back-off")
-                tasks = [(p, design, requirements, b, deadline, sampled)
+                tasks = [(p, design, requirements, b, deadline, *digital)
                          for _, (p, b) in again]
                 for (w, _), result in zip(again, _map(tasks, workers), strict=True):
                     if result[0] is not None:
@@ -409,7 +410,7 @@ def pose_schedule(plant: Plant, design: DesignModel, requirements: Requirements,
         if todo:
             say(f"solving the pointwise optimum at {len(todo)} values of {parameter}")
             boxes = [_box_for(plant, design, rest, parameter, x, None, None) for x in todo]
-            tasks = [(p, design, requirements, b, deadline, sampled) for p, b in boxes]
+            tasks = [(p, design, requirements, b, deadline, *digital) for p, b in boxes]
             for x, result in zip(todo, _map(tasks, workers), strict=True):
                 optimum[x] = result
 
@@ -426,7 +427,7 @@ def pose_schedule(plant: Plant, design: DesignModel, requirements: Requirements,
             todo = [i for i, key in enumerate(keys) if key not in verified]
             if todo:
                 say(f"verifying {len(todo)} cells")
-                tasks = [(plant, design, requirements, rest, table, i, deadline, sampled)
+                tasks = [(plant, design, requirements, rest, table, i, deadline, *digital)
                          for i in todo]
                 for i, result in zip(todo, _map_verify(tasks, workers), strict=True):
                     verified[keys[i]] = result
@@ -498,7 +499,8 @@ def _single_robust(plant, design, requirements, rest, parameter, low, high, dead
     """The one robust gain set over the whole range (the comparison)."""
     value = min(max(getattr(plant, parameter), low), high)
     at, box = _box_for(plant, design, rest, parameter, value, low, high)
-    gains, why = _solve((at, design, requirements, box, deadline, sampled))
+    digital = (sampled,) if sampled is not None else ()
+    gains, why = _solve((at, design, requirements, box, deadline, *digital))
     if gains is None:
         return {"success": False, "diagnosis": why}
     return {"success": True, "gains": gains.as_dict(),
