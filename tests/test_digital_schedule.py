@@ -319,3 +319,28 @@ def test_a_digital_schedule_document_reads_back_with_its_rate():
         {"sampled_design": TIMING})
     again = pose_module.PoseSchedule.from_dict(json.loads(json.dumps(schedule.to_dict())))
     assert again.sampled == SAMPLED
+
+
+@pytest.mark.slow
+def test_a_robot_joint_with_a_rate_is_verified_digitally_and_exported_with_its_rate(
+        tmp_path, monkeypatch, capsys):
+    """``synth robot`` on a one-joint robot with a 2 kHz rate: the breakpoint designs stand
+    in (fixed gains; the digital loop is what they are asked for), the cell verification is
+    real; the ros2_control file and the C header carry the rate and the estimator."""
+    monkeypatch.setattr(pose_module, "_solve", fake_solve(TABLE.gains_at))
+    robot = tmp_path / "r.toml"
+    robot.write_text('name = "r"\ncontroller = "c"\ncells = 1\n[design]\ndelay_s = 1.0e-4\n'
+                     "sample_rate_hz = 2000.0\n[requirements]\npsi_rad = 0.45\n"
+                     'phase_margin_deg = 30.0\n[[joint]]\nname = "knee"\n'
+                     'problem = "valkyrie"\njj_range_kg_m2 = [0.26, 0.32]\n', encoding="utf-8")
+    code = main(["robot", str(robot), "--out", str(tmp_path / "build"), "--workers", "1"])
+    assert code == 0, capsys.readouterr()
+    record = json.loads((tmp_path / "build" / "joints" / "knee.json").read_text())
+    assert record["summary"]["sampled_design"]["sample_rate_hz"] == 2000.0
+    cell = record["schedule"]["cells"][0]
+    assert cell["status"] == "verified" and cell["verdict"]["robust_digital"]["verified"]
+    params = yaml.safe_load((tmp_path / "build" / "ros2_control.yaml").read_text())
+    knee = params["c"]["ros__parameters"]["gains"]["knee"]
+    assert knee["sample_rate_hz"] == 2000.0 and knee["velocity_estimator"] == "backward"
+    header = (tmp_path / "build" / "synth_schedule.h").read_text()
+    assert "synth_knee_timing = {2000.0," in header and "digital 2000 Hz" in header
