@@ -18,6 +18,7 @@ import flint
 import numpy as np
 import pytest
 import yaml
+from test_ros2_control import schema_errors
 
 from synth.analysis.digital import LOOPS, discrete_loops, sampled_design, verify_digital
 from synth.analysis.robust_digital import (
@@ -253,6 +254,9 @@ def test_the_ros2_schedule_file_carries_the_rate_and_the_estimator_of_a_digital_
     assert params["verification"]["knee"]["digitally_verified"] is True
     assert hip["sample_rate_hz"] == 0.0 and "velocity_estimator" not in hip
     assert params["verification"]["hip"]["digitally_verified"] is False
+    schema = yaml.safe_load(render_schedule("ros2-schema", METADATA, schedules(),
+                                            "leg_controller"))["leg_controller"]
+    assert schema_errors(schema, params) == []  # the digital keys are declared
 
 
 def test_the_c_schedule_header_compiles_and_carries_each_joints_timing(tmp_path):
@@ -342,5 +346,7 @@ def test_a_robot_joint_with_a_rate_is_verified_digitally_and_exported_with_its_r
     params = yaml.safe_load((tmp_path / "build" / "ros2_control.yaml").read_text())
     knee = params["c"]["ros__parameters"]["gains"]["knee"]
     assert knee["sample_rate_hz"] == 2000.0 and knee["velocity_estimator"] == "backward"
+    schema = yaml.safe_load((tmp_path / "build" / "ros2_control_schema.yaml").read_text())
+    assert schema_errors(schema["c"], params["c"]["ros__parameters"]) == []
     header = (tmp_path / "build" / "synth_schedule.h").read_text()
     assert "synth_knee_timing = {2000.0," in header and "digital 2000 Hz" in header

@@ -192,7 +192,8 @@ SCHEDULE_VERIFICATION = (
     ("stiffness_low_nm_per_rad", "stiffness_low_nm_per_rad"),
     ("stiffness_high_nm_per_rad", "stiffness_high_nm_per_rad"),
     ("psi_rad", "psi_rad"), ("phase_margin_deg", "phase_margin_deg"),
-    ("delay_s", "delay_s"), ("uncertainty", "uncertainty"))
+    ("delay_s", "delay_s"), ("uncertainty", "uncertainty"),
+    ("digitally_verified", None))  # None: from the joint's digital controller (below)
 
 
 def ros2_schedule_parameters(metadata: dict, schedules: list[tuple[str, object, dict]],
@@ -228,7 +229,7 @@ def ros2_schedule_parameters(metadata: dict, schedules: list[tuple[str, object, 
         controller = controller or {}
         verification[joint] = {name: _value(
             "bool" if name == "verified" else "string" if name == "uncertainty" else "double",
-            summary.get(field)) for name, field in SCHEDULE_VERIFICATION}
+            summary.get(field)) for name, field in SCHEDULE_VERIFICATION if field}
         verification[joint]["cells"] = int(summary["cells"])
         verification[joint]["digitally_verified"] = bool(controller.get("digitally_verified"))
     params = {"joints": [joint for joint, _, _ in schedules], "tool": metadata["tool"],
@@ -238,7 +239,8 @@ def ros2_schedule_parameters(metadata: dict, schedules: list[tuple[str, object, 
 
 
 # the scheduled verification map's types (the rest are doubles)
-SCHEDULE_TYPES = {"verified": "bool", "cells": "int", "uncertainty": "string"}
+SCHEDULE_TYPES = {"verified": "bool", "cells": "int", "uncertainty": "string",
+                  "digitally_verified": "bool"}
 SCHEDULE_DESCRIPTIONS = {
     "verified": "every cell of the schedule verified (interpolated gains, docs/theory.md §15)",
     "cells": "cells of the schedule (breakpoints - 1)",
@@ -250,6 +252,8 @@ SCHEDULE_DESCRIPTIONS = {
     "phase_margin_deg": "required phase margin [deg]",
     "delay_s": "design-model input delay T [s] (eq. 4)",
     "uncertainty": "the other uncertain parameters the cells were verified over",
+    "digitally_verified": "every cell verified for the digital controller at sample_rate_hz "
+                          "too (docs/theory.md §15); false: continuous time only",
 }
 
 
