@@ -116,8 +116,7 @@ def test_the_tied_jj_derivative_holds_the_finite_difference_and_needs_the_gain_t
 
         fd = (chi(0.29 + h) - chi(0.29 - h)) / (2 * h)
         slope = tied.gradient(z)[0]
-        assert slope.contains(flint.acb(fd.real, fd.imag)) or abs(
-            complex(float(slope.real.mid()), float(slope.imag.mid())) - fd) <= 1e-6 * abs(fd)
+        assert slope.contains(flint.acb(fd.real, fd.imag)), (z, slope, fd)
         other = fixed.gradient(z)[0]
         missed += not other.contains(flint.acb(fd.real, fd.imag))
     assert missed >= 3  # the fixed-gain slope misses the tied derivative
