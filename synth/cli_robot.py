@@ -163,6 +163,13 @@ def summary_lines(robot, records: list[dict]) -> list[str]:
             reasons += textwrap.wrap(f"{record['joint']}: {s['status']}, not exported: "
                                      f"{s['reason']}", WIDTH, subsequent_indent="  ",
                                      break_on_hyphens=False)
+    digital = [f"{r['joint']} {r['summary']['sampled_design']['sample_rate_hz']:g} Hz"
+               for r in records if (r["summary"].get("sampled_design") or {}).get(
+                   "sample_rate_hz")]
+    if digital:  # docs/theory.md §15: each cell verified digitally and continuously
+        lines += textwrap.wrap("digital joints (each cell verified at the rate and in "
+                               f"continuous time): {', '.join(digital)}", WIDTH,
+                               subsequent_indent="  ")
     return lines + reasons
 
 

@@ -337,7 +337,10 @@ def test_a_robot_joint_with_a_rate_is_verified_digitally_and_exported_with_its_r
                      'phase_margin_deg = 30.0\n[[joint]]\nname = "knee"\n'
                      'problem = "valkyrie"\njj_range_kg_m2 = [0.26, 0.32]\n', encoding="utf-8")
     code = main(["robot", str(robot), "--out", str(tmp_path / "build"), "--workers", "1"])
-    assert code == 0, capsys.readouterr()
+    printed = capsys.readouterr()
+    assert code == 0, printed
+    assert "digital joints (each cell verified at the rate and in continuous time): knee " \
+           "2000 Hz" in printed.out
     record = json.loads((tmp_path / "build" / "joints" / "knee.json").read_text())
     assert record["summary"]["sampled_design"]["sample_rate_hz"] == 2000.0
     cell = record["schedule"]["cells"][0]
