@@ -1,22 +1,27 @@
 """Plant identification from bench records (paper Sec. VI-A, Fig. 5; docs/theory.md §13).
 
-1. **Empirical frequency responses** per record (Welch cross-spectra, Hann segments of
-   ``N/8`` samples rounded down to a power of two, 50 % overlap, linear detrend): with an
-   excitation column ``r`` the indirect estimate ``G = S_ry / S_ru`` (unbiased under
-   feedback, docs/theory.md §13), else the direct ``S_uy / S_uu``. Coherence
-   ``γ² = γ²_ry γ²_ru`` says where to trust a bin; its variance is taken as
-   ``(1 - γ²) / (n γ²) |G|²`` (``n`` segments). Pairs: ``th_m/tau_m`` and
-   ``th_s/tau_m`` (clamped, free), ``tau_j/th_s = Ks`` (clamped and output-driven, when a
-   load cell is logged: the paper's spring test). Excited bins with ``γ² <``
-   :data:`COHERENCE_MIN` are dropped (and reported); of the rest every second bin enters
-   the fit (neighbouring Hann bins are correlated, -2/3: counting them as independent
-   would understate the standard errors).
+1. **Empirical frequency responses** per record by the local polynomial method
+   (:func:`local_polynomial`, docs/theory.md §13): full-record DFTs; in non-overlapping
+   windows of ``2R + 1`` bins the output is ``G X + T`` with ``G`` and the transient
+   (leakage) term ``T`` local polynomials, solved by least squares; the residuals give
+   each window's noise (co)variance, independent of its estimate. With an excitation
+   column ``r`` the indirect estimate ``G = G_ry / G_ru`` (unbiased under feedback),
+   else the direct one against ``u``. Pairs: ``th_m/tau_m`` and ``th_s/tau_m`` (clamped,
+   free), ``tau_j/th_s = Ks`` (clamped and output-driven, when a load cell is logged: the
+   paper's spring test). A window's coherence is the fraction of its estimate's power that
+   is not noise; excited windows below :data:`COHERENCE_MIN` are dropped (and reported).
+   Windows do not overlap: their estimates are independent. (Welch's averaged Hann
+   segments, used before, carry a resolution and leakage error of the same order as the
+   noise at 8-20 s records: it biased Bm by about one standard error.)
 2. **Model**: eq. (1) with the delay of eq. (4), ``(Jm s² + Bm s) th_m = Ks th_s +
    e^{-sT} tau_m``, clamped (``th_j = 0``) or free (``tau_j = 0``, inertia ``Jj``). The
    logged command is held between samples: the model is the exact zero-order-hold pulse
    transfer function at the record's own sample period with the fractional delay ``T``
    (the modified z-transform of :mod:`synth.analysis.digital`), not a continuous model
    with the hold folded into ``T`` (which biases ``T`` by ``Ts/2``).
+   The fit compares each window's estimate with the model *through the same estimator*
+   (``P0 @ (G U) / G_u``, :func:`model_values`), so the polynomial's approximation of a
+   resonance is modelled rather than left as a bias.
 3. **Fit**: weighted complex least squares (``scipy.optimize.least_squares``) on
    ``(log Jm, log Bm, log Ks, log Jj, T)`` over every record at once (repeats pooled),
    from a start found by linear least squares on ``1/G`` (``Jm s² + Bm s + Ks``, with
@@ -63,18 +68,22 @@ class Response:
     freqs_hz: np.ndarray
     values: np.ndarray  # complex
     coherence: np.ndarray
-    segments: int
+    segments: int  # the noise estimate's complex degrees of freedom per window
     sample_rate_hz: float
     repeat: int
     used: np.ndarray = field(default=None)  # bins entering the fit
     dropped: list[tuple[float, float]] = field(default_factory=list)
     _sigma: np.ndarray | None = field(default=None, repr=False)
+    rows: np.ndarray | None = field(default=None, repr=False)  # full-record bins per window
+    operator: np.ndarray | None = field(default=None, repr=False)  # the estimate's operator
+    bin_hz: float = 0.0  # the full-record DFT's resolution [Hz]
 
     @property
     def sigma(self) -> np.ndarray:
-        """Standard deviation of each complex bin (real and imaginary parts each), from
-        ``|G|`` and ``γ²`` smoothed over neighbouring bins: a weight taken from the bin's own
-        value would favour the bins that happen to read low (a bias)."""
+        """Standard deviation of each complex bin (real and imaginary parts each):
+        :func:`frequency_responses` sets it from the local polynomial's residuals; a
+        response built otherwise gets it from ``|G|`` and ``γ²`` smoothed over neighbouring
+        bins with ``segments`` averages."""
         if self._sigma is None:
             g = np.clip(_smoothed(self.coherence), 1e-6, 1.0)
             relative = np.maximum((1 - g) / g, VARIANCE_FLOOR) / (2 * self.segments)
@@ -154,19 +163,72 @@ def cross(spectra: dict[str, np.ndarray], a: str, b: str) -> np.ndarray:
     return np.mean(np.conj(spectra[a]) * spectra[b], axis=0)
 
 
+LPM_HALF_WIDTH = 4  # R: each local window is 2R + 1 full-record bins
+LPM_DEGREE = 2  # degree of the local polynomials of G and of the transient
+LPM_DOF = 2 * LPM_HALF_WIDTH + 1 - 2 * (LPM_DEGREE + 1)  # complex residual dof per window
+
+
+def local_polynomial(x: np.ndarray, outputs: list[np.ndarray], fs: float):
+    """The local polynomial method (docs/theory.md §13): full-record DFTs ``X, Y``; in
+    non-overlapping windows of ``2R + 1`` bins, ``Y(k + r) = G(r) X(k + r) + T(r) + V`` with
+    ``G`` and the transient/leakage term ``T`` polynomials of degree :data:`LPM_DEGREE` in
+    ``r``, solved by least squares. Returns ``(freqs, rows, P0, estimates, covariance,
+    power)``: the window centres [Hz], each window's bin indices, the estimator row ``P0``
+    (``G(k) = P0 @ Y[rows]``, the operator the fit applies to the model), each output's
+    ``G(k)``, the residual covariance between the outputs per window (per unit of
+    ``sum |P0|^2``, i.e. the variance of ``G(k)`` is ``cov * sum |P0|^2``) and the mean
+    input power per window."""
+    n = len(x)
+    X = np.fft.rfft(x - np.mean(x))
+    R, width = LPM_HALF_WIDTH, 2 * LPM_HALF_WIDTH + 1
+    bins = len(X)
+    centres = np.arange(R + 1, bins - R, width)
+    rows = centres[:, None] + np.arange(-R, R + 1)[None, :]
+    Xw = X[rows]
+    scale = np.sqrt(np.mean(np.abs(Xw) ** 2, axis=1))
+    power = scale**2
+    live = power >= EXCITED_FRACTION * power.max() if power.size else power > 0
+    live &= power > 0
+    centres, rows, Xw, scale, power = (a[live] for a in (centres, rows, Xw, scale, power))
+    offsets = (np.arange(-R, R + 1) / R)[None, :, None] ** np.arange(LPM_DEGREE + 1)[None, None]
+    K = np.concatenate([(Xw / scale[:, None])[..., None] * offsets,
+                        np.broadcast_to(offsets, (len(centres), width, LPM_DEGREE + 1))], axis=2)
+    P = np.linalg.pinv(K)
+    P0 = P[:, 0, :] / scale[:, None]
+    estimates, residuals = [], []
+    for y in outputs:
+        Yw = np.fft.rfft(y - np.mean(y))[rows]
+        theta = np.einsum("mpw,mw->mp", P, Yw)
+        estimates.append(theta[:, 0] / scale)
+        residuals.append(Yw - np.einsum("mwp,mp->mw", K, theta))
+    cov = np.empty((len(centres), len(outputs), len(outputs)), complex)
+    for a in range(len(outputs)):
+        for b in range(len(outputs)):
+            cov[:, a, b] = np.sum(np.conj(residuals[a]) * residuals[b], axis=1) / LPM_DOF
+    freqs = centres * fs / n
+    return freqs, rows, P0, estimates, cov, power
+
+
+def _median_of_chi2_mean() -> float:
+    """Median of a chi-square with ``2 LPM_DOF`` degrees of freedom over its mean: a median
+    of residual variances reads low by this factor."""
+    from scipy.stats import chi2
+
+    return float(chi2.median(2 * LPM_DOF) / (2 * LPM_DOF))
+
+
 def frequency_responses(record: Record, repeat: int = 0) -> list[Response]:
     """The empirical frequency responses of one record (module docstring, step 1)."""
     fs = record.sample_rate_hz
     n = len(record["t_s"])
-    nperseg = _segment_length(n)
     reference = record["r"] if record.has("r") else None
     if reference is not None:
         _excitation_check(record, "r", reference)
-    pairs = _pairs(record)
-    names = {c for _, u, y in pairs for c in (u, y)} | ({"r"} if reference is not None else set())
-    f, spectra = segment_spectra({c: record[c] for c in names}, fs, nperseg)
-    segments = len(next(iter(spectra.values())))
     out = []
+    nperseg = _segment_length(n)
+    lowest = (LPM_HALF_WIDTH + 1) * fs / n
+    pairs = _pairs(record)
+    estimates: dict[str, tuple] = {}
     for pair, u_name, y_name in pairs:
         u, y = record[u_name], record[y_name]
         if reference is None:
@@ -175,32 +237,46 @@ def frequency_responses(record: Record, repeat: int = 0) -> list[Response]:
             raise InputError(f"{record.source}: not identifiable: {y_name!r} is constant "
                              f"(no response to {u_name!r})")
         x_name = "r" if reference is not None else u_name
+        if x_name not in estimates:  # one solve per input for every output it explains
+            names = list(dict.fromkeys(c for _, a, b in pairs for c in (a, b)))
+            estimates[x_name] = (names, local_polynomial(record[x_name],
+                                                         [record[c] for c in names], fs))
+        names, (f, rows, P0, values, covariance, power) = estimates[x_name]
         x = record[x_name]
-        Sxx = cross(spectra, x_name, x_name).real
-        Suu = cross(spectra, u_name, u_name).real
-        Syy = cross(spectra, y_name, y_name).real
-        Sxu = cross(spectra, x_name, u_name)
-        Sxy = cross(spectra, x_name, y_name)
+        iu, iy = names.index(u_name), names.index(y_name)
+        Gu, Gy = values[iu], values[iy]
+        cov = covariance[:, [iu, iy]][:, :, [iu, iy]]
         with np.errstate(divide="ignore", invalid="ignore"):
-            if reference is None:
-                G = Sxy / Sxx
-                gamma = np.abs(Sxy) ** 2 / (Sxx * Syy)
-            else:
-                G = Sxy / Sxu
-                gamma = (np.abs(Sxy) ** 2 / (Sxx * Syy)) * (np.abs(Sxu) ** 2 / (Sxx * Suu))
-        gamma = np.nan_to_num(gamma, nan=0.0, posinf=0.0)
-        G = np.nan_to_num(G, nan=0.0, posinf=0.0, neginf=0.0)
-        excited = (Sxx >= EXCITED_FRACTION * Sxx.max()) & (f >= 2 * fs / nperseg)
+            G = Gy / Gu
+            # the ratio's variance to first order: d(Gy/Gu) = (dGy - G dGu) / Gu
+            var = (cov[:, 1, 1].real + np.abs(G) ** 2 * cov[:, 0, 0].real
+                   - 2 * np.real(np.conj(G) * cov[:, 0, 1])) * np.sum(
+                       np.abs(P0) ** 2, axis=1) / np.abs(Gu) ** 2
+            G = np.nan_to_num(G, nan=0.0, posinf=0.0, neginf=0.0)
+            var = np.nan_to_num(np.maximum(var, 0.0), nan=np.inf, posinf=np.inf)
+        excited = (power >= EXCITED_FRACTION * power.max()) & (f >= lowest)
         if not excited.any():
             raise InputError(f"{record.source}: record too short for its lowest frequency: "
-                             f"the excitation lies below {2 * fs / nperseg:.3g} Hz, the lowest "
-                             f"frequency {n / fs:.3g} s resolves with {MIN_SEGMENTS} segments; "
-                             f"record at least {MIN_SEGMENTS * 2 / max(f[1], 1e-9):.3g} s")
+                             f"the excitation lies below {lowest:.3g} Hz, the lowest "
+                             f"frequency {n / fs:.3g} s resolves; record at least "
+                             f"{(LPM_HALF_WIDTH + 1) / max(f[0], 1e-9):.3g} s")
         _too_short(record, x, fs, nperseg)
-        used = excited & (gamma >= COHERENCE_MIN) & (np.abs(G) > 0)
-        used_fit = used & (np.arange(len(f)) % 2 == 0)  # Hann bins +-1 apart correlate
-        response = Response(record.source, record.kind, pair, f, G, gamma, segments, fs,
-                            repeat, used_fit, _bands(f, excited & ~used))
+        floor = np.min(var[excited & (var > 0)], initial=np.inf)
+        smooth = np.exp(_smoothed(np.log(np.where(var > 0, var, floor if np.isfinite(floor)
+                                                  else 1e-300))))
+        smooth = smooth / _median_of_chi2_mean()
+        magnitude = np.exp(_smoothed(np.log(np.maximum(np.abs(G), 1e-300))))
+        # coherence of one window: the fraction of the estimate's power that is not noise
+        gamma = magnitude**2 / (magnitude**2 + smooth * (2 * LPM_HALF_WIDTH + 1))
+        used = excited & (gamma >= COHERENCE_MIN) & (np.abs(G) > 0) & np.isfinite(smooth)
+        # the operator of the estimate on the model: G_est = (P0 @ (G U)) / Gu
+        U = np.fft.rfft(u - np.mean(u))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            operator = np.nan_to_num(P0 * U[rows] / Gu[:, None])
+        response = Response(record.source, record.kind, pair, f, G, gamma, LPM_DOF, fs,
+                            repeat, used, _bands(f, excited & ~used))
+        response._sigma = np.sqrt(smooth / 2)
+        response.rows, response.operator, response.bin_hz = rows, operator, fs / n
         out.append(response)
     return out
 
@@ -223,10 +299,16 @@ def _too_short(record: Record, x: np.ndarray, fs: float, nperseg: int) -> None:
 # ---------------------------------------------------------------- the exact sampled model
 
 
+MODAL_CONDITION_MAX = 1e6  # eigenvector condition number above: the direct solve
+
+
 def pulse_response(plant: Plant, kind: str, delay_s: float, sample_rate_hz: float,
-                   freqs_hz: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+                   freqs_hz: np.ndarray, modal: bool = True) -> tuple[np.ndarray, np.ndarray]:
     """``(th_m/tau_m, th_s/tau_m)`` of the exact ZOH pulse transfer function with the
-    fractional delay at ``freqs_hz`` (docs/theory.md §13; ``clamped`` or ``free``)."""
+    fractional delay at ``freqs_hz`` (docs/theory.md §13; ``clamped`` or ``free``):
+    in the modal form of the transition matrix (one eigendecomposition, then a sum over
+    the modes per frequency), or with ``modal=False`` (and for nearly repeated modes) a
+    linear solve per frequency."""
     from .digital import held_pair, plant_model
 
     loop = "numerator" if kind == "clamped" else "joint"
@@ -235,49 +317,79 @@ def pulse_response(plant: Plant, kind: str, delay_s: float, sample_rate_hz: floa
     whole = math.floor(delay_s / Ts + 1e-12)
     delta = delay_s - whole * Ts
     Phi, _, new, old = held_pair(A, B, Ts, delta if delta > 1e-15 else 0.0)
-    z = np.exp(2j * np.pi * np.asarray(freqs_hz) * Ts)
-    eye = np.eye(len(A))
-    M = z[:, None, None] * eye - Phi[None]
-    rhs = (new[None, :] + old[None, :] / z[:, None]) * z[:, None] ** (-whole)
-    X = np.linalg.solve(M, rhs[..., None])[..., 0]
-    return X @ C_m, X @ C_s
+    phase = 2 * np.pi * Ts * np.asarray(freqs_hz, dtype=float)
+    z = np.exp(1j * phase)
+    shift = np.exp(-1j * whole * phase)  # z^-whole
+    if not modal:
+        eye = np.eye(len(A))
+        M = z[:, None, None] * eye - Phi[None]
+        rhs = (new[None, :] + old[None, :] / z[:, None]) * shift[:, None]
+        X = np.linalg.solve(M, rhs[..., None])[..., 0]
+        return X @ C_m, X @ C_s
+    # modal form Phi = V diag(lam) V^-1: C (zI - Phi)^-1 v = sum_i (C V)_i (V^-1 v)_i / (z - lam_i)
+    lam, V = np.linalg.eig(Phi)
+    if np.linalg.cond(V) > MODAL_CONDITION_MAX:  # (nearly) repeated modes: solve instead
+        return pulse_response(plant, kind, delay_s, sample_rate_hz, freqs_hz, modal=False)
+    a, b = np.linalg.solve(V, new), np.linalg.solve(V, old)
+    poles = 1.0 / (z[:, None] - lam[None, :])
+    X = poles * (a[None, :] + b[None, :] * np.conj(z)[:, None]) * shift[:, None]  # 1/z = z*
+    return X @ (C_m @ V), X @ (C_s @ V)
 
 
 def _plant(values) -> Plant:
     return Plant(*(float(v) for v in values[:4]))
 
 
-def model_values(params: np.ndarray, group: list[Response], cache=None) -> list[np.ndarray]:
-    """Model of each response in ``group`` at ``params = [Jm, Bm, Ks, Jj, T]``."""
+def model_values(params: np.ndarray, group: list[Response], cache=None, layout=None
+                 ) -> list[np.ndarray]:
+    """Model of each response in ``group`` at ``params = [Jm, Bm, Ks, Jj, T]``, as its
+    estimate sees it: the exact pulse response on the full-record bins of each window,
+    through the window's estimator (``P0 @ (G U) / Gu``, :func:`local_polynomial`), so the
+    local polynomial's approximation of ``G`` is modelled, not an error (docs/theory.md
+    §13). Windows a response does not use read 0. ``layout``: :func:`model_layout` of the
+    group (computed here if not given)."""
     plant = _plant(params)
     out = []
     memo = {} if cache is None else cache
-    needed: dict[tuple, np.ndarray] = {}  # per grid: the bins any response uses
-    for response in group:
-        key = _grid_key(response)
-        needed[key] = needed.get(key, np.zeros(len(response.freqs_hz), bool)) | response.used
-    for response in group:
+    bins_of, where_of = model_layout(group) if layout is None else layout
+    for index, response in enumerate(group):
         if response.pair == "tau_j/th_s":
             out.append(np.full(len(response.freqs_hz), params[2], complex))
             continue
         key = _grid_key(response)
         if key not in memo:
-            mask = needed[key]
-            m = np.zeros(len(mask), complex)
-            s = np.zeros(len(mask), complex)
-            if mask.any():
-                m[mask], s[mask] = pulse_response(plant, response.kind, float(params[4]),
-                                                  response.sample_rate_hz,
-                                                  response.freqs_hz[mask])
+            bins = bins_of[key]
+            m = s = np.zeros(0, complex)
+            if bins.size:
+                m, s = pulse_response(plant, response.kind, float(params[4]),
+                                      response.sample_rate_hz, bins * response.bin_hz)
             memo[key] = (m, s)
         m, s = memo[key]
-        out.append(m if response.pair == "th_m/tau_m" else s)
+        g = m if response.pair == "th_m/tau_m" else s
+        value = np.zeros(len(response.freqs_hz), complex)
+        used = response.used
+        if used.any():
+            value[used] = np.sum(response.operator[used] * g[where_of[index]], axis=1)
+        out.append(value)
     return out
 
 
+def model_layout(group: list[Response]) -> tuple[dict, dict]:
+    """The full-record bins the model is needed at, per grid, and each response's windows
+    as indices into them (what :func:`model_values` evaluates; fixed during a fit)."""
+    needed: dict[tuple, list[np.ndarray]] = {}
+    for response in group:
+        if response.pair != "tau_j/th_s":
+            needed.setdefault(_grid_key(response), []).append(
+                response.rows[response.used].ravel())
+    bins_of = {key: np.unique(np.concatenate(parts)) for key, parts in needed.items()}
+    where_of = {i: np.searchsorted(bins_of[_grid_key(r)], r.rows[r.used])
+                for i, r in enumerate(group) if r.pair != "tau_j/th_s"}
+    return bins_of, where_of
+
+
 def _grid_key(response: Response) -> tuple:
-    return (response.kind, response.sample_rate_hz, len(response.freqs_hz),
-            float(response.freqs_hz[-1]))
+    return (response.kind, response.sample_rate_hz, response.bin_hz)
 
 
 # ---------------------------------------------------------------- start and fit
@@ -343,11 +455,12 @@ def _start(responses: list[Response]) -> np.ndarray:
     return np.array([Jm, Bm, Ks, Jj, T])
 
 
-def _residuals(theta: np.ndarray, group: list[Response], has_jj: bool) -> np.ndarray:
+def _residuals(theta: np.ndarray, group: list[Response], has_jj: bool, layout=None
+               ) -> np.ndarray:
     params = _params(theta, has_jj)
     parts = []
     try:
-        models = model_values(params, group)
+        models = model_values(params, group, layout=layout)
     except (InputError, np.linalg.LinAlgError):  # outside the handled plant range
         return np.full(sum(2 * int(r.used.sum()) for r in group), 1e6)
     for response, model in zip(group, models, strict=True):
@@ -388,7 +501,9 @@ def fit_group(group: list[Response], start: np.ndarray | None = None) -> Fit:
     lower_b = [v - span for v in theta0[:-1]] + [0.0]
     upper_b = [v + span for v in theta0[:-1]] + [upper]
     theta0[-1] = min(max(theta0[-1], 1e-9 * upper), upper * 0.999)
-    result = least_squares(_residuals, theta0, args=(group, has_jj), bounds=(lower_b, upper_b),
+    layout = model_layout(group)
+    result = least_squares(_residuals, theta0, args=(group, has_jj, layout),
+                           bounds=(lower_b, upper_b),
                            x_scale="jac", method="trf", xtol=1e-12, ftol=1e-12, gtol=1e-12,
                            max_nfev=400)
     T = float(result.x[-1])

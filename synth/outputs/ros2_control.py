@@ -192,7 +192,8 @@ SCHEDULE_VERIFICATION = (
     ("stiffness_low_nm_per_rad", "stiffness_low_nm_per_rad"),
     ("stiffness_high_nm_per_rad", "stiffness_high_nm_per_rad"),
     ("psi_rad", "psi_rad"), ("phase_margin_deg", "phase_margin_deg"),
-    ("delay_s", "delay_s"), ("uncertainty", "uncertainty"))
+    ("delay_s", "delay_s"), ("uncertainty", "uncertainty"),
+    ("digitally_verified", None))  # None: from the joint's digital controller (below)
 
 
 def ros2_schedule_parameters(metadata: dict, schedules: list[tuple[str, object, dict]],
@@ -203,7 +204,12 @@ def ros2_schedule_parameters(metadata: dict, schedules: list[tuple[str, object, 
     breakpoint, interpolated as :class:`~synth.core.schedule_table.ScheduleTable` says
     (``interpolation: linear``: linear between breakpoints, clamped outside; verified only
     inside the range). ``schedules`` holds ``(joint, table, summary)``; the summary's
-    keys of :data:`SCHEDULE_VERIFICATION` go under ``verification: <joint>:``."""
+    keys of :data:`SCHEDULE_VERIFICATION` go under ``verification: <joint>:``. A digital
+    joint (its summary's ``sampled_design``) carries its rate, delays and estimator
+    coefficients as the plain digital export does (:data:`DIGITAL_KEYS`; ``sample_rate_hz:
+    0.0``: continuous), and ``digitally_verified``."""
+    from .firmware import schedule_controller
+
     gains, verification = {}, {}
     for joint, table, summary in schedules:
         if not JOINT_NAME.match(joint):
@@ -214,12 +220,18 @@ def ros2_schedule_parameters(metadata: dict, schedules: list[tuple[str, object, 
                         **{name.lower(): [float(getattr(g, name)) for g in table.gains]
                            for name in ("K1", "B1", "K2", "B2")},
                         "filter_cutoff_rad_s": _value("double",
-                                                      summary.get("filter_cutoff_rad_s")),
-                        "sample_rate_hz": 0.0}
+                                                      summary.get("filter_cutoff_rad_s"))}
+        controller = schedule_controller(summary)
+        gains[joint]["sample_rate_hz"] = 0.0  # continuous, unless:
+        for name, kind, _, _, _ in GAIN_FIELDS if controller else ():
+            if name in DIGITAL_KEYS:
+                gains[joint][name] = _value(kind, controller[DIGITAL_KEYS[name]])
+        controller = controller or {}
         verification[joint] = {name: _value(
             "bool" if name == "verified" else "string" if name == "uncertainty" else "double",
-            summary.get(field)) for name, field in SCHEDULE_VERIFICATION}
+            summary.get(field)) for name, field in SCHEDULE_VERIFICATION if field}
         verification[joint]["cells"] = int(summary["cells"])
+        verification[joint]["digitally_verified"] = bool(controller.get("digitally_verified"))
     params = {"joints": [joint for joint, _, _ in schedules], "tool": metadata["tool"],
               "robot": metadata["robot"], "robot_sha256": metadata["robot_sha256"],
               "gains": gains, "verification": verification}
@@ -227,7 +239,8 @@ def ros2_schedule_parameters(metadata: dict, schedules: list[tuple[str, object, 
 
 
 # the scheduled verification map's types (the rest are doubles)
-SCHEDULE_TYPES = {"verified": "bool", "cells": "int", "uncertainty": "string"}
+SCHEDULE_TYPES = {"verified": "bool", "cells": "int", "uncertainty": "string",
+                  "digitally_verified": "bool"}
 SCHEDULE_DESCRIPTIONS = {
     "verified": "every cell of the schedule verified (interpolated gains, docs/theory.md §15)",
     "cells": "cells of the schedule (breakpoints - 1)",
@@ -239,6 +252,8 @@ SCHEDULE_DESCRIPTIONS = {
     "phase_margin_deg": "required phase margin [deg]",
     "delay_s": "design-model input delay T [s] (eq. 4)",
     "uncertainty": "the other uncertain parameters the cells were verified over",
+    "digitally_verified": "every cell verified for the digital controller at sample_rate_hz "
+                          "too (docs/theory.md §15); false: continuous time only",
 }
 
 
