@@ -256,7 +256,7 @@ def test_the_fast_reader_reads_what_numpy_reads(good_text):
     assert np.array_equal(fast, records._numpy_numbers(rows, width, "r.csv"))
     for bad in ("nan," + rows[3].split(",", 1)[1], rows[3] + ",1", rows[3].rsplit(",", 1)[0],
                 rows[3].replace(",", ",x", 1)):
-        body = "\n".join(rows[:3] + [bad] + rows[4:])
+        body = "\n".join([*rows[:3], bad, *rows[4:]])
         assert records._fast_numbers(body, width) is None, bad
     assert records._fast_numbers("", width) is None
 

@@ -232,8 +232,9 @@ def third_party_imports(root: Path) -> dict[str, set[str]]:
 
 def test_every_third_party_import_is_a_declared_dependency():
     """cvxpy and clarabel are the ``bench`` extra (one benchmark): synth never imports them;
-    dask only lazily, behind the ``distributed`` extra."""
-    allowed = declared_imports(("distributed",))
+    dask only lazily, behind the ``distributed`` extra; pandas only lazily, behind the
+    ``fast`` extra (identify's reader, with numpy's reader when it is missing)."""
+    allowed = declared_imports(("distributed", "fast"))
     assert not {"cvxpy", "clarabel"} & declared_imports()
     undeclared = {m: sorted(n - allowed) for m, n in third_party_imports(PACKAGE).items()
                   if n - allowed}

@@ -170,9 +170,9 @@ def parse_record(text: str, source: str = "<record>") -> Record:
 
 
 def _numbers(body: str, width: int, source: str) -> np.ndarray:
-    """The data rows (``body``: the text after the header row) as a ``(rows, width)`` array: pandas' C reader if installed, else (and
-    for any row it does not read cleanly) numpy's, with row-by-row parsing for the
-    message."""
+    """The data rows (``body``: the text after the header row) as a ``(rows, width)``
+    array: pandas' C reader if installed, else (and for any row it does not read cleanly)
+    numpy's, with row-by-row parsing for the message."""
     fast = _fast_numbers(body, width)
     if fast is not None:
         return fast
