@@ -962,6 +962,8 @@ def _main(argv: list[str] | None) -> int:
         _space_before_unit(parser.argv)
         args = parser.parse_args(parser.argv)
         _no_empty_values(args, parser.commands.get(args.command, parser))
+        if "synth.outputs.report" in sys.modules:  # main() may run again: no --wide left over
+            _wide(args)
         with time_limit(_time_limit_s(args)):
             return args.handler(args)
     except BudgetExceeded as err:  # outside verify, which reports it as inconclusive
