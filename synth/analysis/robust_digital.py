@@ -192,8 +192,11 @@ class _Enclosure:
     _moving: dict = field(default_factory=dict, repr=False)  # slope -> its non-zero columns
 
     def matrix(self, z: flint.acb) -> flint.acb_mat:
-        return self.X1 * z + self.X0 + self.corner * ((self.a[0] * z + self.a[1])
-                                                     * z ** (self.n + 1))
+        B = self.X1 * z + self.X0
+        last = B.nrows() - 1  # E is 0 but for its corner entry (_bordered): add it there
+        B[last, last] += self.corner[last, last] * ((self.a[0] * z + self.a[1])
+                                                   * z ** (self.n + 1))
+        return B
 
     def chi(self, z: flint.acb) -> flint.acb:
         """An enclosure of ``chi(z; q)`` for every ``q`` of the cell and ``z`` of the ball."""
@@ -575,9 +578,17 @@ def _certify_loop(loop, box, plant, gains, design, sampled, max_cells, max_arcs=
     box = UncertaintyBox({n: box.ranges[n] for n in relevant}, box.nominal)
     cells = arcs_checked = 0
     pieces = delay_pieces(box, sampled)
+    members: dict = {}  # the exact verdicts of the members checked (cells share vertices)
+
+    def schur(point):
+        key = tuple(sorted(point.items()))
+        if key not in members:
+            members[key] = schur_at(point, loop, box, plant, gains, design, sampled)
+        return members[key]
+
     for piece, n in pieces:
         centre = {name: 0.5 * sum(piece.ranges[name]) for name in piece.names}
-        stable, outside = schur_at(centre, loop, box, plant, gains, design, sampled)
+        stable, outside = schur(centre)
         if not stable:
             return StabilityCertificate(label, COUNTEREXAMPLE, cells, arcs_checked, nyquist,
                                         centre, outside, reason="an unstable member")
@@ -602,7 +613,7 @@ def _certify_loop(loop, box, plant, gains, design, sampled, max_cells, max_arcs=
             if not failing:
                 continue
             for point in [*cell.vertices(), {k: 0.5 * sum(cell.ranges[k]) for k in cell.names}]:
-                stable, outside = schur_at(point, loop, box, plant, gains, design, sampled)
+                stable, outside = schur(point)
                 if not stable:
                     return StabilityCertificate(label, COUNTEREXAMPLE, cells, arcs_checked,
                                                 nyquist, point, outside,
