@@ -329,7 +329,9 @@ def polish_found(loops: Loops, state: State, found: Found, judged: Any,
                  shrink_joint_disk: bool = True) -> tuple[polish.Polished, float, float]:
     """:func:`synth.synthesis.polish.polish` from the verified ``found`` (``judged`` its
     :meth:`Loops.judge` verdict) on the exchange's grids, each step judged by
-    ``loops.judge`` (module doc, step 5).
+    ``loops.judge`` (module doc, step 5), or, when the loops have a ``screen(gains, wc)``
+    (a cheaper test that can only reject, with the scenario verdicts for ``refine``), each
+    step by the screen and ``loops.judge`` on the last step kept (``polish``'s ``screen``).
 
     First the back-off ``b``: the grid asks ``alpha (1 + b)``, ``psi (1 - b)`` and a
     required joint disk ``R (1 + b)``. Then (``shrink_joint_disk``), if the optimiser
@@ -361,6 +363,12 @@ def polish_found(loops: Loops, state: State, found: Found, judged: Any,
     def objective(z: np.ndarray) -> float:
         return float(form.objective_function(z))
 
+    screen = None
+    if getattr(loops, "screen", None) is not None:  # a cheaper test that can only reject
+        def screen(z: np.ndarray):
+            gains = Gains(*map(float, form.scaling.to_gains(z[:4])))
+            return loops.screen(gains, math.exp(z[4]) if loops.with_wc else None)
+
     def refine(failed) -> bool:
         grew = False
         for index, verdict in enumerate(loops.scenario_verdicts(failed)):
@@ -381,13 +389,14 @@ def polish_found(loops: Loops, state: State, found: Found, judged: Any,
 
     done = polish.polish(
         lambda z, b: solve_at(z, b, joint_disk if own else required_disk(b)),
-        verify_candidate, objective, found.x, judged, TIGHTEN, refine)
+        verify_candidate, objective, found.x, judged, TIGHTEN, refine, screen=screen)
     backoff, disk = done.backoff, joint_disk_at(requirements, joint_disk, done.backoff)
     least = max(required_disk(backoff), JOINT_DISK_FLOOR)
     if shrink_joint_disk and own and joint_disk > least:
         disks = polish.polish(lambda z, scale: solve_at(z, backoff, joint_disk * scale),
                               verify_candidate, objective, done.x, done.verdict, 1.0, refine,
-                              floor=least / joint_disk, shrink=JOINT_DISK_SHRINK)
+                              floor=least / joint_disk, shrink=JOINT_DISK_SHRINK,
+                              screen=screen)
         disk = joint_disk * disks.backoff
         done = replace(disks, steps=done.steps + disks.steps, tried=done.tried + disks.tried,
                        solves=done.solves + disks.solves,

@@ -57,7 +57,8 @@ def polish(solve: Callable[[np.ndarray, float], tuple[np.ndarray | None, int]],
            x: np.ndarray, verdict: Judged, backoff: float,
            refine: Callable[[Judged], bool] | None = None,
            floor: float = MIN_BACKOFF, shrink: float = SHRINK,
-           exchanges: int = EXCHANGES) -> Polished:
+           exchanges: int = EXCHANGES,
+           screen: Callable[[np.ndarray], Judged] | None = None) -> Polished:
     """Shrink the back-off from the verified point ``x`` while the result still verifies.
 
     Parameters
@@ -83,6 +84,13 @@ def polish(solve: Callable[[np.ndarray, float], tuple[np.ndarray | None, int]],
         last step goes to ``floor``).
     exchanges
         Exchange rounds (``refine``, solve again) a step that fails the verifier gets.
+    screen
+        A cheaper test that can only reject (a step failing it is not acceptable, e.g. a
+        member of the box fails; ``refine`` gets its answer): when given, the steps are judged
+        by it, and ``verify_candidate`` (an expensive box certificate) runs only on the
+        last step kept; if that one fails, on the steps kept before it, latest first, and
+        the first that verifies is the result (none: ``x``). When every kept step would
+        verify, the result is the same point as without ``screen``.
 
     Returns
     -------
@@ -95,6 +103,8 @@ def polish(solve: Callable[[np.ndarray, float], tuple[np.ndarray | None, int]],
         raise ValueError(f"shrink must lie in (0, 1), got {shrink}")
     best = Polished(x, verdict, backoff, 0, 0, 0, 0, "floor")
     value, current, x_from = objective(x), backoff, x
+    judge, start = screen or verify_candidate, (x, verdict, backoff)
+    kept: list[tuple[np.ndarray, float]] = []  # the steps kept, awaiting verify_candidate
     from ..core import budget
 
     while current > floor * (1 + 1e-9):
@@ -109,18 +119,37 @@ def polish(solve: Callable[[np.ndarray, float], tuple[np.ndarray | None, int]],
             best.solves, best.iterations = best.solves + 1, best.iterations + iterations
             if candidate is None:
                 best.stopped = "solver"
-                return best
-            judged = verify_candidate(candidate)
+                return _verified_last(best, kept, verify_candidate, start)
+            judged = judge(candidate)
             if judged.verified or rounds == exchanges or refine is None or not refine(judged):
                 break
             rounds += 1  # again from the last verified point (a failed candidate may be
             # on the wrong side of a stability boundary that no grid point sees)
         if not judged.verified:
             best.stopped = "not verified"
-            return best
+            return _verified_last(best, kept, verify_candidate, start)
         x_from = candidate  # feasible on the (possibly refined) grid: the next warm start
         candidate_value = objective(candidate)
         if candidate_value <= value:  # else a finer grid cost more than the step gained
             best.x, best.verdict, best.backoff, value = candidate, judged, current, candidate_value
             best.steps += 1
+            if screen is not None:
+                kept.append((candidate, current))
+    return _verified_last(best, kept, verify_candidate, start)
+
+
+def _verified_last(best: Polished, kept: list, verify_candidate, start: tuple) -> Polished:
+    """With a screen (``kept`` the steps it passed, in order): ``best`` at the last of them
+    that ``verify_candidate`` verifies, or at ``start`` (point, verdict, back-off; ``steps``
+    0) when none does; without one (``kept`` empty) ``best`` as it is."""
+    if not kept:
+        return best
+    for index in range(len(kept) - 1, -1, -1):
+        candidate, backoff = kept[index]
+        judged = verify_candidate(candidate)
+        if judged.verified:
+            best.x, best.verdict, best.backoff, best.steps = candidate, judged, backoff, index + 1
+            return best
+        best.stopped = "not verified"
+    (best.x, best.verdict, best.backoff), best.steps = start, 0
     return best

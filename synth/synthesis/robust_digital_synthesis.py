@@ -39,7 +39,7 @@ from ..core.sampling import SampledDesign
 from ..core.uncertainty import UncertaintyBox
 from . import formulation
 from .digital_synthesis import DigitalLoops
-from .scenarios import RobustCandidate, ScenarioLoops
+from .scenarios import RobustCandidate, ScenarioLoops, Screened
 
 
 @functools.lru_cache(maxsize=8)
@@ -62,9 +62,14 @@ class RobustDigitalLoops(ScenarioLoops):
         self.sampled = sampled
         self.members: list[DigitalLoops] = []
         self._known: dict[tuple, DigitalLoops] = {}
+        self.points: list[dict[str, float]] = []
+        self._worst: list[dict[str, float]] = []  # the last box verdict's worst points
+        self._screened: list[tuple] = []  # (gains, wc, scenario verdicts) of the screens
 
     def at(self, points: list[dict[str, float]]) -> None:
         super().at(points)
+        self.points = [dict(p) for p in points]
+        self._screened = []  # other scenarios: other verdicts
         self.members = []
         for at_plant, at_design in self.models:
             key = (at_plant, at_design)
@@ -89,9 +94,6 @@ class RobustDigitalLoops(ScenarioLoops):
             parameters = member.digital_parameters(form, grid, parameters, index)
         return parameters
 
-    def verdicts(self, gains: Gains, wc: float | None, x=None) -> list:
-        return [m.verify(gains, wc) for m in self.members]
-
     def box_verdict(self, gains: Gains, verdicts: list) -> RobustCandidate:
         """The continuous robust verdict (on the design model, as ``synth verify
         --uncertain`` gives it) and the robust digital verdict, side by side."""
@@ -101,4 +103,35 @@ class RobustDigitalLoops(ScenarioLoops):
         robust = verify_robust(self.plant, gains, self.design, self.requirements, self.box)
         digital = verify_robust_digital(self.plant, gains, self.design, self.requirements,
                                         self.box, self.sampled)
-        return RobustCandidate(verdicts, robust, digital, digital=True)
+        found = RobustCandidate(verdicts, robust, digital, digital=True)
+        self._worst = [p for p in found.searched_points() if p not in self.points]
+        return found
+
+    def verdicts(self, gains: Gains, wc: float | None, x=None) -> list:
+        for seen, seen_wc, verdicts in self._screened:  # the screen's, for judge
+            if seen == gains and seen_wc == wc:
+                return verdicts
+        return [m.verify(gains, wc) for m in self.members]
+
+    def screen(self, gains: Gains, wc: float | None) -> Screened:
+        """The polish's screen of a step (:func:`synth.synthesis.polish.polish`): the
+        sampled-data verdict at every scenario, then the plain digital verdict
+        (:func:`synth.analysis.digital.verify_digital`) at the box points the last box
+        verdict named (its searched worst cases, its counterexamples; not scenarios). It
+        can only reject: a member of the box failing the plain digital verdict is a plant
+        the gains do not serve (the box verdict asks Schur stability, the disks and ψ at
+        every member). A pass proves nothing about the box: the polish runs
+        :meth:`judge` (both box verdicts, the certificates) on the step it keeps; the
+        scenario verdicts computed here are reused there."""
+        from ..analysis.digital import verify_digital
+
+        verdicts = self.verdicts(gains, wc)
+        self._screened.append((gains, wc, verdicts))
+        if not all(v.verified for v in verdicts):
+            return Screened(verdicts, False)
+        for point in self._worst:
+            at_plant, at_design = self.box.model_at(point, self.plant, self.design)
+            if not verify_digital(at_plant, gains, member_sampled(self.sampled, at_design),
+                                  self.requirements).verified:
+                return Screened(verdicts, False)
+        return Screened(verdicts, True)

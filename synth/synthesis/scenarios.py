@@ -30,6 +30,16 @@ def _formulation(scenarios, certificate, grids, verbose) -> formulation.Formulat
 
 
 @dataclass
+class Screened:
+    """A polish step's screen (:meth:`synth.synthesis.robust_digital_synthesis.
+    RobustDigitalLoops.screen`): the plain verdicts at every scenario and whether the step
+    passed; a pass is no verdict on the box (:func:`synth.synthesis.polish.polish`)."""
+
+    verdicts: list[Verdict]
+    verified: bool
+
+
+@dataclass
 class RobustCandidate:
     """A polish step's verdict: the plain verifier's at every scenario, then (only when they
     all pass) the robust verifier's over the box; ``verified`` only when that one is (and,
@@ -55,6 +65,11 @@ class RobustCandidate:
             if verdict is not None and not verdict.verified:
                 points += [p for p in verdict.worst_points if p not in points]
         return points
+
+    def searched_points(self) -> list[dict]:
+        """The box points the robust digital verdict names, verified or not: its
+        counterexamples, then its searched worst cases, most violated first."""
+        return list(self.robust_digital.worst_points) if self.robust_digital else []
 
     @property
     def status(self) -> str:
