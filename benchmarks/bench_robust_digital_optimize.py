@@ -10,13 +10,18 @@ Box: Jj 0.15-0.6 kg m^2, Ks ±10 %, delay 0-0.2 ms (the acceptance box of issue 
    digital controller at 2 kHz, one sample of computation delay, backward-difference
    velocity (robust digital synthesis, both box verdicts required).
 
-Prints status, stiffness ratio, scenarios and rounds, wall and process time. The target
+Prints status, stiffness ratio, the robust digital certificate's cells, scenarios and
+rounds, wall and process time, and the load average before and after each run. The target
 for (2) is under 60 s; the figure depends on the machine's load (process time is the
-less load-dependent one).
+less load-dependent one). The polish of (2) screens its steps (the scenarios' verdicts,
+the plain digital verdict at the last box verdict's worst points) and certifies the box
+only on the step it keeps: two box certificates in all (the scenario round's, the
+polished point's).
 
 Run: python benchmarks/bench_robust_digital_optimize.py
 """
 
+import os
 import time
 
 from synth.analysis.digital import sampled_design
@@ -41,15 +46,25 @@ def main() -> None:
     sampled = sampled_design(2000, 1.0, None, design)
     print(f"box {box.describe()}; psi 0.3 rad, PM 30 deg")
     print(f"{'path':<40}{'status':<14}{'x Ks':>8}{'scen.':>6}{'rounds':>7}"
-          f"{'wall [s]':>10}{'cpu [s]':>10}")
+          f"{'wall [s]':>10}{'cpu [s]':>10}  load")
     for label, kwargs in (("continuous robust optimisation", {}),
                           ("robust digital optimisation (2 kHz)", {"sampled": sampled})):
+        before = os.getloadavg()[0]
         result, wall, cpu = timed(lambda kwargs=kwargs: optimize_robust(
             plant, design, requirements, box, **kwargs))
         ratio = f"{result.stiffness_ratio:.4f}" if result.success else "-"
         status = "verified" if result.success else "not verified"
         print(f"{label:<40}{status:<14}{ratio:>8}{result.stats.scenarios:>6}"
-              f"{result.stats.scenario_rounds:>7}{wall:>10.1f}{cpu:>10.1f}")
+              f"{result.stats.scenario_rounds:>7}{wall:>10.1f}{cpu:>10.1f}"
+              f"  {before:.1f}-{os.getloadavg()[0]:.1f}")
+        if result.success:
+            stiffness = result.stiffness_ratio * plant.Ks
+            cells = (", robust digital certificate "
+                     + ", ".join(f"{c.name} {c.boxes} cells"
+                                 for c in result.robust_digital.stability)
+                     if result.robust_digital is not None else "")
+            print(f"  {stiffness:.1f} Nm/rad, polish {result.stats.polish_steps} steps"
+                  f"{cells}")
         if not result.success:
             print(f"  {result.diagnosis[:200]}")
 

@@ -149,3 +149,53 @@ def test_cli_reports_the_polish(capsys):
     solver = json.loads(capsys.readouterr().out)["solver"]
     assert solver["polish_steps"] >= 1 and solver["backoff"] < TIGHTEN
     assert solver["joint_disk"] == 0.0
+
+
+def _toy(verifies):
+    """A toy polish: ``solve(z, b)`` returns ``[b]`` (the objective is the back-off: each
+    step gains), ``verifies(b)`` is the full verdict's answer; every call is recorded."""
+    calls = {"verify": [], "screen": []}
+
+    def solve(z, backoff):
+        return np.array([backoff]), 1
+
+    def verify_candidate(z):
+        calls["verify"].append(float(z[0]))
+        return SimpleNamespace(verified=verifies(float(z[0])), b=float(z[0]))
+
+    def screen(z):
+        calls["screen"].append(float(z[0]))
+        return SimpleNamespace(verified=True, b=float(z[0]))
+
+    start = SimpleNamespace(verified=True, b=TIGHTEN)
+    return solve, verify_candidate, screen, start, calls
+
+
+def test_a_screened_polish_verifies_only_the_last_step_and_ends_where_the_plain_one_does():
+    solve, verify_candidate, screen, start, calls = _toy(lambda b: True)
+    plain = polish(solve, verify_candidate, lambda z: float(z[0]), np.array([TIGHTEN]), start,
+                   TIGHTEN)
+    assert len(calls["verify"]) == plain.tried == 3  # 2e-4, 2e-5, 1e-5: each verified
+    calls["verify"].clear()
+    screened = polish(solve, verify_candidate, lambda z: float(z[0]), np.array([TIGHTEN]),
+                      start, TIGHTEN, screen=screen)
+    assert calls["verify"] == [MIN_BACKOFF] and len(calls["screen"]) == 3
+    assert screened.x == pytest.approx(plain.x) and screened.backoff == plain.backoff
+    assert screened.steps == plain.steps == 3 and screened.verdict.verified
+    assert screened.verdict.b == MIN_BACKOFF  # the full verdict, not the screen's
+
+
+def test_a_screened_polish_falls_back_to_the_last_step_the_full_verdict_verifies():
+    # the full verdict fails below 1e-4: the last two kept steps fail it, 2e-4 verifies
+    solve, verify_candidate, screen, start, calls = _toy(lambda b: b > 1e-4)
+    done = polish(solve, verify_candidate, lambda z: float(z[0]), np.array([TIGHTEN]), start,
+                  TIGHTEN, screen=screen)
+    assert calls["verify"] == [MIN_BACKOFF, pytest.approx(2e-5), pytest.approx(2e-4)]
+    assert done.x == pytest.approx([2e-4]) and done.steps == 1 and done.verdict.verified
+    assert done.backoff == pytest.approx(2e-4) and done.stopped == "not verified"
+    # none verifies: the start point, no step kept
+    solve, verify_candidate, screen, start, calls = _toy(lambda b: False)
+    done = polish(solve, verify_candidate, lambda z: float(z[0]), np.array([TIGHTEN]), start,
+                  TIGHTEN, screen=screen)
+    assert len(calls["verify"]) == 3 and done.steps == 0 and done.verdict is start
+    assert done.x == pytest.approx([TIGHTEN]) and done.backoff == TIGHTEN

@@ -319,3 +319,26 @@ def test_inconclusive_robust_digital_verdict_lines_fit_100_columns(monkeypatch):
         text += "\n" + format_robust_side_by_side(None, replace(verdict, stability=stability))
         too_wide = [line for line in text.splitlines() if len(line) > WIDTH]
         assert not too_wide, too_wide[:3]
+
+
+def test_bordered_matrix_with_its_corner_added_in_place_is_the_same_ball_matrix():
+    """``_Enclosure.matrix`` adds ``a(z) z^(n+1)`` to the corner entry only: the same balls as
+    the full ``X1 z + X0 + E a(z) z^(n+1)`` (E the corner unit matrix), for the cell and its
+    mean-value slopes, on arcs and points of the unit circle."""
+    import flint
+
+    from synth.analysis.robust_digital import _arc, enclose, mean_value_form
+
+    box = box_from_arguments(["Jj=±10%", "Ks=±5%", "delay=0:0.2ms"], PLANT, DESIGN)
+    (piece, n), = delay_pieces(box.with_width(), SAMPLED_2K)
+    enclosure = enclose("joint", piece, JOINT_MARGIN_2K, SAMPLED_2K, n)
+    mean_value_form(enclosure, "joint", piece, JOINT_MARGIN_2K, SAMPLED_2K, n)
+    for e in [enclosure, enclosure.centre, *(slope for *_, slope in enclosure.slopes)]:
+        for t0, t1 in ((0.0, 1e-3), (0.3, 0.31), (2.0, 2.0), (3.1, 3.14159)):
+            z = _arc(t0, t1)
+            full = e.X1 * z + e.X0 + e.corner * ((e.a[0] * z + e.a[1]) * z ** (e.n + 1))
+            here = e.matrix(z)
+            assert isinstance(here, flint.acb_mat)
+            assert all(str(here[i, j]) == str(full[i, j]) and here[i, j].mid() == full[i, j].mid()
+                       for i in range(full.nrows()) for j in range(full.ncols()))
+            assert str(e.chi(z)) == str(full.det())
