@@ -151,7 +151,7 @@ def test_cli_reports_the_polish(capsys):
     assert solver["joint_disk"] == 0.0
 
 
-def _toy(verifies):
+def _screen_toy(verifies):
     """A toy polish: ``solve(z, b)`` returns ``[b]`` (the objective is the back-off: each
     step gains), ``verifies(b)`` is the full verdict's answer; every call is recorded."""
     calls = {"verify": [], "screen": []}
@@ -172,7 +172,7 @@ def _toy(verifies):
 
 
 def test_a_screened_polish_verifies_only_the_last_step_and_ends_where_the_plain_one_does():
-    solve, verify_candidate, screen, start, calls = _toy(lambda b: True)
+    solve, verify_candidate, screen, start, calls = _screen_toy(lambda b: True)
     plain = polish(solve, verify_candidate, lambda z: float(z[0]), np.array([TIGHTEN]), start,
                    TIGHTEN)
     assert len(calls["verify"]) == plain.tried == 3  # 2e-4, 2e-5, 1e-5: each verified
@@ -187,14 +187,14 @@ def test_a_screened_polish_verifies_only_the_last_step_and_ends_where_the_plain_
 
 def test_a_screened_polish_falls_back_to_the_last_step_the_full_verdict_verifies():
     # the full verdict fails below 1e-4: the last two kept steps fail it, 2e-4 verifies
-    solve, verify_candidate, screen, start, calls = _toy(lambda b: b > 1e-4)
+    solve, verify_candidate, screen, start, calls = _screen_toy(lambda b: b > 1e-4)
     done = polish(solve, verify_candidate, lambda z: float(z[0]), np.array([TIGHTEN]), start,
                   TIGHTEN, screen=screen)
     assert calls["verify"] == [MIN_BACKOFF, pytest.approx(2e-5), pytest.approx(2e-4)]
     assert done.x == pytest.approx([2e-4]) and done.steps == 1 and done.verdict.verified
     assert done.backoff == pytest.approx(2e-4) and done.stopped == "not verified"
     # none verifies: the start point, no step kept
-    solve, verify_candidate, screen, start, calls = _toy(lambda b: False)
+    solve, verify_candidate, screen, start, calls = _screen_toy(lambda b: False)
     done = polish(solve, verify_candidate, lambda z: float(z[0]), np.array([TIGHTEN]), start,
                   TIGHTEN, screen=screen)
     assert len(calls["verify"]) == 3 and done.steps == 0 and done.verdict is start
