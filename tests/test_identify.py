@@ -67,6 +67,19 @@ def test_pulse_response_matches_the_hold_formula_at_low_frequency():
     np.testing.assert_allclose(s, -m, rtol=1e-12)  # clamped: th_s = -th_m
 
 
+@pytest.mark.parametrize("kind", ["clamped", "free"])
+@pytest.mark.parametrize("plant", [TABLE1, SMALL, LARGE, Plant(0.44, 45.6, 1180.0, 0.29)],
+                         ids=["table1", "small", "large", "near-critical"])
+def test_modal_pulse_response_matches_the_direct_solve(plant, kind):
+    """The modal evaluation (one eigendecomposition) agrees with a linear solve per
+    frequency, fractional delay included (near-critical: Bm near 2 sqrt(Jm Ks))."""
+    f = np.geomspace(0.05, 999.0, 300)
+    fast = pulse_response(plant, kind, 6.3e-4, 2000.0, f)
+    slow = pulse_response(plant, kind, 6.3e-4, 2000.0, f, modal=False)
+    for a, b in zip(fast, slow, strict=True):
+        np.testing.assert_allclose(a, b, rtol=1e-8, atol=1e-12 * np.max(np.abs(b)))
+
+
 def test_free_ratio_is_independent_of_motor_and_delay():
     """Free joint: th_s/th_m = -Jj s^2/(Jj s^2 + Ks) sampled (docs/theory.md §13)."""
     f = np.linspace(1, 60, 30)
@@ -119,6 +132,7 @@ def test_friction_warns_and_the_box_holds_or_the_warning_says_so():
     assert not any("Coulomb" in w or "structured" in w for w in clean.warnings)
 
 
+@pytest.mark.slow  # one identification of 4 records: about 1 s
 def test_a_parameter_the_data_do_not_determine_is_named():
     """A joint inertia far beyond what the free test reveals (its antiresonance
     sqrt(Ks/Jj) = 0.24 Hz, below the 5-100 Hz excitation: th_s/th_m is -1 there whatever Jj
@@ -136,6 +150,7 @@ def test_a_parameter_the_data_do_not_determine_is_named():
         assert result.standard_errors[name] < 0.05 * result.estimates[name]
 
 
+@pytest.mark.slow  # one identification of 4 records: about 1 s
 def test_residual_structure_the_linear_model_does_not_explain_is_flagged():
     """An unmodelled first-order 150 Hz lag on the spring encoder: the exact linear model
     cannot follow it, the residuals correlate along frequency and exceed the noise, and each
@@ -226,6 +241,26 @@ def test_record_round_trip(good_text):
     assert set(record.columns) == {"t_s", "tau_m_nm", "th_m_rad", "th_s_rad", "tau_j_nm", "r"}
 
 
+def test_the_fast_reader_reads_what_numpy_reads(good_text):
+    """pandas' reader (when installed) gives the same float64 values as numpy's, bit for
+    bit, and declines (None) rows it cannot read cleanly, leaving the message to numpy's."""
+    from synth.core import records
+
+    pytest.importorskip("pandas")
+    lines = good_text.splitlines()
+    header = next(i for i, line in enumerate(lines) if line.startswith("t_s"))
+    rows = lines[header + 1:]
+    width = rows[0].count(",") + 1
+    fast = records._fast_numbers("\n".join(rows) + "\n", width)
+    assert fast is not None
+    assert np.array_equal(fast, records._numpy_numbers(rows, width, "r.csv"))
+    for bad in ("nan," + rows[3].split(",", 1)[1], rows[3] + ",1", rows[3].rsplit(",", 1)[0],
+                rows[3].replace(",", ",x", 1)):
+        body = "\n".join(rows[:3] + [bad] + rows[4:])
+        assert records._fast_numbers(body, width) is None, bad
+    assert records._fast_numbers("", width) is None
+
+
 def test_bad_records_are_one_line_exit_2(tmp_path, capsys, good_text):
     lines = good_text.splitlines()
     header_index = next(i for i, line in enumerate(lines) if line.startswith("t_s"))
@@ -303,18 +338,12 @@ def test_frequency_responses_mark_the_coherent_band():
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=False, reason="acceptance not yet met: with 8 s records the 95 % "
-                   "intervals held the truth in Jm 48, Bm 44, Ks 48, Jj 49, delay 48 of 50 "
-                   "runs (Bm 88 %; 36 of 50 with 20 s records). Over 12 seeds Bm reads "
-                   "+0.29 % high on average against a mean standard error of 0.26 % (delay "
-                   "+0.30 %, 0.7 SE). Without sensor noise the same 12 seeds give Bm +0.09 % "
-                   "+- 0.13 % (leakage of the record-periodic multisine into 4096-sample Hann "
-                   "segments; 0.02 % at 32 s), so about two thirds of the bias comes with the "
-                   "noise. Not removed by: no linear detrend, dropping the first (transient) "
-                   "segment, segments twice as long, weights from the fitted model's |G|")
 def test_coverage_of_the_95_percent_intervals():
     """Over 50 seeded noise realisations the 95 % intervals hold the truth in >= 90 % of
-    runs, for each parameter (a coverage test of the standard errors)."""
+    runs, for each parameter (a coverage test of the standard errors). Measured: Jm 46,
+    Bm 50, Ks 50, Jj 50, delay 50 of 50 (with Welch's estimate Bm held in 44: its
+    resolution and leakage error biased Bm by about one standard error, docs/theory.md
+    §13)."""
     delay = 6e-4
     truth = _truth(TABLE1, delay)
     hits = dict.fromkeys(PARAMETERS, 0)
@@ -360,38 +389,55 @@ def test_measured_psi_reproduces_the_model(tmp_path, capsys):
 
 @pytest.mark.slow
 def test_pipeline_bench_identify_optimize_verify_export(tmp_path, capsys):
-    """bench -> identify -> optimize (robust over the written box) -> verify -> export; a
-    plant drawn from the box passes the plain verifier."""
+    """bench -> identify (its default: the firmware's sample rate in [design]) -> optimize on
+    the file as written (robust digital synthesis over the written box) -> verify -> export;
+    plants drawn from the box pass the plain digital verdict (verify_digital, independent of
+    the box certificate). Many repeats at a high SNR keep the box small (a quick synthesis)."""
     import json
 
-    from synth.analysis.verify import verify
-    from synth.core.model import DesignModel
+    from synth.analysis.digital import verify_digital
+    from synth.analysis.robust_digital import member_sampled
+    from synth.case import sampled_for
 
-    paths = []
     for kind in ("clamped", "free"):
-        assert main(["bench", "--experiment", kind, "--repeats", "3", "--duration", "8s",
-                     "--out", str(tmp_path / "records"), "--seed", "5"]) == 0
+        assert main(["bench", "--experiment", kind, "--repeats", "6", "--duration", "8s",
+                     "--snr", "60", "--out", str(tmp_path / "records"), "--seed", "5"]) == 0
     paths = sorted(map(str, (tmp_path / "records").glob("*.csv")))
     capsys.readouterr()
     problem_path = tmp_path / "actuator.toml"
-    # the continuous design model: robust synthesis with --sample-rate is not available
-    assert main(["identify", *paths, "--out", str(problem_path), "--design",
-                 "continuous"]) == 0
+    assert main(["identify", *paths, "--out", str(problem_path)]) == 0
+    problem = load_problem(problem_path)
+    assert problem.digital["sample_rate_hz"] == 2000.0
+    assert problem.digital["compute_delay_samples"] == 0.0
+    box = problem.uncertainty
+    assert set(box.names) == {"Jm", "Bm", "Ks", "Jj", "delay"}
+    truth = _truth(load_problem().plant, load_problem().design.delay_s)
+    for name in ("Jm", "Bm", "Ks", "Jj"):  # the bench ran the bundled (Table I) plant
+        assert abs(getattr(problem.plant, name) / truth[name] - 1) < 0.01
     result_path = tmp_path / "result.json"
     assert main(["optimize", str(problem_path), "--out", str(result_path)]) == 0
     result = json.loads(result_path.read_text())
-    assert result["robust"]["verified"] is True
+    assert result["success"] and result["robust"]["verified"] is True
+    digital = result["robust_digital"]
+    assert digital["verified"] is True and digital["domain"] == "digital"
+    assert digital["sampled_design"]["sample_rate_hz"] == 2000.0
+    assert digital["sampled_design"]["compute_delay_samples"] == 0.0
+    assert digital["uncertainty"] == result["robust"]["uncertainty"]
+    assert digital["uncertainty"] == box.to_dict()  # the box identify wrote, unchanged
     capsys.readouterr()
     assert main(["verify", str(result_path), "--json", "--time-limit", "600s"]) == 0
     verdict = json.loads(capsys.readouterr().out)
     assert verdict["robust"]["verified"] is True
-    problem = load_problem(problem_path)
-    rng = np.random.default_rng(3)
-    point = problem.uncertainty.from_unit(rng.random(len(problem.uncertainty.names)))
-    plant, design = problem.uncertainty.model_at(point, problem.plant, problem.design)
+    assert verdict["robust_digital"]["verified"] is True
     g = result["gains"]
     gains = Gains(g["K1"], g["B1"], g["K2"], g["B2"])
-    assert verify(plant, gains, DesignModel(design.delay_s), problem.requirements).verified
+    sampled = sampled_for(problem, problem.design)
+    rng = np.random.default_rng(3)
+    for unit in rng.random((20, len(box.names))):
+        plant, design = box.model_at(box.from_unit(unit), problem.plant, problem.design)
+        member = verify_digital(plant, gains, member_sampled(sampled, design),
+                                problem.requirements)
+        assert member.verified, (plant, design, [c.name for c in member.failed()])
     out = tmp_path / "gains.csv"
     assert main(["export", str(result_path), "--format", "csv", "--out", str(out)]) == 0
     assert out.read_text().strip()

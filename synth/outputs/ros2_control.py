@@ -192,7 +192,8 @@ SCHEDULE_VERIFICATION = (
     ("stiffness_low_nm_per_rad", "stiffness_low_nm_per_rad"),
     ("stiffness_high_nm_per_rad", "stiffness_high_nm_per_rad"),
     ("psi_rad", "psi_rad"), ("phase_margin_deg", "phase_margin_deg"),
-    ("delay_s", "delay_s"), ("uncertainty", "uncertainty"))
+    ("delay_s", "delay_s"), ("uncertainty", "uncertainty"),
+    ("digitally_verified", None))  # None: from the joint's digital controller (below)
 
 
 def ros2_schedule_parameters(metadata: dict, schedules: list[tuple[str, object, dict]],
@@ -203,7 +204,12 @@ def ros2_schedule_parameters(metadata: dict, schedules: list[tuple[str, object, 
     breakpoint, interpolated as :class:`~synth.core.schedule_table.ScheduleTable` says
     (``interpolation: linear``: linear between breakpoints, clamped outside; verified only
     inside the range). ``schedules`` holds ``(joint, table, summary)``; the summary's
-    keys of :data:`SCHEDULE_VERIFICATION` go under ``verification: <joint>:``."""
+    keys of :data:`SCHEDULE_VERIFICATION` go under ``verification: <joint>:``. A digital
+    joint (its summary's ``sampled_design``) carries its rate, delays and estimator
+    coefficients as the plain digital export does (:data:`DIGITAL_KEYS`; ``sample_rate_hz:
+    0.0``: continuous), and ``digitally_verified``."""
+    from .firmware import schedule_controller
+
     gains, verification = {}, {}
     for joint, table, summary in schedules:
         if not JOINT_NAME.match(joint):
@@ -214,16 +220,95 @@ def ros2_schedule_parameters(metadata: dict, schedules: list[tuple[str, object, 
                         **{name.lower(): [float(getattr(g, name)) for g in table.gains]
                            for name in ("K1", "B1", "K2", "B2")},
                         "filter_cutoff_rad_s": _value("double",
-                                                      summary.get("filter_cutoff_rad_s")),
-                        "sample_rate_hz": 0.0}
+                                                      summary.get("filter_cutoff_rad_s"))}
+        controller = schedule_controller(summary)
+        gains[joint]["sample_rate_hz"] = 0.0  # continuous, unless:
+        for name, kind, _, _, _ in GAIN_FIELDS if controller else ():
+            if name in DIGITAL_KEYS:
+                gains[joint][name] = _value(kind, controller[DIGITAL_KEYS[name]])
+        controller = controller or {}
         verification[joint] = {name: _value(
             "bool" if name == "verified" else "string" if name == "uncertainty" else "double",
-            summary.get(field)) for name, field in SCHEDULE_VERIFICATION}
+            summary.get(field)) for name, field in SCHEDULE_VERIFICATION if field}
         verification[joint]["cells"] = int(summary["cells"])
+        verification[joint]["digitally_verified"] = bool(controller.get("digitally_verified"))
     params = {"joints": [joint for joint, _, _ in schedules], "tool": metadata["tool"],
               "robot": metadata["robot"], "robot_sha256": metadata["robot_sha256"],
               "gains": gains, "verification": verification}
     return {node: {"ros__parameters": params}}
+
+
+# the scheduled verification map's types (the rest are doubles)
+SCHEDULE_TYPES = {"verified": "bool", "cells": "int", "uncertainty": "string",
+                  "digitally_verified": "bool"}
+SCHEDULE_DESCRIPTIONS = {
+    "verified": "every cell of the schedule verified (interpolated gains, docs/theory.md §15)",
+    "cells": "cells of the schedule (breakpoints - 1)",
+    "worst_loss": "worst stiffness loss against the pointwise optimum, sampled at the "
+                  "breakpoints and the cells' midpoints [-]",
+    "stiffness_low_nm_per_rad": "stiffness at the low end of the range [Nm/rad]",
+    "stiffness_high_nm_per_rad": "stiffness at the high end of the range [Nm/rad]",
+    "psi_rad": "phase allowance psi the schedule was verified for [rad]",
+    "phase_margin_deg": "required phase margin [deg]",
+    "delay_s": "design-model input delay T [s] (eq. 4)",
+    "uncertainty": "the other uncertain parameters the cells were verified over",
+    "digitally_verified": "every cell verified for the digital controller at sample_rate_hz "
+                          "too (docs/theory.md §15); false: continuous time only",
+}
+
+
+def schedule_schema(node: str, parameter: str = "jj", unit: str = "kg m^2") -> dict:
+    """The parameters of :func:`ros2_schedule_parameters` in the generate_parameter_library
+    YAML style (as :func:`parameter_schema` for one gain set): per joint, the breakpoints
+    and the four gain arrays (``double_array``, required: a file without them is refused),
+    and the controller settings of :data:`GAIN_FIELDS` with their defaults. The gain
+    arrays must have as many elements as the breakpoints; generate_parameter_library has
+    no validator across two parameters, so the descriptions say it and the controller
+    checks it."""
+    breakpoints = f"{parameter.lower()}_breakpoints_{_unit_suffix(unit)}"
+
+    def array(text, validation):
+        return {"type": "double_array", "description": text, "read_only": True,
+                "validation": validation}
+
+    gains = {
+        "interpolation": {"type": "string", "default_value": "linear", "read_only": True,
+                          "description": "linear between breakpoints, clamped outside "
+                                         "(verified only inside the range)",
+                          "validation": {"one_of<>": [["linear"]]}},
+        breakpoints: array(f"scheduling parameter {parameter} at the breakpoints, "
+                           f"increasing [{unit}]",
+                           {"not_empty<>": None, "unique<>": None,
+                            "lower_element_bounds<>": [0.0]}),
+        **{name: array(f"{text}; one element per breakpoint", {"not_empty<>": None})
+           for name, _, _, text, _ in GAIN_FIELDS if name in REQUIRED},
+    }
+    for name, kind, _, text, validation in GAIN_FIELDS:
+        if name not in REQUIRED:
+            gains[name] = {"type": kind, "read_only": True, "description": text,
+                           "default_value": {"double": math.nan, "string": ""}[kind],
+                           **({"validation": validation} if validation else {})}
+    verification = {}
+    for name, _ in SCHEDULE_VERIFICATION:
+        kind = SCHEDULE_TYPES.get(name, "double")
+        verification[name] = {"type": kind, "read_only": True,
+                              "description": SCHEDULE_DESCRIPTIONS[name],
+                              "default_value": {"double": math.nan, "bool": False,
+                                                "int": 0, "string": ""}[kind]}
+    schema = {
+        "joints": {"type": "string_array", "default_value": [], "read_only": True,
+                   "description": "SEA joints, one pose schedule each",
+                   "validation": {"unique<>": None, "not_empty<>": None}},
+        "tool": {"type": "string", "default_value": "", "read_only": True,
+                 "description": "the synth version that wrote the file"},
+        "robot": {"type": "string", "default_value": "", "read_only": True,
+                  "description": "the robot file's name"},
+        "robot_sha256": {"type": "string", "default_value": "", "read_only": True,
+                         "description": "SHA-256 of the robot file the schedules come from"},
+        "gains": {"__map_joints": gains},
+        "verification": {"__map_joints": verification},
+    }
+    return {node: schema}
 
 
 def _unit_suffix(unit: str) -> str:
