@@ -102,6 +102,33 @@ def cell_box(box: UncertaintyBox, table: ScheduleTable, cell: int) -> Uncertaint
     return box.with_range(table.parameter, xs[cell], xs[cell + 1]).with_width()
 
 
+def _cell_centre(plant: Plant, design: DesignModel, box: UncertaintyBox,
+                 table: ScheduleTable, cell: int) -> tuple:
+    """``(gain map, cell box, midpoint, plant, design)`` of cell ``cell``: the plant and
+    design at the midpoint of the scheduling parameter, the rest of ``box`` nominal."""
+    gains = CellGains(table, cell)
+    low, high = gains.bounds
+    piece = cell_box(box, table, cell)
+    middle = 0.5 * (low + high)
+    centre_plant, centre_design = piece.model_at({table.parameter: middle}, plant, design)
+    return gains, piece, middle, centre_plant, centre_design
+
+
+def _confirmed(stability, piece: UncertaintyBox, gains, middle: float, centre_plant: Plant,
+               centre_design: DesignModel, plain) -> dict | None:
+    """A certificate's counterexample checked by the plain verdict ``plain(plant, gains,
+    design)`` with the gains the firmware runs there (None: no counterexample)."""
+    counterexample = next((c for c in stability if c.status == COUNTEREXAMPLE), None)
+    if counterexample is None:
+        return None
+    point = {gains.parameter: middle, **counterexample.counterexample}
+    at_plant, at_design = piece.model_at(point, centre_plant, centre_design)
+    check = plain(at_plant, gains.at(point), at_design)
+    return {"point": point, "verified": check.verified,
+            "failed_checks": [c.name for c in check.failed()],
+            "confirms": counterexample.key in check.failed_keys()}
+
+
 def verify_cell(plant: Plant, design: DesignModel, requirements: Requirements,
                 box: UncertaintyBox, table: ScheduleTable, cell: int,
                 samples: int = 32, refine: int = 24) -> RobustVerdict:
@@ -109,23 +136,13 @@ def verify_cell(plant: Plant, design: DesignModel, requirements: Requirements,
     from .verify import verify
 
     start = time.perf_counter()
-    gains = CellGains(table, cell)
-    low, high = gains.bounds
-    piece = cell_box(box, table, cell)
-    middle = 0.5 * (low + high)
-    centre_plant, centre_design = piece.model_at({table.parameter: middle}, plant, design)
+    gains, piece, middle, centre_plant, centre_design = _cell_centre(plant, design, box,
+                                                                     table, cell)
     nominal = verify(centre_plant, table.gains_at(middle), centre_design, requirements)
     stability = (certify_box(piece, centre_plant, gains, centre_design)
                  if nominal.verified else [])
-    confirmed = None
-    counterexample = next((c for c in stability if c.status == COUNTEREXAMPLE), None)
-    if counterexample is not None:
-        point = {table.parameter: middle, **counterexample.counterexample}
-        at_plant, at_design = piece.model_at(point, centre_plant, centre_design)
-        check = verify(at_plant, gains.at(point), at_design, requirements)
-        confirmed = {"point": point, "verified": check.verified,
-                     "failed_checks": [c.name for c in check.failed()],
-                     "confirms": counterexample.key in check.failed_keys()}
+    confirmed = _confirmed(stability, piece, gains, middle, centre_plant, centre_design,
+                           lambda p, g, d: verify(p, g, d, requirements))
     nominal_box = replace(piece, nominal={**piece.nominal, table.parameter: middle})
     worst = search_worst_cases(nominal_box, centre_plant, gains, centre_design, requirements,
                                samples, refine)
@@ -151,26 +168,16 @@ def verify_digital_cell(plant: Plant, design: DesignModel, requirements: Require
     )
 
     start = time.perf_counter()
-    gains = CellGains(table, cell)
-    low, high = gains.bounds
-    piece = cell_box(box, table, cell)
-    middle = 0.5 * (low + high)
-    centre_plant, centre_design = piece.model_at({table.parameter: middle}, plant, design)
+    gains, piece, middle, centre_plant, centre_design = _cell_centre(plant, design, box,
+                                                                     table, cell)
     check_box(piece, sampled, centre_plant, centre_design)
     nominal = verify_digital(centre_plant, table.gains_at(middle),
                              member_sampled(sampled, centre_design), requirements)
     stability = (certify_digital_box(piece, centre_plant, gains, centre_design, sampled)
                  if nominal.verified else [])
-    confirmed = None
-    counterexample = next((c for c in stability if c.status == COUNTEREXAMPLE), None)
-    if counterexample is not None:
-        point = {table.parameter: middle, **counterexample.counterexample}
-        at_plant, at_design = piece.model_at(point, centre_plant, centre_design)
-        check = verify_digital(at_plant, gains.at(point), member_sampled(sampled, at_design),
-                               requirements)
-        confirmed = {"point": point, "verified": check.verified,
-                     "failed_checks": [c.name for c in check.failed()],
-                     "confirms": counterexample.key in check.failed_keys()}
+    confirmed = _confirmed(stability, piece, gains, middle, centre_plant, centre_design,
+                           lambda p, g, d: verify_digital(p, g, member_sampled(sampled, d),
+                                                          requirements))
     nominal_box = replace(piece, nominal={**piece.nominal, table.parameter: middle})
     worst = search_digital_worst_cases(nominal_box, centre_plant, gains, centre_design,
                                        sampled, requirements, samples, refine)
