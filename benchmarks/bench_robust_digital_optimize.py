@@ -6,17 +6,22 @@ Box: Jj 0.15-0.6 kg m^2, Ks ±10 %, delay 0-0.2 ms (the acceptance box of issue 
 
 1. ``synth optimize --psi 0.3 --uncertain ...``: :func:`synth.synthesis.robust_optimize.
    optimize_robust` on the continuous design model.
-2. ``synth optimize --psi 0.3 --sample-rate 2kHz --uncertain ...``: the same with the
-   digital controller at 2 kHz, one sample of computation delay, backward-difference
-   velocity (robust digital synthesis, both box verdicts required).
+2. ``synth optimize --psi 0.3 --sample-rate 2kHz --uncertain ... --workers 1``: the same
+   with the digital controller at 2 kHz, one sample of computation delay,
+   backward-difference velocity (robust digital synthesis, both box verdicts required), the
+   box certificate's cells in this process.
+3. The same with ``--workers 2`` (the CLI's default on this 2-core machine): the
+   certificate's cells in two processes (the same certificate: its cells and arcs are
+   printed for both).
 
 Prints status, stiffness ratio, the robust digital certificate's cells, scenarios and
 rounds, wall and process time, and the load average before and after each run. The target
-for (2) is under 60 s; the figure depends on the machine's load (process time is the
-less load-dependent one). The polish of (2) screens its steps (the scenarios' verdicts,
-the plain digital verdict at the last box verdict's worst points) and certifies the box
-only on the step it keeps: two box certificates in all (the scenario round's, the
-polished point's).
+for (2) and (3) is under 60 s; the figure depends on the machine's load (process time is
+the less load-dependent one; with workers it counts this process only). The scenario
+round defers the digital box certificate to the polish, which screens its steps (the
+scenarios' verdicts, the plain digital verdict at the box verdict's searched worst
+points) and certifies the box only on the step it keeps: one box certificate in all when
+that step verifies.
 
 Run: python benchmarks/bench_robust_digital_optimize.py
 """
@@ -48,7 +53,9 @@ def main() -> None:
     print(f"{'path':<40}{'status':<14}{'x Ks':>8}{'scen.':>6}{'rounds':>7}"
           f"{'wall [s]':>10}{'cpu [s]':>10}  load")
     for label, kwargs in (("continuous robust optimisation", {}),
-                          ("robust digital optimisation (2 kHz)", {"sampled": sampled})):
+                          ("robust digital (2 kHz), 1 worker", {"sampled": sampled}),
+                          ("robust digital (2 kHz), 2 workers", {"sampled": sampled,
+                                                                 "workers": 2})):
         before = os.getloadavg()[0]
         result, wall, cpu = timed(lambda kwargs=kwargs: optimize_robust(
             plant, design, requirements, box, **kwargs))
@@ -60,7 +67,7 @@ def main() -> None:
         if result.success:
             stiffness = result.stiffness_ratio * plant.Ks
             cells = (", robust digital certificate "
-                     + ", ".join(f"{c.name} {c.boxes} cells"
+                     + ", ".join(f"{c.name} {c.boxes} cells/{c.grid_points} arcs"
                                  for c in result.robust_digital.stability)
                      if result.robust_digital is not None else "")
             print(f"  {stiffness:.1f} Nm/rad, polish {result.stats.polish_steps} steps"

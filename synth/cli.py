@@ -268,6 +268,7 @@ def cmd_verify(args) -> int:
     from .core.budget import BudgetExceeded
     from .outputs.report import format_verdict
 
+    workers = _workers(args)
     problem, design, requirements = resolve(args)
     if args.gains is None and problem.gains is None:
         raise InputError(f"{problem.source}: has no [gains]; give --gains K1=...,B1=...,K2=...,"
@@ -313,7 +314,7 @@ def cmd_verify(args) -> int:
             from .analysis.robust_digital import verify_robust_digital
 
             robust_digital = verify_robust_digital(problem.plant, gains, design, requirements,
-                                                   box, sampled)
+                                                   box, sampled, workers=workers)
     cross_check = skipped = None
     if args.cross_check:
         from .outputs.psi_cross_check import cross_check_psi
@@ -385,7 +386,14 @@ def cmd_verify(args) -> int:
     return 0 if passed else 1
 
 
+def _workers(args) -> int:
+    """``--workers`` (0: the number of cores), checked."""
+    _check_workers(args.workers)
+    return args.workers or os.cpu_count() or 1
+
+
 def cmd_optimize(args) -> int:
+    workers = _workers(args)
     problem, design, requirements = resolve(args)
     if args.out:
         from .outputs.files import check_writable
@@ -404,7 +412,7 @@ def cmd_optimize(args) -> int:
         from .synthesis.robust_optimize import optimize_robust
 
         result = optimize_robust(problem.plant, design, requirements, box, verbose=args.verbose,
-                                 sampled=sampled)
+                                 sampled=sampled, workers=workers)
     else:
         from .synthesis.optimize import optimize
 
@@ -841,6 +849,9 @@ def build_parser() -> argparse.ArgumentParser:
                         help="with --sample-rate: measure the joint-port phase of the "
                              "sampled-data loop in time (synth simulate, about 1 s) against "
                              "the verdict's closed form and the equivalent-delay approximation")
+    verify.add_argument("--workers", type=int, default=0,
+                        help="with --uncertain and --sample-rate: processes for the box "
+                             "certificate's cells (default: the number of cores)")
     verify.set_defaults(handler=cmd_verify)
 
     optimize = commands.add_parser("optimize", help="maximise the stiffness, verified")
@@ -851,6 +862,9 @@ def build_parser() -> argparse.ArgumentParser:
     optimize.add_argument("--force", action="store_true", help="replace an existing --out file")
     optimize.add_argument("--verbose", action="store_true", help="show IPOPT's iterations")
     _add_digital(optimize)
+    optimize.add_argument("--workers", type=int, default=0,
+                          help="with --uncertain and --sample-rate: processes for the box "
+                               "certificate's cells (default: the number of cores)")
     optimize.set_defaults(handler=cmd_optimize)
 
     sweep = commands.add_parser("sweep", help="stiffness frontier against psi, delay, filter, "

@@ -199,3 +199,32 @@ def test_a_screened_polish_falls_back_to_the_last_step_the_full_verdict_verifies
                   TIGHTEN, screen=screen)
     assert len(calls["verify"]) == 3 and done.steps == 0 and done.verdict is start
     assert done.x == pytest.approx([TIGHTEN]) and done.backoff == TIGHTEN
+
+
+def test_a_screened_start_is_certified_only_when_no_step_verifies():
+    # the start passed only a screen (the scenario round deferred the box certificate)
+    screened_start = SimpleNamespace(verified=False, screened=True, b=TIGHTEN)
+    # every step verifies: the last one is the only full verdict, the start is never judged
+    solve, verify_candidate, screen, _, calls = _screen_toy(lambda b: True)
+    done = polish(solve, verify_candidate, lambda z: float(z[0]), np.array([TIGHTEN]),
+                  screened_start, TIGHTEN, screen=screen)
+    assert calls["verify"] == [MIN_BACKOFF] and done.verdict.verified and done.steps == 3
+    # no step verifies but the start does: the start, with its full verdict
+    solve, verify_candidate, screen, _, calls = _screen_toy(lambda b: b == TIGHTEN)
+    done = polish(solve, verify_candidate, lambda z: float(z[0]), np.array([TIGHTEN]),
+                  screened_start, TIGHTEN, screen=screen)
+    assert calls["verify"][-1] == TIGHTEN and len(calls["verify"]) == 4
+    assert done.steps == 0 and done.verdict.verified and done.verdict is not screened_start
+    # nothing verifies: the start's failing full verdict is returned, never the screen's
+    solve, verify_candidate, screen, _, calls = _screen_toy(lambda b: False)
+    done = polish(solve, verify_candidate, lambda z: float(z[0]), np.array([TIGHTEN]),
+                  screened_start, TIGHTEN, screen=screen)
+    assert not done.verdict.verified and done.verdict.b == TIGHTEN and done.steps == 0
+    # the solver fails at once: no step kept, the start judged by the full verdict
+    done = polish(lambda z, b: (None, 1), verify_candidate, lambda z: float(z[0]),
+                  np.array([TIGHTEN]), screened_start, TIGHTEN, screen=screen)
+    assert done.stopped == "solver" and not done.verdict.verified
+    # a screened start without a screen to carry it is refused
+    with pytest.raises(ValueError, match="verified point"):
+        polish(solve, verify_candidate, lambda z: float(z[0]), np.array([TIGHTEN]),
+               screened_start, TIGHTEN)

@@ -11,8 +11,10 @@ from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from synth.analysis.digital import sampled_design, verify_digital
-from synth.analysis.robust import CERTIFIED, COUNTEREXAMPLE, certify_stability
+from synth.analysis.robust import CERTIFIED, COUNTEREXAMPLE, INCONCLUSIVE, certify_stability
 from synth.analysis.robust_digital import (
+    NOT_EXAMINED,
+    cell_map,
     certify_digital_box,
     certify_loop,
     delay_pieces,
@@ -238,6 +240,8 @@ def test_problem_file_uncertainty_and_sample_rate(tmp_path, capsys):
     (["--filter", "300Hz", "--uncertain", "filter=200Hz:1.2kHz"], "twice the filter cutoff"),
     (["--velocity", "backward", "--uncertain", "filter=200Hz:400Hz", "--filter", "300Hz"],
      "filter"),
+    (["--uncertain", "Jj=±5%", "--workers", "-1"], "--workers -1"),
+    (["--uncertain", "Jj=±5%", "--workers", "5000"], "use 1 to 1024"),
 ])
 def test_bad_digital_boxes_are_one_line(capsys, arguments, words):
     """Refused before any certificate runs (a delay bound the model does not handle was
@@ -342,3 +346,54 @@ def test_bordered_matrix_with_its_corner_added_in_place_is_the_same_ball_matrix(
             assert all(str(here[i, j]) == str(full[i, j]) and here[i, j].mid() == full[i, j].mid()
                        for i in range(full.nrows()) for j in range(full.ncols()))
             assert str(e.chi(z)) == str(full.det())
+
+
+# synth optimize --psi 0.3 --sample-rate 2kHz --uncertain Jj=0.15:0.6 --uncertain Ks=±10%
+# --uncertain delay=0:0.2ms (1.788 x Ks): its joint loop needs 17 cells over Jj 0.15-0.6
+ROBUST_2K = Gains(43081.393525425665, 186.6347628369714, -20165.48054578811,
+                  -111.27900487193105)
+
+
+def _same(a, b):
+    return ((a.status, a.boxes, a.grid_points, a.counterexample, a.reason)
+            == (b.status, b.boxes, b.grid_points, b.counterexample, b.reason))
+
+
+def test_cells_in_two_processes_give_the_one_process_certificate():
+    wide = box_from_arguments(["Jj=0.15:0.6"], PLANT, DESIGN)
+    cases = [(wide, ROBUST_2K, {}),  # certified after splitting
+             (wide, ROBUST_2K, {"max_cells": 9}),  # the splitting budget runs out
+             (box_from_arguments(["Jj=±10%"], PLANT, DESIGN), OPTIMUM_2K, {})]  # a crossing
+    statuses = []
+    with cell_map(2) as pooled:
+        for box, gains, budget in cases:
+            alone = certify_loop("joint", box, PLANT, gains, DESIGN, SAMPLED_2K, **budget)
+            shared = certify_loop("joint", box, PLANT, gains, DESIGN, SAMPLED_2K, **budget,
+                                  cells_map=pooled)
+            assert _same(alone, shared), (alone, shared)
+            statuses.append(alone.status)
+    assert statuses == [CERTIFIED, INCONCLUSIVE, COUNTEREXAMPLE]
+    # the three loops with workers=2 (a pool of their own)
+    one = certify_digital_box(wide, PLANT, ROBUST_2K, DESIGN, SAMPLED_2K)
+    two = certify_digital_box(wide, PLANT, ROBUST_2K, DESIGN, SAMPLED_2K, workers=2)
+    assert len(one) == len(two) == 3 and all(map(_same, one, two))
+    assert [c.status for c in two] == [CERTIFIED] * 3 and two[2].boxes > 1
+
+
+def test_a_deferred_certificate_is_never_a_verified_verdict():
+    box = box_from_arguments(["Jj=0.15:0.6"], PLANT, DESIGN)
+    deferred = verify_robust_digital(PLANT, ROBUST_2K, DESIGN, Requirements(0.3), box,
+                                     SAMPLED_2K, samples=4, refine=0, certify=False)
+    assert not deferred.verified and deferred.status == "inconclusive"
+    assert [c.reason for c in deferred.stability] == [NOT_EXAMINED] * 3
+    assert deferred.unexamined_only and deferred.margin is None
+    assert all("not examined" in line for line in deferred.failures())
+    # every other check passes here; with the certificates run, the box verifies
+    full = verify_robust_digital(PLANT, ROBUST_2K, DESIGN, Requirements(0.3), box,
+                                 SAMPLED_2K, margin_steps=0, samples=4, refine=0)
+    assert full.verified and not full.unexamined_only
+    # a box where a check besides the certificates fails is no screen's pass
+    knife = verify_robust_digital(PLANT, OPTIMUM_2K, DESIGN, Requirements(0.3),
+                                  box_from_arguments(["Jj=±10%"], PLANT, DESIGN), SAMPLED_2K,
+                                  samples=4, refine=0, certify=False)
+    assert not knife.verified and not knife.unexamined_only

@@ -65,6 +65,14 @@ root on or outside the unit circle is a *counterexample*, confirmed by the plain
 verdict (:func:`synth.analysis.digital.verify_digital`) at that plant. When the cell or arc
 budget runs out the answer is *inconclusive*, never a pass.
 
+**Cells in parallel.** The cells are examined a level of the splitting at a time, in the
+order a first-in-first-out queue gives them (a cell's halves join the next level); each
+cell's scan (enclosure, arcs, mean-value form, split choice) depends on the cell and its
+arcs only, so a process pool (:func:`cell_map`, ``--workers``) may examine a level's cells
+at once while the results are taken in order: the counts, the counterexample found first
+and the budgets' answers are those of one process. Only the exact member checks (Schur–Cohn
+at a failing cell's vertices, cached across cells) stay in the calling process.
+
 **Margins and ψ, searched.** The digital L1, L2 disks (and the digital joint loop's when
 required) and ψ of the sampled-data fundamental (with the ``design`` certificate): the
 worst case over the box from the continuous verifier's search
@@ -97,6 +105,9 @@ from __future__ import annotations
 import itertools
 import math
 import time
+from collections.abc import Iterator
+from concurrent.futures import ProcessPoolExecutor
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 
 import flint
@@ -153,6 +164,7 @@ WORST_KEYS = {"digital L1 disk": CheckKey.ROBUST_DIGITAL_L1_DISK,
               "digital L2 disk": CheckKey.ROBUST_DIGITAL_L2_DISK,
               "digital joint loop disk": CheckKey.ROBUST_DIGITAL_JOINT_DISK,
               "fundamental psi needed": CheckKey.ROBUST_DIGITAL_FUNDAMENTAL_PSI}
+NOT_EXAMINED = "not examined"  # a certificate verify_robust_digital(certify=False) skipped
 ROBUST_SCHUR = {"denominator": CheckKey.ROBUST_DIGITAL_DENOMINATOR,
                 "numerator": CheckKey.ROBUST_DIGITAL_NUMERATOR,
                 "joint": CheckKey.ROBUST_DIGITAL_JOINT}
@@ -223,15 +235,14 @@ class _Enclosure:
         return self.excludes(z)[0]
 
     def excludes(self, z: flint.acb, inherited: list | None = None) -> tuple[bool, list | None]:
-        """:meth:`excludes_zero` and the derivative balls it used. ``inherited``: derivative
-        balls enclosed over an arc that contains ``z`` (and the whole cell), hence valid over
-        ``z`` too; the mean-value form tries them first and encloses ``z``'s own (tighter)
-        only when they do not exclude 0 (with them, the plain enclosure is skipped: it
-        already failed on the larger arc)."""
-        if inherited is None and _excludes_zero(self.chi(z)):
-            return True, inherited
-        if self.centre is None:
-            return False, inherited
+        """:meth:`excludes_zero` and the derivative balls it used: the plain enclosure until
+        the cell's mean-value form is built, then the mean-value form alone (the cell's
+        plain enclosure failed already, and it almost never excludes 0 where the mean-value
+        form does not). ``inherited``: derivative balls enclosed over an arc that contains
+        ``z`` (and the whole cell), hence valid over ``z`` too; the mean-value form tries
+        them first and encloses ``z``'s own (tighter) only when they do not exclude 0."""
+        if self.centre is None:  # the plain enclosure (the mean-value form not built yet)
+            return inherited is None and _excludes_zero(self.chi(z)), inherited
         centre = self.centre.chi(z)
         radii = [radius for _name, radius, _slope in self.slopes]
         if inherited is not None and _mean_value_bound(centre, inherited, radii):
@@ -283,19 +294,32 @@ class _Enclosure:
 
 
 def _mean_value_bound(centre: flint.acb, slopes: list, radii: list) -> bool:
-    """``Re(conj(u) centre) - sum_i r_i |Re(conj(u) slope_i)| > 0`` for one of the tried
-    directions ``u`` (that of the centre, perpendicular to each slope): 0 excluded
-    (:meth:`_Enclosure.mean_value_excludes`)."""
+    """``Re(conj(u) centre) - sum_i r_i |Re(conj(u) slope_i)| > 0`` for one direction ``u``
+    (that of the centre, or perpendicular to a slope): 0 excluded
+    (:meth:`_Enclosure.mean_value_excludes`). The directions are ranked by the bound at the
+    balls' midpoints in floats, and the bound is evaluated in ball arithmetic at the best
+    two: a choice only, so the answer stays proven (the ball bound is never above the
+    midpoints', so a direction whose float bound is not positive cannot pass)."""
     c = complex(float(centre.real.mid()), float(centre.imag.mid()))
     if c == 0:
         return False
+    scaled = []  # r_i times the slope's midpoint
+    for r, d in zip(radii, slopes, strict=True):
+        w = float(r.mid())
+        scaled.append((w * float(d.real.mid()), w * float(d.imag.mid())))
     angles = [math.atan2(c.imag, c.real)]
-    for d in slopes:
-        m = complex(float(d.real.mid()), float(d.imag.mid()))
-        if m != 0:
-            normal = math.atan2(m.imag, m.real) + math.pi / 2
+    for x, y in scaled:
+        if x or y:
+            normal = math.atan2(y, x) + math.pi / 2
             angles += [normal, normal + math.pi]
+    ranked = []
     for angle in angles:
+        cos, sin = math.cos(angle), math.sin(angle)
+        value = c.real * cos + c.imag * sin - sum(abs(x * cos + y * sin) for x, y in scaled)
+        if value > 0:
+            ranked.append((value, angle))
+    ranked.sort(reverse=True)
+    for _value, angle in ranked[:2]:
         u = flint.acb(math.cos(angle), -math.sin(angle))  # conj(u), exactly these floats
         bound = (u * centre).real
         for r, d in zip(radii, slopes, strict=True):
@@ -612,19 +636,55 @@ def delay_pieces(box: UncertaintyBox, sampled: SampledDesign
     return pieces
 
 
+@contextmanager
+def cell_map(workers: int = 1) -> Iterator:
+    """A ``map`` for the certificate's cells: the built-in one (lazy: a counterexample stops
+    the work), or with ``workers > 1`` a process pool's, in order (module docstring,
+    "Cells in parallel"); the pool's pending cells are dropped on exit."""
+    if workers <= 1:
+        yield map
+        return
+    pool = ProcessPoolExecutor(max_workers=workers)
+    try:
+        yield pool.map
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)
+
+
 def certify_loop(loop: str, box: UncertaintyBox, plant: Plant, gains: Gains,
                  design: DesignModel, sampled: SampledDesign, max_cells: int = MAX_CELLS,
-                 max_arcs: int = MAX_ARCS) -> StabilityCertificate:
+                 max_arcs: int = MAX_ARCS, cells_map=map) -> StabilityCertificate:
     """Schur stability of the digital ``loop`` for every member of ``box`` (module
-    docstring): certified, a counterexample (exact) or inconclusive."""
+    docstring): certified, a counterexample (exact) or inconclusive. ``cells_map``: how the
+    cells of one level are examined (:func:`cell_map`); the answer is the same for any."""
     from dataclasses import replace
 
     return replace(_certify_loop(loop, box, plant, gains, design, sampled, max_cells,
-                                 max_arcs),
+                                 max_arcs, cells_map),
                    key=digital_stability_key(loop), family=(loop, False))
 
 
-def _certify_loop(loop, box, plant, gains, design, sampled, max_cells, max_arcs=MAX_ARCS):
+def _examine(task: tuple) -> tuple:
+    """One cell of the certificate (a worker's task): ``(failing arcs, enclosures, arc budget
+    hit, the parameter to split along or None, None)``, or ``(None, 0, False, None, reason)``
+    when the deadline passed (``task``: loop, cell, arcs, gains, sampled, n, max_arcs and the
+    caller's deadline)."""
+    loop, cell, arcs, gains, sampled, n, max_arcs, deadline = task
+    with budget.time_limit_until(*deadline):
+        try:
+            budget.check("robust digital stability")
+            enclosure = enclose(loop, cell, gains, sampled, n)
+            failing, count, hit = _scan(enclosure, arcs, lambda e: mean_value_form(
+                e, loop, cell, gains, sampled, n), max_arcs)
+            name = (_split_choice(loop, cell, failing, gains, sampled, n)
+                    if failing and not hit else None)
+        except budget.BudgetExceeded as err:
+            return None, 0, False, None, f"{err.kind}: {err}"
+    return failing, count, hit, name, None
+
+
+def _certify_loop(loop, box, plant, gains, design, sampled, max_cells, max_arcs=MAX_ARCS,
+                  cells_map=map):
     label = f"digital {loop}"
     Ts = sampled.sample_period_s
     nyquist = math.pi / Ts
@@ -651,36 +711,36 @@ def _certify_loop(loop, box, plant, gains, design, sampled, max_cells, max_arcs=
                                         centre, outside, reason="an unstable member")
         initial = list(itertools.pairwise(INITIAL_ARCS))
         queue = [(piece, [(float(a), float(b)) for a, b in initial])]
-        while queue:
-            cell, arcs = queue.pop(0)
-            cells += 1
-            if cells > max_cells:
-                return StabilityCertificate(label, INCONCLUSIVE, cells, arcs_checked, nyquist,
+        while queue:  # a level of the splitting at a time, in order (first in, first out)
+            if cells == max_cells:
+                return StabilityCertificate(label, INCONCLUSIVE, cells + 1, arcs_checked,
+                                            nyquist,
                                             reason=f"splitting budget ({max_cells} cells)")
-            try:
-                budget.check("robust digital stability")
-                enclosure = enclose(loop, cell, gains, sampled, n)
-                failing, count, hit = _scan(enclosure, arcs, lambda e, cell=cell, n=n:
-                                            mean_value_form(e, loop, cell, gains, sampled, n),
-                                            max_arcs)
-            except budget.BudgetExceeded as err:
-                return StabilityCertificate(label, INCONCLUSIVE, cells, arcs_checked, nyquist,
-                                            reason=f"{err.kind}: {err}")
-            arcs_checked += count
-            if not failing:
-                continue
-            for point in [*cell.vertices(), {k: 0.5 * sum(cell.ranges[k]) for k in cell.names}]:
-                stable, outside = schur(point)
-                if not stable:
-                    return StabilityCertificate(label, COUNTEREXAMPLE, cells, arcs_checked,
-                                                nyquist, point, outside,
-                                                failing_rad_s=failing[0][0] / Ts)
-            if hit:
-                return StabilityCertificate(label, INCONCLUSIVE, cells, arcs_checked, nyquist,
-                                            failing_rad_s=failing[0][0] / Ts,
-                                            reason=f"arc budget ({max_arcs} per cell)")
-            name = _split_choice(loop, cell, failing, gains, sampled, n)
-            queue.extend((half, failing) for half in split_cell(cell, name))
+            batch, queue = queue[:max_cells - cells], queue[max_cells - cells:]
+            deadline = budget.deadline_at()
+            examined = cells_map(_examine, [(loop, cell, arcs, gains, sampled, n, max_arcs,
+                                             deadline) for cell, arcs in batch])
+            for (cell, _arcs), result in zip(batch, examined, strict=True):
+                failing, count, hit, name, stopped = result
+                cells += 1
+                if stopped is not None:
+                    return StabilityCertificate(label, INCONCLUSIVE, cells, arcs_checked,
+                                                nyquist, reason=stopped)
+                arcs_checked += count
+                if not failing:
+                    continue
+                for point in [*cell.vertices(),
+                              {k: 0.5 * sum(cell.ranges[k]) for k in cell.names}]:
+                    stable, outside = schur(point)
+                    if not stable:
+                        return StabilityCertificate(label, COUNTEREXAMPLE, cells,
+                                                    arcs_checked, nyquist, point, outside,
+                                                    failing_rad_s=failing[0][0] / Ts)
+                if hit:
+                    return StabilityCertificate(label, INCONCLUSIVE, cells, arcs_checked,
+                                                nyquist, failing_rad_s=failing[0][0] / Ts,
+                                                reason=f"arc budget ({max_arcs} per cell)")
+                queue.extend((half, failing) for half in split_cell(cell, name))
     return StabilityCertificate(label, CERTIFIED, cells, arcs_checked, nyquist,
                                 reason=f"{len(pieces)} delay piece(s)" if len(pieces) > 1
                                 else "")
@@ -688,12 +748,18 @@ def _certify_loop(loop, box, plant, gains, design, sampled, max_cells, max_arcs=
 
 def certify_digital_box(box: UncertaintyBox, plant: Plant, gains: Gains, design: DesignModel,
                         sampled: SampledDesign, max_cells: int = MAX_CELLS,
-                        max_arcs: int = MAX_ARCS) -> list[StabilityCertificate]:
-    """:func:`certify_loop` for the three digital loops; stops at a counterexample."""
+                        max_arcs: int = MAX_ARCS, workers: int = 1,
+                        cells_map=None) -> list[StabilityCertificate]:
+    """:func:`certify_loop` for the three digital loops; stops at a counterexample.
+    ``workers``: processes for the cells (:func:`cell_map`), unless ``cells_map`` is given."""
+    if cells_map is None:
+        with cell_map(workers) as mapped:
+            return certify_digital_box(box, plant, gains, design, sampled, max_cells,
+                                       max_arcs, cells_map=mapped)
     found = []
     for loop in LOOPS:
         certificate = certify_loop(loop, box, plant, gains, design, sampled, max_cells,
-                                   max_arcs)
+                                   max_arcs, cells_map)
         found.append(certificate)
         if certificate.status == COUNTEREXAMPLE:
             break
@@ -826,6 +892,15 @@ class RobustDigitalVerdict(RobustVerdict):
                                   "|z| < 1"))
         return found + worst_case_checks(self.worst, WORST_KEYS)
 
+    @property
+    def unexamined_only(self) -> bool:
+        """Every check passes except the Schur certificates, which were not examined
+        (``verify_robust_digital(certify=False)``): a screen's pass, not a verdict."""
+        unexamined = [c for c in self.stability if c.reason == NOT_EXAMINED]
+        return bool(unexamined) and len(unexamined) == len(self.stability) and all(
+            check.status == PASS for check in self.checks
+            if check.key not in ROBUST_SCHUR.values())
+
     def failures(self) -> list[str]:
         lines = []
         if not self.nominal_verified:
@@ -860,17 +935,36 @@ class RobustDigitalVerdict(RobustVerdict):
 def verify_robust_digital(plant: Plant, gains: Gains, design: DesignModel,
                           requirements: Requirements, box: UncertaintyBox,
                           sampled: SampledDesign, margin_steps: int = 3, samples: int = 16,
-                          refine: int = 12) -> RobustDigitalVerdict:
+                          refine: int = 12, certify: bool = True, workers: int = 1
+                          ) -> RobustDigitalVerdict:
     """Robust verification of the digital controller ``sampled`` over ``box`` (module
     docstring). ``verified`` only when the nominal member verifies digitally, every
     digital loop is certified Schur stable over the box, the estimator's hidden mode is
-    stable at every filter cutoff of the box and every searched worst case passes."""
+    stable at every filter cutoff of the box and every searched worst case passes.
+    ``certify=False``: the Schur stability over the box is not examined (each loop's
+    certificate inconclusive, "not examined"; no margin), so the verdict is never
+    verified: a screen of the other checks (:attr:`RobustDigitalVerdict.unexamined_only`).
+    ``workers``: processes for the certificates' cells (:func:`cell_map`; the same answer)."""
+    with cell_map(workers) as cells_map:
+        return _verify_robust_digital(plant, gains, design, requirements, box, sampled,
+                                      margin_steps, samples, refine, certify, cells_map)
+
+
+def _verify_robust_digital(plant, gains, design, requirements, box, sampled, margin_steps,
+                           samples, refine, certify, cells_map) -> RobustDigitalVerdict:
     start = time.perf_counter()
     box = box.with_width()
     check_box(box, sampled, plant, design)
     nominal = verify_digital(plant, gains, sampled, requirements)
-    stability = (certify_digital_box(box, plant, gains, design, sampled)
-                 if nominal.verified else [])
+    if not certify:
+        stability = [StabilityCertificate(f"digital {loop}", INCONCLUSIVE, 0, 0,
+                                          math.pi / sampled.sample_period_s,
+                                          reason=NOT_EXAMINED, key=digital_stability_key(loop),
+                                          family=(loop, False)) for loop in LOOPS]
+        margin_steps = 0
+    else:
+        stability = (certify_digital_box(box, plant, gains, design, sampled,
+                                         cells_map=cells_map) if nominal.verified else [])
     confirmed = None
     counterexample = next((c for c in stability if c.status == COUNTEREXAMPLE), None)
     if counterexample is not None:
@@ -888,7 +982,8 @@ def verify_robust_digital(plant: Plant, gains: Gains, design: DesignModel,
         except InputError as err:
             return [StabilityCertificate("digital box", INCONCLUSIVE, 0, 0, math.nan,
                                          reason=str(err))]
-        return certify_digital_box(scaled, plant, gains, design, sampled, cells, MARGIN_ARCS)
+        return certify_digital_box(scaled, plant, gains, design, sampled, cells, MARGIN_ARCS,
+                                   cells_map=cells_map)
 
     margin = (robust_margin(box, plant, gains, design, stability, margin_steps,
                             MARGIN_CELLS, certify)
@@ -898,7 +993,7 @@ def verify_robust_digital(plant: Plant, gains: Gains, design: DesignModel,
                                 hidden_mode(box, plant, design, sampled))
 
 
-__all__ = ["MAX_DELAY_SAMPLES", "RobustDigitalVerdict", "certify_digital_box", "certify_loop",
-           "check_box", "delay_pieces", "digital_metrics", "enclose", "gain_balls",
-           "gain_slopes", "hidden_mode",
-           "member_sampled", "schur_at", "search_digital_worst_cases", "verify_robust_digital"]
+__all__ = ["MAX_DELAY_SAMPLES", "RobustDigitalVerdict", "cell_map", "certify_digital_box",
+           "certify_loop", "check_box", "delay_pieces", "digital_metrics", "enclose",
+           "gain_balls", "gain_slopes", "hidden_mode", "member_sampled",
+           "schur_at", "search_digital_worst_cases", "verify_robust_digital"]

@@ -10,7 +10,8 @@ frequencies added to the grid, solved again from the last verified point), as in
 optimiser's own loop; if it
 still fails, or IPOPT fails, the polish ends. A verified step is kept when the
 objective did not get worse (a finer grid can cost more than the step gains; the next
-step goes on from it). The result is always the best verified point seen.
+step goes on from it). The result is always the best verified point seen (a start that a
+screen only passed is verified last, if no step is: a box certificate run once).
 
 The pieces come in as callables, so the plain optimiser and a robust one (whose
 "verified" is a robust verdict) share it.
@@ -74,7 +75,11 @@ def polish(solve: Callable[[np.ndarray, float], tuple[np.ndarray | None, int]],
         The minimised objective at a solution (``(Ks + K1 + K2) / K1``, the inverse
         stiffness ratio of eq. 3): a step that raises it is not kept.
     x, verdict, backoff
-        The verified starting point, its verdict and the back-off it was solved with.
+        The starting point, its verdict and the back-off it was solved with. The verdict
+        is a verified one, or (only with ``screen``) one that is only ``screened`` (passed
+        everything but the expensive part, :func:`screened_only`): then
+        ``verify_candidate`` judges ``x`` too if no step kept verifies, and the result may
+        be a point that does not verify (its verdict says so).
     refine
         ``refine(verdict)`` adds the frequencies where ``verdict`` failed to the grid the
         next ``solve`` uses and says whether it added any (the exchange step); ``None``:
@@ -95,10 +100,13 @@ def polish(solve: Callable[[np.ndarray, float], tuple[np.ndarray | None, int]],
     Returns
     -------
     Polished
-        Always a verified point: ``x`` itself when no step was kept.
+        A verified point (``x`` itself when no step was kept and ``verdict`` was verified);
+        from a screened start, its ``verdict`` is ``verify_candidate``'s and is verified
+        unless neither a step nor ``x`` verifies.
     """
-    if not verdict.verified:
-        raise ValueError("the polish starts from a verified point")
+    if not (verdict.verified or (screen is not None and screened_only(verdict))):
+        raise ValueError("the polish starts from a verified point, or with a screen from "
+                         "one the screen passed")
     if not 0 < shrink < 1:
         raise ValueError(f"shrink must lie in (0, 1), got {shrink}")
     best = Polished(x, verdict, backoff, 0, 0, 0, 0, "floor")
@@ -141,8 +149,11 @@ def polish(solve: Callable[[np.ndarray, float], tuple[np.ndarray | None, int]],
 def _verified_last(best: Polished, kept: list, verify_candidate, start: tuple) -> Polished:
     """With a screen (``kept`` the steps it passed, in order): ``best`` at the last of them
     that ``verify_candidate`` verifies, or at ``start`` (point, verdict, back-off; ``steps``
-    0) when none does; without one (``kept`` empty) ``best`` as it is."""
+    0) when none does, its verdict ``verify_candidate``'s when it was only screened
+    (:func:`screened_only`); without one (``kept`` empty) ``best`` as it is."""
     if not kept:
+        if screened_only(best.verdict):
+            best.verdict = verify_candidate(best.x)
         return best
     for index in range(len(kept) - 1, -1, -1):
         candidate, backoff = kept[index]
@@ -152,4 +163,12 @@ def _verified_last(best: Polished, kept: list, verify_candidate, start: tuple) -
             return best
         best.stopped = "not verified"
     (best.x, best.verdict, best.backoff), best.steps = start, 0
+    if screened_only(best.verdict):
+        best.verdict = verify_candidate(best.x)
     return best
+
+
+def screened_only(verdict: Judged) -> bool:
+    """A verdict that passed a screen but was not verified (its ``screened`` is true: the
+    expensive part, e.g. a box certificate, was deferred to the polish's end)."""
+    return not verdict.verified and bool(getattr(verdict, "screened", False))

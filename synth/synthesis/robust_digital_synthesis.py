@@ -56,8 +56,10 @@ class RobustDigitalLoops(ScenarioLoops):
     digital = True
 
     def __init__(self, plant: Plant, design: DesignModel, requirements: Requirements,
-                 box: UncertaintyBox, sampled: SampledDesign, verbose: bool = False):
+                 box: UncertaintyBox, sampled: SampledDesign, verbose: bool = False,
+                 workers: int = 1):
         super().__init__(plant, design, requirements, box, verbose)
+        self.workers = workers  # processes for the box certificate's cells
         check_box(box.with_width(), sampled, plant, design)  # a member it cannot run: exit 2
         self.sampled = sampled
         self.members: list[DigitalLoops] = []
@@ -94,15 +96,20 @@ class RobustDigitalLoops(ScenarioLoops):
             parameters = member.digital_parameters(form, grid, parameters, index)
         return parameters
 
-    def box_verdict(self, gains: Gains, verdicts: list) -> RobustCandidate:
+    def box_verdict(self, gains: Gains, verdicts: list, certify: bool = True
+                    ) -> RobustCandidate:
         """The continuous robust verdict (on the design model, as ``synth verify
-        --uncertain`` gives it) and the robust digital verdict, side by side."""
+        --uncertain`` gives it) and the robust digital verdict, side by side.
+        ``certify=False``: the digital Schur certificates are deferred (the candidate is at
+        best :attr:`~synth.synthesis.scenarios.RobustCandidate.screened`, never verified);
+        the scenario round's, when the polish follows and certifies the point it keeps."""
         from ..analysis.robust import verify_robust
         from ..analysis.robust_digital import verify_robust_digital
 
         robust = verify_robust(self.plant, gains, self.design, self.requirements, self.box)
         digital = verify_robust_digital(self.plant, gains, self.design, self.requirements,
-                                        self.box, self.sampled)
+                                        self.box, self.sampled, certify=certify,
+                                        workers=self.workers)
         found = RobustCandidate(verdicts, robust, digital, digital=True)
         self._worst = [p for p in found.searched_points() if p not in self.points]
         return found

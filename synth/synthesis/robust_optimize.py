@@ -224,8 +224,8 @@ def optimize_robust(plant: Plant, design: DesignModel, requirements: Requirement
                     box: UncertaintyBox, warm_start: Gains | None = None,
                     max_rounds: int = MAX_SCENARIO_ROUNDS,
                     max_scenarios: int = MAX_SCENARIOS, verbose: bool = False,
-                    polished: bool = True, sampled: SampledDesign | None = None
-                    ) -> RobustOptimizationResult:
+                    polished: bool = True, sampled: SampledDesign | None = None,
+                    workers: int = 1) -> RobustOptimizationResult:
     """Maximise the nominal ``K1 Ks / (Ks + K1 + K2)`` subject to the requirements at
     every plant and delay of ``box`` (see the module doc).
 
@@ -244,6 +244,8 @@ def optimize_robust(plant: Plant, design: DesignModel, requirements: Requirement
         digital synthesis (:mod:`synth.synthesis.robust_digital_synthesis`), the digital
         rows per scenario, every scenario checked by the sampled-data verdict, the box by
         the robust digital verifier and the continuous robust verifier side by side.
+    workers : processes for the robust digital certificate's cells
+        (:func:`synth.analysis.robust_digital.cell_map`; the same answer for any number).
 
     Returns
     -------
@@ -271,7 +273,7 @@ def optimize_robust(plant: Plant, design: DesignModel, requirements: Requirement
     if sampled is None:
         synthesis = ScenarioSynthesis(plant, design, requirements, box, warm_start, verbose)
     else:
-        loops = RobustDigitalLoops(plant, design, requirements, box, sampled, verbose)
+        loops = RobustDigitalLoops(plant, design, requirements, box, sampled, verbose, workers)
         synthesis = ScenarioSynthesis(plant, sampled.continuous_equivalent(), requirements,
                                       box, warm_start, verbose, loops)
     points = initial_scenarios(box)
@@ -281,14 +283,18 @@ def optimize_robust(plant: Plant, design: DesignModel, requirements: Requirement
         if solution.gains is None:
             diagnosis = solution.diagnosis
             break
-        rv = synthesis.loops.box_verdict(solution.gains, solution.verdicts)
-        if rv.verified:
+        # a digital box's certificate waits for the polish: it certifies the point it keeps
+        rv = (synthesis.loops.box_verdict(solution.gains, solution.verdicts, certify=False)
+              if polished and synthesis.loops.digital else
+              synthesis.loops.box_verdict(solution.gains, solution.verdicts))
+        if rv.verified or rv.screened:
             gains, verdicts, x = solution.gains, solution.verdicts, solution.x
             steps, backoff = 0, TIGHTEN
             if polished:
                 done = synthesis.polish(points, solution, rv)
                 verdicts, rv, x = done.verdict.verdicts, done.verdict, done.x
                 gains, steps, backoff = verdicts[0].gains, done.steps, done.backoff
+        if rv.verified:
             stats = synthesis.stats("optimal", start, points, scenario_round)
             stats.polish_steps, stats.backoff = steps, backoff
             stats.joint_disk = synthesis.joint_disk_at(backoff)

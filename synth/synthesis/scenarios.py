@@ -57,6 +57,16 @@ class RobustCandidate:
                                           and self.robust_digital.verified)))
 
     @property
+    def screened(self) -> bool:
+        """Not verified, but only for want of the digital box certificate: the continuous
+        robust verdict verifies and every other check of the robust digital one passes
+        (its Schur certificates deferred, :attr:`synth.analysis.robust_digital.
+        RobustDigitalVerdict.unexamined_only`). The polish starts from such a point and
+        certifies the box once, on the step it keeps (:func:`synth.synthesis.polish.polish`)."""
+        return (self.digital and self.robust is not None and self.robust.verified
+                and self.robust_digital is not None and self.robust_digital.unexamined_only)
+
+    @property
     def worst_points(self) -> list[dict]:
         """The box points the verdicts found worst (the robust digital verifier's first:
         its counterexamples, then its searched worst cases; then the continuous one's)."""
