@@ -935,8 +935,8 @@ class RobustDigitalVerdict(RobustVerdict):
 def verify_robust_digital(plant: Plant, gains: Gains, design: DesignModel,
                           requirements: Requirements, box: UncertaintyBox,
                           sampled: SampledDesign, margin_steps: int = 3, samples: int = 16,
-                          refine: int = 12, certify: bool = True, workers: int = 1
-                          ) -> RobustDigitalVerdict:
+                          refine: int = 12, certify: bool = True, workers: int = 1,
+                          cells_map=None) -> RobustDigitalVerdict:
     """Robust verification of the digital controller ``sampled`` over ``box`` (module
     docstring). ``verified`` only when the nominal member verifies digitally, every
     digital loop is certified Schur stable over the box, the estimator's hidden mode is
@@ -944,7 +944,11 @@ def verify_robust_digital(plant: Plant, gains: Gains, design: DesignModel,
     ``certify=False``: the Schur stability over the box is not examined (each loop's
     certificate inconclusive, "not examined"; no margin), so the verdict is never
     verified: a screen of the other checks (:attr:`RobustDigitalVerdict.unexamined_only`).
-    ``workers``: processes for the certificates' cells (:func:`cell_map`; the same answer)."""
+    ``workers``: processes for the certificates' cells (:func:`cell_map`; the same answer),
+    unless ``cells_map`` (a pool's map already open) is given."""
+    if cells_map is not None:
+        return _verify_robust_digital(plant, gains, design, requirements, box, sampled,
+                                      margin_steps, samples, refine, certify, cells_map)
     with cell_map(workers) as cells_map:
         return _verify_robust_digital(plant, gains, design, requirements, box, sampled,
                                       margin_steps, samples, refine, certify, cells_map)

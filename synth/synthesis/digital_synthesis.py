@@ -147,7 +147,17 @@ class DigitalLoops:
         return form.with_forms(parameters, forms, joint, scenario)
 
     def verify(self, gains: Gains, certificate_frequency: float | None = None):
-        continuous = verify(self.plant, gains, self.equivalent, self.requirements,
-                            certificate_frequency)
-        digital = verify_digital(self.plant, gains, self.sampled, self.requirements)
-        return sampled_verdict(continuous, digital, self.design)
+        return member_verdict(self.plant, self.design, self.sampled, self.requirements, gains,
+                              certificate_frequency)
+
+
+def member_verdict(plant: Plant, design: DesignModel, sampled: SampledDesign,
+                   requirements: Requirements, gains: Gains,
+                   certificate_frequency: float | None = None):
+    """The sampled-data verdict (:func:`synth.analysis.digital.sampled_verdict`) of the digital
+    controller ``sampled`` on ``plant``: the continuous model at the equivalent delay beside
+    the exact digital verdict. Picklable arguments: a process pool's task too."""
+    continuous = verify(plant, gains, sampled.continuous_equivalent(), requirements,
+                        certificate_frequency)
+    digital = verify_digital(plant, gains, sampled, requirements)
+    return sampled_verdict(continuous, digital, design)

@@ -14,6 +14,7 @@ the one-scenario case.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -210,8 +211,8 @@ class Formulation:
     plant: Plant
     design: DesignModel
     certificate: str
-    solver: object
-    warm_solver: object  # the same NLP, barrier started small: for a start near the optimum
+    nlp: dict  # CasADi's x, p, f, g
+    options: dict  # IPOPT's (the cold start's)
     lbg: np.ndarray
     ubg: np.ndarray
     lbx: np.ndarray
@@ -224,6 +225,19 @@ class Formulation:
     digital_joint: bool | int = False  # joint disk rows on DIGITAL_JOINT_FAMILIES (last in
     # p): the nominal scenario's (True), or the first n scenarios' (robust digital)
     deadline: object = None  # the solvers' iteration callback (kept alive with them)
+
+    @functools.cached_property
+    def solver(self):
+        """IPOPT on the NLP, built on first use (building costs about a second for many
+        scenarios, and a formulation often needs only one of its two solvers)."""
+        return ca.nlpsol("synth", "ipopt", self.nlp, self.options)
+
+    @functools.cached_property
+    def warm_solver(self):
+        """The same NLP, barrier started small: for a start near the optimum."""
+        return ca.nlpsol("synth_warm", "ipopt", self.nlp,
+                         {**self.options, "ipopt.mu_init": WARM_MU,
+                          "ipopt.mu_strategy": "monotone"})
 
     def parameters(self, grid, psi: float, alpha: float,
                    joint_disk: float = 0.0, target_stiffness: float = 0.0) -> np.ndarray:
@@ -437,9 +451,6 @@ def build_scenarios(scenarios: tuple[Scenario, ...], certificate: str, slots: in
                "ipopt.acceptable_tol": 1e-6}
     deadline = _Deadline(x.shape[0], g.shape[0], p.shape[0])
     options["iteration_callback"] = deadline
-    solver = ca.nlpsol("synth", "ipopt", nlp, options)
-    warm_solver = ca.nlpsol("synth_warm", "ipopt", nlp, {**options, "ipopt.mu_init": WARM_MU,
-                                                          "ipopt.mu_strategy": "monotone"})
     lbx = np.full(x.shape[0], -gain_bound)
     ubx = np.full(x.shape[0], gain_bound)
     if with_wc:
@@ -447,7 +458,7 @@ def build_scenarios(scenarios: tuple[Scenario, ...], certificate: str, slots: in
     if target_stiffness:
         lbx[-1], ubx[-1] = 0.0, 1.9
     lbg, ubg = np.concatenate(lb_list), np.concatenate(ub_list)
-    return Formulation(plant, design, certificate, solver, warm_solver, lbg, ubg, lbx, ubx,
+    return Formulation(plant, design, certificate, nlp, options, lbg, ubg, lbx, ubx,
                        scaling, slots, ca.Function("g", [x, p], [g]),
                        ca.Function("f", [x], [objective]), tuple(scenarios), digital_joint,
                        deadline)

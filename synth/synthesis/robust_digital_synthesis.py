@@ -33,12 +33,13 @@ import math
 import numpy as np
 
 from ..analysis.robust_digital import check_box, member_sampled
+from ..core import budget
 from ..core.model import DesignModel, Gains, Plant
 from ..core.requirements import Requirements
 from ..core.sampling import SampledDesign
 from ..core.uncertainty import UncertaintyBox
 from . import formulation
-from .digital_synthesis import DigitalLoops
+from .digital_synthesis import DigitalLoops, member_verdict
 from .scenarios import RobustCandidate, ScenarioLoops, Screened
 
 
@@ -57,9 +58,11 @@ class RobustDigitalLoops(ScenarioLoops):
 
     def __init__(self, plant: Plant, design: DesignModel, requirements: Requirements,
                  box: UncertaintyBox, sampled: SampledDesign, verbose: bool = False,
-                 workers: int = 1):
+                 cells_map=map):
         super().__init__(plant, design, requirements, box, verbose)
-        self.workers = workers  # processes for the box certificate's cells
+        # how independent tasks run: the box certificate's cells, the scenarios' verdicts
+        # (the built-in map, or a process pool's: synth.analysis.robust_digital.cell_map)
+        self.cells_map = cells_map
         check_box(box.with_width(), sampled, plant, design)  # a member it cannot run: exit 2
         self.sampled = sampled
         self.members: list[DigitalLoops] = []
@@ -109,7 +112,7 @@ class RobustDigitalLoops(ScenarioLoops):
         robust = verify_robust(self.plant, gains, self.design, self.requirements, self.box)
         digital = verify_robust_digital(self.plant, gains, self.design, self.requirements,
                                         self.box, self.sampled, certify=certify,
-                                        workers=self.workers)
+                                        cells_map=self.cells_map)
         found = RobustCandidate(verdicts, robust, digital, digital=True)
         self._worst = [p for p in found.searched_points() if p not in self.points]
         return found
@@ -118,7 +121,9 @@ class RobustDigitalLoops(ScenarioLoops):
         for seen, seen_wc, verdicts in self._screened:  # the screen's, for judge
             if seen == gains and seen_wc == wc:
                 return verdicts
-        return [m.verify(gains, wc) for m in self.members]
+        return list(self.cells_map(_member_verdict, [
+            (m.plant, m.design, m.sampled, self.requirements, gains, wc, budget.deadline_at())
+            for m in self.members]))
 
     def screen(self, gains: Gains, wc: float | None) -> Screened:
         """The polish's screen of a step (:func:`synth.synthesis.polish.polish`): the
@@ -130,15 +135,31 @@ class RobustDigitalLoops(ScenarioLoops):
         every member). A pass proves nothing about the box: the polish runs
         :meth:`judge` (both box verdicts, the certificates) on the step it keeps; the
         scenario verdicts computed here are reused there."""
-        from ..analysis.digital import verify_digital
-
         verdicts = self.verdicts(gains, wc)
         self._screened.append((gains, wc, verdicts))
         if not all(v.verified for v in verdicts):
             return Screened(verdicts, False)
+        tasks = []
         for point in self._worst:
             at_plant, at_design = self.box.model_at(point, self.plant, self.design)
-            if not verify_digital(at_plant, gains, member_sampled(self.sampled, at_design),
-                                  self.requirements).verified:
-                return Screened(verdicts, False)
-        return Screened(verdicts, True)
+            tasks.append((at_plant, gains, member_sampled(self.sampled, at_design),
+                          self.requirements, budget.deadline_at()))
+        return Screened(verdicts, all(self.cells_map(_digital_verified, tasks)))
+
+
+def _member_verdict(task: tuple):
+    """A scenario's sampled-data verdict (a pool's task: the arguments of
+    :func:`synth.synthesis.digital_synthesis.member_verdict` and the caller's deadline)."""
+    *arguments, deadline = task
+    with budget.time_limit_until(*deadline):
+        return member_verdict(*arguments)
+
+
+def _digital_verified(task: tuple) -> bool:
+    """Whether the plain digital verdict verifies one member (a pool's task: plant, gains,
+    controller, requirements and the caller's deadline)."""
+    from ..analysis.digital import verify_digital
+
+    *arguments, deadline = task
+    with budget.time_limit_until(*deadline):
+        return verify_digital(*arguments).verified

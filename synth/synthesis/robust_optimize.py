@@ -24,6 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..analysis.robust_digital import cell_map
 from ..analysis.verify import Verdict
 from ..core.errors import InputError
 from ..core.model import DesignModel, Gains, Plant
@@ -244,7 +245,8 @@ def optimize_robust(plant: Plant, design: DesignModel, requirements: Requirement
         digital synthesis (:mod:`synth.synthesis.robust_digital_synthesis`), the digital
         rows per scenario, every scenario checked by the sampled-data verdict, the box by
         the robust digital verifier and the continuous robust verifier side by side.
-    workers : processes for the robust digital certificate's cells
+    workers : processes for the robust digital synthesis's independent tasks, the box
+        certificate's cells and the scenarios' verdicts
         (:func:`synth.analysis.robust_digital.cell_map`; the same answer for any number).
 
     Returns
@@ -272,10 +274,20 @@ def optimize_robust(plant: Plant, design: DesignModel, requirements: Requirement
         return RobustOptimizationResult(False, None, None, stats, plain.diagnosis, box=box)
     if sampled is None:
         synthesis = ScenarioSynthesis(plant, design, requirements, box, warm_start, verbose)
-    else:
-        loops = RobustDigitalLoops(plant, design, requirements, box, sampled, verbose, workers)
+        return _scenario_rounds(synthesis, box, max_rounds, max_scenarios, polished, start)
+    with cell_map(workers) as tasks_map:  # one pool for the whole synthesis
+        loops = RobustDigitalLoops(plant, design, requirements, box, sampled, verbose,
+                                   tasks_map)
         synthesis = ScenarioSynthesis(plant, sampled.continuous_equivalent(), requirements,
                                       box, warm_start, verbose, loops)
+        return _scenario_rounds(synthesis, box, max_rounds, max_scenarios, polished, start)
+
+
+def _scenario_rounds(synthesis: ScenarioSynthesis, box: UncertaintyBox, max_rounds: int,
+                     max_scenarios: int, polished: bool, start: float
+                     ) -> RobustOptimizationResult:
+    """The scenario exchange of :func:`optimize_robust` (its module doc): solve on the
+    scenarios, judge the box, add the box verdicts' worst points, until a verified box."""
     points = initial_scenarios(box)
     rv, solution, scenario_round = None, None, 0
     for scenario_round in range(1, max_rounds + 1):
