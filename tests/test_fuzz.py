@@ -425,9 +425,11 @@ DIGITAL = {"--sample-rate": RATES, "--compute-delay": PLAIN,
            "--velocity": pick("backward", "tustin", "filtered", "central", "0.5rad/s")}
 OPTIONS = {
     "verify": {**COMMON, **DIGITAL, "--gains": GAINS_TEXT, "--environment": ENVIRONMENTS,
-               "--search-margins": None, "--cross-check": None},
+               "--search-margins": None, "--cross-check": None,
+               "--workers": pick("1", "2", "0", "-5", "5000", "x")},
     "optimize": {**COMMON, **DIGITAL, "--efficiency": PLAIN, "--out": "out.json",
-                 "--force": None, "--verbose": None},
+                 "--force": None, "--verbose": None,
+                 "--workers": pick("1", "2", "-1", "2000", "x")},
     "sweep": {**COMMON, **DIGITAL, "--param": pick("Jm", "Jj", "delay", "filter", "x"),
               "--from": st.one_of(TIMES, ANGLES, FREQUENCIES, RATES),
               "--to": st.one_of(TIMES, ANGLES, FREQUENCIES, RATES),
@@ -728,9 +730,10 @@ uncertain_items = st.lists(st.one_of(
 @campaign(10)
 @given(plant=plants, gain=gains, rate=st.one_of(magnitude(0.1, 1e7), st.sampled_from([1e3, 2e3])),
        compute=st.floats(0.0, 3.0), items=uncertain_items, cutoff=filters,
-       velocity=st.sampled_from([None, "backward", "tustin", "filtered"]))
+       velocity=st.sampled_from([None, "backward", "tustin", "filtered"]),
+       workers=st.sampled_from([None, "1", "2"]))
 def test_verify_uncertain_with_sample_rate(capsys, workdir, plant, gain, rate, compute, items,
-                                           cutoff, velocity):
+                                           cutoff, velocity, workers):
     """``synth verify --uncertain ... --sample-rate ...`` (the robust digital verdict beside
     the continuous one) on the whole input space: exit 0/1 with both robust verdicts in the
     JSON and the exit code their conjunction, or one line and exit 2, within the limit."""
@@ -743,6 +746,8 @@ def test_verify_uncertain_with_sample_rate(capsys, workdir, plant, gain, rate, c
             "--filter", "none" if cutoff is None else f"{cutoff!r}rad/s"]
     if velocity is not None:
         argv += ["--velocity", velocity]
+    if workers is not None:  # the certificate's cells in this process or a pool (the default)
+        argv += ["--workers", workers]
     for item in items:
         argv += ["--uncertain", item]
     code, out, err, _ = run_cli(capsys, argv)
