@@ -864,7 +864,8 @@ def build_parser() -> argparse.ArgumentParser:
     _add_digital(optimize)
     optimize.add_argument("--workers", type=int, default=0,
                           help="with --uncertain and --sample-rate: processes for the box "
-                               "certificate's cells (default: the number of cores)")
+                               "certificate's cells and the scenarios' verdicts (default: "
+                               "the number of cores)")
     optimize.set_defaults(handler=cmd_optimize)
 
     sweep = commands.add_parser("sweep", help="stiffness frontier against psi, delay, filter, "

@@ -6,6 +6,7 @@ box, the timing and the robust digital verdict; bad boxes are one line, exit 2."
 from __future__ import annotations
 
 import json
+import time
 
 import numpy as np
 import pytest
@@ -183,3 +184,77 @@ def test_exports_carry_the_robust_digital_verdict_and_c_header_only_when_verifie
     assert "robust digital verdict" in err and "\n" not in err
     assert main(["export", str(bad), "--format", "csv", "--out", str(tmp_path / "b.csv")]) == 0
     assert "robust digital verified: False" in (tmp_path / "b.csv").read_text()
+
+
+class _Rounds:
+    """A stub synthesis for the scenario rounds' control flow (no NLP, no verdicts): each
+    box verdict is ``verify(round, certify)``, the polish keeps no step and certifies the
+    start (as :func:`synth.synthesis.polish.polish` does with a screened start)."""
+
+    def __init__(self, verify):
+        from types import SimpleNamespace
+
+        self.calls, self.verify, self.round = [], verify, 0
+        self.with_wc, self.status = False, "optimal"
+        gains = Gains(1.0, 0.1, 0.0, 0.0)
+        verdict = SimpleNamespace(gains=gains, verified=True)
+        self.solution = SimpleNamespace(gains=gains, verdicts=[verdict], x=np.zeros(4))
+        self.loops = SimpleNamespace(digital=True, box_verdict=self.box_verdict)
+
+    def solve(self, points):
+        self.round += 1
+        return self.solution
+
+    def box_verdict(self, gains, verdicts, certify=True):
+        from types import SimpleNamespace
+
+        self.calls.append((self.round, certify))
+        verified, screened = self.verify(self.round, certify)
+        return SimpleNamespace(verified=verified, screened=screened, verdicts=verdicts,
+                               robust=None, robust_digital=None, status="stub",
+                               worst_points=[{"Jj": 0.16 + 0.01 * self.round}])
+
+    def polish(self, points, solution, judged):
+        from types import SimpleNamespace
+
+        verdict = (judged if judged.verified else
+                   self.box_verdict(solution.gains, solution.verdicts))  # the start, last
+        return SimpleNamespace(verdict=verdict, x=solution.x, steps=0, backoff=2e-3)
+
+    def stats(self, status, start, points, rounds):
+        from synth.synthesis.robust_optimize import RobustSolverStats
+
+        return RobustSolverStats(status, 0, 0.0, 0, 0, 0, 0, scenarios=len(points),
+                                 scenario_rounds=rounds)
+
+    def joint_disk_at(self, backoff):
+        return 0.0
+
+
+def test_the_scenario_round_defers_the_certificate_unless_a_deadline_is_near():
+    from synth.core import budget
+    from synth.synthesis.robust_optimize import _scenario_rounds
+
+    box = box_from_arguments(["Jj=0.15:0.6"], PROBLEM.plant, PROBLEM.design)
+
+    def first_fails(round_, certify):  # round 1: screened, its certificate fails; then all
+        if not certify:
+            return False, True
+        return round_ > 1, False
+
+    stub = _Rounds(first_fails)
+    result = _scenario_rounds(stub, box, 6, 40, True, time.perf_counter())
+    # deferred: a cheap round verdict, then the start's certificate (failing: a new round)
+    assert stub.calls == [(1, False), (1, True), (2, False), (2, True)]
+    assert result.success and result.stats.scenario_rounds == 2
+    # the nominal, Jj's two vertices, and the failing certificate's worst point
+    assert result.scenario_points == [{"Jj": 0.29}, {"Jj": 0.15}, {"Jj": 0.6}, {"Jj": 0.17}]
+    # near the deadline: the round certifies at once (a polish cut short keeps it)
+    stub = _Rounds(lambda round_, certify: (certify, False))
+    with budget.time_limit(60.0):
+        result = _scenario_rounds(stub, box, 6, 40, True, time.perf_counter() - 30.0)
+    assert stub.calls == [(1, True)] and result.success
+    # and never without the polish (nothing would certify the round's point later)
+    stub = _Rounds(lambda round_, certify: (certify, False))
+    assert _scenario_rounds(stub, box, 6, 40, False, time.perf_counter()).success
+    assert stub.calls == [(1, True)]

@@ -230,17 +230,18 @@ class _Enclosure:
         """An enclosure of ``chi(z; q)`` for every ``q`` of the cell and ``z`` of the ball."""
         return self.matrix(z).det()
 
-    def excludes_zero(self, z: flint.acb) -> bool:
-        """0 is outside the enclosure (plain, else the mean-value form)."""
-        return self.excludes(z)[0]
-
     def excludes(self, z: flint.acb, inherited: list | None = None) -> tuple[bool, list | None]:
-        """:meth:`excludes_zero` and the derivative balls it used: the plain enclosure until
-        the cell's mean-value form is built, then the mean-value form alone (the cell's
-        plain enclosure failed already, and it almost never excludes 0 where the mean-value
-        form does not). ``inherited``: derivative balls enclosed over an arc that contains
-        ``z`` (and the whole cell), hence valid over ``z`` too; the mean-value form tries
-        them first and encloses ``z``'s own (tighter) only when they do not exclude 0."""
+        """Whether 0 is outside the enclosure over ``z`` (an arc's ball) and the whole cell,
+        and the derivative balls it used: the plain enclosure until the cell's mean-value
+        form is built (when the plain one first fails), then the mean-value form alone (it
+        is the tighter almost everywhere: the plain one excluded 0 in 24 of 172,253 calls on
+        the acceptance box of issue 17, so trying both only costs). For any ``u != 0``,
+        ``Re(conj(u) chi(q)) >= Re(conj(u) chi(q_c)) - sum_i r_i |Re(conj(u) d chi/d q_i)|``
+        over the cell (``r_i`` the half widths about the centre ``q_c``), and 0 is excluded
+        when that bound is positive for one ``u`` (:func:`_mean_value_bound`).
+        ``inherited``: derivative balls enclosed over an arc that contains ``z`` (and the
+        whole cell), hence valid over ``z`` too; the mean-value form tries them first and
+        encloses ``z``'s own (tighter) only when they do not exclude 0."""
         if self.centre is None:  # the plain enclosure (the mean-value form not built yet)
             return inherited is None and _excludes_zero(self.chi(z)), inherited
         centre = self.centre.chi(z)
@@ -284,22 +285,15 @@ class _Enclosure:
         return [self._replaced(B, slope.matrix(z), self._columns(slope))
                 for _name, _radius, slope in self.slopes]
 
-    def mean_value_excludes(self, z: flint.acb) -> bool:
-        """The mean-value form: for any ``u != 0``, ``Re(conj(u) chi(q)) >= Re(conj(u)
-        chi(q_c)) - sum_i r_i |Re(conj(u) d chi/d q_i)|`` over the cell (``r_i`` the half
-        widths about the centre ``q_c``); 0 is excluded when that bound is positive for one
-        ``u``, tried in the direction of ``chi(q_c)`` and perpendicular to each slope."""
-        return _mean_value_bound(self.centre.chi(z), self.gradient(z),
-                                 [radius for _name, radius, _slope in self.slopes])
-
 
 def _mean_value_bound(centre: flint.acb, slopes: list, radii: list) -> bool:
     """``Re(conj(u) centre) - sum_i r_i |Re(conj(u) slope_i)| > 0`` for one direction ``u``
     (that of the centre, or perpendicular to a slope): 0 excluded
-    (:meth:`_Enclosure.mean_value_excludes`). The directions are ranked by the bound at the
+    (:meth:`_Enclosure.excludes`). The directions are ranked by the bound at the
     balls' midpoints in floats, and the bound is evaluated in ball arithmetic at the best
-    two: a choice only, so the answer stays proven (the ball bound is never above the
-    midpoints', so a direction whose float bound is not positive cannot pass)."""
+    two: a choice only, so the answer stays proven. (The ball bound is never above the
+    midpoints' value, so a direction left out for a float bound that is not positive could
+    pass only within the floats' rounding: a lost pass at worst, never a false one.)"""
     c = complex(float(centre.real.mid()), float(centre.imag.mid()))
     if c == 0:
         return False
@@ -429,7 +423,7 @@ def mean_value_form(enclosure: _Enclosure, loop: str, cell: UncertaintyBox, gain
                     sampled: SampledDesign, n: int) -> _Enclosure:
     """``enclosure`` with its centre enclosure and the derivative of the bordered matrix
     along each of the cell's parameters, enclosed over the whole cell (for
-    :meth:`_Enclosure.mean_value_excludes`)."""
+    :meth:`_Enclosure.excludes`)."""
     if enclosure.centre is not None or not cell.names:
         return enclosure
     centre = {name: 0.5 * (low + high) for name, (low, high) in cell.ranges.items()}
@@ -640,7 +634,9 @@ def delay_pieces(box: UncertaintyBox, sampled: SampledDesign
 def cell_map(workers: int = 1) -> Iterator:
     """A ``map`` for the certificate's cells: the built-in one (lazy: a counterexample stops
     the work), or with ``workers > 1`` a process pool's, in order (module docstring,
-    "Cells in parallel"); the pool's pending cells are dropped on exit."""
+    "Cells in parallel"); the pool's pending tasks are dropped on exit. Its tasks carry the
+    caller's deadline; the workers are forked under the deadline of the ``with`` (they
+    keep the earlier of the two), so a pool serves the deadline it was opened under."""
     if workers <= 1:
         yield map
         return
@@ -666,9 +662,10 @@ def certify_loop(loop: str, box: UncertaintyBox, plant: Plant, gains: Gains,
 
 def _examine(task: tuple) -> tuple:
     """One cell of the certificate (a worker's task): ``(failing arcs, enclosures, arc budget
-    hit, the parameter to split along or None, None)``, or ``(None, 0, False, None, reason)``
-    when the deadline passed (``task``: loop, cell, arcs, gains, sampled, n, max_arcs and the
-    caller's deadline)."""
+    hit, the parameter to split along or None, None)``; a budget (the deadline) that ran out
+    during the scan gives ``(None, 0, False, None, reason)``, during the split choice the
+    scan's answer with ``reason`` last (``task``: loop, cell, arcs, gains, sampled, n,
+    max_arcs and the caller's deadline)."""
     loop, cell, arcs, gains, sampled, n, max_arcs, deadline = task
     with budget.time_limit_until(*deadline):
         try:
@@ -676,10 +673,13 @@ def _examine(task: tuple) -> tuple:
             enclosure = enclose(loop, cell, gains, sampled, n)
             failing, count, hit = _scan(enclosure, arcs, lambda e: mean_value_form(
                 e, loop, cell, gains, sampled, n), max_arcs)
+        except budget.BudgetExceeded as err:
+            return None, 0, False, None, f"{err.kind}: {err}"
+        try:  # the caller checks the cell's vertices first, then splits it
             name = (_split_choice(loop, cell, failing, gains, sampled, n)
                     if failing and not hit else None)
         except budget.BudgetExceeded as err:
-            return None, 0, False, None, f"{err.kind}: {err}"
+            return failing, count, hit, None, f"{err.kind}: {err}"
     return failing, count, hit, name, None
 
 
@@ -712,7 +712,7 @@ def _certify_loop(loop, box, plant, gains, design, sampled, max_cells, max_arcs=
         initial = list(itertools.pairwise(INITIAL_ARCS))
         queue = [(piece, [(float(a), float(b)) for a, b in initial])]
         while queue:  # a level of the splitting at a time, in order (first in, first out)
-            if cells == max_cells:
+            if cells >= max_cells:
                 return StabilityCertificate(label, INCONCLUSIVE, cells + 1, arcs_checked,
                                             nyquist,
                                             reason=f"splitting budget ({max_cells} cells)")
@@ -723,7 +723,7 @@ def _certify_loop(loop, box, plant, gains, design, sampled, max_cells, max_arcs=
             for (cell, _arcs), result in zip(batch, examined, strict=True):
                 failing, count, hit, name, stopped = result
                 cells += 1
-                if stopped is not None:
+                if failing is None:  # a budget ran out during the scan
                     return StabilityCertificate(label, INCONCLUSIVE, cells, arcs_checked,
                                                 nyquist, reason=stopped)
                 arcs_checked += count
@@ -736,10 +736,11 @@ def _certify_loop(loop, box, plant, gains, design, sampled, max_cells, max_arcs=
                         return StabilityCertificate(label, COUNTEREXAMPLE, cells,
                                                     arcs_checked, nyquist, point, outside,
                                                     failing_rad_s=failing[0][0] / Ts)
-                if hit:
+                if hit or stopped is not None:  # the arc budget, or a budget in the split
                     return StabilityCertificate(label, INCONCLUSIVE, cells, arcs_checked,
                                                 nyquist, failing_rad_s=failing[0][0] / Ts,
-                                                reason=f"arc budget ({max_arcs} per cell)")
+                                                reason=stopped or
+                                                f"arc budget ({max_arcs} per cell)")
                 queue.extend((half, failing) for half in split_cell(cell, name))
     return StabilityCertificate(label, CERTIFIED, cells, arcs_checked, nyquist,
                                 reason=f"{len(pieces)} delay piece(s)" if len(pieces) > 1
@@ -980,7 +981,7 @@ def _verify_robust_digital(plant, gains, design, requirements, box, sampled, mar
     worst = (search_digital_worst_cases(box, plant, gains, design, sampled, requirements,
                                         samples, refine) if box.names else {})
 
-    def certify(scaled, cells):
+    def certify_scaled(scaled, cells):
         try:
             check_box(scaled, sampled, plant, design)
         except InputError as err:
@@ -990,7 +991,7 @@ def _verify_robust_digital(plant, gains, design, requirements, box, sampled, mar
                                    cells_map=cells_map)
 
     margin = (robust_margin(box, plant, gains, design, stability, margin_steps,
-                            MARGIN_CELLS, certify)
+                            MARGIN_CELLS, certify_scaled)
               if nominal.verified and margin_steps > 0 and box.names else None)
     return RobustDigitalVerdict(box, nominal.verified, stability, worst, margin, confirmed,
                                 time.perf_counter() - start, sampled,

@@ -49,7 +49,8 @@ class Polished:
     solves: int  # IPOPT solves
     iterations: int  # IPOPT iterations
     stopped: str  # why it ended: "floor" (reached), "not verified" or "solver" (a step
-    # failed), "time limit" (the deadline passed: the last verified point is kept)
+    # failed), "time limit" (the deadline passed: the last verified point is kept; a start
+    # only screened is certified then, and past the deadline that certificate fails)
 
 
 def polish(solve: Callable[[np.ndarray, float], tuple[np.ndarray | None, int]],

@@ -22,7 +22,9 @@ verdicts' worst points: the robust digital verifier's
 its searched worst cases) and the continuous robust verifier's
 (:func:`synth.analysis.robust.verify_robust`). A result is a success only when both
 verify over the box, as ``synth verify --uncertain --sample-rate`` reports them side by
-side; the polish's steps are judged the same way.
+side. The polish's steps are screened (:meth:`RobustDigitalLoops.screen`) and the step it
+keeps is judged by both box verdicts; the scenario round defers its digital certificate to
+it (docs/theory.md §12).
 """
 
 from __future__ import annotations
@@ -58,11 +60,11 @@ class RobustDigitalLoops(ScenarioLoops):
 
     def __init__(self, plant: Plant, design: DesignModel, requirements: Requirements,
                  box: UncertaintyBox, sampled: SampledDesign, verbose: bool = False,
-                 cells_map=map):
+                 tasks_map=map):
         super().__init__(plant, design, requirements, box, verbose)
         # how independent tasks run: the box certificate's cells, the scenarios' verdicts
         # (the built-in map, or a process pool's: synth.analysis.robust_digital.cell_map)
-        self.cells_map = cells_map
+        self.tasks_map = tasks_map
         check_box(box.with_width(), sampled, plant, design)  # a member it cannot run: exit 2
         self.sampled = sampled
         self.members: list[DigitalLoops] = []
@@ -112,7 +114,7 @@ class RobustDigitalLoops(ScenarioLoops):
         robust = verify_robust(self.plant, gains, self.design, self.requirements, self.box)
         digital = verify_robust_digital(self.plant, gains, self.design, self.requirements,
                                         self.box, self.sampled, certify=certify,
-                                        cells_map=self.cells_map)
+                                        cells_map=self.tasks_map)
         found = RobustCandidate(verdicts, robust, digital, digital=True)
         self._worst = [p for p in found.searched_points() if p not in self.points]
         return found
@@ -121,7 +123,7 @@ class RobustDigitalLoops(ScenarioLoops):
         for seen, seen_wc, verdicts in self._screened:  # the screen's, for judge
             if seen == gains and seen_wc == wc:
                 return verdicts
-        return list(self.cells_map(_member_verdict, [
+        return list(self.tasks_map(_member_verdict, [
             (m.plant, m.design, m.sampled, self.requirements, gains, wc, budget.deadline_at())
             for m in self.members]))
 
@@ -144,7 +146,7 @@ class RobustDigitalLoops(ScenarioLoops):
             at_plant, at_design = self.box.model_at(point, self.plant, self.design)
             tasks.append((at_plant, gains, member_sampled(self.sampled, at_design),
                           self.requirements, budget.deadline_at()))
-        return Screened(verdicts, all(self.cells_map(_digital_verified, tasks)))
+        return Screened(verdicts, all(self.tasks_map(_digital_verified, tasks)))
 
 
 def _member_verdict(task: tuple):

@@ -26,6 +26,7 @@ import numpy as np
 
 from ..analysis.robust_digital import cell_map
 from ..analysis.verify import Verdict
+from ..core import budget
 from ..core.errors import InputError
 from ..core.model import DesignModel, Gains, Plant
 from ..core.requirements import Requirements
@@ -50,6 +51,8 @@ VERTEX_PARAMETERS = 4  # up to this many uncertain parameters: all 2^n vertices 
 SOBOL_SCENARIOS = 8  # with more: axis extremes and this many Sobol points
 MAX_SCENARIO_ROUNDS = 6  # robust verifications (solve, verify, add worst points) at most
 MAX_SCENARIOS = 40  # scenarios at most
+DEFER_RESERVE = 4.0  # a digital box certificate waits for the polish only while this many
+#   times the time spent so far is left before the deadline (the polish must end in one)
 NEW_PER_ROUND = 4  # worst points of the robust verifier taken per round
 FREQUENCY_ROUNDS = 8  # frequency-exchange rounds per scenario round
 SAME_POINT = 1e-6  # two points closer than this in unit-box coordinates are one scenario
@@ -295,10 +298,13 @@ def _scenario_rounds(synthesis: ScenarioSynthesis, box: UncertaintyBox, max_roun
         if solution.gains is None:
             diagnosis = solution.diagnosis
             break
-        # a digital box's certificate waits for the polish: it certifies the point it keeps
+        # a digital box's certificate waits for the polish, which certifies the point it
+        # keeps; near a deadline the round certifies at once (a polish cut short by the
+        # deadline then keeps a certified start, as without the wait)
+        defer = (polished and synthesis.loops.digital
+                 and budget.remaining_s() >= DEFER_RESERVE * (time.perf_counter() - start))
         rv = (synthesis.loops.box_verdict(solution.gains, solution.verdicts, certify=False)
-              if polished and synthesis.loops.digital else
-              synthesis.loops.box_verdict(solution.gains, solution.verdicts))
+              if defer else synthesis.loops.box_verdict(solution.gains, solution.verdicts))
         if rv.verified or rv.screened:
             gains, verdicts, x = solution.gains, solution.verdicts, solution.x
             steps, backoff = 0, TIGHTEN
