@@ -290,10 +290,10 @@ def _mean_value_bound(centre: flint.acb, slopes: list, radii: list) -> bool:
     """``Re(conj(u) centre) - sum_i r_i |Re(conj(u) slope_i)| > 0`` for one direction ``u``
     (that of the centre, or perpendicular to a slope): 0 excluded
     (:meth:`_Enclosure.excludes`). The directions are ranked by the bound at the
-    balls' midpoints in floats, and the bound is evaluated in ball arithmetic at the best
-    two: a choice only, so the answer stays proven. (The ball bound is never above the
-    midpoints' value, so a direction left out for a float bound that is not positive could
-    pass only within the floats' rounding: a lost pass at worst, never a false one.)"""
+    balls' midpoints in floats and the bound is evaluated in ball arithmetic in that order,
+    best first, which decides: the ranking only saves work. (The ball bound is never above
+    the midpoints' value, so a direction left out for a float bound that is not positive
+    could pass only within the floats' rounding: a lost pass at worst, never a false one.)"""
     c = complex(float(centre.real.mid()), float(centre.imag.mid()))
     if c == 0:
         return False
@@ -313,7 +313,7 @@ def _mean_value_bound(centre: flint.acb, slopes: list, radii: list) -> bool:
         if value > 0:
             ranked.append((value, angle))
     ranked.sort(reverse=True)
-    for _value, angle in ranked[:2]:
+    for _value, angle in ranked:
         u = flint.acb(math.cos(angle), -math.sin(angle))  # conj(u), exactly these floats
         bound = (u * centre).real
         for r, d in zip(radii, slopes, strict=True):
