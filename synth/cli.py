@@ -16,7 +16,6 @@ import sys
 
 from .cli_args import (
     _check_out,
-    _check_workers,
     _parse_gains,
     _print_json,
     _sha256,
@@ -25,6 +24,7 @@ from .cli_args import (
     resolve,
     resolve_box,
     resolve_sampled,
+    workers_of,
 )
 from .core.errors import InputError, SynthError
 
@@ -268,7 +268,7 @@ def cmd_verify(args) -> int:
     from .core.budget import BudgetExceeded
     from .outputs.report import format_verdict
 
-    workers = _workers(args)
+    workers = workers_of(args)
     problem, design, requirements = resolve(args)
     if args.gains is None and problem.gains is None:
         raise InputError(f"{problem.source}: has no [gains]; give --gains K1=...,B1=...,K2=...,"
@@ -386,14 +386,8 @@ def cmd_verify(args) -> int:
     return 0 if passed else 1
 
 
-def _workers(args) -> int:
-    """``--workers`` (0: the number of cores), checked."""
-    _check_workers(args.workers)
-    return args.workers or os.cpu_count() or 1
-
-
 def cmd_optimize(args) -> int:
-    workers = _workers(args)
+    workers = workers_of(args)
     problem, design, requirements = resolve(args)
     if args.out:
         from .outputs.files import check_writable
@@ -555,7 +549,6 @@ def cmd_export(args) -> int:
 
 
 def cmd_schedule(args) -> int:
-    import os
 
     import numpy as np
 
@@ -588,13 +581,12 @@ def cmd_schedule(args) -> int:
     if not 0 < low_value <= high_value < math.inf:
         raise InputError(f"--stiffness {args.stiffness!r}: need 0 < LOW <= HIGH (Nm/rad), "
                          "finite")
-    _check_workers(args.workers)
+    workers = workers_of(args)
     if args.steps < 1:
         raise InputError(f"--steps {args.steps}: at least 1")
     _check_out(args.out, args.force, (".json",), "--out")
     targets = list(np.linspace(low_value, high_value, args.steps)) if sep else [low_value]
-    best, results = schedule(problem.plant, design, requirements, targets,
-                             args.workers or os.cpu_count() or 1)
+    best, results = schedule(problem.plant, design, requirements, targets, workers)
     if not results:
         print(f"synth: no verified result: {best.get('diagnosis')}", file=sys.stderr)
         return 1
@@ -663,14 +655,13 @@ def parse_loss(text: str) -> float:
 
 def cmd_pose_schedule(args) -> int:
     """``synth schedule --over Jj=LO:HI``: the pose schedule (docs/theory.md §15)."""
-    import os
 
     problem, design, requirements = resolve(args)
     over = parse_over(args.over, problem.plant, design)
     target = parse_loss(args.target_loss) if args.target_loss is not None else None
     if args.cells is not None and not 1 <= args.cells <= 64:
         raise InputError(f"--cells {args.cells}: use 1 to 64")
-    _check_workers(args.workers)
+    workers = workers_of(args)
     _check_out(args.out, args.force, (".json",), "--out")
     _check_out(args.plot, args.force, (".png", ".svg", ".pdf"), "--plot")
     if design.is_nominal:
@@ -686,7 +677,7 @@ def cmd_pose_schedule(args) -> int:
             print(f"synth schedule: {line}", file=sys.stderr)
 
     result = pose_schedule(problem.plant, design, requirements, box, over, cells=args.cells,
-                           target_loss=target, workers=args.workers or os.cpu_count() or 1,
+                           target_loss=target, workers=workers,
                            progress=progress, sampled=sampled)
     name, unit = result.parameter, result.unit
     document = {"problem": problem.name, "problem_sha256": _sha256(problem.text),

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import difflib
 import json
+import os
 
 from .core.errors import InputError
 
@@ -92,9 +93,11 @@ def _digital_timing(args, problem) -> tuple[float, str | None]:
                           getattr(args, "filter", None) is not None)
 
 
-def _check_workers(workers: int) -> None:
-    if not 0 <= workers <= 1024:
-        raise InputError(f"--workers {workers}: use 1 to 1024 (0: the number of cores)")
+def workers_of(args) -> int:
+    """``--workers``, checked (1 to 1024), 0 resolved to the number of cores."""
+    if not 0 <= args.workers <= 1024:
+        raise InputError(f"--workers {args.workers}: use 1 to 1024 (0: the number of cores)")
+    return args.workers or os.cpu_count() or 1
 
 
 def _sha256(text: str) -> str:

@@ -8,11 +8,11 @@ folder (``joints/<joint>.json`` per finished joint: a rerun resumes), the exit c
 from __future__ import annotations
 
 import math
-import os
 import sys
 import textwrap
 from pathlib import Path
 
+from .cli_args import workers_of
 from .core.errors import InputError
 
 ROS2_FILE = "ros2_control.yaml"
@@ -44,8 +44,7 @@ def cmd_robot(args) -> int:
     from .core.robot import load_robot
 
     robot = load_robot(args.robot)
-    if not 0 <= args.workers <= 1024:
-        raise InputError(f"--workers {args.workers}: use 1 to 1024 (0: the number of cores)")
+    workers = workers_of(args)
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise InputError(f"--out {args.out}: not a folder")
@@ -67,7 +66,7 @@ def cmd_robot(args) -> int:
     from concurrent.futures.process import BrokenProcessPool
 
     try:
-        records = schedule_robot(robot, out, args.workers or os.cpu_count() or 1,
+        records = schedule_robot(robot, out, workers,
                                  args.scheduler, on_record=on_record)
     except BrokenProcessPool:  # a worker killed (OOM killer, kill -9): not a bug of synth
         done, _ = finished_records(robot, out)

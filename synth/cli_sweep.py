@@ -8,12 +8,10 @@ tables, ``--out`` files, checkpoints (``--resume``) and plots.
 from __future__ import annotations
 
 import math
-import os
 import sys
 
 from .cli_args import (
     _check_out,
-    _check_workers,
     _digital_timing,
     _parse_joint_margin,
     _print_json,
@@ -21,6 +19,7 @@ from .cli_args import (
     resolve,
     resolve_box,
     resolve_sampled,
+    workers_of,
 )
 from .core.errors import InputError
 
@@ -64,13 +63,12 @@ def cmd_sweep(args) -> int:
     _check_steps(args.steps)
     if parameter == "filter" and min(low, high) <= 0:
         raise InputError("filter sweep: cutoffs must be positive")
-    _check_workers(args.workers)
+    workers = workers_of(args)
     if args.resume and not args.out:
         raise InputError("--resume needs the --out file of the interrupted sweep")
     import numpy as np
 
     values = [float(v) for v in np.linspace(low, high, args.steps)]
-    workers = args.workers or os.cpu_count() or 1
     checkpoint = _sweep_checkpoint(args, problem, design, requirements, parameter, values,
                                    chains_for(len(values), workers), sampled,
                                    {"uncertainty": box.to_dict()} if box else None)
@@ -328,7 +326,7 @@ def _sweep_uncertainty(args, problem, design, requirements) -> int:
     if getattr(args, "bound", False):
         raise InputError("--bound: not computed for an uncertainty sweep; leave out --bound")
     sampled = resolve_sampled(args, problem, design)
-    _check_workers(args.workers)
+    workers = workers_of(args)
     if args.resume and not args.out:
         raise InputError("--resume needs the --out file of the interrupted sweep")
     import numpy as np
@@ -338,7 +336,6 @@ def _sweep_uncertainty(args, problem, design, requirements) -> int:
     from .synthesis.sweep import SweepPoint, chains_for
 
     widths = [float(w) for w in np.linspace(low, high, args.steps)]
-    workers = args.workers or os.cpu_count() or 1
     _, order = uncertainty_tasks(problem.plant, design, requirements, box, name, widths)
     checkpoint = _sweep_checkpoint(args, problem, design, requirements, "uncertainty", widths,
                                    chains_for(len(widths), workers), sampled,
