@@ -631,14 +631,15 @@ def delay_pieces(box: UncertaintyBox, sampled: SampledDesign
 
 
 @contextmanager
-def cell_map(workers: int = 1) -> Iterator:
-    """A ``map`` for the certificate's cells: the built-in one (lazy: a counterexample stops
-    the work), or with ``workers > 1`` a process pool's, in order (module docstring,
-    "Cells in parallel"); the pool's pending tasks are dropped on exit. Its tasks carry the
-    caller's deadline; the workers are forked under the deadline of the ``with`` (they
-    keep the earlier of the two), so a pool serves the deadline it was opened under."""
-    if workers <= 1:
-        yield map
+def cell_map(workers: int = 1, given=None) -> Iterator:
+    """A ``map`` for the certificate's cells: ``given`` (a map already open), the built-in
+    one (lazy: a counterexample stops the work), or with ``workers > 1`` a process pool's,
+    in order (module docstring, "Cells in parallel"); the pool's pending tasks are dropped
+    on exit. Its tasks carry the caller's deadline; the workers are forked under the
+    deadline of the ``with`` (they keep the earlier of the two), so a pool serves the
+    deadline it was opened under."""
+    if given is not None or workers <= 1:
+        yield given or map
         return
     pool = ProcessPoolExecutor(max_workers=workers)
     try:
@@ -753,17 +754,14 @@ def certify_digital_box(box: UncertaintyBox, plant: Plant, gains: Gains, design:
                         cells_map=None) -> list[StabilityCertificate]:
     """:func:`certify_loop` for the three digital loops; stops at a counterexample.
     ``workers``: processes for the cells (:func:`cell_map`), unless ``cells_map`` is given."""
-    if cells_map is None:
-        with cell_map(workers) as mapped:
-            return certify_digital_box(box, plant, gains, design, sampled, max_cells,
-                                       max_arcs, cells_map=mapped)
     found = []
-    for loop in LOOPS:
-        certificate = certify_loop(loop, box, plant, gains, design, sampled, max_cells,
-                                   max_arcs, cells_map)
-        found.append(certificate)
-        if certificate.status == COUNTEREXAMPLE:
-            break
+    with cell_map(workers, cells_map) as mapped:
+        for loop in LOOPS:
+            certificate = certify_loop(loop, box, plant, gains, design, sampled, max_cells,
+                                       max_arcs, mapped)
+            found.append(certificate)
+            if certificate.status == COUNTEREXAMPLE:
+                break
     return found
 
 
@@ -947,12 +945,9 @@ def verify_robust_digital(plant: Plant, gains: Gains, design: DesignModel,
     verified: a screen of the other checks (:attr:`RobustDigitalVerdict.unexamined_only`).
     ``workers``: processes for the certificates' cells (:func:`cell_map`; the same answer),
     unless ``cells_map`` (a pool's map already open) is given."""
-    if cells_map is not None:
+    with cell_map(workers, cells_map) as mapped:
         return _verify_robust_digital(plant, gains, design, requirements, box, sampled,
-                                      margin_steps, samples, refine, certify, cells_map)
-    with cell_map(workers) as cells_map:
-        return _verify_robust_digital(plant, gains, design, requirements, box, sampled,
-                                      margin_steps, samples, refine, certify, cells_map)
+                                      margin_steps, samples, refine, certify, mapped)
 
 
 def _verify_robust_digital(plant, gains, design, requirements, box, sampled, margin_steps,

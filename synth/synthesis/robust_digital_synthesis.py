@@ -34,6 +34,7 @@ import math
 
 import numpy as np
 
+from ..analysis.digital import verify_digital
 from ..analysis.robust_digital import check_box, member_sampled
 from ..core import budget
 from ..core.model import DesignModel, Gains, Plant
@@ -123,9 +124,10 @@ class RobustDigitalLoops(ScenarioLoops):
         for seen, seen_wc, verdicts in self._screened:  # the screen's, for judge
             if seen == gains and seen_wc == wc:
                 return verdicts
-        return list(self.tasks_map(_member_verdict, [
-            (m.plant, m.design, m.sampled, self.requirements, gains, wc, budget.deadline_at())
-            for m in self.members]))
+        deadline = budget.deadline_at()
+        return list(self.tasks_map(_under_deadline, [
+            (member_verdict, (m.plant, m.design, m.sampled, self.requirements, gains, wc),
+             deadline) for m in self.members]))
 
     def screen(self, gains: Gains, wc: float | None) -> Screened:
         """The polish's screen of a step (:func:`synth.synthesis.polish.polish`): the
@@ -141,27 +143,19 @@ class RobustDigitalLoops(ScenarioLoops):
         self._screened.append((gains, wc, verdicts))
         if not all(v.verified for v in verdicts):
             return Screened(verdicts, False)
-        tasks = []
+        tasks, deadline = [], budget.deadline_at()
         for point in self._worst:
             at_plant, at_design = self.box.model_at(point, self.plant, self.design)
-            tasks.append((at_plant, gains, member_sampled(self.sampled, at_design),
-                          self.requirements, budget.deadline_at()))
-        return Screened(verdicts, all(self.tasks_map(_digital_verified, tasks)))
+            tasks.append((verify_digital, (at_plant, gains,
+                                           member_sampled(self.sampled, at_design),
+                                           self.requirements), deadline))
+        checked = self.tasks_map(_under_deadline, tasks)
+        return Screened(verdicts, all(verdict.verified for verdict in checked))
 
 
-def _member_verdict(task: tuple):
-    """A scenario's sampled-data verdict (a pool's task: the arguments of
-    :func:`synth.synthesis.digital_synthesis.member_verdict` and the caller's deadline)."""
-    *arguments, deadline = task
+def _under_deadline(task: tuple):
+    """``function(*arguments)`` under the caller's deadline (a pool's task: ``(function,
+    arguments, deadline)``, the function a module-level one)."""
+    function, arguments, deadline = task
     with budget.time_limit_until(*deadline):
-        return member_verdict(*arguments)
-
-
-def _digital_verified(task: tuple) -> bool:
-    """Whether the plain digital verdict verifies one member (a pool's task: plant, gains,
-    controller, requirements and the caller's deadline)."""
-    from ..analysis.digital import verify_digital
-
-    *arguments, deadline = task
-    with budget.time_limit_until(*deadline):
-        return verify_digital(*arguments).verified
+        return function(*arguments)
